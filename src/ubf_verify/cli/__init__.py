@@ -1,0 +1,26 @@
+"""The ``ubf-verify`` command line: one module per command, each a thin layer over the library."""
+
+from __future__ import annotations
+
+import typer
+
+from . import cases, reproduce, simulate
+
+app = typer.Typer(
+    name="ubf-verify",
+    help=(
+        "Check, reproduce and compare barrier-Lyapunov-function controllers for marine "
+        "vessels (Zhang, Zhang, Zhang 2024, J. Mar. Sci. Eng. 12:1545)."
+    ),
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+app.command("reproduce")(reproduce.reproduce)
+app.command("simulate")(simulate.simulate)
+app.add_typer(cases.app, name="cases")
+
+
+def main() -> None:
+    """Console-script entry point."""
+    app()

@@ -1,0 +1,42 @@
+"""Shared pieces of the commands: option types and the handling of user errors."""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from collections.abc import Iterator
+from enum import Enum
+
+import typer
+
+from ..errors import UserInputError
+
+__all__ = ["MethodName", "user_errors", "fail"]
+
+
+class MethodName(str, Enum):
+    """Controller designs selectable from the command line."""
+
+    pbf = "pbf"
+    tbf = "tbf"
+    quadratic = "quadratic"
+
+
+def fail(message: str, code: int = 2) -> typer.Exit:
+    """Print ``error: message`` on stderr and return the exit to raise."""
+    typer.echo(f"error: {message}", err=True)
+    return typer.Exit(code)
+
+
+@contextlib.contextmanager
+def user_errors() -> Iterator[None]:
+    """Turn a user's mistake into one line on stderr and exit code 2 (no traceback)."""
+    try:
+        yield
+    except UserInputError as exc:
+        raise fail(str(exc)) from None
+    except FileNotFoundError as exc:
+        raise fail(f"file not found: {exc.filename}") from None
+    except KeyboardInterrupt:
+        typer.echo("interrupted", err=True)
+        sys.exit(130)

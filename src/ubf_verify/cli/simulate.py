@@ -1,0 +1,74 @@
+"""``ubf-verify simulate``: one closed-loop run, its metrics and optionally its trajectory."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from ..closed_loop import simulate as run_simulation
+from ..files import to_jsonable, write_json
+from .common import MethodName, user_errors
+
+
+def simulate(
+    case: Annotated[str, typer.Option(help="Built-in case name or path to a case TOML file.")],
+    method: Annotated[
+        MethodName, typer.Option(help="Controller: universal (pbf), traditional (tbf), quadratic.")
+    ] = MethodName.pbf,
+    observer: Annotated[
+        bool | None,
+        typer.Option(
+            "--observer/--no-observer",
+            help="Disturbance observer; default on for pbf and quadratic, off for tbf.",
+            show_default=False,
+        ),
+    ] = None,
+    t_final: Annotated[float | None, typer.Option(help="Horizon [s]; default the case's.")] = None,
+    dt: Annotated[float, typer.Option(help="Output sample spacing [s].")] = 0.05,
+    solver: Annotated[
+        str | None, typer.Option(help="solve_ivp method (LSODA, BDF, Radau, RK45, DOP853).")
+    ] = None,
+    rtol: Annotated[float | None, typer.Option(help="Relative tolerance.")] = None,
+    atol: Annotated[float | None, typer.Option(help="Absolute tolerance.")] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(help="Folder for trajectory.csv and metrics.json.", file_okay=False),
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the metrics as JSON.")] = False,
+) -> None:
+    """Simulate one case with one controller and report its metrics."""
+    options = {
+        k: v
+        for k, v in {"solver_method": solver, "rtol": rtol, "atol": atol}.items()
+        if v is not None
+    }
+    with user_errors():
+        traj = run_simulation(
+            case, method.value, observer, t_final=t_final, dt=dt, **options
+        )
+    metrics = traj.metrics()
+    if out is not None:
+        traj.to_csv(out / "trajectory.csv")
+        write_json(out / "metrics.json", metrics)
+    if as_json:
+        typer.echo(json.dumps(to_jsonable(metrics), indent=2, allow_nan=False))
+        return
+    verdict = (
+        f"VIOLATED on axis {metrics['axis_violation']} at t = {metrics['t_violation']:.4g} s"
+        if metrics["violated"]
+        else "constraints kept"
+    )
+    typer.echo(
+        f"{metrics['case']} / {metrics['method']} "
+        f"({'with' if metrics['observer'] else 'without'} observer): {verdict}"
+    )
+    for key in ("max_abs_E", "min_margin", "rms_tail", "max_abs_z1_tail", "max_abs_tau"):
+        values = ", ".join("-" if v is None else f"{v:.4g}" for v in metrics[key])
+        typer.echo(f"  {key:<18} [{values}]")
+    typer.echo(f"  {'energy':<18} {metrics['energy']:.4g} N^2 s")
+    typer.echo(f"  {'wall_time_s':<18} {metrics['wall_time_s']:.3f}")
+    if out is not None:
+        typer.echo(f"wrote {out / 'trajectory.csv'} and {out / 'metrics.json'}")

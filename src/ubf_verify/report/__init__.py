@@ -1,0 +1,1 @@
+"""Figures and written reports built from trajectories and metrics (never re-simulating)."""

@@ -1,0 +1,212 @@
+"""The paper's five figures (Section 4.1), for one or several runs overlaid.
+
+1. tracking in the x-y plane with the desired path;
+2. each position error ``z1_i`` with its bounds ``-k_l,i`` and ``k_u,i``;
+3. each component of ``eta`` against ``eta_d``;
+4. each disturbance component and its estimates;
+5. each control input.
+
+Every function takes a list of :class:`~ubf_verify.trajectory.Trajectory` of the
+same case and returns a :class:`matplotlib.figure.Figure`; :func:`save_paper_figures`
+writes all five as PNG files atomically.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from ..files import atomic_write  # noqa: E402
+from ..trajectory import Trajectory  # noqa: E402
+
+__all__ = [
+    "run_label",
+    "fig_tracking",
+    "fig_errors",
+    "fig_pose",
+    "fig_disturbance",
+    "fig_inputs",
+    "save_figure",
+    "save_paper_figures",
+    "FIGURES",
+]
+
+_POS_LABELS = (r"$x$ [m]", r"$y$ [m]", r"$\psi$ [rad]")
+_ERR_LABELS = (r"$z_{1,1}$ [m]", r"$z_{1,2}$ [m]", r"$z_{1,3}$ [rad]")
+_FORCE_LABELS = (r"$\tau_u$ [N]", r"$\tau_v$ [N]", r"$\tau_r$ [N m]")
+_DIST_LABELS = (r"$d_1$ [N]", r"$d_2$ [N]", r"$d_3$ [N m]")
+
+_STYLE = {
+    ("pbf", True): dict(color="tab:red", ls="-"),
+    ("pbf", False): dict(color="tab:orange", ls="--"),
+    ("tbf", False): dict(color="tab:blue", ls="-."),
+    ("tbf", True): dict(color="tab:cyan", ls=":"),
+    ("quadratic", True): dict(color="tab:green", ls=(0, (5, 1, 1, 1))),
+    ("quadratic", False): dict(color="tab:olive", ls=(0, (3, 1, 1, 1, 1, 1))),
+}
+
+
+def run_label(traj: Trajectory) -> str:
+    """Legend label of a run: the paper's names for its two configurations."""
+    key = (traj.method, traj.observer)
+    names = {
+        ("pbf", True): "PBF (universal + observer)",
+        ("pbf", False): "universal, no observer",
+        ("tbf", False): "TBF (traditional, no observer)",
+        ("tbf", True): "traditional + observer",
+        ("quadratic", True): "quadratic + observer",
+        ("quadratic", False): "quadratic, no observer",
+    }
+    return names.get(key, f"{traj.method} ({'observer' if traj.observer else 'no observer'})")
+
+
+def _style(traj: Trajectory) -> dict:
+    return dict(_STYLE.get((traj.method, traj.observer), {}), lw=1.2)
+
+
+def _mark_violation(ax, traj: Trajectory) -> None:
+    if traj.violated:
+        ax.axvline(traj.t_violation, color=_style(traj).get("color", "k"), lw=0.8, alpha=0.6)
+
+
+def _title(fig: Figure, trajs: Sequence[Trajectory], what: str) -> None:
+    case = trajs[0].case
+    fig.suptitle(f"{what} -- case '{case.name}': {case.title}", fontsize=10)
+
+
+def fig_tracking(trajs: Sequence[Trajectory]) -> Figure:
+    """Figure 1: the vessel's path in the x-y plane against the desired path."""
+    fig, ax = plt.subplots(figsize=(6.4, 5.6), layout="constrained")
+    ref = trajs[0]
+    t_dense = np.linspace(0.0, ref.settings.t_final, 4001)
+    eta_d = ref.case.reference.jet(t_dense)[:, 0, :]
+    ax.plot(eta_d[:, 1], eta_d[:, 0], color="k", lw=2.0, alpha=0.35, label=r"desired $\eta_d$")
+    for tr in trajs:
+        ax.plot(tr.eta[:, 1], tr.eta[:, 0], label=run_label(tr), **_style(tr))
+        if tr.violated:
+            ax.plot(tr.eta[-1, 1], tr.eta[-1, 0], "x", color=_style(tr)["color"], ms=8)
+    ax.plot(ref.eta[0, 1], ref.eta[0, 0], "ko", ms=4, label="start")
+    ax.set_xlabel(r"$y$ (east) [m]")
+    ax.set_ylabel(r"$x$ (north) [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    _title(fig, trajs, "Fig. 1 tracking in the plane")
+    return fig
+
+
+def _three_axes(title_fig: str, trajs: Sequence[Trajectory]):
+    fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.5), sharex=True, layout="constrained")
+    _title(fig, trajs, title_fig)
+    axes[-1].set_xlabel("t [s]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    return fig, axes
+
+
+def fig_errors(trajs: Sequence[Trajectory]) -> Figure:
+    """Figure 2: each position error with its lower and upper bound (Eq. (6))."""
+    fig, axes = _three_axes("Fig. 2 position errors and their bounds", trajs)
+    ref = trajs[0]
+    t_dense = np.linspace(0.0, ref.settings.t_final, 4001)
+    lo = ref.case.lower.jet(t_dense)[:, 0, :]
+    up = ref.case.upper.jet(t_dense)[:, 0, :]
+    for i, ax in enumerate(axes):
+        for tr in trajs:
+            ax.plot(tr.t, tr.z1[:, i], label=run_label(tr), **_style(tr))
+            _mark_violation(ax, tr)
+        if np.all(np.isfinite(up[:, i])):
+            ax.plot(t_dense, up[:, i], "k--", lw=1.0, label=r"$k_u$")
+        if np.all(np.isfinite(lo[:, i])):
+            ax.plot(t_dense, -lo[:, i], "k:", lw=1.0, label=r"$-k_l$")
+        if not (np.all(np.isfinite(up[:, i])) and np.all(np.isfinite(lo[:, i]))):
+            ax.text(0.99, 0.95, "no bound drawn: bound is infinite", transform=ax.transAxes,
+                    ha="right", va="top", fontsize=7)  # fmt: skip
+        ax.set_ylabel(_ERR_LABELS[i])
+    axes[0].legend(fontsize=7, ncol=2, loc="upper right")
+    return fig
+
+
+def fig_pose(trajs: Sequence[Trajectory]) -> Figure:
+    """Figure 3: each component of ``eta`` against ``eta_d``."""
+    fig, axes = _three_axes(r"Fig. 3 pose $\eta$ against $\eta_d$", trajs)
+    ref = trajs[0]
+    for i, ax in enumerate(axes):
+        ax.plot(ref.t, ref.eta_d[:, i], color="k", lw=2.0, alpha=0.35, label=r"$\eta_d$")
+        for tr in trajs:
+            ax.plot(tr.t, tr.eta[:, i], label=run_label(tr), **_style(tr))
+        ax.set_ylabel(_POS_LABELS[i])
+    axes[0].legend(fontsize=7, loc="best")
+    return fig
+
+
+def fig_disturbance(trajs: Sequence[Trajectory]) -> Figure:
+    """Figure 4: each disturbance component and the observer's estimates (Eq. (24))."""
+    fig, axes = _three_axes(r"Fig. 4 disturbance $d$ and estimate $\hat d$", trajs)
+    ref = trajs[0]
+    for i, ax in enumerate(axes):
+        ax.plot(ref.t, ref.d[:, i], color="k", lw=2.0, alpha=0.35, label=r"$d$")
+        for tr in trajs:
+            if tr.observer:
+                ax.plot(tr.t, tr.d_hat[:, i], label=r"$\hat d$, " + run_label(tr), **_style(tr))
+        ax.set_ylabel(_DIST_LABELS[i])
+    if not any(tr.observer for tr in trajs):
+        axes[0].text(0.5, 0.9, "no run with observer", transform=axes[0].transAxes, ha="center")
+    axes[0].legend(fontsize=7, loc="best")
+    return fig
+
+
+def fig_inputs(trajs: Sequence[Trajectory]) -> Figure:
+    """Figure 5: each control input (Eq. (28) / Eq. (40))."""
+    fig, axes = _three_axes(r"Fig. 5 control inputs $\tau$", trajs)
+    for i, ax in enumerate(axes):
+        for tr in trajs:
+            ax.plot(tr.t, tr.tau[:, i], label=run_label(tr), **_style(tr))
+        ax.set_ylabel(_FORCE_LABELS[i])
+        # The initial transient dwarfs the rest; scale to the run after it, note the peak.
+        after = [tr.tau[tr.t >= min(10.0, 0.1 * tr.settings.t_final), i] for tr in trajs]
+        after = [a for a in after if a.size]
+        if after:
+            lo = min(float(a.min()) for a in after)
+            hi = max(float(a.max()) for a in after)
+            peak = max(float(np.max(np.abs(tr.tau[:, i]))) for tr in trajs)
+            pad = 0.15 * (hi - lo + 1e-9)
+            if peak > 3 * max(abs(lo), abs(hi)):
+                ax.set_ylim(lo - pad, hi + pad)
+                ax.text(0.01, 0.95, f"initial peak |tau| = {peak:.3g} (clipped)",
+                        transform=ax.transAxes, va="top", fontsize=7)  # fmt: skip
+    axes[0].legend(fontsize=7, loc="best")
+    return fig
+
+
+#: File stem and builder of each of the paper's figures.
+FIGURES = (
+    ("fig1_tracking", fig_tracking),
+    ("fig2_errors", fig_errors),
+    ("fig3_pose", fig_pose),
+    ("fig4_disturbance", fig_disturbance),
+    ("fig5_inputs", fig_inputs),
+)
+
+
+def save_figure(fig: Figure, path: str | Path, dpi: int = 130) -> Path:
+    """Save a figure as PNG atomically and close it."""
+    try:
+        return atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=dpi), binary=True)
+    finally:
+        plt.close(fig)
+
+
+def save_paper_figures(
+    trajs: Sequence[Trajectory], out_dir: str | Path, prefix: str = ""
+) -> list[Path]:
+    """Write the five figures for runs of one case into ``out_dir``; returns the paths."""
+    out_dir = Path(out_dir)
+    return [save_figure(build(trajs), out_dir / f"{prefix}{stem}.png") for stem, build in FIGURES]

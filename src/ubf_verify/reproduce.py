@@ -1,0 +1,158 @@
+"""Reproduction of the paper's simulation (Section 4.1): PBF against TBF.
+
+:func:`reproduce_paper` runs the universal barrier with observer ("PBF") and
+the traditional barrier without observer ("TBF") on the ``paper`` case, and
+writes the five figures, ``metrics.json`` and a ``README.md`` that records the
+settings that produced them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .case import Case, load_case
+from .closed_loop import simulate
+from .files import atomic_write, write_json
+from .metrics import library_versions
+from .report.figures import FIGURES, run_label, save_paper_figures
+from .report.tables import fmt, metrics_table
+from .trajectory import Trajectory
+
+__all__ = ["reproduce_paper", "PAPER_RUNS"]
+
+#: The paper's two configurations: (method, observer).
+PAPER_RUNS = (("pbf", True), ("tbf", False))
+
+
+def _settings_section(case: Case, trajs: list[Trajectory]) -> str:
+    g = case.gains
+    s = trajs[0].settings
+    versions = library_versions()
+    v = case.vessel
+    lines = [
+        "## Settings",
+        "",
+        f"- case: `{case.name}` ({case.source}); horizon {s.t_final:g} s, output every "
+        f"{s.dt:g} s, tail window t >= {case.tail_start:g} s",
+        f"- reference eta_d(t): x = `{case.reference.texts[0]}`, y = `{case.reference.texts[1]}`,"
+        f" psi = `{case.reference.texts[2]}`",
+        f"- lower bounds k_l(t): {', '.join(f'`{x}`' for x in case.lower.texts)}",
+        f"- upper bounds k_u(t): {', '.join(f'`{x}`' for x in case.upper.texts)}",
+        f"- disturbance d(t) [N, N, N m]: {', '.join(f'`{x}`' for x in case.disturbance.texts)}",
+        f"- initial state: eta(0) = {list(case.eta0)}, nu(0) = {list(case.nu0)}, "
+        "x2_hat(0) = 0, d_hat(0) = 0",
+        f"- gains: H1 = {list(g.H1)}, H2 = {list(g.H2)}, kappa1 = {g.kappa1:g}, "
+        f"beta (under the root of Hbar1) = {g.beta:g}",
+        f"- vessel: M = {np.array2string(v.M, precision=4, separator=', ')}; "
+        "coefficients in `metrics.json`",
+        f"- solver: scipy `solve_ivp` {s.solver.method} via `control.input_output_response`, "
+        f"rtol = {s.solver.rtol:g}, atol = {s.solver.atol:g}, max_step = {s.solver.max_step:g} s",
+        "- libraries: " + ", ".join(f"{k} {val}" for k, val in versions.items()),
+    ]
+    return "\n".join(lines)
+
+
+def _findings(runs: dict[str, dict]) -> str:
+    pbf, tbf = runs["pbf"], runs["tbf"]
+    lines = ["## What the run shows", ""]
+    for name, m in (("PBF", pbf), ("TBF", tbf)):
+        if m["violated"]:
+            lines.append(
+                f"- {name} crossed the constraint on axis {m['axis_violation']} at "
+                f"t = {m['t_violation']:.4g} s."
+            )
+        else:
+            lines.append(
+                f"- {name} kept every |E_i| < 1 (largest {fmt(max(m['max_abs_E']))}; "
+                f"smallest margin {fmt(m['min_margin'])} m, m, rad)."
+            )
+    if pbf["rms_tail"][0] is not None and tbf["rms_tail"][0] is not None:
+        ratios = [
+            (b / a if a else float("inf")) for a, b in zip(pbf["rms_tail"], tbf["rms_tail"])
+        ]
+        lines.append(
+            "- Tail RMS error, TBF / PBF per axis (x, y, psi): "
+            + ", ".join(f"{r:.3g}" for r in ratios)
+            + ". The paper's claim is that PBF tracks more precisely; it attributes this to "
+            "the observer, which the paper's comparison changes together with the barrier "
+            "(`ubf-verify compare` separates the two)."
+        )
+    lines.append(
+        f"- Control energy: PBF {pbf['energy']:.4g} N^2 s, TBF {tbf['energy']:.4g} N^2 s; "
+        f"peak |tau|: PBF {fmt(pbf['max_abs_tau'])}, TBF {fmt(tbf['max_abs_tau'])}."
+    )
+    return "\n".join(lines)
+
+
+def reproduce_paper(
+    out_dir: str | Path = "reports/paper",
+    *,
+    case: str | Case = "paper",
+    t_final: float | None = None,
+    dt: float = 0.05,
+    progress: Callable[[str], None] | None = None,
+    **solver_options,
+) -> dict[str, Any]:
+    """Run PBF and TBF on the paper's case and write figures, metrics and a README.
+
+    Parameters
+    ----------
+    out_dir : path
+        Output folder (created).
+    case : str or Case
+        The case to run, default the paper's.
+    t_final : float, optional
+        Horizon [s]; default the case's (300 s).
+    dt : float
+        Output sample spacing [s].
+    progress : callable, optional
+        Called with a short message before each step.
+    **solver_options
+        Overrides of the case's solver settings (see :func:`ubf_verify.simulate`).
+
+    Returns
+    -------
+    dict
+        ``{"runs": [metrics, ...], "files": [paths], "trajectories": [...]}``.
+    """
+    out_dir = Path(out_dir)
+    case = load_case(case)
+    trajs = []
+    for method, observer in PAPER_RUNS:
+        if progress:
+            progress(f"simulating {method} ({'with' if observer else 'without'} observer)")
+        trajs.append(simulate(case, method, observer, t_final=t_final, dt=dt, **solver_options))
+    runs = [tr.metrics() for tr in trajs]
+    if progress:
+        progress("writing figures")
+    files = save_paper_figures(trajs, out_dir)
+    payload = {
+        "case": case.name,
+        "runs": runs,
+        "settings": [tr.settings.as_dict() for tr in trajs],
+        "vessel": case.vessel.as_dict(),
+        "gains": {"H1": case.gains.H1, "H2": case.gains.H2, "kappa1": case.gains.kappa1,
+                  "beta": case.gains.beta},
+        "versions": library_versions(),
+    }  # fmt: skip
+    files.append(write_json(out_dir / "metrics.json", payload))
+    labels = [run_label(tr) for tr in trajs]
+    figs = "\n".join(f"![{stem}]({stem}.png)" for stem, _ in FIGURES)
+    text = "\n\n".join(
+        [
+            f"# Reproduction of the paper's simulation: case `{case.name}`",
+            case.title,
+            "## Metrics\n\nPer-axis values are listed as x, y, psi. "
+            "A dash means the quantity does not exist (no bound, or no observer).\n\n"
+            + metrics_table(runs, labels),
+            _findings({m["method"]: m for m in runs}),
+            _settings_section(case, trajs),
+            "## Figures\n\n" + figs,
+        ]
+    )
+    files.append(atomic_write(out_dir / "README.md", lambda fh: fh.write(text + "\n")))
+    return {"runs": runs, "files": files, "trajectories": trajs}
