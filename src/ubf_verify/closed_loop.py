@@ -14,7 +14,7 @@ run goes on. Either way the crossing is reported, never a crash or a NaN.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import control as ct
 import numpy as np
@@ -56,6 +56,8 @@ class SimulationSettings:
     stop_at_crossing : bool
         Whether a constraint crossing ends the run (barrier methods) or is only
         recorded (quadratic backstepping, defined everywhere).
+    controller : Method
+        The controller design itself (``method`` is its name).
     """
 
     method: str
@@ -64,6 +66,7 @@ class SimulationSettings:
     t_final: float
     dt: float
     stop_at_crossing: bool
+    controller: Method = field(compare=False, repr=False, default=None)
 
     def as_dict(self) -> dict:
         """Plain-data form for ``metrics.json`` and reports."""
@@ -103,15 +106,14 @@ def resolve_settings(
         raise SettingsError(f"t_final must be a positive number of seconds, got {t_final}")
     if not (np.isfinite(dt) and 0 < dt <= t_final):
         raise SettingsError(f"dt must be in (0, t_final] seconds, got {dt}")
-    # Barrier laws are undefined beyond the constraint set; the quadratic one is not.
-    stop_at_crossing = m.barrier.name != "quadratic"
     return SimulationSettings(
         method=m.name,
         observer=m.default_observer if observer is None else bool(observer),
         solver=solver,
         t_final=t_final,
         dt=float(dt),
-        stop_at_crossing=bool(stop_at_crossing),
+        stop_at_crossing=m.stop_at_crossing,
+        controller=m,
     )
 
 
@@ -224,11 +226,10 @@ def simulate(
     Trajectory
         Every signal sampled on the output grid; ``.metrics()`` gives the summary.
     """
-    case = load_case(case)
-    settings = resolve_settings(
-        case, method, observer, t_final=t_final, dt=dt, **solver_options
-    )
-    clsys = build_closed_loop(case, settings.method, settings.observer)
+    # The horizon is a case property: overriding it here also moves a default tail window.
+    case = load_case(case, t_final=t_final)
+    settings = resolve_settings(case, method, observer, dt=dt, **solver_options)
+    clsys = build_closed_loop(case, settings.controller, settings.observer)
     n_out = int(round(settings.t_final / settings.dt))
     T = np.linspace(0.0, settings.t_final, n_out + 1)
     X0 = np.concatenate([case.eta0, case.nu0] + ([np.zeros(3)] if settings.observer else []))

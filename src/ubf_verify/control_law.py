@@ -55,6 +55,10 @@ class Method:
         Observer setting used when the caller does not choose (as in the paper).
     label : str
         Human-readable name for figures and tables.
+    stop_at_crossing : bool
+        Whether a run ends at a constraint crossing. Barrier laws are undefined
+        beyond the constraint set; plain backstepping is defined everywhere, so
+        its crossings are recorded and the run goes on.
     """
 
     name: str
@@ -62,14 +66,16 @@ class Method:
     use_hbar: bool
     default_observer: bool
     label: str
+    stop_at_crossing: bool = True
 
 
 METHODS: dict[str, Method] = {
     "pbf": Method("pbf", get_barrier("universal"), True, True, "universal barrier (PBF)"),
     "tbf": Method("tbf", get_barrier("traditional"), True, False, "traditional barrier (TBF)"),
     "quadratic": Method(
-        "quadratic", get_barrier("quadratic"), False, True, "quadratic backstepping"
-    ),
+        "quadratic", get_barrier("quadratic"), False, True, "quadratic backstepping",
+        stop_at_crossing=False,
+    ),  # fmt: skip
 }
 
 
@@ -234,8 +240,7 @@ def control_terms(
         Hb = np.zeros_like(z1)
         Hb_dot = np.zeros_like(z1)
 
-    n = barrier.n(z1, k, k_dot, outside="zero")
-    n_dot = barrier.n_dot(z1, k, k_dot, k_ddot, z1_dot, outside="zero")
+    Upsilon, n, n_dot = barrier.law_terms(z1, k, k_dot, k_ddot, z1_dot, outside="zero")
     gain = H1 + Hb
     w = ref[..., 1, :] - gain * z1 - n
     w_dot = ref[..., 2, :] - gain * z1_dot - Hb_dot * z1 - n_dot
@@ -243,7 +248,6 @@ def control_terms(
     alpha_dot = np.einsum("...ji,...j->...i", R_dot, w) + np.einsum("...ji,...j->...i", R, w_dot)
     z2 = nu - alpha
 
-    Upsilon = barrier.dV_dz(z1, k, outside="zero")
     tau = (
         alpha_dot @ vessel.M.T
         + vessel.n_terms(nu)

@@ -71,12 +71,11 @@ def _findings(runs: dict[str, dict]) -> str:
                 f"smallest margin {fmt(m['min_margin'])} m, m, rad)."
             )
     if pbf["rms_tail"][0] is not None and tbf["rms_tail"][0] is not None:
-        ratios = [
-            (b / a if a else float("inf")) for a, b in zip(pbf["rms_tail"], tbf["rms_tail"])
-        ]
+        pairs = zip(pbf["rms_tail"], tbf["rms_tail"], strict=True)
+        ratios = [b / a if a > 0 else None for a, b in pairs]
         lines.append(
             "- Tail RMS error, TBF / PBF per axis (x, y, psi): "
-            + ", ".join(f"{r:.3g}" for r in ratios)
+            + fmt(ratios, 3)
             + ". The paper's claim is that PBF tracks more precisely; it attributes this to "
             "the observer, which the paper's comparison changes together with the barrier "
             "(`ubf-verify compare` separates the two)."

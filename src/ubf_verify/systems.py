@@ -136,15 +136,23 @@ def controller_system(
     """
 
     zeros3 = np.zeros(3)
+    # interconnect settles static blocks by repeated passes, the last of which feeds
+    # the inputs of the one before; the law is a pure function, so the last
+    # evaluation is reused when nothing it depends on changed.
+    last: dict = {}
 
     def outfcn(t, x, u, params):
         t = float(t)
+        key = (t, u.tobytes(), params["H1"].tobytes(), params["H2"].tobytes(), params["beta"])
+        if last.get("key") == key:
+            return last["tau"]
         d_hat = u[6:9] if observer else zeros3
         terms = control_terms(
             method, vessel, u[:3], u[3:6], d_hat,
             reference.jet(t), lower.jet(t), upper.jet(t),
             params["H1"], params["H2"], params["beta"],
         )  # fmt: skip
+        last["key"], last["tau"] = key, terms.tau
         return terms.tau
 
     inputs = signal_names("eta") + signal_names("nu")

@@ -181,7 +181,7 @@ def build_trajectory(
     x2_hat : ndarray, shape (N, 3) or None
         Observer state (``None`` without the observer).
     """
-    method = get_method(settings.method)
+    method = settings.controller or get_method(settings.method)
     t = np.asarray(t, float)
     ref = case.reference.jet(t)
     lower = case.lower.jet(t)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import contextlib
 import sys
 from collections.abc import Iterator
-from enum import Enum
+from enum import StrEnum
 
 import typer
 
@@ -14,7 +14,7 @@ from ..errors import UserInputError
 __all__ = ["MethodName", "user_errors", "fail"]
 
 
-class MethodName(str, Enum):
+class MethodName(StrEnum):
     """Controller designs selectable from the command line."""
 
     pbf = "pbf"
