@@ -78,7 +78,7 @@ def _mark_violation(ax, traj: Trajectory) -> None:
 
 def _title(fig: Figure, trajs: Sequence[Trajectory], what: str) -> None:
     case = trajs[0].case
-    fig.suptitle(f"{what} -- case '{case.name}': {case.title}", fontsize=10)
+    fig.suptitle(f"{what}\ncase '{case.name}': {case.title}", fontsize=9)
 
 
 def fig_tracking(trajs: Sequence[Trajectory]) -> Figure:
