@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from . import cases, reproduce, simulate
+from . import cases, compare, reproduce, simulate
 
 app = typer.Typer(
     name="ubf-verify",
@@ -19,6 +19,7 @@ app = typer.Typer(
 app.command("reproduce")(reproduce.reproduce)
 app.command("simulate")(simulate.simulate)
 app.add_typer(cases.app, name="cases")
+app.command("compare")(compare.compare)
 
 
 def main() -> None:

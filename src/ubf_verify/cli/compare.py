@@ -1,0 +1,88 @@
+"""``ubf-verify compare``: the case x method matrix, its figures and the comparison report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from ..compare import METHOD_IDS, count_steps, resolve_cases, resolve_methods, run_compare
+from .common import user_errors
+
+
+def compare(
+    cases: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--cases",
+            help="'all' (the built-in cases), built-in case names or case TOML files; repeat "
+            "the option or separate with commas.",
+        ),
+    ] = None,
+    methods: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--methods",
+            help=f"Method ids ({', '.join(METHOD_IDS)}) or 'all'; repeat or separate with commas.",
+        ),
+    ] = None,
+    out: Annotated[Path, typer.Option(help="Output folder.", file_okay=False)] = Path("reports"),
+    t_final: Annotated[
+        float | None, typer.Option(help="Horizon \\[s]; default each case's (300 s built in).")
+    ] = None,
+    dt: Annotated[float, typer.Option(help="Output sample spacing \\[s].")] = 0.05,
+    checks: Annotated[
+        bool, typer.Option("--checks/--no-checks", help="Include `ubf-verify check` verdicts.")
+    ] = True,
+) -> None:
+    """Compare universal and traditional barriers, with and without observer, across cases."""
+
+    def split(values: list[str] | None) -> list[str]:
+        return [v.strip() for item in values or [] for v in item.split(",") if v.strip()]
+
+    case_args = split(cases) or ["all"]
+    method_args = split(methods) or None
+    console = Console(stderr=True)
+    with user_errors():
+        specs = resolve_methods(method_args)
+        n_cases = len(resolve_cases(case_args, t_final=t_final))
+        with Progress(
+            TextColumn("{task.description:<34}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            console=console,
+            transient=False,
+        ) as bar:
+            task = bar.add_task("starting", total=count_steps(n_cases, len(specs), checks))
+
+            def step(message: str) -> None:
+                bar.update(task, advance=1, description=message)
+
+            result = run_compare(
+                case_args,
+                [s.id for s in specs],
+                out,
+                t_final=t_final,
+                dt=dt,
+                checks=checks,
+                progress=step,
+            )
+    for m in result.runs:
+        rms = ", ".join("-" if v is None else f"{v:.3g}" for v in m["rms_tail"])
+        if m["violated"]:
+            state = f"crossed ({m['axis_violation']})"
+        elif all(v is None for v in m["min_normalized_margin"]):
+            state = "none (no bounds)"
+        else:
+            state = "kept"
+        typer.echo(f"{m['case']:<14} {m['method_id']:<10} bounds {state:<16} tail RMS z1 = [{rms}]")
+    t = result.timings
+    typer.echo(
+        f"time: simulation {t['simulation']:.1f} s, checks {t['checks']:.1f} s, "
+        f"figures {t['figures']:.1f} s, report {t['report']:.1f} s, total {t['total']:.1f} s"
+    )
+    typer.echo(f"wrote {len(result.files)} files to {out} (open {out / 'report.html'})")
