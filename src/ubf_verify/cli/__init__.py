@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from . import cases, compare, reproduce, simulate
+from . import cases, check, compare, reproduce, simulate
 
 app = typer.Typer(
     name="ubf-verify",
@@ -20,6 +20,7 @@ app.command("reproduce")(reproduce.reproduce)
 app.command("simulate")(simulate.simulate)
 app.add_typer(cases.app, name="cases")
 app.command("compare")(compare.compare)
+app.command("check")(check.check)
 
 
 def main() -> None:

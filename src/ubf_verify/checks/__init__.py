@@ -1,0 +1,178 @@
+"""Checks of the paper's claims, one module per claim.
+
+Each check returns a :class:`CheckResult` with a verdict:
+
+``proven``
+    a symbolic proof (sympy) for every case the claim covers;
+``certified``
+    a rigorous interval-arithmetic proof on a stated domain;
+``passed``
+    tested (search, sweep or simulation), no counterexample found;
+``failed``
+    a counterexample, given in ``counterexample``;
+``inconclusive``
+    neither (undecided points, unmet preconditions, budget exhausted).
+
+=================  ============================  ==========================================
+id                 reference                     module
+=================  ============================  ==========================================
+thm1-9             Theorem 1 (9)                 :mod:`.thm1_9`
+thm1-10            Theorem 1 (10)                :mod:`.thm1_10`
+thm1-certified     Theorem 1 (10) certified      :mod:`.thm1_certified`
+remark2            Remark 2                      :mod:`.remark2`
+remark3            Remark 3                      :mod:`.remark3`
+upsilon            (22) (gradient term (25))     :mod:`.upsilon`
+eq15               (15)                          :mod:`.eq15`
+eq22               (22)                          :mod:`.eq22`
+eq22-traj          (22) along trajectories       :mod:`.eq22_traj`
+invariance         Theorem 2 invariance          :mod:`.invariance`
+exp-bound          Theorem 2 (35)                :mod:`.exp_bound`
+=================  ============================  ==========================================
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+
+from ..case import Case, load_case
+from ..errors import UserInputError
+from . import (
+    eq15,
+    eq22,
+    eq22_traj,
+    exp_bound,
+    invariance,
+    remark2,
+    remark3,
+    thm1_9,
+    thm1_10,
+    thm1_certified,
+    upsilon,
+)
+from ._common import (
+    BARRIER_NAMES,
+    REFERENCES,
+    VERDICTS,
+    CheckResult,
+    Progress,
+    check_barrier_name,
+)
+
+__all__ = [
+    "BARRIER_NAMES",
+    "CLAIMS",
+    "REFERENCES",
+    "SLOW_CLAIMS",
+    "VERDICTS",
+    "CheckResult",
+    "parse_claims",
+    "run_checks",
+]
+
+#: Claim ids and the functions that check them, in presentation order.
+CLAIMS: dict[str, Callable[..., CheckResult]] = {
+    "thm1-9": thm1_9.check,
+    "thm1-10": thm1_10.check,
+    "thm1-certified": thm1_certified.check,
+    "remark2": remark2.check,
+    "remark3": remark3.check,
+    "upsilon": upsilon.check,
+    "eq15": eq15.check,
+    "eq22": eq22.check,
+    "eq22-traj": eq22_traj.check,
+    "invariance": invariance.check,
+    "exp-bound": exp_bound.check,
+}
+
+#: Claims that simulate the closed loop (slow).
+SLOW_CLAIMS: tuple[str, ...] = ("eq22-traj", "invariance", "exp-bound")
+
+
+def parse_claims(claims: str | Iterable[str] | None) -> list[str]:
+    """Claim ids from a list and/or comma-separated strings; ``None`` means all.
+
+    Raises
+    ------
+    UserInputError
+        If an id is not one of :data:`CLAIMS`.
+    """
+    if claims is None:
+        return list(CLAIMS)
+    if isinstance(claims, str):
+        claims = [claims]
+    out: list[str] = []
+    for item in claims:
+        for part in str(item).split(","):
+            cid = part.strip()
+            if not cid:
+                continue
+            if cid not in CLAIMS:
+                raise UserInputError(
+                    f"unknown claim {cid!r}; allowed: {', '.join(CLAIMS)}"
+                )
+            if cid not in out:
+                out.append(cid)
+    if not out:
+        raise UserInputError(f"no claim given; allowed: {', '.join(CLAIMS)}")
+    return out
+
+
+def run_checks(
+    case: str | Case = "paper",
+    barrier: str = "universal",
+    claims: str | Iterable[str] | None = None,
+    examples: int = 200,
+    seed: int = 0,
+    *,
+    t_final: float | None = None,
+    progress: Progress | None = None,
+) -> list[CheckResult]:
+    """Check the paper's claims for one barrier.
+
+    Parameters
+    ----------
+    case : str, path or Case
+        Case of the trajectory claims (built-in name, TOML file or :class:`Case`).
+    barrier : {"universal", "traditional"}
+        Barrier (the trajectory claims use its controller: pbf or tbf).
+    claims : str or iterable of str, optional
+        Claim ids (see :data:`CLAIMS`; comma-separated strings allowed); all by default.
+    examples : int
+        Budget: examples per side for the searches; the trajectory claims simulate
+        ``examples // 50`` (at least 1) drawn runs besides the case itself.
+    seed : int
+        Seed; the results are a deterministic function of the arguments.
+    t_final : float, optional
+        Horizon of the trajectory claims [s] (default 20 s).
+    progress : callable, optional
+        Receives short progress messages.
+
+    Returns
+    -------
+    list of CheckResult
+        In the order of :data:`CLAIMS`.
+
+    Raises
+    ------
+    UserInputError
+        For an unknown claim or barrier, a bad case, ``examples < 1`` or a bad horizon.
+    """
+    ids = parse_claims(claims)
+    check_barrier_name(barrier)
+    if int(examples) < 1:
+        raise UserInputError(f"examples must be a positive integer, got {examples}")
+    if t_final is not None and not (float(t_final) > 0 and float(t_final) < float("inf")):
+        raise UserInputError(f"t_final must be a positive number of seconds, got {t_final}")
+    the_case = load_case(case) if any(c in SLOW_CLAIMS for c in ids) else None
+    results = []
+    for cid in [c for c in CLAIMS if c in ids]:
+        if progress is not None:
+            progress(f"checking {cid} ({barrier})")
+        kwargs = {"barrier": barrier, "examples": int(examples), "seed": int(seed),
+                  "t_final": t_final, "progress": progress}  # fmt: skip
+        if the_case is not None:
+            kwargs["case"] = the_case
+        result = CLAIMS[cid](**kwargs)
+        result.claim_id = cid
+        results.append(result)
+    return results

@@ -1,0 +1,335 @@
+"""Shared machinery of the claim checks: the result record, searches, intervals, simulations.
+
+Nothing here decides a verdict on its own; each claim module combines these pieces and states
+its tolerances in the evidence it returns.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Literal
+
+from mpmath import iv, mp, mpf
+
+from ..errors import UserInputError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..case import Case
+    from ..trajectory import Trajectory
+
+__all__ = [
+    "BARRIER_NAMES",
+    "REFERENCES",
+    "VERDICTS",
+    "CheckResult",
+    "Progress",
+    "SearchOutcome",
+    "hypothesis_search",
+    "interval_precision",
+    "iv_sign",
+    "method_for",
+    "simulate_many",
+    "workprec",
+]
+
+Verdict = Literal["proven", "certified", "passed", "failed", "inconclusive"]
+
+#: Allowed verdicts: ``proven`` (symbolic proof), ``certified`` (rigorous interval proof),
+#: ``passed`` (tested, no counterexample), ``failed`` (counterexample), ``inconclusive``.
+VERDICTS: tuple[str, ...] = ("proven", "certified", "passed", "failed", "inconclusive")
+
+#: Allowed references to the paper.
+REFERENCES: tuple[str, ...] = (
+    "Theorem 1 (9)",
+    "Theorem 1 (10)",
+    "Theorem 1 (10) certified",
+    "Remark 2",
+    "Remark 3",
+    "(15)",
+    "(22)",
+    "(22) along trajectories",
+    "Theorem 2 invariance",
+    "Theorem 2 (35)",
+)
+
+#: Barriers a check can be run for.
+BARRIER_NAMES: tuple[str, ...] = ("universal", "traditional")
+
+#: Progress callback: receives one short message.
+Progress = Callable[[str], None]
+
+
+@dataclass
+class CheckResult:
+    """Outcome of checking one claim of the paper for one barrier.
+
+    Attributes
+    ----------
+    claim : str
+        The claim, one sentence.
+    reference : str
+        Where the paper states it, one of :data:`REFERENCES`.
+    barrier : str
+        ``"universal"`` or ``"traditional"`` (or the name of a user-supplied barrier).
+    verdict : str
+        One of :data:`VERDICTS`.
+    evidence : dict
+        Examples tried, seed, worst slack and where, settings and tolerances used.
+    counterexample : dict or None
+        A witness that refutes the claim, when the verdict is ``"failed"``.
+    claim_id : str
+        Short id of the claim (a key of :data:`ubf_verify.checks.CLAIMS`).
+    """
+
+    claim: str
+    reference: str
+    barrier: str
+    verdict: Verdict
+    evidence: dict[str, Any] = field(default_factory=dict)
+    counterexample: dict[str, Any] | None = None
+    claim_id: str = ""
+
+    def __post_init__(self) -> None:
+        if self.reference not in REFERENCES:
+            raise ValueError(f"unknown reference {self.reference!r}; allowed: {REFERENCES}")
+        if self.verdict not in VERDICTS:
+            raise ValueError(f"unknown verdict {self.verdict!r}; allowed: {VERDICTS}")
+
+    @property
+    def failed(self) -> bool:
+        """Whether the claim was refuted."""
+        return self.verdict == "failed"
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-safe plain data (non-finite floats become ``None``)."""
+        from ..files import to_jsonable
+
+        return to_jsonable(
+            {
+                "id": self.claim_id,
+                "claim": self.claim,
+                "reference": self.reference,
+                "barrier": self.barrier,
+                "verdict": self.verdict,
+                "evidence": self.evidence,
+                "counterexample": self.counterexample,
+            }
+        )
+
+
+def check_barrier_name(barrier: str) -> str:
+    """Validate a barrier name for the checks.
+
+    Raises
+    ------
+    UserInputError
+        If ``barrier`` is not one of :data:`BARRIER_NAMES`.
+    """
+    if barrier not in BARRIER_NAMES:
+        raise UserInputError(
+            f"unknown barrier {barrier!r}; allowed: {', '.join(BARRIER_NAMES)}"
+        )
+    return barrier
+
+
+def method_for(barrier: str) -> str:
+    """Controller design that uses ``barrier``: ``pbf`` (17), (28) or ``tbf`` (39)-(40)."""
+    return {"universal": "pbf", "traditional": "tbf"}[check_barrier_name(barrier)]
+
+
+# ----------------------------------------------------------------------------------------------
+# Interval arithmetic helpers
+# ----------------------------------------------------------------------------------------------
+
+
+@contextlib.contextmanager
+def workprec(bits: int) -> Iterator[None]:
+    """Set the precision of both :data:`mpmath.mp` and :data:`mpmath.iv` to ``bits``."""
+    old_iv, old_mp = iv.prec, mp.prec
+    iv.prec = mp.prec = int(bits)
+    try:
+        yield
+    finally:
+        iv.prec, mp.prec = old_iv, old_mp
+
+
+def interval_precision(E: float, base: int = 96) -> int:
+    """Working precision [bits] for an interval evaluation near ``E``.
+
+    The differences of Theorem 1 are of relative size ``E^2`` near ``E = 0``, so the
+    precision grows with ``2 |log2 E|``.
+    """
+    if E == 0.0 or not math.isfinite(E):
+        return base
+    return base + int(2.2 * max(0.0, -math.log2(abs(E))))
+
+
+def iv_sign(x: Any) -> int | None:
+    """``1`` if the interval ``x`` is ``> 0``, ``0`` if it is ``[0, 0]``, ``-1`` if ``< 0``.
+
+    ``None`` when the interval contains ``0`` and another number (undecided).
+    """
+    lo, hi = mpf(x.a), mpf(x.b)
+    if lo > 0:
+        return 1
+    if hi < 0:
+        return -1
+    if lo == 0 and hi == 0:
+        return 0
+    return None
+
+
+# ----------------------------------------------------------------------------------------------
+# Property search with hypothesis
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass
+class SearchOutcome:
+    """Result of :func:`hypothesis_search`.
+
+    Attributes
+    ----------
+    tried : int
+        Examples evaluated (including shrinking).
+    worst : dict or None
+        The example with the smallest relative slack among those that satisfied the
+        property, with that slack.
+    counterexample : dict or None
+        The shrunk failing example (``None`` if none was found).
+    undecided : list of dict
+        Examples whose sign could not be decided at the largest precision tried.
+
+    Notes
+    -----
+    ``worst["relative_slack"]`` is whatever number ``evaluate`` returns for ranking (smaller is
+    tighter), e.g. a logarithm.
+    """
+
+    tried: int = 0
+    worst: dict[str, Any] | None = None
+    counterexample: dict[str, Any] | None = None
+    undecided: list[dict[str, Any]] = field(default_factory=list)
+
+
+class _Refuted(AssertionError):
+    """Raised inside the property when an example refutes it."""
+
+
+def hypothesis_search(
+    strategy: Any,
+    evaluate: Callable[[Any], tuple[str, float, dict[str, Any]]],
+    *,
+    examples: int,
+    seed: int,
+) -> SearchOutcome:
+    """Search ``strategy`` for an example that refutes a property.
+
+    Parameters
+    ----------
+    strategy : hypothesis strategy
+        Draws the examples.
+    evaluate : callable
+        ``evaluate(example) -> (status, relative_slack, info)`` with status ``"ok"``,
+        ``"fail"`` (a counterexample, decided rigorously) or ``"undecided"``.
+    examples : int
+        ``max_examples`` of the search (hypothesis adds shrinking calls after a failure).
+    seed : int
+        Seed of the search; the outcome is a deterministic function of it.
+
+    Returns
+    -------
+    SearchOutcome
+    """
+    from hypothesis import HealthCheck, Phase, Verbosity, given, settings
+    from hypothesis import seed as hseed
+
+    out = SearchOutcome()
+
+    @settings(
+        max_examples=max(1, int(examples)), database=None, deadline=None,
+        verbosity=Verbosity.quiet, suppress_health_check=list(HealthCheck),
+        phases=(Phase.generate, Phase.shrink), derandomize=False, print_blob=False,
+    )  # fmt: skip
+    @hseed(int(seed))
+    @given(strategy)
+    def prop(example: Any) -> None:
+        out.tried += 1
+        status, slack, info = evaluate(example)
+        if status == "fail":
+            out.counterexample = info
+            raise _Refuted
+        if status == "undecided":
+            if len(out.undecided) < 5:
+                out.undecided.append(info)
+            return
+        if out.worst is None or slack < out.worst["relative_slack"]:
+            out.worst = {**info, "relative_slack": slack}
+
+    try:
+        prop()
+    except _Refuted:
+        pass
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# Simulations
+# ----------------------------------------------------------------------------------------------
+
+
+def _simulate_loop(
+    cases: Sequence[Case], method: str, observer: bool | None, t_final: float, dt: float
+) -> list[Trajectory]:
+    from ..closed_loop import simulate
+
+    return [simulate(c, method, observer, t_final=t_final, dt=dt) for c in cases]
+
+
+def simulate_many(
+    cases: Sequence[Case],
+    method: str,
+    observer: bool | None,
+    *,
+    t_final: float,
+    dt: float = 0.05,
+    progress: Progress | None = None,
+) -> list[Trajectory]:
+    """Simulate several cases (each with its own initial state) with one controller.
+
+    Uses :func:`ubf_verify.batch.simulate_batch` when it is available and a loop of
+    :func:`ubf_verify.closed_loop.simulate` otherwise.
+
+    Parameters
+    ----------
+    cases : sequence of Case
+        The cases, initial states included.
+    method : str
+        ``pbf``, ``tbf`` or ``quadratic``.
+    observer : bool or None
+        Observer setting (``None``: the method's default).
+    t_final : float
+        Horizon [s].
+    dt : float
+        Output sample spacing [s].
+    progress : callable, optional
+        Receives one message before the simulations start.
+
+    Returns
+    -------
+    list of Trajectory
+    """
+    cases = list(cases)
+    if progress is not None:
+        what = "with" if observer else ("default" if observer is None else "without")
+        progress(f"simulating {len(cases)} run(s) of {method} ({what} observer), {t_final:g} s")
+    try:
+        from ..batch import simulate_batch
+    except ImportError:
+        return _simulate_loop(cases, method, observer, t_final, dt)
+    result = simulate_batch(cases, method, observer, t_final=t_final, dt=dt)
+    return [result.trajectory(i) for i in range(len(result))]
+

@@ -1,0 +1,198 @@
+"""Pointwise search for counterexamples to Theorem 1, inequalities (9) and (10).
+
+Each side of the inequality is checked separately: ``lower <= V`` and ``V <= upper``. The sign
+of each difference is decided with interval arithmetic (:mod:`mpmath.iv`) at a precision that
+grows as ``E -> 0`` (where the sides touch), so float rounding can neither hide nor create a
+counterexample; a point whose sign stays undecided at the largest precision is reported as
+undecided, never as passing.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+from hypothesis import strategies as st
+from mpmath import iv, log10, mpf, nstr
+
+from ..strategies import constrained_points, normalized_errors
+from ._common import (
+    CheckResult,
+    SearchOutcome,
+    hypothesis_search,
+    interval_precision,
+    iv_sign,
+    workprec,
+)
+from ._models import BarrierModel, get_model
+
+__all__ = ["K_RANGE", "PRECISION_DOUBLINGS", "check_theorem1"]
+
+#: Range of the bounds ``k`` drawn (log-uniform, endpoints included).
+K_RANGE: tuple[float, float] = (1e-200, 1e200)
+#: How many times the precision is doubled before a point is declared undecided.
+PRECISION_DOUBLINGS: int = 4
+
+Side = Callable[[Any, Any, Any, Any], Any]
+
+
+def _sides(model: BarrierModel, lower_factor: float, upper_factor: float) -> dict[str, Side]:
+    """Slack functions ``(E, k, z, ctx) -> difference that the claim says is >= 0``."""
+
+    def lower(E: Any, k: Any, z: Any, ctx: Any) -> Any:
+        return model(E, k, ctx) - lower_factor * (z * z / 2)
+
+    def upper(E: Any, k: Any, z: Any, ctx: Any) -> Any:
+        return upper_factor * (k * k / 2 * (E * E) / (1 - E * E)) - model(E, k, ctx)
+
+    return {"lower": lower, "upper": upper}
+
+
+def _decide(side: Side, z: float, k: float, E_of: str) -> tuple[str, float, dict[str, Any]]:
+    """Sign of one side's slack at a point, decided with intervals."""
+    if E_of == "z":
+        E_est = z / k
+    else:
+        E_est = z  # (10): the example is (E, k)
+    if E_est == 0.0:
+        return "ok", math.inf, {"E": 0.0, "equality": True}
+    base = interval_precision(E_est)
+    for doubling in range(PRECISION_DOUBLINGS + 1):
+        prec = base * 2**doubling
+        with workprec(prec):
+            kk = iv.mpf(k)
+            if E_of == "z":
+                zz = iv.mpf(z)
+                E = zz / kk
+            else:
+                E = iv.mpf(z)
+                zz = kk * E
+            if not (mpf(abs(E).b) < 1):
+                return "undecided", math.nan, {"E": E_est, "reason": "|E| not < 1"}
+            slack = side(E, kk, zz, iv)
+            sign = iv_sign(slack)
+            if sign is not None:
+                value = mpf(slack.a) if sign >= 0 else mpf(slack.b)
+                rel = _relative(E, kk, slack.mid) if sign > 0 else -math.inf
+                info = {"E": E_est, "k": k, "slack": nstr(value, 6), "precision_bits": prec}
+                if sign > 0:
+                    info["log10_relative_slack"] = rel
+                if E_of == "z":
+                    info["z"] = z
+                return ("ok" if sign >= 0 else "fail"), rel, info
+    return "undecided", math.nan, {"E": E_est, "k": k, "precision_bits": prec}
+
+
+def _relative(E: Any, k: Any, slack_mid: Any) -> float:
+    """``log10(slack / (k^2 E^2 / 2))``: the difference relative to the lower bound of (10)."""
+    bound = mpf(abs((k * k / 2) * (E * E)).mid)
+    if bound == 0:
+        return math.inf
+    return float(log10(mpf(slack_mid) / bound))
+
+
+def _search(
+    sides: dict[str, Side], strategy: Any, E_of: str, examples: int, seed: int
+) -> dict[str, SearchOutcome]:
+    out = {}
+    for name, side in sides.items():
+        out[name] = hypothesis_search(
+            strategy,
+            lambda ex, side=side: _decide(side, ex[0], ex[1], E_of),
+            examples=examples,
+            seed=seed,
+        )
+    return out
+
+
+def check_theorem1(
+    which: str,
+    barrier: str | BarrierModel = "universal",
+    *,
+    examples: int = 200,
+    seed: int = 0,
+    k_range: tuple[float, float] = K_RANGE,
+    lower_factor: float = 1.0,
+    upper_factor: float = 1.0,
+) -> CheckResult:
+    """Search for counterexamples to (9) or (10) on the open constraint set.
+
+    (9): ``z^2/2 <= V(z, k) <= (k^2/2) z^2/(k^2 - z^2)``; (10): the same in ``E = z/k``,
+    ``k^2 E^2/2 <= V <= (k^2/2) E^2/(1 - E^2)``, with ``V`` the chosen barrier.
+
+    Parameters
+    ----------
+    which : {"9", "10"}
+        The inequality.
+    barrier : str or callable
+        ``"universal"``, ``"traditional"`` or a model ``V(E, k, ctx)``.
+    examples : int
+        Examples per side.
+    seed : int
+        Seed of the search.
+    k_range : (float, float)
+        Range of ``k`` [unit of ``z``].
+    lower_factor, upper_factor : float
+        Multiply the lower and upper bounds (``1`` is the paper's claim; other values are for
+        testing that the check can fail).
+
+    Returns
+    -------
+    CheckResult
+    """
+    name, model = get_model(barrier)
+    sides = _sides(model, lower_factor, upper_factor)
+    if which == "9":
+        strategy = constrained_points(k_min=k_range[0], k_max=k_range[1])
+        reference = "Theorem 1 (9)"
+        claim = "z^2/2 <= V(z, k) <= (k^2/2) z^2/(k^2 - z^2) for all |z| < k, k > 0."
+        E_of = "z"
+    elif which == "10":
+        lo, hi = math.log10(k_range[0]), math.log10(k_range[1])
+        k = st.one_of(st.builds(lambda x: 10.0**x, st.floats(lo, hi)),
+                      st.sampled_from([k_range[0], 1.0, k_range[1]]))  # fmt: skip
+        strategy = st.tuples(normalized_errors(), k)
+        reference = "Theorem 1 (10)"
+        claim = "k^2 E^2/2 <= V <= (k^2/2) E^2/(1 - E^2) for all |E| < 1, k > 0."
+        E_of = "E"
+    else:  # pragma: no cover - internal
+        raise ValueError(which)
+    outcomes = _search(sides, strategy, E_of, examples, seed)
+
+    evidence: dict[str, Any] = {
+        "examples_per_side": examples, "seed": seed, "k_range": list(k_range),
+        "method": "hypothesis search; sign of each difference decided with mpmath.iv "
+                  f"(precision grown up to {2**PRECISION_DOUBLINGS}x as E -> 0)",
+        "relative_slack": "log10(difference / (k^2 E^2 / 2)); smallest = tightest point",
+        "factors": {"lower": lower_factor, "upper": upper_factor},
+    }  # fmt: skip
+    counterexample: dict[str, Any] | None = None
+    undecided = 0
+    for side, out in outcomes.items():
+        entry: dict[str, Any] = {"tried": out.tried, "holds": out.counterexample is None}
+        if out.worst is not None:
+            entry["worst"] = out.worst
+        if out.counterexample is not None:
+            entry["counterexample"] = out.counterexample
+            counterexample = counterexample or {}
+            counterexample[side] = out.counterexample
+        if out.undecided:
+            entry["undecided"] = out.undecided
+            undecided += len(out.undecided)
+        evidence[side] = entry
+    if counterexample is not None:
+        verdict = "failed"
+        evidence["finding"] = "; ".join(
+            f"{side} side fails, e.g. at E = {cx['E']:.6g}, k = {cx['k']:.6g} "
+            f"(difference {cx['slack']})"
+            if side in counterexample
+            else f"{side} side: no counterexample in {outcomes[side].tried} examples"
+            for side, cx in ((s, counterexample.get(s)) for s in outcomes)
+        )
+    elif undecided:
+        verdict = "inconclusive"
+    else:
+        verdict = "passed"
+    return CheckResult(claim=claim, reference=reference, barrier=name, verdict=verdict,
+                       evidence=evidence, counterexample=counterexample)  # fmt: skip

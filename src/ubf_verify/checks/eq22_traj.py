@@ -1,0 +1,149 @@
+"""Claim ``eq22-traj``: inequality (22) along simulated closed-loop trajectories.
+
+``V1_dot`` is computed from the vessel state, independently of the controller's formulas: by
+the chain rule ``sum_i (dV_i/dz1_i) z1_i_dot + (dV_i/dk_i) k_i_dot`` with
+``z1_dot = R(psi) nu - eta_d_dot`` (Eq. (1)) and the bound rates from the case, and checked
+against a fourth-order finite difference of the sampled ``V1(t)``. The right side of (22),
+``-sum_i H1_i z1_i Upsilon_i + Upsilon^T R(psi) z2`` (which is
+``-sum_i H1_i k_i^2 E_i^2/(1 - E_i^2) + ...`` for the universal barrier and the traditional
+analogue with ``Upsilon_T``), is evaluated from the trajectory's ``z1`` and ``z2``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..barriers import get_barrier, select_bound
+from ..case import Case, load_case
+from ..kinematics import rotation
+from ..trajectory import AXES, Trajectory
+from ._common import CheckResult, Progress, method_for, simulate_many
+from ._runs import TRAJECTORY_T_FINAL, drawn_cases, runs_for
+
+__all__ = ["FD_TOLERANCE", "SLACK_TOLERANCE", "check", "slack_along"]
+
+#: Accepted violation of (22), relative to the size of its terms (float rounding).
+SLACK_TOLERANCE: float = 1e-10
+#: Largest accepted disagreement of the chain-rule ``V1_dot`` with the finite difference,
+#: relative to ``max |V1_dot|`` (otherwise the run is inconclusive).
+FD_TOLERANCE: float = 1e-3
+#: Output sample spacing of the runs [s] (the finite difference needs fine samples).
+DT: float = 0.01
+
+
+def slack_along(traj: Trajectory, barrier: str, h1_factor: float = 1.0) -> dict[str, Any]:
+    """Slack of (22) at every sample of a trajectory.
+
+    Returns
+    -------
+    dict
+        ``slack`` (N,), ``scale`` (N,), ``V1_dot`` (N,), ``fd_error`` (relative), arrays.
+    """
+    b = get_barrier(barrier)
+    case = traj.case
+    t = traj.t
+    lower, upper = case.lower.jet(t), case.upper.jet(t)
+    ref = case.reference.jet(t)
+    R = rotation(traj.eta[:, 2])
+    z1 = traj.eta - ref[:, 0, :]
+    z1_dot = np.einsum("nij,nj->ni", R, traj.nu) - ref[:, 1, :]
+    k, _, k_dot = select_bound(z1, lower[:, 0, :], upper[:, 0, :], (lower[:, 1, :], upper[:, 1, :]))
+    Ups = b.dV_dz(z1, k)
+    dVk = b.dV_dk(z1, k)
+    V1_dot = np.sum(Ups * z1_dot + np.where(np.isfinite(k), dVk * k_dot, 0.0), axis=1)
+    H1 = h1_factor * case.gains.H1
+    Rz2 = np.einsum("nij,nj->ni", R, traj.z2)
+    damp = H1 * z1 * Ups
+    rhs = -np.sum(damp, axis=1) + np.sum(Ups * Rz2, axis=1)
+    scale = (np.sum(np.abs(damp), axis=1) + np.sum(np.abs(Ups * Rz2), axis=1)
+             + np.sum(np.abs(Ups * z1_dot), axis=1) + np.abs(V1_dot))  # fmt: skip
+    V1 = np.sum(b.V(z1, k), axis=1)
+    fd = np.full_like(V1, np.nan)
+    if t.size >= 5:
+        h = t[1] - t[0]
+        fd[2:-2] = (-V1[4:] + 8 * V1[3:-1] - 8 * V1[1:-3] + V1[:-4]) / (12 * h)
+        # V is only C^1 where z1_i changes sign (the bound switches, Eq. (6)): the stencil is
+        # not accurate across such a switch, so those samples are left out of the comparison.
+        sign = z1 > 0
+        switch = np.any(sign[1:] != sign[:-1], axis=1)
+        near = np.zeros(t.size, bool)
+        for shift in range(-2, 2):
+            idx = np.nonzero(switch)[0] + 1 + shift
+            near[idx[(idx >= 0) & (idx < t.size)]] = True
+            idx = idx - 1
+            near[idx[(idx >= 0) & (idx < t.size)]] = True
+        fd[near] = np.nan
+    ref_size = max(float(np.max(np.abs(V1_dot))), 1e-300)
+    fd_err = np.abs(fd - V1_dot) / ref_size
+    return {"slack": rhs - V1_dot, "scale": scale, "V1_dot": V1_dot, "rhs": rhs,
+            "fd_error": fd_err}  # fmt: skip
+
+
+def check(
+    *,
+    case: str | Case = "paper",
+    barrier: str = "universal",
+    examples: int = 200,
+    seed: int = 0,
+    t_final: float | None = None,
+    h1_factor: float = 1.0,
+    progress: Progress | None = None,
+    **_: object,
+) -> CheckResult:
+    """Check (22) at every output sample of closed-loop runs.
+
+    Runs: the case as given and ``examples // 50`` (at least 1) variants with initial states
+    drawn inside the constraint set, with the barrier's controller (pbf or tbf) and its
+    default observer setting.
+
+    Parameters
+    ----------
+    h1_factor : float
+        Multiplies ``H1`` in the right side (``1``: the paper's claim; larger values test
+        that the check can fail).
+    """
+    base = load_case(case)
+    horizon = TRAJECTORY_T_FINAL if t_final is None else float(t_final)
+    cases = [base, *drawn_cases(base, runs_for(examples), seed, vary_bounds=False)]
+    trajs = simulate_many(cases, method_for(barrier), None, t_final=horizon, dt=DT,
+                          progress=progress)  # fmt: skip
+    worst: dict[str, Any] | None = None
+    fd_worst = 0.0
+    samples = 0
+    counterexample = None
+    for traj in trajs:
+        s = slack_along(traj, barrier, h1_factor)
+        rel = s["slack"] / np.maximum(s["scale"], 1e-300)
+        samples += rel.size
+        i = int(np.argmin(rel))
+        fd_worst = max(fd_worst, float(np.nanmax(s["fd_error"])) if rel.size >= 5 else 0.0)
+        here = {"case": traj.case.name, "t": float(traj.t[i]), "relative_slack": float(rel[i]),
+                "slack": float(s["slack"][i]), "V1_dot": float(s["V1_dot"][i]),
+                "rhs": float(s["rhs"][i]), "E": traj.E[i].tolist(),
+                "eta0": traj.case.eta0.tolist()}  # fmt: skip
+        if worst is None or here["relative_slack"] < worst["relative_slack"]:
+            worst = here
+        if rel[i] < -SLACK_TOLERANCE and counterexample is None:
+            counterexample = here | {"case_toml": traj.case.to_toml()}
+    evidence: dict[str, Any] = {
+        "runs": len(trajs), "samples": samples, "t_final": horizon, "seed": seed,
+        "method": method_for(barrier), "observer": "method default",
+        "slack_tolerance": SLACK_TOLERANCE, "fd_tolerance": FD_TOLERANCE, "dt": DT,
+        "relative_slack": "(rhs - V1_dot) / (sum of |terms|)",
+        "worst": worst, "chain_rule_vs_finite_difference": fd_worst, "h1_factor": h1_factor,
+        "axes": list(AXES),
+    }  # fmt: skip
+    if counterexample is not None:
+        verdict = "failed"
+    elif fd_worst > FD_TOLERANCE:
+        verdict = "inconclusive"
+        evidence["reason"] = "the chain-rule V1_dot disagrees with the finite difference"
+    else:
+        verdict = "passed"
+    return CheckResult(
+        claim="V1_dot <= -sum H1_i z1_i Upsilon_i + Upsilon^T R z2 at every sample of the runs.",
+        reference="(22) along trajectories", barrier=barrier, verdict=verdict,
+        evidence=evidence, counterexample=counterexample,
+    )  # fmt: skip

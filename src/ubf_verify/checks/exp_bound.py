@@ -1,0 +1,176 @@
+"""Claim ``exp-bound``: Theorem 2's exponential bound (35) and its consequences.
+
+    beta1 = min{2 H1_i, 2 lambda_min(H2 - I/2)/lambda_max(M), 2 (kappa1 - 1)/lambda_max(M)}  (33)
+    beta2 = ||M||^2 U_dot^2 / 2                                                             (34)
+    V2(t) <= V2(0) exp(-beta1 t) + beta2/beta1 = Delta(t)                                    (35)
+
+``U_dot`` is a rigorous upper bound of ``sup_t ||d_dot(t)||`` on the horizon, from interval
+arithmetic on the symbolic derivative of the case's disturbance
+(:func:`._interval.sup_norm`). Along runs of the barrier's controller *with* the observer (the
+theorem's setting) the check tests (35) and the derived bounds ``|z1_i| <= sqrt(2 Delta)``,
+``||z2|| <= sqrt(2 Delta/lambda_min(M))``, ``||d_tilde|| <= sqrt(2 Delta/lambda_min(M))``, and
+reports how tight they are. The traditional barrier satisfies ``V_T <= (1/2) E^2/(1 - E^2)``,
+so the same ``beta1`` applies to it when it runs with the observer.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..case import Case, load_case
+from ..trajectory import AXES
+from ._common import CheckResult, Progress, method_for, simulate_many
+from ._interval import UnsupportedExpression, sup_norm
+from ._runs import TRAJECTORY_T_FINAL, drawn_cases, runs_for
+
+__all__ = ["LOOSE_RATIO", "TOLERANCE", "check", "theorem2_constants"]
+
+#: Relative tolerance on the bounds (integration error of the runs, rtol 1e-8).
+TOLERANCE: float = 1e-6
+#: A largest ratio of value to bound below this is reported as a loose bound.
+LOOSE_RATIO: float = 0.1
+
+
+def theorem2_constants(case: Case, t_final: float) -> dict[str, Any]:
+    """``beta1`` (33), ``beta2`` (34) with a rigorous ``U_dot``, and the preconditions."""
+    g = case.gains
+    M = case.vessel.M
+    eig_M = np.linalg.eigvalsh(M)
+    lam_min_M, lam_max_M = float(eig_M[0]), float(eig_M[-1])
+    lam_H2 = float(np.min(g.H2 - 0.5))
+    terms = {
+        "2 H1_i": (2 * g.H1).tolist(),
+        "2 lambda_min(H2 - I/2)/lambda_max(M)": 2 * lam_H2 / lam_max_M,
+        "2 (kappa1 - 1)/lambda_max(M)": 2 * (g.kappa1 - 1) / lam_max_M,
+    }
+    beta1 = float(min(min(terms["2 H1_i"]), terms["2 lambda_min(H2 - I/2)/lambda_max(M)"],
+                      terms["2 (kappa1 - 1)/lambda_max(M)"]))  # fmt: skip
+    exprs = [c.derivatives[1] for c in case.disturbance.components]
+    sup = sup_norm(exprs, 0.0, float(t_final))
+    norm_M = float(np.linalg.norm(M, 2))
+    beta2 = 0.5 * norm_M**2 * sup["upper"] ** 2
+    return {
+        "beta1": beta1, "beta1_terms": terms, "beta2": beta2, "U_dot": sup,
+        "norm_M": norm_M, "lambda_min_M": lam_min_M, "lambda_max_M": lam_max_M,
+        "preconditions": {"H2 - I/2 > 0": bool(lam_H2 > 0), "kappa1 > 1": bool(g.kappa1 > 1)},
+        "ultimate_bound_beta2_over_beta1": beta2 / beta1 if beta1 > 0 else None,
+    }  # fmt: skip
+
+
+def check(
+    *,
+    case: str | Case = "paper",
+    barrier: str = "universal",
+    examples: int = 200,
+    seed: int = 0,
+    t_final: float | None = None,
+    beta1_factor: float = 1.0,
+    beta2_factor: float = 1.0,
+    progress: Progress | None = None,
+    **_: object,
+) -> CheckResult:
+    """Check (35) and the derived bounds along runs with the observer.
+
+    Parameters
+    ----------
+    beta1_factor, beta2_factor : float
+        Multiply ``beta1`` and ``beta2`` (``1``: the paper's claim; other values test that the
+        check can fail).
+    """
+    base = load_case(case)
+    horizon = TRAJECTORY_T_FINAL if t_final is None else float(t_final)
+    try:
+        const = theorem2_constants(base, horizon)
+    except UnsupportedExpression as exc:
+        return CheckResult(
+            claim="V2(t) <= V2(0) exp(-beta1 t) + beta2/beta1 along the runs.",
+            reference="Theorem 2 (35)", barrier=barrier, verdict="inconclusive",
+            evidence={"reason": f"no rigorous bound of ||d_dot||: {exc}"},
+        )  # fmt: skip
+    beta1 = const["beta1"] * beta1_factor
+    beta2 = const["beta2"] * beta2_factor
+    evidence: dict[str, Any] = {"constants": const, "t_final": horizon, "seed": seed,
+                                "tolerance": TOLERANCE, "method": method_for(barrier),
+                                "observer": True,
+                                "factors": {"beta1": beta1_factor, "beta2": beta2_factor}}
+    if not all(const["preconditions"].values()) or beta1 <= 0:
+        evidence["reason"] = "Theorem 2's preconditions do not hold (beta1 <= 0)"
+        return CheckResult(
+            claim="V2(t) <= V2(0) exp(-beta1 t) + beta2/beta1 along the runs.",
+            reference="Theorem 2 (35)", barrier=barrier, verdict="inconclusive",
+            evidence=evidence,
+        )  # fmt: skip
+    cases = [base, *drawn_cases(base, max(1, runs_for(examples) // 2), seed, vary_bounds=False)]
+    trajs = simulate_many(cases, method_for(barrier), True, t_final=horizon, progress=progress)
+    lam_min = const["lambda_min_M"]
+    ratios = {"V2/Delta": 0.0, "|z1_i|/sqrt(2 Delta)": [0.0, 0.0, 0.0],
+              "||z2||/sqrt(2 Delta/lambda_min(M))": 0.0,
+              "||d_tilde||/sqrt(2 Delta/lambda_min(M))": 0.0,
+              "E_i^2/(1 - exp(-2 V2/k_i^2))": 0.0}  # fmt: skip
+    counterexample = None
+    end_ratio = 0.0
+    k_max: float | None = None
+    for traj in trajs:
+        kk = np.concatenate([traj.k_lower.ravel(), traj.k_upper.ravel()])
+        kk = kk[np.isfinite(kk)]
+        if kk.size:
+            k_max = max(k_max or 0.0, float(kk.max()))
+        Delta = traj.V2[0] * np.exp(-beta1 * traj.t) + beta2 / beta1
+        r_V = traj.V2 / Delta
+        r_z1 = np.abs(traj.z1) / np.sqrt(2 * Delta)[:, None]
+        r_z2 = np.linalg.norm(traj.z2, axis=1) / np.sqrt(2 * Delta / lam_min)
+        r_d = np.linalg.norm(traj.d - traj.d_hat, axis=1) / np.sqrt(2 * Delta / lam_min)
+        k = np.where(traj.z1 > 0, traj.k_upper, traj.k_lower)
+        with np.errstate(all="ignore"):
+            cap = np.where(np.isfinite(k), 1 - np.exp(-2 * traj.V2[:, None] / k**2), 1.0)
+            r_E = np.where(np.isfinite(k) & (cap > 0), traj.E**2 / cap, 0.0)
+        ratios["V2/Delta"] = max(ratios["V2/Delta"], float(r_V.max()))
+        end_ratio = max(end_ratio, float(r_V[-1]))
+        ratios["|z1_i|/sqrt(2 Delta)"] = np.maximum(ratios["|z1_i|/sqrt(2 Delta)"],
+                                                    r_z1.max(axis=0)).tolist()  # fmt: skip
+        ratios["||z2||/sqrt(2 Delta/lambda_min(M))"] = max(
+            ratios["||z2||/sqrt(2 Delta/lambda_min(M))"], float(r_z2.max()))
+        ratios["||d_tilde||/sqrt(2 Delta/lambda_min(M))"] = max(
+            ratios["||d_tilde||/sqrt(2 Delta/lambda_min(M))"], float(r_d.max()))
+        if traj.method == "pbf":
+            ratios["E_i^2/(1 - exp(-2 V2/k_i^2))"] = max(
+                ratios["E_i^2/(1 - exp(-2 V2/k_i^2))"], float(np.max(r_E)))
+        checks = {"(35)": r_V, "|z1|": r_z1.max(axis=1), "||z2||": r_z2, "||d_tilde||": r_d}
+        for name, r in checks.items():
+            i = int(np.argmax(r))
+            if r[i] > 1 + TOLERANCE and counterexample is None:
+                counterexample = {"bound": name, "case": traj.case.name, "t": float(traj.t[i]),
+                                  "ratio": float(r[i]), "V2": float(traj.V2[i]),
+                                  "Delta": float(Delta[i]), "case_toml": traj.case.to_toml()}
+    evidence["runs"] = len(trajs)
+    evidence["largest_ratio_to_bound"] = ratios
+    evidence["axes"] = list(AXES)
+    evidence["preconditions_hold"] = True
+    ratios["V2/Delta at t_final"] = end_ratio
+    ultimate = float(np.sqrt(2 * beta2 / beta1))
+    evidence["ultimate_bound_on_abs_z1"] = ultimate
+    evidence["largest_finite_bound_k"] = k_max
+    if counterexample is None:
+        z1r = max(ratios["|z1_i|/sqrt(2 Delta)"])
+        binding = min(const["beta1_terms"].items(),
+                      key=lambda kv: min(kv[1]) if isinstance(kv[1], list) else kv[1])[0]
+        loose = z1r < LOOSE_RATIO or (k_max is not None and ultimate > k_max)
+        evidence["finding"] = (
+            f"(35) holds{' but is loose' if loose else ''}: V2/Delta is {end_ratio:.3g} at "
+            f"t_final (at most {ratios['V2/Delta']:.3g}, near t = 0); |z1_i| reaches at most "
+            f"{z1r:.3g} of sqrt(2 Delta); the ultimate bound sqrt(2 beta2/beta1) = "
+            f"{ultimate:.4g} on |z1_i|"
+            + (f" is {ultimate / k_max:.3g} times the largest constraint bound {k_max:.3g}, "
+               "so it says nothing the constraint does not" if k_max is not None
+               and ultimate > k_max else "")
+            + f"; beta1 = {beta1:.4g} 1/s is set by {binding}"
+        )
+    return CheckResult(
+        claim="V2(t) <= V2(0) exp(-beta1 t) + beta2/beta1 along the runs, and the derived "
+              "bounds on |z1_i|, ||z2|| and ||d_tilde||.",
+        reference="Theorem 2 (35)", barrier=barrier,
+        verdict="failed" if counterexample else "passed", evidence=evidence,
+        counterexample=counterexample,
+    )  # fmt: skip

@@ -1,0 +1,98 @@
+"""Claim ``invariance``: Theorem 2 keeps ``|E_i(t)| < 1`` for all ``t`` (the constraint set).
+
+Runs of the barrier's controller (pbf for the universal barrier, tbf for the traditional one)
+from initial states drawn inside the constraint set, for bound functions drawn from the
+families of :func:`ubf_verify.strategies.sample_bound_functions` (asymmetric and symmetric,
+time-varying and constant, finite and infinite), each with and without the observer, plus the
+case as given. A crossing of ``|E_i| = 1`` is a counterexample, reported with its case TOML.
+
+Theorem 2 assumes a bounded disturbance with bounded rate and its gain conditions; the paper
+runs the traditional controller without the observer, which the theorem does not cover, so
+those runs report what happens rather than what is promised.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..case import Case, load_case
+from ..trajectory import AXES
+from ._common import CheckResult, Progress, method_for, simulate_many
+from ._runs import TRAJECTORY_T_FINAL, drawn_cases, runs_for
+
+__all__ = ["check"]
+
+
+def check(
+    *,
+    case: str | Case = "paper",
+    barrier: str = "universal",
+    examples: int = 200,
+    seed: int = 0,
+    t_final: float | None = None,
+    progress: Progress | None = None,
+    **_: object,
+) -> CheckResult:
+    """Search closed-loop runs for a constraint crossing (see the module notes)."""
+    base = load_case(case)
+    horizon = TRAJECTORY_T_FINAL if t_final is None else float(t_final)
+    cases = [base, *drawn_cases(base, runs_for(examples), seed, vary_bounds=True)]
+    method = method_for(barrier)
+    runs: list[dict[str, Any]] = []
+    crossings: list[dict[str, Any]] = []
+    unsolved = 0
+    worst_margin = np.inf
+    worst_at: dict[str, Any] | None = None
+    for observer in (True, False):
+        trajs = simulate_many(cases, method, observer, t_final=horizon, progress=progress)
+        for c, traj in zip(cases, trajs, strict=True):
+            absE = np.abs(traj.E)
+            finite = np.isfinite(absE)
+            margin = float(1.0 - np.max(np.where(finite, absE, 0.0)))
+            entry = {"case": c.name, "observer": observer, "crossed": traj.violated,
+                     "t_end": float(traj.t[-1]), "min_margin_1_minus_abs_E": margin}  # fmt: skip
+            runs.append(entry)
+            if traj.violated:
+                crossings.append({
+                    "case": c.name, "observer": observer, "method": method,
+                    "t_violation": traj.t_violation, "axis": AXES[traj.axis_violation or 0],
+                    "lower": list(c.lower.texts), "upper": list(c.upper.texts),
+                    "eta0": c.eta0.tolist(), "nu0": c.nu0.tolist(), "case_toml": c.to_toml(),
+                })  # fmt: skip
+            elif not traj.solver_success:
+                unsolved += 1
+                entry["solver_message"] = traj.solver_message
+            if not traj.violated and margin < worst_margin:
+                worst_margin = margin
+                i = int(np.argmax(np.max(np.where(finite, absE, 0.0), axis=1)))
+                worst_at = {"case": c.name, "observer": observer, "t": float(traj.t[i]),
+                            "E": traj.E[i].tolist(), "lower": list(c.lower.texts),
+                            "upper": list(c.upper.texts)}  # fmt: skip
+    with_obs = [r for r in runs if r["observer"]]
+    without = [r for r in runs if not r["observer"]]
+    evidence: dict[str, Any] = {
+        "runs": len(runs), "t_final": horizon, "seed": seed, "method": method,
+        "crossings_with_observer": sum(r["crossed"] for r in with_obs),
+        "crossings_without_observer": sum(r["crossed"] for r in without),
+        "unsolved_runs": unsolved, "smallest_margin_of_kept_runs": worst_margin
+        if np.isfinite(worst_margin) else None, "where": worst_at, "per_run": runs,
+    }  # fmt: skip
+    if crossings:
+        verdict = "failed"
+        evidence["finding"] = (
+            f"{len(crossings)} of {len(runs)} runs crossed the constraint "
+            f"({evidence['crossings_with_observer']} with observer, "
+            f"{evidence['crossings_without_observer']} without)"
+        )
+    elif unsolved:
+        verdict = "inconclusive"
+    else:
+        verdict = "passed"
+    return CheckResult(
+        claim="|E_i(t)| < 1 for all t along runs from initial states inside the set, for drawn "
+              "bound functions, with and without the observer.",
+        reference="Theorem 2 invariance", barrier=barrier, verdict=verdict, evidence=evidence,
+        counterexample={"crossings": crossings[:3]} if crossings else None,
+    )  # fmt: skip

@@ -1,0 +1,199 @@
+"""Claim ``remark3``: the compensation term ``n_i`` of Remark 3 is finite and continuous.
+
+``n = k_dot g(E)`` with ``g(E) = (1 - E^2) log(1/(1 - E^2))/E - E
+= -sum_{j>=2} E^(2j-1)/(j (j-1))``. Since ``sum_{j>=2} 1/(j (j-1)) = 1``, the series gives
+``|g(E)| <= |E|^3 < 1`` on ``|E| < 1``: ``n`` is bounded by ``|k_dot|`` on the whole constraint
+set and tends to ``0`` as ``z1_i -> 0`` from either side, whichever bound (``k_l`` or
+``k_u``) and rate the side selects.
+
+The check tests the implementation :meth:`ubf_verify.barriers.Barrier.n` against these facts:
+
+1. a hypothesis search over ``(z, k, k_dot)`` in the constraint set: ``n`` finite, within the
+   bound ``|k_dot| |E|^3``, and equal to a high-precision evaluation of the closed form
+   (``mpmath``, ``log1p``, precision growing as ``E -> 0``) within :data:`ULP_TOLERANCE`;
+2. the one-sided limits at ``z = 0`` with ``k_l != k_u`` and ``k_dot_l != k_dot_u``;
+3. the agreement of the series (used by :func:`ubf_verify.barriers.g` near 0) with the
+   closed form evaluated in floats, where the float closed form is well conditioned.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from hypothesis import strategies as st
+from mpmath import log1p, mpf
+
+from ..barriers import g as g_float
+from ..barriers import get_barrier, select_bound
+from ..strategies import constrained_points
+from ._common import CheckResult, hypothesis_search, interval_precision, workprec
+
+__all__ = ["CONDITION_LIMIT", "ULP_TOLERANCE", "check"]
+
+EPS = float(np.finfo(float).eps)
+#: Accepted error of the float ``n`` against the exact value, in units of ``eps * |n|``.
+ULP_TOLERANCE: float = 32.0
+#: Absolute error accepted where the exact value is below the normal range [unit/s].
+TINY: float = 1e-300
+#: Smallest normal double; below it errors are absolute (``TINY``), not in ulps.
+NORMAL_MIN: float = float(np.finfo(float).tiny)
+#: Largest condition number of the float closed form for the comparison of part 3.
+CONDITION_LIMIT: float = 100.0
+#: Bounds and rates of the continuity test at ``z = 0`` (``k_l, k_u, k_dot_l, k_dot_u``).
+CONTINUITY_BOUNDS: tuple[float, float, float, float] = (0.9, 1.3, 0.2, -0.35)
+
+
+def _g_exact(E: float | Any) -> Any:
+    """``g(E)`` in mpmath (``E`` an mpf or float), accurate at the current precision."""
+    E = mpf(E)
+    w = E * E
+    return (1 - w) * (-log1p(-w)) / E - E
+
+
+def _n_exact(z: float, k: float, k_dot: float) -> Any:
+    with workprec(2 * interval_precision(z / k)):
+        E = mpf(z) / mpf(k)
+        return +(k_dot * _g_exact(E)) if z != 0 else mpf(0)
+
+
+def _evaluate(barrier: str, example: tuple[tuple[float, float], float]):
+    (z, k), k_dot = example
+    n = float(get_barrier(barrier).n(z, k, k_dot))
+    info: dict[str, Any] = {"z": z, "k": k, "k_dot": k_dot, "E": z / k, "n": n}
+    if not math.isfinite(n):
+        return "fail", math.nan, info | {"reason": "n is not finite"}
+    if barrier == "traditional":
+        ok = n == 0.0
+        return ("ok" if ok else "fail"), 0.0, info | {"reason": "traditional n must be 0"}
+    exact = _n_exact(z, k, k_dot)
+    with workprec(2 * interval_precision(z / k)):
+        bound = abs(mpf(k_dot)) * abs(mpf(z) / mpf(k)) ** 3
+        err = abs(mpf(n) - exact)
+        allowed = ULP_TOLERANCE * EPS * abs(exact) + TINY
+        within_bound = abs(mpf(n)) <= bound * (1 + 4 * EPS) + TINY
+        normal = abs(exact) >= NORMAL_MIN
+        ulps = float(err / (EPS * abs(exact))) if normal else 0.0
+    info["error_ulps"] = ulps
+    if not within_bound:
+        return "fail", math.nan, info | {"reason": "|n| > |k_dot| |E|^3"}
+    if err > allowed:
+        return "fail", math.nan, info | {"reason": f"error {ulps:.3g} ulps > {ULP_TOLERANCE}"}
+    return "ok", -ulps, info
+
+
+def _continuity(barrier: str) -> dict[str, Any]:
+    kl, ku, kdl, kdu = CONTINUITY_BOUNDS
+    b = get_barrier(barrier)
+    mags = 0.5 * 10.0 ** -np.arange(0, 301, dtype=float)
+    out: dict[str, Any] = {"k_l": kl, "k_u": ku, "k_dot_l": kdl, "k_dot_u": kdu}
+    ok = True
+    for side, sign in (("from_above", 1.0), ("from_below", -1.0)):
+        z = sign * mags
+        k, _, kd = select_bound(z, kl, ku, (kdl, kdu))
+        n = np.asarray(b.n(z, k, kd), float)
+        absn = np.abs(n)
+        monotone = bool(np.all(np.diff(absn) <= 0.0))
+        bound_ok = bool(np.all(absn <= np.abs(kd) * np.abs(z / k) ** 3 * (1 + 4 * EPS) + TINY))
+        out[side] = {"z": [float(z[i]) for i in (0, 5, 10, 100, 300)],
+                     "n": [float(n[i]) for i in (0, 5, 10, 100, 300)],
+                     "abs_n_nonincreasing_as_z_to_0": monotone,
+                     "within_bound_kdot_E3": bound_ok,
+                     "n_at_smallest_z": float(n[-1])}  # fmt: skip
+        ok &= monotone and bound_ok and abs(float(n[-1])) <= TINY
+    n0 = float(b.n(0.0, kl, kdl))
+    out["n_at_0"] = n0
+    out["holds"] = bool(ok and n0 == 0.0)
+    return out
+
+
+def _series_vs_closed_form(seed: int) -> dict[str, Any]:
+    """``barriers.g`` (series near 0) against the closed form in mpmath and in floats."""
+    rng = np.random.default_rng(seed)
+    E = np.concatenate([rng.uniform(-1.0, 1.0, 400), 10.0 ** -rng.uniform(0, 300, 200),
+                        1.0 - 10.0 ** -rng.uniform(0.1, 15.5, 100)])  # fmt: skip
+    E = E[(E != 0.0) & (np.abs(E) < 1.0)]
+    gf = np.asarray(g_float(E), float)
+    worst_mp = 0.0
+    where_mp = None
+    for e, gv in zip(E, gf, strict=True):
+        with workprec(2 * interval_precision(float(e))):
+            ex = _g_exact(float(e))
+            if ex == 0:
+                continue
+            err = float(abs((mpf(gv) - ex) / ex)) / EPS if abs(ex) > 1e-290 else 0.0
+        if err > worst_mp:
+            worst_mp, where_mp = err, float(e)
+    keep = np.abs(gf) >= NORMAL_MIN
+    E, gf = E[keep], gf[keep]
+    with np.errstate(all="ignore"):
+        w = E * E
+        L = -np.log1p(-w)
+        closed = (1 - w) * L / E - E
+        cond = (np.abs((1 - w) * L / E) + np.abs(E)) / np.abs(gf)
+        rel = np.abs(closed - gf) / np.abs(gf)
+    overlap = cond <= CONDITION_LIMIT
+    tol = 8.0 * EPS * cond
+    bad = overlap & (rel > tol)
+    tiny = np.abs(E) < 1e-6
+    return {
+        "points": int(E.size),
+        "float_g_vs_mpmath_worst_ulps": worst_mp, "at_E": where_mp,
+        "overlap_region": f"condition number of the float closed form <= {CONDITION_LIMIT:g}",
+        "overlap_points": int(overlap.sum()),
+        "overlap_abs_E_range": [float(np.abs(E[overlap]).min()), float(np.abs(E[overlap]).max())]
+        if overlap.any() else None,
+        "float_closed_form_vs_g_worst_ratio_to_tolerance":
+            float(np.max(rel[overlap] / tol[overlap])) if overlap.any() else None,
+        "tolerance": "8 eps * condition number",
+        "disagreements": int(bad.sum()),
+        "naive_closed_form_relative_error_for_abs_E_below_1e-6":
+            float(np.nanmax(rel[tiny])) if tiny.any() else None,
+        "holds": bool(worst_mp <= ULP_TOLERANCE and not bad.any()),
+    }  # fmt: skip
+
+
+def check(*, barrier: str = "universal", examples: int = 200, seed: int = 0,
+          **_: object) -> CheckResult:  # fmt: skip
+    """Check Remark 3 for the implemented ``n`` (see the module notes).
+
+    Returns
+    -------
+    CheckResult
+        ``passed`` when no counterexample is found in any part, ``failed`` with the first.
+    """
+    strategy = st.tuples(
+        constrained_points(k_min=1e-6, k_max=1e6), st.floats(-1e3, 1e3, allow_subnormal=False)
+    )
+    search = hypothesis_search(
+        strategy, lambda ex: _evaluate(barrier, ex), examples=examples, seed=seed
+    )
+    cont = _continuity(barrier)
+    series = _series_vs_closed_form(seed) if barrier == "universal" else None
+    evidence: dict[str, Any] = {
+        "examples": search.tried, "seed": seed, "ulp_tolerance": ULP_TOLERANCE,
+        "bound": "|n| <= |k_dot| |E|^3 (from the series; implies |n| < |k_dot|)",
+        "worst": search.worst, "continuity_at_0": cont,
+    }  # fmt: skip
+    if series is not None:
+        evidence["series_vs_closed_form"] = series
+        nt = series["naive_closed_form_relative_error_for_abs_E_below_1e-6"]
+        evidence["finding"] = (
+            f"float g within {series['float_g_vs_mpmath_worst_ulps']:.3g} ulps of mpmath; "
+            f"the naive float closed form has relative error up to {nt:.3g} for |E| < 1e-6"
+        )
+    counterexample: dict[str, Any] | None = None
+    if search.counterexample is not None:
+        counterexample = {"search": search.counterexample}
+    if not cont["holds"]:
+        counterexample = (counterexample or {}) | {"continuity_at_0": cont}
+    if series is not None and not series["holds"]:
+        counterexample = (counterexample or {}) | {"series_vs_closed_form": series}
+    verdict = "failed" if counterexample else "passed"
+    claim = ("n_i is finite on the whole constraint set, continuous at z1_i = 0 with limit 0 from "
+             "both sides, and its series and closed forms agree.")  # fmt: skip
+    if barrier == "traditional":
+        claim = "The traditional controller (39) has no term n: n_i = 0 on the constraint set."
+    return CheckResult(claim=claim, reference="Remark 3", barrier=barrier, verdict=verdict,
+                       evidence=evidence, counterexample=counterexample)  # fmt: skip
