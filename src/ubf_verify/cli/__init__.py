@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from . import cases, check, compare, reproduce, simulate
+from . import bench, cases, check, compare, reproduce, simulate
 
 app = typer.Typer(
     name="ubf-verify",
@@ -18,6 +18,7 @@ app = typer.Typer(
 )
 app.command("reproduce")(reproduce.reproduce)
 app.command("simulate")(simulate.simulate)
+app.command("bench")(bench.bench)
 app.add_typer(cases.app, name="cases")
 app.command("compare")(compare.compare)
 app.command("check")(check.check)

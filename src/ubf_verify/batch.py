@@ -1,0 +1,651 @@
+"""Batched ensembles: N closed loops integrated together as one stacked system.
+
+Every member is a closed loop of :mod:`ubf_verify.closed_loop` (vessel Eq. (1),
+observer Eq. (24), control law Eq. (17)/(28) or (39)-(40)); member ``i`` owns the
+states ``y[9 i : 9 i + 9] = [eta, nu, x2_hat]`` (6 without the observer). The
+right-hand side evaluates the law for all members at once on arrays of shape
+``(N, 3)``, and each distinct set of time signals (reference, bounds,
+disturbance) once per call, however many members share it.
+
+The members do not interact, so the Jacobian of the stacked system is block
+diagonal: LSODA (the default, as for single runs) is given the band that holds
+it and BDF/Radau its block-diagonal sparsity, which makes a finite-difference
+Jacobian cost 17 (LSODA) or 9 (BDF) right-hand-side calls whatever N, instead
+of 9 N for a dense one.
+Output samples are written straight from the solver's dense output into
+preallocated arrays.
+
+A member that crosses its constraint (``|E_i| = 1``, Remark 1) is located by a
+root find of ``min_i (1 - |E_i|)`` on the dense output, its state is held at the
+crossing for the remaining samples, and the integration restarts without it,
+so the other members are neither stopped nor perturbed by its (undefined) law
+beyond the constraint set.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.integrate
+import scipy.optimize
+import scipy.sparse
+from numpy.typing import ArrayLike, NDArray
+
+from .case import Case, load_case
+from .closed_loop import SimulationSettings, resolve_settings
+from .control_law import Method
+from .errors import SettingsError
+from .fast import SERIES_SWITCH, controller_of, jet_evaluator
+from .trajectory import Trajectory, build_trajectory
+
+__all__ = [
+    "BATCH_DEFAULT_SOLVER",
+    "BatchResult",
+    "BatchLoop",
+    "batch_control_tau",
+    "initial_states_inside",
+    "simulate_batch",
+]
+
+#: Integration method of a batch unless the caller chooses one. LSODA is given the band
+#: ``lband = uband = 8`` (5) that contains the block-diagonal Jacobian, BDF and Radau the
+#: block-diagonal ``jac_sparsity``; either way a finite-difference Jacobian costs a fixed
+#: number of right-hand-side calls, whatever the number of members.
+BATCH_DEFAULT_SOLVER = "LSODA"
+
+_SOLVERS: dict[str, type[scipy.integrate.OdeSolver]] = {
+    "BDF": scipy.integrate.BDF,
+    "Radau": scipy.integrate.Radau,
+    "LSODA": scipy.integrate.LSODA,
+    "RK45": scipy.integrate.RK45,
+    "RK23": scipy.integrate.RK23,
+    "DOP853": scipy.integrate.DOP853,
+}
+_WITH_SPARSITY = ("BDF", "Radau")
+_GW_COEFFS = tuple(1.0 / (j * (j - 1)) for j in range(12, 1, -1))
+_DAMPING = (
+    "X_u", "X_uu", "X_uuu", "Y_v", "Y_vv", "Y_rv", "Y_r", "Y_vr", "Y_rr",
+    "N_v", "N_vv", "N_rv", "N_r", "N_vr", "N_rr",
+)  # fmt: skip
+_EPS = np.finfo(float).eps
+
+
+def initial_states_inside(
+    case: str | Case,
+    n: int,
+    seed: int,
+    margin: float = 0.9,
+    free_scale: ArrayLike = (1.0, 1.0, 0.1),
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Draw ``n`` initial states strictly inside the constraint set, reproducibly.
+
+    ``E_i(0)`` is drawn uniformly in ``(-margin, margin)`` per axis, ``z1 = k E``
+    with ``k`` the bound selected by the sign of ``E`` (Eqs. (5)-(7)), and
+    ``eta0 = eta_d(0) + z1``; so ``|E_i(0)| < margin < 1`` by construction.
+    On an axis without a bound ``z1 = free_scale E``.
+
+    Parameters
+    ----------
+    case : str or Case
+        The case (bounds and reference at ``t = 0``).
+    n : int
+        Number of states.
+    seed : int
+        Seed of :func:`numpy.random.default_rng`.
+    margin : float
+        Largest ``|E_i(0)|``, in (0, 1).
+    free_scale : array_like, shape (3,)
+        Spread of ``z1`` on unbounded axes [m, m, rad].
+
+    Returns
+    -------
+    eta0, nu0 : ndarray, shape (n, 3)
+        Poses [m, m, rad] and the case's initial velocities [m/s, m/s, rad/s].
+    """
+    case = load_case(case)
+    if not 0.0 < margin < 1.0:
+        raise SettingsError(f"margin must lie in (0, 1), got {margin}")
+    rng = np.random.default_rng(seed)
+    E = rng.uniform(-margin, margin, size=(int(n), 3))
+    lower, upper = case.lower.value(0.0), case.upper.value(0.0)
+    k = np.where(E > 0.0, upper, lower)
+    k = np.where(np.isfinite(k), k, np.asarray(free_scale, float))
+    eta0 = case.reference.value(0.0) + k * E
+    nu0 = np.tile(case.nu0, (int(n), 1))
+    return eta0, nu0
+
+
+@dataclass(frozen=True)
+class _Coefficients:
+    """Vessel and gains of the members, as scalars/rows (shared) or per-member columns."""
+
+    M: NDArray  # (3, 3) or (N, 3, 3)
+    M_inv: NDArray
+    damping: tuple  # 15 entries, floats or (N,) arrays
+    H1: NDArray  # (3,) or (N, 3)
+    H2: NDArray
+    kappa1: Any  # float or (N, 1)
+    beta: Any
+
+    @classmethod
+    def build(cls, cases: Sequence[Case]) -> _Coefficients:
+        vessels = [c.vessel for c in cases]
+        gains = [c.gains for c in cases]
+        first_v, first_g = vessels[0], gains[0]
+        if all(v == first_v for v in vessels):
+            M, M_inv = first_v.M, first_v.M_inv
+            damping = tuple(float(getattr(first_v, k)) for k in _DAMPING)
+        else:
+            M = np.stack([v.M for v in vessels])
+            M_inv = np.stack([v.M_inv for v in vessels])
+            damping = tuple(np.array([getattr(v, k) for v in vessels], float) for k in _DAMPING)
+        if all(g == first_g for g in gains):
+            H1, H2 = np.asarray(first_g.H1, float), np.asarray(first_g.H2, float)
+            kappa1, beta = float(first_g.kappa1), float(first_g.beta)
+        else:
+            H1 = np.stack([g.H1 for g in gains])
+            H2 = np.stack([g.H2 for g in gains])
+            kappa1 = np.array([[g.kappa1] for g in gains], float)
+            beta = np.array([[g.beta] for g in gains], float)
+        return cls(M, M_inv, damping, H1, H2, kappa1, beta)
+
+    def take(self, idx: NDArray[np.intp]) -> _Coefficients:
+        """The coefficients of the members ``idx`` only."""
+
+        def sel(a, rows: int):
+            return a[idx] if isinstance(a, np.ndarray) and a.ndim == rows else a
+
+        return _Coefficients(
+            sel(self.M, 3), sel(self.M_inv, 3), tuple(sel(d, 1) for d in self.damping),
+            sel(self.H1, 2), sel(self.H2, 2), sel(self.kappa1, 2), sel(self.beta, 2),
+        )  # fmt: skip
+
+
+def _matvec(A: NDArray, x: NDArray) -> NDArray:
+    """``A x`` row by row for ``A`` of shape (3, 3) or (N, 3, 3) and ``x`` (N, 3)."""
+    if A.ndim == 2:
+        return x @ A.T
+    return np.matmul(A, x[..., None])[..., 0]
+
+
+def _n_terms(co: _Coefficients, nu: NDArray) -> NDArray:
+    """``C(nu) nu + D(nu) nu`` of Eq. (1) for every member [N, N, N m], shape (N, 3)."""
+    Xu, Xuu, Xuuu, Yv, Yvv, Yrv, Yr, Yvr, Yrr, Nv, Nvv, Nrv, Nr, Nvr, Nrr = co.damping
+    M = co.M
+    u, v, r = nu[:, 0], nu[:, 1], nu[:, 2]
+    au, av, ar = np.abs(u), np.abs(v), np.abs(r)
+    c13 = -M[..., 1, 1] * v - M[..., 1, 2] * r
+    c23 = M[..., 0, 0] * u
+    out = np.empty_like(nu)
+    out[:, 0] = c13 * r - (Xu + Xuu * au + Xuuu * u * u) * u
+    out[:, 1] = c23 * r - (Yv + Yvv * av + Yrv * ar) * v - (Yr + Yvr * av + Yrr * ar) * r
+    out[:, 2] = -c13 * u - c23 * v - (Nv + Nvv * av + Nrv * ar) * v - (Nr + Nvr * av + Nrr * ar) * r
+    return out
+
+
+def _barrier_terms(kind: str, z, k, kd, kdd, zd):
+    """``(Upsilon, n, n_dot)`` of Eq. (25)/(40) and Remark 3 with ``outside="zero"``."""
+    if kind == "quadratic":
+        zero = np.zeros_like(z)
+        return z, zero, zero
+    finite = np.isfinite(k)
+    az = np.abs(z)
+    ok = finite & (az < k)
+    ks = np.where(ok, k, 1.0)
+    zs = np.where(ok, z, 0.0)
+    a = np.abs(zs) / ks
+    d = (ks - np.abs(zs)) / ks  # 1 - |E|, exact near the boundary
+    q = d * (2.0 - d)  # 1 - E^2
+    if kind == "traditional":
+        zero = np.zeros_like(z)
+        return zs / (ks * ks * q), zero, zero
+    E = zs / ks
+    w = a * a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        L = np.where(a < 0.5, -np.log1p(-w), -np.log(d) - np.log1p(a))
+        Gw = (w - q * L) / np.where(w > 0.0, w, 1.0)
+    series = a < SERIES_SWITCH
+    if series.any():
+        p = np.zeros_like(w)
+        for c in _GW_COEFFS:
+            p *= w
+            p += c
+        Gw = np.where(series, p * w, Gw)
+    g = -E * Gw
+    E_dot = (zd - E * kd) / ks
+    n = kd * g
+    n_dot = kd * (Gw - 2.0 * L) * E_dot + kdd * g
+    Ups = np.where(finite, zs / q, z)
+    return Ups, n, n_dot
+
+
+def _hbar(kl, kld, kldd, ku, kud, kudd, beta):
+    """``Hbar1`` of Eq. (17) and its derivative (``k_dot / inf = 0`` for an absent bound)."""
+    ra, rb = kld / kl, kud / ku
+    ra_d = kldd / kl - ra * ra
+    rb_d = kudd / ku - rb * rb
+    H = np.sqrt(ra * ra + rb * rb + beta)
+    pos = H > 0.0
+    H_dot = np.where(pos, (ra * ra_d + rb * rb_d) / np.where(pos, H, 1.0), 0.0)
+    return H, H_dot
+
+
+def batch_control_tau(
+    method: Method,
+    co: _Coefficients,
+    eta: NDArray,
+    nu: NDArray,
+    d_hat: NDArray,
+    jet: NDArray,
+    nterms: NDArray | None = None,
+) -> NDArray:
+    """Control law of Eq. (28) (Eq. (40) for TBF) for every member, shape (N, 3) [N, N, N m].
+
+    The mathematics of :func:`ubf_verify.control_law.control_terms` on arrays of
+    shape (N, 3), with fewer array operations. ``jet`` holds the jets of
+    reference, lower and upper bound, shape (27,) (shared) or (N, 27), laid out
+    ``[signal][order][axis]``; ``nterms`` is ``C(nu) nu + D(nu) nu`` if already known.
+    """
+    ref0, ref1, ref2 = jet[..., 0:3], jet[..., 3:6], jet[..., 6:9]
+    kl, kld, kldd = jet[..., 9:12], jet[..., 12:15], jet[..., 15:18]
+    ku, kud, kudd = jet[..., 18:21], jet[..., 21:24], jet[..., 24:27]
+    psi = eta[:, 2]
+    c, s = np.cos(psi), np.sin(psi)
+    u, v, r = nu[:, 0], nu[:, 1], nu[:, 2]
+    z1 = eta - ref0
+    z1d = np.empty_like(nu)
+    z1d[:, 0] = c * u - s * v
+    z1d[:, 1] = s * u + c * v
+    z1d[:, 2] = r
+    z1d -= ref1
+    up = z1 > 0.0
+    k = np.where(up, ku, kl)
+    kd = np.where(up, kud, kld)
+    kdd = np.where(up, kudd, kldd)
+    if method.use_hbar:
+        Hb, Hb_d = _hbar(kl, kld, kldd, ku, kud, kudd, co.beta)
+    else:
+        Hb = Hb_d = 0.0
+    Ups, n, n_dot = _barrier_terms(method.barrier.name, z1, k, kd, kdd, z1d)
+    gain = co.H1 + Hb
+    w = ref1 - gain * z1 - n
+    wd = ref2 - gain * z1d - Hb_d * z1 - n_dot
+    w0, w1 = w[:, 0], w[:, 1]
+    wd0, wd1 = wd[:, 0], wd[:, 1]
+    U0, U1 = Ups[:, 0], Ups[:, 1]
+    # R^T w, d(R^T)/dt w + R^T w_dot and R^T Upsilon, Eq. (17), (28)
+    alpha = np.empty_like(w)
+    alpha[:, 0] = c * w0 + s * w1
+    alpha[:, 1] = c * w1 - s * w0
+    alpha[:, 2] = w[:, 2]
+    alpha_dot = np.empty_like(w)
+    alpha_dot[:, 0] = r * alpha[:, 1] + c * wd0 + s * wd1
+    alpha_dot[:, 1] = c * wd1 - s * wd0 - r * alpha[:, 0]
+    alpha_dot[:, 2] = wd[:, 2]
+    tau = _matvec(co.M, alpha_dot)
+    tau += _n_terms(co, nu) if nterms is None else nterms
+    tau -= d_hat
+    tau -= co.H2 * (nu - alpha)
+    tau[:, 0] -= c * U0 + s * U1
+    tau[:, 1] -= c * U1 - s * U0
+    tau[:, 2] -= Ups[:, 2]
+    return tau
+
+
+class BatchLoop:
+    """Right-hand side and crossing margin of N stacked closed loops.
+
+    Parameters
+    ----------
+    cases : sequence of Case
+        One case per member (members may share a case object).
+    method : Method
+        Controller design.
+    observer : bool
+        Whether the observer of Eq. (24) is in the loop.
+
+    Attributes
+    ----------
+    n_rhs : int
+        Right-hand-side evaluations so far (each covers every active member).
+    """
+
+    def __init__(self, cases: Sequence[Case], method: Method, observer: bool) -> None:
+        self.method = method
+        self.observer = bool(observer)
+        self.nx = 9 if observer else 6
+        evaluators = [jet_evaluator(c) for c in cases]
+        unique: dict[int, int] = {}
+        self.evaluators = []
+        group = np.empty(len(cases), dtype=np.intp)
+        for i, ev in enumerate(evaluators):
+            if id(ev) not in unique:
+                unique[id(ev)] = len(self.evaluators)
+                self.evaluators.append(ev)
+            group[i] = unique[id(ev)]
+        self._coefficients = _Coefficients.build(cases)
+        self._group_all = group
+        self.n_rhs = 0
+        self.select(np.arange(len(cases)))
+
+    def select(self, active: NDArray[np.intp]) -> None:
+        """Restrict the right-hand side to the members ``active``."""
+        self.active = np.asarray(active, dtype=np.intp)
+        self.co = self._coefficients.take(self.active)
+        self.group = self._group_all[self.active]
+
+    def jets(self, t: float) -> NDArray:
+        """Jets of the active members, shape (36,) if they share signals, else (N, 36)."""
+        rows = [ev(t) for ev in self.evaluators]
+        if len(rows) == 1:
+            return np.array(rows[0])
+        return np.array(rows)[self.group]
+
+    def rhs(self, t: float, y: NDArray) -> NDArray:
+        """``dy/dt`` of the stacked state of the active members."""
+        self.n_rhs += 1
+        Y = y.reshape(-1, self.nx)
+        eta, nu = Y[:, 0:3], Y[:, 3:6]
+        jet = self.jets(float(t))
+        co = self.co
+        if self.observer:
+            d_hat = co.kappa1 * (nu - Y[:, 6:9])
+        else:
+            d_hat = np.zeros_like(nu)
+        nt = _n_terms(co, nu)
+        tau = batch_control_tau(self.method, co, eta, nu, d_hat, jet, nt)
+        out = np.empty_like(Y)
+        psi = eta[:, 2]
+        c, s = np.cos(psi), np.sin(psi)
+        u, v = nu[:, 0], nu[:, 1]
+        out[:, 0] = c * u - s * v
+        out[:, 1] = s * u + c * v
+        out[:, 2] = nu[:, 2]
+        out[:, 3:6] = _matvec(co.M_inv, tau + jet[..., 27:30] - nt)
+        if self.observer:
+            out[:, 6:9] = _matvec(co.M_inv, tau + d_hat - nt)
+        return out.ravel()
+
+    def margins(self, t: float, y: NDArray) -> NDArray:
+        """``min_i (1 - |E_i|)`` of every active member, shape (N,) [-]."""
+        Y = y.reshape(-1, self.nx)
+        jet = self.jets(float(t))
+        z = Y[:, 0:3] - jet[..., 0:3]
+        k = np.where(z > 0.0, jet[..., 18:21], jet[..., 9:12])
+        return np.min(1.0 - np.abs(z) / k, axis=1)
+
+    def sparsity(self, n_members: int) -> scipy.sparse.csc_matrix:
+        """Block-diagonal Jacobian structure of ``n_members`` stacked members."""
+        block = np.ones((self.nx, self.nx))
+        return scipy.sparse.kron(scipy.sparse.identity(n_members), block, format="csc")
+
+
+@dataclass
+class BatchResult:
+    """States of N closed-loop runs on a common output grid.
+
+    Attributes
+    ----------
+    t : ndarray, shape (T,)
+        Output times [s].
+    eta, nu : ndarray, shape (N, T, 3)
+        Poses [m, m, rad] and body velocities [m/s, m/s, rad/s]; after a member's
+        crossing, its state at the crossing.
+    x2_hat : ndarray, shape (N, T, 3) or None
+        Observer states [m/s, m/s, rad/s] (``None`` without the observer).
+    n_samples : ndarray of int, shape (N,)
+        Samples of each member up to its end (``T``, or the last sample before
+        a terminal crossing).
+    t_violation : list of float or None
+        First crossing time of each member [s].
+    axis_violation : list of int or None
+        Axis of that crossing.
+    cases : tuple of Case
+        Case of each member.
+    settings : SimulationSettings
+        Method, observer, solver (the method actually used), horizon, sample spacing.
+    wall_time_s : float
+        Wall-clock time of the integration [s].
+    stats : dict
+        ``n_rhs``, ``nfev``, ``njev``, ``nlu``, ``n_steps``, ``n_restarts``, ``jac_sparsity``.
+    """
+
+    t: NDArray
+    eta: NDArray
+    nu: NDArray
+    x2_hat: NDArray | None
+    n_samples: NDArray
+    t_violation: list[float | None]
+    axis_violation: list[int | None]
+    cases: tuple[Case, ...]
+    settings: SimulationSettings
+    wall_time_s: float
+    solver_success: bool = True
+    solver_message: str | None = None
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.eta.shape[0])
+
+    def trajectory(self, i: int) -> Trajectory:
+        """Member ``i`` as a :class:`~ubf_verify.trajectory.Trajectory`.
+
+        Its samples end where the member ended; ``wall_time_s`` is the batch's
+        wall time divided by the number of members.
+        """
+        n = int(self.n_samples[i])
+        x2 = None if self.x2_hat is None else self.x2_hat[i, :n]
+        traj = build_trajectory(
+            self.cases[i], self.settings, self.t[:n], self.eta[i, :n], self.nu[i, :n], x2,
+            wall_time_s=self.wall_time_s / len(self), solver_success=self.solver_success,
+            solver_message=self.solver_message, t_violation=self.t_violation[i],
+            axis_violation=self.axis_violation[i],
+        )  # fmt: skip
+        return traj
+
+    def metrics(self) -> list[dict[str, Any]]:
+        """:meth:`Trajectory.metrics` of every member, in order."""
+        return [self.trajectory(i).metrics() for i in range(len(self))]
+
+
+def _member_cases(
+    cases: Case | Sequence[Case], eta0: ArrayLike | None, nu0: ArrayLike | None
+) -> tuple[list[Case], NDArray, NDArray]:
+    if isinstance(cases, (Case, str)):
+        cases = [load_case(cases)]
+    else:
+        cases = [load_case(c) for c in cases]
+    if not cases:
+        raise SettingsError("a batch needs at least one case")
+    n = len(cases)
+    for arr in (eta0, nu0):
+        if arr is not None:
+            rows = np.atleast_2d(np.asarray(arr, float)).shape[0]
+            if n == 1:
+                n = rows
+            elif rows != n:
+                raise SettingsError(f"{rows} initial states for {n} cases")
+    if len(cases) == 1:
+        cases = cases * n
+    E0 = np.stack([c.eta0 for c in cases])
+    N0 = np.stack([c.nu0 for c in cases])
+    if eta0 is not None:
+        E0 = np.broadcast_to(np.atleast_2d(np.asarray(eta0, float)), (n, 3)).copy()
+    if nu0 is not None:
+        N0 = np.broadcast_to(np.atleast_2d(np.asarray(nu0, float)), (n, 3)).copy()
+    if not (np.isfinite(E0).all() and np.isfinite(N0).all()):
+        raise SettingsError("initial states must be finite")
+    return cases, E0, N0
+
+
+def simulate_batch(
+    cases: Case | Sequence[Case],
+    method: str | Method = "pbf",
+    observer: bool | None = None,
+    *,
+    eta0: ArrayLike | None = None,
+    nu0: ArrayLike | None = None,
+    t_final: float | None = None,
+    dt: float = 0.05,
+    **solver_options,
+) -> BatchResult:
+    """Integrate N closed loops together (same controller, per-member case and initial state).
+
+    Parameters
+    ----------
+    cases : Case, str or sequence of Case
+        One case for every member, or one case for all (then ``eta0``/``nu0``
+        set the number of members). Members may differ in reference, bounds,
+        disturbance, gains and vessel.
+    method : {"pbf", "tbf", "quadratic"}
+        Controller.
+    observer : bool, optional
+        Disturbance observer of Eq. (24); ``None`` takes the method's default.
+    eta0, nu0 : array_like, shape (N, 3), optional
+        Initial poses [m, m, rad] and velocities [m/s, m/s, rad/s]; default the cases'.
+    t_final : float, optional
+        Horizon [s]; default the first case's.
+    dt : float
+        Output sample spacing [s].
+    **solver_options
+        ``solver_method`` (default :data:`BATCH_DEFAULT_SOLVER`), ``rtol``, ``atol``,
+        ``max_step`` (default the first case's).
+
+    Returns
+    -------
+    BatchResult
+    """
+    members, E0, N0 = _member_cases(cases, eta0, nu0)
+    t_final = members[0].t_final if t_final is None else float(t_final)
+    horizon: dict[int, Case] = {}
+    for c in members:
+        if id(c) not in horizon:
+            horizon[id(c)] = load_case(c, t_final=t_final) if c.t_final != t_final else c
+    members = [horizon[id(c)] for c in members]
+    solver_options.setdefault("solver_method", BATCH_DEFAULT_SOLVER)
+    settings = resolve_settings(members[0], method, observer, dt=dt, **solver_options)
+    if settings.solver.method not in _SOLVERS:
+        raise SettingsError(f"unknown solver {settings.solver.method!r}")
+    loop = BatchLoop(members, controller_of(settings), settings.observer)
+    n_out = int(round(settings.t_final / settings.dt))
+    T = np.linspace(0.0, settings.t_final, n_out + 1)
+    X0 = np.concatenate([E0, N0] + ([np.zeros_like(E0)] if settings.observer else []), axis=1)
+    started = time.perf_counter()
+    result = _integrate(loop, settings, T, X0)
+    wall = time.perf_counter() - started
+    return BatchResult(
+        t=T, cases=tuple(members), settings=settings, wall_time_s=wall, **result
+    )
+
+
+def _integrate(
+    loop: BatchLoop, settings: SimulationSettings, T: NDArray, X0: NDArray
+) -> dict[str, Any]:
+    """Step the stacked system, write samples, locate and remove crossing members."""
+    n, nx = X0.shape
+    s = settings.solver
+    cls = _SOLVERS[s.method]
+    states = np.empty((n, T.size, nx))
+    states[:, 0, :] = X0
+    n_samples = np.full(n, T.size, dtype=np.intp)
+    t_viol: list[float | None] = [None] * n
+    axis_viol: list[int | None] = [None] * n
+    stats = {"n_rhs": 0, "nfev": 0, "njev": 0, "nlu": 0, "n_steps": 0, "n_restarts": 0,
+             "jac_sparsity": s.method in _WITH_SPARSITY}  # fmt: skip
+    active = np.arange(n)
+    t, y = 0.0, X0.ravel().copy()
+    j_next = 1  # next sample to write
+    success, message = True, "The solver successfully reached the end of the integration."
+    recorded = np.zeros(n, dtype=bool)  # a crossing was recorded (non-terminal methods)
+    while active.size and t < settings.t_final:
+        loop.select(active)
+        kwargs: dict[str, Any] = {"rtol": s.rtol, "atol": s.atol, "max_step": s.max_step}
+        if s.method in _WITH_SPARSITY:
+            kwargs["jac_sparsity"] = loop.sparsity(active.size)
+        elif s.method == "LSODA":
+            kwargs["lband"] = kwargs["uband"] = nx - 1
+        solver = cls(loop.rhs, t, y, settings.t_final, **kwargs)
+        m_old = loop.margins(t, y)
+        restart = False
+        while solver.status == "running" and not restart:
+            solver.step()
+            stats["n_steps"] += 1
+            if solver.status == "failed":
+                success, message = False, "batch: solver step failed"
+                break
+            t_old, t_new = solver.t_old, solver.t
+            dense = solver.dense_output()
+            j_end = int(np.searchsorted(T, t_new, side="right"))
+            if j_end > j_next:
+                block = dense(T[j_next:j_end]).reshape(active.size, nx, -1)
+                states[active, j_next:j_end, :] = block.transpose(0, 2, 1)
+            m_new = loop.margins(t_new, solver.y)
+            hits = np.flatnonzero((m_old > 0.0) & (m_new <= 0.0) & ~recorded[active])
+            for h in hits:
+                member = int(active[h])
+                t_c = _root(loop, dense, h, nx, t_old, t_new)
+                x_c = dense(t_c).reshape(active.size, nx)[h]
+                t_viol[member] = t_c
+                axis_viol[member] = _axis(loop, h, t_c, x_c)
+                recorded[member] = True
+                if settings.stop_at_crossing:
+                    keep = int(np.searchsorted(T, t_c, side="right"))
+                    n_samples[member] = keep
+                    states[member, keep:, :] = x_c
+            j_next = max(j_next, j_end)
+            m_old = m_new
+            t, y = t_new, solver.y
+            if settings.stop_at_crossing and hits.size:
+                keep_rows = np.setdiff1d(np.arange(active.size), hits)
+                y = solver.y.reshape(active.size, nx)[keep_rows].ravel().copy()
+                active = active[keep_rows]
+                stats["n_restarts"] += int(active.size > 0 and t < settings.t_final)
+                restart = True
+        stats["nfev"] += int(solver.nfev)
+        stats["njev"] += int(getattr(solver, "njev", 0))
+        stats["nlu"] += int(getattr(solver, "nlu", 0))
+        if not success:
+            break
+    if not success:
+        n_samples = np.minimum(n_samples, j_next)
+        states[:, j_next:, :] = states[:, j_next - 1 : j_next, :]
+    stats["n_rhs"] = loop.n_rhs
+    return {
+        "eta": states[:, :, 0:3],
+        "nu": states[:, :, 3:6],
+        "x2_hat": states[:, :, 6:9] if nx == 9 else None,
+        "n_samples": n_samples,
+        "t_violation": t_viol,
+        "axis_violation": axis_viol,
+        "solver_success": success,
+        "solver_message": message,
+        "stats": stats,
+    }
+
+
+def _root(loop: BatchLoop, dense, h: int, nx: int, t_old: float, t_new: float) -> float:
+    """Crossing time of active member ``h`` in ``[t_old, t_new]`` from the dense output."""
+    n_act = loop.active.size
+
+    def margin(tau: float) -> float:
+        x = dense(tau).reshape(n_act, nx)
+        return float(loop.margins(tau, x.ravel())[h])
+
+    if margin(t_new) == 0.0:
+        return float(t_new)
+    return float(
+        scipy.optimize.brentq(margin, t_old, t_new, xtol=4 * _EPS, rtol=4 * _EPS)
+    )
+
+
+def _axis(loop: BatchLoop, h: int, t: float, x: NDArray) -> int:
+    """Axis with the largest ``|E_i|`` of active member ``h`` at ``(t, x)``."""
+    jet = loop.jets(float(t))
+    row = jet if jet.ndim == 1 else jet[h]
+    z = x[0:3] - row[0:3]
+    k = np.where(z > 0.0, row[18:21], row[9:12])
+    return int(np.argmax(np.abs(z) / k))

@@ -1,0 +1,490 @@
+"""Performance measurements of the simulators, against a hand-fused SciPy baseline.
+
+The baseline (:class:`BaselineLoop`) is the closed loop of the paper written
+straight from its formulas with plain numpy on 3-vectors (Eqs. (1), (2), (4)-(8),
+(17), (24), (25), (28), (39)-(40), Remark 3), calling none of the package's
+kernels, and integrated by :func:`scipy.integrate.solve_ivp` with the case's
+method and tolerances. Every timing is the integration wall time, the median of
+alternating repeats in one process.
+
+Rows of :func:`run_bench`:
+
+``interconnect``  :func:`ubf_verify.closed_loop.simulate` / baseline
+``fast``          :func:`ubf_verify.fast.simulate_fast` / baseline
+``batch``         :func:`ubf_verify.batch.simulate_batch` of N members / N serial fast runs
+``memory``        peak memory of a batch of N members (in a child process)
+``compare``       ``ubf-verify compare`` on the built-in matrix, split by stage
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.integrate
+
+from .case import Case, load_case
+
+__all__ = ["BenchOptions", "BaselineLoop", "run_baseline", "run_bench", "state_difference"]
+
+Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class BenchOptions:
+    """What :func:`run_bench` measures.
+
+    Attributes
+    ----------
+    case : str
+        Case name or file.
+    repeats : int
+        Alternating repeats per timing (medians are reported).
+    t_final : float
+        Horizon [s].
+    n_batch : int
+        Members of the timed batch.
+    n_serial : int
+        Members of that batch also run serially (the serial time is scaled to ``n_batch``).
+    n_memory : int
+        Members of the batch whose peak memory is measured.
+    compare_t_final : float or None
+        Horizon of the compare run [s] (``None``: the cases' own).
+    seed : int
+        Seed of the initial states.
+    """
+
+    case: str = "paper"
+    repeats: int = 5
+    t_final: float = 300.0
+    n_batch: int = 256
+    n_serial: int = 16
+    n_memory: int = 4096
+    compare_t_final: float | None = None
+    seed: int = 0
+
+
+# --------------------------------------------------------------------------------------
+# Baseline: the paper's formulas, plain numpy, no package kernels
+
+
+class BaselineLoop:
+    """Hand-fused closed loop from the formulas of the paper (plain numpy, 3-vectors).
+
+    Parameters
+    ----------
+    case : Case
+        Signals, gains and vessel coefficients.
+    method : {"pbf", "tbf", "quadratic"}
+        Universal barrier with ``n`` and ``Hbar1`` (Eq. (17), (28)), traditional
+        barrier with ``Hbar1`` (Eqs. (39)-(40)) or plain backstepping.
+    observer : bool
+        Observer of Eq. (24) in the loop (state ``x2_hat``).
+    """
+
+    def __init__(self, case: Case, method: str, observer: bool) -> None:
+        v = case.vessel
+        self.case = case
+        self.method = method
+        self.observer = observer
+        self.v = v
+        self.M = np.array(
+            [
+                [v.m - v.X_udot, 0.0, 0.0],
+                [0.0, v.m - v.Y_vdot, v.m * v.xg - v.Y_rdot],
+                [0.0, v.m * v.xg - v.N_vdot, v.Iz - v.N_rdot],
+            ]
+        )
+        self.M_inv = np.linalg.inv(self.M)
+        g = case.gains
+        self.H1, self.H2 = np.asarray(g.H1, float), np.asarray(g.H2, float)
+        self.kappa1, self.beta = float(g.kappa1), float(g.beta)
+        self.nfev = 0
+
+    def _cd(self, nu: np.ndarray) -> np.ndarray:
+        """``(C(nu) + D(nu)) nu``, section 1."""
+        v, M = self.v, self.M
+        u, w, r = nu
+        c13 = -M[1, 1] * w - M[1, 2] * r
+        c23 = M[0, 0] * u
+        C = np.array([[0.0, 0.0, c13], [0.0, 0.0, c23], [-c13, -c23, 0.0]])
+        D = np.array(
+            [
+                [-v.X_u - v.X_uu * abs(u) - v.X_uuu * u * u, 0.0, 0.0],
+                [0.0, -v.Y_v - v.Y_vv * abs(w) - v.Y_rv * abs(r),
+                 -v.Y_r - v.Y_vr * abs(w) - v.Y_rr * abs(r)],
+                [0.0, -v.N_v - v.N_vv * abs(w) - v.N_rv * abs(r),
+                 -v.N_r - v.N_vr * abs(w) - v.N_rr * abs(r)],
+            ]
+        )  # fmt: skip
+        return (C + D) @ nu
+
+    def rhs(self, t: float, x: np.ndarray) -> np.ndarray:
+        """``d[eta, nu, x2_hat]/dt`` at ``t`` [s]."""
+        self.nfev += 1
+        c = self.case
+        ref, lo, up = c.reference.jet(t), c.lower.jet(t), c.upper.jet(t)
+        dist = c.disturbance.jet(t)[0]
+        eta, nu = x[0:3], x[3:6]
+        cs, sn, r = math.cos(eta[2]), math.sin(eta[2]), nu[2]
+        R = np.array([[cs, -sn, 0.0], [sn, cs, 0.0], [0.0, 0.0, 1.0]])
+        Rd = r * np.array([[-sn, -cs, 0.0], [cs, -sn, 0.0], [0.0, 0.0, 0.0]])
+        z1 = eta - ref[0]
+        z1d = R @ nu - ref[1]
+        P = z1 > 0
+        k, kd, kdd = (np.where(P, up[j], lo[j]) for j in range(3))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            E = np.where(np.isfinite(k), z1 / k, 0.0)
+            if self.method == "quadratic":
+                Hb = Hbd = np.zeros(3)
+            else:
+                a, b = lo[1] / lo[0], up[1] / up[0]
+                ad, bd = lo[2] / lo[0] - a * a, up[2] / up[0] - b * b
+                Hb = np.sqrt(a * a + b * b + self.beta)
+                Hbd = np.where(Hb > 0, (a * ad + b * bd) / Hb, 0.0)
+            w = E * E
+            n = nd = np.zeros(3)
+            if self.method == "pbf":
+                L = -np.log1p(-w)
+                small = np.abs(E) < 0.1
+                g = np.where(small, -(E**3 / 2 + E**5 / 6 + E**7 / 12 + E**9 / 20 + E**11 / 30),
+                             (1 - w) * L / E - E)
+                gp = np.where(small, -(3 * w / 2 + 5 * w**2 / 6 + 7 * w**3 / 12 + 9 * w**4 / 20
+                                       + 11 * w**5 / 30), 1 - (1 + w) * L / w)
+                Ed = np.where(np.isfinite(k), (z1d - E * kd) / k, 0.0)
+                n = kd * g
+                nd = kd * gp * Ed + kdd * g
+                Ups = z1 / (1 - w)
+            elif self.method == "tbf":
+                Ups = np.where(np.isfinite(k), E / (k * (1 - w)), 0.0)
+            else:
+                Ups = z1
+        wv = ref[1] - (self.H1 + Hb) * z1 - n
+        wvd = ref[2] - (self.H1 + Hb) * z1d - Hbd * z1 - nd
+        alpha = R.T @ wv
+        alpha_dot = Rd.T @ wv + R.T @ wvd
+        cd = self._cd(nu)
+        d_hat = self.kappa1 * (nu - x[6:9]) if self.observer else np.zeros(3)
+        tau = self.M @ alpha_dot + cd - d_hat - self.H2 * (nu - alpha) - R.T @ Ups
+        parts = [R @ nu, self.M_inv @ (tau + dist - cd)]
+        if self.observer:
+            parts.append(self.M_inv @ (tau + d_hat - cd))
+        return np.concatenate(parts)
+
+
+def run_baseline(
+    case: Case, method: str, observer: bool, t_final: float, dt: float = 0.05
+) -> tuple[np.ndarray, np.ndarray, int, float]:
+    """Integrate :class:`BaselineLoop` with the case's solver settings.
+
+    Returns
+    -------
+    t : ndarray, shape (T,)
+        Sample times [s].
+    x : ndarray, shape (T, 9 or 6)
+        States ``[eta, nu, x2_hat]``.
+    nfev : int
+        Right-hand-side evaluations.
+    wall : float
+        Integration wall time [s].
+    """
+    loop = BaselineLoop(case, method, observer)
+    n_out = int(round(t_final / dt))
+    T = np.linspace(0.0, t_final, n_out + 1)
+    x0 = np.concatenate([case.eta0, case.nu0] + ([np.zeros(3)] if observer else []))
+    s = case.solver
+    started = time.perf_counter()
+    sol = scipy.integrate.solve_ivp(
+        loop.rhs, (0.0, t_final), x0, method=s.method, t_eval=T,
+        rtol=s.rtol, atol=s.atol, max_step=s.max_step,
+    )  # fmt: skip
+    wall = time.perf_counter() - started
+    return sol.t, sol.y.T, loop.nfev, wall
+
+
+def state_difference(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest difference of two state histories, relative per component.
+
+    ``max_j max_t |a_j - b_j| / max_t |b_j|`` over the samples both share.
+    """
+    n = min(len(a), len(b))
+    a, b = np.asarray(a)[:n], np.asarray(b)[:n]
+    scale = np.maximum(np.max(np.abs(b), axis=0), 1e-300)
+    return float(np.max(np.max(np.abs(a - b), axis=0) / scale))
+
+
+def _states(traj) -> np.ndarray:
+    parts = [traj.eta, traj.nu] + ([traj.x2_hat] if traj.x2_hat is not None else [])
+    return np.hstack(parts)
+
+
+def metric_difference(a: dict[str, Any], b: dict[str, Any]) -> float:
+    """Largest relative difference ``|a - b| / max(|a|, |b|)`` of the numeric metrics.
+
+    Wall times and solver descriptions are skipped; ``None`` must match ``None``.
+    """
+    worst = 0.0
+    for key, va in a.items():
+        if key in ("wall_time_s", "solver", "solver_message"):
+            continue
+        vb = b[key]
+        pairs = zip(va, vb, strict=True) if isinstance(va, list) else [(va, vb)]
+        for x, y in pairs:
+            if x is None or y is None or isinstance(x, (bool, str)):
+                if x != y:
+                    return math.inf
+                continue
+            scale = max(abs(x), abs(y))
+            if scale > 0:
+                worst = max(worst, abs(x - y) / scale)
+    return worst
+
+
+# --------------------------------------------------------------------------------------
+# Rows
+
+
+@dataclass
+class BenchRow:
+    """One line of the table: a ratio, its parts and a note."""
+
+    name: str
+    numerator: str
+    denominator: str
+    ratio: float | None
+    times: dict[str, float]
+    difference: float | None = None
+    difference_label: str = ""
+    note: str = ""
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name, "numerator": self.numerator, "denominator": self.denominator,
+            "ratio": self.ratio, "times_s": self.times, "difference": self.difference,
+            "difference_label": self.difference_label, "note": self.note, **self.extra,
+        }  # fmt: skip
+
+
+def _median(values: list[float]) -> float:
+    return float(statistics.median(values))
+
+
+def _single_rows(case: Case, opts: BenchOptions, tick: Progress) -> list[BenchRow]:
+    from .closed_loop import simulate
+    from .fast import simulate_fast
+
+    walls: dict[str, list[float]] = {"baseline": [], "interconnect": [], "fast": []}
+    nfev: dict[str, int] = {}
+    diffs = {"interconnect": 0.0, "fast": 0.0}
+    order = ["baseline", "interconnect", "fast"]
+    for rep in range(opts.repeats):
+        for name in order[rep % 3 :] + order[: rep % 3]:
+            if name == "baseline":
+                _, xb, nfev["baseline"], wall = run_baseline(case, "pbf", True, opts.t_final)
+                base = xb
+            elif name == "interconnect":
+                tr = simulate(case, "pbf", t_final=opts.t_final)
+                wall, ref_states = tr.wall_time_s, _states(tr)
+            else:
+                tr = simulate_fast(case, "pbf", t_final=opts.t_final)
+                wall, fast_states = tr.wall_time_s, _states(tr)
+                nfev["fast"] = int(tr.extra["n_rhs"])
+            walls[name].append(wall)
+            tick(f"{name} run {rep + 1}/{opts.repeats}")
+        diffs["interconnect"] = max(diffs["interconnect"], state_difference(ref_states, base))
+        diffs["fast"] = max(diffs["fast"], state_difference(fast_states, base))
+    med = {k: _median(v) for k, v in walls.items()}
+    rows = []
+    for name, label in (("interconnect", "interconnected closed loop"), ("fast", "fast path")):
+        rows.append(
+            BenchRow(
+                name=name, numerator=label, denominator="hand-fused solve_ivp baseline",
+                ratio=med[name] / med["baseline"],
+                times={name: med[name], "baseline": med["baseline"]},
+                difference=diffs[name], difference_label="largest state difference (relative)",
+                note=f"RHS evaluations: baseline {nfev['baseline']}"
+                + (f", fast {nfev['fast']}" if name == "fast" else ""),
+                extra={"nfev": dict(nfev)},
+            )
+        )  # fmt: skip
+    return rows
+
+
+def _batch_row(case: Case, opts: BenchOptions, tick: Progress) -> BenchRow:
+    from .batch import initial_states_inside, simulate_batch
+    from .fast import simulate_fast
+
+    eta0, nu0 = initial_states_inside(case, opts.n_batch, opts.seed)
+    n_serial = max(1, min(opts.n_serial, opts.n_batch))
+    members = [case.replace(eta0=eta0[i], nu0=nu0[i]) for i in range(n_serial)]
+    batch_walls, serial_walls = [], []
+    worst = 0.0
+    result = None
+    serial_metrics: list[dict] = []
+    for rep in range(opts.repeats):
+        jobs = ["batch", "serial"] if rep % 2 == 0 else ["serial", "batch"]
+        for job in jobs:
+            if job == "batch":
+                result = simulate_batch(case, "pbf", eta0=eta0, nu0=nu0, t_final=opts.t_final)
+                batch_walls.append(result.wall_time_s)
+            else:
+                total = 0.0
+                serial_metrics = []
+                for m in members:
+                    tr = simulate_fast(m, "pbf", t_final=opts.t_final)
+                    total += tr.wall_time_s
+                    serial_metrics.append(tr.metrics())
+                serial_walls.append(total / n_serial)
+            tick(f"{job} run {rep + 1}/{opts.repeats}")
+    assert result is not None
+    started = time.perf_counter()
+    batch_metrics = [result.trajectory(i).metrics() for i in range(n_serial)]
+    per_member_metrics = (time.perf_counter() - started) / n_serial
+    for a, b in zip(batch_metrics, serial_metrics, strict=True):
+        worst = max(worst, metric_difference(a, b))
+    batch_t = _median(batch_walls)
+    serial_t = _median(serial_walls) * opts.n_batch
+    e2e = (serial_t + per_member_metrics * opts.n_batch) / (
+        batch_t + per_member_metrics * opts.n_batch
+    )
+    stats = result.stats
+    return BenchRow(
+        name="batch", numerator=f"batched N = {opts.n_batch}",
+        denominator=f"{opts.n_batch} serial fast runs", ratio=serial_t / batch_t,
+        times={"batch": batch_t, "serial_scaled": serial_t},
+        difference=worst, difference_label="largest metric difference (relative)",
+        note=(
+            f"throughput ratio; serial time measured on {n_serial} members and scaled to "
+            f"{opts.n_batch}; with metrics of every member {e2e:.1f}x; solver "
+            f"{result.settings.solver.method}, {stats['n_steps']} steps, "
+            f"{stats['n_rhs']} batched RHS evaluations"
+        ),
+        extra={"batch_stats": stats, "ratio_with_metrics": e2e},
+    )  # fmt: skip
+
+
+def memory_probe(case: str, n: int, t_final: float, seed: int) -> dict[str, float]:
+    """Peak memory of one batch of ``n`` members (run this in a fresh process).
+
+    Returns
+    -------
+    dict
+        ``tracemalloc_peak_mb`` (peak of traced allocations, numpy's included),
+        ``maxrss_delta_mb`` (growth of the process's peak resident set) and
+        ``wall_s``.
+    """
+    import tracemalloc
+
+    from .batch import initial_states_inside, simulate_batch
+
+    c = load_case(case)
+    eta0, nu0 = initial_states_inside(c, n, seed)
+    simulate_batch(c, "pbf", eta0=eta0[:2], nu0=nu0[:2], t_final=min(1.0, t_final))
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    tracemalloc.start()
+    started = time.perf_counter()
+    simulate_batch(c, "pbf", eta0=eta0, nu0=nu0, t_final=t_final)
+    wall = time.perf_counter() - started
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return {
+        "tracemalloc_peak_mb": peak / 2**20,
+        "maxrss_delta_mb": (rss1 - rss0) / 1024.0,  # ru_maxrss is in KiB on Linux
+        "wall_s": wall,
+    }
+
+
+def _memory_row(opts: BenchOptions, tick: Progress) -> BenchRow:
+    code = (
+        "import json, sys; from ubf_verify.bench import memory_probe; "
+        f"print(json.dumps(memory_probe({opts.case!r}, {opts.n_memory}, {opts.t_final}, "
+        f"{opts.seed})))"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=False
+    )
+    tick("memory probe")
+    if proc.returncode != 0:
+        return BenchRow("memory", f"batch N = {opts.n_memory}", "-", None, {},
+                        note=f"memory probe failed: {proc.stderr.strip()[-200:]}")  # fmt: skip
+    probe = json.loads(proc.stdout.strip().splitlines()[-1])
+    return BenchRow(
+        name="memory", numerator=f"peak memory, batch N = {opts.n_memory}",
+        denominator="2 GB", ratio=probe["tracemalloc_peak_mb"] / 2048.0,
+        times={"batch": probe["wall_s"]},
+        note=(
+            f"tracemalloc peak {probe['tracemalloc_peak_mb']:.0f} MB (numpy arrays included), "
+            f"ru_maxrss growth {probe['maxrss_delta_mb']:.0f} MB, in a child process"
+        ),
+        extra={"memory": probe},
+    )  # fmt: skip
+
+
+def _compare_row(opts: BenchOptions, tick: Progress) -> BenchRow:
+    try:
+        from .compare import run_compare
+    except ImportError:
+        return BenchRow("compare", "compare", "-", None, {}, note="compare: not available")
+    with tempfile.TemporaryDirectory(prefix="ubf-bench-") as out:
+        started = time.perf_counter()
+        try:
+            res = run_compare(
+                ("all",), out_dir=out, t_final=opts.compare_t_final, progress=tick
+            )
+        except Exception as exc:  # the row reports the failure instead of ending the bench
+            return BenchRow("compare", "compare", "-", None, {},
+                            note=f"compare: failed ({type(exc).__name__}: {exc})")  # fmt: skip
+        total = time.perf_counter() - started
+    timings = {k: float(v) for k, v in res.timings.items() if k != "total"}
+    split = ", ".join(f"{k} {v:.1f} s" for k, v in timings.items())
+    return BenchRow(
+        name="compare", numerator="ubf-verify compare (built-in matrix)",
+        denominator="-", ratio=None, times={**timings, "total": total},
+        note=f"{split}; total {total:.1f} s; simulator {res.simulator}",
+    )  # fmt: skip
+
+
+def run_bench(
+    opts: BenchOptions, progress: Progress | None = None, rows: tuple[str, ...] | None = None
+) -> list[BenchRow]:
+    """Run the measurements and return the rows of the table.
+
+    Parameters
+    ----------
+    opts : BenchOptions
+        What to measure.
+    progress : callable, optional
+        Called with a short message after each run.
+    rows : tuple of str, optional
+        Subset of ``("single", "batch", "memory", "compare")``.
+    """
+    tick = progress or (lambda message: None)
+    rows = rows or ("single", "batch", "memory", "compare")
+    case = load_case(opts.case)
+    out: list[BenchRow] = []
+    if "single" in rows:
+        out += _single_rows(case, opts, tick)
+    if "batch" in rows:
+        out.append(_batch_row(case, opts, tick))
+    if "memory" in rows:
+        out.append(_memory_row(opts, tick))
+    if "compare" in rows:
+        out.append(_compare_row(opts, tick))
+    return out
+
+
+def count_ticks(opts: BenchOptions) -> int:
+    """Progress calls of :func:`run_bench` without the compare row's own steps."""
+    return 3 * opts.repeats + 2 * opts.repeats + 1

@@ -1,0 +1,73 @@
+"""The batched path against serial fast runs, and the bench command."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from ubf_verify.batch import (
+    BatchLoop,
+    batch_control_tau,
+    initial_states_inside,
+    simulate_batch,
+)
+from ubf_verify.bench import metric_difference
+from ubf_verify.case import load_case
+from ubf_verify.cli import app
+from ubf_verify.control_law import control_terms, get_method
+from ubf_verify.fast import simulate_fast
+
+T_SHORT = 20.0  # [s]
+
+
+def test_initial_states_inside_is_deterministic_and_inside():
+    case = load_case("paper")
+    eta0, nu0 = initial_states_inside(case, 50, seed=3, margin=0.9)
+    again, _ = initial_states_inside(case, 50, seed=3, margin=0.9)
+    np.testing.assert_array_equal(eta0, again)
+    z1 = eta0 - case.reference.value(0.0)
+    k = np.where(z1 > 0, case.upper.value(0.0), case.lower.value(0.0))
+    assert np.all(np.abs(z1 / k) < 0.9)
+    assert nu0.shape == (50, 3)
+
+
+@pytest.mark.parametrize("method", ["pbf", "tbf", "quadratic"])
+def test_batch_kernel_equals_control_terms(method):
+    case = load_case("paper")
+    g = case.gains
+    rng = np.random.default_rng(11)
+    t = 37.5
+    ref, lo, up = case.reference.jet(t), case.lower.jet(t), case.upper.jet(t)
+    E = rng.uniform(-1.1, 1.1, (200, 3)) * rng.choice([1.0, 1e-4, 1e-9], (200, 3))
+    eta = ref[0] + np.where(E > 0, E * up[0], E * lo[0])
+    nu, d_hat = rng.normal(size=(200, 3)), rng.normal(size=(200, 3))
+    m = get_method(method)
+    loop = BatchLoop([case] * 200, m, observer=True)
+    jet = np.concatenate([ref.ravel(), lo.ravel(), up.ravel()])
+    tau = batch_control_tau(m, loop.co, eta, nu, d_hat, jet)
+    expected = control_terms(m, case.vessel, eta, nu, d_hat, ref, lo, up, g.H1, g.H2, g.beta)
+    np.testing.assert_allclose(tau, expected.tau, rtol=1e-10, atol=1e-10)
+
+
+def test_batch_reproduces_serial_fast_runs():
+    case = load_case("paper")
+    eta0, nu0 = initial_states_inside(case, 3, seed=0)
+    batch = simulate_batch(case, "pbf", eta0=eta0, nu0=nu0, t_final=T_SHORT)
+    assert len(batch) == 3
+    assert batch.eta.shape == (3, batch.t.size, 3)
+    assert batch.settings.solver.method == "LSODA"
+    metrics = batch.metrics()
+    for i in range(3):
+        serial = simulate_fast(case.replace(eta0=eta0[i], nu0=nu0[i]), "pbf", t_final=T_SHORT)
+        assert metric_difference(metrics[i], serial.metrics()) < 1e-6
+
+
+def test_batch_of_different_cases_and_bdf():
+    cases = [load_case("paper"), load_case("symmetric-ti"), load_case("paper")]
+    batch = simulate_batch(cases, "tbf", t_final=5.0, solver_method="BDF")
+    assert batch.settings.solver.method == "BDF" and batch.stats["jac_sparsity"]
+    assert len(batch.cases) == 3
+    for i, c in enumerate(cases):
+        serial = simulate_fast(c, "tbf", t_final=5.0, solver_method="BDF")
+        assert metric_difference(batch.metrics()[i], serial.metrics()) < 1e-5

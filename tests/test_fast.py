@@ -1,0 +1,86 @@
+"""The fused single-run path against the interconnected reference model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ubf_verify.case import case_text, case_from_toml, load_case
+from ubf_verify.closed_loop import simulate
+from ubf_verify.control_law import control_terms, get_method
+from ubf_verify.fast import scalar_control_terms, simulate_fast
+
+T_SHORT = 20.0  # [s]
+
+
+def _states(traj) -> np.ndarray:
+    parts = [traj.eta, traj.nu] + ([traj.x2_hat] if traj.x2_hat is not None else [])
+    return np.hstack(parts)
+
+
+def _rel_diff(a: np.ndarray, b: np.ndarray) -> float:
+    scale = np.maximum(np.max(np.abs(b), axis=0), 1e-300)
+    return float(np.max(np.max(np.abs(a - b), axis=0) / scale))
+
+
+def crossing_case(t_final: float = 10.0):
+    """The paper's case with a surge disturbance of 400 N, far beyond what the bound allows."""
+    text = case_text("paper").replace('name = "paper"', 'name = "crossing"')
+    text = text.replace(
+        'x = "1.3 + 2*sin(0.02*t) + 1.5*sin(0.1*t)"', 'x = "400*sin(0.5*t)"'
+    )
+    return case_from_toml(text, t_final=t_final)
+
+
+@pytest.mark.parametrize("method", ["pbf", "tbf", "quadratic"])
+@pytest.mark.parametrize("case_name", ["paper", "unconstrained"])
+def test_scalar_control_terms_equal_control_terms(method, case_name):
+    case = load_case(case_name)
+    g = case.gains
+    m = get_method(method)
+    rng = np.random.default_rng(7)
+    for _ in range(60):
+        t = float(rng.uniform(0.0, 300.0))
+        ref, lo, up = case.reference.jet(t), case.lower.jet(t), case.upper.jet(t)
+        E = rng.uniform(-1.1, 1.1, 3) * rng.choice([1.0, 1e-3, 1e-9], 3)
+        E[rng.integers(3)] = rng.choice([0.0, 0.9999, -0.99999999, 0.3])
+        k = np.where(E > 0, up[0], lo[0])
+        z1 = np.where(np.isfinite(k), E * k, E)
+        eta = ref[0] + z1
+        nu, d_hat = rng.normal(size=3), rng.normal(size=3) * 10
+        a = control_terms(m, case.vessel, eta, nu, d_hat, ref, lo, up, g.H1, g.H2, g.beta)
+        b = scalar_control_terms(m, case.vessel, eta, nu, d_hat, ref, lo, up, g.H1, g.H2, g.beta)
+        for name in a._fields:
+            x, y = np.asarray(getattr(a, name)), np.asarray(getattr(b, name))
+            np.testing.assert_allclose(y, x, rtol=1e-10, atol=1e-12, err_msg=name)
+
+
+@pytest.mark.parametrize(("method", "observer"), [("pbf", True), ("tbf", False)])
+def test_fast_reproduces_reference(method, observer):
+    case = load_case("paper")
+    ref = simulate(case, method, observer, t_final=T_SHORT)
+    fast = simulate_fast(case, method, observer, t_final=T_SHORT)
+    assert fast.t.shape == ref.t.shape
+    assert fast.settings == ref.settings
+    assert _rel_diff(_states(fast), _states(ref)) < 1e-6
+    assert fast.extra["n_rhs"] > 0
+    assert not fast.violated and not ref.violated
+
+
+def test_fast_metrics_match_reference_keys():
+    case = load_case("paper")
+    ref = simulate(case, "pbf", t_final=5.0).metrics()
+    fast = simulate_fast(case, "pbf", t_final=5.0).metrics()
+    assert ref.keys() == fast.keys()
+    np.testing.assert_allclose(fast["rms_tail"], ref["rms_tail"], rtol=1e-6)
+
+
+def test_fast_crossing_time_and_axis():
+    case = crossing_case()
+    ref = simulate(case, "quadratic", False, t_final=5.0, dt=0.01)
+    fast = simulate_fast(case, "quadratic", False, t_final=5.0, dt=0.01)
+    assert ref.violated and fast.violated
+    assert fast.axis_violation == ref.axis_violation == 0
+    # the reference interpolates the samples (dt = 0.01 s); the event is exact
+    assert abs(fast.t_violation - ref.t_violation) < 1e-4
+    assert np.all(np.isfinite(fast.E))
