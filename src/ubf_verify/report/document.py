@@ -24,8 +24,7 @@ from typing import TYPE_CHECKING, Any
 from ..files import atomic_write
 from ..metrics import library_versions
 from .figures import FIGURES
-from .tables import _ROWS as METRIC_ROWS
-from .tables import fmt
+from .tables import METRIC_ROWS, fmt
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..compare import CompareResult

@@ -27,6 +27,7 @@ from ..files import atomic_write  # noqa: E402
 from ..trajectory import Trajectory  # noqa: E402
 
 __all__ = [
+    "METHOD_STYLES",
     "run_label",
     "fig_tracking",
     "fig_errors",
@@ -43,7 +44,7 @@ _ERR_LABELS = (r"$z_{1,1}$ [m]", r"$z_{1,2}$ [m]", r"$z_{1,3}$ [rad]")
 _FORCE_LABELS = (r"$\tau_u$ [N]", r"$\tau_v$ [N]", r"$\tau_r$ [N m]")
 _DIST_LABELS = (r"$d_1$ [N]", r"$d_2$ [N]", r"$d_3$ [N m]")
 
-_STYLE = {
+METHOD_STYLES = {
     ("pbf", True): dict(color="tab:red", ls="-"),
     ("pbf", False): dict(color="tab:orange", ls="--"),
     ("tbf", False): dict(color="tab:blue", ls="-."),
@@ -68,7 +69,7 @@ def run_label(traj: Trajectory) -> str:
 
 
 def _style(traj: Trajectory) -> dict:
-    return dict(_STYLE.get((traj.method, traj.observer), {}), lw=1.2)
+    return dict(METHOD_STYLES.get((traj.method, traj.observer), {}), lw=1.2)
 
 
 def _mark_violation(ax, traj: Trajectory) -> None:

@@ -22,7 +22,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogLocator
 
 from ..trajectory import AXES, Trajectory
-from .figures import _STYLE, save_figure
+from .figures import METHOD_STYLES, save_figure
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..compare import MethodSpec
@@ -41,7 +41,7 @@ _TAU_UNITS = ("N", "N", "N m")
 
 
 def _color(spec: MethodSpec) -> str:
-    return _STYLE.get((spec.method, spec.observer), {}).get("color", "k")
+    return METHOD_STYLES.get((spec.method, spec.observer), {}).get("color", "k")
 
 
 def _case_names(runs: Sequence[dict]) -> list[str]:
@@ -312,7 +312,7 @@ def fig_degenerate(
     by_id = {s.id: s for s in specs}
     for mid, tr in trajs.items():
         spec = by_id[mid]
-        style = dict(_STYLE.get((spec.method, spec.observer), {}), lw=1.3)
+        style = dict(METHOD_STYLES.get((spec.method, spec.observer), {}), lw=1.3)
         keep = tr.t <= horizon
         for i in range(3):
             axes[i, 0].plot(tr.t[keep], tr.z1[keep, i], label=f"{mid}: {run_label(tr)}", **style)

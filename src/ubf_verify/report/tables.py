@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-__all__ = ["fmt", "markdown_table", "metrics_table"]
+__all__ = ["METRIC_ROWS", "fmt", "markdown_table", "metrics_table"]
 
 
 def fmt(value: Any, digits: int = 4) -> str:
@@ -29,7 +29,7 @@ def markdown_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
     return "\n".join(lines)
 
 
-_ROWS = (
+METRIC_ROWS = (
     ("max |E_i|", "max_abs_E", "-"),
     ("smallest margin to a bound", "min_margin", "m, m, rad"),
     ("smallest normalised margin 1-|E_i|", "min_normalized_margin", "-"),
@@ -47,5 +47,5 @@ _ROWS = (
 def metrics_table(runs: Sequence[dict], labels: Sequence[str]) -> str:
     """One column per run, one row per metric (per-axis metrics as ``x, y, psi``)."""
     header = ["metric", "unit", *labels]
-    rows = [[name, unit, *(m.get(key) for m in runs)] for name, key, unit in _ROWS]
+    rows = [[name, unit, *(m.get(key) for m in runs)] for name, key, unit in METRIC_ROWS]
     return markdown_table(header, rows)
