@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from typer.testing import CliRunner
@@ -13,12 +15,24 @@ from ubf_verify.batch import (
     simulate_batch,
 )
 from ubf_verify.bench import metric_difference
-from ubf_verify.case import load_case
+from ubf_verify.case import case_from_toml, case_text, load_case
 from ubf_verify.cli import app
 from ubf_verify.control_law import control_terms, get_method
 from ubf_verify.fast import simulate_fast
 
 T_SHORT = 20.0  # [s]
+
+
+def crossing_case(t_final: float = 10.0):
+    """The paper's case with a surge disturbance of 400 N, far beyond what the bound allows."""
+    text = case_text("paper").replace('name = "paper"', 'name = "crossing"')
+    text = text.replace('x = "1.3 + 2*sin(0.02*t) + 1.5*sin(0.1*t)"', 'x = "400*sin(0.5*t)"')
+    return case_from_toml(text, t_final=t_final)
+
+
+def stopping_quadratic():
+    """Plain backstepping ended at a crossing (the barrier laws keep the constraint)."""
+    return dataclasses.replace(get_method("quadratic"), stop_at_crossing=True)
 
 
 def test_initial_states_inside_is_deterministic_and_inside():
@@ -71,3 +85,36 @@ def test_batch_of_different_cases_and_bdf():
     for i, c in enumerate(cases):
         serial = simulate_fast(c, "tbf", t_final=5.0, solver_method="BDF")
         assert metric_difference(batch.metrics()[i], serial.metrics()) < 1e-5
+
+
+def test_crossing_member_leaves_the_others_untouched():
+    method = stopping_quadratic()
+    paper, crossing = load_case("paper"), crossing_case()
+    cases = [paper, crossing, paper]
+    eta0, nu0 = initial_states_inside(paper, 3, seed=5)
+    eta0[1] = crossing.eta0
+    batch = simulate_batch(cases, method, False, eta0=eta0, nu0=nu0, t_final=5.0)
+    assert batch.t_violation[0] is None and batch.t_violation[2] is None
+    assert batch.axis_violation[1] == 0 and batch.stats["n_restarts"] == 1
+    assert np.all(np.isfinite(batch.eta)) and np.all(np.isfinite(batch.nu))
+    n = int(batch.n_samples[1])
+    assert n < batch.t.size
+    held = np.broadcast_to(batch.eta[1, -1], (batch.t.size - n, 3))
+    np.testing.assert_array_equal(batch.eta[1, n:], held)
+    metrics = batch.metrics()
+    for i in range(3):
+        serial = simulate_fast(
+            cases[i].replace(eta0=eta0[i], nu0=nu0[i]), method, False, t_final=5.0
+        )
+        assert metric_difference(metrics[i], serial.metrics()) < 1e-6
+        if i == 1:
+            assert serial.violated
+            assert batch.t_violation[1] == pytest.approx(serial.t_violation, abs=1e-9)
+            assert batch.trajectory(1).t[-1] == serial.t[-1]
+
+
+def test_bench_quick_runs():
+    result = CliRunner().invoke(app, ["bench", "--quick"])
+    assert result.exit_code == 0, result.output
+    for label in ("interconnected", "fast path", "batched", "peak memory", "compare"):
+        assert label in result.output

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
-from ubf_verify.case import case_text, case_from_toml, load_case
+from ubf_verify.case import case_from_toml, case_text, load_case
 from ubf_verify.closed_loop import simulate
 from ubf_verify.control_law import control_terms, get_method
 from ubf_verify.fast import scalar_control_terms, simulate_fast
@@ -26,9 +28,7 @@ def _rel_diff(a: np.ndarray, b: np.ndarray) -> float:
 def crossing_case(t_final: float = 10.0):
     """The paper's case with a surge disturbance of 400 N, far beyond what the bound allows."""
     text = case_text("paper").replace('name = "paper"', 'name = "crossing"')
-    text = text.replace(
-        'x = "1.3 + 2*sin(0.02*t) + 1.5*sin(0.1*t)"', 'x = "400*sin(0.5*t)"'
-    )
+    text = text.replace('x = "1.3 + 2*sin(0.02*t) + 1.5*sin(0.1*t)"', 'x = "400*sin(0.5*t)"')
     return case_from_toml(text, t_final=t_final)
 
 
@@ -45,7 +45,7 @@ def test_scalar_control_terms_equal_control_terms(method, case_name):
         E = rng.uniform(-1.1, 1.1, 3) * rng.choice([1.0, 1e-3, 1e-9], 3)
         E[rng.integers(3)] = rng.choice([0.0, 0.9999, -0.99999999, 0.3])
         k = np.where(E > 0, up[0], lo[0])
-        z1 = np.where(np.isfinite(k), E * k, E)
+        z1 = np.where(np.isfinite(k), E * np.where(np.isfinite(k), k, 1.0), E)
         eta = ref[0] + z1
         nu, d_hat = rng.normal(size=3), rng.normal(size=3) * 10
         a = control_terms(m, case.vessel, eta, nu, d_hat, ref, lo, up, g.H1, g.H2, g.beta)
@@ -75,12 +75,33 @@ def test_fast_metrics_match_reference_keys():
     np.testing.assert_allclose(fast["rms_tail"], ref["rms_tail"], rtol=1e-6)
 
 
-def test_fast_crossing_time_and_axis():
+def stopping_quadratic():
+    """Plain backstepping, ended at a crossing like the barrier laws.
+
+    The barrier laws keep the constraint even under a 400 N disturbance (as
+    Theorem 2 says), so a terminal crossing is produced with this law.
+    """
+    return dataclasses.replace(get_method("quadratic"), stop_at_crossing=True)
+
+
+def test_fast_terminal_crossing_time_and_axis():
     case = crossing_case()
-    ref = simulate(case, "quadratic", False, t_final=5.0, dt=0.01)
-    fast = simulate_fast(case, "quadratic", False, t_final=5.0, dt=0.01)
+    method = stopping_quadratic()
+    ref = simulate(case, method, False, t_final=5.0)
+    fast = simulate_fast(case, method, False, t_final=5.0)
     assert ref.violated and fast.violated
+    assert fast.axis_violation == ref.axis_violation == 0
+    assert fast.t_violation == pytest.approx(ref.t_violation, abs=1e-6)
+    np.testing.assert_array_equal(fast.t, ref.t)
+    assert _rel_diff(_states(fast), _states(ref)) < 1e-6
+    assert np.all(np.isfinite(fast.E)) and np.all(np.abs(fast.E) < 1.0)
+
+
+def test_fast_recorded_crossing_runs_on():
+    case = crossing_case()
+    ref = simulate(case, "quadratic", False, t_final=2.0, dt=0.01)
+    fast = simulate_fast(case, "quadratic", False, t_final=2.0, dt=0.01)
+    assert ref.violated and fast.violated and fast.t[-1] == 2.0
     assert fast.axis_violation == ref.axis_violation == 0
     # the reference interpolates the samples (dt = 0.01 s); the event is exact
     assert abs(fast.t_violation - ref.t_violation) < 1e-4
-    assert np.all(np.isfinite(fast.E))

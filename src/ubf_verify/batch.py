@@ -13,7 +13,9 @@ it and BDF/Radau its block-diagonal sparsity, which makes a finite-difference
 Jacobian cost 17 (LSODA) or 9 (BDF) right-hand-side calls whatever N, instead
 of 9 N for a dense one.
 Output samples are written straight from the solver's dense output into
-preallocated arrays.
+preallocated arrays. The members share the solver's step size, which shrinks at
+any member's non-smooth point, so large batches are stepped in consecutive
+groups of :data:`BATCH_CHUNK` members.
 
 A member that crosses its constraint (``|E_i| = 1``, Remark 1) is located by a
 root find of ``min_i (1 - |E_i|)`` on the dense output, its state is held at the
@@ -43,6 +45,7 @@ from .fast import SERIES_SWITCH, controller_of, jet_evaluator
 from .trajectory import Trajectory, build_trajectory
 
 __all__ = [
+    "BATCH_CHUNK",
     "BATCH_DEFAULT_SOLVER",
     "BatchResult",
     "BatchLoop",
@@ -56,6 +59,12 @@ __all__ = [
 #: block-diagonal ``jac_sparsity``; either way a finite-difference Jacobian costs a fixed
 #: number of right-hand-side calls, whatever the number of members.
 BATCH_DEFAULT_SOLVER = "LSODA"
+
+#: Members stepped together at most. The members share the solver's step size, and
+#: the step shrinks at every member's non-smooth point (the sign switch of Eq. (5),
+#: ``|u|`` in ``D(nu)``), so the steps of one group grow with its size; beyond a few
+#: hundred members consecutive groups are faster.
+BATCH_CHUNK = 256
 
 _SOLVERS: dict[str, type[scipy.integrate.OdeSolver]] = {
     "BDF": scipy.integrate.BDF,
@@ -411,7 +420,8 @@ class BatchResult:
     wall_time_s : float
         Wall-clock time of the integration [s].
     stats : dict
-        ``n_rhs``, ``nfev``, ``njev``, ``nlu``, ``n_steps``, ``n_restarts``, ``jac_sparsity``.
+        ``n_rhs``, ``nfev``, ``njev``, ``nlu``, ``n_steps``, ``n_restarts``, ``n_groups``,
+        ``jac_sparsity``.
     """
 
     t: NDArray
@@ -491,6 +501,7 @@ def simulate_batch(
     nu0: ArrayLike | None = None,
     t_final: float | None = None,
     dt: float = 0.05,
+    chunk: int = BATCH_CHUNK,
     **solver_options,
 ) -> BatchResult:
     """Integrate N closed loops together (same controller, per-member case and initial state).
@@ -511,6 +522,9 @@ def simulate_batch(
         Horizon [s]; default the first case's.
     dt : float
         Output sample spacing [s].
+    chunk : int
+        Largest number of members stepped together (default :data:`BATCH_CHUNK`);
+        larger batches run as consecutive groups into the same output arrays.
     **solver_options
         ``solver_method`` (default :data:`BATCH_DEFAULT_SOLVER`), ``rtol``, ``atol``,
         ``max_step`` (default the first case's).
@@ -535,32 +549,73 @@ def simulate_batch(
     T = np.linspace(0.0, settings.t_final, n_out + 1)
     X0 = np.concatenate([E0, N0] + ([np.zeros_like(E0)] if settings.observer else []), axis=1)
     started = time.perf_counter()
-    result = _integrate(loop, settings, T, X0)
+    result = _integrate(loop, settings, T, X0, max(1, int(chunk)))
     wall = time.perf_counter() - started
-    return BatchResult(
-        t=T, cases=tuple(members), settings=settings, wall_time_s=wall, **result
-    )
+    return BatchResult(t=T, cases=tuple(members), settings=settings, wall_time_s=wall, **result)
 
 
 def _integrate(
-    loop: BatchLoop, settings: SimulationSettings, T: NDArray, X0: NDArray
+    loop: BatchLoop, settings: SimulationSettings, T: NDArray, X0: NDArray, chunk: int
 ) -> dict[str, Any]:
-    """Step the stacked system, write samples, locate and remove crossing members."""
+    """Integrate the members in consecutive groups of at most ``chunk``, into shared arrays."""
     n, nx = X0.shape
+    out = _Outputs(
+        states=np.empty((n, T.size, nx)),
+        n_samples=np.full(n, T.size, dtype=np.intp),
+        t_viol=[None] * n,
+        axis_viol=[None] * n,
+        stats={"n_rhs": 0, "nfev": 0, "njev": 0, "nlu": 0, "n_steps": 0, "n_restarts": 0,
+               "n_groups": 0, "jac_sparsity": settings.solver.method in _WITH_SPARSITY},
+    )  # fmt: skip
+    out.states[:, 0, :] = X0
+    success, message = True, "The solver successfully reached the end of the integration."
+    for first in range(0, n, chunk):
+        members = np.arange(first, min(first + chunk, n))
+        ok = _integrate_group(loop, settings, T, X0, members, out)
+        out.stats["n_groups"] += 1
+        if not ok:
+            success, message = False, "batch: solver step failed"
+    out.stats["n_rhs"] = loop.n_rhs
+    return {
+        "eta": out.states[:, :, 0:3],
+        "nu": out.states[:, :, 3:6],
+        "x2_hat": out.states[:, :, 6:9] if nx == 9 else None,
+        "n_samples": out.n_samples,
+        "t_violation": out.t_viol,
+        "axis_violation": out.axis_viol,
+        "solver_success": success,
+        "solver_message": message,
+        "stats": out.stats,
+    }
+
+
+@dataclass
+class _Outputs:
+    states: NDArray
+    n_samples: NDArray
+    t_viol: list
+    axis_viol: list
+    stats: dict
+
+
+def _integrate_group(
+    loop: BatchLoop,
+    settings: SimulationSettings,
+    T: NDArray,
+    X0: NDArray,
+    members: NDArray,
+    out: _Outputs,
+) -> bool:
+    """Step one group, write its samples, locate and remove its crossing members."""
+    nx = X0.shape[1]
     s = settings.solver
     cls = _SOLVERS[s.method]
-    states = np.empty((n, T.size, nx))
-    states[:, 0, :] = X0
-    n_samples = np.full(n, T.size, dtype=np.intp)
-    t_viol: list[float | None] = [None] * n
-    axis_viol: list[int | None] = [None] * n
-    stats = {"n_rhs": 0, "nfev": 0, "njev": 0, "nlu": 0, "n_steps": 0, "n_restarts": 0,
-             "jac_sparsity": s.method in _WITH_SPARSITY}  # fmt: skip
-    active = np.arange(n)
-    t, y = 0.0, X0.ravel().copy()
+    states, stats = out.states, out.stats
+    active = members
+    t, y = 0.0, X0[members].ravel().copy()
     j_next = 1  # next sample to write
-    success, message = True, "The solver successfully reached the end of the integration."
-    recorded = np.zeros(n, dtype=bool)  # a crossing was recorded (non-terminal methods)
+    success = True
+    recorded = np.zeros(X0.shape[0], dtype=bool)  # crossing recorded (non-terminal methods)
     while active.size and t < settings.t_final:
         loop.select(active)
         kwargs: dict[str, Any] = {"rtol": s.rtol, "atol": s.atol, "max_step": s.max_step}
@@ -575,7 +630,7 @@ def _integrate(
             solver.step()
             stats["n_steps"] += 1
             if solver.status == "failed":
-                success, message = False, "batch: solver step failed"
+                success = False
                 break
             t_old, t_new = solver.t_old, solver.t
             dense = solver.dense_output()
@@ -589,12 +644,12 @@ def _integrate(
                 member = int(active[h])
                 t_c = _root(loop, dense, h, nx, t_old, t_new)
                 x_c = dense(t_c).reshape(active.size, nx)[h]
-                t_viol[member] = t_c
-                axis_viol[member] = _axis(loop, h, t_c, x_c)
+                out.t_viol[member] = t_c
+                out.axis_viol[member] = _axis(loop, h, t_c, x_c)
                 recorded[member] = True
                 if settings.stop_at_crossing:
                     keep = int(np.searchsorted(T, t_c, side="right"))
-                    n_samples[member] = keep
+                    out.n_samples[member] = keep
                     states[member, keep:, :] = x_c
             j_next = max(j_next, j_end)
             m_old = m_new
@@ -611,20 +666,9 @@ def _integrate(
         if not success:
             break
     if not success:
-        n_samples = np.minimum(n_samples, j_next)
-        states[:, j_next:, :] = states[:, j_next - 1 : j_next, :]
-    stats["n_rhs"] = loop.n_rhs
-    return {
-        "eta": states[:, :, 0:3],
-        "nu": states[:, :, 3:6],
-        "x2_hat": states[:, :, 6:9] if nx == 9 else None,
-        "n_samples": n_samples,
-        "t_violation": t_viol,
-        "axis_violation": axis_viol,
-        "solver_success": success,
-        "solver_message": message,
-        "stats": stats,
-    }
+        out.n_samples[active] = np.minimum(out.n_samples[active], j_next)
+        states[active, j_next:, :] = states[active, j_next - 1 : j_next, :]
+    return success
 
 
 def _root(loop: BatchLoop, dense, h: int, nx: int, t_old: float, t_new: float) -> float:
@@ -637,9 +681,7 @@ def _root(loop: BatchLoop, dense, h: int, nx: int, t_old: float, t_new: float) -
 
     if margin(t_new) == 0.0:
         return float(t_new)
-    return float(
-        scipy.optimize.brentq(margin, t_old, t_new, xtol=4 * _EPS, rtol=4 * _EPS)
-    )
+    return float(scipy.optimize.brentq(margin, t_old, t_new, xtol=4 * _EPS, rtol=4 * _EPS))
 
 
 def _axis(loop: BatchLoop, h: int, t: float, x: NDArray) -> int:

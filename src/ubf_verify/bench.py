@@ -60,6 +60,8 @@ class BenchOptions:
         Members of the batch whose peak memory is measured.
     compare_t_final : float or None
         Horizon of the compare run [s] (``None``: the cases' own).
+    compare_checks : bool
+        Run the claim checks within the compare run.
     seed : int
         Seed of the initial states.
     """
@@ -71,6 +73,7 @@ class BenchOptions:
     n_serial: int = 16
     n_memory: int = 4096
     compare_t_final: float | None = None
+    compare_checks: bool = True
     seed: int = 0
 
 
@@ -157,10 +160,16 @@ class BaselineLoop:
             if self.method == "pbf":
                 L = -np.log1p(-w)
                 small = np.abs(E) < 0.1
-                g = np.where(small, -(E**3 / 2 + E**5 / 6 + E**7 / 12 + E**9 / 20 + E**11 / 30),
-                             (1 - w) * L / E - E)
-                gp = np.where(small, -(3 * w / 2 + 5 * w**2 / 6 + 7 * w**3 / 12 + 9 * w**4 / 20
-                                       + 11 * w**5 / 30), 1 - (1 + w) * L / w)
+                g = np.where(
+                    small,
+                    -(E**3 / 2 + E**5 / 6 + E**7 / 12 + E**9 / 20 + E**11 / 30),
+                    (1 - w) * L / E - E,
+                )
+                gp = np.where(
+                    small,
+                    -(3 * w / 2 + 5 * w**2 / 6 + 7 * w**3 / 12 + 9 * w**4 / 20 + 11 * w**5 / 30),
+                    1 - (1 + w) * L / w,
+                )
                 Ed = np.where(np.isfinite(k), (z1d - E * kd) / k, 0.0)
                 n = kd * g
                 nd = kd * gp * Ed + kdd * g
@@ -412,9 +421,7 @@ def _memory_row(opts: BenchOptions, tick: Progress) -> BenchRow:
         f"print(json.dumps(memory_probe({opts.case!r}, {opts.n_memory}, {opts.t_final}, "
         f"{opts.seed})))"
     )
-    proc = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=False
-    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
     tick("memory probe")
     if proc.returncode != 0:
         return BenchRow("memory", f"batch N = {opts.n_memory}", "-", None, {},
@@ -441,8 +448,9 @@ def _compare_row(opts: BenchOptions, tick: Progress) -> BenchRow:
         started = time.perf_counter()
         try:
             res = run_compare(
-                ("all",), out_dir=out, t_final=opts.compare_t_final, progress=tick
-            )
+                ("all",), out_dir=out, t_final=opts.compare_t_final,
+                checks=opts.compare_checks, progress=tick,
+            )  # fmt: skip
         except Exception as exc:  # the row reports the failure instead of ending the bench
             return BenchRow("compare", "compare", "-", None, {},
                             note=f"compare: failed ({type(exc).__name__}: {exc})")  # fmt: skip
@@ -452,7 +460,8 @@ def _compare_row(opts: BenchOptions, tick: Progress) -> BenchRow:
     return BenchRow(
         name="compare", numerator="ubf-verify compare (built-in matrix)",
         denominator="-", ratio=None, times={**timings, "total": total},
-        note=f"{split}; total {total:.1f} s; simulator {res.simulator}",
+        note=f"{split}; total {total:.1f} s; simulator {res.simulator}"
+        + ("" if opts.compare_checks else "; checks switched off"),
     )  # fmt: skip
 
 

@@ -71,10 +71,7 @@ class JetEvaluator:
     def __init__(self, signals: Sequence[VectorSignal]) -> None:
         self.signals = tuple(signals)
         exprs = [
-            c.derivatives[order]
-            for s in self.signals
-            for order in range(3)
-            for c in s.components
+            c.derivatives[order] for s in self.signals for order in range(3) for c in s.components
         ]
         self._compiled: Callable[[float], list[float]] = sympy.lambdify(
             TIME, exprs, modules="math", cse=True
@@ -299,9 +296,7 @@ def scalar_control_terms(
         Arrays of shape (3,) (``inside`` a bool).
     """
     law = _Law.build(get_method(method), vessel, H1, H2, beta)
-    jet = np.concatenate(
-        [np.asarray(a, float).ravel() for a in (ref, lower, upper)]
-    ).tolist()
+    jet = np.concatenate([np.asarray(a, float).ravel() for a in (ref, lower, upper)]).tolist()
     eta_t = tuple(np.asarray(eta, float).tolist())
     nu_t = tuple(np.asarray(nu, float).tolist())
     nt = _n_terms(law, *nu_t)
@@ -451,9 +446,7 @@ def _run(case: Case, settings: SimulationSettings) -> Trajectory:
     loop = FusedLoop(case, controller_of(settings), settings.observer)
     n_out = int(round(settings.t_final / settings.dt))
     T = np.linspace(0.0, settings.t_final, n_out + 1)
-    x0 = np.concatenate(
-        [case.eta0, case.nu0] + ([np.zeros(3)] if settings.observer else [])
-    )
+    x0 = np.concatenate([case.eta0, case.nu0] + ([np.zeros(3)] if settings.observer else []))
     s = settings.solver
     started = time.perf_counter()
     sol = scipy.integrate.solve_ivp(

@@ -43,14 +43,17 @@ def bench(
     n_memory: Annotated[int, typer.Option(min=1, help="Members of the memory batch.")] = 4096,
     case: Annotated[str, typer.Option(help="Case name or TOML file.")] = "paper",
     quick: Annotated[
-        bool, typer.Option("--quick", help="Short smoke run (1 repeat, tiny batches, 2 s).")
+        bool,
+        typer.Option(
+            "--quick", help="Short smoke run (1 repeat, tiny batches, 2 s, compare without checks)."
+        ),
     ] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the rows as JSON.")] = False,
 ) -> None:
     """Time the interconnected, fast and batched simulators against a SciPy baseline."""
     if quick:
         opts = BenchOptions(case=case, repeats=1, t_final=2.0, n_batch=4, n_serial=2,
-                            n_memory=8, compare_t_final=1.0)  # fmt: skip
+                            n_memory=8, compare_t_final=1.0, compare_checks=False)  # fmt: skip
     else:
         opts = BenchOptions(case=case, repeats=repeats, t_final=t_final, n_batch=n_batch,
                             n_serial=n_serial, n_memory=n_memory)  # fmt: skip
