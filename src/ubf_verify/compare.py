@@ -269,10 +269,10 @@ def _run_checks(case: Case, options: dict[str, Any]) -> dict[str, Any]:
                         "reference": str(r.reference),
                         "barrier": str(r.barrier),
                         "verdict": str(r.verdict),
-                        "evidence": str(r.evidence),
+                        "evidence": r.evidence_summary(),
                         "counterexample": None
                         if r.counterexample is None
-                        else str(r.counterexample),
+                        else r.worst_summary(),
                     }
                 )
     except Exception as exc:  # noqa: BLE001 - reported in the report, not hidden

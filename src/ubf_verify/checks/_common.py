@@ -7,6 +7,7 @@ its tolerances in the evidence it returns.
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -62,6 +63,11 @@ BARRIER_NAMES: tuple[str, ...] = ("universal", "traditional")
 Progress = Callable[[str], None]
 
 
+def _short(value: Any, width: int) -> str:
+    text = value if isinstance(value, str) else json.dumps(value, default=str)
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
 @dataclass
 class CheckResult:
     """Outcome of checking one claim of the paper for one barrier.
@@ -102,6 +108,32 @@ class CheckResult:
     def failed(self) -> bool:
         """Whether the claim was refuted."""
         return self.verdict == "failed"
+
+    def evidence_summary(self, width: int = 160) -> str:
+        """One line of evidence for tables: the finding, or the budget that was tried."""
+        e = self.evidence
+        if "finding" in e:
+            return _short(e["finding"], width)
+        keys = ("examples_per_side", "examples", "boxes", "runs", "samples", "delta", "t_final",
+                "seed")  # fmt: skip
+        parts = [f"{k}={e[k]}" for k in keys if k in e]
+        return ", ".join(parts) or _short(e, width)
+
+    def worst_summary(self, width: int = 120) -> str:
+        """One line for tables: the counterexample, or the tightest case tried."""
+        if self.counterexample:
+            return _short(self.counterexample, width)
+        e = self.evidence
+        sides = {s: e[s]["worst"] for s in ("lower", "upper")
+                 if isinstance(e.get(s), dict) and e[s].get("worst")}  # fmt: skip
+        if sides:
+            return _short({s: {k: w[k] for k in ("E", "k", "slack") if k in w}
+                           for s, w in sides.items()}, width)  # fmt: skip
+        for key in ("worst", "where"):
+            if e.get(key):
+                w = {k: v for k, v in e[key].items() if k not in ("case_toml", "lower", "upper")}
+                return _short(w, width)
+        return "-"
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-safe plain data (non-finite floats become ``None``)."""

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import json
 from enum import StrEnum
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 
-from ..checks import CLAIMS, CheckResult, run_checks
+from ..checks import CLAIMS, run_checks
 from .common import user_errors
 
 __all__ = ["check", "BarrierName"]
@@ -19,37 +19,6 @@ class BarrierName(StrEnum):
 
     universal = "universal"
     traditional = "traditional"
-
-
-def _short(value: Any, width: int = 70) -> str:
-    text = value if isinstance(value, str) else json.dumps(value, default=str)
-    return text if len(text) <= width else text[: width - 3] + "..."
-
-
-def _evidence_summary(r: CheckResult) -> str:
-    e = r.evidence
-    if "finding" in e:
-        return _short(e["finding"], 160)
-    keys = ("examples_per_side", "examples", "boxes", "runs", "samples", "delta", "t_final",
-            "seed")  # fmt: skip
-    parts = [f"{k}={e[k]}" for k in keys if k in e]
-    return ", ".join(parts) or _short(e)
-
-
-def _worst_summary(r: CheckResult) -> str:
-    if r.counterexample:
-        return _short(r.counterexample, 120)
-    e = r.evidence
-    sides = {s: e[s]["worst"] for s in ("lower", "upper")
-             if isinstance(e.get(s), dict) and e[s].get("worst")}  # fmt: skip
-    if sides:
-        return _short({s: {k: w[k] for k in ("E", "k", "slack") if k in w}
-                       for s, w in sides.items()}, 120)  # fmt: skip
-    for key in ("worst", "where"):
-        if e.get(key):
-            w = {k: v for k, v in e[key].items() if k not in ("case_toml", "lower", "upper")}
-            return _short(w, 120)
-    return "-"
 
 
 def check(
@@ -99,7 +68,7 @@ def check(
             if verdict in colours:
                 verdict = f"[{colours[verdict]}]{verdict}[/]"
             table.add_row(f"{r.claim_id}: {r.claim}", r.reference, verdict,
-                          _evidence_summary(r), _worst_summary(r))  # fmt: skip
+                          r.evidence_summary(), r.worst_summary())  # fmt: skip
         Console(width=200).print(table)
     if any(r.failed for r in results):
         raise typer.Exit(1)
