@@ -280,18 +280,16 @@ def test_committed_metrics_have_not_drifted():
 
 
 def test_check_verdicts_are_reported_where_available(tmp_path, monkeypatch):
-    import types
 
     import ubf_verify.checks as checks_pkg
 
     def fake_run_checks(case, barrier="universal", **kwargs):
-        r = types.SimpleNamespace(
+        r = checks_pkg.CheckResult(
             claim="theorem1-sandwich",
-            reference="Eq. (9)",
+            reference="Theorem 1 (9)",
             barrier=barrier,
-            verdict="holds" if barrier == "universal" else "fails",
-            evidence=f"1 example on {case.name}",
-            counterexample=None,
+            verdict="passed" if barrier == "universal" else "failed",
+            evidence={"examples": 1, "case": case.name},
         )
         return [r]
 
@@ -299,6 +297,6 @@ def test_check_verdicts_are_reported_where_available(tmp_path, monkeypatch):
     res = run_compare(["symmetric-ti"], ["pbf", "tbf"], tmp_path, t_final=3.0)
     assert res.checks["symmetric-ti"]["status"] == "run"
     verdicts = {r["barrier"]: r["verdict"] for r in res.checks["symmetric-ti"]["results"]}
-    assert verdicts == {"universal": "holds", "traditional": "fails"}
+    assert verdicts == {"universal": "passed", "traditional": "failed"}
     md = (tmp_path / "report.md").read_text()
-    assert "theorem1-sandwich" in md and "**fails**" in md
+    assert "theorem1-sandwich" in md and "**failed**" in md
