@@ -12,8 +12,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from .case import Case, load_case
 from .closed_loop import simulate
 from .files import atomic_write, write_json
@@ -26,6 +24,11 @@ __all__ = ["reproduce_paper", "PAPER_RUNS"]
 
 #: The paper's two configurations: (method, observer).
 PAPER_RUNS = (("pbf", True), ("tbf", False))
+
+
+def _vec(values) -> list[float]:
+    """Plain floats (rounded to 6 significant digits) for settings lines."""
+    return [float(f"{float(x):.6g}") for x in values]
 
 
 def _settings_section(case: Case, trajs: list[Trajectory]) -> str:
@@ -43,11 +46,11 @@ def _settings_section(case: Case, trajs: list[Trajectory]) -> str:
         f"- lower bounds k_l(t): {', '.join(f'`{x}`' for x in case.lower.texts)}",
         f"- upper bounds k_u(t): {', '.join(f'`{x}`' for x in case.upper.texts)}",
         f"- disturbance d(t) [N, N, N m]: {', '.join(f'`{x}`' for x in case.disturbance.texts)}",
-        f"- initial state: eta(0) = {list(case.eta0)}, nu(0) = {list(case.nu0)}, "
+        f"- initial state: eta(0) = {_vec(case.eta0)}, nu(0) = {_vec(case.nu0)}, "
         "x2_hat(0) = 0, d_hat(0) = 0",
-        f"- gains: H1 = {list(g.H1)}, H2 = {list(g.H2)}, kappa1 = {g.kappa1:g}, "
+        f"- gains: H1 = {_vec(g.H1)}, H2 = {_vec(g.H2)}, kappa1 = {g.kappa1:g}, "
         f"beta (under the root of Hbar1) = {g.beta:g}",
-        f"- vessel: M = {np.array2string(v.M, precision=4, separator=', ')}; "
+        f"- vessel: M = {[_vec(row) for row in v.M]}; "
         "coefficients in `metrics.json`",
         f"- solver: scipy `solve_ivp` {s.solver.method} via `control.input_output_response`, "
         f"rtol = {s.solver.rtol:g}, atol = {s.solver.atol:g}, max_step = {s.solver.max_step:g} s",
