@@ -296,7 +296,7 @@ def _headline(result: CompareResult) -> list[Block]:
 
 
 def _winners(result: CompareResult) -> list[Block]:
-    from ..compare import WINNER_METRICS
+    from ..analysis import WINNER_METRICS
 
     header = ["case", *(label for _, label, _, _ in WINNER_METRICS)]
     rows = []

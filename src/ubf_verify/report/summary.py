@@ -25,7 +25,7 @@ from ..trajectory import AXES, Trajectory
 from .figures import METHOD_STYLES, save_figure
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..compare import MethodSpec
+    from ..analysis import MethodSpec
 
 __all__ = [
     "fig_tail_rms",
@@ -235,7 +235,7 @@ def fig_effort(runs: Sequence[dict], specs: Sequence[MethodSpec]) -> Figure:
     return fig
 
 
-#: Effects drawn in :func:`fig_effects`: (key of :func:`ubf_verify.compare.effects`, label).
+#: Effects drawn in :func:`fig_effects`: (key of :func:`ubf_verify.analysis.effects`, label).
 _EFFECTS = (
     ("paper", "paper: PBF / TBF"),
     ("barrier_with_observer", "barrier, observer on: pbf / tbf-obs"),

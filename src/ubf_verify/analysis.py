@@ -1,0 +1,478 @@
+"""Analysis of a comparison: the method matrix and findings computed from the runs.
+
+The five methods (:data:`METHOD_IDS`) add to the paper's PBF and TBF the two
+missing barrier/observer combinations, so that each effect is measured at equal
+setting of the other. :func:`analyse_case` compares the trajectories of one case
+sample by sample; :func:`effects` splits the log tail-RMS ratio of PBF/TBF into
+an observer part and a barrier part along either path; :func:`findings` turns the
+metrics into the statements of the report. Nothing here simulates or writes files.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .case import Case
+from .trajectory import AXES, Trajectory
+
+__all__ = [
+    "MethodSpec",
+    "METHOD_IDS",
+    "DEFAULT_METHODS",
+    "PAIRS",
+    "CompareSettings",
+    "WINNER_METRICS",
+    "analyse_case",
+    "compare_pair",
+    "controller_terms",
+    "effects",
+    "findings",
+    "tail_margin",
+]
+
+@dataclass(frozen=True)
+class MethodSpec:
+    """One column of the matrix: a controller and an observer setting.
+
+    Attributes
+    ----------
+    id : str
+        Identifier used on the command line and in the output files.
+    method : str
+        Controller of :mod:`ubf_verify.control_law` (``pbf``, ``tbf``, ``quadratic``).
+    observer : bool
+        Whether the disturbance observer of Eq. (24) is in the loop.
+    barrier : str
+        Barrier family (``universal``, ``traditional``, ``quadratic``).
+    description : str
+        One line for legends and tables.
+    """
+
+    id: str
+    method: str
+    observer: bool
+    barrier: str
+    description: str
+
+
+#: The five methods of the comparison, in report order.
+METHOD_IDS: dict[str, MethodSpec] = {
+    s.id: s
+    for s in (
+        MethodSpec("pbf", "pbf", True, "universal", "universal barrier + observer (paper's PBF)"),
+        MethodSpec("pbf-noobs", "pbf", False, "universal", "universal barrier, no observer"),
+        MethodSpec(
+            "tbf", "tbf", False, "traditional", "traditional barrier, no observer (paper's TBF)"
+        ),
+        MethodSpec("tbf-obs", "tbf", True, "traditional", "traditional barrier + observer"),
+        MethodSpec(
+            "quadratic",
+            "quadratic",
+            True,
+            "quadratic",
+            "quadratic V = z^2/2 (plain backstepping) + observer",
+        ),
+    )
+}
+DEFAULT_METHODS: tuple[str, ...] = tuple(METHOD_IDS)
+
+#: Pairs whose control inputs and trajectories are compared sample by sample:
+#: (a, b, what the pair isolates).
+PAIRS: tuple[tuple[str, str, str], ...] = (
+    ("pbf", "tbf", "the paper's comparison (barrier and observer together)"),
+    ("pbf", "tbf-obs", "barrier, with observer"),
+    ("pbf-noobs", "tbf", "barrier, without observer"),
+    ("pbf", "pbf-noobs", "observer, universal barrier"),
+    ("tbf-obs", "tbf", "observer, traditional barrier"),
+    ("pbf", "quadratic", "universal barrier against quadratic, with observer"),
+    ("tbf-obs", "quadratic", "traditional barrier against quadratic, with observer"),
+)
+
+
+@dataclass(frozen=True)
+class CompareSettings:
+    """Parameters of the analysis, stated in the report.
+
+    Attributes
+    ----------
+    initial_window : float or None
+        Length of the "initial phase" excluded from the control-input comparison
+        [s]; ``None``: ``min(10 s, t_final / 10)``.
+    almost_equal : float
+        Largest relative RMS difference of ``tau`` (after the initial window, on
+        every axis) for two runs' inputs to count as "almost equal" [-].
+    tie : float
+        Relative difference below which two metric values are a tie [-].
+    """
+
+    initial_window: float | None = None
+    almost_equal: float = 0.10
+    tie: float = 1e-9
+
+    def window(self, t_final: float) -> float:
+        """Initial window for a horizon ``t_final`` [s]."""
+        if self.initial_window is not None:
+            return float(self.initial_window)
+        return min(10.0, 0.1 * float(t_final))
+
+
+
+
+
+def _max_abs(a: np.ndarray) -> list[float]:
+    return [float(v) for v in np.max(np.abs(a), axis=0)]
+
+
+def _rms(a: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.mean(a**2, axis=0))
+
+
+def _rel_rms_diff(a: np.ndarray, b: np.ndarray) -> list[float | None]:
+    """``RMS(a - b) / sqrt((RMS(a)^2 + RMS(b)^2) / 2)`` per axis (``None`` if no samples)."""
+    if a.shape[0] == 0:
+        return [None, None, None]
+    den = np.sqrt((_rms(a) ** 2 + _rms(b) ** 2) / 2.0)
+    num = _rms(a - b)
+    return [
+        float(n / d) if d > 0 else (0.0 if n == 0 else None) for n, d in zip(num, den, strict=True)
+    ]
+
+
+def controller_terms(traj: Trajectory) -> dict[str, Any]:
+    """Largest values of the barrier-dependent terms of a run: what the controller became.
+
+    Returns
+    -------
+    dict
+        ``max_abs_V1`` [-], ``max_abs_V1_minus_quadratic`` (against ``sum z1_i^2 / 2``),
+        ``max_abs_Upsilon`` [3], ``max_abs_Upsilon_minus_z1`` [3]
+        (0 when the cross term equals the quadratic one), ``max_abs_n`` [3] and
+        ``max_abs_Hbar1`` [3] and ``max_abs_z1`` [3], over the whole run.
+    """
+    return {
+        "max_abs_V1": float(np.max(np.abs(traj.V1))),
+        "max_abs_V1_minus_quadratic": float(
+            np.max(np.abs(traj.V1 - 0.5 * np.sum(traj.z1**2, axis=1)))
+        ),
+        "max_abs_Upsilon": _max_abs(traj.Upsilon),
+        "max_abs_Upsilon_minus_z1": _max_abs(traj.Upsilon - traj.z1),
+        "max_abs_n": _max_abs(traj.n),
+        "max_abs_Hbar1": _max_abs(traj.Hbar1),
+        "max_abs_z1": _max_abs(traj.z1),
+    }
+
+
+def compare_pair(a: Trajectory, b: Trajectory, window: float) -> dict[str, Any]:
+    """Sample-by-sample comparison of two runs of one case on their common samples.
+
+    Parameters
+    ----------
+    a, b : Trajectory
+        Runs on the same output grid (a run that stopped early is compared up to its end).
+    window : float
+        Initial phase [s]: ``rel_rms_tau_initial`` is over ``t < window``,
+        ``rel_rms_tau_after`` over ``t >= window``.
+
+    Returns
+    -------
+    dict
+        ``rel_rms_tau_initial`` [3], ``rel_rms_tau_after`` [3] (see :func:`_rel_rms_diff`),
+        ``max_abs_tau_diff`` [3] [N, N, N m], ``max_abs_eta_diff`` [3] [m, m, rad],
+        ``rms_z1_initial`` for a and b [3] (RMS of ``z1`` over ``t < window``
+        [m, m, rad]), ``t_common`` [s].
+    """
+    n = min(a.t.size, b.t.size)
+    t = a.t[:n]
+    ta, tb = a.tau[:n], b.tau[:n]
+    early, late = t < window, t >= window
+    return {
+        "rel_rms_tau_initial": _rel_rms_diff(ta[early], tb[early]),
+        "rel_rms_tau_after": _rel_rms_diff(ta[late], tb[late]),
+        "max_abs_tau_diff": _max_abs(ta - tb),
+        "max_abs_eta_diff": _max_abs(a.eta[:n] - b.eta[:n]),
+        "rms_z1_initial": [
+            [float(v) for v in _rms(a.z1[:n][early])] if early.any() else None,
+            [float(v) for v in _rms(b.z1[:n][early])] if early.any() else None,
+        ],
+        "t_common": float(t[-1]),
+    }
+
+
+def tail_margin(traj: Trajectory) -> list[float | None]:
+    """Smallest normalised margin ``1 - |E_i|`` over the tail ``t >= tail_start`` [-].
+
+    ``None`` on an axis without bounds or when the run did not reach the tail. The
+    whole-run value of :mod:`ubf_verify.metrics` is usually set at ``t = 0`` by the
+    initial error; this one shows how close the steady state runs to the bounds.
+    """
+    tail = traj.t >= traj.case.tail_start
+    finite = np.isfinite(traj.k_lower) | np.isfinite(traj.k_upper)
+    if not tail.any():
+        return [None, None, None]
+    return [
+        float(np.min(1.0 - np.abs(traj.E[tail, i]))) if finite[tail, i].all() else None
+        for i in range(3)
+    ]
+
+
+def _bounded(case: Case) -> bool:
+    lo = case.lower.jet(np.array([0.0]))[0, 0, :]
+    up = case.upper.jet(np.array([0.0]))[0, 0, :]
+    return bool(np.any(np.isfinite(lo)) or np.any(np.isfinite(up)))
+
+
+def analyse_case(
+    case: Case, trajs: dict[str, Trajectory], settings: CompareSettings
+) -> dict[str, Any]:
+    """Controller terms of every run and the comparisons of :data:`PAIRS` present in ``trajs``."""
+    t_final = next(iter(trajs.values())).settings.t_final
+    window = settings.window(t_final)
+    pairs = []
+    for a, b, what in PAIRS:
+        if a in trajs and b in trajs:
+            pairs.append(
+                {"a": a, "b": b, "isolates": what, **compare_pair(trajs[a], trajs[b], window)}
+            )
+    return {
+        "case": case.name,
+        "bounded": _bounded(case),
+        "initial_window": window,
+        "terms": {mid: controller_terms(tr) for mid, tr in trajs.items()},
+        "pairs": pairs,
+    }
+
+
+# ---------------------------------------------------------------------------------------
+# Findings across cases (from metrics and analyses only)
+
+
+def _gmean(values: Sequence[float | None]) -> float | None:
+    vals = [v for v in values if v is not None]
+    if len(vals) != len(values) or any(v <= 0 for v in vals):
+        return None
+    return float(np.exp(np.mean(np.log(vals))))
+
+
+def _ratio(a: dict | None, b: dict | None, key: str = "rms_tail") -> list[float | None] | None:
+    if a is None or b is None:
+        return None
+    out: list[float | None] = []
+    for x, y in zip(a[key], b[key], strict=True):
+        out.append(None if x is None or y is None or y == 0 else float(x / y))
+    return out
+
+
+def effects(by_id: dict[str, dict]) -> dict[str, Any]:
+    """Separated effects on the tail RMS error of one case (ratios < 1: the first is better).
+
+    ``paper = pbf / tbf`` factors exactly along two paths:
+    ``paper = observer_traditional * barrier_with_observer``
+    ``= barrier_without_observer * observer_universal``, with
+
+    - ``barrier_with_observer = pbf / tbf-obs``, ``barrier_without_observer = pbf-noobs / tbf``;
+    - ``observer_universal = pbf / pbf-noobs``, ``observer_traditional = tbf-obs / tbf``.
+
+    Returns
+    -------
+    dict
+        Each ratio per axis and its geometric mean over the axes (``gmean``), plus
+        ``observer_share`` for both paths: the fraction of ``log(paper)`` due to the
+        observer (``None`` where the ratios do not exist or ``paper`` is within 1 % of 1),
+        ``magnitude`` (mean ``|log gmean|`` of the two observer and the two barrier ratios)
+        and ``dominant`` (the larger of the two, ``"observer"`` or ``"barrier"``).
+    """
+    g = by_id.get
+    defs = {
+        "paper": ("pbf", "tbf"),
+        "barrier_with_observer": ("pbf", "tbf-obs"),
+        "barrier_without_observer": ("pbf-noobs", "tbf"),
+        "observer_universal": ("pbf", "pbf-noobs"),
+        "observer_traditional": ("tbf-obs", "tbf"),
+    }
+    out: dict[str, Any] = {}
+    for name, (a, b) in defs.items():
+        r = _ratio(g(a), g(b))
+        out[name] = {"a": a, "b": b, "per_axis": r, "gmean": None if r is None else _gmean(r)}
+    share: dict[str, float | None] = {}
+    total = out["paper"]["gmean"]
+    for path, obs in (
+        ("observer_first", "observer_traditional"),
+        ("barrier_first", "observer_universal"),
+    ):
+        o = out[obs]["gmean"]
+        if total is None or o is None or abs(np.log(total)) < np.log(1.01):
+            share[path] = None
+        else:
+            share[path] = float(np.log(o) / np.log(total))
+    out["observer_share"] = share
+    mags = {}
+    for kind, keys in (
+        ("observer", ("observer_universal", "observer_traditional")),
+        ("barrier", ("barrier_with_observer", "barrier_without_observer")),
+    ):
+        vals = [out[k]["gmean"] for k in keys]
+        mags[kind] = None if None in vals else float(np.mean(np.abs(np.log(vals))))
+    out["magnitude"] = mags
+    if None in mags.values():
+        out["dominant"] = None
+    else:
+        out["dominant"] = "observer" if mags["observer"] > mags["barrier"] else "barrier"
+    return out
+
+
+def _winners(runs: list[dict], value: Callable[[dict], float | None], lower: bool, tie: float):
+    vals = [(m["method_id"], value(m)) for m in runs]
+    vals = [(mid, v) for mid, v in vals if v is not None]
+    if not vals:
+        return None, []
+    best = min(v for _, v in vals) if lower else max(v for _, v in vals)
+    scale = max(abs(best), 1e-300)
+    return best, [mid for mid, v in vals if abs(v - best) <= tie * scale]
+
+
+def _min_or_none(values: Sequence[float | None]) -> float | None:
+    vals = [v for v in values if v is not None]
+    return min(vals) if vals else None
+
+
+#: Metrics whose winner is reported: (key, label, extractor, lower is better).
+WINNER_METRICS: tuple[tuple[str, str, Callable[[dict], float | None], bool], ...] = (
+    ("rms_tail_x", "tail RMS z1_x [m]", lambda m: m["rms_tail"][0], True),
+    ("rms_tail_y", "tail RMS z1_y [m]", lambda m: m["rms_tail"][1], True),
+    ("rms_tail_psi", "tail RMS z1_psi [rad]", lambda m: m["rms_tail"][2], True),
+    (
+        "min_normalized_margin_tail",
+        "smallest normalised margin, tail [-]",
+        lambda m: None if m["violated"] else _min_or_none(m["min_normalized_margin_tail"]),
+        False,
+    ),
+    ("energy", "control energy [N^2 s]", lambda m: m["energy"], True),
+)
+
+
+def _claims(case_runs: dict[str, dict], analysis: dict, settings: CompareSettings) -> dict:
+    """Verdicts on the three claims of the paper's Section 4.2 for one case."""
+    pbf, tbf = case_runs.get("pbf"), case_runs.get("tbf")
+    if pbf is None or tbf is None:
+        return {}
+    out: dict[str, Any] = {}
+    if not analysis["bounded"]:
+        out["inside_bounds"] = {"verdict": "not applicable", "detail": "the case has no bounds"}
+    else:
+        crossed = [mid for mid, m in (("pbf", pbf), ("tbf", tbf)) if m["violated"]]
+        out["inside_bounds"] = {
+            "verdict": "reproduces" if not crossed else "does not reproduce",
+            "crossed": crossed,
+            "max_abs_E": {"pbf": max(pbf["max_abs_E"]), "tbf": max(tbf["max_abs_E"])},
+        }
+    ratio = _ratio(pbf, tbf)
+    if ratio is None or any(r is None for r in ratio):
+        out["pbf_more_precise"] = {"verdict": "undetermined", "ratio": ratio}
+    else:
+        better = [AXES[i] for i, r in enumerate(ratio) if r < 1.0]
+        verdict = (
+            "reproduces"
+            if len(better) == 3
+            else "does not reproduce"
+            if not better
+            else "partly reproduces"
+        )
+        out["pbf_more_precise"] = {"verdict": verdict, "ratio": ratio, "better_axes": better}
+    pair = next((p for p in analysis["pairs"] if (p["a"], p["b"]) == ("pbf", "tbf")), None)
+    if pair is not None:
+        after, initial = pair["rel_rms_tau_after"], pair["rel_rms_tau_initial"]
+        if any(v is None for v in after):
+            verdict = "undetermined"
+        else:
+            equal_after = all(v <= settings.almost_equal for v in after)
+            larger_early = all(i is not None and i > a for i, a in zip(initial, after, strict=True))
+            verdict = (
+                "reproduces"
+                if equal_after and larger_early
+                else "partly reproduces"
+                if equal_after
+                else "does not reproduce"
+            )
+        out["inputs_almost_equal"] = {
+            "verdict": verdict,
+            "rel_rms_after": after,
+            "rel_rms_initial": initial,
+            "threshold": settings.almost_equal,
+            "window": analysis["initial_window"],
+        }
+    return out
+
+
+def _degeneracy(analysis: dict) -> dict[str, Any] | None:
+    """For a case without bounds: what each barrier's controller became."""
+    if analysis["bounded"]:
+        return None
+    terms = analysis["terms"]
+    pairs = {(p["a"], p["b"]): p for p in analysis["pairs"]}
+    out: dict[str, Any] = {"terms": terms}
+    if ("pbf", "quadratic") in pairs:
+        p = pairs[("pbf", "quadratic")]
+        out["universal_vs_quadratic"] = {
+            "max_abs_tau_diff": p["max_abs_tau_diff"],
+            "max_abs_eta_diff": p["max_abs_eta_diff"],
+        }
+    if ("tbf-obs", "quadratic") in pairs:
+        p = pairs[("tbf-obs", "quadratic")]
+        out["traditional_vs_quadratic"] = {
+            "max_abs_tau_diff": p["max_abs_tau_diff"],
+            "max_abs_eta_diff": p["max_abs_eta_diff"],
+            "rms_z1_initial": p["rms_z1_initial"],
+        }
+    return out
+
+
+def findings(
+    runs: list[dict], analyses: dict[str, dict], settings: CompareSettings | None = None
+) -> dict[str, Any]:
+    """Winners per metric and case, Section 4.2 claims, separated effects and degeneracies.
+
+    Parameters
+    ----------
+    runs : list of dict
+        Metrics with ``method_id`` (as in :attr:`CompareResult.runs`).
+    analyses : dict
+        Per case name, the output of :func:`analyse_case`.
+    settings : CompareSettings, optional
+        Thresholds (defaults of :class:`CompareSettings`).
+
+    Returns
+    -------
+    dict
+        Per case name: ``winners`` (per metric: best value and the method ids that
+        reach it within ``settings.tie``), ``closest_approach`` (smallest tail margin
+        and the methods that reach it), ``claims``, ``effects``, ``violations`` and,
+        for cases without bounds, ``degeneracy``.
+    """
+    settings = settings or CompareSettings()
+    out: dict[str, Any] = {}
+    for name, analysis in analyses.items():
+        case_runs = [m for m in runs if m["case"] == name]
+        by_id = {m["method_id"]: m for m in case_runs}
+        winners = {}
+        for key, label, value, lower in WINNER_METRICS:
+            best, ids = _winners(case_runs, value, lower, settings.tie)
+            winners[key] = {"label": label, "best": best, "methods": ids}
+        margin = next(fn for k, _, fn, _ in WINNER_METRICS if k == "min_normalized_margin_tail")
+        best, ids = _winners(case_runs, margin, True, settings.tie)
+        out[name] = {
+            "winners": winners,
+            "closest_approach": {"best": best, "methods": ids},
+            "claims": _claims(by_id, analysis, settings),
+            "effects": effects(by_id),
+            "violations": [
+                {"method_id": m["method_id"], "axis": m["axis_violation"], "t": m["t_violation"]}
+                for m in case_runs
+                if m["violated"]
+            ],
+            "degeneracy": _degeneracy(analysis),
+        }
+    return out
