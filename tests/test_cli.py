@@ -103,3 +103,13 @@ def test_reproduce_writes_figures_metrics_and_readme(tmp_path):
     assert [(r["method"], r["observer"]) for r in data["runs"]] == [("pbf", True), ("tbf", False)]
     readme = (out / "README.md").read_text()
     assert "rtol = 1e-08" in readme and "LSODA" in readme and "numpy" in readme
+
+
+@pytest.mark.parametrize("command", [["simulate", "--case", "paper"], ["reproduce"],
+                                     ["compare", "--cases", "paper"]])  # fmt: skip
+def test_an_output_folder_that_cannot_be_created_is_refused_before_any_run(tmp_path, command):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    result = run(*command, "--t-final", "1", "--out", blocker / "sub")
+    assert_user_error(result, "cannot be created")
+    assert "simulating" not in result.output

@@ -9,7 +9,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["atomic_write", "write_json", "to_jsonable"]
+__all__ = ["atomic_write", "write_json", "to_jsonable", "check_output_dir"]
 
 
 def atomic_write(path: str | Path, writer: Callable[[IO], None], *, binary: bool = False) -> Path:
@@ -37,6 +37,34 @@ def atomic_write(path: str | Path, writer: Callable[[IO], None], *, binary: bool
         except FileNotFoundError:
             pass
         raise
+    return path
+
+
+def check_output_dir(path: str | Path) -> Path:
+    """Create the output folder before any work, or refuse it with a clear reason.
+
+    Creating it first means a run is never spent on results that cannot be saved;
+    files inside it are still written atomically, so a failed run leaves at most
+    an empty folder.
+
+    Raises
+    ------
+    UserInputError
+        Naming the folder and why it cannot be used.
+    """
+    from .errors import UserInputError
+
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise UserInputError(f"output folder {path} exists and is not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserInputError(
+            f"output folder {path} cannot be created: {exc.strerror or exc}"
+        ) from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise UserInputError(f"output folder {path} is not writable")
     return path
 
 

@@ -36,7 +36,11 @@ def user_errors() -> Iterator[None]:
     except UserInputError as exc:
         raise fail(str(exc)) from None
     except FileNotFoundError as exc:
-        raise fail(f"file not found: {exc.filename}") from None
+        raise fail(f"no such file or folder: {exc.filename}") from None
+    except OSError as exc:
+        # Writing an output the system refuses (permissions, a full disk, ...).
+        where = f" ({exc.filename})" if exc.filename else ""
+        raise fail(f"cannot write output{where}: {exc.strerror or exc}") from None
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
         sys.exit(130)

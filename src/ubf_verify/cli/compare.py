@@ -10,6 +10,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from ..compare import METHOD_IDS, count_steps, resolve_cases, resolve_methods, run_compare
+from ..files import check_output_dir
 from .common import user_errors
 
 
@@ -47,6 +48,7 @@ def compare(
     method_args = split(methods) or None
     console = Console(stderr=True)
     with user_errors():
+        check_output_dir(out)
         specs = resolve_methods(method_args)
         n_cases = len(resolve_cases(case_args, t_final=t_final))
         with Progress(

@@ -7,6 +7,7 @@ from typing import Annotated
 
 import typer
 
+from ..files import check_output_dir
 from ..reproduce import reproduce_paper
 from .common import user_errors
 
@@ -20,6 +21,7 @@ def reproduce(
 ) -> None:
     """Reproduce the paper's simulation (PBF vs TBF) with its five figures."""
     with user_errors():
+        check_output_dir(out)
         result = reproduce_paper(out, t_final=t_final, dt=dt, progress=lambda m: typer.echo(m))
     for m in result["runs"]:
         rms = ", ".join("-" if v is None else f"{v:.3g}" for v in m["rms_tail"])

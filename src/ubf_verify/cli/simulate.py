@@ -9,7 +9,7 @@ from typing import Annotated
 import typer
 
 from ..closed_loop import simulate as run_simulation
-from ..files import to_jsonable, write_json
+from ..files import check_output_dir, to_jsonable, write_json
 from .common import MethodName, user_errors
 
 
@@ -46,13 +46,15 @@ def simulate(
         if v is not None
     }
     with user_errors():
+        if out is not None:
+            check_output_dir(out)
         traj = run_simulation(
             case, method.value, observer, t_final=t_final, dt=dt, **options
         )
-    metrics = traj.metrics()
-    if out is not None:
-        traj.to_csv(out / "trajectory.csv")
-        write_json(out / "metrics.json", metrics)
+        metrics = traj.metrics()
+        if out is not None:
+            traj.to_csv(out / "trajectory.csv")
+            write_json(out / "metrics.json", metrics)
     if as_json:
         typer.echo(json.dumps(to_jsonable(metrics), indent=2, allow_nan=False))
         return
