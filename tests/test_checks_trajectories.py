@@ -74,5 +74,11 @@ def test_run_checks_is_deterministic():
 def test_all_claims_paper_horizon(barrier):
     results = run_checks("paper", barrier, examples=1000, seed=0, t_final=300.0)
     assert {r.claim_id for r in results} == set(run_checks.__globals__["CLAIMS"])
-    assert all(r.verdict in ("proven", "certified", "passed", "failed", "inconclusive")
-               for r in results)  # fmt: skip
+    verdicts = {r.claim_id: r.verdict for r in results}
+    # What the quick checks establish must hold on the paper's full horizon too.
+    expected_failed = {"eq15"} if barrier == "universal" else {
+        "thm1-9", "thm1-10", "thm1-certified"}  # fmt: skip
+    assert {c for c, v in verdicts.items() if v == "failed"} == expected_failed, verdicts
+    assert "inconclusive" not in verdicts.values(), verdicts
+    for claim in ("eq22-traj", "invariance", "exp-bound"):
+        assert verdicts[claim] == "passed", (claim, verdicts)

@@ -147,3 +147,16 @@ def test_paper_case_keeps_the_constraint_and_settles_with_the_observer():
     # The observer tracks the disturbance to a small fraction of its size.
     d_scale = np.abs(traj.d).max(axis=0)
     assert np.all(np.array(m["dhat_rms_error_tail"]) < 0.1 * d_scale)
+
+
+def test_a_bound_touching_zero_between_grid_points_ends_with_an_error_not_a_hang():
+    """Validation samples the horizon; a zero between samples is caught by the step limit."""
+    from ubf_verify.closed_loop import SolverStepLimit
+    from ubf_verify.fast import simulate_fast
+
+    text = case_text("paper").replace('"0.85 + 0.6*sin(0.05*t)"', '"abs(t - 0.123456)"')
+    case = case_from_toml(text, source="test:touching-zero", t_final=1)
+    with pytest.raises(SolverStepLimit, match=r"t = 0\.123456"):
+        simulate_fast(case, "pbf", max_steps=3000)
+    with pytest.raises(SolverStepLimit, match="max_steps"):
+        simulate(case, "pbf", max_steps=300)

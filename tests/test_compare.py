@@ -253,21 +253,25 @@ def test_committed_metrics_have_not_drifted():
     """Regenerate the committed matrix and compare it with ``reports/metrics.json``.
 
     Needs ``ubf_verify.fast`` (the full 300 s matrix then takes well under a
-    minute); with only the interconnected model it regenerates the ``paper`` case.
+    minute); without it the test is skipped, saying why.
     """
     committed = json.loads((REPORTS / "metrics.json").read_text())
     sim = _simulator()
     fast = sim.__module__.endswith(".fast")
     cases = list(dict.fromkeys(m["case"] for m in committed))
     if not fast:
-        cases = ["paper"]
+        pytest.skip("ubf_verify.fast is not importable: regenerating the 300 s matrix "
+                    "with the interconnected model does not fit the test budget")
     started = time.perf_counter()
     specs = [METHOD_IDS[mid] for mid in dict.fromkeys(m["method_id"] for m in committed)]
     runs, _ = simulate_matrix(resolve_cases(cases), specs, simulator=sim)
     elapsed = time.perf_counter() - started
     new = {(m["case"], m["method_id"]): m for m in runs}
     errors: list[str] = []
+    assert set(new) == {(m["case"], m["method_id"]) for m in committed}
     for old in committed:
+        key = (old["case"], old["method_id"])
+        assert set(new[key]) == set(old), f"{key}: metric keys changed"
         if old["case"] in cases:
             _close(
                 new[(old["case"], old["method_id"])],

@@ -26,7 +26,19 @@ from .errors import SettingsError
 from .systems import controller_system, disturbance_system, observer_system, vessel_system
 from .trajectory import Trajectory, build_trajectory
 
-__all__ = ["SimulationSettings", "build_closed_loop", "simulate", "resolve_settings"]
+__all__ = [
+    "SimulationSettings",
+    "SolverStepLimit",
+    "build_closed_loop",
+    "simulate",
+    "resolve_settings",
+    "step_guard",
+    "DEFAULT_MAX_STEPS",
+]
+
+#: Solver steps after which a run is abandoned: a normal 300 s run of the paper
+#: case takes about 1500, so this is far beyond stiffness and short of a hang.
+DEFAULT_MAX_STEPS = 20_000
 
 #: Solver options a caller may override, with their meaning.
 SOLVER_KEYS = {
@@ -34,6 +46,7 @@ SOLVER_KEYS = {
     "rtol": "relative tolerance",
     "atol": "absolute tolerance",
     "max_step": "largest step [s]",
+    "max_steps": "solver steps after which the run is abandoned with an error",
 }
 
 
@@ -58,6 +71,8 @@ class SimulationSettings:
         recorded (quadratic backstepping, defined everywhere).
     controller : Method
         The controller design itself (``method`` is its name).
+    max_steps : int
+        Solver steps after which the run is abandoned (:class:`SolverStepLimit`).
     """
 
     method: str
@@ -67,6 +82,7 @@ class SimulationSettings:
     dt: float
     stop_at_crossing: bool
     controller: Method = field(compare=False, repr=False, default=None)
+    max_steps: int = DEFAULT_MAX_STEPS
 
     def as_dict(self) -> dict:
         """Plain-data form for ``metrics.json`` and reports."""
@@ -77,6 +93,7 @@ class SimulationSettings:
             "t_final": self.t_final,
             "dt": self.dt,
             "stop_at_crossing": self.stop_at_crossing,
+            "max_steps": self.max_steps,
         }
 
 
@@ -96,6 +113,10 @@ def resolve_settings(
         allowed = ", ".join(f"{k} ({v})" for k, v in SOLVER_KEYS.items())
         raise SettingsError(f"unknown solver option(s) {sorted(unknown)}; allowed: {allowed}")
     solver = case.solver
+    solver_options = dict(solver_options)
+    max_steps = int(solver_options.pop("max_steps", DEFAULT_MAX_STEPS))
+    if max_steps < 1:
+        raise SettingsError(f"max_steps must be a positive integer, got {max_steps}")
     if solver_options:
         changes = dict(solver_options)
         if "solver_method" in changes:
@@ -114,6 +135,7 @@ def resolve_settings(
         dt=float(dt),
         stop_at_crossing=m.stop_at_crossing,
         controller=m,
+        max_steps=max_steps,
     )
 
 
@@ -155,6 +177,36 @@ def build_closed_loop(
     return ct.interconnect(
         syslist, inputs=[], outputs=outputs, name=f"closed_loop_{m.name}", check_unused=False
     )
+
+
+class SolverStepLimit(SettingsError):
+    """A run needed more solver steps than its ``max_steps``."""
+
+
+def step_guard(event, settings: SimulationSettings):
+    """Wrap a solve_ivp event (called once per accepted step) to enforce ``max_steps``.
+
+    A bound that touches zero between the validation grid's points, or an
+    expression singular on the horizon, makes the solver creep; the run then
+    ends with :class:`SolverStepLimit` naming the time reached, not a hang.
+    """
+    calls = 0
+
+    def guarded(t, x):
+        nonlocal calls
+        calls += 1
+        if calls > settings.max_steps:
+            raise SolverStepLimit(
+                f"the solver took more than {settings.max_steps} steps and reached only "
+                f"t = {t:.6g} s of {settings.t_final:g} s; the case probably has a bound "
+                "that reaches zero or an expression that is singular on the horizon "
+                "(pass max_steps to allow more for a merely stiff case)"
+            )
+        return event(t, x)
+
+    guarded.terminal = getattr(event, "terminal", False)
+    guarded.direction = getattr(event, "direction", 0)
+    return guarded
 
 
 def _margin_event(case: Case):
@@ -237,6 +289,7 @@ def simulate(
     event = _margin_event(case)
     event.terminal = settings.stop_at_crossing
     event.direction = -1
+    event = step_guard(event, settings)
     s = settings.solver
     started = time.perf_counter()
     resp = ct.input_output_response(

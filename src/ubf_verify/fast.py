@@ -28,7 +28,7 @@ import sympy
 from numpy.typing import ArrayLike, NDArray
 
 from .case import Case, load_case
-from .closed_loop import SimulationSettings, resolve_settings
+from .closed_loop import SimulationSettings, resolve_settings, step_guard
 from .control_law import ControlTerms, Method, get_method
 from .expressions import TIME
 from .signals import VectorSignal
@@ -451,7 +451,8 @@ def _run(case: Case, settings: SimulationSettings) -> Trajectory:
     started = time.perf_counter()
     sol = scipy.integrate.solve_ivp(
         loop.rhs, (0.0, settings.t_final), x0, method=s.method, t_eval=T,
-        rtol=s.rtol, atol=s.atol, max_step=s.max_step, events=_Event(loop.margin, settings),
+        rtol=s.rtol, atol=s.atol, max_step=s.max_step,
+        events=step_guard(_Event(loop.margin, settings), settings),
     )  # fmt: skip
     wall = time.perf_counter() - started
     t_cross = axis_cross = None

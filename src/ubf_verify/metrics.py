@@ -70,7 +70,7 @@ def trajectory_metrics(traj: Trajectory) -> dict[str, Any]:
         (``int |tau|^2 dt`` [N^2 s]), ``dhat_rms_error_tail`` [3] (RMS of
         ``d - d_hat`` in the tail, ``None`` without observer), ``violated``,
         ``t_violation`` [s], ``axis_violation`` (``"x"``, ``"y"``, ``"psi"``),
-        ``solver`` (method, rtol, atol, max_step), ``dt`` [s], ``wall_time_s``,
+        ``solver`` (method, rtol, atol, max_step), ``dt`` [s], ``max_steps``, ``wall_time_s``,
         ``solver_success``, ``solver_message``, ``n_samples``.
     """
     t = traj.t
@@ -120,6 +120,7 @@ def trajectory_metrics(traj: Trajectory) -> dict[str, Any]:
         "axis_violation": None if traj.axis_violation is None else AXES[traj.axis_violation],
         "solver": s.solver.as_dict(),
         "dt": float(s.dt),
+        "max_steps": int(s.max_steps),
         "wall_time_s": float(traj.wall_time_s),
         "solver_success": bool(traj.solver_success),
         "solver_message": traj.solver_message,

@@ -149,7 +149,9 @@ class Trajectory:
             w = csv.writer(fh)
             w.writerow(header)
             for row in data:
-                w.writerow([repr(float(v)) if np.isfinite(v) else "inf" for v in row])
+                # repr keeps full precision and writes inf, -inf and nan as themselves;
+                # inf appears only in the bound columns, where it means "no bound".
+                w.writerow([repr(float(v)) for v in row])
 
         return atomic_write(path, write)
 

@@ -163,7 +163,10 @@ def run_checks(
         raise UserInputError(f"examples must be a positive integer, got {examples}")
     if t_final is not None and not (float(t_final) > 0 and float(t_final) < float("inf")):
         raise UserInputError(f"t_final must be a positive number of seconds, got {t_final}")
-    the_case = load_case(case) if any(c in SLOW_CLAIMS for c in ids) else None
+    # Loaded (and so validated) even when only claims that need no run are selected:
+    # a broken case file is an error whatever is checked.
+    loaded = load_case(case)
+    the_case = loaded if any(c in SLOW_CLAIMS for c in ids) else None
     results = []
     for cid in [c for c in CLAIMS if c in ids]:
         if progress is not None:

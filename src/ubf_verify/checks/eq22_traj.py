@@ -111,6 +111,7 @@ def check(
                           progress=progress)  # fmt: skip
     worst: dict[str, Any] | None = None
     fd_worst = 0.0
+    fd_samples = 0
     samples = 0
     counterexample = None
     for traj in trajs:
@@ -118,7 +119,11 @@ def check(
         rel = s["slack"] / np.maximum(s["scale"], 1e-300)
         samples += rel.size
         i = int(np.argmin(rel))
-        fd_worst = max(fd_worst, float(np.nanmax(s["fd_error"])) if rel.size >= 5 else 0.0)
+        fd = np.asarray(s["fd_error"], float)
+        fd_finite = fd[np.isfinite(fd)]
+        fd_samples += fd_finite.size
+        if fd_finite.size:
+            fd_worst = max(fd_worst, float(fd_finite.max()))
         here = {"case": traj.case.name, "t": float(traj.t[i]), "relative_slack": float(rel[i]),
                 "slack": float(s["slack"][i]), "V1_dot": float(s["V1_dot"][i]),
                 "rhs": float(s["rhs"][i]), "E": traj.E[i].tolist(),
@@ -132,11 +137,15 @@ def check(
         "method": method_for(barrier), "observer": "method default",
         "slack_tolerance": SLACK_TOLERANCE, "fd_tolerance": FD_TOLERANCE, "dt": DT,
         "relative_slack": "(rhs - V1_dot) / (sum of |terms|)",
-        "worst": worst, "chain_rule_vs_finite_difference": fd_worst, "h1_factor": h1_factor,
+        "worst": worst, "chain_rule_vs_finite_difference": fd_worst,
+        "finite_difference_samples": fd_samples, "h1_factor": h1_factor,
         "axes": list(AXES),
     }  # fmt: skip
     if counterexample is not None:
         verdict = "failed"
+    elif fd_samples == 0:
+        verdict = "inconclusive"
+        evidence["reason"] = "no sample where the finite difference could cross-check V1_dot"
     elif fd_worst > FD_TOLERANCE:
         verdict = "inconclusive"
         evidence["reason"] = "the chain-rule V1_dot disagrees with the finite difference"
