@@ -304,3 +304,9 @@ def test_check_verdicts_are_reported_where_available(tmp_path, monkeypatch):
     assert verdicts == {"universal": "passed", "traditional": "failed"}
     md = (tmp_path / "report.md").read_text()
     assert "theorem1-sandwich" in md and "**failed**" in md
+
+
+def test_cli_empty_selection_is_refused(tmp_path):
+    for option in ("--cases", "--methods"):
+        res = CliRunner().invoke(app, ["compare", option, ",", "--out", str(tmp_path)])
+        assert res.exit_code == 2 and "at least one name" in res.output, res.output

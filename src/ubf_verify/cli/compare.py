@@ -11,7 +11,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from ..compare import METHOD_IDS, count_steps, resolve_cases, resolve_methods, run_compare
 from ..files import check_output_dir
-from .common import user_errors
+from .common import fail, user_errors
 
 
 def compare(
@@ -46,6 +46,8 @@ def compare(
 
     case_args = split(cases) or ["all"]
     method_args = split(methods) or None
+    if cases and not split(cases) or methods and not split(methods):
+        raise fail("--cases and --methods need at least one name when given")
     console = Console(stderr=True)
     with user_errors():
         check_output_dir(out)
