@@ -201,7 +201,7 @@ class Gains:
             array = _vector(getattr(self, name), src, f"gains.{name}")
             for i, v in enumerate(array):
                 if v <= 0:
-                    raise CaseError(src, f"gains.{name}[{i}]", f"must be positive, got {v!r}")
+                    raise CaseError(src, f"gains.{name}[{i}]", f"must be positive, got {float(v)}")
             object.__setattr__(self, name, array)
         kappa1 = _real(self.kappa1, src, "gains.kappa1")
         if kappa1 <= 0:
@@ -534,7 +534,7 @@ def _check_horizon(case: Case) -> None:
                         case.source,
                         key,
                         f"{what} {component.text!r}{subject} is not finite at t = {grid[i]:.6g} s "
-                        f"(value {jet[i, order]!r}); it must be finite with finite first and "
+                        f"(value {float(jet[i, order])}); it must be finite with finite first and "
                         f"second derivatives on [0, t_final] = [0, {case.t_final:g}] s",
                     )
             if is_bound:
