@@ -41,7 +41,7 @@ from .case import Case, load_case
 from .closed_loop import SimulationSettings, resolve_settings
 from .control_law import Method
 from .errors import SettingsError
-from .fast import SERIES_SWITCH, controller_of, jet_evaluator
+from .fast import SERIES_SWITCH, jet_evaluator
 from .trajectory import Trajectory, build_trajectory
 
 __all__ = [
@@ -544,7 +544,7 @@ def simulate_batch(
     settings = resolve_settings(members[0], method, observer, dt=dt, **solver_options)
     if settings.solver.method not in _SOLVERS:
         raise SettingsError(f"unknown solver {settings.solver.method!r}")
-    loop = BatchLoop(members, controller_of(settings), settings.observer)
+    loop = BatchLoop(members, settings.controller, settings.observer)
     n_out = int(round(settings.t_final / settings.dt))
     T = np.linspace(0.0, settings.t_final, n_out + 1)
     X0 = np.concatenate([E0, N0] + ([np.zeros_like(E0)] if settings.observer else []), axis=1)

@@ -84,6 +84,10 @@ class SimulationSettings:
     controller: Method = field(compare=False, repr=False, default=None)
     max_steps: int = DEFAULT_MAX_STEPS
 
+    def __post_init__(self) -> None:
+        if self.controller is None:
+            object.__setattr__(self, "controller", get_method(self.method))
+
     def as_dict(self) -> dict:
         """Plain-data form for ``metrics.json`` and reports."""
         return {

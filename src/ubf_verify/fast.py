@@ -39,7 +39,6 @@ __all__ = [
     "SERIES_SWITCH",
     "FusedLoop",
     "JetEvaluator",
-    "controller_of",
     "jet_evaluator",
     "scalar_control_terms",
     "simulate_fast",
@@ -95,11 +94,6 @@ def jet_evaluator(case: Case) -> JetEvaluator:
     Evaluators are cached by signal, so cases with the same signals share one.
     """
     return _cached_evaluator((case.reference, case.lower, case.upper, case.disturbance))
-
-
-def controller_of(settings: SimulationSettings) -> Method:
-    """The controller design of resolved settings."""
-    return getattr(settings, "controller", None) or get_method(settings.method)
 
 
 def _gw_series(w: float) -> float:
@@ -443,7 +437,7 @@ def simulate_fast(
 
 
 def _run(case: Case, settings: SimulationSettings) -> Trajectory:
-    loop = FusedLoop(case, controller_of(settings), settings.observer)
+    loop = FusedLoop(case, settings.controller, settings.observer)
     n_out = int(round(settings.t_final / settings.dt))
     T = np.linspace(0.0, settings.t_final, n_out + 1)
     x0 = np.concatenate([case.eta0, case.nu0] + ([np.zeros(3)] if settings.observer else []))

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .case import Case
-from .control_law import control_terms, get_method
+from .control_law import control_terms
 from .files import atomic_write
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -183,7 +183,7 @@ def build_trajectory(
     x2_hat : ndarray, shape (N, 3) or None
         Observer state (``None`` without the observer).
     """
-    method = settings.controller or get_method(settings.method)
+    method = settings.controller
     t = np.asarray(t, float)
     ref = case.reference.jet(t)
     lower = case.lower.jet(t)
