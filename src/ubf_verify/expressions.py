@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import ast
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 
 import sympy
 
@@ -56,8 +56,6 @@ ALLOWED_FUNCTIONS: dict[str, Callable[[sympy.Expr], sympy.Expr]] = {
     "tan": sympy.tan,
     "tanh": sympy.tanh,
 }
-
-_NAMES: dict[str, sympy.Expr] = {"t": TIME, "pi": sympy.pi}
 
 #: Longest accepted expression text [characters].
 MAX_LENGTH = 1000
@@ -126,7 +124,11 @@ class _Reject(Exception):
 
 
 def parse_expression(
-    text: str, *, where: str = "<expression>", allow_inf: bool = False
+    text: str,
+    *,
+    where: str = "<expression>",
+    allow_inf: bool = False,
+    variables: Mapping[str, sympy.Symbol] | None = None,
 ) -> sympy.Expr:
     """Parse a time function written as text.
 
@@ -139,6 +141,9 @@ def parse_expression(
     allow_inf : bool, optional
         Accept the whole text ``inf`` (any case, surrounding whitespace allowed) as
         "no bound"; it parses to ``sympy.oo``.
+    variables : mapping of str to sympy.Symbol, optional
+        The names the text may use as variables, with their symbols; default ``{"t": TIME}``
+        (a time function). A barrier ``V(E, k)`` is parsed with ``E`` and ``k``.
 
     Returns
     -------
@@ -180,17 +185,18 @@ def parse_expression(
     except (ValueError, RecursionError, MemoryError) as exc:
         raise ExpressionError(where, text, f"cannot parse: {exc}") from None
     try:
-        expr = _Builder().build(tree.body, 1)
+        expr = _Builder(variables).build(tree.body, 1)
     except _Reject as exc:
         column = None
         node = exc.node
         if node is not None and getattr(node, "lineno", None) == 1:
             column = node.col_offset + 1 + lead
         raise ExpressionError(where, text, exc.reason, column) from None
-    extra = expr.free_symbols - {TIME}
+    allowed = set((variables or {"t": TIME}).values())
+    extra = expr.free_symbols - allowed
     if extra:
         names = ", ".join(sorted(str(s) for s in extra))
-        raise ExpressionError(where, text, f"unknown symbols {names}; only t is a variable")
+        raise ExpressionError(where, text, f"unknown symbols {names}; only {_names_of(variables)}")
     if expr.has(sympy.zoo, sympy.nan, sympy.oo, -sympy.oo):
         raise ExpressionError(
             where, text, "contains a constant that is not finite (division by 0?)"
@@ -208,8 +214,17 @@ def _too_large(expr: sympy.Expr) -> bool:
     return False
 
 
+def _names_of(variables: Mapping[str, sympy.Symbol] | None) -> str:
+    names = sorted(variables) if variables else ["t"]
+    return " and ".join(names) + (" are variables" if len(names) > 1 else " is a variable")
+
+
 class _Builder:
     """Walk a whitelisted Python expression tree and build the sympy expression."""
+
+    def __init__(self, variables: Mapping[str, sympy.Symbol] | None = None) -> None:
+        self.names: dict[str, sympy.Expr] = {"pi": sympy.pi}
+        self.names.update(variables if variables is not None else {"t": TIME})
 
     def build(self, node: ast.AST, depth: int) -> sympy.Expr:
         if depth > MAX_DEPTH:
@@ -242,8 +257,8 @@ class _Builder:
         return sympy.Rational(repr(value))
 
     def _name(self, node: ast.Name) -> sympy.Expr:
-        if node.id in _NAMES:
-            return _NAMES[node.id]
+        if node.id in self.names:
+            return self.names[node.id]
         if node.id == "e":
             reason = "unknown name 'e': write exp(1) for Euler's number"
         elif node.id.lower() == "inf":
@@ -251,7 +266,8 @@ class _Builder:
         elif node.id in ALLOWED_FUNCTIONS:
             reason = f"function {node.id!r} must be called with one argument"
         else:
-            reason = f"unknown name {node.id!r}; the only names are t and pi"
+            known = " and ".join(sorted(self.names))
+            reason = f"unknown name {node.id!r}; the only names are {known}"
         raise _Reject(reason, node)
 
     def _binop(self, node: ast.BinOp, depth: int) -> sympy.Expr:
