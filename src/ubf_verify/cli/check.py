@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from enum import StrEnum
+from pathlib import Path
 from typing import Annotated
 
 import typer
@@ -43,18 +44,54 @@ def check(
         float | None, typer.Option(help="Horizon of the trajectory claims [s]; default 20.")
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] = False,
+    expect: Annotated[
+        str | None,
+        typer.Option(
+            "--expect",
+            help="Expected verdicts: a TOML or JSON file (claim id = verdict or list of "
+            "verdicts) or a built-in name ('paper'). Exit 0 when every verdict is as "
+            "expected, 1 otherwise; an unlisted claim is expected not to fail.",
+        ),
+    ] = None,
+    write_expect: Annotated[
+        Path | None,
+        typer.Option("--write-expect", help="Record the verdicts of this run (.toml or .json)."),
+    ] = None,
 ) -> None:
     """Check the paper's claims (Theorems 1-2, Remarks 2-3, Eqs. (15), (22), (35)).
 
-    Exit code 0 when no claim failed, 1 when a claim failed, 2 for bad input.
+    Exit code 0 when no claim failed (with --expect: every verdict as expected), 1 when a
+    claim failed (with --expect: a verdict not as expected), 2 for bad input.
     """
+    from ..checks.expectations import (
+        check_expectation_path,
+        compare_verdicts,
+        load_expectation,
+        write_expectation,
+    )
+
     with user_errors():
+        expected = None if expect is None else load_expectation(expect, barrier.value)
+        if write_expect is not None:
+            check_expectation_path(write_expect)
         results = run_checks(
             case=case, barrier=barrier.value, claims=claims, examples=examples, seed=seed,
             t_final=t_final, progress=lambda m: typer.echo(m, err=True),
         )  # fmt: skip
+        if write_expect is not None:
+            header = (f"ubf-verify check --case {case} --barrier {barrier.value} "
+                      f"--examples {examples} --seed {seed}"
+                      + ("" if t_final is None else f" --t-final {t_final:g}"))  # fmt: skip
+            write_expectation(write_expect, results, header=f"verdicts of {header}")
+    mismatches = None if expected is None else compare_verdicts(results, expected)
     if as_json:
-        typer.echo(json.dumps([r.as_dict() for r in results], indent=2, allow_nan=False))
+        rows = [r.as_dict() for r in results]
+        if mismatches is not None:
+            bad = {m.claim_id for m in mismatches}
+            for row in rows:
+                row["expected"] = list(expected.get(row["id"], ())) or None
+                row["as_expected"] = row["id"] not in bad
+        typer.echo(json.dumps(rows, indent=2, allow_nan=False))
     else:
         from rich.console import Console
         from rich.table import Table
@@ -70,5 +107,16 @@ def check(
             table.add_row(f"{r.claim_id}: {r.claim}", r.reference, verdict,
                           r.evidence_summary(), r.worst_summary())  # fmt: skip
         Console(width=200).print(table)
-    if any(r.failed for r in results):
-        raise typer.Exit(1)
+    if write_expect is not None:
+        typer.echo(f"wrote the verdicts to {write_expect}", err=as_json)
+    if mismatches is None:
+        if any(r.failed for r in results):
+            raise typer.Exit(1)
+        return
+    if not mismatches:
+        typer.echo(f"all {len(results)} verdicts as expected ({expect})", err=as_json)
+        return
+    typer.echo(f"{len(mismatches)} unexpected verdict(s) against {expect}:", err=as_json)
+    for m in mismatches:
+        typer.echo(f"  {m.describe()}", err=as_json)
+    raise typer.Exit(1)
