@@ -1,0 +1,388 @@
+"""Compiled Dormand-Prince 5(4) integrator: PI step control, dense output, one event.
+
+The machinery of :func:`scipy.integrate.solve_ivp` with ``method="RK45"``
+(E. Hairer, S. P. Norsett, G. Wanner, *Solving Ordinary Differential Equations
+I*, 2nd ed., Sec. II.4 and II.6, and the Fortran code DOPRI5), compiled with
+numba so that a cheap right-hand side is not buried under per-step Python
+overhead:
+
+* error per step ``h sum_j E_j k_j``, measured in the RMS norm weighted by
+  ``atol_i + rtol_i max(|y_i|, |y_new_i|)`` (as SciPy and DOPRI5);
+* the PI step-size controller of DOPRI5 (``beta = 0.04``, safety 0.9, factor
+  bounds 0.2 and 10), which damps the step-size oscillation of a plain
+  controller;
+* the first step of Hairer-Norsett-Wanner II.4 (as ``select_initial_step``);
+* the continuous extension of order 4 through :data:`tableaux.P`, which
+  gives the samples on a fixed grid ``t_eval`` and the event location;
+* one event function ``g(t, y, p)``, located on the dense output by the
+  Illinois variant of regula falsi to a few ulps of ``t``, with a
+  ``direction`` and a terminal flag;
+* ``max_steps`` accepted steps at most, and a step-size floor of ten ulps of
+  ``t``: every run ends with a status code and the time reached.
+
+Calling convention
+------------------
+A right-hand side is a numba function of :data:`RHS_SIGNATURE`,
+``rhs(t, y, p, out)``, writing ``dy/dt`` into ``out``; ``p`` is a float64
+parameter vector, so one compiled right-hand side serves every case and every
+ensemble member that differ only in numbers. Functions are passed as numba
+first-class function values (:data:`RhsType`): the integrator is compiled once
+for that type and cached on disk, and any right-hand side compiled with the
+signature runs in it through an indirect call (a few nanoseconds per call).
+A closure over the right-hand side would inline it but cannot be cached across
+processes, and a dispatcher argument makes numba recompile the integrator for
+every function in every process.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+from numba import types
+
+from . import tableaux
+
+__all__ = [
+    "EVENT_SIGNATURE",
+    "EventType",
+    "NOT_FINITE",
+    "RHS_SIGNATURE",
+    "RhsType",
+    "STATUS_MESSAGES",
+    "STEP_LIMIT",
+    "STEP_TOO_SMALL",
+    "SUCCESS",
+    "TERMINAL_EVENT",
+    "integrate",
+]
+
+#: ``rhs(t, y, p, out) -> None``: writes ``dy/dt`` at ``(t, y)`` with parameters ``p`` into ``out``.
+RHS_SIGNATURE = types.void(
+    types.float64, types.float64[::1], types.float64[::1], types.float64[::1]
+)
+#: ``event(t, y, p) -> float``: an event occurs where the value crosses zero.
+EVENT_SIGNATURE = types.float64(types.float64, types.float64[::1], types.float64[::1])
+RhsType = types.FunctionType(RHS_SIGNATURE)
+EventType = types.FunctionType(EVENT_SIGNATURE)
+
+SUCCESS = 0
+TERMINAL_EVENT = 1
+STEP_LIMIT = -1
+STEP_TOO_SMALL = -2
+NOT_FINITE = -3
+STATUS_MESSAGES = {
+    SUCCESS: "the end of the interval was reached",
+    TERMINAL_EVENT: "a terminal event occurred",
+    STEP_LIMIT: "max_steps accepted steps were taken before the end of the interval",
+    STEP_TOO_SMALL: "the step size fell below ten ulps of t",
+    NOT_FINITE: "the right-hand side is not finite at the initial point",
+}
+
+_SAFETY = 0.9
+_FAC_MIN = 0.2  # smallest step-size ratio
+_FAC_MAX = 10.0  # largest step-size ratio
+_BETA = 0.04  # PI controller: weight of the previous error (DOPRI5)
+_EXPO1 = 1.0 / (tableaux.ERROR_ORDER + 1) - 0.75 * _BETA
+_A = tableaux.A
+_B = tableaux.B
+_C = tableaux.C
+_E = tableaux.E
+_P = tableaux.P
+_EPS = np.finfo(np.float64).eps
+
+_jit = nb.njit(cache=True, nogil=True)
+
+
+@_jit
+def _rms(v, y, y2, rtol, atol):
+    """RMS of ``v_i / (atol_i + rtol_i max(|y_i|, |y2_i|))``."""
+    s = 0.0
+    for i in range(v.size):
+        sc = atol[i] + rtol[i] * max(abs(y[i]), abs(y2[i]))
+        q = v[i] / sc
+        s += q * q
+    return math.sqrt(s / max(v.size, 1))
+
+
+@_jit
+def _initial_step(rhs, t0, y0, f0, p, t1, max_step, rtol, atol, ytmp, ftmp):
+    """First step size, Hairer-Norsett-Wanner II.4 (SciPy's ``select_initial_step``)."""
+    n = y0.size
+    d0 = 0.0
+    d1 = 0.0
+    for i in range(n):
+        sc = atol[i] + abs(y0[i]) * rtol[i]
+        d0 += (y0[i] / sc) ** 2
+        d1 += (f0[i] / sc) ** 2
+    d0 = math.sqrt(d0 / n)
+    d1 = math.sqrt(d1 / n)
+    h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    h0 = min(h0, t1 - t0)
+    for i in range(n):
+        ytmp[i] = y0[i] + h0 * f0[i]
+    rhs(t0 + h0, ytmp, p, ftmp)
+    d2 = 0.0
+    for i in range(n):
+        sc = atol[i] + abs(y0[i]) * rtol[i]
+        d2 += ((ftmp[i] - f0[i]) / sc) ** 2
+    d2 = math.sqrt(d2 / n) / h0
+    if d1 <= 1e-15 and d2 <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** (1.0 / (tableaux.ERROR_ORDER + 1))
+    if not math.isfinite(h1):
+        h1 = h0
+    return min(100.0 * h0, h1, t1 - t0, max_step)
+
+
+@_jit
+def _step(rhs, t, y, h, p, K, y_new, ytmp, err):
+    """One Dormand-Prince step from ``(t, y)`` with ``K[0] = f(t, y)``.
+
+    Fills ``K[1:7]`` (``K[6] = f(t + h, y_new)``), ``y_new`` and the error
+    estimate ``err``.
+    """
+    n = y.size
+    for s in range(1, 6):
+        for i in range(n):
+            acc = 0.0
+            for j in range(s):
+                acc += _A[s, j] * K[j, i]
+            ytmp[i] = y[i] + h * acc
+        rhs(t + _C[s] * h, ytmp, p, K[s])
+    for i in range(n):
+        acc = 0.0
+        for j in range(6):
+            acc += _B[j] * K[j, i]
+        y_new[i] = y[i] + h * acc
+    rhs(t + h, y_new, p, K[6])
+    for i in range(n):
+        acc = 0.0
+        for j in range(7):
+            acc += _E[j] * K[j, i]
+        err[i] = h * acc
+
+
+@_jit
+def _dense_coefficients(K, Q):
+    """``Q = K^T P`` of the continuous extension."""
+    n = Q.shape[0]
+    for i in range(n):
+        for m in range(4):
+            acc = 0.0
+            for j in range(7):
+                acc += K[j, i] * _P[j, m]
+            Q[i, m] = acc
+
+
+@_jit
+def _dense(t_old, h, y_old, Q, t, out):
+    """Continuous extension at ``t`` in ``[t_old, t_old + h]`` into ``out``."""
+    x = (t - t_old) / h
+    for i in range(y_old.size):
+        out[i] = y_old[i] + h * x * (Q[i, 0] + x * (Q[i, 1] + x * (Q[i, 2] + x * Q[i, 3])))
+
+
+@_jit
+def _locate(event, p, t_old, h, y_old, Q, ta, ga, tb, gb, ytmp):
+    """Root of ``event`` on the dense output between ``ta`` and ``tb`` (``ga gb <= 0``).
+
+    Illinois regula falsi with a bisection fallback; stops when the bracket is
+    a few ulps wide.
+    """
+    if ga == 0.0:
+        return ta
+    if gb == 0.0:
+        return tb
+    side = 0
+    for _ in range(200):
+        width = tb - ta
+        if width <= 4.0 * _EPS * max(abs(ta), abs(tb)) + 1e-300:
+            break
+        tc = (ta * gb - tb * ga) / (gb - ga)
+        if not (ta < tc < tb):
+            tc = ta + 0.5 * width
+        _dense(t_old, h, y_old, Q, tc, ytmp)
+        gc = event(tc, ytmp, p)
+        if gc == 0.0:
+            return tc
+        if not math.isfinite(gc):
+            # The event is undefined there: shrink towards the left end, where it was defined.
+            tb = tc
+            gb = -ga
+            side = 0
+            continue
+        if (gc > 0.0) == (gb > 0.0):
+            tb, gb = tc, gc
+            if side == -1:
+                ga *= 0.5
+            side = -1
+        else:
+            ta, ga = tc, gc
+            if side == 1:
+                gb *= 0.5
+            side = 1
+    return ta + 0.5 * (tb - ta)
+
+
+@_jit
+def _crosses(g_old, g_new, direction):
+    """Whether ``g`` crosses zero between two values in ``direction`` (SciPy's rule)."""
+    up = g_old <= 0.0 and g_new >= 0.0
+    down = g_old >= 0.0 and g_new <= 0.0
+    if direction > 0.0:
+        return up
+    if direction < 0.0:
+        return down
+    return up or down
+
+
+def _integrate(
+    rhs, event, metric, t0, t1, y0, p, t_eval, rtol, atol, max_step, first_step, max_steps,
+    use_event, direction, terminal, use_metric, store, Y, acc, t_events, y_events, counters,
+    y_end,
+):  # fmt: skip
+    """Integrate ``dy/dt = rhs(t, y, p)`` from ``t0`` to ``t1`` (``t1 > t0``).
+
+    Outputs go into the arrays passed: ``Y[k]`` the state at ``t_eval[k]``
+    (when ``store``), ``metric(t_eval[k], y, p, acc)`` called at each sample
+    (when ``use_metric``), the first ``len(t_events)`` events in ``t_events``
+    and ``y_events``, ``counters = [nfev, n_accepted, n_rejected]`` and the
+    final state in ``y_end``.
+
+    Returns ``(status, t_reached, n_samples, n_events)``.
+    """
+    n = y0.size
+    n_eval = t_eval.size
+    cap = t_events.size
+    y = y0.copy()
+    K = np.empty((7, n))
+    Q = np.empty((n, 4))
+    y_new = np.empty(n)
+    ytmp = np.empty(n)
+    ftmp = np.empty(n)
+    err_v = np.empty(n)
+    rhs(t0, y, p, K[0])
+    nfev = 1
+    n_acc = 0
+    n_rej = 0
+    n_ev = 0
+    k = 0
+    t = t0
+    status = SUCCESS
+    finite = True
+    for i in range(n):
+        if not math.isfinite(K[0, i]):
+            finite = False
+    while k < n_eval and t_eval[k] <= t0:
+        if store:
+            Y[k, :] = y
+        if use_metric:
+            metric(t_eval[k], y, p, acc)
+        k += 1
+    if not finite:
+        status = NOT_FINITE
+    else:
+        if first_step > 0.0:
+            h = min(first_step, max_step, t1 - t0)
+        else:
+            h = _initial_step(rhs, t0, y, K[0], p, t1, max_step, rtol, atol, ytmp, ftmp)
+            nfev += 1
+        g_old = event(t0, y, p) if use_event else 1.0
+        facold = 1e-4
+        rejected = False
+        while t < t1:
+            if n_acc >= max_steps:
+                status = STEP_LIMIT
+                break
+            if h < 10.0 * (np.nextafter(t, np.inf) - t):
+                status = STEP_TOO_SMALL
+                break
+            t_new = t + h
+            if t_new >= t1:
+                t_new = t1
+                h = t_new - t
+            _step(rhs, t, y, h, p, K, y_new, ytmp, err_v)
+            nfev += 6
+            err = _rms(err_v, y, y_new, rtol, atol)
+            if not math.isfinite(err):
+                h *= _FAC_MIN
+                n_rej += 1
+                rejected = True
+                continue
+            fac11 = err**_EXPO1
+            if err > 1.0:
+                h = h / min(1.0 / _FAC_MIN, fac11 / _SAFETY)
+                n_rej += 1
+                rejected = True
+                continue
+            # Accepted: PI control of the next step (DOPRI5).
+            fac = fac11 / facold**_BETA
+            fac = max(1.0 / _FAC_MAX, min(1.0 / _FAC_MIN, fac / _SAFETY))
+            h_next = h / fac
+            if rejected:
+                h_next = min(h_next, h)
+            facold = max(err, 1e-4)
+            rejected = False
+            n_acc += 1
+            have_q = False
+            t_stop = t_new
+            stop = False
+            if use_event:
+                g_new = event(t_new, y_new, p)
+                if _crosses(g_old, g_new, direction):
+                    _dense_coefficients(K, Q)
+                    have_q = True
+                    t_root = _locate(event, p, t, h, y, Q, t, g_old, t_new, g_new, ytmp)
+                    _dense(t, h, y, Q, t_root, ftmp)
+                    if n_ev < cap:
+                        t_events[n_ev] = t_root
+                        y_events[n_ev, :] = ftmp
+                    n_ev += 1
+                    if terminal:
+                        t_stop = t_root
+                        stop = True
+                g_old = g_new
+            while k < n_eval and t_eval[k] <= t_stop:
+                tk = t_eval[k]
+                if tk == t_new:
+                    ytmp[:] = y_new
+                else:
+                    if not have_q:
+                        _dense_coefficients(K, Q)
+                        have_q = True
+                    _dense(t, h, y, Q, tk, ytmp)
+                if store:
+                    Y[k, :] = ytmp
+                if use_metric:
+                    metric(tk, ytmp, p, acc)
+                k += 1
+            if stop:
+                y[:] = ftmp
+                t = t_stop
+                status = TERMINAL_EVENT
+                break
+            t = t_new
+            y[:] = y_new
+            K[0, :] = K[6]
+            h = min(h_next, max_step)
+    counters[0] = nfev
+    counters[1] = n_acc
+    counters[2] = n_rej
+    y_end[:] = y
+    return status, t, k, n_ev
+
+
+_INTEGRATE_SIGNATURE = types.Tuple((types.int64, types.float64, types.int64, types.int64))(
+    RhsType, EventType, RhsType,
+    types.float64, types.float64, types.float64[::1], types.float64[::1], types.float64[::1],
+    types.float64[::1], types.float64[::1], types.float64, types.float64, types.int64,
+    types.boolean, types.float64, types.boolean, types.boolean, types.boolean,
+    types.float64[:, ::1], types.float64[::1], types.float64[::1], types.float64[:, ::1],
+    types.int64[::1], types.float64[::1],
+)  # fmt: skip
+
+#: The compiled integrator (see :func:`_integrate`), cached on disk.
+integrate = nb.njit(_INTEGRATE_SIGNATURE, cache=True, nogil=True)(_integrate)
