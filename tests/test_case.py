@@ -329,10 +329,10 @@ def test_wrong_types_and_lengths(tmp_path, data, key, fragment):
         (paper(gains__beta=-0.1), "gains.beta", ">= 0"),
         (paper(solver__method="RK44"), "solver.method", "did you mean 'RK45'"),
         (paper(solver__method="rk45"), "solver.method", "choose one of"),
-        (paper(solver__rtol=1.0), "solver.rtol", "(0, 1)"),
-        (paper(solver__rtol=0.0), "solver.rtol", "(0, 1)"),
+        (paper(solver__rtol=1.0), "solver.rtol", "[2.22e-14, 1)"),
+        (paper(solver__rtol=0.0), "solver.rtol", "[2.22e-14, 1)"),
         (paper(solver__atol=0.0), "solver.atol", "positive"),
-        (paper(solver__max_step=-0.5), "solver.max_step", "positive"),
+        (paper(solver__max_step=-0.5), "solver.max_step", "at least 1e-06 s"),
         (paper(solver__max_step=math.inf), "solver.max_step", "finite"),
         (paper(vessel__preset="cybership3"), "vessel.preset", "did you mean 'cybership2'"),
         (paper(vessel__m=23.8), "vessel.m", "not both"),
@@ -358,24 +358,23 @@ def _bounds(lower=None, upper=None):
 def test_bound_not_positive_names_bound_time_and_value(tmp_path):
     err = error_for(tmp_path, _bounds(lower=[0.85, "0.5 - t", 0.2]))
     assert err.key == "constraints.lower[1]"
-    assert "bound '0.5 - t' is not positive at t = 0.5" in err.reason
-    assert "minimum -299.5 at t = 300" in err.reason
-    assert "bounds must be positive on [0, t_final]" in err.reason
+    assert "bound '0.5 - t' falls below 1e-09 at t = 0.5 s" in err.reason
+    assert "bounds must stay >= 1e-09 on [0, t_final] = [0, 300] s" in err.reason
     assert str(err) == f"{err.source}: constraints.lower[1]: {err.reason}"
 
 
 def test_bound_negative_constant(tmp_path):
     err = error_for(tmp_path, _bounds(upper=[1.2, 3.6, -0.3]))
     assert err.key == "constraints.upper[2]"
-    assert "not positive at t = 0 s (value -0.3)" in err.reason
+    assert "falls below 1e-09 at t = 0 s (value -0.3" in err.reason
 
 
 def test_bound_dip_between_grid_points_is_found(tmp_path):
-    # positive on every grid point (step 0.01 s), negative near t = 0.005 s
+    # positive on every point of a 0.01 s grid, below the floor on (0.004895, 0.005105) s
     err = error_for(tmp_path, _bounds(upper=["(t - 0.005)**2 - 1e-8 + 0.8", 3.6, 0.3],
                                       lower=[0.85, 4.0, "(t - 0.005)**2 - 1e-8"]))  # fmt: skip
     assert err.key == "constraints.lower[2]"
-    assert "at t = 0.005 s" in err.reason
+    assert "at t = 0.00489512 s" in err.reason
 
 
 def test_bound_late_failure_on_long_horizon(tmp_path):
@@ -398,7 +397,7 @@ def test_bound_late_failure_on_long_horizon(tmp_path):
         (paper(reference__y="__import__('os')"), "reference.y", "unknown function"),
         (paper(reference__psi="log(t - 10)"), "reference.psi", "not finite at t = 0 s"),
         (paper(reference__psi="sqrt(t)"), "reference.psi", "first derivative is not finite"),
-        (paper(disturbance__y="1/(t - 100)**2"), "disturbance.y", "not finite"),
+        (paper(disturbance__y="1/(t - 100)**2"), "disturbance.y", "exceeds 1e+09 in magnitude"),
         (paper(disturbance__x="t^2"), "disturbance.x", "'**'"),
         (paper(disturbance__x=math.inf), "disturbance.x", "finite"),
     ],

@@ -149,14 +149,23 @@ def test_paper_case_keeps_the_constraint_and_settles_with_the_observer():
     assert np.all(np.array(m["dhat_rms_error_tail"]) < 0.1 * d_scale)
 
 
-def test_a_bound_touching_zero_between_grid_points_ends_with_an_error_not_a_hang():
-    """Validation samples the horizon; a zero between samples is caught by the step limit."""
+def test_a_bound_touching_zero_between_grid_points_is_refused_before_any_run():
+    """Positivity is proven on the horizon, not sampled: a zero off every grid is found."""
+    from ubf_verify.case import CaseError
+
+    text = case_text("paper").replace('"0.85 + 0.6*sin(0.05*t)"', '"abs(t - 0.123456)"')
+    with pytest.raises(CaseError, match=r"falls below 1e-09 at t = 0\.123456 s"):
+        case_from_toml(text, source="test:touching-zero", t_final=1)
+
+
+def test_a_creeping_solver_ends_with_an_error_not_a_hang():
+    """A huge initial speed makes the solver creep; the step limit ends the run."""
     from ubf_verify.closed_loop import SolverStepLimit
     from ubf_verify.fast import simulate_fast
 
-    text = case_text("paper").replace('"0.85 + 0.6*sin(0.05*t)"', '"abs(t - 0.123456)"')
-    case = case_from_toml(text, source="test:touching-zero", t_final=1)
-    with pytest.raises(SolverStepLimit, match=r"t = 0\.123456"):
+    text = case_text("paper").replace("nu = [0.0, 0.0, 0.0]", "nu = [1000.0, 0.0, 0.0]")
+    case = case_from_toml(text, source="test:creep", t_final=1)
+    with pytest.raises(SolverStepLimit, match=r"t = 0\.0006"):
         simulate_fast(case, "pbf", max_steps=3000)
     with pytest.raises(SolverStepLimit, match="max_steps"):
         simulate(case, "pbf", max_steps=300)

@@ -6,16 +6,16 @@ its tolerances in the evidence it returns.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
 
-from mpmath import iv, mp, mpf
+from mpmath import mpf
 
 from ..errors import UserInputError
+from ..interval import workprec
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..case import Case
@@ -175,17 +175,6 @@ def method_for(barrier: str) -> str:
 # ----------------------------------------------------------------------------------------------
 # Interval arithmetic helpers
 # ----------------------------------------------------------------------------------------------
-
-
-@contextlib.contextmanager
-def workprec(bits: int) -> Iterator[None]:
-    """Set the precision of both :data:`mpmath.mp` and :data:`mpmath.iv` to ``bits``."""
-    old_iv, old_mp = iv.prec, mp.prec
-    iv.prec = mp.prec = int(bits)
-    try:
-        yield
-    finally:
-        iv.prec, mp.prec = old_iv, old_mp
 
 
 def interval_precision(E: float, base: int = 96) -> int:

@@ -6,7 +6,7 @@
 
 ``U_dot`` is a rigorous upper bound of ``sup_t ||d_dot(t)||`` on the horizon, from interval
 arithmetic on the symbolic derivative of the case's disturbance
-(:func:`._interval.sup_norm`). Along runs of the barrier's controller *with* the observer (the
+(:func:`~.interval.sup_norm`). Along runs of the barrier's controller *with* the observer (the
 theorem's setting) the check tests (35) and the derived bounds ``|z1_i| <= sqrt(2 Delta)``,
 ``||z2|| <= sqrt(2 Delta/lambda_min(M))``, ``||d_tilde|| <= sqrt(2 Delta/lambda_min(M))``, and
 reports how tight they are. The traditional barrier satisfies ``V_T <= (1/2) E^2/(1 - E^2)``,
@@ -20,9 +20,9 @@ from typing import Any
 import numpy as np
 
 from ..case import Case, load_case
+from ..interval import UnsupportedExpression, sup_norm
 from ..trajectory import AXES
 from ._common import CheckResult, Progress, method_for, simulate_many
-from ._interval import UnsupportedExpression, sup_norm
 from ._runs import TRAJECTORY_T_FINAL, drawn_cases, runs_for
 
 __all__ = ["LOOSE_RATIO", "TOLERANCE", "check", "theorem2_constants"]

@@ -1,0 +1,49 @@
+"""Simulation cases: the model, its validation, the TOML form and the built-in cases.
+
+- :mod:`.model`: :class:`Case`, :class:`Gains`, :class:`SolverOptions`;
+- :mod:`.validate`: certified finiteness and positivity on the horizon, the initial
+  state, warnings where Theorem 2's assumptions fail;
+- :mod:`.toml_io`: reading and writing case files from one schema;
+- :mod:`.builtin`: the built-in cases and :func:`load_case`.
+
+Every error is a :class:`CaseError` naming the file, the dotted key and the reason.
+"""
+
+from __future__ import annotations
+
+from .builtin import BUILTIN_CASES, case_text, list_cases, load_case
+from .fields import CaseError
+from .model import (
+    DEFAULT_TAIL_START,
+    MIN_MAX_STEP,
+    MIN_RTOL,
+    SOLVER_METHODS,
+    Case,
+    Gains,
+    SolverOptions,
+    default_tail_start,
+)
+from .toml_io import MAX_FILE_BYTES, MAX_NESTING, case_from_toml, case_to_toml
+from .validate import BOUND_FLOOR, MAX_MAGNITUDE
+
+__all__ = [
+    "BUILTIN_CASES",
+    "SOLVER_METHODS",
+    "DEFAULT_TAIL_START",
+    "MIN_RTOL",
+    "MIN_MAX_STEP",
+    "BOUND_FLOOR",
+    "MAX_MAGNITUDE",
+    "MAX_FILE_BYTES",
+    "MAX_NESTING",
+    "CaseError",
+    "Gains",
+    "SolverOptions",
+    "Case",
+    "load_case",
+    "case_from_toml",
+    "case_to_toml",
+    "list_cases",
+    "case_text",
+    "default_tail_start",
+]

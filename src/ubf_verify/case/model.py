@@ -1,0 +1,336 @@
+"""The case model: :class:`Case`, its :class:`Gains` and :class:`SolverOptions`.
+
+A case is everything one closed-loop simulation needs: the reference ``eta_d(t)``, the
+constraint bounds ``k_l(t)``, ``k_u(t)``, the disturbance ``d(t)``, the initial state,
+the controller gains, the vessel and the solver settings. Every field is validated on
+construction (:mod:`.validate` proves the time functions finite and the bounds positive
+on the horizon); the TOML form lives in :mod:`.toml_io`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..signals import VectorSignal
+from ..vessel import VesselParams
+from .fields import CaseError, real, suggest, vector
+from .validate import SIGNAL_FIELDS, check_horizon, check_initial, signal_key, theory_warnings
+
+__all__ = [
+    "SOLVER_METHODS",
+    "DEFAULT_TAIL_START",
+    "MIN_RTOL",
+    "MIN_MAX_STEP",
+    "Gains",
+    "SolverOptions",
+    "Case",
+    "default_tail_start",
+]
+
+#: Integration methods of :func:`scipy.integrate.solve_ivp` a case may choose.
+SOLVER_METHODS: tuple[str, ...] = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+
+#: Start of the metrics window when a case gives none and ``t_final`` exceeds it [s].
+DEFAULT_TAIL_START = 100.0
+
+#: Smallest relative tolerance: every :func:`scipy.integrate.solve_ivp` method raises a
+#: smaller ``rtol`` to ``100 * eps`` (``scipy.integrate._ivp.common.validate_tol``), so a
+#: smaller value would be recorded but never used.
+MIN_RTOL = 100 * float(np.finfo(float).eps)
+
+#: Smallest accepted ``max_step`` [s]; the run's step budget also bounds ``t_final / max_step``.
+MIN_MAX_STEP = 1e-6
+
+_NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+@dataclass(frozen=True, eq=False)
+class Gains:
+    """Controller gains of Eq. (17), (24) and (28).
+
+    Attributes
+    ----------
+    H1 : ndarray, shape (3,)
+        Diagonal of the virtual-control gain ``H1`` [1/s], entries > 0.
+    H2 : ndarray, shape (3,)
+        Diagonal of the velocity-error gain ``H2`` [N s/m, N s/m, N m s], entries > 0.
+    kappa1 : float
+        Disturbance-observer gain ``kappa1`` [kg/s], > 0.
+    beta : float
+        Constant under the square root of ``Hbar1`` [1/s^2], >= 0 (Tee et al. 2011;
+        the paper uses 0).
+    """
+
+    H1: NDArray[np.float64]
+    H2: NDArray[np.float64]
+    kappa1: float
+    beta: float = 0.0
+
+    def __post_init__(self) -> None:
+        src = "<gains>"
+        for name in ("H1", "H2"):
+            array = vector(getattr(self, name), src, f"gains.{name}")
+            for i, v in enumerate(array):
+                if v <= 0:
+                    raise CaseError(src, f"gains.{name}[{i}]", f"must be positive, got {float(v)}")
+            object.__setattr__(self, name, array)
+        kappa1 = real(self.kappa1, src, "gains.kappa1")
+        if kappa1 <= 0:
+            raise CaseError(src, "gains.kappa1", f"must be positive, got {kappa1!r}")
+        beta = real(self.beta, src, "gains.beta")
+        if beta < 0:
+            raise CaseError(src, "gains.beta", f"must be >= 0, got {beta!r}")
+        object.__setattr__(self, "kappa1", kappa1)
+        object.__setattr__(self, "beta", beta)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Gains):
+            return NotImplemented
+        return (
+            np.array_equal(self.H1, other.H1)
+            and np.array_equal(self.H2, other.H2)
+            and self.kappa1 == other.kappa1
+            and self.beta == other.beta
+        )
+
+    def __hash__(self) -> int:
+        return hash((tuple(self.H1), tuple(self.H2), self.kappa1, self.beta))
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Settings passed to :func:`scipy.integrate.solve_ivp`.
+
+    Attributes
+    ----------
+    method : str
+        One of :data:`SOLVER_METHODS`.
+    rtol : float
+        Relative tolerance, in ``[MIN_RTOL, 1)`` (:data:`MIN_RTOL` = 2.22e-14).
+    atol : float
+        Absolute tolerance, > 0.
+    max_step : float
+        Largest step [s], finite and ``>= MIN_MAX_STEP`` (1e-6 s).
+    """
+
+    method: str = "LSODA"
+    rtol: float = 1e-8
+    atol: float = 1e-10
+    max_step: float = 0.5
+
+    def __post_init__(self) -> None:
+        src = "<solver>"
+        if not isinstance(self.method, str):
+            raise CaseError(src, "solver.method", f"expected a string, got {self.method!r}")
+        if self.method not in SOLVER_METHODS:
+            raise CaseError(
+                src,
+                "solver.method",
+                f"unknown method {self.method!r}{suggest(self.method, SOLVER_METHODS)}; "
+                f"choose one of {', '.join(SOLVER_METHODS)}",
+            )
+        rtol = real(self.rtol, src, "solver.rtol")
+        if not MIN_RTOL <= rtol < 1:
+            raise CaseError(
+                src,
+                "solver.rtol",
+                f"must lie in [{MIN_RTOL:.3g}, 1), got {rtol!r} (SciPy's solvers raise a "
+                f"smaller rtol to 100 x machine epsilon = {MIN_RTOL:.3g})",
+            )
+        atol = real(self.atol, src, "solver.atol")
+        if atol <= 0:
+            raise CaseError(src, "solver.atol", f"must be positive, got {atol!r}")
+        max_step = real(self.max_step, src, "solver.max_step")
+        if max_step < MIN_MAX_STEP:
+            raise CaseError(
+                src, "solver.max_step", f"must be at least {MIN_MAX_STEP:g} s, got {max_step!r}"
+            )
+        object.__setattr__(self, "rtol", rtol)
+        object.__setattr__(self, "atol", atol)
+        object.__setattr__(self, "max_step", max_step)
+
+    def as_dict(self) -> dict[str, Any]:
+        """Keyword arguments for :func:`scipy.integrate.solve_ivp`."""
+        return {
+            "method": self.method,
+            "rtol": self.rtol,
+            "atol": self.atol,
+            "max_step": self.max_step,
+        }
+
+
+def default_tail_start(t_final: float) -> float:
+    """Default start of the metrics window [s]: 100 s, or ``t_final / 3`` if shorter."""
+    return DEFAULT_TAIL_START if t_final > DEFAULT_TAIL_START else t_final / 3.0
+
+
+@dataclass(frozen=True, eq=False)
+class Case:
+    """A validated simulation case.
+
+    Attributes
+    ----------
+    name : str
+        Short identifier (letters, digits, ``_ . -``).
+    title : str
+        One-line title.
+    description : str
+        One-line description (may be empty).
+    t_final : float
+        Final time [s], finite and > 0.
+    tail_start : float
+        Start of the metrics window [s], ``0 <= tail_start < t_final``.
+    reference : VectorSignal
+        Desired trajectory ``eta_d(t)`` [m, m, rad].
+    lower, upper : VectorSignal
+        Constraint magnitudes ``k_l(t)``, ``k_u(t)`` [m, m, rad]:
+        ``-lower_i(t) < z1_i(t) < upper_i(t)``; infinite components mean no bound.
+    disturbance : VectorSignal
+        Disturbance ``d(t)`` [N, N, N m].
+    eta0 : ndarray, shape (3,)
+        Initial pose [m, m, rad].
+    nu0 : ndarray, shape (3,)
+        Initial body velocities [m/s, m/s, rad/s].
+    gains : Gains
+        Controller gains.
+    vessel : VesselParams
+        The vessel.
+    solver : SolverOptions
+        Integrator settings.
+    source : str
+        Where the case comes from (file path or ``"built-in:NAME"``).
+    warnings : tuple of str
+        One line each, set by validation: where finiteness or positivity could not be
+        proven (the run-time guards then apply) and where the assumptions of Theorem 2 fail
+        (``beta1 <= 0``, a non-differentiable ``Hbar1``). The case still runs.
+
+    Raises
+    ------
+    CaseError
+        On construction (and :meth:`replace`) when any field is invalid, when a
+        reference, disturbance or bound (or its first two derivatives) is not finite on
+        ``[0, t_final]``, when a bound is not positive there, or when the initial state
+        is not strictly inside the constraint set.
+    """
+
+    name: str
+    title: str
+    description: str
+    t_final: float
+    tail_start: float
+    reference: VectorSignal
+    lower: VectorSignal
+    upper: VectorSignal
+    disturbance: VectorSignal
+    eta0: NDArray[np.float64]
+    nu0: NDArray[np.float64]
+    gains: Gains
+    vessel: VesselParams
+    solver: SolverOptions
+    source: str = "<case>"
+    warnings: tuple[str, ...] = field(default=(), init=False, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        src = self.source
+        if not isinstance(src, str):
+            raise CaseError("<case>", "source", f"expected a string, got {src!r}")
+        self._validate_fields(src)
+        notes = check_horizon(self)
+        check_initial(self)
+        object.__setattr__(self, "warnings", tuple(notes) + tuple(theory_warnings(self)))
+
+    def _validate_fields(self, src: str) -> None:
+        if not isinstance(self.name, str) or not _NAME_PATTERN.match(self.name):
+            raise CaseError(
+                src,
+                "name",
+                f"expected a non-empty name of letters, digits, '_', '.' or '-', got {self.name!r}",
+            )
+        for key in ("title", "description"):
+            if not isinstance(getattr(self, key), str):
+                raise CaseError(src, key, f"expected a string, got {getattr(self, key)!r}")
+        t_final = real(self.t_final, src, "t_final")
+        if t_final <= 0:
+            raise CaseError(src, "t_final", f"must be positive, got {t_final!r}")
+        tail_start = real(self.tail_start, src, "tail_start")
+        if not 0 <= tail_start < t_final:
+            raise CaseError(
+                src,
+                "tail_start",
+                f"must satisfy 0 <= tail_start < t_final = {t_final:g} s, got {tail_start!r}",
+            )
+        object.__setattr__(self, "t_final", t_final)
+        object.__setattr__(self, "tail_start", tail_start)
+        for name, section, allow_inf in SIGNAL_FIELDS:
+            signal = getattr(self, name)
+            if not isinstance(signal, VectorSignal):
+                raise CaseError(src, section, f"expected a VectorSignal, got {signal!r}")
+            if not allow_inf and signal.is_infinite.any():
+                axis = int(np.argmax(signal.is_infinite))
+                raise CaseError(src, signal_key(section, axis), "must be finite, got 'inf'")
+        object.__setattr__(self, "eta0", vector(self.eta0, src, "initial.eta"))
+        object.__setattr__(self, "nu0", vector(self.nu0, src, "initial.nu"))
+        checks = (("gains", Gains), ("vessel", VesselParams), ("solver", SolverOptions))
+        for key, kind in checks:
+            if not isinstance(getattr(self, key), kind):
+                raise CaseError(
+                    src, key, f"expected {kind.__name__}, got {type(getattr(self, key)).__name__}"
+                )
+
+    def replace(self, **changes: Any) -> Case:
+        """A copy with some fields changed, validated again.
+
+        Parameters
+        ----------
+        **changes
+            Field values to change, as for :func:`dataclasses.replace`.
+
+        Returns
+        -------
+        Case
+            The new case.
+
+        Raises
+        ------
+        CaseError
+            If the changed case is invalid.
+        """
+        fields = [f.name for f in dataclasses.fields(self) if f.init]
+        unknown = set(changes) - set(fields)
+        if unknown:
+            key = sorted(unknown)[0]
+            raise CaseError(self.source, key, f"not a Case field{suggest(key, fields)}")
+        return dataclasses.replace(self, **changes)
+
+    def to_toml(self) -> str:
+        """The case as TOML text, with the original expression texts.
+
+        Loading the text gives an equal case (equality ignores ``source``); see
+        :func:`ubf_verify.case.toml_io.case_to_toml`.
+        """
+        from .toml_io import case_to_toml  # the writer sits above the model
+
+        return case_to_toml(self)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Case):
+            return NotImplemented
+        for f in dataclasses.fields(self):
+            if f.name in ("source", "warnings"):
+                continue
+            a, b = getattr(self, f.name), getattr(other, f.name)
+            if isinstance(a, np.ndarray):
+                if not np.array_equal(a, b):
+                    return False
+            elif a != b:
+                return False
+        return True
+
+    def __hash__(self) -> int:
+        return hash((self.name, self.t_final, self.tail_start))

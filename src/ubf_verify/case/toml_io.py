@@ -1,0 +1,499 @@
+"""Case files in TOML: reading and writing from one schema.
+
+:data:`SCHEMA` lists, for each table of a case file, its required and optional keys in
+the order they are written. :func:`case_from_toml` reads a file against it (every error
+names the file, the dotted key and the reason) and :func:`case_to_toml` writes a
+:class:`~ubf_verify.case.model.Case` back in the same layout, so that reading the text
+gives an equal case.
+
+File format (all keys documented in the built-in ``paper`` case)::
+
+    name = "paper"
+    title = "..."
+    description = "..."            # optional
+    t_final = 300.0                # [s]
+    tail_start = 100.0             # [s], optional
+    [reference]                    # eta_d(t) [m, m, rad]
+    x = "1.2 + 60*sin(0.02*t)"
+    ...
+    [constraints]                  # -lower_i(t) < z1_i < upper_i(t); "inf" = no bound
+    lower = ["0.85 + 0.6*sin(0.05*t)", 3, "inf"]
+    upper = [...]
+    [initial]
+    eta = [2.0, 3.0, 0.0]          # [m, m, rad]
+    nu = [0.0, 0.0, 0.0]           # [m/s, m/s, rad/s], optional
+    [gains]
+    H1 = [4.0, 4.0, 4.0]
+    H2 = [2.0, 2.0, 2.0]
+    kappa1 = 40.0
+    beta = 0.0                     # optional
+    [disturbance]                  # d(t) [N, N, N m]
+    ...
+    [vessel]
+    preset = "cybership2"          # or every coefficient of VesselParams
+    [solver]                       # optional
+    method = "LSODA"
+    rtol = 1e-8
+    atol = 1e-10
+    max_step = 0.5                 # [s]
+
+Limits: a file of at most :data:`MAX_FILE_BYTES`, values nested at most
+:data:`MAX_NESTING` levels deep; a UTF-8 byte-order mark at the start is accepted.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ..expressions import ExpressionError
+from ..signals import AXES, ScalarSignal, VectorSignal
+from ..vessel import VESSEL_PRESETS, VesselParams
+from .fields import CaseError, kind, real, shown, source_context, suggest, vector
+from .model import Case, Gains, SolverOptions, default_tail_start
+
+__all__ = [
+    "SCHEMA",
+    "MAX_FILE_BYTES",
+    "MAX_NESTING",
+    "OVERRIDABLE",
+    "case_from_toml",
+    "case_to_toml",
+    "check_overrides",
+    "is_default_tail",
+]
+
+#: Largest accepted case file [bytes].
+MAX_FILE_BYTES = 1_000_000
+#: Deepest accepted nesting of tables and arrays (a case file needs 3).
+MAX_NESTING = 8
+#: Top-level keys a caller may override when loading.
+OVERRIDABLE = ("t_final", "tail_start")
+
+_BOM = "\ufeff"
+
+#: Each table of a case file ("" is the top level): its keys in the order
+#: :func:`case_to_toml` writes them, each with whether it is required. ``[vessel]`` holds
+#: ``preset`` or every coefficient of :class:`~ubf_verify.vessel.VesselParams`.
+SCHEMA: dict[str, tuple[tuple[str, bool], ...]] = {
+    "": (("name", True), ("title", False), ("description", False), ("t_final", True),
+         ("tail_start", False), ("reference", True), ("constraints", True), ("initial", True),
+         ("gains", True), ("disturbance", True), ("vessel", True), ("solver", False)),
+    "reference": tuple((axis, True) for axis in AXES),
+    "constraints": (("lower", True), ("upper", True)),
+    "initial": (("eta", True), ("nu", False)),
+    "gains": (("H1", True), ("H2", True), ("kappa1", True), ("beta", False)),
+    "disturbance": tuple((axis, True) for axis in AXES),
+    "vessel": (("preset", False), *((k, False) for k in VesselParams.field_names())),
+    "solver": (("method", False), ("rtol", False), ("atol", False), ("max_step", False)),
+}  # fmt: skip
+
+
+def _check_keys(table: Mapping[str, Any], section: str, source: str) -> None:
+    prefix = f"{section}." if section else ""
+    valid = [key for key, _ in SCHEMA[section]]
+    for key in table:
+        if key not in valid:
+            raise CaseError(
+                source,
+                prefix + key,
+                f"unknown key {shown(key)}{suggest(key, valid)}; valid keys here: "
+                f"{', '.join(valid)}",
+            )
+    for key, required in SCHEMA[section]:
+        if required and key not in table:
+            raise CaseError(source, prefix + key, "missing required key")
+
+
+def _table(data: Mapping[str, Any], key: str, source: str) -> Mapping[str, Any]:
+    value = data[key]
+    if not isinstance(value, Mapping):
+        raise CaseError(source, key, f"expected a table [{key}], got {kind(value)} {shown(value)}")
+    return value
+
+
+def _string(value: Any, source: str, key: str) -> str:
+    if not isinstance(value, str):
+        raise CaseError(source, key, f"expected a string, got {kind(value)} {shown(value)}")
+    return value
+
+
+def _expression_text(value: Any, source: str, key: str, allow_inf: bool) -> str:
+    """The text of an expression entry: a string, or a number written as text."""
+    if isinstance(value, str):
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        expected = "a number or an expression string" + (' or "inf"' if allow_inf else "")
+        raise CaseError(source, key, f"expected {expected}, got {kind(value)} {shown(value)}")
+    if isinstance(value, float) and math.isinf(value) and value > 0 and allow_inf:
+        return "inf"
+    if isinstance(value, float) and not math.isfinite(value):
+        raise CaseError(source, key, f"must be finite, got {shown(value)}")
+    return repr(value)
+
+
+def _signal(text: str, source: str, key: str, allow_inf: bool) -> ScalarSignal:
+    try:
+        return ScalarSignal.from_text(text, where=f"{source}: {key}", allow_inf=allow_inf)
+    except ExpressionError as exc:
+        raise CaseError(source, key, exc.detail) from None
+
+
+def _axes_signal(data: Mapping[str, Any], section: str, source: str) -> VectorSignal:
+    table = _table(data, section, source)
+    _check_keys(table, section, source)
+    return VectorSignal(
+        [
+            _signal(
+                _expression_text(table[axis], source, f"{section}.{axis}", False),
+                source,
+                f"{section}.{axis}",
+                False,
+            )
+            for axis in AXES
+        ]
+    )
+
+
+def _bound_signal(table: Mapping[str, Any], name: str, source: str) -> VectorSignal:
+    key = f"constraints.{name}"
+    value = table[name]
+    if not isinstance(value, list):
+        raise CaseError(
+            source, key, f"expected a list of 3 entries, got {kind(value)} {shown(value)}"
+        )
+    if len(value) != 3:
+        raise CaseError(source, key, f"expected exactly 3 entries (x, y, psi), got {len(value)}")
+    return VectorSignal(
+        [
+            _signal(_expression_text(v, source, f"{key}[{i}]", True), source, f"{key}[{i}]", True)
+            for i, v in enumerate(value)
+        ]
+    )
+
+
+def _vessel(data: Mapping[str, Any], source: str) -> VesselParams:
+    table = _table(data, "vessel", source)
+    fields = VesselParams.field_names()
+    presets = ", ".join(VESSEL_PRESETS)
+    if "preset" in table:
+        others = [k for k in table if k != "preset"]
+        if others:
+            raise CaseError(
+                source,
+                f"vessel.{others[0]}",
+                "give either preset or every coefficient, not both",
+            )
+        name = _string(table["preset"], source, "vessel.preset")
+        if name not in VESSEL_PRESETS:
+            raise CaseError(
+                source,
+                "vessel.preset",
+                f"unknown preset {name!r}{suggest(name, VESSEL_PRESETS)}; presets: {presets}",
+            )
+        return VESSEL_PRESETS[name]
+    for key in table:
+        if key not in fields:
+            raise CaseError(
+                source,
+                f"vessel.{key}",
+                f"unknown key {key!r}{suggest(key, (*fields, 'preset'))}; give preset "
+                f"({presets}) or every coefficient: {', '.join(fields)}",
+            )
+    missing = [k for k in fields if k not in table]
+    if missing:
+        raise CaseError(
+            source,
+            f"vessel.{missing[0]}",
+            f"missing vessel coefficient(s) {', '.join(missing)}; give preset ({presets}) "
+            "or every coefficient",
+        )
+    values = {k: real(table[k], source, f"vessel.{k}") for k in fields}
+    try:
+        return VesselParams(**values)
+    except ValueError as exc:
+        raise CaseError(source, "vessel", str(exc)) from None
+
+
+def _case_from_dict(data: Mapping[str, Any], source: str) -> Case:
+    _check_keys(data, "", source)
+    name = _string(data["name"], source, "name")
+    title = _string(data.get("title", name), source, "title")
+    description = _string(data.get("description", ""), source, "description")
+    t_final = real(data["t_final"], source, "t_final")
+    if t_final <= 0:
+        raise CaseError(source, "t_final", f"must be positive, got {t_final!r}")
+    if "tail_start" in data:
+        tail_start = real(data["tail_start"], source, "tail_start")
+    else:
+        tail_start = default_tail_start(t_final)
+
+    reference = _axes_signal(data, "reference", source)
+    constraints = _table(data, "constraints", source)
+    _check_keys(constraints, "constraints", source)
+    lower = _bound_signal(constraints, "lower", source)
+    upper = _bound_signal(constraints, "upper", source)
+
+    initial = _table(data, "initial", source)
+    _check_keys(initial, "initial", source)
+    eta0 = vector(initial["eta"], source, "initial.eta")
+    nu0 = vector(initial.get("nu", [0.0, 0.0, 0.0]), source, "initial.nu")
+
+    gains_table = _table(data, "gains", source)
+    _check_keys(gains_table, "gains", source)
+    with source_context(source):
+        gains = Gains(
+            H1=vector(gains_table["H1"], source, "gains.H1"),
+            H2=vector(gains_table["H2"], source, "gains.H2"),
+            kappa1=real(gains_table["kappa1"], source, "gains.kappa1"),
+            beta=real(gains_table.get("beta", 0.0), source, "gains.beta"),
+        )
+
+    disturbance = _axes_signal(data, "disturbance", source)
+    vessel = _vessel(data, source)
+
+    solver_table = _table(data, "solver", source) if "solver" in data else {}
+    _check_keys(solver_table, "solver", source)
+    defaults = SolverOptions()
+    with source_context(source):
+        solver = SolverOptions(
+            method=_string(solver_table.get("method", defaults.method), source, "solver.method"),
+            rtol=real(solver_table.get("rtol", defaults.rtol), source, "solver.rtol"),
+            atol=real(solver_table.get("atol", defaults.atol), source, "solver.atol"),
+            max_step=real(
+                solver_table.get("max_step", defaults.max_step), source, "solver.max_step"
+            ),
+        )
+
+    return Case(
+        name=name,
+        title=title,
+        description=description,
+        t_final=t_final,
+        tail_start=tail_start,
+        reference=reference,
+        lower=lower,
+        upper=upper,
+        disturbance=disturbance,
+        eta0=eta0,
+        nu0=nu0,
+        gains=gains,
+        vessel=vessel,
+        solver=solver,
+        source=source,
+    )
+
+
+
+def check_overrides(overrides: Mapping[str, Any], source: str) -> dict[str, float]:
+    """Validated override values, ``None`` entries dropped."""
+    checked: dict[str, float] = {}
+    for key, value in overrides.items():
+        if key not in OVERRIDABLE:
+            raise CaseError(
+                source,
+                key,
+                f"cannot be overridden{suggest(key, OVERRIDABLE)}; "
+                f"overridable: {', '.join(OVERRIDABLE)}",
+            )
+        if value is not None:
+            checked[key] = real(value, source, key)
+    return checked
+
+
+def case_from_toml(text: str, *, source: str = "<string>", **overrides: Any) -> Case:
+    """Build and validate a case from TOML text.
+
+    Parameters
+    ----------
+    text : str
+        The case file contents.
+    source : str, optional
+        Origin label used in error messages.
+    **overrides
+        ``t_final`` [s] and/or ``tail_start`` [s] replacing the file's values (``None``
+        leaves a value as it is). A ``tail_start`` that is absent or equal to the default
+        (:func:`default_tail_start`) follows an overridden ``t_final``.
+
+    Returns
+    -------
+    Case
+        The validated case.
+
+    Raises
+    ------
+    CaseError
+        If the text is not valid TOML or not a valid case.
+    """
+    data = _parse(text, source)
+    # the file's own horizon is validated even when an override replaces it
+    for key in OVERRIDABLE:
+        if key in data:
+            value = real(data[key], source, key)
+            if key == "t_final" and value <= 0:
+                raise CaseError(source, key, f"must be positive, got {value!r}")
+    changes = check_overrides(overrides, source)
+    if "t_final" in changes and "tail_start" not in changes and "tail_start" in data:
+        # a tail start equal to the default keeps following t_final
+        t_final = data.get("t_final")
+        if is_default_tail(data["tail_start"], t_final):
+            del data["tail_start"]
+    data.update(changes)
+    return _case_from_dict(data, source)
+
+
+def _parse(text: str, source: str) -> dict[str, Any]:
+    """TOML text as data, every failure a :class:`CaseError`."""
+    if len(text) > MAX_FILE_BYTES:
+        raise CaseError(source, "", f"file larger than {MAX_FILE_BYTES} bytes")
+    if text.startswith(_BOM):
+        text = text[1:]  # a UTF-8 byte-order mark, as some editors write it
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError(source, "", f"invalid TOML: {exc}") from None
+    except RecursionError:
+        raise CaseError(
+            source, "", f"invalid case file: nested deeper than {MAX_NESTING} levels"
+        ) from None
+    except ValueError as exc:  # e.g. an integer literal of more than 4300 digits
+        raise CaseError(source, "", f"invalid TOML value: {str(exc)[:120]}") from None
+    depth, where = _depth(data)
+    if depth > MAX_NESTING:
+        raise CaseError(
+            source, where, f"nested {depth} levels deep; at most {MAX_NESTING} are accepted"
+        )
+    return data
+
+
+def _depth(value: Any, key: str = "") -> tuple[int, str]:
+    """Nesting depth of parsed TOML data and the dotted key of its deepest entry."""
+    if isinstance(value, Mapping):
+        items = [(f"{key}.{k}" if key else str(k), v) for k, v in value.items()]
+    elif isinstance(value, list):
+        items = [(f"{key}[{i}]", v) for i, v in enumerate(value)]
+    else:
+        return 0, key
+    best = (1, key)
+    for k, v in items:
+        d, w = _depth(v, k)
+        if d + 1 > best[0]:
+            best = (d + 1, w)
+        if best[0] > MAX_NESTING:
+            break
+    return best
+
+
+def is_default_tail(tail_start: Any, t_final: Any) -> bool:
+    numbers = (int, float)
+    if isinstance(tail_start, bool) or isinstance(t_final, bool):
+        return False
+    if not isinstance(tail_start, numbers) or not isinstance(t_final, numbers):
+        return False
+    return bool(math.isfinite(t_final) and tail_start == default_tail_start(t_final))
+
+
+
+# ---------------------------------------------------------------------------------------
+# TOML writing
+
+
+def _toml_string(text: str) -> str:
+    """A TOML basic string."""
+    out = ['"']
+    for ch in text:
+        if ch == '"':
+            out.append('\\"')
+        elif ch == "\\":
+            out.append("\\\\")
+        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
+            out.append(f"\\u{ord(ch):04X}")
+        else:
+            out.append(ch)
+    out.append('"')
+    return "".join(out)
+
+
+def _toml_float(value: float) -> str:
+    return repr(float(value))
+
+
+def _toml_float_list(values: ArrayLike) -> str:
+    return "[" + ", ".join(_toml_float(v) for v in np.asarray(values, dtype=float)) + "]"
+
+
+def _toml_string_list(texts: tuple[str, ...]) -> str:
+    return "[" + ", ".join(_toml_string(t) for t in texts) + "]"
+
+
+def _toml_axes(signal: VectorSignal) -> dict[str, str]:
+    return {axis: _toml_string(text) for axis, text in zip(AXES, signal.texts, strict=True)}
+
+
+def case_to_toml(case: Case) -> str:
+    """The case as TOML text in the layout of :data:`SCHEMA`, with the expression texts.
+
+    Reading the text with :func:`case_from_toml` gives an equal case (equality ignores
+    ``source``).
+    """
+    values: dict[str, dict[str, str]] = {
+        "": {
+            "name": _toml_string(case.name),
+            "title": _toml_string(case.title),
+            "description": _toml_string(case.description),
+            "t_final": f"{_toml_float(case.t_final)}  # [s]",
+            "tail_start": f"{_toml_float(case.tail_start)}  # [s]",
+        },
+        "reference": _toml_axes(case.reference),
+        "constraints": {
+            "lower": _toml_string_list(case.lower.texts),
+            "upper": _toml_string_list(case.upper.texts),
+        },
+        "initial": {
+            "eta": f"{_toml_float_list(case.eta0)}  # [m, m, rad]",
+            "nu": f"{_toml_float_list(case.nu0)}  # [m/s, m/s, rad/s]",
+        },
+        "gains": {
+            "H1": _toml_float_list(case.gains.H1),
+            "H2": _toml_float_list(case.gains.H2),
+            "kappa1": _toml_float(case.gains.kappa1),
+            "beta": _toml_float(case.gains.beta),
+        },
+        "disturbance": _toml_axes(case.disturbance),
+        "vessel": _toml_vessel(case.vessel),
+        "solver": {
+            "method": _toml_string(case.solver.method),
+            "rtol": _toml_float(case.solver.rtol),
+            "atol": _toml_float(case.solver.atol),
+            "max_step": f"{_toml_float(case.solver.max_step)}  # [s]",
+        },
+    }
+    lines: list[str] = []
+    for section, keys in SCHEMA.items():
+        table = values[section]
+        if section:
+            comment = _SECTION_COMMENTS.get(section)
+            lines += ["", f"[{section}]" + (f"  # {comment}" if comment else "")]
+        for key, _ in keys:
+            if key in table:
+                lines.append(f"{key} = {table[key]}")
+    return "\n".join(lines) + "\n"
+
+
+_SECTION_COMMENTS = {
+    "reference": "eta_d(t) [m, m, rad]",
+    "constraints": '-lower_i(t) < z1_i < upper_i(t) [m, m, rad]; "inf" = no bound',
+    "disturbance": "d(t) [N, N, N m]",
+}
+
+
+def _toml_vessel(vessel: VesselParams) -> dict[str, str]:
+    preset = next((k for k, v in VESSEL_PRESETS.items() if v == vessel), None)
+    if preset is not None:
+        return {"preset": _toml_string(preset)}
+    return {k: _toml_float(v) for k, v in vessel.as_dict().items()}
