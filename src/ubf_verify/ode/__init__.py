@@ -21,7 +21,7 @@ evaluation count is affordable.
 
 from .dopri5 import EVENT_SIGNATURE, RHS_SIGNATURE, STATUS_MESSAGES
 from .ensemble import EnsembleResult, solve_ensemble
-from .solve import DEFAULT_MAX_STEPS, OdeResult, compile_event, compile_rhs, solve
+from .single import DEFAULT_MAX_STEPS, OdeResult, compile_event, compile_rhs, solve
 
 __all__ = [
     "DEFAULT_MAX_STEPS",

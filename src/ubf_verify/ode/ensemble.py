@@ -23,7 +23,7 @@ from numba import types
 from numpy.typing import ArrayLike, NDArray
 
 from .dopri5 import EventType, RhsType, integrate
-from .solve import DEFAULT_MAX_STEPS, check_grid, no_event, no_metric, tolerance_vector
+from .single import DEFAULT_MAX_STEPS, check_grid, no_event, no_metric, tolerance_vector
 
 __all__ = ["EnsembleResult", "solve_ensemble"]
 
