@@ -8,7 +8,8 @@ import scipy.integrate
 
 from ubf_verify.case import case_from_toml, case_text, load_case
 from ubf_verify.closed_loop import build_closed_loop, simulate
-from ubf_verify.control_law import METHODS, control_terms
+from ubf_verify.control_law import control_terms
+from ubf_verify.methods.registry import load_method
 
 PAPER = load_case("paper")
 
@@ -16,7 +17,7 @@ PAPER = load_case("paper")
 def _terms(case, method, eta, nu, d_hat, t):
     g = case.gains
     return control_terms(
-        METHODS[method], case.vessel, eta, nu, d_hat,
+        load_method(method), case.vessel, eta, nu, d_hat,
         case.reference.jet(t), case.lower.jet(t), case.upper.jet(t), g.H1, g.H2, g.beta,
     )  # fmt: skip
 
@@ -30,7 +31,7 @@ def test_alpha_dot_is_the_exact_derivative_along_the_closed_loop(method, t0):
     closed loop started on the simulated trajectory, so the difference quotient
     sees the true flow, not an interpolant.
     """
-    observer = METHODS[method].default_observer
+    observer = load_method(method).default_observer
     traj = simulate(PAPER, method, observer, t_final=t0, dt=t0 / 10)
     clsys = build_closed_loop(PAPER, method, observer)
     x0 = np.concatenate([traj.eta[-1], traj.nu[-1]] + ([traj.x2_hat[-1]] if observer else []))
@@ -60,7 +61,7 @@ def test_alpha_dot_is_the_exact_derivative_along_the_closed_loop(method, t0):
 
 def test_controller_is_finite_on_zero_and_boundary_inputs():
     """interconnect's first pass feeds zeros; a NaN there reads as an algebraic loop."""
-    for method in METHODS:
+    for method in ("pbf", "tbf", "quadratic"):
         terms = _terms(PAPER, method, np.zeros(3), np.zeros(3), np.zeros(3), 0.0)
         assert np.all(np.isfinite(terms.tau)) and not terms.inside
         ref = PAPER.reference.jet(0.0)[0]
@@ -82,9 +83,9 @@ def test_universal_controller_at_infinite_bounds_is_quadratic_backstepping():
     t = rng.uniform(0, 300, size=64)
     ref, inf = case.reference.jet(t), case.lower.jet(t)
     g = case.gains
-    pbf = control_terms(METHODS["pbf"], case.vessel, eta, nu, d_hat, ref, inf, inf, g.H1, g.H2)
+    pbf = control_terms(load_method("pbf"), case.vessel, eta, nu, d_hat, ref, inf, inf, g.H1, g.H2)
     quad = control_terms(
-        METHODS["quadratic"], case.vessel, eta, nu, d_hat, ref, inf, inf, g.H1, g.H2
+        load_method("quadratic"), case.vessel, eta, nu, d_hat, ref, inf, inf, g.H1, g.H2
     )
     np.testing.assert_array_equal(pbf.tau, quad.tau)
     a = simulate(case, "pbf", t_final=20)
@@ -101,7 +102,7 @@ def _crossing_case():
 
 def test_crossing_stops_a_run_and_is_reported_without_nan():
     case = _crossing_case()
-    stopping = dataclasses.replace(METHODS["quadratic"], name="quadratic-stop",
+    stopping = dataclasses.replace(load_method("quadratic"), name="quadratic-stop",
                                    stop_at_crossing=True)  # fmt: skip
     traj = simulate(case, stopping, observer=False)
     m = traj.metrics()

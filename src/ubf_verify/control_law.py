@@ -17,77 +17,23 @@ bound).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .barriers import Barrier, get_barrier, select_bound
-from .errors import UserInputError
+from .barriers import select_bound
 from .kinematics import rotation, rotation_dot
+from .methods.registry import Method, get_method
 from .vessel import VesselParams
 
 __all__ = [
     "Method",
-    "METHODS",
     "get_method",
     "ControlTerms",
     "control_terms",
     "hbar1",
 ]
-
-
-@dataclass(frozen=True)
-class Method:
-    """A controller design: the barrier it uses and its default observer setting.
-
-    Attributes
-    ----------
-    name : str
-        ``"pbf"`` (universal barrier, Eqs. (17), (28)), ``"tbf"`` (traditional
-        barrier, Eqs. (39)-(40)) or ``"quadratic"`` (plain backstepping).
-    barrier : Barrier
-        Barrier that supplies ``Upsilon``, ``n`` and ``V``.
-    use_hbar : bool
-        Whether the virtual control carries the bound-rate gain ``Hbar1`` of Eq. (17).
-    default_observer : bool
-        Observer setting used when the caller does not choose (as in the paper).
-    label : str
-        Human-readable name for figures and tables.
-    stop_at_crossing : bool
-        Whether a run ends at a constraint crossing. Barrier laws are undefined
-        beyond the constraint set; plain backstepping is defined everywhere, so
-        its crossings are recorded and the run goes on.
-    """
-
-    name: str
-    barrier: Barrier
-    use_hbar: bool
-    default_observer: bool
-    label: str
-    stop_at_crossing: bool = True
-
-
-METHODS: dict[str, Method] = {
-    "pbf": Method("pbf", get_barrier("universal"), True, True, "universal barrier (PBF)"),
-    "tbf": Method("tbf", get_barrier("traditional"), True, False, "traditional barrier (TBF)"),
-    "quadratic": Method(
-        "quadratic", get_barrier("quadratic"), False, True, "quadratic backstepping",
-        stop_at_crossing=False,
-    ),  # fmt: skip
-}
-
-
-def get_method(name: str | Method) -> Method:
-    """Look up a controller design by name (``pbf``, ``tbf`` or ``quadratic``)."""
-    if isinstance(name, Method):
-        return name
-    try:
-        return METHODS[name]
-    except KeyError:
-        allowed = ", ".join(METHODS)
-        raise UserInputError(f"unknown method {name!r}; allowed: {allowed}") from None
 
 
 def _rate(k: NDArray, k_dot: NDArray) -> NDArray:

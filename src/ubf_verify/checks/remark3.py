@@ -12,7 +12,7 @@ The check tests the implementation :meth:`ubf_verify.barriers.Barrier.n` against
    bound ``|k_dot| |E|^3``, and equal to a high-precision evaluation of the closed form
    (``mpmath``, ``log1p``, precision growing as ``E -> 0``) within :data:`ULP_TOLERANCE`;
 2. the one-sided limits at ``z = 0`` with ``k_l != k_u`` and ``k_dot_l != k_dot_u``;
-3. the agreement of the series (used by :func:`ubf_verify.barriers.g` near 0) with the
+3. the agreement of the series (used by the generated kernel near 0) with the
    closed form evaluated in floats, where the float closed form is well conditioned.
 """
 
@@ -25,7 +25,6 @@ import numpy as np
 from hypothesis import strategies as st
 from mpmath import log1p, mpf
 
-from ..barriers import g as g_float
 from ..barriers import get_barrier, select_bound
 from ..strategies import constrained_points
 from ._common import CheckResult, hypothesis_search, interval_precision, workprec
@@ -114,7 +113,8 @@ def _series_vs_closed_form(seed: int) -> dict[str, Any]:
     E = np.concatenate([rng.uniform(-1.0, 1.0, 400), 10.0 ** -rng.uniform(0, 300, 200),
                         1.0 - 10.0 ** -rng.uniform(0.1, 15.5, 100)])  # fmt: skip
     E = E[(E != 0.0) & (np.abs(E) < 1.0)]
-    gf = np.asarray(g_float(E), float)
+    # g(E) = n / k_dot at k = 1: the generated kernel (series near 0, closed form in d above)
+    gf = np.asarray(get_barrier("universal").n(E, 1.0, 1.0), float)
     worst_mp = 0.0
     where_mp = None
     for e, gv in zip(E, gf, strict=True):

@@ -1,0 +1,129 @@
+"""Scalar kernels of a barrier's law terms, generated as Python source from its definition.
+
+The fused right-hand side evaluates, per axis and per call, ``(n, n_dot, Upsilon)`` of
+Eqs. (17), (25) and Remark 3 on Python floats. This module writes that function's source
+from a :class:`~ubf_verify.methods.definition.BarrierDefinition`: the power series of ``f'``,
+``g`` and ``g'`` (Horner, :data:`FAST_SWITCH` and enough terms for double precision there)
+below the switch, and above it the closed forms in ``d = 1 - |E|`` printed by sympy's Python
+code printer after common-subexpression elimination. The source uses only float arithmetic,
+``if``/``else`` and the :mod:`math` module, so the same text compiles with numba.
+
+The text is produced by sympy's printer from the parsed expression tree, never from the
+user's text, and is compiled with :func:`compile` into a namespace holding only ``math``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+import sympy
+from sympy.printing.pycode import PythonCodePrinter
+
+if TYPE_CHECKING:
+    from ..methods.definition import BarrierDefinition, Univariate
+
+__all__ = ["FAST_SWITCH", "axis_terms_function", "axis_terms_source"]
+
+#: ``|E|`` below which the generated scalar kernel sums the power series.
+FAST_SWITCH: float = 0.3
+
+AxisTerms = Callable[[float, float, float, float, float], tuple[float, float, float]]
+
+
+def _horner(u: Univariate, var: str, switch: float) -> str:
+    """``E^m P(x)`` as Python text (``x = E*E`` or ``E``)."""
+    if u.is_zero:
+        return "0.0"
+    n = u.terms_for(switch)
+    coeffs = u.coeffs[:n]
+    body = repr(coeffs[-1])
+    for c in coeffs[-2::-1]:
+        body = f"({body} * {var} + {c!r})"
+    if u.valuation == 0:
+        return body
+    power = "E" if u.valuation == 1 else f"E**{u.valuation}"
+    return f"{power} * {body}"
+
+
+def _branch(forms: list[sympy.Expr], names: list[str], indent: str) -> list[str]:
+    printer = PythonCodePrinter({"fully_qualified_modules": True})
+    replacements, reduced = sympy.cse(forms, symbols=sympy.numbered_symbols("c_"))
+    lines = [f"{indent}{sym} = {printer.doprint(expr)}" for sym, expr in replacements]
+    for name, expr in zip(names, reduced, strict=True):
+        lines.append(f"{indent}{name} = {printer.doprint(sympy.Float(0) if expr == 0 else expr)}")
+    return lines
+
+
+def axis_terms_source(
+    definition: BarrierDefinition, derive_n: bool = True, switch: float = FAST_SWITCH
+) -> str:
+    """Source of ``axis_terms(z, k, kd, kdd, zd) -> (n, n_dot, Upsilon)`` for one axis.
+
+    ``z`` position error, ``k`` selected bound (``inf``: no bound), ``kd``, ``kdd`` its first
+    and second time derivatives, ``zd`` the error rate. Outside the constraint set of a
+    barrier that has one, every term is evaluated as at ``z = 0`` (the ``outside="zero"``
+    convention of the numpy kernels).
+    """
+    p = definition.p_int
+    if p is None:
+        raise ValueError("the generated kernels need an integer power p in V = k^p f(E)")
+    ups_inf = definition.Upsilon_inf_coeff
+    use_n = derive_n and not definition.g.is_zero
+    lines = ["def axis_terms(z, k, kd, kdd, zd):"]
+    if ups_inf is None:
+        lines.append("    if k == math.inf:")
+        lines.append("        raise ValueError('barrier has no limit at k = inf')")
+    else:
+        inf_ups = "0.0" if ups_inf == 0.0 or p - 1 < 0 else (
+            f"{ups_inf!r} * z" if p - 1 == 1 else f"{ups_inf!r} * z**{p - 1}"
+        )
+        lines.append("    if k == math.inf:")
+        lines.append(f"        return 0.0, 0.0, {inf_ups}")
+    lines.append("    az = abs(z)")
+    if definition.singular:
+        lines.append("    if not az < k:")
+        lines.append("        return 0.0, 0.0, 0.0")
+    lines.append("    E = z / k")
+    fp, g, gp = definition.fp, definition.g, definition.gp
+    var = "x"
+    lines.append(f"    if az < {switch!r} * k:")
+    steps = {u.step for u in (fp, g, gp) if not u.is_zero}
+    if 2 in steps:
+        lines.append("        x = E * E")
+    for name, u in (("fp", fp), ("g", g), ("gp", gp)):
+        if name != "fp" and not use_n:
+            continue
+        lines.append(f"        {name} = {_horner(u, var if u.step == 2 else 'E', switch)}")
+    lines.append("    else:")
+    lines.append("        d = (k - az) / k")
+    names = ["fp"] + (["g", "gp"] if use_n else [])
+    lines.append("        if z > 0.0:")
+    lines += _branch([getattr(definition, n).plus for n in names], names, " " * 12)
+    lines.append("        else:")
+    lines += _branch([getattr(definition, n).minus for n in names], names, " " * 12)
+    kpow = {0: "fp / k", 1: "fp", 2: "k * fp"}.get(p, f"k**{p - 1} * fp")
+    lines.append(f"    ups = {kpow}")
+    if use_n:
+        lines.append("    n = kd * g")
+        lines.append("    n_dot = kdd * g + kd * gp * (zd - E * kd) / k")
+        lines.append("    return n, n_dot, ups")
+    else:
+        lines.append("    return 0.0, 0.0, ups")
+    return "\n".join(lines) + "\n"
+
+
+@functools.lru_cache(maxsize=64)
+def axis_terms_function(
+    definition: BarrierDefinition, derive_n: bool = True, switch: float = FAST_SWITCH
+) -> AxisTerms:
+    """The compiled :func:`axis_terms_source` (a plain Python function)."""
+    source = axis_terms_source(definition, derive_n, switch)
+    namespace: dict[str, object] = {"math": math}
+    code = compile(source, f"<axis_terms {definition.name}>", "exec")
+    exec(code, namespace)  # noqa: S102 - sympy-printed source of a whitelisted expression tree
+    fn = namespace["axis_terms"]
+    fn.source = source  # type: ignore[attr-defined]
+    return fn  # type: ignore[return-value]

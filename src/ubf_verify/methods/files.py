@@ -1,0 +1,199 @@
+"""Method files: a controller as a small TOML file, read and written from one schema.
+
+A method file names a barrier ``V`` and the choices of the law (17)/(28)::
+
+    name = "tangent"                       # the method's id in reports
+    label = "tangent barrier"              # optional: legends and tables
+    [barrier]
+    name = "tangent"                       # optional: the barrier's name (default: name)
+    V = "k**2/pi * tan(pi*E**2/2)"         # V(E, k) with E = z1/k; or use z and k
+    [law]
+    n = "derived"      # "derived": n = k_dot (dV/dk)/(dV/dz), Remark 3; "zero": n = 0, as (39)
+    hbar1 = true       # the Hbar1 z1 term in the virtual control, as (17) and (39)
+    observer = true    # the method's default observer setting
+
+The built-in methods (``pbf``, ``tbf``, ``quadratic``, ``tangent``) are files of exactly this
+kind, shipped in ``ubf_verify/methods/builtin`` and read by the same code.
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib.resources
+import os
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..errors import UserInputError
+
+__all__ = [
+    "BUILTIN_METHODS",
+    "MethodFileError",
+    "MethodSpecification",
+    "builtin_specification",
+    "method_file_text",
+    "read_method_file",
+    "specification_from_toml",
+]
+
+#: Names of the built-in method files, in report order.
+BUILTIN_METHODS: tuple[str, ...] = ("pbf", "tbf", "quadratic", "tangent")
+
+_KEYS = {"name": str, "label": str, "barrier": dict, "law": dict}
+_BARRIER_KEYS = {"name": str, "V": str}
+_LAW_KEYS = {"n": str, "hbar1": bool, "observer": bool}
+_N_MODES = ("derived", "zero")
+_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.]{0,39}$")
+#: Largest accepted method file [bytes].
+MAX_FILE_BYTES = 64 * 1024
+
+
+class MethodFileError(UserInputError):
+    """A method file that cannot be read; the message names the file, the key and the reason."""
+
+    def __init__(self, source: str, key: str, reason: str) -> None:
+        self.source, self.key, self.reason = source, key, reason
+        where = f"{source}: {key}" if key else source
+        super().__init__(f"{where}: {reason}")
+
+
+@dataclass(frozen=True)
+class MethodSpecification:
+    """The plain content of a method file (no derived objects).
+
+    Attributes
+    ----------
+    name : str
+        The method's id in reports (``-obs``/``-noobs`` are appended for the other observer
+        setting).
+    label : str
+        One line for legends and tables.
+    barrier_name : str
+        The barrier's name.
+    V : str
+        The barrier text, ``V(E, k)`` or ``V(z, k)``.
+    n : str
+        ``"derived"`` (Remark 3) or ``"zero"`` (Eq. (39)).
+    hbar1 : bool
+        Whether the virtual control carries the ``Hbar1 z1`` term of Eq. (17).
+    observer : bool
+        Default observer setting (Eq. (24)).
+    source : str
+        Where it was read from (a path or ``builtin:NAME``).
+    """
+
+    name: str
+    label: str
+    barrier_name: str
+    V: str
+    n: str
+    hbar1: bool
+    observer: bool
+    source: str
+
+
+def _suggest(key: str, valid: Any) -> str:
+    close = difflib.get_close_matches(key, list(valid), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _check_table(table: dict, allowed: dict, source: str, prefix: str) -> None:
+    for key, value in table.items():
+        full = f"{prefix}{key}"
+        if key not in allowed:
+            raise MethodFileError(
+                source, full, f"unknown key{_suggest(key, allowed)}; allowed: {', '.join(allowed)}"
+            )
+        kind = allowed[key]
+        if not isinstance(value, kind) or (kind is not bool and isinstance(value, bool)):
+            raise MethodFileError(
+                source, full, f"expected a {kind.__name__}, got {type(value).__name__}"
+            )
+
+
+def specification_from_toml(text: str, *, source: str = "<string>") -> MethodSpecification:
+    """Read a method file's text (see the module notes); nothing is evaluated."""
+    if text.startswith("\ufeff"):
+        text = text[1:]
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise MethodFileError(source, "", f"not valid TOML: {exc}") from None
+    except RecursionError:
+        raise MethodFileError(source, "", "not valid TOML: nested too deeply") from None
+    _check_table(data, _KEYS, source, "")
+    for key in ("name", "barrier"):
+        if key not in data:
+            raise MethodFileError(source, key, "missing (required)")
+    name = data["name"]
+    if not _NAME.match(name):
+        raise MethodFileError(
+            source, "name", f"{name!r} is not a method id (a letter, then up to 39 letters, "
+            "digits, '_' or '.')",
+        )  # fmt: skip
+    if name.endswith(("-obs", "-noobs")):
+        raise MethodFileError(source, "name", "must not end in -obs or -noobs (those are ids)")
+    barrier = data["barrier"]
+    _check_table(barrier, _BARRIER_KEYS, source, "barrier.")
+    if "V" not in barrier:
+        raise MethodFileError(source, "barrier.V", "missing (required)")
+    law = data.get("law", {})
+    _check_table(law, _LAW_KEYS, source, "law.")
+    n_mode = law.get("n", "derived")
+    if n_mode not in _N_MODES:
+        raise MethodFileError(
+            source, "law.n", f"{n_mode!r} is not allowed; choose one of {', '.join(_N_MODES)}"
+        )
+    return MethodSpecification(
+        name=name,
+        label=data.get("label", name),
+        barrier_name=barrier.get("name", name),
+        V=barrier["V"],
+        n=n_mode,
+        hbar1=law.get("hbar1", True),
+        observer=law.get("observer", True),
+        source=source,
+    )
+
+
+def read_method_file(path: str | os.PathLike[str]) -> MethodSpecification:
+    """Read a method file from disk (at most :data:`MAX_FILE_BYTES`)."""
+    p = Path(path)
+    source = str(path)
+    try:
+        if p.stat().st_size > MAX_FILE_BYTES:
+            raise MethodFileError(source, "", f"larger than {MAX_FILE_BYTES} bytes")
+        raw = p.read_bytes()
+    except FileNotFoundError:
+        raise MethodFileError(source, "", "no such file") from None
+    except IsADirectoryError:
+        raise MethodFileError(source, "", "is a directory, not a method file") from None
+    except OSError as exc:
+        raise MethodFileError(source, "", f"cannot be read: {exc.strerror}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise MethodFileError(source, "", "not UTF-8 text") from None
+    return specification_from_toml(text, source=source)
+
+
+def _builtin_resource(name: str) -> Any:
+    return importlib.resources.files("ubf_verify.methods").joinpath("builtin", f"{name}.toml")
+
+
+def method_file_text(name: str) -> str:
+    """The text of the built-in method file ``name`` (to copy and edit)."""
+    if name not in BUILTIN_METHODS:
+        raise UserInputError(
+            f"unknown built-in method {name!r}{_suggest(name, BUILTIN_METHODS)}; "
+            f"built-in: {', '.join(BUILTIN_METHODS)}"
+        )
+    return _builtin_resource(name).read_text(encoding="utf-8")
+
+
+def builtin_specification(name: str) -> MethodSpecification:
+    """The specification of the built-in method ``name``."""
+    return specification_from_toml(method_file_text(name), source=f"builtin:{name}")
