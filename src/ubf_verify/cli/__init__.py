@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from . import bench, cases, check, compare, reproduce, simulate
+from . import bench, cases, check, compare, methods, reproduce, simulate
 
 app = typer.Typer(
     name="ubf-verify",
@@ -20,6 +20,7 @@ app.command("reproduce")(reproduce.reproduce)
 app.command("simulate")(simulate.simulate)
 app.command("bench")(bench.bench)
 app.add_typer(cases.app, name="cases")
+app.add_typer(methods.app, name="methods")
 app.command("compare")(compare.compare)
 app.command("check")(check.check)
 

@@ -10,19 +10,23 @@ import typer
 
 from ..closed_loop import simulate as run_simulation
 from ..files import check_output_dir, to_jsonable, write_json
-from .common import MethodName, user_errors
+from .common import user_errors
 
 
 def simulate(
     case: Annotated[str, typer.Option(help="Built-in case name or path to a case TOML file.")],
     method: Annotated[
-        MethodName, typer.Option(help="Controller: universal (pbf), traditional (tbf), quadratic.")
-    ] = MethodName.pbf,
+        str,
+        typer.Option(
+            help="Controller id (pbf, pbf-noobs, tbf, tbf-obs, quadratic, quadratic-noobs, "
+            "tangent, tangent-noobs; see `ubf-verify methods`) or a method file (.toml)."
+        ),
+    ] = "pbf",
     observer: Annotated[
         bool | None,
         typer.Option(
             "--observer/--no-observer",
-            help="Disturbance observer; default on for pbf and quadratic, off for tbf.",
+            help="Disturbance observer; default: the method id's setting.",
             show_default=False,
         ),
     ] = None,
@@ -48,8 +52,12 @@ def simulate(
     with user_errors():
         if out is not None:
             check_output_dir(out)
+        from ..methods.registry import resolve_method
+
+        choice = resolve_method(method)
+        observer = choice.observer if observer is None else observer
         traj = run_simulation(
-            case, method.value, observer, t_final=t_final, dt=dt, **options
+            case, choice.method, observer, t_final=t_final, dt=dt, **options
         )
         metrics = traj.metrics()
         if out is not None:

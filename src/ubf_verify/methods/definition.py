@@ -172,9 +172,8 @@ def _tidy(x: sympy.Expr) -> sympy.Expr:
 
     x = x.replace(lambda e: (e.is_Add or e.is_Mul or e.is_Pow) and rational(e), sympy.factor)
     atoms = list(x.atoms(sympy.Function))
-    outer = sorted(
-        (a for a in atoms if not any(a != b and b.has(a) for b in atoms)), key=sympy.default_sort_key
-    )
+    outer = [a for a in atoms if not any(a != b and b.has(a) for b in atoms)]
+    outer.sort(key=sympy.default_sort_key)
     syms = sympy.symbols(f"_a0:{len(outer)}")
     y = sympy.cancel(sympy.together(x.xreplace(dict(zip(outer, syms, strict=True)))))
     num, den = sympy.fraction(y)
