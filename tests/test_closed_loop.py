@@ -7,9 +7,9 @@ import pytest
 import scipy.integrate
 
 from ubf_verify.case import case_from_toml, case_text, load_case
-from ubf_verify.closed_loop import build_closed_loop, simulate
 from ubf_verify.control_law import control_terms
 from ubf_verify.methods.registry import load_method
+from ubf_verify.simulation import SolverStepLimit, build_closed_loop, simulate
 
 PAPER = load_case("paper")
 
@@ -130,7 +130,9 @@ def test_figures_do_not_move_when_tolerances_are_tightened_tenfold():
 def test_solver_settings_are_recorded():
     traj = simulate(PAPER, "tbf", t_final=2, solver_method="BDF", rtol=1e-7, atol=1e-9)
     m = traj.metrics()
-    assert m["solver"] == {"method": "BDF", "rtol": 1e-7, "atol": 1e-9, "max_step": 0.5}
+    assert m["solver"] == {
+        "method": "BDF", "rtol": 1e-7, "atol": 1e-9, "max_step": 0.5, "backend": "reference"
+    }
     assert m["observer"] is False and m["method"] == "tbf"
 
 
@@ -161,12 +163,9 @@ def test_a_bound_touching_zero_between_grid_points_is_refused_before_any_run():
 
 def test_a_creeping_solver_ends_with_an_error_not_a_hang():
     """A huge initial speed makes the solver creep; the step limit ends the run."""
-    from ubf_verify.closed_loop import SolverStepLimit
-    from ubf_verify.fast import simulate_fast
-
     text = case_text("paper").replace("nu = [0.0, 0.0, 0.0]", "nu = [1000.0, 0.0, 0.0]")
     case = case_from_toml(text, source="test:creep", t_final=1)
     with pytest.raises(SolverStepLimit, match=r"t = 0\.0006"):
-        simulate_fast(case, "pbf", max_steps=3000)
+        simulate(case, "pbf", backend="fused", max_steps=3000)
     with pytest.raises(SolverStepLimit, match="max_steps"):
         simulate(case, "pbf", max_steps=300)

@@ -22,7 +22,6 @@ from ubf_verify.cli import app
 from ubf_verify.compare import (
     METHOD_IDS,
     CompareSettings,
-    _simulator,
     effects,
     resolve_cases,
     resolve_methods,
@@ -252,19 +251,14 @@ def _close(new, old, where: str, errors: list[str]) -> None:
 def test_committed_metrics_have_not_drifted():
     """Regenerate the committed matrix and compare it with ``reports/metrics.json``.
 
-    Needs ``ubf_verify.fast`` (the full 300 s matrix then takes well under a
-    minute); without it the test is skipped, saying why.
+    The matrix runs on the fused backend, as ``compare`` does by default (the full
+    300 s matrix then takes well under a minute).
     """
     committed = json.loads((REPORTS / "metrics.json").read_text())
-    sim = _simulator()
-    fast = sim.__module__.endswith(".fast")
     cases = list(dict.fromkeys(m["case"] for m in committed))
-    if not fast:
-        pytest.skip("ubf_verify.fast is not importable: regenerating the 300 s matrix "
-                    "with the interconnected model does not fit the test budget")
     started = time.perf_counter()
     specs = [METHOD_IDS[mid] for mid in dict.fromkeys(m["method_id"] for m in committed)]
-    runs, _ = simulate_matrix(resolve_cases(cases), specs, simulator=sim)
+    runs, _ = simulate_matrix(resolve_cases(cases), specs, backend="fused")
     elapsed = time.perf_counter() - started
     new = {(m["case"], m["method_id"]): m for m in runs}
     errors: list[str] = []

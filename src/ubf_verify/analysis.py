@@ -17,7 +17,8 @@ from typing import Any
 import numpy as np
 
 from .case import Case
-from .trajectory import AXES, Trajectory
+from .simulation.layout import AXES
+from .simulation.trajectory import Trajectory
 
 __all__ = [
     "MethodSpec",
@@ -206,7 +207,7 @@ def tail_margin(traj: Trajectory) -> list[float | None]:
     """Smallest normalised margin ``1 - |E_i|`` over the tail ``t >= tail_start`` [-].
 
     ``None`` on an axis without bounds or when the run did not reach the tail. The
-    whole-run value of :mod:`ubf_verify.metrics` is usually set at ``t = 0`` by the
+    whole-run value of :mod:`ubf_verify.simulation.metrics` is usually set at ``t = 0`` by the
     initial error; this one shows how close the steady state runs to the bounds.
     """
     tail = traj.t >= traj.case.tail_start

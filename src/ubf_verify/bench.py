@@ -9,9 +9,9 @@ alternating repeats in one process.
 
 Rows of :func:`run_bench`:
 
-``interconnect``  :func:`ubf_verify.closed_loop.simulate` / baseline
-``fast``          :func:`ubf_verify.fast.simulate_fast` / baseline
-``batch``         :func:`ubf_verify.batch.simulate_batch` of N members / N serial fast runs
+``interconnect``  :func:`ubf_verify.simulate` with ``backend="reference"`` / baseline
+``fast``          :func:`ubf_verify.simulate` with ``backend="fused"`` / baseline
+``batch``         :func:`ubf_verify.simulate_ensemble` of N members / N serial fused runs
 ``memory``        peak memory of a batch of N members (in a child process)
 ``compare``       ``ubf-verify compare`` on the built-in matrix, split by stage
 """
@@ -290,8 +290,7 @@ def _median(values: list[float]) -> float:
 
 
 def _single_rows(case: Case, opts: BenchOptions, tick: Progress) -> list[BenchRow]:
-    from .closed_loop import simulate
-    from .fast import simulate_fast
+    from .simulation import simulate
 
     walls: dict[str, list[float]] = {"baseline": [], "interconnect": [], "fast": []}
     nfev: dict[str, int] = {}
@@ -303,10 +302,10 @@ def _single_rows(case: Case, opts: BenchOptions, tick: Progress) -> list[BenchRo
                 _, xb, nfev["baseline"], wall = run_baseline(case, "pbf", True, opts.t_final)
                 base = xb
             elif name == "interconnect":
-                tr = simulate(case, "pbf", t_final=opts.t_final)
+                tr = simulate(case, "pbf", backend="reference", t_final=opts.t_final)
                 wall, ref_states = tr.wall_time_s, _states(tr)
             else:
-                tr = simulate_fast(case, "pbf", t_final=opts.t_final)
+                tr = simulate(case, "pbf", backend="fused", t_final=opts.t_final)
                 wall, fast_states = tr.wall_time_s, _states(tr)
                 nfev["fast"] = int(tr.extra["n_rhs"])
             walls[name].append(wall)
@@ -331,8 +330,7 @@ def _single_rows(case: Case, opts: BenchOptions, tick: Progress) -> list[BenchRo
 
 
 def _batch_row(case: Case, opts: BenchOptions, tick: Progress) -> BenchRow:
-    from .batch import initial_states_inside, simulate_batch
-    from .fast import simulate_fast
+    from .simulation import initial_states_inside, simulate, simulate_ensemble
 
     eta0, nu0 = initial_states_inside(case, opts.n_batch, opts.seed)
     n_serial = max(1, min(opts.n_serial, opts.n_batch))
@@ -345,13 +343,15 @@ def _batch_row(case: Case, opts: BenchOptions, tick: Progress) -> BenchRow:
         jobs = ["batch", "serial"] if rep % 2 == 0 else ["serial", "batch"]
         for job in jobs:
             if job == "batch":
-                result = simulate_batch(case, "pbf", eta0=eta0, nu0=nu0, t_final=opts.t_final)
+                result = simulate_ensemble(
+                    case, "pbf", eta0=eta0, nu0=nu0, t_final=opts.t_final
+                )
                 batch_walls.append(result.wall_time_s)
             else:
                 total = 0.0
                 serial_metrics = []
                 for m in members:
-                    tr = simulate_fast(m, "pbf", t_final=opts.t_final)
+                    tr = simulate(m, "pbf", backend="fused", t_final=opts.t_final)
                     total += tr.wall_time_s
                     serial_metrics.append(tr.metrics())
                 serial_walls.append(total / n_serial)
@@ -395,15 +395,15 @@ def memory_probe(case: str, n: int, t_final: float, seed: int) -> dict[str, floa
     """
     import tracemalloc
 
-    from .batch import initial_states_inside, simulate_batch
+    from .simulation import initial_states_inside, simulate_ensemble
 
     c = load_case(case)
     eta0, nu0 = initial_states_inside(c, n, seed)
-    simulate_batch(c, "pbf", eta0=eta0[:2], nu0=nu0[:2], t_final=min(1.0, t_final))
+    simulate_ensemble(c, "pbf", eta0=eta0[:2], nu0=nu0[:2], t_final=min(1.0, t_final))
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     tracemalloc.start()
     started = time.perf_counter()
-    simulate_batch(c, "pbf", eta0=eta0, nu0=nu0, t_final=t_final)
+    simulate_ensemble(c, "pbf", eta0=eta0, nu0=nu0, t_final=t_final)
     wall = time.perf_counter() - started
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()

@@ -44,7 +44,11 @@ from .analysis import (
 from .case import BUILTIN_CASES, Case, load_case
 from .errors import UserInputError
 from .files import atomic_write, write_json
-from .trajectory import AXES, Trajectory
+from .simulation import simulate
+from .simulation.layout import AXES
+from .simulation.metrics import PER_AXIS_KEYS
+from .simulation.settings import check_backend
+from .simulation.trajectory import Trajectory
 
 __all__ = [
     "MethodSpec",
@@ -63,6 +67,7 @@ __all__ = [
     "simulate_matrix",
     "tail_margin",
     "count_steps",
+    "COMPARE_BACKEND",
 ]
 
 
@@ -73,7 +78,7 @@ class CompareResult:
     Attributes
     ----------
     runs : list of dict
-        Metrics of every run (:func:`ubf_verify.metrics.trajectory_metrics` plus
+        Metrics of every run (:func:`ubf_verify.simulation.metrics.trajectory_metrics` plus
         ``min_normalized_margin_tail`` (:func:`tail_margin`), ``method_id``,
         ``barrier``, ``case_title`` and ``case_source``).
     analyses : dict
@@ -93,7 +98,7 @@ class CompareResult:
     out_dir : Path
         Output folder.
     simulator : str
-        Qualified name of the simulation function used.
+        The simulation function used (``ubf_verify.simulate(backend=...)`` by default).
     """
 
     runs: list[dict[str, Any]]
@@ -161,15 +166,23 @@ def resolve_cases(cases: Sequence[str | Path | Case], t_final: float | None = No
     return loaded
 
 
-def _simulator() -> Callable[..., Trajectory]:
-    """``ubf_verify.fast.simulate_fast`` when importable, else the interconnected model."""
-    try:
-        from .fast import simulate_fast
-    except ImportError:
-        from .closed_loop import simulate
+#: Backend of the comparison runs unless the caller chooses: the fused right-hand side,
+#: which reproduces the reference interconnection to solver tolerance several times faster.
+COMPARE_BACKEND = "fused"
 
-        return simulate
-    return simulate_fast
+
+def _simulator(
+    backend: str, simulator: Callable[..., Trajectory] | None
+) -> tuple[Callable[..., Trajectory], str]:
+    """The simulation function of a matrix and its description for the report."""
+    if simulator is not None:
+        return simulator, f"{simulator.__module__}.{simulator.__qualname__}"
+    check_backend(backend)
+
+    def sim(*args, **kwargs) -> Trajectory:
+        return simulate(*args, backend=backend, **kwargs)
+
+    return sim, f"ubf_verify.simulate(backend={backend!r})"
 
 
 def _run_checks(case: Case, options: dict[str, Any]) -> dict[str, Any]:
@@ -226,8 +239,6 @@ _SCALAR_COLUMNS = (
 
 def tidy_rows(runs: list[dict]) -> tuple[list[str], list[list[Any]]]:
     """``metrics.csv`` as header and rows: one row per case, method and axis."""
-    from .metrics import PER_AXIS_KEYS
-
     per_axis_keys = (*PER_AXIS_KEYS, "min_normalized_margin_tail")
     header = ["case", "method_id", "method", "observer", "axis", *per_axis_keys, *_SCALAR_COLUMNS]
     rows = []
@@ -286,6 +297,7 @@ def run_compare(
     check_options: dict[str, Any] | None = None,
     settings: CompareSettings | None = None,
     progress: Callable[[str], None] | None = None,
+    backend: str = COMPARE_BACKEND,
     simulator: Callable[..., Trajectory] | None = None,
     **solver_options: Any,
 ) -> CompareResult:
@@ -314,10 +326,11 @@ def run_compare(
     progress : callable, optional
         Called with a short message after each step; :func:`count_steps` gives
         the number of calls.
+    backend : str
+        Backend of :func:`ubf_verify.simulate` (default :data:`COMPARE_BACKEND`).
     simulator : callable, optional
-        Simulation function with the signature of :func:`ubf_verify.simulate`;
-        default :func:`ubf_verify.fast.simulate_fast` when importable, else
-        :func:`ubf_verify.simulate`.
+        A simulation function with the signature of :func:`ubf_verify.simulate`
+        to use instead (tests).
     **solver_options
         ``solver_method``, ``rtol``, ``atol``, ``max_step`` overrides.
 
@@ -334,7 +347,7 @@ def run_compare(
     settings = settings or CompareSettings()
     specs = resolve_methods(methods)
     loaded = resolve_cases(cases, t_final=t_final)
-    sim = simulator or _simulator()
+    sim, sim_name = _simulator(backend, simulator)
     out_dir = Path(out_dir)
     timings = dict.fromkeys(("simulation", "checks", "figures", "report"), 0.0)
 
@@ -383,7 +396,7 @@ def run_compare(
         cases=loaded,
         methods=specs,
         out_dir=out_dir,
-        simulator=f"{sim.__module__}.{sim.__name__}",
+        simulator=sim_name,
         settings=settings,
         files=files,
         timings=timings,
@@ -409,6 +422,7 @@ def simulate_matrix(
     specs: Sequence[MethodSpec],
     *,
     dt: float = 0.05,
+    backend: str = COMPARE_BACKEND,
     simulator: Callable[..., Trajectory] | None = None,
     progress: Callable[[str], None] | None = None,
     **solver_options: Any,
@@ -422,7 +436,7 @@ def simulate_matrix(
     trajectories : dict
         ``{case name: {method id: Trajectory}}``.
     """
-    sim = simulator or _simulator()
+    sim, _ = _simulator(backend, simulator)
     all_trajs: dict[str, dict[str, Trajectory]] = {}
     runs: list[dict[str, Any]] = []
     for case in cases:

@@ -13,12 +13,12 @@ from pathlib import Path
 from typing import Any
 
 from .case import Case, load_case
-from .closed_loop import simulate
 from .files import atomic_write, write_json
-from .metrics import library_versions
 from .report.figures import FIGURES, run_label, save_paper_figures
 from .report.tables import fmt, metrics_table
-from .trajectory import Trajectory
+from .simulation import simulate
+from .simulation.metrics import library_versions
+from .simulation.trajectory import Trajectory
 
 __all__ = ["reproduce_paper", "PAPER_RUNS"]
 

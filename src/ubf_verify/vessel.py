@@ -16,6 +16,7 @@ CyberShip II), never pasted. All kernels broadcast over a leading batch axis:
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -25,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from .errors import UserInputError
 from .kinematics import rotation
 
-__all__ = ["VesselParams", "cybership2", "VESSEL_PRESETS", "vessel_rhs"]
+__all__ = ["VesselParams", "cybership2", "VESSEL_PRESETS", "coriolis_damping", "vessel_rhs"]
 
 
 @dataclass(frozen=True)
@@ -171,10 +172,68 @@ class VesselParams:
         D[..., 2, 2] = -self.N_r - self.N_vr * av - self.N_rr * ar
         return D
 
+    @cached_property
+    def cd_coefficients(self) -> tuple[float, ...]:
+        """The 18 numbers :func:`coriolis_damping` needs: ``m11, m22, m23`` and the damping.
+
+        Order: ``M[0,0], M[1,1], M[1,2], X_u, X_uu, X_uuu, Y_v, Y_vv, Y_rv, Y_r, Y_vr,
+        Y_rr, N_v, N_vv, N_rv, N_r, N_vr, N_rr``.
+        """
+        M = self.M
+        return (
+            float(M[0, 0]), float(M[1, 1]), float(M[1, 2]),
+            self.X_u, self.X_uu, self.X_uuu,
+            self.Y_v, self.Y_vv, self.Y_rv, self.Y_r, self.Y_vr, self.Y_rr,
+            self.N_v, self.N_vv, self.N_rv, self.N_r, self.N_vr, self.N_rr,
+        )  # fmt: skip
+
     def n_terms(self, nu: ArrayLike) -> NDArray[np.float64]:
-        """``C(nu) nu + D(nu) nu`` [N, N, N m], shape ``(..., 3)``."""
+        """``C(nu) nu + D(nu) nu`` [N, N, N m], shape ``(..., 3)`` (:func:`coriolis_damping`)."""
         nu = np.asarray(nu, dtype=float)
-        return np.einsum("...ij,...j->...i", self.C(nu) + self.D(nu), nu)
+        return np.stack(
+            coriolis_damping(self.cd_coefficients, nu[..., 0], nu[..., 1], nu[..., 2]), axis=-1
+        )
+
+
+def coriolis_damping(coefficients: Sequence, u, v, r) -> tuple:
+    """``C(nu) nu + D(nu) nu`` of Eq. (1), component by component [N, N, N m].
+
+    The one definition of this vector: :meth:`VesselParams.n_terms` (numpy, any
+    batch shape), the fused single-run right-hand side (Python floats) and the
+    batched ensemble (arrays of shape (N,), with per-member coefficients as
+    arrays of shape (N,)) all call it. It is written with ``+``, ``*`` and
+    ``abs`` only, so the same code runs on floats and on broadcasting arrays;
+    it equals ``(C(nu) + D(nu)) nu`` of :meth:`VesselParams.C` and
+    :meth:`VesselParams.D` (tested to rounding).
+
+    Parameters
+    ----------
+    coefficients : sequence of 18 floats or arrays
+        :attr:`VesselParams.cd_coefficients`.
+    u, v, r : float or ndarray
+        Body velocities [m/s, m/s, rad/s].
+
+    Returns
+    -------
+    tuple of three floats or ndarrays
+        Surge, sway force [N] and yaw moment [N m].
+    """
+    m11, m22, m23, Xu, Xuu, Xuuu, Yv, Yvv, Yrv, Yr, Yvr, Yrr, Nv, Nvv, Nrv, Nr, Nvr, Nrr = (
+        coefficients
+    )
+    au, av, ar = abs(u), abs(v), abs(r)
+    c13 = -m22 * v - m23 * r
+    c23 = m11 * u
+    d11 = -Xu - Xuu * au - Xuuu * u * u
+    d22 = -Yv - Yvv * av - Yrv * ar
+    d23 = -Yr - Yvr * av - Yrr * ar
+    d32 = -Nv - Nvv * av - Nrv * ar
+    d33 = -Nr - Nvr * av - Nrr * ar
+    return (
+        c13 * r + d11 * u,
+        c23 * r + d22 * v + d23 * r,
+        -c13 * u - c23 * v + d32 * v + d33 * r,
+    )
 
 
 #: CyberShip II, a 1:70 scale supply ship (Skjetne, Fossen, Kokotovic 2004).

@@ -19,7 +19,7 @@ from ..interval import workprec
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..case import Case
-    from ..trajectory import Trajectory
+    from ..simulation.trajectory import Trajectory
 
 __all__ = [
     "BARRIER_NAMES",
@@ -302,14 +302,6 @@ def hypothesis_search(
 # ----------------------------------------------------------------------------------------------
 
 
-def _simulate_loop(
-    cases: Sequence[Case], method: str, observer: bool | None, t_final: float, dt: float
-) -> list[Trajectory]:
-    from ..closed_loop import simulate
-
-    return [simulate(c, method, observer, t_final=t_final, dt=dt) for c in cases]
-
-
 def simulate_many(
     cases: Sequence[Case],
     method: str,
@@ -321,8 +313,7 @@ def simulate_many(
 ) -> list[Trajectory]:
     """Simulate several cases (each with its own initial state) with one controller.
 
-    Uses :func:`ubf_verify.batch.simulate_batch` when it is available and a loop of
-    :func:`ubf_verify.closed_loop.simulate` otherwise.
+    Runs them as one ensemble (:func:`ubf_verify.simulation.simulate_ensemble`).
 
     Parameters
     ----------
@@ -347,10 +338,7 @@ def simulate_many(
     if progress is not None:
         what = "with" if observer else ("default" if observer is None else "without")
         progress(f"simulating {len(cases)} run(s) of {method} ({what} observer), {t_final:g} s")
-    try:
-        from ..batch import simulate_batch
-    except ImportError:
-        return _simulate_loop(cases, method, observer, t_final, dt)
-    result = simulate_batch(cases, method, observer, t_final=t_final, dt=dt)
-    return [result.trajectory(i) for i in range(len(result))]
+    from ..simulation import simulate_ensemble
 
+    result = simulate_ensemble(cases, method, observer, t_final=t_final, dt=dt)
+    return [result.trajectory(i) for i in range(len(result))]

@@ -18,7 +18,8 @@ import numpy as np
 from ..barriers import get_barrier, select_bound
 from ..case import Case, load_case
 from ..kinematics import rotation
-from ..trajectory import AXES, Trajectory
+from ..simulation.layout import AXES
+from ..simulation.trajectory import Trajectory
 from ._common import CheckResult, Progress, method_for, simulate_many
 from ._runs import TRAJECTORY_T_FINAL, drawn_cases, runs_for
 

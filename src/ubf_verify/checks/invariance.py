@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..case import Case, load_case
-from ..trajectory import AXES
+from ..simulation.layout import AXES
 from ._common import CheckResult, Progress, method_for, simulate_many
 from ._runs import TRAJECTORY_T_FINAL, drawn_cases, runs_for
 

@@ -10,8 +10,9 @@ from enum import StrEnum
 import typer
 
 from ..errors import UserInputError
+from ..simulation.settings import BACKENDS
 
-__all__ = ["MethodName", "user_errors", "fail"]
+__all__ = ["BackendName", "MethodName", "user_errors", "fail"]
 
 
 class MethodName(StrEnum):
@@ -20,6 +21,10 @@ class MethodName(StrEnum):
     pbf = "pbf"
     tbf = "tbf"
     quadratic = "quadratic"
+
+
+#: Simulation backends selectable from the command line (:data:`ubf_verify.simulation.BACKENDS`).
+BackendName = StrEnum("BackendName", {name: name for name in BACKENDS})
 
 
 def fail(message: str, code: int = 2) -> typer.Exit:

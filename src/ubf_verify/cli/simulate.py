@@ -8,9 +8,9 @@ from typing import Annotated
 
 import typer
 
-from ..closed_loop import simulate as run_simulation
 from ..files import check_output_dir, to_jsonable, write_json
-from .common import user_errors
+from ..simulation import simulate as run_simulation
+from .common import BackendName, user_errors
 
 
 def simulate(
@@ -30,6 +30,10 @@ def simulate(
             show_default=False,
         ),
     ] = None,
+    backend: Annotated[
+        BackendName,
+        typer.Option(help="What integrates the loop: reference (python-control), fused, batch."),
+    ] = BackendName.reference,
     t_final: Annotated[float | None, typer.Option(help="Horizon [s]; default the case's.")] = None,
     dt: Annotated[float, typer.Option(help="Output sample spacing [s].")] = 0.05,
     solver: Annotated[
@@ -57,7 +61,8 @@ def simulate(
         choice = resolve_method(method)
         observer = choice.observer if observer is None else observer
         traj = run_simulation(
-            case, choice.method, observer, t_final=t_final, dt=dt, **options
+            case, choice.method, observer, backend=backend.value, t_final=t_final, dt=dt,
+            **options,
         )
         metrics = traj.metrics()
         if out is not None:

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..files import atomic_write
-from ..metrics import library_versions
+from ..simulation.metrics import library_versions
 from .figures import FIGURES
 from .tables import METRIC_ROWS, fmt
 

@@ -6,7 +6,7 @@
 4. each disturbance component and its estimates;
 5. each control input.
 
-Every function takes a list of :class:`~ubf_verify.trajectory.Trajectory` of the
+Every function takes a list of :class:`~ubf_verify.simulation.trajectory.Trajectory` of the
 same case and returns a :class:`matplotlib.figure.Figure`; :func:`save_paper_figures`
 writes all five as PNG files atomically.
 """
@@ -24,7 +24,7 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from ..files import atomic_write  # noqa: E402
-from ..trajectory import Trajectory  # noqa: E402
+from ..simulation.trajectory import Trajectory  # noqa: E402
 
 __all__ = [
     "METHOD_STYLES",

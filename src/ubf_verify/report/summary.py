@@ -21,7 +21,8 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogLocator
 
-from ..trajectory import AXES, Trajectory
+from ..simulation.layout import AXES
+from ..simulation.trajectory import Trajectory
 from .figures import METHOD_STYLES, save_figure
 
 if TYPE_CHECKING:  # pragma: no cover

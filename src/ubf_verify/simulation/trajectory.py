@@ -12,22 +12,18 @@ from __future__ import annotations
 import csv
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .case import Case
-from .control_law import control_terms
-from .files import atomic_write
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .closed_loop import SimulationSettings
+from ..case import Case
+from ..control_law import control_terms
+from ..files import atomic_write
+from .layout import AXES
+from .settings import SimulationSettings
 
 __all__ = ["Trajectory", "build_trajectory", "AXES", "CSV_COLUMNS"]
-
-#: Axis names, in the order of ``eta = [x, y, psi]``.
-AXES = ("x", "y", "psi")
 _POS_UNITS = ("m", "m", "rad")
 _VEL_UNITS = ("m/s", "m/s", "rad/s")
 _FORCE_UNITS = ("N", "N", "N m")
@@ -121,10 +117,12 @@ class Trajectory:
 
     @property
     def method(self) -> str:
-        return self.settings.method
+        """Id of the controller (``settings.controller.name``)."""
+        return self.settings.controller.name
 
     def metrics(self) -> dict[str, Any]:
-        """Summary numbers of the run (see :func:`ubf_verify.metrics.trajectory_metrics`)."""
+        """Summary numbers of the run (:func:`ubf_verify.simulation.metrics.trajectory_metrics`)."""
+        # metrics are computed from a trajectory, so that module sits above this one.
         from .metrics import trajectory_metrics
 
         return trajectory_metrics(self)

@@ -1,8 +1,9 @@
-"""Batched ensembles: N closed loops integrated together as one stacked system.
+"""Batch backend: an ensemble of N closed loops integrated together as one stacked system.
 
-Every member is a closed loop of :mod:`ubf_verify.closed_loop` (vessel Eq. (1),
+Every member is a closed loop of :mod:`ubf_verify.simulation.reference` (vessel Eq. (1),
 observer Eq. (24), control law Eq. (17)/(28) or (39)-(40)); member ``i`` owns the
-states ``y[9 i : 9 i + 9] = [eta, nu, x2_hat]`` (6 without the observer). The
+states ``y[9 i : 9 i + 9] = [eta, nu, x2_hat]`` (6 without the observer;
+:mod:`~ubf_verify.simulation.layout`). The
 right-hand side evaluates the law for all members at once on arrays of shape
 ``(N, 3)``, and each distinct set of time signals (reference, bounds,
 disturbance) once per call, however many members share it.
@@ -18,10 +19,12 @@ any member's non-smooth point, so large batches are stepped in consecutive
 groups of :data:`BATCH_CHUNK` members.
 
 A member that crosses its constraint (``|E_i| = 1``, Remark 1) is located by a
-root find of ``min_i (1 - |E_i|)`` on the dense output, its state is held at the
+root find of ``min_i (1 - |E_i|)`` on the dense output
+(:func:`~ubf_verify.simulation.events.locate_crossing`), its state is held at the
 crossing for the remaining samples, and the integration restarts without it,
 so the other members are neither stopped nor perturbed by its (undefined) law
-beyond the constraint set.
+beyond the constraint set. A group that needs more than ``max_steps`` solver
+steps ends with :class:`~ubf_verify.simulation.settings.SolverStepLimit`.
 """
 
 from __future__ import annotations
@@ -33,32 +36,42 @@ from typing import Any
 
 import numpy as np
 import scipy.integrate
-import scipy.optimize
 import scipy.sparse
 from numpy.typing import ArrayLike, NDArray
 
-from .case import Case, load_case
-from .closed_loop import SimulationSettings, resolve_settings
-from .control_law import Method
-from .errors import SettingsError
-from .fast import SERIES_SWITCH, jet_evaluator
+from ..case import Case, load_case
+from ..control_law import Method
+from ..errors import SettingsError
+from .events import crossing_axis, locate_crossing, step_limit_error
+from .kernels import (
+    barrier_terms_batch,
+    coriolis_damping,
+    handwritten_barrier,
+    hbar1_batch,
+    margins_batch,
+    select_bound_batch,
+)
+from .layout import (
+    DISTURBANCE,
+    LOWER,
+    REFERENCE,
+    UPPER,
+    initial_state,
+    jet_evaluator,
+    state_size,
+)
+from .settings import SimulationSettings
 from .trajectory import Trajectory, build_trajectory
 
 __all__ = [
     "BATCH_CHUNK",
-    "BATCH_DEFAULT_SOLVER",
-    "BatchResult",
-    "BatchLoop",
+    "EnsembleLoop",
+    "EnsembleResult",
     "batch_control_tau",
     "initial_states_inside",
-    "simulate_batch",
+    "member_cases",
+    "run",
 ]
-
-#: Integration method of a batch unless the caller chooses one. LSODA is given the band
-#: ``lband = uband = 8`` (5) that contains the block-diagonal Jacobian, BDF and Radau the
-#: block-diagonal ``jac_sparsity``; either way a finite-difference Jacobian costs a fixed
-#: number of right-hand-side calls, whatever the number of members.
-BATCH_DEFAULT_SOLVER = "LSODA"
 
 #: Members stepped together at most. The members share the solver's step size, and
 #: the step shrinks at every member's non-smooth point (the sign switch of Eq. (5),
@@ -75,12 +88,6 @@ _SOLVERS: dict[str, type[scipy.integrate.OdeSolver]] = {
     "DOP853": scipy.integrate.DOP853,
 }
 _WITH_SPARSITY = ("BDF", "Radau")
-_GW_COEFFS = tuple(1.0 / (j * (j - 1)) for j in range(12, 1, -1))
-_DAMPING = (
-    "X_u", "X_uu", "X_uuu", "Y_v", "Y_vv", "Y_rv", "Y_r", "Y_vr", "Y_rr",
-    "N_v", "N_vv", "N_rv", "N_r", "N_vr", "N_rr",
-)  # fmt: skip
-_EPS = np.finfo(float).eps
 
 
 def initial_states_inside(
@@ -134,7 +141,7 @@ class _Coefficients:
 
     M: NDArray  # (3, 3) or (N, 3, 3)
     M_inv: NDArray
-    damping: tuple  # 15 entries, floats or (N,) arrays
+    cd: tuple  # VesselParams.cd_coefficients: 18 floats, or 18 arrays of shape (N,)
     H1: NDArray  # (3,) or (N, 3)
     H2: NDArray
     kappa1: Any  # float or (N, 1)
@@ -147,11 +154,12 @@ class _Coefficients:
         first_v, first_g = vessels[0], gains[0]
         if all(v == first_v for v in vessels):
             M, M_inv = first_v.M, first_v.M_inv
-            damping = tuple(float(getattr(first_v, k)) for k in _DAMPING)
+            cd = tuple(float(c) for c in first_v.cd_coefficients)
         else:
             M = np.stack([v.M for v in vessels])
             M_inv = np.stack([v.M_inv for v in vessels])
-            damping = tuple(np.array([getattr(v, k) for v in vessels], float) for k in _DAMPING)
+            rows = np.array([v.cd_coefficients for v in vessels], float)
+            cd = tuple(rows[:, j] for j in range(rows.shape[1]))
         if all(g == first_g for g in gains):
             H1, H2 = np.asarray(first_g.H1, float), np.asarray(first_g.H2, float)
             kappa1, beta = float(first_g.kappa1), float(first_g.beta)
@@ -160,7 +168,7 @@ class _Coefficients:
             H2 = np.stack([g.H2 for g in gains])
             kappa1 = np.array([[g.kappa1] for g in gains], float)
             beta = np.array([[g.beta] for g in gains], float)
-        return cls(M, M_inv, damping, H1, H2, kappa1, beta)
+        return cls(M, M_inv, cd, H1, H2, kappa1, beta)
 
     def take(self, idx: NDArray[np.intp]) -> _Coefficients:
         """The coefficients of the members ``idx`` only."""
@@ -169,7 +177,7 @@ class _Coefficients:
             return a[idx] if isinstance(a, np.ndarray) and a.ndim == rows else a
 
         return _Coefficients(
-            sel(self.M, 3), sel(self.M_inv, 3), tuple(sel(d, 1) for d in self.damping),
+            sel(self.M, 3), sel(self.M_inv, 3), tuple(sel(c, 1) for c in self.cd),
             sel(self.H1, 2), sel(self.H2, 2), sel(self.kappa1, 2), sel(self.beta, 2),
         )  # fmt: skip
 
@@ -183,64 +191,9 @@ def _matvec(A: NDArray, x: NDArray) -> NDArray:
 
 def _n_terms(co: _Coefficients, nu: NDArray) -> NDArray:
     """``C(nu) nu + D(nu) nu`` of Eq. (1) for every member [N, N, N m], shape (N, 3)."""
-    Xu, Xuu, Xuuu, Yv, Yvv, Yrv, Yr, Yvr, Yrr, Nv, Nvv, Nrv, Nr, Nvr, Nrr = co.damping
-    M = co.M
-    u, v, r = nu[:, 0], nu[:, 1], nu[:, 2]
-    au, av, ar = np.abs(u), np.abs(v), np.abs(r)
-    c13 = -M[..., 1, 1] * v - M[..., 1, 2] * r
-    c23 = M[..., 0, 0] * u
     out = np.empty_like(nu)
-    out[:, 0] = c13 * r - (Xu + Xuu * au + Xuuu * u * u) * u
-    out[:, 1] = c23 * r - (Yv + Yvv * av + Yrv * ar) * v - (Yr + Yvr * av + Yrr * ar) * r
-    out[:, 2] = -c13 * u - c23 * v - (Nv + Nvv * av + Nrv * ar) * v - (Nr + Nvr * av + Nrr * ar) * r
+    out[:, 0], out[:, 1], out[:, 2] = coriolis_damping(co.cd, nu[:, 0], nu[:, 1], nu[:, 2])
     return out
-
-
-def _barrier_terms(kind: str, z, k, kd, kdd, zd):
-    """``(Upsilon, n, n_dot)`` of Eq. (25)/(40) and Remark 3 with ``outside="zero"``."""
-    if kind == "quadratic":
-        zero = np.zeros_like(z)
-        return z, zero, zero
-    finite = np.isfinite(k)
-    az = np.abs(z)
-    ok = finite & (az < k)
-    ks = np.where(ok, k, 1.0)
-    zs = np.where(ok, z, 0.0)
-    a = np.abs(zs) / ks
-    d = (ks - np.abs(zs)) / ks  # 1 - |E|, exact near the boundary
-    q = d * (2.0 - d)  # 1 - E^2
-    if kind == "traditional":
-        zero = np.zeros_like(z)
-        return zs / (ks * ks * q), zero, zero
-    E = zs / ks
-    w = a * a
-    with np.errstate(divide="ignore", invalid="ignore"):
-        L = np.where(a < 0.5, -np.log1p(-w), -np.log(d) - np.log1p(a))
-        Gw = (w - q * L) / np.where(w > 0.0, w, 1.0)
-    series = a < SERIES_SWITCH
-    if series.any():
-        p = np.zeros_like(w)
-        for c in _GW_COEFFS:
-            p *= w
-            p += c
-        Gw = np.where(series, p * w, Gw)
-    g = -E * Gw
-    E_dot = (zd - E * kd) / ks
-    n = kd * g
-    n_dot = kd * (Gw - 2.0 * L) * E_dot + kdd * g
-    Ups = np.where(finite, zs / q, z)
-    return Ups, n, n_dot
-
-
-def _hbar(kl, kld, kldd, ku, kud, kudd, beta):
-    """``Hbar1`` of Eq. (17) and its derivative (``k_dot / inf = 0`` for an absent bound)."""
-    ra, rb = kld / kl, kud / ku
-    ra_d = kldd / kl - ra * ra
-    rb_d = kudd / ku - rb * rb
-    H = np.sqrt(ra * ra + rb * rb + beta)
-    pos = H > 0.0
-    H_dot = np.where(pos, (ra * ra_d + rb * rb_d) / np.where(pos, H, 1.0), 0.0)
-    return H, H_dot
 
 
 def batch_control_tau(
@@ -256,12 +209,13 @@ def batch_control_tau(
 
     The mathematics of :func:`ubf_verify.control_law.control_terms` on arrays of
     shape (N, 3), with fewer array operations. ``jet`` holds the jets of
-    reference, lower and upper bound, shape (27,) (shared) or (N, 27), laid out
-    ``[signal][order][axis]``; ``nterms`` is ``C(nu) nu + D(nu) nu`` if already known.
+    reference, lower and upper bound, shape (27,) (shared) or (N, 27), in the
+    layout of :mod:`~ubf_verify.simulation.layout`; ``nterms`` is
+    ``C(nu) nu + D(nu) nu`` if already known.
     """
-    ref0, ref1, ref2 = jet[..., 0:3], jet[..., 3:6], jet[..., 6:9]
-    kl, kld, kldd = jet[..., 9:12], jet[..., 12:15], jet[..., 15:18]
-    ku, kud, kudd = jet[..., 18:21], jet[..., 21:24], jet[..., 24:27]
+    ref0, ref1, ref2 = (jet[..., REFERENCE + 3 * j : REFERENCE + 3 * j + 3] for j in range(3))
+    kl, kld, kldd = (jet[..., LOWER + 3 * j : LOWER + 3 * j + 3] for j in range(3))
+    ku, kud, kudd = (jet[..., UPPER + 3 * j : UPPER + 3 * j + 3] for j in range(3))
     psi = eta[:, 2]
     c, s = np.cos(psi), np.sin(psi)
     u, v, r = nu[:, 0], nu[:, 1], nu[:, 2]
@@ -271,15 +225,18 @@ def batch_control_tau(
     z1d[:, 1] = s * u + c * v
     z1d[:, 2] = r
     z1d -= ref1
-    up = z1 > 0.0
-    k = np.where(up, ku, kl)
-    kd = np.where(up, kud, kld)
-    kdd = np.where(up, kudd, kldd)
+    k = select_bound_batch(z1, kl, ku)
+    kd = select_bound_batch(z1, kld, kud)
+    kdd = select_bound_batch(z1, kldd, kudd)
     if method.use_hbar:
-        Hb, Hb_d = _hbar(kl, kld, kldd, ku, kud, kudd, co.beta)
+        Hb, Hb_d = hbar1_batch(kl, kld, kldd, ku, kud, kudd, co.beta)
     else:
         Hb = Hb_d = 0.0
-    Ups, n, n_dot = _barrier_terms(method.barrier.name, z1, k, kd, kdd, z1d)
+    name = handwritten_barrier(method.barrier)
+    if name is not None:
+        Ups, n, n_dot = barrier_terms_batch(name, z1, k, kd, kdd, z1d)
+    else:
+        Ups, n, n_dot = method.barrier.law_terms(z1, k, kd, kdd, z1d, outside="zero")
     gain = co.H1 + Hb
     w = ref1 - gain * z1 - n
     wd = ref2 - gain * z1d - Hb_d * z1 - n_dot
@@ -305,7 +262,7 @@ def batch_control_tau(
     return tau
 
 
-class BatchLoop:
+class EnsembleLoop:
     """Right-hand side and crossing margin of N stacked closed loops.
 
     Parameters
@@ -326,7 +283,7 @@ class BatchLoop:
     def __init__(self, cases: Sequence[Case], method: Method, observer: bool) -> None:
         self.method = method
         self.observer = bool(observer)
-        self.nx = 9 if observer else 6
+        self.nx = state_size(observer)
         evaluators = [jet_evaluator(c) for c in cases]
         unique: dict[int, int] = {}
         self.evaluators = []
@@ -348,7 +305,10 @@ class BatchLoop:
         self.group = self._group_all[self.active]
 
     def jets(self, t: float) -> NDArray:
-        """Jets of the active members, shape (36,) if they share signals, else (N, 36)."""
+        """Jets of the active members, shape (36,) if they share signals, else (N, 36).
+
+        Layout of :mod:`~ubf_verify.simulation.layout`.
+        """
         rows = [ev(t) for ev in self.evaluators]
         if len(rows) == 1:
             return np.array(rows[0])
@@ -374,7 +334,7 @@ class BatchLoop:
         out[:, 0] = c * u - s * v
         out[:, 1] = s * u + c * v
         out[:, 2] = nu[:, 2]
-        out[:, 3:6] = _matvec(co.M_inv, tau + jet[..., 27:30] - nt)
+        out[:, 3:6] = _matvec(co.M_inv, tau + jet[..., DISTURBANCE : DISTURBANCE + 3] - nt)
         if self.observer:
             out[:, 6:9] = _matvec(co.M_inv, tau + d_hat - nt)
         return out.ravel()
@@ -383,9 +343,10 @@ class BatchLoop:
         """``min_i (1 - |E_i|)`` of every active member, shape (N,) [-]."""
         Y = y.reshape(-1, self.nx)
         jet = self.jets(float(t))
-        z = Y[:, 0:3] - jet[..., 0:3]
-        k = np.where(z > 0.0, jet[..., 18:21], jet[..., 9:12])
-        return np.min(1.0 - np.abs(z) / k, axis=1)
+        z = Y[:, 0:3] - jet[..., REFERENCE : REFERENCE + 3]
+        return np.min(
+            margins_batch(z, jet[..., LOWER : LOWER + 3], jet[..., UPPER : UPPER + 3]), axis=1
+        )
 
     def sparsity(self, n_members: int) -> scipy.sparse.csc_matrix:
         """Block-diagonal Jacobian structure of ``n_members`` stacked members."""
@@ -394,7 +355,7 @@ class BatchLoop:
 
 
 @dataclass
-class BatchResult:
+class EnsembleResult:
     """States of N closed-loop runs on a common output grid.
 
     Attributes
@@ -416,7 +377,8 @@ class BatchResult:
     cases : tuple of Case
         Case of each member.
     settings : SimulationSettings
-        Method, observer, solver (the method actually used), horizon, sample spacing.
+        Controller, observer, solver (the method actually used), horizon, sample spacing,
+        step limit and backend (``"batch"``).
     wall_time_s : float
         Wall-clock time of the integration [s].
     stats : dict
@@ -442,7 +404,7 @@ class BatchResult:
         return int(self.eta.shape[0])
 
     def trajectory(self, i: int) -> Trajectory:
-        """Member ``i`` as a :class:`~ubf_verify.trajectory.Trajectory`.
+        """Member ``i`` as a :class:`~ubf_verify.simulation.trajectory.Trajectory`.
 
         Its samples end where the member ended; ``wall_time_s`` is the batch's
         wall time divided by the number of members.
@@ -462,9 +424,15 @@ class BatchResult:
         return [self.trajectory(i).metrics() for i in range(len(self))]
 
 
-def _member_cases(
+def member_cases(
     cases: Case | Sequence[Case], eta0: ArrayLike | None, nu0: ArrayLike | None
 ) -> tuple[list[Case], NDArray, NDArray]:
+    """The case and initial state of every member, validated.
+
+    One case and N initial states give N members of that case; N cases and no
+    initial states give the cases' own. Raises :class:`SettingsError` on an
+    empty ensemble, a count mismatch or a non-finite initial state.
+    """
     if isinstance(cases, (Case, str)):
         cases = [load_case(cases)]
     else:
@@ -492,70 +460,42 @@ def _member_cases(
     return cases, E0, N0
 
 
-def simulate_batch(
-    cases: Case | Sequence[Case],
-    method: str | Method = "pbf",
-    observer: bool | None = None,
-    *,
-    eta0: ArrayLike | None = None,
-    nu0: ArrayLike | None = None,
-    t_final: float | None = None,
-    dt: float = 0.05,
+def run(
+    members: Sequence[Case],
+    settings: SimulationSettings,
+    eta0: NDArray,
+    nu0: NDArray,
     chunk: int = BATCH_CHUNK,
-    **solver_options,
-) -> BatchResult:
-    """Integrate N closed loops together (same controller, per-member case and initial state).
+) -> EnsembleResult:
+    """Integrate the members with resolved settings (:func:`~.driver.simulate_ensemble`).
 
     Parameters
     ----------
-    cases : Case, str or sequence of Case
-        One case for every member, or one case for all (then ``eta0``/``nu0``
-        set the number of members). Members may differ in reference, bounds,
-        disturbance, gains and vessel.
-    method : {"pbf", "tbf", "quadratic"}
-        Controller.
-    observer : bool, optional
-        Disturbance observer of Eq. (24); ``None`` takes the method's default.
-    eta0, nu0 : array_like, shape (N, 3), optional
-        Initial poses [m, m, rad] and velocities [m/s, m/s, rad/s]; default the cases'.
-    t_final : float, optional
-        Horizon [s]; default the first case's.
-    dt : float
-        Output sample spacing [s].
+    members : sequence of Case
+        Case of every member (horizon already set).
+    settings : SimulationSettings
+        Resolved for the batch backend.
+    eta0, nu0 : ndarray, shape (N, 3)
+        Initial poses [m, m, rad] and velocities [m/s, m/s, rad/s].
     chunk : int
-        Largest number of members stepped together (default :data:`BATCH_CHUNK`);
-        larger batches run as consecutive groups into the same output arrays.
-    **solver_options
-        ``solver_method`` (default :data:`BATCH_DEFAULT_SOLVER`), ``rtol``, ``atol``,
-        ``max_step`` (default the first case's).
-
-    Returns
-    -------
-    BatchResult
+        Largest number of members stepped together.
     """
-    members, E0, N0 = _member_cases(cases, eta0, nu0)
-    t_final = members[0].t_final if t_final is None else float(t_final)
-    horizon: dict[int, Case] = {}
-    for c in members:
-        if id(c) not in horizon:
-            horizon[id(c)] = load_case(c, t_final=t_final) if c.t_final != t_final else c
-    members = [horizon[id(c)] for c in members]
-    solver_options.setdefault("solver_method", BATCH_DEFAULT_SOLVER)
-    settings = resolve_settings(members[0], method, observer, dt=dt, **solver_options)
     if settings.solver.method not in _SOLVERS:
-        raise SettingsError(f"unknown solver {settings.solver.method!r}")
-    loop = BatchLoop(members, settings.controller, settings.observer)
+        raise SettingsError(
+            f"unknown solver {settings.solver.method!r}; allowed: {', '.join(_SOLVERS)}"
+        )
+    loop = EnsembleLoop(members, settings.controller, settings.observer)
     n_out = int(round(settings.t_final / settings.dt))
     T = np.linspace(0.0, settings.t_final, n_out + 1)
-    X0 = np.concatenate([E0, N0] + ([np.zeros_like(E0)] if settings.observer else []), axis=1)
+    X0 = initial_state(eta0, nu0, settings.observer)
     started = time.perf_counter()
     result = _integrate(loop, settings, T, X0, max(1, int(chunk)))
     wall = time.perf_counter() - started
-    return BatchResult(t=T, cases=tuple(members), settings=settings, wall_time_s=wall, **result)
+    return EnsembleResult(t=T, cases=tuple(members), settings=settings, wall_time_s=wall, **result)
 
 
 def _integrate(
-    loop: BatchLoop, settings: SimulationSettings, T: NDArray, X0: NDArray, chunk: int
+    loop: EnsembleLoop, settings: SimulationSettings, T: NDArray, X0: NDArray, chunk: int
 ) -> dict[str, Any]:
     """Integrate the members in consecutive groups of at most ``chunk``, into shared arrays."""
     n, nx = X0.shape
@@ -599,7 +539,7 @@ class _Outputs:
 
 
 def _integrate_group(
-    loop: BatchLoop,
+    loop: EnsembleLoop,
     settings: SimulationSettings,
     T: NDArray,
     X0: NDArray,
@@ -616,6 +556,7 @@ def _integrate_group(
     j_next = 1  # next sample to write
     success = True
     recorded = np.zeros(X0.shape[0], dtype=bool)  # crossing recorded (non-terminal methods)
+    steps = 0  # of this group, across restarts: the group is one run for max_steps
     while active.size and t < settings.t_final:
         loop.select(active)
         kwargs: dict[str, Any] = {"rtol": s.rtol, "atol": s.atol, "max_step": s.max_step}
@@ -627,7 +568,10 @@ def _integrate_group(
         m_old = loop.margins(t, y)
         restart = False
         while solver.status == "running" and not restart:
+            if steps >= settings.max_steps:
+                raise step_limit_error(settings, float(solver.t))
             solver.step()
+            steps += 1
             stats["n_steps"] += 1
             if solver.status == "failed":
                 success = False
@@ -642,10 +586,11 @@ def _integrate_group(
             hits = np.flatnonzero((m_old > 0.0) & (m_new <= 0.0) & ~recorded[active])
             for h in hits:
                 member = int(active[h])
-                t_c = _root(loop, dense, h, nx, t_old, t_new)
+                t_c = locate_crossing(_member_margin(loop, dense, h, nx), t_old, t_new)
                 x_c = dense(t_c).reshape(active.size, nx)[h]
                 out.t_viol[member] = t_c
-                out.axis_viol[member] = _axis(loop, h, t_c, x_c)
+                jet = loop.jets(t_c)
+                out.axis_viol[member] = crossing_axis(x_c, jet if jet.ndim == 1 else jet[h])
                 recorded[member] = True
                 if settings.stop_at_crossing:
                     keep = int(np.searchsorted(T, t_c, side="right"))
@@ -671,23 +616,12 @@ def _integrate_group(
     return success
 
 
-def _root(loop: BatchLoop, dense, h: int, nx: int, t_old: float, t_new: float) -> float:
-    """Crossing time of active member ``h`` in ``[t_old, t_new]`` from the dense output."""
+def _member_margin(loop: EnsembleLoop, dense, h: int, nx: int):
+    """``t -> min_i (1 - |E_i|)`` of active member ``h`` on the dense output of a step."""
     n_act = loop.active.size
 
     def margin(tau: float) -> float:
         x = dense(tau).reshape(n_act, nx)
         return float(loop.margins(tau, x.ravel())[h])
 
-    if margin(t_new) == 0.0:
-        return float(t_new)
-    return float(scipy.optimize.brentq(margin, t_old, t_new, xtol=4 * _EPS, rtol=4 * _EPS))
-
-
-def _axis(loop: BatchLoop, h: int, t: float, x: NDArray) -> int:
-    """Axis with the largest ``|E_i|`` of active member ``h`` at ``(t, x)``."""
-    jet = loop.jets(float(t))
-    row = jet if jet.ndim == 1 else jet[h]
-    z = x[0:3] - row[0:3]
-    k = np.where(z > 0.0, row[18:21], row[9:12])
-    return int(np.argmax(np.abs(z) / k))
+    return margin

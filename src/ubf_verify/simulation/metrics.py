@@ -8,14 +8,12 @@ estimation error of a run without observer) is ``None``, never NaN or inf.
 from __future__ import annotations
 
 import platform
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from .trajectory import AXES
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .trajectory import Trajectory
+from .layout import AXES
+from .trajectory import Trajectory
 
 __all__ = ["trajectory_metrics", "PER_AXIS_KEYS", "library_versions"]
 
@@ -42,7 +40,7 @@ def library_versions() -> dict[str, str]:
     import scipy
     import sympy
 
-    from . import __version__
+    from .. import __version__
 
     return {
         "ubf_verify": __version__,
@@ -70,7 +68,8 @@ def trajectory_metrics(traj: Trajectory) -> dict[str, Any]:
         (``int |tau|^2 dt`` [N^2 s]), ``dhat_rms_error_tail`` [3] (RMS of
         ``d - d_hat`` in the tail, ``None`` without observer), ``violated``,
         ``t_violation`` [s], ``axis_violation`` (``"x"``, ``"y"``, ``"psi"``),
-        ``solver`` (method, rtol, atol, max_step), ``dt`` [s], ``max_steps``, ``wall_time_s``,
+        ``solver`` (method, rtol, atol, max_step and the ``backend`` that integrated the
+        loop), ``dt`` [s], ``max_steps``, ``wall_time_s``,
         ``solver_success``, ``solver_message``, ``n_samples``.
     """
     t = traj.t
@@ -102,7 +101,7 @@ def trajectory_metrics(traj: Trajectory) -> dict[str, Any]:
 
     return {
         "case": traj.case.name,
-        "method": s.method,
+        "method": s.controller.name,
         "observer": bool(s.observer),
         "t_final": float(s.t_final),
         "t_end": float(t[-1]),
@@ -118,7 +117,7 @@ def trajectory_metrics(traj: Trajectory) -> dict[str, Any]:
         "violated": traj.violated,
         "t_violation": traj.t_violation,
         "axis_violation": None if traj.axis_violation is None else AXES[traj.axis_violation],
-        "solver": s.solver.as_dict(),
+        "solver": {**s.solver.as_dict(), "backend": s.backend},
         "dt": float(s.dt),
         "max_steps": int(s.max_steps),
         "wall_time_s": float(traj.wall_time_s),

@@ -1,4 +1,4 @@
-"""The batched path against serial fast runs, and the bench command."""
+"""The batch backend against serial fused runs, its step limit, and the bench command."""
 
 from __future__ import annotations
 
@@ -8,17 +8,18 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from ubf_verify.batch import (
-    BatchLoop,
-    batch_control_tau,
-    initial_states_inside,
-    simulate_batch,
-)
 from ubf_verify.bench import metric_difference
 from ubf_verify.case import case_from_toml, case_text, load_case
 from ubf_verify.cli import app
 from ubf_verify.control_law import control_terms, get_method
-from ubf_verify.fast import simulate_fast
+from ubf_verify.errors import UserInputError
+from ubf_verify.simulation import (
+    SolverStepLimit,
+    initial_states_inside,
+    simulate,
+    simulate_ensemble,
+)
+from ubf_verify.simulation.ensemble import EnsembleLoop, batch_control_tau
 
 T_SHORT = 20.0  # [s]
 
@@ -57,7 +58,7 @@ def test_batch_kernel_equals_control_terms(method):
     eta = ref[0] + np.where(E > 0, E * up[0], E * lo[0])
     nu, d_hat = rng.normal(size=(200, 3)), rng.normal(size=(200, 3))
     m = get_method(method)
-    loop = BatchLoop([case] * 200, m, observer=True)
+    loop = EnsembleLoop([case] * 200, m, observer=True)
     jet = np.concatenate([ref.ravel(), lo.ravel(), up.ravel()])
     tau = batch_control_tau(m, loop.co, eta, nu, d_hat, jet)
     expected = control_terms(m, case.vessel, eta, nu, d_hat, ref, lo, up, g.H1, g.H2, g.beta)
@@ -67,23 +68,24 @@ def test_batch_kernel_equals_control_terms(method):
 def test_batch_reproduces_serial_fast_runs():
     case = load_case("paper")
     eta0, nu0 = initial_states_inside(case, 3, seed=0)
-    batch = simulate_batch(case, "pbf", eta0=eta0, nu0=nu0, t_final=T_SHORT)
+    batch = simulate_ensemble(case, "pbf", eta0=eta0, nu0=nu0, t_final=T_SHORT)
     assert len(batch) == 3
     assert batch.eta.shape == (3, batch.t.size, 3)
     assert batch.settings.solver.method == "LSODA"
     metrics = batch.metrics()
     for i in range(3):
-        serial = simulate_fast(case.replace(eta0=eta0[i], nu0=nu0[i]), "pbf", t_final=T_SHORT)
+        member = case.replace(eta0=eta0[i], nu0=nu0[i])
+        serial = simulate(member, "pbf", backend="fused", t_final=T_SHORT)
         assert metric_difference(metrics[i], serial.metrics()) < 1e-6
 
 
 def test_batch_of_different_cases_and_bdf():
     cases = [load_case("paper"), load_case("symmetric-ti"), load_case("paper")]
-    batch = simulate_batch(cases, "tbf", t_final=5.0, solver_method="BDF")
+    batch = simulate_ensemble(cases, "tbf", t_final=5.0, solver_method="BDF")
     assert batch.settings.solver.method == "BDF" and batch.stats["jac_sparsity"]
     assert len(batch.cases) == 3
     for i, c in enumerate(cases):
-        serial = simulate_fast(c, "tbf", t_final=5.0, solver_method="BDF")
+        serial = simulate(c, "tbf", t_final=5.0, solver_method="BDF", backend="fused")
         assert metric_difference(batch.metrics()[i], serial.metrics()) < 1e-5
 
 
@@ -93,7 +95,7 @@ def test_crossing_member_leaves_the_others_untouched():
     cases = [paper, crossing, paper]
     eta0, nu0 = initial_states_inside(paper, 3, seed=5)
     eta0[1] = crossing.eta0
-    batch = simulate_batch(cases, method, False, eta0=eta0, nu0=nu0, t_final=5.0)
+    batch = simulate_ensemble(cases, method, False, eta0=eta0, nu0=nu0, t_final=5.0)
     assert batch.t_violation[0] is None and batch.t_violation[2] is None
     assert batch.axis_violation[1] == 0 and batch.stats["n_restarts"] == 1
     assert np.all(np.isfinite(batch.eta)) and np.all(np.isfinite(batch.nu))
@@ -103,9 +105,10 @@ def test_crossing_member_leaves_the_others_untouched():
     np.testing.assert_array_equal(batch.eta[1, n:], held)
     metrics = batch.metrics()
     for i in range(3):
-        serial = simulate_fast(
-            cases[i].replace(eta0=eta0[i], nu0=nu0[i]), method, False, t_final=5.0
-        )
+        serial = simulate(
+            cases[i].replace(eta0=eta0[i], nu0=nu0[i]), method, False, backend="fused",
+            t_final=5.0,
+        )  # fmt: skip
         assert metric_difference(metrics[i], serial.metrics()) < 1e-6
         if i == 1:
             assert serial.violated
@@ -118,3 +121,25 @@ def test_bench_quick_runs():
     assert result.exit_code == 0, result.output
     for label in ("interconnected", "fast path", "batched", "peak memory", "compare"):
         assert label in result.output
+
+
+def test_batch_enforces_max_steps_with_one_line():
+    """The ensemble steps its solver by hand; the step limit holds there too."""
+    text = case_text("paper").replace("nu = [0.0, 0.0, 0.0]", "nu = [1000.0, 0.0, 0.0]")
+    case = case_from_toml(text, source="test:creep", t_final=1)
+    with pytest.raises(SolverStepLimit) as exc:
+        simulate_ensemble([case, case], "pbf", max_steps=300)
+    message = str(exc.value)
+    assert "\n" not in message and "300 steps" in message and "max_steps" in message
+    assert "of 1 s" in message
+    with pytest.raises(SolverStepLimit):
+        simulate(case, "pbf", backend="batch", max_steps=300)
+
+
+def test_backend_is_validated_and_recorded():
+    with pytest.raises(UserInputError, match="unknown backend 'gpu'; allowed: reference, fused"):
+        simulate("paper", "pbf", backend="gpu", t_final=1.0)
+    tr = simulate("paper", "pbf", backend="batch", t_final=1.0)
+    assert tr.settings.backend == "batch" and tr.metrics()["solver"]["backend"] == "batch"
+    res = CliRunner().invoke(app, ["simulate", "--case", "paper", "--backend", "gpu"])
+    assert res.exit_code == 2 and "Traceback" not in res.output

@@ -5,7 +5,7 @@ Each factory returns a :class:`control.NonlinearIOSystem` with an explicit
 and ``params``. The systems are thin wrappers around the kernels of
 :mod:`ubf_verify.vessel` and :mod:`ubf_verify.control_law`; signals with equal
 names are joined by :func:`control.interconnect` in
-:mod:`ubf_verify.closed_loop`.
+:mod:`ubf_verify.simulation.reference`.
 
 ============  ==========================  ===================  ==================
 system        states                      inputs               outputs
@@ -23,9 +23,9 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
-from .control_law import Method, control_terms
-from .signals import VectorSignal
-from .vessel import VesselParams, vessel_rhs
+from ..control_law import Method, control_terms
+from ..signals import VectorSignal
+from ..vessel import VesselParams, vessel_rhs
 
 __all__ = [
     "signal_names",

@@ -1,4 +1,4 @@
-"""The fused single-run path against the interconnected reference model."""
+"""The fused backend against the interconnected reference model."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from ubf_verify.case import case_from_toml, case_text, load_case
-from ubf_verify.closed_loop import simulate
 from ubf_verify.control_law import control_terms, get_method
-from ubf_verify.fast import scalar_control_terms, simulate_fast
+from ubf_verify.simulation import simulate
+from ubf_verify.simulation.fused import scalar_control_terms
 
 T_SHORT = 20.0  # [s]
 
@@ -59,9 +59,10 @@ def test_scalar_control_terms_equal_control_terms(method, case_name):
 def test_fast_reproduces_reference(method, observer):
     case = load_case("paper")
     ref = simulate(case, method, observer, t_final=T_SHORT)
-    fast = simulate_fast(case, method, observer, t_final=T_SHORT)
+    fast = simulate(case, method, observer, t_final=T_SHORT, backend="fused")
     assert fast.t.shape == ref.t.shape
-    assert fast.settings == ref.settings
+    assert ref.settings.backend == "reference" and fast.settings.backend == "fused"
+    assert dataclasses.replace(fast.settings, backend="reference") == ref.settings
     assert _rel_diff(_states(fast), _states(ref)) < 1e-6
     assert fast.extra["n_rhs"] > 0
     assert not fast.violated and not ref.violated
@@ -70,7 +71,7 @@ def test_fast_reproduces_reference(method, observer):
 def test_fast_metrics_match_reference_keys():
     case = load_case("paper")
     ref = simulate(case, "pbf", t_final=5.0).metrics()
-    fast = simulate_fast(case, "pbf", t_final=5.0).metrics()
+    fast = simulate(case, "pbf", backend="fused", t_final=5.0).metrics()
     assert ref.keys() == fast.keys()
     np.testing.assert_allclose(fast["rms_tail"], ref["rms_tail"], rtol=1e-6)
 
@@ -88,7 +89,7 @@ def test_fast_terminal_crossing_time_and_axis():
     case = crossing_case()
     method = stopping_quadratic()
     ref = simulate(case, method, False, t_final=5.0)
-    fast = simulate_fast(case, method, False, t_final=5.0)
+    fast = simulate(case, method, False, t_final=5.0, backend="fused")
     assert ref.violated and fast.violated
     assert fast.axis_violation == ref.axis_violation == 0
     assert fast.t_violation == pytest.approx(ref.t_violation, abs=1e-6)
@@ -100,8 +101,31 @@ def test_fast_terminal_crossing_time_and_axis():
 def test_fast_recorded_crossing_runs_on():
     case = crossing_case()
     ref = simulate(case, "quadratic", False, t_final=2.0, dt=0.01)
-    fast = simulate_fast(case, "quadratic", False, t_final=2.0, dt=0.01)
+    fast = simulate(case, "quadratic", False, t_final=2.0, dt=0.01, backend="fused")
     assert ref.violated and fast.violated and fast.t[-1] == 2.0
     assert fast.axis_violation == ref.axis_violation == 0
     # the reference interpolates the samples (dt = 0.01 s); the event is exact
     assert abs(fast.t_violation - ref.t_violation) < 1e-4
+
+
+def test_a_barrier_without_a_hand_written_kernel_runs_on_its_generated_one(tmp_path):
+    """A file that calls its tangent barrier "universal" must not get the universal kernel."""
+    from ubf_verify.methods.registry import load_method, method_file_text
+    from ubf_verify.simulation import simulate_ensemble
+    from ubf_verify.simulation.kernels import handwritten_barrier
+
+    text = method_file_text("tangent").replace('name = "tangent"', 'name = "universal"')
+    path = tmp_path / "disguised.toml"
+    path.write_text(text.replace('name = "universal"\nlabel', 'name = "disguised"\nlabel', 1))
+    disguised = load_method(path)
+    assert disguised.barrier.name == "universal"
+    assert handwritten_barrier(disguised.barrier) is None
+    assert handwritten_barrier(load_method("pbf").barrier) == "universal"
+    case = load_case("paper")
+    ref = simulate(case, disguised, t_final=8.0)
+    fast = simulate(case, disguised, backend="fused", t_final=8.0)
+    batch = simulate_ensemble(case, disguised, t_final=8.0).trajectory(0)
+    pbf = simulate(case, "pbf", backend="fused", t_final=8.0)
+    assert _rel_diff(_states(fast), _states(ref)) < 1e-6
+    assert _rel_diff(_states(batch), _states(ref)) < 1e-6
+    assert _rel_diff(_states(pbf), _states(ref)) > 1e-4  # a different controller indeed

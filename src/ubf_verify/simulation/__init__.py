@@ -1,0 +1,44 @@
+"""Simulation of the closed loop, shaped like scipy's ``integrate/_ivp``.
+
+==================  ==================================================================
+module              topic
+==================  ==================================================================
+``settings``        :class:`SimulationSettings`, solver options, resolution of defaults
+``layout``          the state ``[eta, nu, x2_hat]`` and the flat jet of a case's signals
+``kernels``         numerical kernels shared by every backend (scalar and batched)
+``events``          margin ``min_i (1 - |E_i|)``, crossing axis and time, step limit
+``systems``         python-control ``nlsys`` blocks: vessel, disturbance, observer, controller
+``reference``       backend ``"reference"``: the python-control interconnection
+``fused``           backend ``"fused"``: one fused right-hand side for single runs
+``ensemble``        backend ``"batch"``: N stacked loops
+``trajectory``      :class:`Trajectory`, every signal of a run
+``metrics``         summary metrics of a run
+``driver``          :func:`simulate` and :func:`simulate_ensemble`
+==================  ==================================================================
+"""
+
+from .driver import simulate, simulate_ensemble
+from .ensemble import EnsembleResult, initial_states_inside
+from .reference import build_closed_loop
+from .settings import (
+    BACKENDS,
+    DEFAULT_MAX_STEPS,
+    SimulationSettings,
+    SolverStepLimit,
+    resolve_settings,
+)
+from .trajectory import Trajectory
+
+__all__ = [
+    "BACKENDS",
+    "DEFAULT_MAX_STEPS",
+    "EnsembleResult",
+    "SimulationSettings",
+    "SolverStepLimit",
+    "Trajectory",
+    "build_closed_loop",
+    "initial_states_inside",
+    "resolve_settings",
+    "simulate",
+    "simulate_ensemble",
+]

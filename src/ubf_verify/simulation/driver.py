@@ -1,0 +1,148 @@
+"""The one entry point of a simulation: resolve the settings, pick a backend, run it.
+
+======================  ==========================================  =========================
+backend                 what integrates the closed loop             module
+======================  ==========================================  =========================
+``"reference"``         python-control ``interconnect`` of nlsys    :mod:`.reference`
+``"fused"``             one fused right-hand side on Python floats  :mod:`.fused`
+``"batch"``             N loops stacked into one system             :mod:`.ensemble`
+======================  ==========================================  =========================
+
+All three take the same settings (:func:`~.settings.resolve_settings`), watch the
+same crossing event (:mod:`.events`), use the same kernels (:mod:`.kernels`) and
+return the same :class:`~.trajectory.Trajectory`; the backend is recorded in
+``settings.backend`` and in the metrics (``solver.backend``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+from numpy.typing import ArrayLike
+
+from ..case import Case, load_case
+from ..control_law import Method
+from .ensemble import BATCH_CHUNK, EnsembleResult, member_cases
+from .ensemble import run as run_ensemble
+from .fused import run as run_fused
+from .reference import run as run_reference
+from .settings import check_backend, resolve_settings
+from .trajectory import Trajectory
+
+__all__ = ["simulate", "simulate_ensemble"]
+
+
+def simulate(
+    case: str | Path | Case,
+    method: str | Method = "pbf",
+    observer: bool | None = None,
+    *,
+    backend: str = "reference",
+    t_final: float | None = None,
+    dt: float = 0.05,
+    **solver_options,
+) -> Trajectory:
+    """Simulate the closed loop of one case and one controller.
+
+    Parameters
+    ----------
+    case : str, path or Case
+        A built-in case name (see ``ubf-verify cases``), a TOML case file or a
+        :class:`~ubf_verify.case.Case`.
+    method : {"pbf", "tbf", "quadratic"} or Method
+        Controller: universal barrier (Eqs. (17), (28)), traditional barrier
+        (Eqs. (39)-(40)) or plain backstepping (``V = z^2/2``).
+    observer : bool, optional
+        Use the disturbance observer (Eq. (24)). ``None``: the method's default
+        (on for pbf and quadratic, off for tbf, as in the paper).
+    backend : {"reference", "fused", "batch"}
+        What integrates the loop: the python-control interconnection (the
+        reference model), the fused right-hand side (several times faster, same
+        results to solver tolerance) or a one-member ensemble.
+    t_final : float, optional
+        Horizon [s]; default the case's. It also moves a default tail window.
+    dt : float
+        Output sample spacing [s], default 0.05.
+    **solver_options
+        ``solver_method``, ``rtol``, ``atol``, ``max_step`` override the case's
+        ``[solver]`` table (defaults LSODA, 1e-8, 1e-10, 0.5 s); ``max_steps``
+        (default 20000) ends a run that needs more steps with
+        :class:`~ubf_verify.simulation.settings.SolverStepLimit`.
+
+    Returns
+    -------
+    Trajectory
+        Every signal sampled on the output grid; ``.metrics()`` gives the summary.
+
+    Raises
+    ------
+    UserInputError
+        An unknown case, controller, backend or solver option, or a bad value,
+        before anything runs.
+    """
+    check_backend(backend)
+    # The horizon is a case property: overriding it here also moves a default tail window.
+    case = load_case(case, t_final=t_final)
+    if backend == "batch":
+        return simulate_ensemble(case, method, observer, dt=dt, **solver_options).trajectory(0)
+    settings = resolve_settings(case, method, observer, backend=backend, dt=dt, **solver_options)
+    if backend == "fused":
+        return run_fused(case, settings)
+    return run_reference(case, settings)
+
+
+def simulate_ensemble(
+    cases: str | Path | Case | Sequence[str | Path | Case],
+    method: str | Method = "pbf",
+    observer: bool | None = None,
+    *,
+    eta0: ArrayLike | None = None,
+    nu0: ArrayLike | None = None,
+    t_final: float | None = None,
+    dt: float = 0.05,
+    chunk: int = BATCH_CHUNK,
+    **solver_options,
+) -> EnsembleResult:
+    """Integrate N closed loops together (same controller, per-member case and initial state).
+
+    Parameters
+    ----------
+    cases : Case, str or sequence of Case
+        One case for every member, or one case for all (then ``eta0``/``nu0``
+        set the number of members). Members may differ in reference, bounds,
+        disturbance, gains and vessel.
+    method : {"pbf", "tbf", "quadratic"} or Method
+        Controller.
+    observer : bool, optional
+        Disturbance observer of Eq. (24); ``None`` takes the method's default.
+    eta0, nu0 : array_like, shape (N, 3), optional
+        Initial poses [m, m, rad] and velocities [m/s, m/s, rad/s]; default the cases'.
+    t_final : float, optional
+        Horizon [s]; default the first case's.
+    dt : float
+        Output sample spacing [s].
+    chunk : int
+        Largest number of members stepped together (default :data:`BATCH_CHUNK`);
+        larger batches run as consecutive groups into the same output arrays.
+    **solver_options
+        ``solver_method`` (default
+        :data:`~ubf_verify.simulation.settings.ENSEMBLE_DEFAULT_SOLVER`), ``rtol``,
+        ``atol``, ``max_step`` (default the first case's) and ``max_steps``, the
+        solver steps one group of members may take.
+
+    Returns
+    -------
+    EnsembleResult
+    """
+    members, E0, N0 = member_cases(cases, eta0, nu0)
+    t_final = members[0].t_final if t_final is None else float(t_final)
+    horizon: dict[int, Case] = {}
+    for c in members:
+        if id(c) not in horizon:
+            horizon[id(c)] = load_case(c, t_final=t_final) if c.t_final != t_final else c
+    members = [horizon[id(c)] for c in members]
+    settings = resolve_settings(
+        members[0], method, observer, backend="batch", dt=dt, **solver_options
+    )
+    return run_ensemble(members, settings, E0, N0, chunk)

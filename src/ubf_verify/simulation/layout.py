@@ -1,0 +1,130 @@
+"""Where each quantity sits in the state vector and in the flat jet of a case's signals.
+
+State
+-----
+One closed loop has the state ``x = [eta (3), nu (3), x2_hat (3)]``: the pose
+``eta = [x, y, psi]`` [m, m, rad], the body velocities ``nu = [u, v, r]``
+[m/s, m/s, rad/s] of Eq. (1) and, with the observer of Eq. (24), its state
+``x2_hat`` [m/s, m/s, rad/s]. An ensemble stacks the members' states, member
+``i`` at ``[i * n, (i + 1) * n)`` with ``n = state_size(observer)``.
+
+Jet
+---
+The four time signals of a case, ``eta_d``, ``k_l``, ``k_u`` and ``d``, each with
+its value and first two time derivatives, are flattened ``[signal][order][axis]``
+into 36 floats: entry ``jet_index(s, order, axis) = 9 s + 3 order + axis`` with
+``s`` in :data:`SIGNALS` order. An absent bound is ``inf`` with zero derivatives.
+:class:`JetEvaluator` computes the whole jet at one instant from one compiled
+function.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import sympy
+from numpy.typing import NDArray
+
+from ..case import Case
+from ..expressions import TIME
+from ..signals import VectorSignal
+
+__all__ = [
+    "AXES",
+    "ETA",
+    "NU",
+    "X2_HAT",
+    "SIGNALS",
+    "REFERENCE",
+    "LOWER",
+    "UPPER",
+    "DISTURBANCE",
+    "JET_SIZE",
+    "LAW_JET_SIZE",
+    "JetEvaluator",
+    "initial_state",
+    "jet_evaluator",
+    "jet_index",
+    "state_size",
+]
+
+#: Axis names, in the order of ``eta = [x, y, psi]``.
+AXES = ("x", "y", "psi")
+
+#: Slices of one loop's state: pose, body velocities, observer state.
+ETA = slice(0, 3)
+NU = slice(3, 6)
+X2_HAT = slice(6, 9)
+
+#: The signals of the jet, in order.
+SIGNALS = ("reference", "lower", "upper", "disturbance")
+#: Offset of each signal's block of 9 entries in the flat jet.
+REFERENCE, LOWER, UPPER, DISTURBANCE = 0, 9, 18, 27
+#: Entries of the whole jet, and of the part the control law reads (reference and bounds).
+JET_SIZE = 36
+LAW_JET_SIZE = 27
+
+
+def state_size(observer: bool) -> int:
+    """Length of one loop's state: 9 with the observer, 6 without."""
+    return 9 if observer else 6
+
+
+def initial_state(eta0: NDArray, nu0: NDArray, observer: bool) -> NDArray[np.float64]:
+    """``[eta0, nu0, 0]`` (or ``[eta0, nu0]``), along the last axis; ``x2_hat(0) = 0``."""
+    eta0 = np.asarray(eta0, float)
+    parts = [eta0, np.asarray(nu0, float)] + ([np.zeros_like(eta0)] if observer else [])
+    return np.concatenate(parts, axis=-1)
+
+
+def jet_index(signal: str, order: int, axis: int) -> int:
+    """Position of ``d^order signal_axis / dt^order`` in the flat jet."""
+    return 9 * SIGNALS.index(signal) + 3 * order + axis
+
+
+class JetEvaluator:
+    """Jets of several vector signals at one instant, from one compiled function.
+
+    Parameters
+    ----------
+    signals : sequence of VectorSignal
+        Signals to evaluate together (reference, bounds, disturbance).
+
+    Notes
+    -----
+    Calling the evaluator with a float ``t`` [s] returns a flat list of
+    ``9 * len(signals)`` floats, signal by signal in the layout
+    ``[order][axis]`` of :meth:`VectorSignal.jet` (``inf`` value and zero
+    derivatives for an absent bound). Where the compiled function fails (a
+    domain error of the :mod:`math` module) the signals' own ``jet`` is used.
+    """
+
+    def __init__(self, signals: Sequence[VectorSignal]) -> None:
+        self.signals = tuple(signals)
+        exprs = [
+            c.derivatives[order] for s in self.signals for order in range(3) for c in s.components
+        ]
+        self._compiled: Callable[[float], list[float]] = sympy.lambdify(
+            TIME, exprs, modules="math", cse=True
+        )
+
+    def __call__(self, t: float) -> list[float]:
+        try:
+            return [float(v) for v in self._compiled(t)]
+        except (ValueError, OverflowError, ZeroDivisionError, TypeError):
+            return [v for s in self.signals for v in s.jet(float(t)).ravel().tolist()]
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_evaluator(signals: tuple[VectorSignal, ...]) -> JetEvaluator:
+    return JetEvaluator(signals)
+
+
+def jet_evaluator(case: Case) -> JetEvaluator:
+    """Evaluator of the :data:`SIGNALS` of ``case``, in that order (:data:`JET_SIZE` floats).
+
+    Evaluators are cached by signal, so cases with the same signals share one.
+    """
+    return _cached_evaluator((case.reference, case.lower, case.upper, case.disturbance))

@@ -1,0 +1,102 @@
+"""The shared kernels of the simulation backends: scalar and batched forms agree.
+
+Every kernel that exists twice for speed (Python floats for the fused backend,
+arrays for the ensemble) is checked against the other form and against the
+numpy definition the trajectory post-processing uses.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from ubf_verify.barriers import get_barrier, select_bound
+from ubf_verify.control_law import hbar1
+from ubf_verify.simulation import kernels as K
+from ubf_verify.simulation.events import crossing_axis, margin
+from ubf_verify.simulation.layout import JET_SIZE, jet_evaluator, jet_index
+from ubf_verify.vessel import cybership2
+
+finite = st.floats(-5.0, 5.0, allow_nan=False)
+bound = st.floats(0.05, 20.0) | st.just(math.inf)
+rate = st.floats(-3.0, 3.0, allow_nan=False)
+
+
+@given(st.tuples(finite, finite, finite))
+def test_coriolis_damping_is_C_plus_D_times_nu(nu):
+    nu = np.array(nu)
+    expected = (cybership2.C(nu) + cybership2.D(nu)) @ nu
+    scalar = np.array(K.coriolis_damping(cybership2.cd_coefficients, *nu.tolist()))
+    np.testing.assert_allclose(scalar, expected, rtol=1e-12, atol=1e-12)
+    # The float call and the array call run the same code: equal to the last bit.
+    np.testing.assert_array_equal(cybership2.n_terms(nu[None, :])[0], scalar)
+
+
+@given(bound, rate, rate, bound, rate, rate, st.floats(0.0, 2.0))
+def test_hbar1_scalar_batch_and_numpy_agree(kl, kld, kldd, ku, kud, kudd, beta):
+    if kl == math.inf:
+        kld = kldd = 0.0
+    if ku == math.inf:
+        kud = kudd = 0.0
+    s = K.hbar1_scalar(kl, kld, kldd, ku, kud, kudd, beta)
+    b = K.hbar1_batch(*(np.array([v]) for v in (kl, kld, kldd, ku, kud, kudd)), beta)
+    lower = np.array([[kl] * 3, [kld] * 3, [kldd] * 3])
+    upper = np.array([[ku] * 3, [kud] * 3, [kudd] * 3])
+    n = hbar1(lower, upper, beta)
+    for i in range(2):
+        assert s[i] == b[i][0]
+        np.testing.assert_allclose(n[i], s[i], rtol=1e-15, atol=0.0)
+
+
+@given(finite, bound, bound)
+def test_bound_selection_and_margin_agree(z, kl, ku):
+    k_ref, _ = select_bound(np.array([z]), np.array([kl]), np.array([ku]))
+    assert K.select_bound_scalar(z, kl, ku) == K.select_bound_batch(z, kl, ku) == k_ref[0]
+    m = K.axis_margin(z, kl, ku)
+    assert m == K.margins_batch(np.array([z]), np.array([kl]), np.array([ku]))[0]
+    k = K.select_bound_scalar(z, kl, ku)
+    assert m == (1.0 if k == math.inf else 1.0 - abs(z) / k)
+
+
+@pytest.mark.parametrize("barrier", ["universal", "traditional", "quadratic"])
+@given(
+    E=st.floats(-1.2, 1.2) | st.floats(-1e-6, 1e-6),
+    k=bound,
+    kd=rate,
+    kdd=rate,
+    zd=finite,
+)
+def test_barrier_terms_scalar_batch_and_numpy_agree(barrier, E, k, kd, kdd, zd):
+    z = E * k if k != math.inf else E
+    if k == math.inf:
+        kd = kdd = 0.0
+    s = K.axis_barrier_terms(barrier, z, k, kd, kdd, zd)
+    b = K.barrier_terms_batch(barrier, *(np.array([v]) for v in (z, k, kd, kdd, zd)))
+    ref = get_barrier(barrier).law_terms(
+        np.array([z]), np.array([k]), np.array([kd]), np.array([kdd]), np.array([zd]),
+        outside="zero",
+    )  # fmt: skip
+    for i in range(3):
+        np.testing.assert_allclose(b[i][0], s[i], rtol=1e-14, atol=1e-300)
+        np.testing.assert_allclose(ref[i][0], s[i], rtol=1e-12, atol=1e-14)
+
+
+def test_jet_layout_and_events_on_a_case():
+    from ubf_verify.case import load_case
+
+    case = load_case("paper")
+    jets = jet_evaluator(case)
+    t = 12.5
+    jet = jets(t)
+    assert len(jet) == JET_SIZE
+    assert jet[jet_index("upper", 1, 2)] == pytest.approx(case.upper.jet(t)[1, 2])
+    assert jet[jet_index("disturbance", 0, 0)] == pytest.approx(case.disturbance.jet(t)[0, 0])
+    ref, lo, up = case.reference.value(t), case.lower.value(t), case.upper.value(t)
+    E = np.array([0.3, -0.95, 0.5])
+    eta = ref + np.where(E > 0, E * up, E * lo)
+    assert margin(eta, jet) == pytest.approx(0.05)
+    assert crossing_axis(eta, jet) == 1
