@@ -29,6 +29,7 @@ from ubf_verify.compare import (
     simulate_matrix,
 )
 from ubf_verify.errors import UserInputError
+from ubf_verify.files import to_jsonable
 
 REPORTS = Path(__file__).resolve().parents[1] / "reports"
 
@@ -85,12 +86,12 @@ def test_effects_factor_exactly():
         ("observer_traditional", "barrier_with_observer"),
         ("barrier_without_observer", "observer_universal"),
     ):
-        prod = e[path[0]]["gmean"] * e[path[1]]["gmean"]
-        assert prod == pytest.approx(e["paper"]["gmean"], rel=1e-12)
+        prod = e.ratios[path[0]].gmean * e.ratios[path[1]].gmean
+        assert prod == pytest.approx(e.ratios["paper"].gmean, rel=1e-12)
     # the two shares are fractions of the same total
-    s = e["observer_share"]
+    s = e.observer_share
     assert s["observer_first"] == pytest.approx(
-        math.log(e["observer_traditional"]["gmean"]) / math.log(e["paper"]["gmean"])
+        math.log(e.ratios["observer_traditional"].gmean) / math.log(e.ratios["paper"].gmean)
     )
 
 
@@ -149,17 +150,17 @@ def test_report_states_settings_and_missing_checks(short_result):
 
 def test_universal_at_infinity_is_quadratic_and_traditional_degenerates(short_result):
     a = short_result.analyses["unconstrained"]
-    assert not a["bounded"]
-    pair = next(p for p in a["pairs"] if (p["a"], p["b"]) == ("pbf", "quadratic"))
-    assert max(pair["max_abs_tau_diff"]) <= 1e-9
-    assert max(pair["max_abs_eta_diff"]) <= 1e-9
+    assert not a.bounded
+    pair = a.pair("pbf", "quadratic")
+    assert max(pair.max_abs_tau_diff) <= 1e-9
+    assert max(pair.max_abs_eta_diff) <= 1e-9
     for mid in ("tbf", "tbf-obs"):
-        assert a["terms"][mid]["max_abs_V1"] == 0.0
-        assert max(a["terms"][mid]["max_abs_Upsilon"]) == 0.0
+        assert a.terms[mid].max_abs_V1 == 0.0
+        assert max(a.terms[mid].max_abs_Upsilon) == 0.0
     # without the cross term the traditional law is not the quadratic one
-    trad = next(p for p in a["pairs"] if (p["a"], p["b"]) == ("tbf-obs", "quadratic"))
-    assert max(trad["max_abs_tau_diff"]) > 1e-3
-    w = short_result.findings["unconstrained"]["winners"]["rms_tail_x"]["methods"]
+    trad = a.pair("tbf-obs", "quadratic")
+    assert max(trad.max_abs_tau_diff) > 1e-3
+    w = short_result.findings["unconstrained"].winners["rms_tail_x"].methods
     assert {"pbf", "quadratic"} <= set(w)
 
 
@@ -167,21 +168,25 @@ def test_findings_follow_the_metrics(short_result):
     by = {(m["case"], m["method_id"]): m for m in short_result.runs}
     f = short_result.findings["paper"]
     best = min(by[("paper", mid)]["rms_tail"][0] for mid in METHOD_IDS)
-    assert f["winners"]["rms_tail_x"]["best"] == best
-    c = f["claims"]["pbf_more_precise"]
+    assert f.winners["rms_tail_x"].best == best
+    c = f.claims["pbf_more_precise"]
     ratio = [
         p / t
         for p, t in zip(
             by[("paper", "pbf")]["rms_tail"], by[("paper", "tbf")]["rms_tail"], strict=True
         )
     ]
-    assert c["ratio"] == pytest.approx(ratio)
+    assert c.evidence["ratio"] == pytest.approx(ratio)
     expected = sum(r < 1 for r in ratio)
-    assert c["verdict"] == {3: "reproduces", 0: "does not reproduce"}.get(
+    assert c.verdict == {3: "reproduces", 0: "does not reproduce"}.get(
         expected, "partly reproduces"
     )
-    eq = f["claims"]["inputs_almost_equal"]
-    assert eq["threshold"] == CompareSettings().almost_equal
+    eq = f.claims["inputs_almost_equal"]
+    assert eq.evidence["threshold"] == CompareSettings().almost_equal
+    # findings.json holds exactly the typed results' plain form
+    on_disk = json.loads((short_result.out_dir / "findings.json").read_text())
+    assert on_disk == json.loads(json.dumps(to_jsonable(short_result.findings_dict())))
+    assert on_disk["findings"]["paper"]["claims"]["pbf_more_precise"]["verdict"] == c.verdict
 
 
 def test_failed_run_writes_nothing(tmp_path):
@@ -293,8 +298,8 @@ def test_check_verdicts_are_reported_where_available(tmp_path, monkeypatch):
 
     monkeypatch.setattr(checks_pkg, "run_checks", fake_run_checks, raising=False)
     res = run_compare(["symmetric-ti"], ["pbf", "tbf"], tmp_path, t_final=3.0)
-    assert res.checks["symmetric-ti"]["status"] == "run"
-    verdicts = {r["barrier"]: r["verdict"] for r in res.checks["symmetric-ti"]["results"]}
+    assert res.checks["symmetric-ti"].status == "run"
+    verdicts = {r["barrier"]: r["verdict"] for r in res.checks["symmetric-ti"].results}
     assert verdicts == {"universal": "passed", "traditional": "failed"}
     md = (tmp_path / "report.md").read_text()
     assert "theorem1-sandwich" in md and "**failed**" in md

@@ -12,11 +12,23 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from .case import Case
+from .results import (
+    CaseAnalysis,
+    CaseFindings,
+    Claim,
+    CompareSettings,
+    ControllerTerms,
+    Degeneracy,
+    EffectRatio,
+    Effects,
+    PairComparison,
+    Violation,
+    Winner,
+)
 from .simulation.layout import AXES
 from .simulation.trajectory import Trajectory
 
@@ -94,36 +106,6 @@ PAIRS: tuple[tuple[str, str, str], ...] = (
 )
 
 
-@dataclass(frozen=True)
-class CompareSettings:
-    """Parameters of the analysis, stated in the report.
-
-    Attributes
-    ----------
-    initial_window : float or None
-        Length of the "initial phase" excluded from the control-input comparison
-        [s]; ``None``: ``min(10 s, t_final / 10)``.
-    almost_equal : float
-        Largest relative RMS difference of ``tau`` (after the initial window, on
-        every axis) for two runs' inputs to count as "almost equal" [-].
-    tie : float
-        Relative difference below which two metric values are a tie [-].
-    """
-
-    initial_window: float | None = None
-    almost_equal: float = 0.10
-    tie: float = 1e-9
-
-    def window(self, t_final: float) -> float:
-        """Initial window for a horizon ``t_final`` [s]."""
-        if self.initial_window is not None:
-            return float(self.initial_window)
-        return min(10.0, 0.1 * float(t_final))
-
-
-
-
-
 def _max_abs(a: np.ndarray) -> list[float]:
     return [float(v) for v in np.max(np.abs(a), axis=0)]
 
@@ -143,31 +125,28 @@ def _rel_rms_diff(a: np.ndarray, b: np.ndarray) -> list[float | None]:
     ]
 
 
-def controller_terms(traj: Trajectory) -> dict[str, Any]:
-    """Largest values of the barrier-dependent terms of a run: what the controller became.
+def controller_terms(traj: Trajectory) -> ControllerTerms:
+    """Largest values of the barrier-dependent terms of a run over the whole run.
 
-    Returns
-    -------
-    dict
-        ``max_abs_V1`` [-], ``max_abs_V1_minus_quadratic`` (against ``sum z1_i^2 / 2``),
-        ``max_abs_Upsilon`` [3], ``max_abs_Upsilon_minus_z1`` [3]
-        (0 when the cross term equals the quadratic one), ``max_abs_n`` [3] and
-        ``max_abs_Hbar1`` [3] and ``max_abs_z1`` [3], over the whole run.
+    ``max_abs_V1_minus_quadratic`` is against ``sum z1_i^2 / 2`` and
+    ``max_abs_Upsilon_minus_z1`` is 0 when the cross term equals the quadratic one.
     """
-    return {
-        "max_abs_V1": float(np.max(np.abs(traj.V1))),
-        "max_abs_V1_minus_quadratic": float(
+    return ControllerTerms(
+        max_abs_V1=float(np.max(np.abs(traj.V1))),
+        max_abs_V1_minus_quadratic=float(
             np.max(np.abs(traj.V1 - 0.5 * np.sum(traj.z1**2, axis=1)))
         ),
-        "max_abs_Upsilon": _max_abs(traj.Upsilon),
-        "max_abs_Upsilon_minus_z1": _max_abs(traj.Upsilon - traj.z1),
-        "max_abs_n": _max_abs(traj.n),
-        "max_abs_Hbar1": _max_abs(traj.Hbar1),
-        "max_abs_z1": _max_abs(traj.z1),
-    }
+        max_abs_Upsilon=_max_abs(traj.Upsilon),
+        max_abs_Upsilon_minus_z1=_max_abs(traj.Upsilon - traj.z1),
+        max_abs_n=_max_abs(traj.n),
+        max_abs_Hbar1=_max_abs(traj.Hbar1),
+        max_abs_z1=_max_abs(traj.z1),
+    )
 
 
-def compare_pair(a: Trajectory, b: Trajectory, window: float) -> dict[str, Any]:
+def compare_pair(
+    a: Trajectory, b: Trajectory, window: float, ids: tuple[str, str] = ("a", "b"), isolates=""
+) -> PairComparison:
     """Sample-by-sample comparison of two runs of one case on their common samples.
 
     Parameters
@@ -177,30 +156,35 @@ def compare_pair(a: Trajectory, b: Trajectory, window: float) -> dict[str, Any]:
     window : float
         Initial phase [s]: ``rel_rms_tau_initial`` is over ``t < window``,
         ``rel_rms_tau_after`` over ``t >= window``.
+    ids : tuple of str
+        Method ids of ``a`` and ``b``, for the result.
+    isolates : str
+        What the pair isolates, for the result.
 
     Returns
     -------
-    dict
-        ``rel_rms_tau_initial`` [3], ``rel_rms_tau_after`` [3] (see :func:`_rel_rms_diff`),
-        ``max_abs_tau_diff`` [3] [N, N, N m], ``max_abs_eta_diff`` [3] [m, m, rad],
-        ``rms_z1_initial`` for a and b [3] (RMS of ``z1`` over ``t < window``
-        [m, m, rad]), ``t_common`` [s].
+    PairComparison
+        Relative RMS differences of ``tau`` (see :func:`_rel_rms_diff`), largest
+        differences of ``tau`` and ``eta``, RMS of ``z1`` over ``t < window``, ``t_common``.
     """
     n = min(a.t.size, b.t.size)
     t = a.t[:n]
     ta, tb = a.tau[:n], b.tau[:n]
     early, late = t < window, t >= window
-    return {
-        "rel_rms_tau_initial": _rel_rms_diff(ta[early], tb[early]),
-        "rel_rms_tau_after": _rel_rms_diff(ta[late], tb[late]),
-        "max_abs_tau_diff": _max_abs(ta - tb),
-        "max_abs_eta_diff": _max_abs(a.eta[:n] - b.eta[:n]),
-        "rms_z1_initial": [
+    return PairComparison(
+        a=ids[0],
+        b=ids[1],
+        isolates=isolates,
+        rel_rms_tau_initial=_rel_rms_diff(ta[early], tb[early]),
+        rel_rms_tau_after=_rel_rms_diff(ta[late], tb[late]),
+        max_abs_tau_diff=_max_abs(ta - tb),
+        max_abs_eta_diff=_max_abs(a.eta[:n] - b.eta[:n]),
+        rms_z1_initial=[
             [float(v) for v in _rms(a.z1[:n][early])] if early.any() else None,
             [float(v) for v in _rms(b.z1[:n][early])] if early.any() else None,
         ],
-        "t_common": float(t[-1]),
-    }
+        t_common=float(t[-1]),
+    )
 
 
 def tail_margin(traj: Trajectory) -> list[float | None]:
@@ -228,23 +212,22 @@ def _bounded(case: Case) -> bool:
 
 def analyse_case(
     case: Case, trajs: dict[str, Trajectory], settings: CompareSettings
-) -> dict[str, Any]:
+) -> CaseAnalysis:
     """Controller terms of every run and the comparisons of :data:`PAIRS` present in ``trajs``."""
     t_final = next(iter(trajs.values())).settings.t_final
     window = settings.window(t_final)
-    pairs = []
-    for a, b, what in PAIRS:
-        if a in trajs and b in trajs:
-            pairs.append(
-                {"a": a, "b": b, "isolates": what, **compare_pair(trajs[a], trajs[b], window)}
-            )
-    return {
-        "case": case.name,
-        "bounded": _bounded(case),
-        "initial_window": window,
-        "terms": {mid: controller_terms(tr) for mid, tr in trajs.items()},
-        "pairs": pairs,
-    }
+    pairs = [
+        compare_pair(trajs[a], trajs[b], window, (a, b), what)
+        for a, b, what in PAIRS
+        if a in trajs and b in trajs
+    ]
+    return CaseAnalysis(
+        case=case.name,
+        bounded=_bounded(case),
+        initial_window=window,
+        terms={mid: controller_terms(tr) for mid, tr in trajs.items()},
+        pairs=pairs,
+    )
 
 
 # ---------------------------------------------------------------------------------------
@@ -267,7 +250,7 @@ def _ratio(a: dict | None, b: dict | None, key: str = "rms_tail") -> list[float 
     return out
 
 
-def effects(by_id: dict[str, dict]) -> dict[str, Any]:
+def effects(by_id: dict[str, dict]) -> Effects:
     """Separated effects on the tail RMS error of one case (ratios < 1: the first is better).
 
     ``paper = pbf / tbf`` factors exactly along two paths:
@@ -279,7 +262,7 @@ def effects(by_id: dict[str, dict]) -> dict[str, Any]:
 
     Returns
     -------
-    dict
+    Effects
         Each ratio per axis and its geometric mean over the axes (``gmean``), plus
         ``observer_share`` for both paths: the fraction of ``log(paper)`` due to the
         observer (``None`` where the ratios do not exist or ``paper`` is within 1 % of 1),
@@ -294,35 +277,33 @@ def effects(by_id: dict[str, dict]) -> dict[str, Any]:
         "observer_universal": ("pbf", "pbf-noobs"),
         "observer_traditional": ("tbf-obs", "tbf"),
     }
-    out: dict[str, Any] = {}
+    ratios: dict[str, EffectRatio] = {}
     for name, (a, b) in defs.items():
         r = _ratio(g(a), g(b))
-        out[name] = {"a": a, "b": b, "per_axis": r, "gmean": None if r is None else _gmean(r)}
+        ratios[name] = EffectRatio(a, b, r, None if r is None else _gmean(r))
     share: dict[str, float | None] = {}
-    total = out["paper"]["gmean"]
+    total = ratios["paper"].gmean
     for path, obs in (
         ("observer_first", "observer_traditional"),
         ("barrier_first", "observer_universal"),
     ):
-        o = out[obs]["gmean"]
+        o = ratios[obs].gmean
         if total is None or o is None or abs(np.log(total)) < np.log(1.01):
             share[path] = None
         else:
             share[path] = float(np.log(o) / np.log(total))
-    out["observer_share"] = share
-    mags = {}
+    mags: dict[str, float | None] = {}
     for kind, keys in (
         ("observer", ("observer_universal", "observer_traditional")),
         ("barrier", ("barrier_with_observer", "barrier_without_observer")),
     ):
-        vals = [out[k]["gmean"] for k in keys]
+        vals = [ratios[k].gmean for k in keys]
         mags[kind] = None if None in vals else float(np.mean(np.abs(np.log(vals))))
-    out["magnitude"] = mags
     if None in mags.values():
-        out["dominant"] = None
+        dominant = None
     else:
-        out["dominant"] = "observer" if mags["observer"] > mags["barrier"] else "barrier"
-    return out
+        dominant = "observer" if mags["observer"] > mags["barrier"] else "barrier"
+    return Effects(ratios=ratios, observer_share=share, magnitude=mags, dominant=dominant)
 
 
 def _winners(runs: list[dict], value: Callable[[dict], float | None], lower: bool, tie: float):
@@ -355,24 +336,28 @@ WINNER_METRICS: tuple[tuple[str, str, Callable[[dict], float | None], bool], ...
 )
 
 
-def _claims(case_runs: dict[str, dict], analysis: dict, settings: CompareSettings) -> dict:
+def _claims(
+    case_runs: dict[str, dict], analysis: CaseAnalysis, settings: CompareSettings
+) -> dict[str, Claim]:
     """Verdicts on the three claims of the paper's Section 4.2 for one case."""
     pbf, tbf = case_runs.get("pbf"), case_runs.get("tbf")
     if pbf is None or tbf is None:
         return {}
-    out: dict[str, Any] = {}
-    if not analysis["bounded"]:
-        out["inside_bounds"] = {"verdict": "not applicable", "detail": "the case has no bounds"}
+    out: dict[str, Claim] = {}
+    if not analysis.bounded:
+        out["inside_bounds"] = Claim("not applicable", {"detail": "the case has no bounds"})
     else:
         crossed = [mid for mid, m in (("pbf", pbf), ("tbf", tbf)) if m["violated"]]
-        out["inside_bounds"] = {
-            "verdict": "reproduces" if not crossed else "does not reproduce",
-            "crossed": crossed,
-            "max_abs_E": {"pbf": max(pbf["max_abs_E"]), "tbf": max(tbf["max_abs_E"])},
-        }
+        out["inside_bounds"] = Claim(
+            "reproduces" if not crossed else "does not reproduce",
+            {
+                "crossed": crossed,
+                "max_abs_E": {"pbf": max(pbf["max_abs_E"]), "tbf": max(tbf["max_abs_E"])},
+            },
+        )
     ratio = _ratio(pbf, tbf)
     if ratio is None or any(r is None for r in ratio):
-        out["pbf_more_precise"] = {"verdict": "undetermined", "ratio": ratio}
+        out["pbf_more_precise"] = Claim("undetermined", {"ratio": ratio})
     else:
         better = [AXES[i] for i, r in enumerate(ratio) if r < 1.0]
         verdict = (
@@ -382,10 +367,10 @@ def _claims(case_runs: dict[str, dict], analysis: dict, settings: CompareSetting
             if not better
             else "partly reproduces"
         )
-        out["pbf_more_precise"] = {"verdict": verdict, "ratio": ratio, "better_axes": better}
-    pair = next((p for p in analysis["pairs"] if (p["a"], p["b"]) == ("pbf", "tbf")), None)
+        out["pbf_more_precise"] = Claim(verdict, {"ratio": ratio, "better_axes": better})
+    pair = analysis.pair("pbf", "tbf")
     if pair is not None:
-        after, initial = pair["rel_rms_tau_after"], pair["rel_rms_tau_initial"]
+        after, initial = pair.rel_rms_tau_after, pair.rel_rms_tau_initial
         if any(v is None for v in after):
             verdict = "undetermined"
         else:
@@ -398,42 +383,42 @@ def _claims(case_runs: dict[str, dict], analysis: dict, settings: CompareSetting
                 if equal_after
                 else "does not reproduce"
             )
-        out["inputs_almost_equal"] = {
-            "verdict": verdict,
-            "rel_rms_after": after,
-            "rel_rms_initial": initial,
-            "threshold": settings.almost_equal,
-            "window": analysis["initial_window"],
-        }
+        out["inputs_almost_equal"] = Claim(
+            verdict,
+            {
+                "rel_rms_after": after,
+                "rel_rms_initial": initial,
+                "threshold": settings.almost_equal,
+                "window": analysis.initial_window,
+            },
+        )
     return out
 
 
-def _degeneracy(analysis: dict) -> dict[str, Any] | None:
+def _degeneracy(analysis: CaseAnalysis) -> Degeneracy | None:
     """For a case without bounds: what each barrier's controller became."""
-    if analysis["bounded"]:
+    if analysis.bounded:
         return None
-    terms = analysis["terms"]
-    pairs = {(p["a"], p["b"]): p for p in analysis["pairs"]}
-    out: dict[str, Any] = {"terms": terms}
-    if ("pbf", "quadratic") in pairs:
-        p = pairs[("pbf", "quadratic")]
-        out["universal_vs_quadratic"] = {
-            "max_abs_tau_diff": p["max_abs_tau_diff"],
-            "max_abs_eta_diff": p["max_abs_eta_diff"],
-        }
-    if ("tbf-obs", "quadratic") in pairs:
-        p = pairs[("tbf-obs", "quadratic")]
-        out["traditional_vs_quadratic"] = {
-            "max_abs_tau_diff": p["max_abs_tau_diff"],
-            "max_abs_eta_diff": p["max_abs_eta_diff"],
-            "rms_z1_initial": p["rms_z1_initial"],
-        }
-    return out
+    uq = analysis.pair("pbf", "quadratic")
+    tq = analysis.pair("tbf-obs", "quadratic")
+    return Degeneracy(
+        terms=analysis.terms,
+        universal_vs_quadratic=None
+        if uq is None
+        else {"max_abs_tau_diff": uq.max_abs_tau_diff, "max_abs_eta_diff": uq.max_abs_eta_diff},
+        traditional_vs_quadratic=None
+        if tq is None
+        else {
+            "max_abs_tau_diff": tq.max_abs_tau_diff,
+            "max_abs_eta_diff": tq.max_abs_eta_diff,
+            "rms_z1_initial": tq.rms_z1_initial,
+        },
+    )
 
 
 def findings(
-    runs: list[dict], analyses: dict[str, dict], settings: CompareSettings | None = None
-) -> dict[str, Any]:
+    runs: list[dict], analyses: dict[str, CaseAnalysis], settings: CompareSettings | None = None
+) -> dict[str, CaseFindings]:
     """Winners per metric and case, Section 4.2 claims, separated effects and degeneracies.
 
     Parameters
@@ -447,33 +432,33 @@ def findings(
 
     Returns
     -------
-    dict
+    dict of CaseFindings
         Per case name: ``winners`` (per metric: best value and the method ids that
         reach it within ``settings.tie``), ``closest_approach`` (smallest tail margin
         and the methods that reach it), ``claims``, ``effects``, ``violations`` and,
         for cases without bounds, ``degeneracy``.
     """
     settings = settings or CompareSettings()
-    out: dict[str, Any] = {}
+    out: dict[str, CaseFindings] = {}
     for name, analysis in analyses.items():
         case_runs = [m for m in runs if m["case"] == name]
         by_id = {m["method_id"]: m for m in case_runs}
         winners = {}
         for key, label, value, lower in WINNER_METRICS:
             best, ids = _winners(case_runs, value, lower, settings.tie)
-            winners[key] = {"label": label, "best": best, "methods": ids}
+            winners[key] = Winner(best, ids, label)
         margin = next(fn for k, _, fn, _ in WINNER_METRICS if k == "min_normalized_margin_tail")
         best, ids = _winners(case_runs, margin, True, settings.tie)
-        out[name] = {
-            "winners": winners,
-            "closest_approach": {"best": best, "methods": ids},
-            "claims": _claims(by_id, analysis, settings),
-            "effects": effects(by_id),
-            "violations": [
-                {"method_id": m["method_id"], "axis": m["axis_violation"], "t": m["t_violation"]}
+        out[name] = CaseFindings(
+            winners=winners,
+            closest_approach=Winner(best, ids),
+            claims=_claims(by_id, analysis, settings),
+            effects=effects(by_id),
+            violations=[
+                Violation(m["method_id"], m["axis_violation"], m["t_violation"])
                 for m in case_runs
                 if m["violated"]
             ],
-            "degeneracy": _degeneracy(analysis),
-        }
+            degeneracy=_degeneracy(analysis),
+        )
     return out

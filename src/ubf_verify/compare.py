@@ -26,7 +26,6 @@ from __future__ import annotations
 import csv
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +43,7 @@ from .analysis import (
 from .case import BUILTIN_CASES, Case, load_case
 from .errors import UserInputError
 from .files import atomic_write, write_json
+from .results import CheckReport, CompareResult
 from .simulation import simulate
 from .simulation.layout import AXES
 from .simulation.metrics import PER_AXIS_KEYS
@@ -69,49 +69,6 @@ __all__ = [
     "count_steps",
     "COMPARE_BACKEND",
 ]
-
-
-@dataclass
-class CompareResult:
-    """What :func:`run_compare` produced.
-
-    Attributes
-    ----------
-    runs : list of dict
-        Metrics of every run (:func:`ubf_verify.simulation.metrics.trajectory_metrics` plus
-        ``min_normalized_margin_tail`` (:func:`tail_margin`), ``method_id``,
-        ``barrier``, ``case_title`` and ``case_source``).
-    analyses : dict
-        Per case name, the sample-by-sample analysis of :func:`analyse_case`.
-    findings : dict
-        Cross-case findings of :func:`findings`.
-    checks : dict
-        Per case name, ``{"status": "run"|"not run"|"failed", "results": [...], "note": str}``.
-    cases : list of Case
-        The cases, in order.
-    methods : list of MethodSpec
-        The methods, in order.
-    files : list of Path
-        Every file written.
-    timings : dict
-        Wall-clock seconds of ``simulation``, ``checks``, ``figures``, ``report`` and ``total``.
-    out_dir : Path
-        Output folder.
-    simulator : str
-        The simulation function used (``ubf_verify.simulate(backend=...)`` by default).
-    """
-
-    runs: list[dict[str, Any]]
-    analyses: dict[str, dict[str, Any]]
-    findings: dict[str, Any]
-    checks: dict[str, dict[str, Any]]
-    cases: list[Case]
-    methods: list[MethodSpec]
-    out_dir: Path
-    simulator: str
-    settings: CompareSettings = field(default_factory=CompareSettings)
-    files: list[Path] = field(default_factory=list)
-    timings: dict[str, float] = field(default_factory=dict)
 
 
 # ---------------------------------------------------------------------------------------
@@ -185,16 +142,14 @@ def _simulator(
     return sim, f"ubf_verify.simulate(backend={backend!r})"
 
 
-def _run_checks(case: Case, options: dict[str, Any]) -> dict[str, Any]:
+def _run_checks(case: Case, options: dict[str, Any]) -> CheckReport:
     """Verdicts of :func:`ubf_verify.checks.run_checks` for both barriers, where available."""
     try:
         from .checks import run_checks
     except ImportError:
-        return {
-            "status": "not run",
-            "results": [],
-            "note": "ubf_verify.checks.run_checks is not available in this installation",
-        }
+        return CheckReport(
+            "not run", note="ubf_verify.checks.run_checks is not available in this installation"
+        )
     results = []
     try:
         for barrier in ("universal", "traditional"):
@@ -212,12 +167,8 @@ def _run_checks(case: Case, options: dict[str, Any]) -> dict[str, Any]:
                     }
                 )
     except Exception as exc:  # noqa: BLE001 - reported in the report, not hidden
-        return {
-            "status": "failed",
-            "results": results,
-            "note": f"run_checks raised {type(exc).__name__}: {exc}",
-        }
-    return {"status": "run", "results": results, "note": ""}
+        return CheckReport("failed", results, f"run_checks raised {type(exc).__name__}: {exc}")
+    return CheckReport("run", results)
 
 
 # ---------------------------------------------------------------------------------------
@@ -339,6 +290,7 @@ def run_compare(
     CompareResult
         Runs, analyses, findings, check verdicts, files and the timing split.
     """
+    # The report layer loads matplotlib: imported when a report is written, not with the CLI.
     from .report.document import write_report
     from .report.figures import save_paper_figures
     from .report.summary import save_summary_figures
@@ -360,17 +312,15 @@ def run_compare(
     timings["simulation"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    check_results: dict[str, dict[str, Any]] = {}
+    check_results: dict[str, CheckReport] = {}
     for case in loaded:
         if checks:
             check_results[case.name] = _run_checks(case, dict(check_options or {}))
             _tick(progress, f"checked {case.name}")
         else:
-            check_results[case.name] = {
-                "status": "not run",
-                "results": [],
-                "note": "checks were switched off (--no-checks)",
-            }
+            check_results[case.name] = CheckReport(
+                "not run", note="checks were switched off (--no-checks)"
+            )
     timings["checks"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -404,12 +354,7 @@ def run_compare(
     t0 = time.perf_counter()
     files.append(_write_csv(out_dir / "metrics.csv", runs))
     files.append(write_json(out_dir / "metrics.json", runs))
-    files.append(
-        write_json(
-            out_dir / "findings.json",
-            {"analyses": analyses, "findings": found, "checks": check_results},
-        )
-    )
+    files.append(write_json(out_dir / "findings.json", result.findings_dict()))
     files.extend(write_report(result, figures, summary_files))
     _tick(progress, "report")
     timings["report"] = time.perf_counter() - t0

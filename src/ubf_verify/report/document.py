@@ -7,7 +7,7 @@ text. The HTML embeds every figure as a base64 PNG and needs no network.
 Inline text may carry ``code`` in backticks, ``**strong**`` and ``*emphasis*``;
 nothing else is interpreted.
 
-All numbers come from :class:`ubf_verify.compare.CompareResult` (metrics,
+All numbers come from :class:`ubf_verify.results.CompareResult` (metrics,
 analyses, findings, check verdicts); this module only words them.
 """
 
@@ -19,15 +19,14 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+from ..analysis import WINNER_METRICS
 from ..files import atomic_write
+from ..results import CheckReport, Claim, CompareResult, Effects
 from ..simulation.metrics import library_versions
 from .figures import FIGURES
 from .tables import METRIC_ROWS, fmt
-
-if TYPE_CHECKING:  # pragma: no cover
-    from ..compare import CompareResult
 
 __all__ = [
     "Heading",
@@ -296,17 +295,13 @@ def _headline(result: CompareResult) -> list[Block]:
 
 
 def _winners(result: CompareResult) -> list[Block]:
-    from ..analysis import WINNER_METRICS
-
     header = ["case", *(label for _, label, _, _ in WINNER_METRICS)]
     rows = []
     for case, f in result.findings.items():
         cells = [f"`{case}`"]
         for key, *_ in WINNER_METRICS:
-            w = f["winners"][key]
-            cells.append(
-                "—" if w["best"] is None else f"{' = '.join(w['methods'])} ({_f(w['best'], 3)})"
-            )
+            w = f.winners[key]
+            cells.append("—" if w.best is None else f"{' = '.join(w.methods)} ({_f(w.best, 3)})")
         rows.append(cells)
     return [
         Heading(3, "Which method wins which metric"),
@@ -323,38 +318,39 @@ def _winners(result: CompareResult) -> list[Block]:
 def _closest(result: CompareResult) -> list[Block]:
     items = []
     for case, f in result.findings.items():
-        c = f.get("closest_approach")
-        if c and c["best"] is not None:
+        c = f.closest_approach
+        if c.best is not None:
             items.append(
                 f"`{case}`: closest approach to a bound in the tail: "
-                f"{' = '.join(c['methods'])} (smallest 1 - |E_i| = {_f(c['best'])})."
+                f"{' = '.join(c.methods)} (smallest 1 - |E_i| = {_f(c.best)})."
             )
     return [Bullets(items)] if items else []
 
 
-def _claim_items(case: str, claims: dict, effects: dict) -> list[str]:
+def _claim_items(case: str, claims: dict[str, Claim], effects: Effects) -> list[str]:
     items = []
     c = claims.get("inside_bounds")
     if c:
-        if c["verdict"] == "not applicable":
+        e = c.evidence
+        if c.verdict == "not applicable":
             items.append(f"`{case}`, both keep z1 inside the bounds: not applicable (no bounds).")
         else:
             detail = (
-                "neither crossed" if not c["crossed"] else f"crossed: {', '.join(c['crossed'])}"
+                "neither crossed" if not e["crossed"] else f"crossed: {', '.join(e['crossed'])}"
             )
             items.append(
-                f"`{case}`, both keep z1 inside the bounds: **{c['verdict']}** ({detail}; "
-                f"largest |E_i| PBF {_f(c['max_abs_E']['pbf'])}, TBF {_f(c['max_abs_E']['tbf'])})."
+                f"`{case}`, both keep z1 inside the bounds: **{c.verdict}** ({detail}; "
+                f"largest |E_i| PBF {_f(e['max_abs_E']['pbf'])}, TBF {_f(e['max_abs_E']['tbf'])})."
             )
     c = claims.get("pbf_more_precise")
     if c:
-        ratio = c.get("ratio")
+        ratio = c.evidence.get("ratio")
         inv = None if ratio is None else [None if r is None else 1.0 / r for r in ratio]
         items.append(
-            f"`{case}`, PBF tracks more precisely: **{c['verdict']}** (tail RMS TBF / PBF per "
+            f"`{case}`, PBF tracks more precisely: **{c.verdict}** (tail RMS TBF / PBF per "
             f"axis x, y, psi: {_axes3(inv)}; > 1 means PBF is more precise)."
         )
-        share = effects["observer_share"]
+        share = effects.observer_share
         if share["observer_first"] is not None and share["barrier_first"] is not None:
             both = (share["observer_first"], share["barrier_first"])
             verdict = (
@@ -383,12 +379,13 @@ def _claim_items(case: str, claims: dict, effects: dict) -> list[str]:
             )
     c = claims.get("inputs_almost_equal")
     if c:
+        e = c.evidence
         items.append(
             f"`{case}`, control inputs almost equal except in the initial phase: "
-            f"**{c['verdict']}** — relative RMS difference of tau between PBF and TBF after "
-            f"t = {_f(c['window'])} s: {_axes3(c['rel_rms_after'])} (threshold "
-            f"{_f(c['threshold'])}), in the first {_f(c['window'])} s: "
-            f"{_axes3(c['rel_rms_initial'])} (u, v, r)."
+            f"**{c.verdict}** — relative RMS difference of tau between PBF and TBF after "
+            f"t = {_f(e['window'])} s: {_axes3(e['rel_rms_after'])} (threshold "
+            f"{_f(e['threshold'])}), in the first {_f(e['window'])} s: "
+            f"{_axes3(e['rel_rms_initial'])} (u, v, r)."
         )
     return items
 
@@ -396,7 +393,7 @@ def _claim_items(case: str, claims: dict, effects: dict) -> list[str]:
 def _claims(result: CompareResult) -> list[Block]:
     items = []
     for case, f in result.findings.items():
-        items += _claim_items(case, f["claims"], f["effects"])
+        items += _claim_items(case, f.claims, f.effects)
     s = result.settings
     blocks: list[Block] = [
         Heading(3, "The paper's claims (Section 4.2), case by case"),
@@ -425,22 +422,23 @@ _EFFECT_COLS = (
 def _effects(result: CompareResult) -> list[Block]:
     rows, items = [], []
     for case, f in result.findings.items():
-        e = f["effects"]
+        e = f.effects
+        r = e.ratios
         rows.append(
             [
                 f"`{case}`",
-                *(f"{_f(e[k]['gmean'])} ({_axes3(e[k]['per_axis'])})" for k, _ in _EFFECT_COLS),
+                *(f"{_f(r[k].gmean)} ({_axes3(r[k].per_axis)})" for k, _ in _EFFECT_COLS),
             ]
         )
-        mag = e["magnitude"]
-        if e["dominant"] is not None:
+        mag = e.magnitude
+        if e.dominant is not None:
             items.append(
-                f"`{case}`: the {e['dominant']} dominates (mean |log ratio| observer "
+                f"`{case}`: the {e.dominant} dominates (mean |log ratio| observer "
                 f"{_f(mag['observer'])}, barrier {_f(mag['barrier'])}); barrier effect "
-                f"{_f(e['barrier_with_observer']['gmean'])} with observer, "
-                f"{_f(e['barrier_without_observer']['gmean'])} without; observer effect "
-                f"{_f(e['observer_universal']['gmean'])} at the universal barrier, "
-                f"{_f(e['observer_traditional']['gmean'])} at the traditional one."
+                f"{_f(r['barrier_with_observer'].gmean)} with observer, "
+                f"{_f(r['barrier_without_observer'].gmean)} without; observer effect "
+                f"{_f(r['observer_universal'].gmean)} at the universal barrier, "
+                f"{_f(r['observer_traditional'].gmean)} at the traditional one."
             )
     return [
         Heading(3, "Barrier effect and observer effect, separated"),
@@ -458,20 +456,20 @@ def _effects(result: CompareResult) -> list[Block]:
 def _inputs(result: CompareResult) -> list[Block]:
     rows = []
     for case, a in result.analyses.items():
-        for p in a["pairs"]:
+        for p in a.pairs:
             rows.append(
                 [
                     f"`{case}`",
-                    f"`{p['a']}` vs `{p['b']}`",
-                    p["isolates"],
-                    _axes3(p["rel_rms_tau_initial"]),
-                    _axes3(p["rel_rms_tau_after"]),
-                    _axes3(p["max_abs_tau_diff"]),
+                    f"`{p.a}` vs `{p.b}`",
+                    p.isolates,
+                    _axes3(p.rel_rms_tau_initial),
+                    _axes3(p.rel_rms_tau_after),
+                    _axes3(p.max_abs_tau_diff),
                 ]
             )
     if not rows:
         return []
-    window = sorted({a["initial_window"] for a in result.analyses.values()})
+    window = sorted({a.initial_window for a in result.analyses.values()})
     return [
         Heading(3, "How different are the control inputs"),
         Para(
@@ -496,17 +494,17 @@ def _inputs(result: CompareResult) -> list[Block]:
 def _terms_table(result: CompareResult, cases: Sequence[str]) -> Table:
     rows = []
     for case in cases:
-        for mid, t in result.analyses[case]["terms"].items():
+        for mid, t in result.analyses[case].terms.items():
             rows.append(
                 [
                     f"`{case}`",
                     f"`{mid}`",
-                    _f(t["max_abs_V1"]),
-                    _f(t["max_abs_V1_minus_quadratic"]),
-                    _axes3(t["max_abs_Upsilon"]),
-                    _axes3(t["max_abs_Upsilon_minus_z1"]),
-                    _axes3(t["max_abs_n"]),
-                    _axes3(t["max_abs_Hbar1"]),
+                    _f(t.max_abs_V1),
+                    _f(t.max_abs_V1_minus_quadratic),
+                    _axes3(t.max_abs_Upsilon),
+                    _axes3(t.max_abs_Upsilon_minus_z1),
+                    _axes3(t.max_abs_n),
+                    _axes3(t.max_abs_Hbar1),
                 ]
             )
     return Table(
@@ -527,7 +525,7 @@ def _terms_table(result: CompareResult, cases: Sequence[str]) -> Table:
 def _remark6(result: CompareResult, figures: dict[str, list[Path]], base: Path) -> list[Block]:
     names = [c.name for c in result.cases]
     sym = [n for n in names if n == "symmetric-tv"]
-    free = [n for n, a in result.analyses.items() if not a["bounded"]]
+    free = [n for n, a in result.analyses.items() if not a.bounded]
     blocks: list[Block] = [
         Heading(2, "Remark 6: symmetric time-varying bounds and no bounds"),
         Para(
@@ -562,22 +560,22 @@ def _remark6(result: CompareResult, figures: dict[str, list[Path]], base: Path) 
                 if c == case
             )
             + f". Universal vs traditional with observer, tail RMS ratio "
-            f"{_f(f['effects']['barrier_with_observer']['gmean'])}. The universal law is the "
+            f"{_f(f.effects.ratios['barrier_with_observer'].gmean)}. The universal law is the "
             "same code path as for asymmetric bounds (k_l = k_u selects the same k either side)."
         )
     for case in free:
-        d = result.findings[case]["degeneracy"]
-        terms = d["terms"]
+        d = result.findings[case].degeneracy
+        terms = d.terms
         if "pbf" in terms:
             t = terms["pbf"]
             items.append(
                 f"`{case}`, universal barrier at k = inf: max |Upsilon - z1| = "
-                f"{_axes3(t['max_abs_Upsilon_minus_z1'])}, max |n| = {_axes3(t['max_abs_n'])}, "
-                f"max |V1 - sum z1^2/2| = {_f(t['max_abs_V1_minus_quadratic'])}: the law is "
+                f"{_axes3(t.max_abs_Upsilon_minus_z1)}, max |n| = {_axes3(t.max_abs_n)}, "
+                f"max |V1 - sum z1^2/2| = {_f(t.max_abs_V1_minus_quadratic)}: the law is "
                 "quadratic backstepping, and V1 stays positive definite, so Theorem 2's bound "
                 "on |z1| still holds."
             )
-        uq = d.get("universal_vs_quadratic")
+        uq = d.universal_vs_quadratic
         if uq:
             items.append(
                 f"`{case}`, `pbf` against `quadratic`: max |tau difference| = "
@@ -588,12 +586,12 @@ def _remark6(result: CompareResult, figures: dict[str, list[Path]], base: Path) 
             if mid in terms:
                 t = terms[mid]
                 items.append(
-                    f"`{case}`, `{mid}` at k = inf: max |V1| = {_f(t['max_abs_V1'])}, max "
-                    f"|Upsilon| = {_axes3(t['max_abs_Upsilon'])}: the traditional controller "
+                    f"`{case}`, `{mid}` at k = inf: max |V1| = {_f(t.max_abs_V1)}, max "
+                    f"|Upsilon| = {_axes3(t.max_abs_Upsilon)}: the traditional controller "
                     "has become backstepping without the cross term and without a barrier; its "
                     "V2 no longer contains z1, so the Theorem 2 argument gives no bound on z1."
                 )
-        tq = d.get("traditional_vs_quadratic")
+        tq = d.traditional_vs_quadratic
         if tq:
             z_t, z_q = tq["rms_z1_initial"]
             m_t, m_q = look.get((case, "tbf-obs")), look.get((case, "quadratic"))
@@ -644,10 +642,10 @@ def _summary(summary_files: Sequence[Path], base: Path) -> list[Block]:
 
 
 def _checks(result: CompareResult, case: str) -> list[Block]:
-    c = result.checks.get(case, {"status": "not run", "results": [], "note": ""})
-    if c["status"] != "run" or not c["results"]:
-        note = c["note"] or "no results"
-        return [Para(f"Checks of `ubf-verify check`: {c['status']} ({note}).")]
+    c = result.checks.get(case, CheckReport("not run"))
+    if c.status != "run" or not c.results:
+        note = c.note or "no results"
+        return [Para(f"Checks of `ubf-verify check`: {c.status} ({note}).")]
     rows = [
         [
             r["claim"],
@@ -657,7 +655,7 @@ def _checks(result: CompareResult, case: str) -> list[Block]:
             r["evidence"],
             r["counterexample"] or "—",
         ]
-        for r in c["results"]
+        for r in c.results
     ]
     return [
         Para("Verdicts of `ubf-verify check` for this case:"),

@@ -21,6 +21,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogLocator
 
+from ..results import CaseAnalysis, CaseFindings
 from ..simulation.layout import AXES
 from ..simulation.trajectory import Trajectory
 from .figures import METHOD_STYLES, save_figure
@@ -247,14 +248,14 @@ _EFFECTS = (
 _EFFECT_COLORS = ("0.3", "tab:purple", "plum", "tab:red", "tab:blue")
 
 
-def fig_effects(found: dict[str, Any]) -> Figure:
+def fig_effects(found: dict[str, CaseFindings]) -> Figure:
     """Geometric mean over the axes of the tail-RMS ratios that separate the two effects."""
     cases = list(found)
     fig, ax = plt.subplots(figsize=(8.5, 4.6), layout="constrained")
     width = 0.8 / len(_EFFECTS)
     x = np.arange(len(cases))
     for j, ((key, label), color) in enumerate(zip(_EFFECTS, _EFFECT_COLORS, strict=True)):
-        vals = [found[c]["effects"][key]["gmean"] for c in cases]
+        vals = [found[c].effects.ratios[key].gmean for c in cases]
         pos = x - 0.4 + width * (j + 0.5)
         for xi, v in zip(pos, vals, strict=True):
             if v is None:
@@ -361,8 +362,8 @@ def fig_degenerate(
 def save_summary_figures(
     runs: Sequence[dict],
     trajs: dict[str, dict[str, Trajectory]],
-    analyses: dict[str, dict],
-    found: dict[str, Any],
+    analyses: dict[str, CaseAnalysis],
+    found: dict[str, CaseFindings],
     specs: Sequence[MethodSpec],
     out_dir: str | Path,
 ) -> list[Path]:
@@ -381,7 +382,7 @@ def save_summary_figures(
         save_figure(fig_effects(found), out_dir / "summary_effects.png"),
     ]
     for name, analysis in analyses.items():
-        if not analysis["bounded"]:
-            fig = fig_degenerate(trajs[name], specs, analysis["initial_window"])
+        if not analysis.bounded:
+            fig = fig_degenerate(trajs[name], specs, analysis.initial_window)
             files.append(save_figure(fig, out_dir / f"degenerate_{name}.png"))
     return files
