@@ -26,8 +26,12 @@ checks (:mod:`ubf_verify.checks`) use the symbolic expressions and the mpmath ev
 from __future__ import annotations
 
 import functools
+import hashlib
+import os
+import pickle
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import mpmath
@@ -524,8 +528,50 @@ def define_barrier(
     return _define(text, name, where or f"barrier {name!r}: V", derive_n)
 
 
+def _cache_file(text: str, name: str, derive_n: bool) -> Path | None:
+    """Where the derivation of this text is kept between processes (``None``: no cache).
+
+    The key covers the text, the options, this module's source and sympy's version, so a
+    change to any of them derives anew. ``UBF_VERIFY_CACHE`` names the folder (default
+    ``~/.cache/ubf-verify``); ``UBF_VERIFY_CACHE=off`` disables it.
+    """
+    root = os.environ.get("UBF_VERIFY_CACHE", "")
+    if root.lower() in ("off", "0", "none"):
+        return None
+    folder = Path(root) if root else Path.home() / ".cache" / "ubf-verify"
+    key = hashlib.sha256()
+    for part in (text, name, str(derive_n), sympy.__version__, mpmath.__version__,
+                 Path(__file__).read_text(encoding="utf-8")):  # fmt: skip
+        key.update(part.encode("utf-8"))
+        key.update(b"\0")
+    return folder / "barriers" / f"{key.hexdigest()[:32]}.pickle"
+
+
 @functools.lru_cache(maxsize=64)
 def _define(text: str, name: str, where: str, derive_n: bool) -> BarrierDefinition:
+    path = _cache_file(text, name, derive_n)
+    if path is not None:
+        try:
+            with path.open("rb") as fh:
+                cached = pickle.load(fh)  # noqa: S301 - the user's own cache folder
+            if isinstance(cached, BarrierDefinition) and cached.text == text:
+                return cached
+        except (OSError, pickle.UnpicklingError, EOFError, AttributeError, TypeError):
+            pass
+    defn = _derive(text, name, where, derive_n)
+    if path is not None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            with tmp.open("wb") as fh:
+                pickle.dump(defn, fh, protocol=pickle.HIGHEST_PROTOCOL)
+            os.replace(tmp, path)
+        except (OSError, pickle.PicklingError, TypeError, AttributeError):
+            pass  # a read-only home or an unpicklable expression: derive next time again
+    return defn
+
+
+def _derive(text: str, name: str, where: str, derive_n: bool) -> BarrierDefinition:
     try:
         V_in = parse_expression(text, where=where, variables={"E": E, "k": K, "z": Z})
     except ExpressionError as exc:
