@@ -19,6 +19,7 @@ import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
+import mpmath
 import sympy
 from sympy.printing.pycode import PythonCodePrinter
 
@@ -46,6 +47,30 @@ def _horner(u: Univariate, var: str, switch: float) -> str:
         return body
     power = "E" if u.valuation == 1 else f"E**{u.valuation}"
     return f"{power} * {body}"
+
+
+def _closed_form_is_accurate(u: Univariate, switch: float) -> bool:
+    """Whether ``u``'s closed form in ``E``, in floats, is within 4 ulps of mpmath below the
+    switch (no cancellation there: ``E / (1 - E^2)`` is, ``(1 - E^2) L / E - E`` is not)."""
+    if u.is_zero or u.expr.has(sympy.Abs):
+        return False
+    E = sympy.Symbol("E", real=True)
+    try:
+        f_float = sympy.lambdify(E, u.expr, "math")
+        f_mp = sympy.lambdify(E, u.expr, "mpmath")
+        for x in (1e-300, 1e-150, 1e-30, 1e-8, 1e-3, 0.05, switch * 0.5, switch * 0.999):
+            for s in (1.0, -1.0):
+                e = s * x
+                got = float(f_float(e))
+                with mpmath.workdps(60):
+                    ref = f_mp(mpmath.mpf(e))
+                if not math.isfinite(got) or ref == 0:
+                    return False
+                if abs(got - float(ref)) > 4 * math.ulp(abs(float(ref))):
+                    return False
+    except (ValueError, ZeroDivisionError, OverflowError, TypeError):
+        return False
+    return True
 
 
 def _branch(forms: list[sympy.Expr], names: list[str], indent: str) -> list[str]:
@@ -88,15 +113,21 @@ def axis_terms_source(
         lines.append("        return 0.0, 0.0, 0.0")
     lines.append("    E = z / k")
     fp, g, gp = definition.fp, definition.g, definition.gp
-    var = "x"
     lines.append(f"    if az < {switch!r} * k:")
     steps = {u.step for u in (fp, g, gp) if not u.is_zero}
-    if 2 in steps:
+    if steps & {2, 4}:
         lines.append("        x = E * E")
+    if 4 in steps:
+        lines.append("        x4 = x * x")
+    printer = PythonCodePrinter({"fully_qualified_modules": True})
     for name, u in (("fp", fp), ("g", g), ("gp", gp)):
         if name != "fp" and not use_n:
             continue
-        lines.append(f"        {name} = {_horner(u, var if u.step == 2 else 'E', switch)}")
+        if _closed_form_is_accurate(u, switch):
+            text = printer.doprint(u.expr)
+        else:
+            text = _horner(u, {1: "E", 2: "x", 4: "x4"}[u.step], switch)
+        lines.append(f"        {name} = {text}")
     lines.append("    else:")
     lines.append("        d = (k - az) / k")
     names = ["fp"] + (["g", "gp"] if use_n else [])

@@ -108,7 +108,9 @@ class _Compiled:
 
     def poly(self, E: FloatArray) -> FloatArray:
         """``P(E^step)`` by Horner's rule."""
-        x = E * E if self.step == 2 else E
+        x = E if self.step == 1 else E * E
+        if self.step == 4:
+            x = x * x
         out = np.full_like(E, self.coeffs[-1] if self.coeffs else 0.0)
         for c in self.coeffs[-2::-1]:
             out = out * x + c

@@ -86,7 +86,7 @@ class Univariate:
         ``m``: ``u(E) = E^m P(E^step)`` near 0 with ``P(0) != 0`` (``m = 0`` and ``P = 0``
         for a function that vanishes identically).
     step : int
-        2 where ``u(E) / E^m`` is even (sums in ``E^2``), else 1.
+        ``u(E) / E^m`` is a series in ``E^step``: 4, 2 (even) or 1.
     coeffs : tuple of float
         Coefficients of ``P``, lowest power first.
     coeffs_mp : tuple of mpmath.mpf
@@ -270,9 +270,15 @@ def _univariate(
     boundary: tuple[sympy.Expr, sympy.Expr],
 ) -> Univariate:
     """Package a function of ``E`` with its series ``E^valuation * sum coeffs_j E^j``."""
-    odd_zero = all(c == 0 for c in coeffs[1::2])
-    step = 2 if odd_zero and len(coeffs) > 1 else 1
-    kept = coeffs[::step] if step == 2 else coeffs
+    # the series runs in E^step: step = 4, 2 or 1, the largest dividing every power present
+    step = 1
+    for candidate in (4, 2):
+        if len(coeffs) > candidate and all(
+            c == 0 for j, c in enumerate(coeffs) if j % candidate
+        ):
+            step = candidate
+            break
+    kept = coeffs[::step]
     # drop trailing zeros beyond the accurate part
     while kept and kept[-1] == 0:
         kept = kept[:-1]
