@@ -106,3 +106,29 @@ def test_scalar_kernel_equals_numpy_kernel(name, E, k, kd, kdd, zd):
     for got, ref in ((ups, U), (n, N), (n_dot, ND)):
         assert math.isfinite(got)
         assert abs(got - float(ref)) <= 1e-12 * (1.0 + abs(float(ref)))
+
+
+@pytest.mark.parametrize("name", BARRIERS)
+def test_array_kernel_equals_numpy_kernel(name):
+    """The generated array kernel (ensembles) against the accurate numpy kernel."""
+    from ubf_verify.kernels.array import law_terms_array_function
+
+    b = get_barrier(name)
+    rng = np.random.default_rng(3)
+    E = np.concatenate([rng.uniform(-0.9999, 0.9999, 300), [0.0, 1e-300, -0.3, 0.3, 0.99999]])
+    k = np.concatenate([10.0 ** rng.uniform(-3, 3, E.size - 3), [np.inf, np.inf, 2.0]])
+    z = np.where(np.isinf(k), E * 5.0, E * k)
+    kd, kdd, zd = (rng.normal(size=E.size) for _ in range(3))
+    kd = np.where(np.isinf(k), 0.0, kd)
+    kdd = np.where(np.isinf(k), 0.0, kdd)
+    got = law_terms_array_function(b.definition, b.derive_n)(z, k, kd, kdd, zd)
+    ref = b.law_terms(z, k, kd, kdd, zd)
+    for g_, r_ in zip(got, ref, strict=True):
+        assert np.all(np.isfinite(g_))
+        assert np.all(np.abs(g_ - r_) <= 1e-12 * (1.0 + np.abs(r_)))
+    # outside the set: as at z = 0
+    if b.restricted:
+        out = law_terms_array_function(b.definition, b.derive_n)(
+            np.array([3.0]), np.array([1.0]), np.array([0.1]), np.array([0.0]), np.array([0.0])
+        )
+        assert [float(v[0]) for v in out] == [0.0, 0.0, 0.0]
