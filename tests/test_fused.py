@@ -108,19 +108,16 @@ def test_fast_recorded_crossing_runs_on():
     assert abs(fast.t_violation - ref.t_violation) < 1e-4
 
 
-def test_a_barrier_without_a_hand_written_kernel_runs_on_its_generated_one(tmp_path):
-    """A file that calls its tangent barrier "universal" must not get the universal kernel."""
+def test_a_user_barrier_runs_on_kernels_generated_from_its_own_definition(tmp_path):
+    """A file that calls its tangent barrier "universal" runs its own V, not the universal one."""
     from ubf_verify.methods.registry import load_method, method_file_text
     from ubf_verify.simulation import simulate_ensemble
-    from ubf_verify.simulation.kernels import handwritten_barrier
 
     text = method_file_text("tangent").replace('name = "tangent"', 'name = "universal"')
     path = tmp_path / "disguised.toml"
     path.write_text(text.replace('name = "universal"\nlabel', 'name = "disguised"\nlabel', 1))
     disguised = load_method(path)
     assert disguised.barrier.name == "universal"
-    assert handwritten_barrier(disguised.barrier) is None
-    assert handwritten_barrier(load_method("pbf").barrier) == "universal"
     case = load_case("paper")
     ref = simulate(case, disguised, t_final=8.0)
     fast = simulate(case, disguised, backend="fused", t_final=8.0)

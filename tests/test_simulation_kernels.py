@@ -62,7 +62,7 @@ def test_bound_selection_and_margin_agree(z, kl, ku):
     assert m == (1.0 if k == math.inf else 1.0 - abs(z) / k)
 
 
-@pytest.mark.parametrize("barrier", ["universal", "traditional", "quadratic"])
+@pytest.mark.parametrize("barrier", ["universal", "traditional", "quadratic", "tangent"])
 @given(
     E=st.floats(-1.2, 1.2) | st.floats(-1e-6, 1e-6),
     k=bound,
@@ -70,18 +70,19 @@ def test_bound_selection_and_margin_agree(z, kl, ku):
     kdd=rate,
     zd=finite,
 )
-def test_barrier_terms_scalar_batch_and_numpy_agree(barrier, E, k, kd, kdd, zd):
+def test_generated_barrier_terms_scalar_array_and_numpy_agree(barrier, E, k, kd, kdd, zd):
+    b_ = get_barrier(barrier)
     z = E * k if k != math.inf else E
     if k == math.inf:
         kd = kdd = 0.0
-    s = K.axis_barrier_terms(barrier, z, k, kd, kdd, zd)
-    b = K.barrier_terms_batch(barrier, *(np.array([v]) for v in (z, k, kd, kdd, zd)))
-    ref = get_barrier(barrier).law_terms(
+    s = K.generated_axis_terms(b_)(z, k, kd, kdd, zd)
+    b = K.generated_array_terms(b_)(*(np.array([v]) for v in (z, k, kd, kdd, zd)))
+    ref = b_.law_terms(
         np.array([z]), np.array([k]), np.array([kd]), np.array([kdd]), np.array([zd]),
         outside="zero",
     )  # fmt: skip
     for i in range(3):
-        np.testing.assert_allclose(b[i][0], s[i], rtol=1e-14, atol=1e-300)
+        np.testing.assert_allclose(b[i][0], s[i], rtol=1e-13, atol=1e-300)
         np.testing.assert_allclose(ref[i][0], s[i], rtol=1e-12, atol=1e-14)
 
 

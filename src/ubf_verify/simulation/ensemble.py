@@ -44,9 +44,8 @@ from ..control_law import Method
 from ..errors import SettingsError
 from .events import crossing_axis, locate_crossing, step_limit_error
 from .kernels import (
-    barrier_terms_batch,
     coriolis_damping,
-    handwritten_barrier,
+    generated_array_terms,
     hbar1_batch,
     margins_batch,
     select_bound_batch,
@@ -232,11 +231,7 @@ def batch_control_tau(
         Hb, Hb_d = hbar1_batch(kl, kld, kldd, ku, kud, kudd, co.beta)
     else:
         Hb = Hb_d = 0.0
-    name = handwritten_barrier(method.barrier)
-    if name is not None:
-        Ups, n, n_dot = barrier_terms_batch(name, z1, k, kd, kdd, z1d)
-    else:
-        Ups, n, n_dot = method.barrier.law_terms(z1, k, kd, kdd, z1d, outside="zero")
+    Ups, n, n_dot = generated_array_terms(method.barrier)(z1, k, kd, kdd, z1d)
     gain = co.H1 + Hb
     w = ref1 - gain * z1 - n
     wd = ref2 - gain * z1d - Hb_d * z1 - n_dot

@@ -33,10 +33,8 @@ from ..control_law import ControlTerms, Method, get_method
 from ..vessel import VesselParams
 from .events import MarginEvent, crossing_axis, step_guard
 from .kernels import (
-    axis_barrier_terms,
     coriolis_damping,
     generated_axis_terms,
-    handwritten_barrier,
     hbar1_scalar,
 )
 from .layout import DISTURBANCE, LOWER, REFERENCE, UPPER, initial_state, jet_evaluator
@@ -52,12 +50,11 @@ _REF, _LO, _UP, _D = REFERENCE, LOWER, UPPER, DISTURBANCE
 class _Law:
     """Constants of the control law for one vessel, gains and controller, as floats.
 
-    ``barrier`` names the hand-written barrier kernel, or is ``None``: then
-    ``generated`` computes the barrier terms.
+    ``barrier_terms`` is the scalar kernel generated from the controller's barrier
+    (:func:`~ubf_verify.simulation.kernels.generated_axis_terms`).
     """
 
-    barrier: str | None
-    generated: Callable[..., tuple[float, float, float]] | None
+    barrier_terms: Callable[..., tuple[float, float, float]]
     use_hbar: bool
     H1: tuple[float, float, float]
     H2: tuple[float, float, float]
@@ -67,10 +64,8 @@ class _Law:
 
     @classmethod
     def build(cls, method: Method, vessel: VesselParams, H1, H2, beta: float) -> _Law:
-        name = handwritten_barrier(method.barrier)
         return cls(
-            barrier=name,
-            generated=None if name is not None else generated_axis_terms(method.barrier),
+            barrier_terms=generated_axis_terms(method.barrier),
             use_hbar=method.use_hbar,
             H1=tuple(float(h) for h in np.asarray(H1, float)),
             H2=tuple(float(h) for h in np.asarray(H2, float)),
@@ -91,7 +86,7 @@ def _law_terms(law: _Law, eta, nu, d_hat, jet: Sequence[float], nterms) -> tuple
     c, s = math.cos(psi), math.sin(psi)
     rd = (c * u - s * v, s * u + c * v, r)  # R(psi) nu
     H1, H2 = law.H1, law.H2
-    barrier, use_hbar, beta = law.barrier, law.use_hbar, law.beta
+    barrier_terms, use_hbar, beta = law.barrier_terms, law.use_hbar, law.beta
     z1 = [0.0] * 3
     z1d = [0.0] * 3
     kk = [0.0] * 3
@@ -116,10 +111,7 @@ def _law_terms(law: _Law, eta, nu, d_hat, jet: Sequence[float], nterms) -> tuple
             hb, hb_d = hbar1_scalar(kl, kld, kldd, ku, kud, kudd, beta)
         else:
             hb = hb_d = 0.0
-        if barrier is not None:
-            ups, n, n_dot = axis_barrier_terms(barrier, z, k, kd, kdd, zd)
-        else:
-            ups, n, n_dot = law.generated(z, k, kd, kdd, zd)
+        ups, n, n_dot = barrier_terms(z, k, kd, kdd, zd)
         gain = H1[i] + hb
         w[i] = jet[_REF + 3 + i] - gain * z - n
         wd[i] = jet[_REF + 6 + i] - gain * zd - hb_d * z - n_dot

@@ -7,7 +7,7 @@ quantity                   scalar form (Python floats)  batched form (numpy arra
 bound selection, Eq. (6)   :func:`select_bound_scalar`  :func:`select_bound_batch`
 margin ``1 - |E_i|``       :func:`axis_margin`          :func:`margins_batch`
 ``Hbar1``, Eq. (17)        :func:`hbar1_scalar`         :func:`hbar1_batch`
-barrier terms              :func:`axis_barrier_terms`   :func:`barrier_terms_batch`
+barrier terms              :func:`generated_axis_terms` :func:`generated_array_terms`
 =========================  ===========================  ==============================
 
 The fused single-run backend evaluates its right-hand side on Python floats,
@@ -22,15 +22,11 @@ defined with the vessel model (:func:`ubf_verify.vessel.coriolis_damping`),
 below the control law that needs it too, and written so that one function
 serves floats and arrays.
 
-The barrier-term kernels (``Upsilon``, Remark 3's ``n`` and ``n_dot`` of the
-universal, traditional and quadratic barriers) are kept apart from the rest:
-:func:`axis_barrier_terms` and :func:`barrier_terms_batch` have one signature,
-so they can be replaced by kernels generated from a barrier definition. They
-serve a barrier only when its definition is, text for text, that of the built-in
-barrier of the same name (:func:`handwritten_barrier`); any other barrier (the
-tangent one, a user's file) runs on the kernels generated from its definition
-(:func:`ubf_verify.kernels.scalar.axis_terms_function` on floats, the barrier's
-own numpy kernels on arrays), never on a hand-written kernel it was not written for.
+The barrier terms (``Upsilon`` of Eq. (25), Remark 3's ``n`` and ``n_dot``) are not written
+here at all: both forms are generated from the barrier's one definition
+(:mod:`ubf_verify.kernels.scalar`, :mod:`ubf_verify.kernels.array`) and tested equal to its
+accurate numpy kernels (:mod:`ubf_verify.kernels.vector`), for the built-in barriers and a
+user's alike.
 """
 
 from __future__ import annotations
@@ -43,29 +39,21 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..barriers import Barrier
+from ..kernels.array import law_terms_array_function
 from ..kernels.scalar import axis_terms_function
-from ..methods.files import BUILTIN_METHODS, builtin_specification
 from ..vessel import coriolis_damping
 
 __all__ = [
-    "SERIES_SWITCH",
-    "axis_barrier_terms",
     "axis_margin",
-    "barrier_terms_batch",
     "coriolis_damping",
+    "generated_array_terms",
     "generated_axis_terms",
-    "handwritten_barrier",
     "hbar1_batch",
     "hbar1_scalar",
     "margins_batch",
     "select_bound_batch",
     "select_bound_scalar",
 ]
-
-#: ``|E|`` below which ``G(E^2) / E^2`` is summed as a power series (else its closed form).
-SERIES_SWITCH: float = 0.125
-#: Terms of the series ``G(w) / w = sum_{j>=2} w^(j-1) / (j (j - 1))``, highest power first.
-_GW_COEFFS: tuple[float, ...] = tuple(1.0 / (j * (j - 1)) for j in range(12, 1, -1))
 
 
 # ---------------------------------------------------------------------------------------
@@ -135,89 +123,13 @@ def hbar1_batch(kl, kld, kldd, ku, kud, kudd, beta) -> tuple[NDArray, NDArray]:
 # Barrier terms: Upsilon (Eq. (25), (40)), n and n_dot (Remark 3), outside="zero"
 
 
-def _gw_series(w: float) -> float:
-    """``G(w) / w`` by its power series (``w < SERIES_SWITCH^2``)."""
-    p = 0.0
-    for c in _GW_COEFFS:
-        p = p * w + c
-    return p * w
-
-
-def axis_barrier_terms(
-    barrier: str, z: float, k: float, kd: float, kdd: float, zd: float
-) -> tuple[float, float, float]:
-    """Barrier terms of one axis: ``(Upsilon, n, n_dot)``.
-
-    ``barrier`` is ``"universal"`` (Eq. (8), Remark 3, Eq. (25)),
-    ``"traditional"`` (Eq. (40)) or ``"quadratic"``. Outside the constraint set
-    (``|z| >= k``) the universal and traditional terms are evaluated at ``z = 0``,
-    as ``outside="zero"`` of :meth:`ubf_verify.barriers.Barrier.law_terms` does.
-    ``g(E) = -E G(E^2) / E^2`` by its power series below :data:`SERIES_SWITCH` and
-    in closed form above, with ``1 - |E| = (k - |z|) / k`` near the boundary.
-
-    Parameters
-    ----------
-    barrier : str
-        Barrier family.
-    z, k, kd, kdd, zd : float
-        ``z1_i`` [m or rad], its bound (Eq. (6)) with two time derivatives, and
-        ``z1_i_dot``.
-    """
-    if barrier == "quadratic":
-        return z, 0.0, 0.0
-    if k == math.inf:
-        return (z if barrier == "universal" else 0.0), 0.0, 0.0
-    az = abs(z)
-    if not az < k:
-        return 0.0, 0.0, 0.0
-    a = az / k
-    w = a * a
-    d = (k - az) / k  # 1 - |E|, exact subtraction near the boundary
-    q = d * (2.0 - d)  # 1 - E^2
-    if barrier == "traditional":
-        return z / (k * k * q), 0.0, 0.0
-    E = z / k
-    if a < SERIES_SWITCH:
-        Gw = _gw_series(w)
-        L = -math.log1p(-w)
-    else:
-        L = -math.log1p(-w) if a < 0.5 else -math.log(d) - math.log1p(a)
-        Gw = (w - q * L) / w
-    g = -E * Gw
-    E_dot = (zd - E * kd) / k
-    n = kd * g
-    n_dot = kd * (Gw - 2.0 * L) * E_dot + kdd * g
-    return z / q, n, n_dot
-
-
 @functools.lru_cache(maxsize=64)
-def handwritten_barrier(barrier: Barrier) -> str | None:
-    """``"universal"``, ``"traditional"`` or ``"quadratic"`` if that hand-written kernel is
-    this barrier's, else ``None``.
-
-    A hand-written kernel is this barrier's when the barrier's name, its ``V`` text and its
-    choice of ``n`` (derived or zero) are those of the built-in method file defining it.
-    Cached per barrier object (the right-hand sides ask on every call).
-    """
-    for method in BUILTIN_METHODS:
-        spec = builtin_specification(method)
-        if (
-            spec.barrier_name in _HANDWRITTEN
-            and spec.barrier_name == barrier.name
-            and spec.V == barrier.definition.text
-            and (spec.n == "derived") == barrier.derive_n
-        ):
-            return spec.barrier_name
-    return None
-
-
-_HANDWRITTEN = ("universal", "traditional", "quadratic")
-
-
 def generated_axis_terms(barrier: Barrier) -> Callable[..., tuple[float, float, float]]:
     """Scalar ``(z, k, kd, kdd, zd) -> (Upsilon, n, n_dot)`` generated from ``barrier``.
 
-    The signature and the ``outside="zero"`` convention of :func:`axis_barrier_terms`.
+    Outside the constraint set every term is evaluated as at ``z = 0`` (the ``outside="zero"``
+    convention of :meth:`ubf_verify.barriers.Barrier.law_terms`); see
+    :mod:`ubf_verify.kernels.scalar`.
     """
     terms = axis_terms_function(barrier.definition, barrier.derive_n)
 
@@ -228,39 +140,11 @@ def generated_axis_terms(barrier: Barrier) -> Callable[..., tuple[float, float, 
     return axis_terms
 
 
-def barrier_terms_batch(
-    barrier: str, z: NDArray, k: NDArray, kd: NDArray, kdd: NDArray, zd: NDArray
-) -> tuple[NDArray, NDArray, NDArray]:
-    """:func:`axis_barrier_terms` on arrays: ``(Upsilon, n, n_dot)``, each shaped like ``z``."""
-    if barrier == "quadratic":
-        zero = np.zeros_like(z)
-        return z, zero, zero
-    finite = np.isfinite(k)
-    az = np.abs(z)
-    ok = finite & (az < k)
-    ks = np.where(ok, k, 1.0)
-    zs = np.where(ok, z, 0.0)
-    a = np.abs(zs) / ks
-    d = (ks - np.abs(zs)) / ks  # 1 - |E|, exact near the boundary
-    q = d * (2.0 - d)  # 1 - E^2
-    if barrier == "traditional":
-        zero = np.zeros_like(z)
-        return zs / (ks * ks * q), zero, zero
-    E = zs / ks
-    w = a * a
-    with np.errstate(divide="ignore", invalid="ignore"):
-        L = np.where(a < 0.5, -np.log1p(-w), -np.log(d) - np.log1p(a))
-        Gw = (w - q * L) / np.where(w > 0.0, w, 1.0)
-    series = a < SERIES_SWITCH
-    if series.any():
-        p = np.zeros_like(w)
-        for c in _GW_COEFFS:
-            p *= w
-            p += c
-        Gw = np.where(series, p * w, Gw)
-    g = -E * Gw
-    E_dot = (zd - E * kd) / ks
-    n = kd * g
-    n_dot = kd * (Gw - 2.0 * L) * E_dot + kdd * g
-    Ups = np.where(finite, zs / q, z)
-    return Ups, n, n_dot
+@functools.lru_cache(maxsize=64)
+def generated_array_terms(barrier: Barrier) -> Callable[..., tuple[NDArray, NDArray, NDArray]]:
+    """Array ``(z, k, kd, kdd, zd) -> (Upsilon, n, n_dot)`` generated from ``barrier``.
+
+    The same terms as :func:`generated_axis_terms` on broadcast arrays (the ensemble's
+    ``(N, 3)``); see :mod:`ubf_verify.kernels.array`.
+    """
+    return law_terms_array_function(barrier.definition, barrier.derive_n)
