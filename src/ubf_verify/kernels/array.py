@@ -35,6 +35,17 @@ def _printer() -> NumPyPrinter:
     return NumPyPrinter({"fully_qualified_modules": True})
 
 
+def _parity(u) -> int:
+    """+1 where ``u(-E) = u(E)``, -1 where ``u(-E) = -u(E)``, 0 otherwise (from its forms)."""
+    if u.is_zero:
+        return 1
+    if sympy.simplify(u.minus - u.plus) == 0:
+        return 1
+    if sympy.simplify(u.minus + u.plus) == 0:
+        return -1
+    return 0
+
+
 def _forms(exprs: list[sympy.Expr], names: list[str], indent: str) -> list[str]:
     replacements, reduced = sympy.cse(exprs, symbols=sympy.numbered_symbols("c_"))
     pr = _printer()
@@ -83,11 +94,19 @@ def law_terms_array_source(
         L.append(f"        {name}_s = {text} + zero")
     L.append("        d = numpy.where(small, 0.5, (kf - az) / kf)")
     L += _forms([units[n].plus for n in names], [f"{n}_p" for n in names], " " * 8)
-    L += _forms([units[n].minus for n in names], [f"{n}_m" for n in names], " " * 8)
-    L.append("        pos = zf > 0.0")
-    for name in names:
-        L.append(f"        {name} = numpy.where(small, {name}_s, numpy.where(pos, {name}_p, "
-                 f"{name}_m))")  # fmt: skip
+    parity = {n: _parity(units[n]) for n in names}
+    if all(parity.values()):
+        # even or odd functions: the form at E = -(1 - d) is +-1 times the one at 1 - d
+        L.append("        sgn = numpy.where(zf > 0.0, 1.0, -1.0)")
+        for name in names:
+            other = f"{name}_p" if parity[name] > 0 else f"sgn * {name}_p"
+            L.append(f"        {name} = numpy.where(small, {name}_s, {other})")
+    else:
+        L += _forms([units[n].minus for n in names], [f"{n}_m" for n in names], " " * 8)
+        L.append("        pos = zf > 0.0")
+        for name in names:
+            L.append(f"        {name} = numpy.where(small, {name}_s, numpy.where(pos, {name}_p, "
+                     f"{name}_m))")  # fmt: skip
     kpow = {0: "fp / kf", 1: "fp", 2: "kf * fp"}.get(p, f"kf**{p - 1} * fp")
     if ups_inf is None:
         inf_ups = "numpy.nan"

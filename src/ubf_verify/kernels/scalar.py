@@ -29,7 +29,7 @@ if TYPE_CHECKING:
 __all__ = ["FAST_SWITCH", "axis_terms_function", "axis_terms_source"]
 
 #: ``|E|`` below which the generated scalar kernel sums the power series.
-FAST_SWITCH: float = 0.3
+FAST_SWITCH: float = 0.15
 
 AxisTerms = Callable[[float, float, float, float, float], tuple[float, float, float]]
 
