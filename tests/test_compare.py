@@ -20,7 +20,7 @@ from typer.testing import CliRunner
 from ubf_verify.case import BUILTIN_CASES, case_text
 from ubf_verify.cli import app
 from ubf_verify.compare import (
-    METHOD_IDS,
+    DEFAULT_METHODS,
     CompareSettings,
     effects,
     resolve_cases,
@@ -30,6 +30,7 @@ from ubf_verify.compare import (
 )
 from ubf_verify.errors import UserInputError
 from ubf_verify.files import to_jsonable
+from ubf_verify.methods.registry import resolve_method
 
 REPORTS = Path(__file__).resolve().parents[1] / "reports"
 
@@ -49,7 +50,7 @@ def short_result(tmp_path_factory):
 
 
 def test_method_ids_map_to_method_and_observer():
-    pairs = {s.id: (s.method, s.observer) for s in resolve_methods(None)}
+    pairs = {s.id: (s.method.name, s.observer) for s in resolve_methods(None)}
     assert pairs == {
         "pbf": ("pbf", True),
         "pbf-noobs": ("pbf", False),
@@ -58,12 +59,30 @@ def test_method_ids_map_to_method_and_observer():
         "quadratic": ("quadratic", True),
     }
     assert [s.id for s in resolve_methods(["tbf", "pbf", "tbf"])] == ["tbf", "pbf"]
+    more = {s.id: (s.method.name, s.observer) for s in resolve_methods(
+        ["quadratic-noobs", "tangent", "tangent-noobs"])}  # fmt: skip
+    assert more == {
+        "quadratic-noobs": ("quadratic", False),
+        "tangent": ("tangent", True),
+        "tangent-noobs": ("tangent", False),
+    }
+
+
+def test_a_method_file_is_a_column(tmp_path):
+    from ubf_verify.methods.files import method_file_text
+
+    path = tmp_path / "mine.toml"
+    text = method_file_text("tangent")
+    path.write_text(text.replace('name = "tangent"\nlabel', 'name = "mine"\nlabel'))
+    (choice,) = resolve_methods([str(path)])
+    assert (choice.id, choice.observer, choice.barrier) == ("mine", True, "tangent")
+    assert choice.style["color"] and choice.legend
 
 
 def test_unknown_method_names_the_allowed_ids():
     with pytest.raises(UserInputError) as exc:
         resolve_methods(["pbf", "ubf"])
-    for mid in METHOD_IDS:
+    for mid in DEFAULT_METHODS:
         assert mid in str(exc.value)
 
 
@@ -119,7 +138,7 @@ def test_outputs_exist_and_agree(short_result):
     assert not list(out.rglob("*.tmp"))
 
     runs = json.loads((out / "metrics.json").read_text())
-    assert isinstance(runs, list) and len(runs) == 2 * len(METHOD_IDS)
+    assert isinstance(runs, list) and len(runs) == 2 * len(DEFAULT_METHODS)
     with open(out / "metrics.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert len(rows) == 3 * len(runs)  # tidy: one row per case, method and axis
@@ -167,7 +186,7 @@ def test_universal_at_infinity_is_quadratic_and_traditional_degenerates(short_re
 def test_findings_follow_the_metrics(short_result):
     by = {(m["case"], m["method_id"]): m for m in short_result.runs}
     f = short_result.findings["paper"]
-    best = min(by[("paper", mid)]["rms_tail"][0] for mid in METHOD_IDS)
+    best = min(by[("paper", mid)]["rms_tail"][0] for mid in DEFAULT_METHODS)
     assert f.winners["rms_tail_x"].best == best
     c = f.claims["pbf_more_precise"]
     ratio = [
@@ -262,7 +281,7 @@ def test_committed_metrics_have_not_drifted():
     committed = json.loads((REPORTS / "metrics.json").read_text())
     cases = list(dict.fromkeys(m["case"] for m in committed))
     started = time.perf_counter()
-    specs = [METHOD_IDS[mid] for mid in dict.fromkeys(m["method_id"] for m in committed)]
+    specs = [resolve_method(mid) for mid in dict.fromkeys(m["method_id"] for m in committed)]
     runs, _ = simulate_matrix(resolve_cases(cases), specs, backend="fused")
     elapsed = time.perf_counter() - started
     new = {(m["case"], m["method_id"]): m for m in runs}

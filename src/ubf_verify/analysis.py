@@ -1,6 +1,6 @@
 """Analysis of a comparison: the method matrix and findings computed from the runs.
 
-The five methods (:data:`METHOD_IDS`) add to the paper's PBF and TBF the two
+The five default methods (:data:`DEFAULT_METHODS`) add to the paper's PBF and TBF the two
 missing barrier/observer combinations, so that each effect is measured at equal
 setting of the other. :func:`analyse_case` compares the trajectories of one case
 sample by sample; :func:`effects` splits the log tail-RMS ratio of PBF/TBF into
@@ -11,11 +11,11 @@ metrics into the statements of the report. Nothing here simulates or writes file
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
 from .case import Case
+from .methods.registry import DEFAULT_MATRIX
 from .results import (
     CaseAnalysis,
     CaseFindings,
@@ -33,8 +33,6 @@ from .simulation.layout import AXES
 from .simulation.trajectory import Trajectory
 
 __all__ = [
-    "MethodSpec",
-    "METHOD_IDS",
     "DEFAULT_METHODS",
     "PAIRS",
     "CompareSettings",
@@ -47,51 +45,8 @@ __all__ = [
     "tail_margin",
 ]
 
-@dataclass(frozen=True)
-class MethodSpec:
-    """One column of the matrix: a controller and an observer setting.
-
-    Attributes
-    ----------
-    id : str
-        Identifier used on the command line and in the output files.
-    method : str
-        Controller of :mod:`ubf_verify.control_law` (``pbf``, ``tbf``, ``quadratic``).
-    observer : bool
-        Whether the disturbance observer of Eq. (24) is in the loop.
-    barrier : str
-        Barrier family (``universal``, ``traditional``, ``quadratic``).
-    description : str
-        One line for legends and tables.
-    """
-
-    id: str
-    method: str
-    observer: bool
-    barrier: str
-    description: str
-
-
-#: The five methods of the comparison, in report order.
-METHOD_IDS: dict[str, MethodSpec] = {
-    s.id: s
-    for s in (
-        MethodSpec("pbf", "pbf", True, "universal", "universal barrier + observer (paper's PBF)"),
-        MethodSpec("pbf-noobs", "pbf", False, "universal", "universal barrier, no observer"),
-        MethodSpec(
-            "tbf", "tbf", False, "traditional", "traditional barrier, no observer (paper's TBF)"
-        ),
-        MethodSpec("tbf-obs", "tbf", True, "traditional", "traditional barrier + observer"),
-        MethodSpec(
-            "quadratic",
-            "quadratic",
-            True,
-            "quadratic",
-            "quadratic V = z^2/2 (plain backstepping) + observer",
-        ),
-    )
-}
-DEFAULT_METHODS: tuple[str, ...] = tuple(METHOD_IDS)
+#: Ids of the comparison's default columns (:data:`ubf_verify.methods.registry.DEFAULT_MATRIX`).
+DEFAULT_METHODS: tuple[str, ...] = DEFAULT_MATRIX
 
 #: Pairs whose control inputs and trajectories are compared sample by sample:
 #: (a, b, what the pair isolates).

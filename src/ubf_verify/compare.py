@@ -31,10 +31,8 @@ from typing import Any
 
 from .analysis import (
     DEFAULT_METHODS,
-    METHOD_IDS,
     PAIRS,
     CompareSettings,
-    MethodSpec,
     analyse_case,
     effects,
     findings,
@@ -43,6 +41,7 @@ from .analysis import (
 from .case import BUILTIN_CASES, Case, load_case
 from .errors import UserInputError
 from .files import atomic_write, write_json
+from .methods.registry import MethodChoice, resolve_method
 from .results import CheckReport, CompareResult
 from .simulation import simulate
 from .simulation.layout import AXES
@@ -51,8 +50,6 @@ from .simulation.settings import check_backend
 from .simulation.trajectory import Trajectory
 
 __all__ = [
-    "MethodSpec",
-    "METHOD_IDS",
     "DEFAULT_METHODS",
     "PAIRS",
     "CompareSettings",
@@ -75,24 +72,24 @@ __all__ = [
 # Selection
 
 
-def resolve_methods(methods: Sequence[str] | None) -> list[MethodSpec]:
-    """Method specs for the given identifiers (``None`` or ``["all"]``: all five).
+def resolve_methods(methods: Sequence[str] | None) -> list[MethodChoice]:
+    """The columns for the given method ids (``None`` or ``["all"]``: the default five).
+
+    An id is a built-in controller with its default observer setting (``pbf``), with the
+    other (``pbf-noobs``, ``tbf-obs``, ``quadratic-noobs``, ...), or a method file.
 
     Raises
     ------
     UserInputError
-        On an unknown identifier; the message names the allowed ones.
+        On an unknown id or a bad method file; the message names the allowed ids.
     """
     if not methods or list(methods) == ["all"]:
-        return list(METHOD_IDS.values())
-    out: list[MethodSpec] = []
+        return [resolve_method(m) for m in DEFAULT_METHODS]
+    out: list[MethodChoice] = []
     for name in methods:
-        if name not in METHOD_IDS:
-            raise UserInputError(
-                f"unknown method {name!r}; allowed: {', '.join(METHOD_IDS)} (or all)"
-            )
-        if METHOD_IDS[name] not in out:
-            out.append(METHOD_IDS[name])
+        choice = resolve_method(name)
+        if choice.id not in {c.id for c in out}:
+            out.append(choice)
     return out
 
 
@@ -259,7 +256,8 @@ def run_compare(
     cases : sequence of str, path or Case
         ``"all"`` (the built-in cases), built-in names, TOML case files or Cases.
     methods : sequence of str, optional
-        Identifiers of :data:`METHOD_IDS`; default all five.
+        Method ids or files (see :func:`resolve_methods`); default the five of
+        :data:`~ubf_verify.analysis.DEFAULT_METHODS`.
     out_dir : path
         Output folder (created); files are replaced atomically, one by one, after
         every simulation has finished, so a failing run writes nothing.
@@ -364,7 +362,7 @@ def run_compare(
 
 def simulate_matrix(
     cases: Sequence[Case],
-    specs: Sequence[MethodSpec],
+    specs: Sequence[MethodChoice],
     *,
     dt: float = 0.05,
     backend: str = COMPARE_BACKEND,

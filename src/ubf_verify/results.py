@@ -367,8 +367,8 @@ class CompareResult:
         Case name -> :class:`CheckReport`.
     cases : list of Case
         The cases, in order.
-    methods : list of MethodSpec
-        The columns (:class:`ubf_verify.analysis.MethodSpec`), in order.
+    methods : list of MethodChoice
+        The columns (:class:`ubf_verify.methods.registry.MethodChoice`), in order.
     out_dir : Path
         Output folder.
     simulator : str

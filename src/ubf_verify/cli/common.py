@@ -12,15 +12,7 @@ import typer
 from ..errors import UserInputError
 from ..simulation.settings import BACKENDS
 
-__all__ = ["BackendName", "MethodName", "user_errors", "fail"]
-
-
-class MethodName(StrEnum):
-    """Controller designs selectable from the command line."""
-
-    pbf = "pbf"
-    tbf = "tbf"
-    quadratic = "quadratic"
+__all__ = ["BackendName", "user_errors", "fail"]
 
 
 #: Simulation backends selectable from the command line (:data:`ubf_verify.simulation.BACKENDS`).

@@ -9,7 +9,7 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from ..compare import METHOD_IDS, count_steps, resolve_cases, resolve_methods, run_compare
+from ..compare import count_steps, resolve_cases, resolve_methods, run_compare
 from ..files import check_output_dir
 from .common import fail, user_errors
 
@@ -27,7 +27,9 @@ def compare(
         list[str] | None,
         typer.Option(
             "--methods",
-            help=f"Method ids ({', '.join(METHOD_IDS)}) or 'all'; repeat or separate with commas.",
+            help="'all' (pbf, pbf-noobs, tbf, tbf-obs, quadratic), any method id (see "
+            "`ubf-verify methods`: quadratic-noobs, tangent, ...) or method files (.toml); repeat "
+            "or separate with commas.",
         ),
     ] = None,
     out: Annotated[Path, typer.Option(help="Output folder.", file_okay=False)] = Path("reports"),

@@ -27,6 +27,7 @@ from .files import (
 )
 
 __all__ = [
+    "DEFAULT_MATRIX",
     "Method",
     "MethodChoice",
     "get_method",
@@ -97,6 +98,52 @@ def _q(text: str) -> str:
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
+#: The comparison's default columns, in report order: the paper's PBF and TBF, the two
+#: combinations the paper leaves out, and quadratic backstepping as the unconstrained baseline.
+DEFAULT_MATRIX: tuple[str, ...] = ("pbf", "pbf-noobs", "tbf", "tbf-obs", "quadratic")
+
+# Presentation of the built-in ids: (description for tables, legend label, figure style).
+_PRESENTATION: dict[str, tuple[str, str, dict]] = {
+    "pbf": ("universal barrier + observer (paper's PBF)", "PBF (universal + observer)",
+            {"color": "tab:red", "ls": "-"}),
+    "pbf-noobs": ("universal barrier, no observer", "universal, no observer",
+                  {"color": "tab:orange", "ls": "--"}),
+    "tbf": ("traditional barrier, no observer (paper's TBF)", "TBF (traditional, no observer)",
+            {"color": "tab:blue", "ls": "-."}),
+    "tbf-obs": ("traditional barrier + observer", "traditional + observer",
+                {"color": "tab:cyan", "ls": ":"}),
+    "quadratic": ("quadratic V = z^2/2 (plain backstepping) + observer", "quadratic + observer",
+                  {"color": "tab:green", "ls": (0, (5, 1, 1, 1))}),
+    "quadratic-noobs": ("quadratic V = z^2/2 (plain backstepping), no observer",
+                        "quadratic, no observer",
+                        {"color": "tab:olive", "ls": (0, (3, 1, 1, 1, 1, 1))}),
+    "tangent": ("tangent barrier + observer", "tangent + observer",
+                {"color": "tab:purple", "ls": "-"}),
+    "tangent-noobs": ("tangent barrier, no observer", "tangent, no observer",
+                      {"color": "tab:pink", "ls": "--"}),
+}  # fmt: skip
+_PALETTE = ("tab:brown", "tab:gray", "black", "darkgoldenrod", "teal", "indigo", "crimson")
+
+
+def presentation(method_name: str, observer: bool) -> tuple[str, str, dict]:
+    """``(description, legend label, figure style)`` of a controller with an observer setting.
+
+    Built-in ids have fixed styles; a user's method gets a colour from a fixed palette chosen
+    by its id (the same in every report).
+    """
+    if method_name in BUILTIN_METHODS:
+        default = builtin_specification(method_name).observer
+        cid = method_name if observer == default else (
+            f"{method_name}-{'obs' if observer else 'noobs'}"
+        )
+        if cid in _PRESENTATION:
+            return _PRESENTATION[cid]
+    obs = "+ observer" if observer else "no observer"
+    cid = f"{method_name} ({obs})"
+    color = _PALETTE[sum(map(ord, cid)) % len(_PALETTE)]
+    return (f"{method_name}, {obs}", cid, {"color": color, "ls": "-" if observer else "--"})
+
+
 @dataclass(frozen=True)
 class MethodChoice:
     """One column of a comparison: a controller with an observer setting.
@@ -116,10 +163,24 @@ class MethodChoice:
     observer: bool
 
     @property
+    def barrier(self) -> str:
+        """Name of the controller's barrier."""
+        return self.method.barrier.name
+
+    @property
     def description(self) -> str:
-        """One line for legends and tables."""
-        obs = "+ observer" if self.observer else "no observer"
-        return f"{self.method.label}, {obs}"
+        """One line for tables."""
+        return presentation(self.method.name, self.observer)[0]
+
+    @property
+    def legend(self) -> str:
+        """Legend label of its runs."""
+        return presentation(self.method.name, self.observer)[1]
+
+    @property
+    def style(self) -> dict:
+        """matplotlib line style of its runs (``color``, ``ls``)."""
+        return dict(presentation(self.method.name, self.observer)[2])
 
 
 def _build(spec: MethodSpecification) -> Method:

@@ -24,10 +24,11 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from ..files import atomic_write  # noqa: E402
+from ..methods.registry import presentation  # noqa: E402
 from ..simulation.trajectory import Trajectory  # noqa: E402
 
 __all__ = [
-    "METHOD_STYLES",
+    "method_style",
     "run_label",
     "fig_tracking",
     "fig_errors",
@@ -44,32 +45,19 @@ _ERR_LABELS = (r"$z_{1,1}$ [m]", r"$z_{1,2}$ [m]", r"$z_{1,3}$ [rad]")
 _FORCE_LABELS = (r"$\tau_u$ [N]", r"$\tau_v$ [N]", r"$\tau_r$ [N m]")
 _DIST_LABELS = (r"$d_1$ [N]", r"$d_2$ [N]", r"$d_3$ [N m]")
 
-METHOD_STYLES = {
-    ("pbf", True): dict(color="tab:red", ls="-"),
-    ("pbf", False): dict(color="tab:orange", ls="--"),
-    ("tbf", False): dict(color="tab:blue", ls="-."),
-    ("tbf", True): dict(color="tab:cyan", ls=":"),
-    ("quadratic", True): dict(color="tab:green", ls=(0, (5, 1, 1, 1))),
-    ("quadratic", False): dict(color="tab:olive", ls=(0, (3, 1, 1, 1, 1, 1))),
-}
-
-
 def run_label(traj: Trajectory) -> str:
-    """Legend label of a run: the paper's names for its two configurations."""
-    key = (traj.method, traj.observer)
-    names = {
-        ("pbf", True): "PBF (universal + observer)",
-        ("pbf", False): "universal, no observer",
-        ("tbf", False): "TBF (traditional, no observer)",
-        ("tbf", True): "traditional + observer",
-        ("quadratic", True): "quadratic + observer",
-        ("quadratic", False): "quadratic, no observer",
-    }
-    return names.get(key, f"{traj.method} ({'observer' if traj.observer else 'no observer'})")
+    """Legend label of a run (the paper's names for its two configurations), from the method
+    registry."""
+    return presentation(traj.method, traj.observer)[1]
+
+
+def method_style(traj: Trajectory) -> dict:
+    """Line style of a run, from the method registry."""
+    return dict(presentation(traj.method, traj.observer)[2])
 
 
 def _style(traj: Trajectory) -> dict:
-    return dict(METHOD_STYLES.get((traj.method, traj.observer), {}), lw=1.2)
+    return dict(method_style(traj), lw=1.2)
 
 
 def _mark_violation(ax, traj: Trajectory) -> None:

@@ -24,10 +24,10 @@ from matplotlib.ticker import FuncFormatter, LogLocator
 from ..results import CaseAnalysis, CaseFindings
 from ..simulation.layout import AXES
 from ..simulation.trajectory import Trajectory
-from .figures import METHOD_STYLES, save_figure
+from .figures import save_figure
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..analysis import MethodSpec
+    from ..methods.registry import MethodChoice
 
 __all__ = [
     "fig_tail_rms",
@@ -42,8 +42,8 @@ _UNITS = ("m", "m", "rad")
 _TAU_UNITS = ("N", "N", "N m")
 
 
-def _color(spec: MethodSpec) -> str:
-    return METHOD_STYLES.get((spec.method, spec.observer), {}).get("color", "k")
+def _color(spec: MethodChoice) -> str:
+    return spec.style.get("color", "k")
 
 
 def _case_names(runs: Sequence[dict]) -> list[str]:
@@ -54,7 +54,7 @@ def _lookup(runs: Sequence[dict]) -> dict[tuple[str, str], dict]:
     return {(m["case"], m["method_id"]): m for m in runs}
 
 
-def _grouped(ax, cases: list[str], specs: Sequence[MethodSpec], value, note=None) -> list[float]:
+def _grouped(ax, cases: list[str], specs: Sequence[MethodChoice], value, note=None) -> list[float]:
     """Grouped bars: one group per case, one bar per method; ``None`` values are annotated.
 
     Returns the values drawn.
@@ -129,7 +129,7 @@ def _group_note(ax, cases: list[str], case: str, text: str) -> None:
     )
 
 
-def _legend(fig: Figure, specs: Sequence[MethodSpec]) -> None:
+def _legend(fig: Figure, specs: Sequence[MethodChoice]) -> None:
     handles = [plt.Rectangle((0, 0), 1, 1, color=_color(s), ec="k", lw=0.3) for s in specs]
     fig.legend(
         handles,
@@ -145,7 +145,7 @@ def _positive_or_none(v: Any) -> float | None:
     return float(v) if v is not None and v > 0 else None
 
 
-def fig_tail_rms(runs: Sequence[dict], specs: Sequence[MethodSpec]) -> Figure:
+def fig_tail_rms(runs: Sequence[dict], specs: Sequence[MethodChoice]) -> Figure:
     """Tail RMS of ``z1_i`` per axis, case and method (log scale)."""
     cases, look = _case_names(runs), _lookup(runs)
     fig, axes = plt.subplots(3, 1, figsize=(8.5, 8.0), layout="constrained", sharex=True)
@@ -172,7 +172,7 @@ def fig_tail_rms(runs: Sequence[dict], specs: Sequence[MethodSpec]) -> Figure:
     return fig
 
 
-def fig_margin(runs: Sequence[dict], specs: Sequence[MethodSpec]) -> Figure:
+def fig_margin(runs: Sequence[dict], specs: Sequence[MethodChoice]) -> Figure:
     """Smallest normalised margin ``min_i min_t (1 - |E_i|)``, whole run and tail."""
     cases, look = _case_names(runs), _lookup(runs)
     fig, axes = plt.subplots(2, 1, figsize=(8.5, 6.4), layout="constrained", sharex=True)
@@ -211,7 +211,7 @@ def fig_margin(runs: Sequence[dict], specs: Sequence[MethodSpec]) -> Figure:
     return fig
 
 
-def fig_effort(runs: Sequence[dict], specs: Sequence[MethodSpec]) -> Figure:
+def fig_effort(runs: Sequence[dict], specs: Sequence[MethodChoice]) -> Figure:
     """Control energy ``int |tau|^2 dt`` and peak ``|tau_i|`` per case and method."""
     cases, look = _case_names(runs), _lookup(runs)
     fig, axes = plt.subplots(2, 2, figsize=(10.0, 6.8), layout="constrained")
@@ -295,7 +295,7 @@ def fig_effects(found: dict[str, CaseFindings]) -> Figure:
 
 
 def fig_degenerate(
-    trajs: dict[str, Trajectory], specs: Sequence[MethodSpec], window: float
+    trajs: dict[str, Trajectory], specs: Sequence[MethodChoice], window: float
 ) -> Figure:
     """A case without bounds: initial transient of ``z1`` and ``tau - tau_quadratic``."""
     from .figures import run_label
@@ -314,7 +314,7 @@ def fig_degenerate(
     by_id = {s.id: s for s in specs}
     for mid, tr in trajs.items():
         spec = by_id[mid]
-        style = dict(METHOD_STYLES.get((spec.method, spec.observer), {}), lw=1.3)
+        style = dict(spec.style, lw=1.3)
         keep = tr.t <= horizon
         for i in range(3):
             axes[i, 0].plot(tr.t[keep], tr.z1[keep, i], label=f"{mid}: {run_label(tr)}", **style)
@@ -364,7 +364,7 @@ def save_summary_figures(
     trajs: dict[str, dict[str, Trajectory]],
     analyses: dict[str, CaseAnalysis],
     found: dict[str, CaseFindings],
-    specs: Sequence[MethodSpec],
+    specs: Sequence[MethodChoice],
     out_dir: str | Path,
 ) -> list[Path]:
     """Write the summary figures (and one degeneracy figure per unbounded case).
