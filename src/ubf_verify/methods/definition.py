@@ -38,7 +38,7 @@ import mpmath
 import sympy
 
 from ..errors import UserInputError
-from ..expressions import ExpressionError, parse_expression
+from ..expressions import ALLOWED_FUNCTIONS, ExpressionError, parse_expression
 
 __all__ = [
     "E",
@@ -581,7 +581,13 @@ def _derive(text: str, name: str, where: str, derive_n: bool) -> BarrierDefiniti
     try:
         V_in = parse_expression(text, where=where, variables={"E": E, "k": K, "z": Z})
     except ExpressionError as exc:
-        raise BarrierDefinitionError(str(exc)) from None
+        shown = exc.text if len(exc.text) <= 80 else exc.text[:77] + "..."
+        at = f" (column {exc.column})" if exc.column is not None else ""
+        raise BarrierDefinitionError(
+            f"{where}: invalid barrier {shown!r}: {exc.reason}{at}; allowed are numbers, the "
+            f"variables E and k (or z and k), the constant pi, the operators + - * / ** with "
+            f"parentheses, and the one-argument functions {', '.join(ALLOWED_FUNCTIONS)}"
+        ) from None
     if V_in.has(E) and V_in.has(Z):
         raise BarrierDefinitionError(f"{where}: write V in E and k, or in z and k, not both")
     V = sympy.simplify(V_in.subs(Z, E * K)) if V_in.has(Z) else V_in
