@@ -190,6 +190,8 @@ class VesselParams:
     def n_terms(self, nu: ArrayLike) -> NDArray[np.float64]:
         """``C(nu) nu + D(nu) nu`` [N, N, N m], shape ``(..., 3)`` (:func:`coriolis_damping`)."""
         nu = np.asarray(nu, dtype=float)
+        if nu.ndim == 1:  # one instant (the python-control blocks): floats beat 0-d arrays
+            return np.array(coriolis_damping(self.cd_coefficients, *nu.tolist()))
         return np.stack(
             coriolis_damping(self.cd_coefficients, nu[..., 0], nu[..., 1], nu[..., 2]), axis=-1
         )
