@@ -33,7 +33,7 @@ def test_coriolis_damping_is_C_plus_D_times_nu(nu):
     scalar = np.array(K.coriolis_damping(cybership2.cd_coefficients, *nu.tolist()))
     np.testing.assert_allclose(scalar, expected, rtol=1e-12, atol=1e-12)
     # The float call and the array call run the same code: equal to the last bit.
-    np.testing.assert_array_equal(cybership2.n_terms(nu[None, :])[0], scalar)
+    np.testing.assert_array_equal(cybership2.coriolis_damping(nu[None, :])[0], scalar)
 
 
 @given(bound, rate, rate, bound, rate, rate, st.floats(0.0, 2.0))

@@ -2,8 +2,7 @@
 
 Pure numpy kernels: every argument may carry leading batch axes (time samples
 or an ensemble of runs) and all of them broadcast together. The python-control
-systems in :mod:`ubf_verify.systems`, the fused right-hand side in
-:mod:`ubf_verify.fast` and the trajectory post-processing all call
+systems in :mod:`ubf_verify.simulation.systems` and the trajectory post-processing call
 :func:`control_terms`, so the mathematics lives here once.
 
 Conventions
@@ -23,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .barriers import select_bound
+from .kernels.array import law_terms_array_function
 from .kinematics import rotation, rotation_dot
 from .methods.registry import Method, get_method
 from .vessel import VesselParams
@@ -131,7 +131,7 @@ def control_terms(
     Outside the constraint set the paper defines no control; there the barrier
     terms are evaluated as at ``z1 = 0`` (finite, flagged by ``inside = False``),
     so that provisional evaluations by an interconnection stay finite. A
-    simulation stops at the crossing (:mod:`ubf_verify.closed_loop`), so such
+    simulation stops at the crossing (:mod:`ubf_verify.simulation.events`), so such
     values never enter a trajectory.
 
     Parameters
@@ -186,7 +186,10 @@ def control_terms(
         Hb = np.zeros_like(z1)
         Hb_dot = np.zeros_like(z1)
 
-    Upsilon, n, n_dot = barrier.law_terms(z1, k, k_dot, k_ddot, z1_dot, outside="zero")
+    # the array kernel generated from the barrier's definition (outside="zero" convention)
+    Upsilon, n, n_dot = law_terms_array_function(barrier.definition, barrier.derive_n)(
+        z1, k, k_dot, k_ddot, z1_dot
+    )
     gain = H1 + Hb
     w = ref[..., 1, :] - gain * z1 - n
     w_dot = ref[..., 2, :] - gain * z1_dot - Hb_dot * z1 - n_dot
@@ -196,7 +199,7 @@ def control_terms(
 
     tau = (
         alpha_dot @ vessel.M.T
-        + vessel.n_terms(nu)
+        + vessel.coriolis_damping(nu)
         - np.asarray(d_hat, float)
         - H2 * z2
         - np.einsum("...ji,...j->...i", R, Upsilon)

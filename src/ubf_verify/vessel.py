@@ -187,7 +187,7 @@ class VesselParams:
             self.N_v, self.N_vv, self.N_rv, self.N_r, self.N_vr, self.N_rr,
         )  # fmt: skip
 
-    def n_terms(self, nu: ArrayLike) -> NDArray[np.float64]:
+    def coriolis_damping(self, nu: ArrayLike) -> NDArray[np.float64]:
         """``C(nu) nu + D(nu) nu`` [N, N, N m], shape ``(..., 3)`` (:func:`coriolis_damping`)."""
         nu = np.asarray(nu, dtype=float)
         if nu.ndim == 1:  # one instant (the python-control blocks): floats beat 0-d arrays
@@ -200,7 +200,7 @@ class VesselParams:
 def coriolis_damping(coefficients: Sequence, u, v, r) -> tuple:
     """``C(nu) nu + D(nu) nu`` of Eq. (1), component by component [N, N, N m].
 
-    The one definition of this vector: :meth:`VesselParams.n_terms` (numpy, any
+    The one definition of this vector: :meth:`VesselParams.coriolis_damping` (numpy, any
     batch shape), the fused single-run right-hand side (Python floats) and the
     batched ensemble (arrays of shape (N,), with per-member coefficients as
     arrays of shape (N,)) all call it. It is written with ``+``, ``*`` and
@@ -276,6 +276,6 @@ def vessel_rhs(
     eta = np.asarray(eta, float)
     nu = np.asarray(nu, float)
     eta_dot = np.einsum("...ij,...j->...i", rotation(eta[..., 2]), nu)
-    rhs = np.asarray(tau, float) + np.asarray(d, float) - vessel.n_terms(nu)
+    rhs = np.asarray(tau, float) + np.asarray(d, float) - vessel.coriolis_damping(nu)
     nu_dot = rhs @ vessel.M_inv.T
     return eta_dot, nu_dot

@@ -188,7 +188,7 @@ def _matvec(A: NDArray, x: NDArray) -> NDArray:
     return np.matmul(A, x[..., None])[..., 0]
 
 
-def _n_terms(co: _Coefficients, nu: NDArray) -> NDArray:
+def _coriolis_damping(co: _Coefficients, nu: NDArray) -> NDArray:
     """``C(nu) nu + D(nu) nu`` of Eq. (1) for every member [N, N, N m], shape (N, 3)."""
     out = np.empty_like(nu)
     out[:, 0], out[:, 1], out[:, 2] = coriolis_damping(co.cd, nu[:, 0], nu[:, 1], nu[:, 2])
@@ -248,7 +248,7 @@ def batch_control_tau(
     alpha_dot[:, 1] = c * wd1 - s * wd0 - r * alpha[:, 0]
     alpha_dot[:, 2] = wd[:, 2]
     tau = _matvec(co.M, alpha_dot)
-    tau += _n_terms(co, nu) if nterms is None else nterms
+    tau += _coriolis_damping(co, nu) if nterms is None else nterms
     tau -= d_hat
     tau -= co.H2 * (nu - alpha)
     tau[:, 0] -= c * U0 + s * U1
@@ -320,7 +320,7 @@ class EnsembleLoop:
             d_hat = co.kappa1 * (nu - Y[:, 6:9])
         else:
             d_hat = np.zeros_like(nu)
-        nt = _n_terms(co, nu)
+        nt = _coriolis_damping(co, nu)
         tau = batch_control_tau(self.method, co, eta, nu, d_hat, jet, nt)
         out = np.empty_like(Y)
         psi = eta[:, 2]

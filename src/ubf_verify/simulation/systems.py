@@ -100,7 +100,7 @@ def observer_system(
     def updfcn(t, x, u, params):
         nu, tau = u[:3], u[3:]
         d_hat = output(x, u, params)
-        return vessel.M_inv @ (tau + d_hat - vessel.n_terms(nu))
+        return vessel.M_inv @ (tau + d_hat - vessel.coriolis_damping(nu))
 
     def outfcn(t, x, u, params):
         return output(x, u, params)
