@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from . import bench, cases, check, compare, methods, reproduce, simulate
+from . import bench, campaign, cases, check, compare, methods, reproduce, simulate
 
 app = typer.Typer(
     name="ubf-verify",
@@ -23,6 +23,8 @@ app.add_typer(cases.app, name="cases")
 app.add_typer(methods.app, name="methods")
 app.command("compare")(compare.compare)
 app.command("check")(check.check)
+campaign.app.command("run")(campaign.run)
+app.add_typer(campaign.app, name="campaign")
 
 
 def main() -> None:

@@ -1,0 +1,76 @@
+"""Robustness of a run: how close it came to a bound, as one signed number.
+
+    rho = min over samples t and bounded axes i of (1 - |E_i(t)|)        (E of Eq. (7))
+
+``rho > 0`` means the run stayed inside the constraint set with that normalised margin
+to spare; ``rho <= 0`` means a crossing (Remark 1). The quadratic law is defined
+beyond the bounds and its runs continue, so their ``rho`` is negative after a crossing
+(the deepest excursion). The barrier laws are undefined at ``|E_i| = 1`` and their
+runs end at the crossing, so their ``rho`` is exactly ``0`` there: how far they would
+have gone does not exist. The same definition (:func:`rho_from_metrics`) is applied to
+the metrics of ``ubf-verify simulate``, so a worst case written as a case file can be
+checked by simulating it again.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..trajectory import AXES, Trajectory
+
+__all__ = ["ROW_METRICS", "rho_from_metrics", "worst_point", "member_row"]
+
+#: Per-axis metrics stored with every member, as ``<name>_<axis>`` columns.
+ROW_METRICS = ("min_normalized_margin", "rms_tail", "max_abs_tau")
+
+
+def rho_from_metrics(metrics: dict[str, Any]) -> float:
+    """``rho`` of a run from its :meth:`Trajectory.metrics` (see the module docstring).
+
+    Raises
+    ------
+    ValueError
+        If no axis has a bound (``rho`` is then undefined).
+    """
+    margins = [m for m in metrics["min_normalized_margin"] if m is not None]
+    if not margins:
+        raise ValueError("rho is undefined: the case has no bound on any axis")
+    rho = float(min(margins))
+    if metrics["violated"]:
+        rho = min(rho, 0.0)
+    return rho
+
+
+def worst_point(traj: Trajectory) -> tuple[float, str]:
+    """Time [s] and axis of the smallest ``1 - |E_i|`` (the crossing, for a crossed run)."""
+    if traj.violated and traj.settings.stop_at_crossing:
+        return float(traj.t_violation), AXES[int(traj.axis_violation)]
+    bounded = np.isfinite(traj.k_lower) | np.isfinite(traj.k_upper)
+    margin = np.where(bounded, 1.0 - np.abs(traj.E), np.inf)
+    j, i = np.unravel_index(int(np.argmin(margin)), margin.shape)
+    return float(traj.t[j]), AXES[int(i)]
+
+
+def member_row(traj: Trajectory) -> dict[str, Any]:
+    """The stored outcome of one member: ``rho``, where it occurred, and summary metrics.
+
+    Values that do not exist are ``None`` (never NaN or inf).
+    """
+    metrics = traj.metrics()
+    t_worst, axis_worst = worst_point(traj)
+    row: dict[str, Any] = {
+        "rho": rho_from_metrics(metrics),
+        "worst_time": t_worst,
+        "worst_axis": axis_worst,
+        "violated": bool(metrics["violated"]),
+        "t_violation": metrics["t_violation"],
+        "axis_violation": metrics["axis_violation"],
+        "t_end": metrics["t_end"],
+        "solver_success": bool(metrics["solver_success"]),
+    }
+    for key in ROW_METRICS:
+        for axis, value in zip(AXES, metrics[key], strict=True):
+            row[f"{key}_{axis}"] = value
+    return row

@@ -1,0 +1,270 @@
+"""Running a campaign end to end: tasks, streaming storage, resume, summary and report."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import UserInputError
+from ..files import atomic_write, write_json
+from .backend import resolve_method
+from .execution import DEFAULT_CONNECT_TIMEOUT, Executor, Task, _base_case, tasks_for
+from .falsification import differential_evolution_search, search_summary
+from .sampling import member_case, random_points
+from .spec import Campaign, load_campaign
+from .statistics import certificate_statement, clopper_pearson
+from .storage import check_folder, part_path, prepare_folder, read_parts, write_part, write_results
+
+__all__ = ["ProgressState", "run_campaign", "summarize"]
+
+
+@dataclass
+class ProgressState:
+    """What a progress display shows: members done of total, violations, worst ``rho``."""
+
+    total: int
+    done: int = 0
+    violations: int = 0
+    worst_rho: float | None = None
+    phase: str = ""
+
+    def add(self, rows: Sequence[dict[str, Any]]) -> None:
+        self.done += len(rows)
+        for r in rows:
+            self.violations += bool(r["violated"])
+            if self.worst_rho is None or r["rho"] < self.worst_rho:
+                self.worst_rho = float(r["rho"])
+
+
+ProgressCallback = Callable[[ProgressState], None]
+
+
+def _total_members(c: Campaign) -> int:
+    per_method = c.samples if c.mode == "montecarlo" else 2 * c.budget
+    return per_method * len(c.methods)
+
+
+class _Runner:
+    def __init__(self, campaign: Campaign, out: Path, executor: Executor,
+                 on_disk: dict, progress: ProgressCallback | None) -> None:  # fmt: skip
+        self.c = campaign
+        self.out = out
+        self.executor = executor
+        self.on_disk = on_disk
+        self.rows: dict[tuple[str, str, int], dict[str, Any]] = {}
+        self.progress = progress
+        self.state = ProgressState(total=_total_members(campaign))
+
+    def _tick(self) -> None:
+        if self.progress is not None:
+            self.progress(self.state)
+
+    def phase(self, method: str, phase: str, members: Sequence[int], points: np.ndarray):
+        """Rows of ``members`` (simulated now, or read from disk), in member order."""
+        c = self.c
+
+        def make(idx: tuple[int, ...], pts: np.ndarray) -> Task:
+            return Task(c.name, c.case_toml, c.uncertainty, method, phase, idx, pts, c.dt)
+
+        self.state.phase = f"{phase} {method}"
+        todo = []
+        for task in tasks_for(make, members, points, c.task_size):
+            keys = [(phase, method, m) for m in task.members]
+            if all(k in self.on_disk for k in keys):
+                stored = [self.on_disk[k] for k in keys]
+                names = [f"u_{d.name}" for d in c.dimensions]
+                got = np.array([[r[n] for n in names] for r in stored])
+                if not np.array_equal(got, task.points):
+                    raise UserInputError(
+                        f"{self.out}: stored members {task.members[0]}.. of {phase}/{method} "
+                        "were drawn at other points; the folder belongs to another campaign"
+                    )
+                for k, r in zip(keys, stored, strict=True):
+                    self.rows[k] = r
+                self.state.add(stored)
+            else:
+                todo.append(task)
+        self._tick()
+        for task, rows in self.executor.run(todo):
+            write_part(part_path(self.out, phase, method, task.first), rows)
+            for r in rows:
+                self.rows[(phase, method, r["member"])] = r
+            self.state.add(rows)
+            self._tick()
+        return [self.rows[(phase, method, int(m))] for m in members]
+
+
+def run_campaign(
+    campaign: str | Path | Campaign,
+    out: str | Path,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    resume: bool = False,
+    progress: ProgressCallback | None = None,
+    connect_timeout: float = DEFAULT_CONNECT_TIMEOUT,
+    report: bool = True,
+) -> list[dict[str, Any]]:
+    """Run a campaign and write its folder (see :mod:`.storage`).
+
+    Parameters
+    ----------
+    campaign : str, path or Campaign
+        Built-in name, campaign file or a loaded campaign.
+    out : path
+        Campaign folder.
+    scheduler : str, optional
+        Address of an existing Dask scheduler; default an embedded LocalCluster.
+    workers : int, optional
+        Worker processes of the embedded cluster (default the number of cores; 0: in
+        this process, without Dask).
+    resume : bool
+        Continue the campaign in ``out``, simulating only the members not on disk.
+    progress : callable, optional
+        Called with a :class:`ProgressState` whenever members finish.
+    connect_timeout : float
+        Seconds to wait for ``scheduler``.
+    report : bool
+        Write ``report.md``, ``report.html`` and the figures.
+
+    Returns
+    -------
+    list of dict
+        The summary (also ``summary.json``): one object per method.
+    """
+    c = load_campaign(campaign)
+    out = Path(out)
+    manifest = {"name": c.name, "mode": c.mode, "fingerprint": c.fingerprint(),
+                "methods": list(c.methods), "seed": c.seed}  # fmt: skip
+    check_folder(out, manifest, resume)
+    with Executor(scheduler, workers, connect_timeout) as executor:
+        prepare_folder(out, manifest, c.text, resume)
+        runner = _Runner(c, out, executor, read_parts(out) if resume else {}, progress)
+        n_dims = len(c.dimensions)
+        traces: dict[str, dict[str, list[dict]]] = {}
+        for method in c.methods:
+            if c.mode == "montecarlo":
+                members = range(c.samples)
+                rows = runner.phase(
+                    method,
+                    "montecarlo",
+                    members,
+                    random_points(c.seed, "montecarlo", members, n_dims),
+                )
+                traces[method] = {"montecarlo": rows}  # fmt: skip
+                continue
+            members = range(c.budget)
+            baseline = runner.phase(method, "random", members,
+                                    random_points(c.seed, "random", members, n_dims))  # fmt: skip
+            found: list[dict] = []
+
+            def evaluate(first: int, pts: np.ndarray, method=method, found=found) -> np.ndarray:
+                rows = runner.phase(method, "optimizer", range(first, first + len(pts)), pts)
+                found.extend(rows)
+                return np.array([r["rho"] for r in rows])
+
+            differential_evolution_search(c, method, evaluate)
+            traces[method] = {"random": baseline, "optimizer": found}
+        executor_note = executor.description
+    write_results(out, runner.rows.values())
+    summary = summarize(c, traces)
+    for method in c.methods:
+        _write_worst_case(c, out, method, _worst([r for v in traces[method].values() for r in v]))
+    write_json(out / "summary.json", summary)
+    if report:
+        from .report import write_report
+
+        write_report(c, out, summary, traces, executor_note)
+    return summary
+
+
+def _worst(rows: list[dict]) -> dict:
+    return min(rows, key=lambda r: (r["rho"], r["phase"], r["member"]))
+
+
+def summarize(c: Campaign, traces: dict[str, dict[str, list[dict]]]) -> list[dict[str, Any]]:
+    """The summary objects, one per method (the content of ``summary.json``)."""
+    out = []
+    names = [d.name for d in c.dimensions]
+    for method in c.methods:
+        phases = traces[method]
+        stats_rows = phases["montecarlo"] if c.mode == "montecarlo" else phases["random"]
+        every = [r for rows in phases.values() for r in rows]
+        worst = _worst(every)
+        runs = len(stats_rows)
+        violations = sum(bool(r["violated"]) for r in stats_rows)
+        failures = sum(not r["solver_success"] for r in stats_rows)
+        lo, hi = clopper_pearson(violations, runs)
+        design, observer = resolve_method(method)
+        entry: dict[str, Any] = {
+            "method": method,
+            "design": design,
+            "observer": observer,
+            "mode": c.mode,
+            "campaign": c.name,
+            "case": c.case.name,
+            "seed": c.seed,
+            "t_final": c.case.t_final,
+            "dt": c.dt,
+            "runs": runs,
+            "violations": violations,
+            "violation_rate": violations / runs,
+            "interval": [lo, hi],
+            "confidence": 0.95,
+            "solver_failures": failures,
+            "worst_rho": worst["rho"],
+            "worst_time": worst["worst_time"],
+            "worst_axis": worst["worst_axis"],
+            "worst_violated": worst["violated"],
+            "worst_phase": worst["phase"],
+            "worst_member": worst["member"],
+            "worst_point": {n: worst[n] for n in names},
+            "worst_case_file": f"worst-{method}.toml",
+            "reproduce": (
+                f"ubf-verify simulate --case worst-{method}.toml --method {design} "
+                f"--{'' if observer else 'no-'}observer --dt {c.dt:g} --json"
+            ),
+        }
+        if c.mode == "montecarlo":
+            entry["statistics_of"] = "independent uniform draws of the uncertainty set"
+            if c.epsilon is not None:
+                entry["epsilon"], entry["delta"] = c.epsilon, c.delta
+                if violations == 0 and failures == 0:
+                    entry["certificate"] = certificate_statement(runs, c.epsilon, c.delta)
+                else:
+                    entry["certificate"] = None
+        else:
+            entry["statistics_of"] = (
+                "the random-sampling baseline (independent uniform draws); the optimiser's "
+                "points are not independent"
+            )
+            opt, base = phases["optimizer"], phases["random"]
+            entry["optimizer"] = {"name": c.optimizer, "popsize": c.popsize,
+                                  **search_summary([r["rho"] for r in opt],
+                                                   [r["violated"] for r in opt])}  # fmt: skip
+            entry["baseline"] = search_summary(
+                [r["rho"] for r in base], [r["violated"] for r in base]
+            )
+            entry["budget"] = c.budget
+        out.append(entry)
+    return out
+
+
+def _write_worst_case(c: Campaign, out: Path, method: str, row: dict[str, Any]) -> Path:
+    """``worst-<method>.toml``: the case of the worst member, ready for ``simulate``."""
+    u = np.array([row[f"u_{d.name}"] for d in c.dimensions])
+    name = f"{c.name}-worst-{method}"
+    case = member_case(_base_case(c.case_toml), c.uncertainty, u, name)
+    case = case.replace(
+        title=f"Worst case of campaign {c.name} for {method}",
+        description=(
+            f"{row['phase']} member {row['member']}: rho = {row['rho']!r} at t = "
+            f"{row['worst_time']:.6g} s on axis {row['worst_axis']}"
+        ),
+    )
+    text = case.to_toml()
+    return atomic_write(out / f"worst-{method}.toml", lambda fh: fh.write(text))

@@ -1,0 +1,589 @@
+"""Campaign files: format, validation and the built-in campaigns.
+
+A campaign asks one question of one case and some controllers over an uncertainty
+set: *how often* does the constraint break (``montecarlo``), or *how close to a bound*
+can the set push the vessel (``falsify``). Campaign files are TOML; every key is
+checked before any work, and every error names the file, the dotted key, the reason
+and what is allowed.
+
+File format (the built-in campaigns are documented examples, ``ubf-verify campaign
+show NAME``)::
+
+    name = "falsify-quadratic"
+    title = "..."                      # optional
+    description = "..."                # optional
+    mode = "falsify"                   # "falsify" or "montecarlo"
+    case = "paper"                     # built-in case, or a case file relative to this file
+    methods = ["quadratic-noobs"]      # method ids (see ubf_verify.campaigns.backend)
+    seed = 2024                        # every random draw derives from it
+    t_final = 300.0                    # optional horizon [s]; default the case's
+    dt = 0.05                          # optional output spacing [s]
+
+    [uncertainty]
+    initial = "nominal"                # or "inside": |E_i(0)| < initial_margin, drawn
+    initial_margin = 0.9               # optional, in (0, 1)
+
+    [uncertainty.disturbance]          # optional; without it the case's d(t)
+    family = "scale"                   # d(t) = s d_case(t), s in scale = [lo, hi]
+    scale = [0.0, 3.0]
+    # family = "sinusoids"             # |d_i| <= U_i and |d_dot_i| <= U_dot_i by construction
+    # U = [3.0, 3.0, 3.0]              # [N, N, N m]
+    # U_dot = [0.3, 0.3, 0.3]          # [N/s, N/s, N m/s]
+    # components = 2
+
+    [uncertainty.gains]                # optional factors on the case's gains, [lo, hi]
+    H1 = [0.8, 1.2]                    # also H2, kappa1
+
+    [falsify]                          # mode = "falsify"
+    budget = 200                       # simulations per method (and as many for the baseline)
+    optimizer = "differential_evolution"
+    popsize = 10                       # population = max(5, popsize * dimensions)
+
+    [montecarlo]                       # mode = "montecarlo": samples = N ...
+    samples = 100
+    [certificate]                      # ... or N derived from epsilon, delta
+    epsilon = 0.05
+    delta = 1e-3
+
+    [execution]                        # optional
+    task_size = 8                      # members per task (one batched run)
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import importlib.resources
+import math
+import os
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..case import BUILTIN_CASES, Case, load_case
+from ..errors import UserInputError
+from .backend import METHOD_IDS, resolve_method
+from .statistics import sample_size
+
+__all__ = [
+    "BUILTIN_CAMPAIGNS",
+    "MODES",
+    "OPTIMIZERS",
+    "CampaignError",
+    "Dimension",
+    "Uncertainty",
+    "Campaign",
+    "load_campaign",
+    "campaign_from_toml",
+    "campaign_text",
+    "list_campaigns",
+    "min_budget",
+    "population_size",
+]
+
+#: Names of the built-in campaigns, in presentation order.
+BUILTIN_CAMPAIGNS: tuple[str, ...] = ("falsify-quadratic", "falsify-pbf", "montecarlo-mismatch")
+#: Campaign modes.
+MODES: tuple[str, ...] = ("falsify", "montecarlo")
+#: Optimisers of the falsify mode.
+OPTIMIZERS: tuple[str, ...] = ("differential_evolution",)
+#: Disturbance families.
+FAMILIES: tuple[str, ...] = ("scale", "sinusoids")
+#: Largest number of simulations a campaign may ask for (a bound on time and memory).
+MAX_RUNS = 1_000_000
+#: Smallest population of :func:`scipy.optimize.differential_evolution`.
+DE_MIN_POPULATION = 5
+
+_TOP_REQUIRED = ("name", "mode", "case", "methods", "seed")
+_TOP_OPTIONAL = (
+    "title", "description", "t_final", "dt", "uncertainty", "falsify", "montecarlo",
+    "certificate", "execution",
+)  # fmt: skip
+_GAIN_KEYS = ("H1", "H2", "kappa1")
+
+
+class CampaignError(UserInputError):
+    """A campaign file is invalid: ``source: key: reason``."""
+
+    def __init__(self, source: str, key: str, reason: str) -> None:
+        self.source, self.key, self.reason = source, key, reason
+        super().__init__(": ".join(part for part in (source, key, reason) if part))
+
+
+def _suggest(key: str, valid: Any) -> str:
+    match = difflib.get_close_matches(str(key), list(valid), n=1, cutoff=0.6)
+    return f" (did you mean {match[0]!r}?)" if match else ""
+
+
+@dataclass(frozen=True)
+class Dimension:
+    """One coordinate of the uncertainty set: ``value = lo + u (hi - lo)``, ``u`` in [0, 1].
+
+    Attributes
+    ----------
+    name : str
+        ``disturbance_scale``, ``E0_x``, ``gain_H1``, ``d_x_amp1``, ...
+    lo, hi : float
+        Range of the value (units of the quantity it sets).
+    """
+
+    name: str
+    lo: float
+    hi: float
+
+    def value(self, u: float) -> float:
+        """The value at the unit coordinate ``u`` (exact at both ends)."""
+        u = float(u)
+        if u <= 0.0:
+            return self.lo
+        if u >= 1.0:
+            return self.hi
+        return self.lo + u * (self.hi - self.lo)
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """The uncertainty set of a campaign (see the module docstring for the file keys).
+
+    Attributes
+    ----------
+    initial : str
+        ``"nominal"`` (the case's ``eta0``) or ``"inside"``.
+    initial_margin : float
+        Largest ``|E_i(0)|`` drawn when ``initial == "inside"``, in (0, 1).
+    family : str or None
+        ``None`` (the case's disturbance), ``"scale"`` or ``"sinusoids"``.
+    scale : tuple of float or None
+        ``[lo, hi]`` of the disturbance scale ``s`` (family ``"scale"``).
+    U, U_dot : tuple of float or None
+        Bounds of Assumption 1 per axis [N, N, N m] and [N/s, N/s, N m/s] (``"sinusoids"``).
+    components : int
+        Sinusoids per axis (``"sinusoids"``).
+    gains : dict
+        ``{name: (lo, hi)}`` factors on ``H1``, ``H2``, ``kappa1``.
+    """
+
+    initial: str = "nominal"
+    initial_margin: float = 0.9
+    family: str | None = None
+    scale: tuple[float, float] | None = None
+    U: tuple[float, float, float] | None = None
+    U_dot: tuple[float, float, float] | None = None
+    components: int = 2
+    gains: dict[str, tuple[float, float]] = field(default_factory=dict)
+
+    def dimensions(self) -> tuple[Dimension, ...]:
+        """The coordinates of the set, in the order of a parameter vector."""
+        dims: list[Dimension] = []
+        if self.family == "scale":
+            dims.append(Dimension("disturbance_scale", *self.scale))
+        elif self.family == "sinusoids":
+            for axis in ("x", "y", "psi"):
+                dims.append(Dimension(f"d_{axis}_offset", -1.0, 1.0))
+                for j in range(1, self.components + 1):
+                    dims.append(Dimension(f"d_{axis}_amp{j}", 0.0, 1.0))
+                    dims.append(Dimension(f"d_{axis}_freq{j}", 0.0, 1.0))
+                    dims.append(Dimension(f"d_{axis}_phase{j}", 0.0, 2.0 * math.pi))
+        if self.initial == "inside":
+            m = self.initial_margin
+            dims += [Dimension(f"E0_{axis}", -m, m) for axis in ("x", "y", "psi")]
+        for name in _GAIN_KEYS:
+            if name in self.gains:
+                dims.append(Dimension(f"gain_{name}", *self.gains[name]))
+        return tuple(dims)
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A validated campaign.
+
+    Attributes
+    ----------
+    name, title, description : str
+        Identification.
+    mode : str
+        ``"falsify"`` or ``"montecarlo"``.
+    case : Case
+        The nominal case (horizon overridden by ``t_final`` if given).
+    case_toml : str
+        That case as TOML (what the workers rebuild the members from).
+    methods : tuple of str
+        Method ids.
+    seed : int
+        Campaign seed (>= 0).
+    dt : float
+        Output sample spacing [s].
+    uncertainty : Uncertainty
+        The set.
+    budget : int
+        Simulations per method (falsify).
+    optimizer : str
+        Optimiser (falsify).
+    popsize : int
+        Population multiplier of differential evolution (falsify).
+    samples : int
+        Members (montecarlo; derived from epsilon and delta if those are given).
+    epsilon, delta : float or None
+        Certificate parameters (montecarlo).
+    task_size : int
+        Members per task.
+    source : str
+        Where the campaign came from.
+    text : str
+        The file text.
+    """
+
+    name: str
+    title: str
+    description: str
+    mode: str
+    case: Case
+    case_toml: str
+    methods: tuple[str, ...]
+    seed: int
+    dt: float
+    uncertainty: Uncertainty
+    budget: int = 0
+    optimizer: str = "differential_evolution"
+    popsize: int = 10
+    samples: int = 0
+    epsilon: float | None = None
+    delta: float | None = None
+    task_size: int = 8
+    source: str = "<campaign>"
+    text: str = ""
+
+    @property
+    def dimensions(self) -> tuple[Dimension, ...]:
+        return self.uncertainty.dimensions()
+
+    def fingerprint(self) -> str:
+        """Hash of everything that decides the results (a resume must match it)."""
+        h = hashlib.sha256()
+        for part in (
+            self.mode, self.case_toml, repr(self.methods), repr(self.seed), repr(self.dt),
+            repr(self.uncertainty), repr(self.budget), self.optimizer, repr(self.popsize),
+            repr(self.samples), repr(self.task_size),
+        ):  # fmt: skip
+            h.update(part.encode())
+            h.update(b"\0")
+        return h.hexdigest()
+
+
+def population_size(popsize: int, n_dims: int) -> int:
+    """Population of :func:`scipy.optimize.differential_evolution`: ``max(5, popsize n)``."""
+    return max(DE_MIN_POPULATION, int(popsize) * int(n_dims))
+
+
+def min_budget(popsize: int, n_dims: int) -> int:
+    """Fewest simulations a falsification needs: the initial population and one generation."""
+    return 2 * population_size(popsize, n_dims)
+
+
+# --------------------------------------------------------------------------------------
+# reading
+
+
+class _Reader:
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def error(self, key: str, reason: str) -> CampaignError:
+        return CampaignError(self.source, key, reason)
+
+    def keys(self, table: Mapping, prefix: str, required: tuple, optional: tuple = ()) -> None:
+        valid = required + optional
+        for key in table:
+            if key not in valid:
+                raise self.error(
+                    prefix + key,
+                    f"unknown key {key!r}{_suggest(key, valid)}; valid keys here: "
+                    f"{', '.join(valid)}",
+                )
+        for key in required:
+            if key not in table:
+                raise self.error(prefix + key, "missing required key")
+
+    def table(self, data: Mapping, key: str, prefix: str = "") -> Mapping:
+        value = data.get(key, {})
+        if not isinstance(value, Mapping):
+            raise self.error(prefix + key, f"expected a table [{prefix + key}], got {value!r}")
+        return value
+
+    def string(self, value: Any, key: str, choices: tuple[str, ...] | None = None) -> str:
+        if not isinstance(value, str):
+            raise self.error(key, f"expected a string, got {value!r}")
+        if choices is not None and value not in choices:
+            raise self.error(
+                key,
+                f"unknown value {value!r}{_suggest(value, choices)}; choose one of "
+                f"{', '.join(choices)}",
+            )
+        return value
+
+    def real(self, value: Any, key: str) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(key, f"expected a number, got {value!r}")
+        number = float(value)
+        if not math.isfinite(number):
+            raise self.error(key, f"must be finite, got {value!r}")
+        return number
+
+    def integer(self, value: Any, key: str, lo: int, hi: int) -> int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(key, f"expected an integer, got {value!r}")
+        if not lo <= value <= hi:
+            raise self.error(key, f"must lie in [{lo}, {hi}], got {value}")
+        return int(value)
+
+    def unit(self, value: Any, key: str) -> float:
+        number = self.real(value, key)
+        if not 0.0 < number < 1.0:
+            raise self.error(key, f"must lie in the open interval (0, 1), got {number!r}")
+        return number
+
+    def range(self, value: Any, key: str, lo_min: float | None = None) -> tuple[float, float]:
+        if not isinstance(value, list):
+            raise self.error(key, f"expected a range [lo, hi], got {value!r}")
+        if len(value) != 2:
+            what = "an empty range" if not value else f"{len(value)} entries"
+            raise self.error(key, f"expected a range [lo, hi] of 2 numbers, got {what}")
+        lo, hi = (self.real(v, f"{key}[{i}]") for i, v in enumerate(value))
+        if lo > hi:
+            raise self.error(key, f"lo > hi in [{lo:g}, {hi:g}]; write the range as [lo, hi]")
+        if lo == hi:
+            raise self.error(
+                key, f"empty range [{lo:g}, {hi:g}] (lo == hi); leave the key out to keep it fixed"
+            )
+        if lo_min is not None and lo < lo_min:
+            raise self.error(key, f"lo must be >= {lo_min:g}, got {lo:g}")
+        return lo, hi
+
+    def vector(self, value: Any, key: str, positive: bool = True) -> tuple[float, float, float]:
+        if not isinstance(value, list) or len(value) != 3:
+            raise self.error(key, f"expected a list of 3 numbers (x, y, psi), got {value!r}")
+        out = tuple(self.real(v, f"{key}[{i}]") for i, v in enumerate(value))
+        if positive and any(v <= 0 for v in out):
+            raise self.error(key, f"entries must be positive, got {list(out)}")
+        return out  # type: ignore[return-value]
+
+
+def _uncertainty(r: _Reader, data: Mapping) -> Uncertainty:
+    table = r.table(data, "uncertainty")
+    r.keys(table, "uncertainty.", (), ("initial", "initial_margin", "disturbance", "gains"))
+    initial = r.string(table.get("initial", "nominal"), "uncertainty.initial",
+                       ("nominal", "inside"))  # fmt: skip
+    margin = 0.9
+    if "initial_margin" in table:
+        if initial != "inside":
+            raise r.error("uncertainty.initial_margin", 'only with initial = "inside"')
+        margin = r.unit(table["initial_margin"], "uncertainty.initial_margin")
+    kwargs: dict[str, Any] = {"initial": initial, "initial_margin": margin}
+    if "disturbance" in table:
+        dist = r.table(table, "disturbance", "uncertainty.")
+        p = "uncertainty.disturbance."
+        family = r.string(dist.get("family", "scale"), p + "family", FAMILIES)
+        kwargs["family"] = family
+        if family == "scale":
+            r.keys(dist, p, ("scale",), ("family",))
+            kwargs["scale"] = r.range(dist["scale"], p + "scale", lo_min=0.0)
+        else:
+            r.keys(dist, p, ("family", "U", "U_dot"), ("components",))
+            kwargs["U"] = r.vector(dist["U"], p + "U")
+            kwargs["U_dot"] = r.vector(dist["U_dot"], p + "U_dot")
+            kwargs["components"] = r.integer(dist.get("components", 2), p + "components", 1, 8)
+    if "gains" in table:
+        gains = r.table(table, "gains", "uncertainty.")
+        r.keys(gains, "uncertainty.gains.", (), _GAIN_KEYS)
+        kwargs["gains"] = {
+            k: r.range(v, f"uncertainty.gains.{k}", lo_min=0.0) for k, v in gains.items()
+        }
+        for k, (lo, _) in kwargs["gains"].items():
+            if lo <= 0.0:
+                raise r.error(f"uncertainty.gains.{k}", "factors must be positive (lo > 0)")
+    return Uncertainty(**kwargs)
+
+
+def _resolve_case(r: _Reader, value: Any, base: Path | None, t_final: float | None) -> Case:
+    name = r.string(value, "case")
+    if name in BUILTIN_CASES:
+        return load_case(name, t_final=t_final)
+    path = Path(name)
+    if not path.is_absolute() and base is not None:
+        path = base / path
+    if not path.is_file():
+        raise r.error(
+            "case",
+            f"no built-in case or case file {name!r}{_suggest(name, BUILTIN_CASES)}; "
+            f"built-in cases: {', '.join(BUILTIN_CASES)}",
+        )
+    return load_case(path, t_final=t_final)
+
+
+def _campaign_from_dict(data: Mapping, source: str, text: str, base: Path | None) -> Campaign:
+    r = _Reader(source)
+    r.keys(data, "", _TOP_REQUIRED, _TOP_OPTIONAL)
+    name = r.string(data["name"], "name")
+    mode = r.string(data["mode"], "mode", MODES)
+    methods_value = data["methods"]
+    if not isinstance(methods_value, list) or not methods_value:
+        raise r.error("methods", f"expected a non-empty list of method ids, got {methods_value!r}")
+    methods = []
+    for i, m in enumerate(methods_value):
+        mid = r.string(m, f"methods[{i}]")
+        if mid not in METHOD_IDS:
+            raise r.error(
+                f"methods[{i}]",
+                f"unknown method {mid!r}{_suggest(mid, METHOD_IDS)}; methods: "
+                f"{', '.join(METHOD_IDS)}",
+            )
+        if mid in methods:
+            raise r.error(f"methods[{i}]", f"method {mid!r} is listed twice")
+        resolve_method(mid)
+        methods.append(mid)
+    seed = r.integer(data["seed"], "seed", 0, 2**63 - 1)
+    t_final = None
+    if "t_final" in data:
+        t_final = r.real(data["t_final"], "t_final")
+        if t_final <= 0:
+            raise r.error("t_final", f"must be positive, got {t_final:g}")
+    dt = r.real(data.get("dt", 0.05), "dt")
+    case = _resolve_case(r, data["case"], base, t_final)
+    if not 0 < dt <= case.t_final:
+        raise r.error("dt", f"must lie in (0, t_final = {case.t_final:g}] s, got {dt:g}")
+    uncertainty = _uncertainty(r, data)
+    kwargs: dict[str, Any] = {}
+    n_dims = len(uncertainty.dimensions())
+    if n_dims == 0:
+        raise r.error("uncertainty", "the uncertainty set is a single point; give at least one "
+                      "range (disturbance, initial = \"inside\", gains)")  # fmt: skip
+    execution = r.table(data, "execution")
+    r.keys(execution, "execution.", (), ("task_size",))
+    kwargs["task_size"] = r.integer(execution.get("task_size", 8), "execution.task_size", 1, 256)
+    if mode == "falsify":
+        for other in ("montecarlo", "certificate"):
+            if other in data:
+                raise r.error(other, 'only with mode = "montecarlo"')
+        fals = r.table(data, "falsify")
+        r.keys(fals, "falsify.", ("budget",), ("optimizer", "popsize"))
+        kwargs["optimizer"] = r.string(
+            fals.get("optimizer", "differential_evolution"), "falsify.optimizer", OPTIMIZERS
+        )
+        kwargs["popsize"] = r.integer(fals.get("popsize", 10), "falsify.popsize", 1, 1000)
+        budget = r.integer(fals["budget"], "falsify.budget", 1, MAX_RUNS)
+        need = min_budget(kwargs["popsize"], n_dims)
+        if budget < need:
+            raise r.error(
+                "falsify.budget",
+                f"budget {budget} is below the optimiser's minimum {need} (initial population "
+                f"of {population_size(kwargs['popsize'], n_dims)} for {n_dims} dimension(s) "
+                "and one generation); raise the budget or lower falsify.popsize",
+            )
+        kwargs["budget"] = budget
+    else:
+        if "falsify" in data:
+            raise r.error("falsify", 'only with mode = "falsify"')
+        mc = r.table(data, "montecarlo")
+        r.keys(mc, "montecarlo.", (), ("samples",))
+        cert = r.table(data, "certificate")
+        r.keys(cert, "certificate.", ("epsilon", "delta") if cert else ())
+        if cert and "samples" in mc:
+            raise r.error("montecarlo.samples", "give samples or [certificate], not both")
+        if cert:
+            eps = r.unit(cert["epsilon"], "certificate.epsilon")
+            delta = r.unit(cert["delta"], "certificate.delta")
+            samples = sample_size(eps, delta)
+            if samples > MAX_RUNS:
+                raise r.error("certificate", f"needs {samples} runs, more than {MAX_RUNS}")
+            kwargs.update(samples=samples, epsilon=eps, delta=delta)
+        elif "samples" in mc:
+            kwargs["samples"] = r.integer(mc["samples"], "montecarlo.samples", 1, MAX_RUNS)
+        else:
+            raise r.error("montecarlo", "give montecarlo.samples or [certificate] epsilon, delta")
+    return Campaign(
+        name=name,
+        title=r.string(data.get("title", name), "title"),
+        description=r.string(data.get("description", ""), "description"),
+        mode=mode,
+        case=case,
+        case_toml=case.to_toml(),
+        methods=tuple(methods),
+        seed=seed,
+        dt=dt,
+        uncertainty=uncertainty,
+        source=source,
+        text=text,
+        **kwargs,
+    )
+
+
+def campaign_from_toml(
+    text: str, *, source: str = "<string>", base: Path | None = None
+) -> Campaign:
+    """Build and validate a campaign from TOML text.
+
+    Parameters
+    ----------
+    text : str
+        The file contents.
+    source : str
+        Origin label for messages.
+    base : Path, optional
+        Folder that relative case paths are resolved against.
+
+    Raises
+    ------
+    CampaignError, CaseError
+        If the text is not a valid campaign (or its case is invalid).
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CampaignError(source, "", f"invalid TOML: {exc}") from None
+    return _campaign_from_dict(data, source, text, base)
+
+
+def campaign_text(name: str) -> str:
+    """Raw TOML text of a built-in campaign."""
+    if name not in BUILTIN_CAMPAIGNS:
+        raise CampaignError(
+            f"built-in:{name}",
+            "",
+            f"no built-in campaign named {name!r}{_suggest(name, BUILTIN_CAMPAIGNS)}; "
+            f"built-in campaigns: {', '.join(BUILTIN_CAMPAIGNS)}",
+        )
+    resource = importlib.resources.files("ubf_verify.campaigns.builtin").joinpath(f"{name}.toml")
+    return resource.read_text(encoding="utf-8")
+
+
+def list_campaigns() -> list[tuple[str, str]]:
+    """Built-in campaigns as ``(name, description)`` pairs."""
+    out = []
+    for name in BUILTIN_CAMPAIGNS:
+        data = tomllib.loads(campaign_text(name))
+        out.append((name, str(data.get("description") or data.get("title", ""))))
+    return out
+
+
+def load_campaign(campaign: str | os.PathLike[str] | Campaign) -> Campaign:
+    """Load and validate a campaign: a :class:`Campaign`, a built-in name or a TOML file."""
+    if isinstance(campaign, Campaign):
+        return campaign
+    if isinstance(campaign, str) and campaign in BUILTIN_CAMPAIGNS:
+        return campaign_from_toml(campaign_text(campaign), source=f"built-in:{campaign}")
+    path = Path(campaign)
+    source = os.fspath(campaign)
+    if not path.is_file():
+        raise CampaignError(
+            source,
+            "",
+            f"no such campaign file{_suggest(source, BUILTIN_CAMPAIGNS)}; built-in campaigns: "
+            f"{', '.join(BUILTIN_CAMPAIGNS)}",
+        )
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CampaignError(source, "", f"cannot read the campaign file: {exc}") from None
+    return campaign_from_toml(text, source=source, base=path.parent)

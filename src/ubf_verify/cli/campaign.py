@@ -1,0 +1,116 @@
+"""``ubf-verify campaign``: run, list and show robustness campaigns."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from ..files import to_jsonable
+from .common import user_errors
+
+app = typer.Typer(
+    help="Robustness campaigns: Monte Carlo certificates and falsification (`campaign run`).",
+    no_args_is_help=True,
+)
+
+
+@app.command("list")
+def list_() -> None:
+    """List the built-in campaigns with a one-line description."""
+    from ..campaigns import list_campaigns
+
+    rows = list_campaigns()
+    width = max(len(name) for name, _ in rows)
+    for name, description in rows:
+        typer.echo(f"{name:<{width}}  {description}")
+
+
+@app.command("show")
+def show(
+    name: Annotated[str, typer.Argument(help="Built-in campaign (see `campaign list`).")],
+) -> None:
+    """Print a built-in campaign as documented TOML, ready to copy and edit."""
+    from ..campaigns import campaign_text
+
+    with user_errors():
+        typer.echo(campaign_text(name), nl=False)
+
+
+def _progress_display(quiet: bool):
+    """A Rich progress bar on stderr: members done, violations, current worst rho."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    console = Console(stderr=True)
+    bar = Progress(
+        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+        TextColumn("violations {task.fields[violations]}"),
+        TextColumn("worst rho {task.fields[worst]}"), TimeElapsedColumn(),
+        console=console, disable=quiet or not console.is_terminal,
+    )  # fmt: skip
+    state = {"task": None}
+
+    def update(p) -> None:
+        worst = "-" if p.worst_rho is None else f"{p.worst_rho:.4g}"
+        if state["task"] is None:
+            state["task"] = bar.add_task(p.phase, total=p.total, violations=0, worst="-")
+        bar.update(state["task"], completed=p.done, description=p.phase,
+                   violations=p.violations, worst=worst)  # fmt: skip
+
+    return bar, update
+
+
+def run(
+    campaign: Annotated[str, typer.Argument(help="Built-in campaign name or campaign TOML file.")],
+    out: Annotated[
+        Path | None,
+        typer.Option(help="Campaign folder (default ./campaign-NAME).", file_okay=False),
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(help="Address of an existing Dask scheduler, e.g. tcp://127.0.0.1:8786."),
+    ] = None,
+    workers: Annotated[
+        int | None,
+        typer.Option(help="Worker processes of the embedded cluster (default: cores; 0: no Dask)."),
+    ] = None,
+    resume: Annotated[
+        bool, typer.Option("--resume", help="Continue the campaign in --out; rerun only missing.")
+    ] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print summary.json.")] = False,
+) -> None:
+    """Run a campaign: members on Dask, results to Parquet, summary and report."""
+    from ..campaigns import load_campaign, run_campaign
+
+    with user_errors():
+        c = load_campaign(campaign)
+        folder = out if out is not None else Path(f"campaign-{c.name}")
+        bar, update = _progress_display(quiet=False)
+        with bar:
+            summary = run_campaign(c, folder, scheduler=scheduler, workers=workers,
+                                   resume=resume, progress=update)  # fmt: skip
+    if as_json:
+        typer.echo(json.dumps(to_jsonable(summary), indent=2, allow_nan=False))
+        return
+    for s in summary:
+        lo, hi = s["interval"]
+        typer.echo(
+            f"{s['method']} ({s['mode']}): {s['violations']} violation(s) in {s['runs']} runs, "
+            f"rate {s['violation_rate']:.4g}, 95 % interval [{lo:.4g}, {hi:.4g}]; worst rho "
+            f"{s['worst_rho']:.6g} at t = {s['worst_time']:.4g} s on {s['worst_axis']}"
+        )
+        if s["mode"] == "falsify":
+            o, b = s["optimizer"], s["baseline"]
+            typer.echo(
+                f"  optimiser best rho {o['best_rho']:.6g} after {o['evaluations_to_best']} of "
+                f"{o['runs']} runs; random baseline best {b['best_rho']:.6g} after "
+                f"{b['evaluations_to_best']} of {b['runs']}"
+            )
+        if s.get("certificate"):
+            typer.echo(f"  certificate: {s['certificate']}")
+    typer.echo(f"wrote {folder}/summary.json, results.parquet, report.md, report.html")
+    sys.stdout.flush()
