@@ -216,8 +216,8 @@ def test_falsify_finds_a_crossing_and_the_worst_case_file_reproduces(tmp_path):
     assert min(r["rho"] for r in table) == s["worst_rho"]
     result = CliRunner().invoke(
         app,
-        ["simulate", "--case", str(out / s["worst_case_file"]), "--method", "quadratic",
-         "--no-observer", "--dt", str(s["dt"]), "--json"],
+        ["simulate", "--case", str(out / s["worst_case_file"]), "--method", s["method"],
+         "--dt", repr(s["dt"]), "--json"],
     )  # fmt: skip
     assert result.exit_code == 0, result.output
     assert rho_from_metrics(json.loads(result.output)) == pytest.approx(s["worst_rho"], abs=1e-6)

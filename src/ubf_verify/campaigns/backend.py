@@ -1,9 +1,9 @@
-"""The one place where campaigns call the simulators.
+"""The one place where campaigns call the simulators and the method registry.
 
 Campaign code never imports a simulation module directly: :func:`run_members` is the
-adapter, and :data:`METHOD_IDS` maps the method ids of campaign files to a controller
-design and an observer setting. Pointing campaigns at another backend is a change of
-this module only.
+adapter. Method ids are those of :mod:`ubf_verify.methods.registry` (``pbf``,
+``pbf-noobs``, ``tbf``, ``tbf-obs``, ``quadratic``, ``quadratic-noobs``, ``tangent``, ...)
+or method files. Pointing campaigns at another backend is a change of this module only.
 """
 
 from __future__ import annotations
@@ -13,29 +13,14 @@ from typing import Any
 
 from ..batch import simulate_batch
 from ..case import Case
-from ..errors import UserInputError
+from ..methods.registry import MethodChoice, method_ids, resolve_method
 
-__all__ = ["METHOD_IDS", "resolve_method", "run_members"]
-
-#: Method ids: ``(controller design, observer)``.
-METHOD_IDS: dict[str, tuple[str, bool]] = {
-    "pbf": ("pbf", True),
-    "pbf-noobs": ("pbf", False),
-    "tbf": ("tbf", False),
-    "tbf-obs": ("tbf", True),
-    "quadratic": ("quadratic", True),
-    "quadratic-noobs": ("quadratic", False),
-}
+__all__ = ["builtin_method_ids", "method_label", "resolve_method", "run_members"]
 
 
-def resolve_method(method_id: str) -> tuple[str, bool]:
-    """``(design, observer)`` of a method id."""
-    try:
-        return METHOD_IDS[method_id]
-    except KeyError:
-        raise UserInputError(
-            f"unknown method {method_id!r}; methods: {', '.join(METHOD_IDS)}"
-        ) from None
+def builtin_method_ids() -> list[str]:
+    """Ids of the built-in controller x observer combinations."""
+    return method_ids()
 
 
 def run_members(
@@ -48,7 +33,7 @@ def run_members(
     cases : sequence of Case
         One case per member (initial state, disturbance, gains, vessel of each).
     method_id : str
-        One of :data:`METHOD_IDS`.
+        A method id or method file (see :func:`ubf_verify.methods.registry.resolve_method`).
     t_final : float
         Horizon [s].
     dt : float
@@ -61,7 +46,17 @@ def run_members(
     BatchResult
         With ``trajectory(i)`` for member ``i``.
     """
-    design, observer = resolve_method(method_id)
+    choice: MethodChoice = resolve_method(method_id)
     return simulate_batch(
-        list(cases), design, observer, t_final=t_final, dt=dt, chunk=len(cases), **solver_options
-    )
+        list(cases), choice.method, choice.observer, t_final=t_final, dt=dt, chunk=len(cases),
+        **solver_options,
+    )  # fmt: skip
+
+
+def method_label(method_id: str) -> str:
+    """A file-name-safe label of a method id (the stem of a method file)."""
+    if method_id.endswith(".toml"):
+        from pathlib import Path
+
+        return Path(method_id).stem
+    return method_id

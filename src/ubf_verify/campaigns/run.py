@@ -11,7 +11,7 @@ import numpy as np
 
 from ..errors import UserInputError
 from ..files import atomic_write, write_json
-from .backend import resolve_method
+from .backend import method_label, resolve_method
 from .execution import DEFAULT_CONNECT_TIMEOUT, Executor, Task, _base_case, tasks_for
 from .falsification import differential_evolution_search, search_summary
 from .sampling import member_case, random_points
@@ -90,7 +90,7 @@ class _Runner:
                 todo.append(task)
         self._tick()
         for task, rows in self.executor.run(todo):
-            write_part(part_path(self.out, phase, method, task.first), rows)
+            write_part(part_path(self.out, phase, method_label(method), task.first), rows)
             for r in rows:
                 self.rows[(phase, method, r["member"])] = r
             self.state.add(rows)
@@ -199,11 +199,12 @@ def summarize(c: Campaign, traces: dict[str, dict[str, list[dict]]]) -> list[dic
         violations = sum(bool(r["violated"]) for r in stats_rows)
         failures = sum(not r["solver_success"] for r in stats_rows)
         lo, hi = clopper_pearson(violations, runs)
-        design, observer = resolve_method(method)
+        choice = resolve_method(method)
+        label = method_label(method)
         entry: dict[str, Any] = {
             "method": method,
-            "design": design,
-            "observer": observer,
+            "controller": choice.method.name,
+            "observer": choice.observer,
             "mode": c.mode,
             "campaign": c.name,
             "case": c.case.name,
@@ -223,10 +224,10 @@ def summarize(c: Campaign, traces: dict[str, dict[str, list[dict]]]) -> list[dic
             "worst_phase": worst["phase"],
             "worst_member": worst["member"],
             "worst_point": {n: worst[n] for n in names},
-            "worst_case_file": f"worst-{method}.toml",
+            "worst_case_file": f"worst-{label}.toml",
             "reproduce": (
-                f"ubf-verify simulate --case worst-{method}.toml --method {design} "
-                f"--{'' if observer else 'no-'}observer --dt {c.dt:g} --json"
+                f"ubf-verify simulate --case worst-{label}.toml --method {method} "
+                f"--dt {c.dt!r} --json"
             ),
         }
         if c.mode == "montecarlo":
@@ -257,7 +258,8 @@ def summarize(c: Campaign, traces: dict[str, dict[str, list[dict]]]) -> list[dic
 def _write_worst_case(c: Campaign, out: Path, method: str, row: dict[str, Any]) -> Path:
     """``worst-<method>.toml``: the case of the worst member, ready for ``simulate``."""
     u = np.array([row[f"u_{d.name}"] for d in c.dimensions])
-    name = f"{c.name}-worst-{method}"
+    label = method_label(method)
+    name = f"{c.name}-worst-{label}"
     case = member_case(_base_case(c.case_toml), c.uncertainty, u, name)
     case = case.replace(
         title=f"Worst case of campaign {c.name} for {method}",
@@ -267,4 +269,4 @@ def _write_worst_case(c: Campaign, out: Path, method: str, row: dict[str, Any]) 
         ),
     )
     text = case.to_toml()
-    return atomic_write(out / f"worst-{method}.toml", lambda fh: fh.write(text))
+    return atomic_write(out / f"worst-{label}.toml", lambda fh: fh.write(text))

@@ -14,7 +14,7 @@ show NAME``)::
     description = "..."                # optional
     mode = "falsify"                   # "falsify" or "montecarlo"
     case = "paper"                     # built-in case, or a case file relative to this file
-    methods = ["quadratic-noobs"]      # method ids (see ubf_verify.campaigns.backend)
+    methods = ["quadratic-noobs"]      # method ids (`ubf-verify methods`) or method files
     seed = 2024                        # every random draw derives from it
     t_final = 300.0                    # optional horizon [s]; default the case's
     dt = 0.05                          # optional output spacing [s]
@@ -64,7 +64,7 @@ from typing import Any
 
 from ..case import BUILTIN_CASES, Case, load_case
 from ..errors import UserInputError
-from .backend import METHOD_IDS, resolve_method
+from .backend import builtin_method_ids, resolve_method
 from .statistics import sample_size
 
 __all__ = [
@@ -433,15 +433,17 @@ def _campaign_from_dict(data: Mapping, source: str, text: str, base: Path | None
     methods = []
     for i, m in enumerate(methods_value):
         mid = r.string(m, f"methods[{i}]")
-        if mid not in METHOD_IDS:
+        if mid.endswith(".toml") and base is not None and not Path(mid).is_absolute():
+            mid = str((base / mid).resolve())
+        try:
+            resolve_method(mid)
+        except UserInputError as exc:
+            ids = builtin_method_ids()
             raise r.error(
-                f"methods[{i}]",
-                f"unknown method {mid!r}{_suggest(mid, METHOD_IDS)}; methods: "
-                f"{', '.join(METHOD_IDS)}",
-            )
+                f"methods[{i}]", f"{exc}{_suggest(mid, ids) if mid not in ids else ''}"
+            ) from None
         if mid in methods:
             raise r.error(f"methods[{i}]", f"method {mid!r} is listed twice")
-        resolve_method(mid)
         methods.append(mid)
     seed = r.integer(data["seed"], "seed", 0, 2**63 - 1)
     t_final = None
