@@ -14,6 +14,8 @@ Rows of :func:`run_bench`:
 ``batch``         :func:`ubf_verify.simulate_ensemble` of N members / N serial fused runs
 ``memory``        peak memory of a batch of N members (in a child process)
 ``compare``       ``ubf-verify compare`` on the built-in matrix, split by stage
+``campaign``      a Monte Carlo campaign in process (members built, simulated, stored) /
+                  the same member groups given to :func:`ubf_verify.batch.simulate_batch`
 """
 
 from __future__ import annotations
@@ -465,6 +467,52 @@ def _compare_row(opts: BenchOptions, tick: Progress) -> BenchRow:
     )  # fmt: skip
 
 
+def _campaign_row(opts: BenchOptions, tick: Progress) -> BenchRow:
+    """Campaign throughput against the batched backend called directly on the same groups."""
+    from .batch import simulate_batch
+    from .campaigns import campaign_from_toml, run_campaign
+    from .campaigns.execution import Task, build_member, tasks_for
+    from .campaigns.sampling import random_points
+
+    n = max(4, 2 * opts.n_serial)
+    text = (
+        f'name = "bench"\nmode = "montecarlo"\ncase = "{opts.case}"\nmethods = ["pbf"]\n'
+        f"seed = {opts.seed}\nt_final = {opts.t_final!r}\n[uncertainty]\n"
+        'initial = "inside"\n[uncertainty.disturbance]\nscale = [0.5, 1.5]\n'
+        f"[montecarlo]\nsamples = {n}\n[execution]\ntask_size = 8\n"
+    )
+    c = campaign_from_toml(text, source="bench")
+    points = random_points(c.seed, "montecarlo", range(n), len(c.dimensions))
+
+    def make(idx, pts):
+        return Task(c.name, c.case_toml, c.uncertainty, "pbf", "montecarlo", idx, pts, c.dt)
+
+    tasks = tasks_for(make, range(n), points, c.task_size)
+    groups = [[build_member(t, k) for k in range(len(t.members))] for t in tasks]
+    walls: dict[str, list[float]] = {"direct": [], "campaign": []}
+    for _ in range(min(opts.repeats, 3)):
+        started = time.perf_counter()
+        for cases in groups:
+            simulate_batch(cases, "pbf", True, t_final=c.case.t_final, dt=c.dt, chunk=len(cases))
+        walls["direct"].append(time.perf_counter() - started)
+        tick("campaign: direct batches")
+        with tempfile.TemporaryDirectory(prefix="ubf-bench-") as out:
+            started = time.perf_counter()
+            run_campaign(c, out + "/c", workers=0, report=False)
+            walls["campaign"].append(time.perf_counter() - started)
+        tick("campaign: in process")
+    direct, campaign = _median(walls["direct"]), _median(walls["campaign"])
+    ratio = campaign / direct
+    return BenchRow(
+        name="campaign", numerator=f"campaign, {n} members in process",
+        denominator="simulate_batch on the same groups", ratio=ratio,
+        times={"campaign": campaign, "direct": direct},
+        note=(f"overhead {100 * (ratio - 1):.1f} % (target < 15 %): member cases built and "
+              "validated, metrics, Parquet; throughput "
+              f"{n / campaign:.2f} vs {n / direct:.2f} members/s"),
+    )  # fmt: skip
+
+
 def run_bench(
     opts: BenchOptions, progress: Progress | None = None, rows: tuple[str, ...] | None = None
 ) -> list[BenchRow]:
@@ -477,10 +525,10 @@ def run_bench(
     progress : callable, optional
         Called with a short message after each run.
     rows : tuple of str, optional
-        Subset of ``("single", "batch", "memory", "compare")``.
+        Subset of ``("single", "batch", "memory", "compare", "campaign")``.
     """
     tick = progress or (lambda message: None)
-    rows = rows or ("single", "batch", "memory", "compare")
+    rows = rows or ("single", "batch", "memory", "compare", "campaign")
     case = load_case(opts.case)
     out: list[BenchRow] = []
     if "single" in rows:
@@ -491,9 +539,11 @@ def run_bench(
         out.append(_memory_row(opts, tick))
     if "compare" in rows:
         out.append(_compare_row(opts, tick))
+    if "campaign" in rows:
+        out.append(_campaign_row(opts, tick))
     return out
 
 
 def count_ticks(opts: BenchOptions) -> int:
     """Progress calls of :func:`run_bench` without the compare row's own steps."""
-    return 3 * opts.repeats + 2 * opts.repeats + 1
+    return 3 * opts.repeats + 2 * opts.repeats + 1 + 2 * min(opts.repeats, 3)

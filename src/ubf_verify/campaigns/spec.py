@@ -372,7 +372,20 @@ class _Reader:
 
 def _uncertainty(r: _Reader, data: Mapping) -> Uncertainty:
     table = r.table(data, "uncertainty")
-    r.keys(table, "uncertainty.", (), ("initial", "initial_margin", "disturbance", "gains"))
+    r.keys(
+        table, "uncertainty.", (), ("initial", "initial_margin", "disturbance", "gains", "plant")
+    )
+    if "plant" in table:
+        plant = r.table(table, "plant", "uncertainty.")
+        r.keys(plant, "uncertainty.plant.", ("relative",))
+        r.unit(plant["relative"], "uncertainty.plant.relative")
+        # The simulators still integrate the controller's own vessel; a campaign that only
+        # pretended to vary the plant (by changing the controller's model too) would be wrong.
+        raise r.error(
+            "uncertainty.plant",
+            "plant/controller mismatch needs simulation backends with a separate plant model, "
+            "which this version does not have yet; remove [uncertainty.plant] to run the rest",
+        )
     initial = r.string(table.get("initial", "nominal"), "uncertainty.initial",
                        ("nominal", "inside"))  # fmt: skip
     margin = 0.9
