@@ -264,3 +264,8 @@ def test_sigkill_midway_then_resume_gives_the_same_results(tmp_path):
     assert _rows(out) == _rows(tmp_path / "full")
     for name, mtime in before.items():  # finished tasks are not recomputed
         assert (out / "parts" / name).stat().st_mtime_ns == mtime
+
+
+def test_plant_mismatch_is_refused_not_faked():
+    with pytest.raises(UserInputError, match="separate plant model"):
+        load_campaign("montecarlo-mismatch")
