@@ -15,7 +15,7 @@ Rows of :func:`run_bench`:
 ``memory``        peak memory of a batch of N members (in a child process)
 ``compare``       ``ubf-verify compare`` on the built-in matrix, split by stage
 ``campaign``      a Monte Carlo campaign in process (members built, simulated, stored) /
-                  the same member groups given to :func:`ubf_verify.batch.simulate_batch`
+                  the same member groups given to :func:`ubf_verify.simulation.simulate_ensemble`
 """
 
 from __future__ import annotations
@@ -469,10 +469,10 @@ def _compare_row(opts: BenchOptions, tick: Progress) -> BenchRow:
 
 def _campaign_row(opts: BenchOptions, tick: Progress) -> BenchRow:
     """Campaign throughput against the batched backend called directly on the same groups."""
-    from .batch import simulate_batch
     from .campaigns import campaign_from_toml, run_campaign
     from .campaigns.execution import Task, build_member, tasks_for
     from .campaigns.sampling import random_points
+    from .simulation import simulate_ensemble
 
     n = max(4, 2 * opts.n_serial)
     text = (
@@ -493,7 +493,9 @@ def _campaign_row(opts: BenchOptions, tick: Progress) -> BenchRow:
     for _ in range(min(opts.repeats, 3)):
         started = time.perf_counter()
         for cases in groups:
-            simulate_batch(cases, "pbf", True, t_final=c.case.t_final, dt=c.dt, chunk=len(cases))
+            simulate_ensemble(
+                cases, "pbf", True, t_final=c.case.t_final, dt=c.dt, chunk=len(cases)
+            )
         walls["direct"].append(time.perf_counter() - started)
         tick("campaign: direct batches")
         with tempfile.TemporaryDirectory(prefix="ubf-bench-") as out:
@@ -505,7 +507,7 @@ def _campaign_row(opts: BenchOptions, tick: Progress) -> BenchRow:
     ratio = campaign / direct
     return BenchRow(
         name="campaign", numerator=f"campaign, {n} members in process",
-        denominator="simulate_batch on the same groups", ratio=ratio,
+        denominator="simulate_ensemble on the same groups", ratio=ratio,
         times={"campaign": campaign, "direct": direct},
         note=(f"overhead {100 * (ratio - 1):.1f} % (target < 15 %): member cases built and "
               "validated, metrics, Parquet; throughput "

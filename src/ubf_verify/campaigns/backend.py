@@ -11,9 +11,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from ..batch import simulate_batch
 from ..case import Case
 from ..methods.registry import MethodChoice, method_ids, resolve_method
+from ..simulation import simulate_ensemble
 
 __all__ = ["builtin_method_ids", "method_label", "resolve_method", "run_members"]
 
@@ -43,11 +43,11 @@ def run_members(
 
     Returns
     -------
-    BatchResult
+    EnsembleResult
         With ``trajectory(i)`` for member ``i``.
     """
     choice: MethodChoice = resolve_method(method_id)
-    return simulate_batch(
+    return simulate_ensemble(
         list(cases), choice.method, choice.observer, t_final=t_final, dt=dt, chunk=len(cases),
         **solver_options,
     )  # fmt: skip

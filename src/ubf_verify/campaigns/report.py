@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from ..files import atomic_write
-from ..trajectory import AXES
+from ..simulation.trajectory import AXES
 from .spec import Campaign
 
 __all__ = ["write_report"]

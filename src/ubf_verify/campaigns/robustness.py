@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ..trajectory import AXES, Trajectory
+from ..simulation.trajectory import AXES, Trajectory
 
 __all__ = ["ROW_METRICS", "rho_from_metrics", "worst_point", "member_row"]
 

@@ -23,7 +23,7 @@ What the set contains:
 ``initial = "inside"``
     ``E_i(0)`` in ``(-margin, margin)``; ``z1 = k E`` with ``k`` the bound selected by the
     sign of ``E`` (Eqs. (5)-(7)), ``eta0 = eta_d(0) + z1`` (as
-    :func:`ubf_verify.batch.initial_states_inside`), so ``|E_i(0)| < 1`` by construction.
+    :func:`ubf_verify.simulation.initial_states_inside`), so ``|E_i(0)| < 1`` by construction.
     On an axis without a bound ``z1 = (1, 1, 0.1) E`` [m, m, rad].
 ``gains``
     ``H1``, ``H2``, ``kappa1`` of the case times a factor in ``[lo, hi]``.
