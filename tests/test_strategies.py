@@ -93,7 +93,7 @@ def test_gains_breaking_preconditions(g):
     assert np.min(g.H2) <= 0.5 or g.kappa1 <= 1
 
 
-# The README example: a property test of a user's own barrier.
+# A property test of a user's own barrier.
 def tangent_barrier(z, k):
     """V = (k^2/pi) tan(pi z^2 / (2 k^2)), a barrier of one's own."""
     return k**2 / mp.pi * mp.tan(mp.pi * z**2 / (2 * k**2))
@@ -102,6 +102,9 @@ def tangent_barrier(z, k):
 @given(constrained_points(k_min=1e-3, k_max=1e3))
 def test_user_barrier_lower_bound(point):
     z, k = point
-    with mp.workdps(60):
+    # V - z^2/2 ~ z^2 (pi E^2)^2 / 24: the sign needs a precision growing like log2(1/E^4)
+    E = abs(z / k)
+    bits = 200 + (4 * max(0, -math.frexp(E)[1]) if E > 0 else 0)
+    with mp.workprec(bits):
         z, k = mpf(z), mpf(k)
         assert tangent_barrier(z, k) >= z**2 / 2
