@@ -1,0 +1,288 @@
+"""Assertions and hypothesis profiles for a user's own test suite.
+
+Three assertions, each raising :class:`AssertionError` with a message that names what failed
+and its counterexample, so a failing test reads as a finding:
+
+- :func:`assert_barrier` -- the barrier-level claims (Theorem 1 (9), Remarks 2 and 3) for a
+  built-in barrier or a model function ``V(E, k, ctx)``;
+- :func:`assert_invariant` -- closed-loop runs of a case from initial states drawn inside its
+  constraint set never cross a bound (Theorem 2 invariance);
+- :func:`assert_claims` -- the verdicts of ``ubf-verify check`` for a case and a controller
+  match an expectation (a built-in name, a file or a mapping; by default: nothing fails).
+
+The hypothesis profiles :data:`PROFILES` (``ubf-ci``, ``ubf-thorough``) are registered by the
+package's pytest plugin (entry point ``pytest11``), so in any project with ubf-verify
+installed ``pytest --hypothesis-profile=ubf-thorough`` selects the long sweep.
+
+Example
+-------
+>>> from ubf_verify.testing import assert_barrier
+>>> def test_universal_barrier():
+...     assert_barrier("universal")
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
+from hypothesis import HealthCheck, settings
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .case import Case
+    from .checks import CheckResult
+
+__all__ = [
+    "BARRIER_CLAIMS",
+    "PROFILES",
+    "assert_barrier",
+    "assert_claims",
+    "assert_invariant",
+    "register_profiles",
+]
+
+#: Hypothesis settings profiles: ``ubf-ci`` fits a CI budget (derandomized, so a run is
+#: repeatable), ``ubf-thorough`` is the long sweep. Both disable the deadline, since one
+#: example of a closed-loop property can take seconds.
+PROFILES: dict[str, dict[str, Any]] = {
+    "ubf-ci": {"max_examples": 40, "deadline": None, "derandomize": True,
+               "suppress_health_check": [HealthCheck.too_slow]},
+    "ubf-thorough": {"max_examples": 2000, "deadline": None,
+                     "suppress_health_check": [HealthCheck.too_slow]},
+}  # fmt: skip
+
+#: Claims about the barrier alone (no controller, no case), in the order they are run.
+BARRIER_CLAIMS: tuple[str, ...] = ("barrier", "remark2", "remark3", "thm1-9")
+
+#: Barrier-level claims a model function ``V(E, k, ctx)`` can be checked against (Remark 3
+#: needs the barrier's compensation term n, which a bare function does not define).
+MODEL_CLAIMS: tuple[str, ...] = ("remark2", "thm1-9")
+
+#: Barrier of each built-in controller (the trajectory claims run that controller).
+_BARRIER_OF: dict[str, str] = {"pbf": "universal", "pbf-noobs": "universal",
+                               "tbf": "traditional", "tbf-obs": "traditional"}  # fmt: skip
+
+
+def register_profiles() -> None:
+    """Register :data:`PROFILES` with hypothesis (idempotent; the pytest plugin calls it)."""
+    for name, values in PROFILES.items():
+        settings.register_profile(name, **values)
+
+
+def _short(value: Any, width: int = 400) -> str:
+    text = json.dumps(value, default=str)
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
+def _failure_message(what: str, results: Sequence[CheckResult], bad: Sequence[Any]) -> str:
+    lines = [f"{what}: {len(bad)} of {len(results)} claim(s) not as expected"]
+    for item in bad:
+        lines.append(f"  {item}")
+    return "\n".join(lines)
+
+
+def _describe_failed(r: CheckResult) -> str:
+    finding = r.evidence.get("finding")
+    line = f"{r.claim_id} ({r.reference}) {r.verdict}: {r.claim}"
+    if finding:
+        line += f" Finding: {finding}."
+    if r.counterexample:
+        line += f" Counterexample: {_short(r.counterexample)}"
+    return line
+
+
+def assert_barrier(
+    barrier: str | Callable[[Any, Any, Any], Any],
+    *,
+    claims: Iterable[str] | None = None,
+    examples: int = 200,
+    seed: int = 0,
+) -> list[CheckResult]:
+    """Assert the barrier-level claims for a barrier: it is a universal barrier.
+
+    Runs, of :data:`BARRIER_CLAIMS`, those the toolkit has and the barrier supports: Remark 2
+    as universality (``V -> z^2/2`` as ``k -> inf``, with the rate of the universal barrier),
+    Remark 3 (the compensation term ``n`` finite and continuous at ``z1 = 0``) and Theorem 1
+    (9) (``z^2/2 <= V <= (z^2/2)/(1 - E^2)`` on ``|z| < k``).
+
+    Parameters
+    ----------
+    barrier : str or callable
+        A built-in barrier name (``"universal"``, ``"traditional"``) or a model
+        ``V(E, k, ctx)`` written with the operations of an mpmath context ``ctx`` (``E = z/k``
+        [-], ``k`` [unit]); a model gets :data:`MODEL_CLAIMS`.
+    claims : iterable of str, optional
+        A subset of the claims to run.
+    examples : int
+        Examples per search.
+    seed : int
+        Seed of the searches (results are deterministic for a seed).
+
+    Returns
+    -------
+    list of CheckResult
+        The results, when every claim held.
+
+    Raises
+    ------
+    AssertionError
+        Naming each claim that failed (or was inconclusive) with its finding and
+        counterexample.
+    """
+    from .checks import CLAIMS, check_barrier_name
+
+    if isinstance(barrier, (str, os.PathLike)):
+        name = check_barrier_name(str(barrier))
+        applicable = [c for c in BARRIER_CLAIMS if c in CLAIMS]
+    elif callable(barrier):
+        name = getattr(barrier, "__name__", "custom")
+        applicable = list(MODEL_CLAIMS)
+    else:
+        raise TypeError(f"barrier must be a built-in name or a model V(E, k, ctx), got {barrier!r}")
+    ids = applicable if claims is None else list(claims)
+    unknown = [c for c in ids if c not in applicable]
+    if unknown:
+        raise ValueError(
+            f"claim(s) {', '.join(unknown)} do not apply to barrier {name!r}; "
+            f"allowed: {', '.join(applicable)}"
+        )
+    results = []
+    for cid in ids:
+        kwargs: dict[str, Any] = {"barrier": barrier, "examples": int(examples),
+                                  "seed": int(seed)}  # fmt: skip
+        if cid == "remark2":
+            kwargs["expected_limit"] = "quadratic"  # universality, whatever the barrier
+        result = CLAIMS[cid](**kwargs)
+        result.claim_id = cid
+        results.append(result)
+    bad = [_describe_failed(r) for r in results if r.verdict in ("failed", "inconclusive")]
+    if bad:
+        raise AssertionError(_failure_message(f"barrier {name!r}", results, bad))
+    return results
+
+
+def assert_invariant(
+    case: str | os.PathLike[str] | Case = "paper",
+    method: str = "pbf",
+    *,
+    examples: int = 8,
+    seed: int = 0,
+    observer: bool | None = None,
+    t_final: float | None = None,
+) -> None:
+    """Assert that runs from initial states drawn inside the constraint set never cross it.
+
+    Simulates the case as given and ``examples`` variants whose initial states are drawn
+    strictly inside the constraint set (``|E_i(0)| < 0.9``, seeded), all with one controller,
+    and fails on the first crossing of ``|E_i| = 1`` or a run the solver could not finish
+    (Theorem 2: invariance of the constraint set).
+
+    Parameters
+    ----------
+    case : str, path or Case
+        Built-in case name, case TOML file or :class:`~ubf_verify.case.Case`.
+    method : {"pbf", "tbf", "quadratic"}
+        Controller.
+    examples : int
+        Number of drawn initial states besides the case's own.
+    seed : int
+        Seed of the draws.
+    observer : bool, optional
+        Observer setting (default: the method's).
+    t_final : float, optional
+        Horizon [s] (default: the case's).
+
+    Raises
+    ------
+    AssertionError
+        Naming the run (its initial state), the time [s] and axis of the crossing.
+    """
+    from .case import load_case
+    from .checks._common import simulate_many
+    from .checks._runs import drawn_cases
+    from .trajectory import AXES
+
+    base = load_case(case)
+    horizon = float(base.t_final if t_final is None else t_final)
+    cases = [base, *drawn_cases(base, int(examples), int(seed), vary_bounds=False)]
+    trajs = simulate_many(cases, method, observer, t_final=horizon)
+    problems = []
+    for c, traj in zip(cases, trajs, strict=True):
+        eta0 = ", ".join(f"{v:.6g}" for v in c.eta0)
+        nu0 = ", ".join(f"{v:.6g}" for v in c.nu0)
+        state = f"eta0 = [{eta0}] [m, m, rad], nu0 = [{nu0}] [m/s, m/s, rad/s]"
+        if traj.violated:
+            problems.append(
+                f"{c.name} ({state}) crossed the bound on axis {AXES[traj.axis_violation or 0]} "
+                f"at t = {traj.t_violation:.6g} s"
+            )
+        elif not traj.solver_success:
+            problems.append(f"{c.name} ({state}) did not finish: {traj.solver_message}")
+    if problems:
+        raise AssertionError(
+            f"invariance of case {base.name!r} under {method}: {len(problems)} of "
+            f"{len(cases)} run(s) over {horizon:g} s failed\n  " + "\n  ".join(problems)
+        )
+
+
+def assert_claims(
+    case: str | os.PathLike[str] | Case = "paper",
+    method: str = "pbf",
+    expect: str | os.PathLike[str] | Mapping[str, str | Sequence[str]] | None = None,
+    *,
+    claims: Iterable[str] | None = None,
+    examples: int = 200,
+    seed: int = 0,
+    t_final: float | None = None,
+) -> list[CheckResult]:
+    """Assert that the verdicts of ``ubf-verify check`` are the expected ones.
+
+    Parameters
+    ----------
+    case : str, path or Case
+        Case of the trajectory claims.
+    method : {"pbf", "pbf-noobs", "tbf", "tbf-obs"} or {"universal", "traditional"}
+        Controller whose barrier's claims are checked (or the barrier itself).
+    expect : str, path or mapping, optional
+        A built-in expectation (``"paper"``), a TOML/JSON expectation file, or a mapping of
+        claim id to verdict(s). ``None``: no claim may fail.
+    claims : iterable of str, optional
+        Claim ids to run (default: all).
+    examples, seed, t_final
+        As for :func:`ubf_verify.checks.run_checks`.
+
+    Returns
+    -------
+    list of CheckResult
+
+    Raises
+    ------
+    AssertionError
+        Naming each claim whose verdict is not expected: the expected and actual verdict and
+        the counterexample.
+    """
+    from .checks import run_checks
+    from .checks.expectations import _parse, compare_verdicts, load_expectation
+    from .errors import UserInputError
+
+    barrier = _BARRIER_OF.get(method, method)
+    if barrier not in ("universal", "traditional"):
+        raise UserInputError(
+            f"no barrier claims for method {method!r}; allowed: {', '.join(_BARRIER_OF)}, "
+            "universal, traditional"
+        )
+    if expect is None:
+        expected: Mapping[str, Sequence[str]] = {}
+    elif isinstance(expect, Mapping):
+        expected = _parse(dict(expect), "expect", barrier)
+    else:
+        expected = load_expectation(expect, barrier)
+    results = run_checks(case=case, barrier=barrier, claims=claims, examples=examples,
+                         seed=seed, t_final=t_final)  # fmt: skip
+    mismatches = compare_verdicts(results, expected)
+    if mismatches:
+        what = f"claims of {method} ({barrier} barrier)"
+        raise AssertionError(_failure_message(what, results, [m.describe() for m in mismatches]))
+    return results
