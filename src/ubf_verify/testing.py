@@ -202,7 +202,7 @@ def assert_invariant(
     from .case import load_case
     from .checks._common import simulate_many
     from .checks._runs import drawn_cases
-    from .trajectory import AXES
+    from .simulation.layout import AXES
 
     base = load_case(case)
     horizon = float(base.t_final if t_final is None else t_final)
