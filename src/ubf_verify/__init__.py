@@ -2,14 +2,34 @@
 
 The top-level names are the entry points a user needs; everything else lives in
 its topic module (``vessel``, ``barriers``, ``control_law``, ``simulation``, ...).
+They are imported on first use, so that ``import ubf_verify`` (and the command line's
+``--help``) does not pay for python-control, SciPy and sympy until they are needed.
 """
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
 
-from .case import Case, CaseError, Gains, SolverOptions, case_text, list_cases, load_case
-from .errors import UserInputError
-from .simulation import Trajectory, build_closed_loop, simulate, simulate_ensemble
-from .vessel import VesselParams, cybership2
+#: Public name -> module that defines it.
+_EXPORTS: dict[str, str] = {
+    "Case": ".case",
+    "CaseError": ".case",
+    "Gains": ".case",
+    "SolverOptions": ".case",
+    "case_text": ".case",
+    "list_cases": ".case",
+    "load_case": ".case",
+    "UserInputError": ".errors",
+    "Trajectory": ".simulation",
+    "build_closed_loop": ".simulation",
+    "simulate": ".simulation",
+    "simulate_ensemble": ".simulation",
+    "VesselParams": ".vessel",
+    "cybership2": ".vessel",
+}
 
 __all__ = [
     "Case",
@@ -27,3 +47,26 @@ __all__ = [
     "simulate",
     "simulate_ensemble",
 ]
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .case import Case, CaseError, Gains, SolverOptions, case_text, list_cases, load_case
+    from .errors import UserInputError
+    from .simulation import Trajectory, build_closed_loop, simulate, simulate_ensemble
+    from .vessel import VesselParams, cybership2
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(_EXPORTS[name], __name__), name)
+        globals()[name] = value
+        return value
+    try:  # a submodule used as an attribute, e.g. ubf_verify.simulation
+        return importlib.import_module(f"{__name__}.{name}")
+    except ModuleNotFoundError as exc:
+        if exc.name != f"{__name__}.{name}":
+            raise
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_EXPORTS})

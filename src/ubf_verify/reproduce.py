@@ -20,10 +20,12 @@ from .simulation import simulate
 from .simulation.metrics import library_versions
 from .simulation.trajectory import Trajectory
 
-__all__ = ["reproduce_paper", "PAPER_RUNS"]
+__all__ = ["reproduce_paper", "PAPER_RUNS", "REPRODUCE_STEPS"]
 
 #: The paper's two configurations: (method, observer).
 PAPER_RUNS = (("pbf", True), ("tbf", False))
+#: Steps reported to ``progress``: one per run, then the figures.
+REPRODUCE_STEPS = len(PAPER_RUNS) + 1
 
 
 def _vec(values) -> list[float]:
@@ -112,7 +114,7 @@ def reproduce_paper(
     dt : float
         Output sample spacing [s].
     progress : callable, optional
-        Called with a short message before each step.
+        Called with a short message before each of the :data:`REPRODUCE_STEPS` steps.
     **solver_options
         Overrides of the case's solver settings (see :func:`ubf_verify.simulate`).
 
@@ -132,9 +134,11 @@ def reproduce_paper(
     if progress:
         progress("writing figures")
     files = save_paper_figures(trajs, out_dir)
+    # Wall times are printed, not written: rerunning the reproduction leaves its files as they
+    # were, so a committed reports/paper stays clean.
     payload = {
         "case": case.name,
-        "runs": runs,
+        "runs": [{k: v for k, v in m.items() if k != "wall_time_s"} for m in runs],
         "settings": [tr.settings.as_dict() for tr in trajs],
         "vessel": case.vessel.as_dict(),
         "gains": {"H1": case.gains.H1, "H2": case.gains.H2, "kappa1": case.gains.kappa1,

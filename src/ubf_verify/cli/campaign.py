@@ -15,6 +15,8 @@ from .common import user_errors
 app = typer.Typer(
     help="Robustness campaigns: Monte Carlo certificates and falsification (`campaign run`).",
     no_args_is_help=True,
+    rich_markup_mode="markdown",
+    add_completion=False,
 )
 
 

@@ -34,9 +34,9 @@ def compare(
     ] = None,
     out: Annotated[Path, typer.Option(help="Output folder.", file_okay=False)] = Path("reports"),
     t_final: Annotated[
-        float | None, typer.Option(help="Horizon \\[s]; default each case's (300 s built in).")
+        float | None, typer.Option(help="Horizon [s]; default each case's (300 s built in).")
     ] = None,
-    dt: Annotated[float, typer.Option(help="Output sample spacing \\[s].")] = 0.05,
+    dt: Annotated[float, typer.Option(help="Output sample spacing [s].")] = 0.05,
     checks: Annotated[
         bool, typer.Option("--checks/--no-checks", help="Include `ubf-verify check` verdicts.")
     ] = True,

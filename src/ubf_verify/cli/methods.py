@@ -13,6 +13,8 @@ app = typer.Typer(
     "method file to copy and edit.",
     invoke_without_command=True,
     no_args_is_help=False,
+    rich_markup_mode="markdown",
+    add_completion=False,
 )
 
 

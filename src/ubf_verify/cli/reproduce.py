@@ -7,8 +7,6 @@ from typing import Annotated
 
 import typer
 
-from ..files import check_output_dir
-from ..reproduce import reproduce_paper
 from .common import user_errors
 
 
@@ -19,10 +17,43 @@ def reproduce(
     t_final: Annotated[float | None, typer.Option(help="Horizon [s]; default 300.")] = None,
     dt: Annotated[float, typer.Option(help="Output sample spacing [s].")] = 0.05,
 ) -> None:
-    """Reproduce the paper's simulation (PBF vs TBF) with its five figures."""
+    """Reproduce the paper's simulation (PBF vs TBF) with its five figures.
+
+    Progress (step, elapsed time) goes to stderr; the files hold no wall times, so a rerun
+    leaves them unchanged.
+    """
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        SpinnerColumn,
+        TextColumn,
+        TimeElapsedColumn,
+    )
+
+    from ..files import check_output_dir
+    from ..reproduce import REPRODUCE_STEPS, reproduce_paper
+
     with user_errors():
         check_output_dir(out)
-        result = reproduce_paper(out, t_final=t_final, dt=dt, progress=lambda m: typer.echo(m))
+        with Progress(
+            SpinnerColumn(), TextColumn("{task.description:<36}"), BarColumn(),
+            MofNCompleteColumn(), TimeElapsedColumn(), console=Console(stderr=True),
+            transient=True,
+        ) as bar:  # fmt: skip
+            task = bar.add_task("loading the case", total=REPRODUCE_STEPS)
+            steps = 0
+
+            def step(message: str) -> None:
+                nonlocal steps
+                bar.update(task, completed=steps, description=message)
+                steps += 1
+                if not bar.console.is_terminal:  # a log (CI): one line per step
+                    bar.console.print(f"[{steps}/{REPRODUCE_STEPS}] {message}", markup=False)
+
+            result = reproduce_paper(out, t_final=t_final, dt=dt, progress=step)
+            bar.update(task, completed=REPRODUCE_STEPS, description="done")
     for m in result["runs"]:
         rms = ", ".join("-" if v is None else f"{v:.3g}" for v in m["rms_tail"])
         state = "VIOLATED" if m["violated"] else "kept"

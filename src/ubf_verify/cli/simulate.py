@@ -8,9 +8,7 @@ from typing import Annotated
 
 import typer
 
-from ..files import check_output_dir, to_jsonable, write_json
-from ..simulation import simulate as run_simulation
-from .common import BackendName, user_errors
+from .common import BackendName, fail, user_errors
 
 
 def simulate(
@@ -46,8 +44,18 @@ def simulate(
         typer.Option(help="Folder for trajectory.csv and metrics.json.", file_okay=False),
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the metrics as JSON.")] = False,
+    fail_on_violation: Annotated[
+        bool,
+        typer.Option(
+            "--fail-on-violation",
+            help="Exit with code 1 when a bound is crossed (after printing and writing).",
+        ),
+    ] = False,
 ) -> None:
     """Simulate one case with one controller and report its metrics."""
+    from ..files import check_output_dir, to_jsonable, write_json
+    from ..simulation import simulate as run_simulation
+
     options = {
         k: v
         for k, v in {"solver_method": solver, "rtol": rtol, "atol": atol}.items()
@@ -70,7 +78,17 @@ def simulate(
             write_json(out / "metrics.json", metrics)
     if as_json:
         typer.echo(json.dumps(to_jsonable(metrics), indent=2, allow_nan=False))
-        return
+    else:
+        _print_summary(metrics, out)
+    if fail_on_violation and metrics["violated"]:
+        raise fail(
+            f"bound crossed on axis {metrics['axis_violation']} at "
+            f"t = {metrics['t_violation']:.6g} s (--fail-on-violation)",
+            code=1,
+        )
+
+
+def _print_summary(metrics: dict, out: Path | None) -> None:
     verdict = (
         f"VIOLATED on axis {metrics['axis_violation']} at t = {metrics['t_violation']:.4g} s"
         if metrics["violated"]

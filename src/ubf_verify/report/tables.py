@@ -44,8 +44,8 @@ METRIC_ROWS = (
     ("RMS d_i - d_hat_i, tail", "dhat_rms_error_tail", "N, N, N m"),
     ("constraint violated", "violated", ""),
     ("time of violation", "t_violation", "s"),
-    ("wall time", "wall_time_s", "s"),
 )
+# No wall time: a committed report must not change when it is regenerated on another machine.
 
 
 def metrics_table(runs: Sequence[dict], labels: Sequence[str]) -> str:
