@@ -328,3 +328,42 @@ def test_cli_empty_selection_is_refused(tmp_path):
     for option in ("--cases", "--methods"):
         res = CliRunner().invoke(app, ["compare", option, ",", "--out", str(tmp_path)])
         assert res.exit_code == 2 and "at least one name" in res.output, res.output
+
+
+def test_report_answers_first_and_collapses_the_details(short_result):
+    md = (short_result.out_dir / "report.md").read_text()
+    page = (short_result.out_dir / "report.html").read_text()
+    glance, details = md.index("## At a glance"), md.index("## Details")
+    assert glance < details
+    summary = md[glance:details]
+    assert "both keep z1 inside the bounds" in summary and "Winning method per metric" in summary
+    assert "summary_tail_rms.png" in summary  # the one figure of the summary
+    assert md.count("<details>") >= 5 and page.count("<details>") >= 5
+    assert "wall time" not in md  # a regenerated report does not change with the machine
+
+
+def test_expected_failures_are_marked_and_case_independent_rows_appear_once(
+    tmp_path, monkeypatch
+):
+    import ubf_verify.checks as checks_pkg
+
+    def fake_run_checks(case, barrier="universal", **kwargs):
+        out = []
+        for cid, verdict in (("eq15", "failed"), ("invariance", "passed")):
+            r = checks_pkg.CheckResult(
+                claim=f"claim {cid}", reference="(15)", barrier=barrier, verdict=verdict,
+                evidence={"finding": "x" * 400}, counterexample={"witness": "y" * 300}
+                if verdict == "failed" else None, claim_id=cid,
+            )  # fmt: skip
+            out.append(r)
+        return out
+
+    monkeypatch.setattr(checks_pkg, "run_checks", fake_run_checks, raising=False)
+    run_compare(["symmetric-ti", "asymmetric-ti"], ["pbf", "tbf"], tmp_path, t_final=3.0)
+    md = (tmp_path / "report.md").read_text()
+    glance = md[md.index("## At a glance"):md.index("## Details")]
+    assert "eq15: claim eq15 | universal | **failed** (expected)" in glance
+    assert "y" * 300 in glance and "x" * 400 in md  # whole cells, nothing cut
+    # eq15 is case-independent: one table row per barrier, not one per case
+    assert md.count("| claim eq15 | (15) |") == 2
+    assert md.count("| claim invariance | (15) |") == 4  # per case and barrier

@@ -147,20 +147,27 @@ def _run_checks(case: Case, options: dict[str, Any]) -> CheckReport:
         return CheckReport(
             "not run", note="ubf_verify.checks.run_checks is not available in this installation"
         )
+    from .checks.expectations import load_expectation
+
     results = []
+    whole = 10**6  # the report wraps long cells; nothing is cut
     try:
         for barrier in ("universal", "traditional"):
+            # the paper's verdicts: a failure listed there is a known result, marked as such
+            expected = load_expectation("paper", barrier)
             for r in run_checks(case, barrier=barrier, **options):
                 results.append(
                     {
+                        "id": r.claim_id,
                         "claim": str(r.claim),
                         "reference": str(r.reference),
                         "barrier": str(r.barrier),
                         "verdict": str(r.verdict),
-                        "evidence": r.evidence_summary(),
+                        "expected": r.verdict in expected.get(r.claim_id, ()),
+                        "evidence": r.evidence_summary(width=whole),
                         "counterexample": None
                         if r.counterexample is None
-                        else r.worst_summary(),
+                        else r.worst_summary(width=whole),
                     }
                 )
     except Exception as exc:  # noqa: BLE001 - reported in the report, not hidden

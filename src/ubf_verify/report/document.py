@@ -1,7 +1,10 @@
 """``report.md`` and a self-contained ``report.html`` from one document structure.
 
-The report is first built as a list of blocks (:class:`Heading`, :class:`Para`,
-:class:`Bullets`, :class:`Table`, :class:`Image`); :func:`to_markdown` and
+The report answers first: a one-screen summary (the verdict on each claim of the paper, the
+winning method per metric and why, the claims found false with their counterexample, one
+figure), then the case-independent check results once, then the details in collapsible
+sections. It is built as a list of blocks (:class:`Heading`, :class:`Para`, :class:`Bullets`,
+:class:`Table`, :class:`Image`, :class:`Details`); :func:`to_markdown` and
 :func:`to_html` render the same blocks, so both files hold the same tables and
 text. The HTML embeds every figure as a base64 PNG and needs no network.
 Inline text may carry ``code`` in backticks, ``**strong**`` and ``*emphasis*``;
@@ -34,6 +37,7 @@ __all__ = [
     "Bullets",
     "Table",
     "Image",
+    "Details",
     "build_report",
     "to_markdown",
     "to_html",
@@ -67,9 +71,18 @@ class Table:
 class Image:
     path: str  #: relative to the report's folder
     caption: str
+    small: bool = False  #: a thumbnail-sized figure (the summary's)
 
 
-Block = Heading | Para | Bullets | Table | Image
+@dataclass
+class Details:
+    """A collapsible section: ``summary`` always shown, ``blocks`` on request."""
+
+    summary: str
+    blocks: list  #: of Block
+
+
+Block = Heading | Para | Bullets | Table | Image | Details
 
 
 # ---------------------------------------------------------------------------------------
@@ -81,7 +94,7 @@ def _md_cell(text: str) -> str:
 
 
 def to_markdown(blocks: Sequence[Block]) -> str:
-    """GitHub-flavoured Markdown of the blocks."""
+    """GitHub-flavoured Markdown of the blocks (a :class:`Details` as ``<details>``)."""
     out: list[str] = []
     for b in blocks:
         if isinstance(b, Heading):
@@ -99,6 +112,10 @@ def to_markdown(blocks: Sequence[Block]) -> str:
             out.append("\n".join(lines))
         elif isinstance(b, Image):
             out.append(f"![{b.caption}]({b.path})\n\n*{b.caption}*")
+        elif isinstance(b, Details):
+            inner = to_markdown(b.blocks).rstrip("\n")
+            out.append(f"<details>\n<summary>{html.escape(b.summary)}</summary>\n\n"
+                       f"{inner}\n\n</details>")  # fmt: skip
     return "\n\n".join(out) + "\n"
 
 
@@ -131,7 +148,11 @@ body { font-family: system-ui, -apple-system, 'Segoe UI', sans-serif; max-width:
 h1 { border-bottom: 2px solid #333; padding-bottom: .2em; }
 h2 { border-bottom: 1px solid #bbb; margin-top: 2em; }
 table { border-collapse: collapse; margin: 1em 0; font-size: 0.85em; }
-th, td { border: 1px solid #bbb; padding: 3px 7px; text-align: left; vertical-align: top; }
+th, td { border: 1px solid #bbb; padding: 3px 7px; text-align: left; vertical-align: top;
+         overflow-wrap: break-word; }
+figure.small img { max-width: 560px; }
+details { margin: .6em 0; border: 1px solid #ddd; padding: .3em .8em; }
+details > summary { cursor: pointer; font-weight: 600; }
 th { background: #eee; }
 tr:nth-child(even) td { background: #fafafa; }
 code { background: #f2f2f2; padding: 0 3px; border-radius: 3px; font-size: 0.92em; }
@@ -142,19 +163,7 @@ nav { font-size: 0.9em; background: #f7f7f7; padding: .5em 1em; border: 1px soli
 """
 
 
-def to_html(blocks: Sequence[Block], base: Path, title: str) -> str:
-    """A self-contained HTML page: inline CSS, figures embedded as base64 PNG.
-
-    Parameters
-    ----------
-    blocks : sequence of Block
-        The document.
-    base : Path
-        Folder that image paths are relative to.
-    title : str
-        Page title.
-    """
-    toc = [b for b in blocks if isinstance(b, Heading) and b.level == 2]
+def _html_blocks(blocks: Sequence[Block], base: Path, toc: Sequence[Heading]) -> list[str]:
     body: list[str] = []
     for b in blocks:
         if isinstance(b, Heading):
@@ -174,11 +183,32 @@ def to_html(blocks: Sequence[Block], base: Path, title: str) -> str:
             body.append(f"<table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>")
         elif isinstance(b, Image):
             data = base64.b64encode((base / b.path).read_bytes()).decode("ascii")
+            css = ' class="small"' if b.small else ""
             body.append(
-                f'<figure><img alt="{html.escape(b.caption)}" '
+                f'<figure{css}><img alt="{html.escape(b.caption)}" '
                 f'src="data:image/png;base64,{data}"><figcaption>{_inline(b.caption)}'
                 "</figcaption></figure>"
             )
+        elif isinstance(b, Details):
+            inner = "\n".join(_html_blocks(b.blocks, base, ()))
+            body.append(f"<details><summary>{_inline(b.summary)}</summary>\n{inner}\n</details>")
+    return body
+
+
+def to_html(blocks: Sequence[Block], base: Path, title: str) -> str:
+    """A self-contained HTML page: inline CSS, figures embedded as base64 PNG.
+
+    Parameters
+    ----------
+    blocks : sequence of Block
+        The document.
+    base : Path
+        Folder that image paths are relative to.
+    title : str
+        Page title.
+    """
+    toc = [b for b in blocks if isinstance(b, Heading) and b.level == 2]
+    body = _html_blocks(blocks, base, toc)
     return (
         '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
         f"<title>{html.escape(title)}</title>\n<style>{_CSS}</style>\n</head>\n<body>\n"
@@ -641,26 +671,139 @@ def _summary(summary_files: Sequence[Path], base: Path) -> list[Block]:
     return blocks
 
 
+#: Claims of ``ubf-verify check`` whose verdict does not depend on the case (the barrier alone,
+#: or the law symbolically): reported once, not per case.
+CASE_INDEPENDENT: tuple[str, ...] = (
+    "barrier", "thm1-9", "thm1-10", "thm1-certified", "remark2", "remark3", "upsilon", "eq15",
+    "eq22",
+)  # fmt: skip
+
+_EXPECTED_NOTE = (
+    "A verdict marked *(expected)* is the one the built-in expectation `ubf-verify check "
+    "--expect paper` records: Theorem 1 and Remark 2's limit z^2/2 are stated for the universal "
+    "barrier, so the traditional barrier fails them by design; (15) as printed in the paper is "
+    "refuted by this project's symbolic check (a finding, not a defect of the run)."
+)
+
+
+def _verdict_cell(r: dict) -> str:
+    mark = " (expected)" if r.get("expected") and r["verdict"] == "failed" else ""
+    return f"**{r['verdict']}**{mark}"
+
+
+def _check_rows(rows: Sequence[dict]) -> Table:
+    return Table(
+        ["claim", "reference", "barrier", "verdict", "evidence", "counterexample"],
+        [[r["claim"], r["reference"], r["barrier"], _verdict_cell(r), r["evidence"],
+          r["counterexample"] or "—"] for r in rows],
+    )  # fmt: skip
+
+
+def _case_independent_rows(result: CompareResult) -> list[dict]:
+    for case in result.cases:
+        c = result.checks.get(case.name)
+        if c is not None and c.status == "run" and c.results:
+            return [r for r in c.results if r.get("id") in CASE_INDEPENDENT]
+    return []
+
+
+def _case_independent(result: CompareResult) -> list[Block]:
+    rows = _case_independent_rows(result)
+    if not rows:
+        return []
+    return [
+        Heading(2, "Checks that do not depend on the case"),
+        Para("Theorem 1, Remarks 2 and 3, and the symbolic checks of (15), (22) and (25): the "
+             "barrier and the law alone, the same for every case. " + _EXPECTED_NOTE),
+        _check_rows(rows),
+    ]  # fmt: skip
+
+
 def _checks(result: CompareResult, case: str) -> list[Block]:
     c = result.checks.get(case, CheckReport("not run"))
     if c.status != "run" or not c.results:
         note = c.note or "no results"
         return [Para(f"Checks of `ubf-verify check`: {c.status} ({note}).")]
-    rows = [
-        [
-            r["claim"],
-            r["reference"],
-            r["barrier"],
-            f"**{r['verdict']}**",
-            r["evidence"],
-            r["counterexample"] or "—",
-        ]
-        for r in c.results
-    ]
+    rows = [r for r in c.results if r.get("id") not in CASE_INDEPENDENT]
     return [
-        Para("Verdicts of `ubf-verify check` for this case:"),
-        Table(["claim", "reference", "barrier", "verdict", "evidence", "counterexample"], rows),
-    ]
+        Para("Verdicts of `ubf-verify check` along this case's trajectories (the checks that do "
+             "not depend on the case are listed once, above):"),
+        _check_rows(rows),
+    ]  # fmt: skip
+
+
+_CLAIM_COLUMNS = (
+    ("inside_bounds", "both keep z1 inside the bounds"),
+    ("pbf_more_precise", "PBF tracks more precisely"),
+    ("inputs_almost_equal", "inputs almost equal after the initial phase"),
+)
+
+
+def _glance(result: CompareResult, summary_files: Sequence[Path], base: Path) -> list[Block]:
+    """One screen: the paper's claims, who wins what and why, what is false, one figure."""
+    blocks: list[Block] = [Heading(2, "At a glance")]
+    rows = []
+    for case, f in result.findings.items():
+        cells = [f"`{case}`"]
+        for key, _ in _CLAIM_COLUMNS:
+            c = f.claims.get(key)
+            cells.append("—" if c is None else c.verdict)
+        rows.append(cells)
+    if rows:
+        blocks.append(Table(["case (Section 4.2)", *(label for _, label in _CLAIM_COLUMNS)], rows))
+    items = []
+    n_cases = len(result.findings)
+    for key, label, _, lower in WINNER_METRICS:
+        wins: dict[str, int] = {}
+        for f in result.findings.values():
+            for m in f.winners[key].methods if f.winners[key].best is not None else []:
+                wins[m] = wins.get(m, 0) + 1
+        if not wins:
+            continue
+        top = max(wins.values())
+        best = [m for m, n in wins.items() if n == top]
+        why = "lowest" if lower else "largest"
+        paper = result.findings.get("paper")
+        detail = ""
+        if paper is not None and paper.winners[key].best is not None:
+            detail = f"; paper case: {_f(paper.winners[key].best)}"
+        items.append(f"{label}: **{' = '.join(best)}** ({why} value in {top} "
+                     f"of {n_cases} case(s){detail})")  # fmt: skip
+    if items:
+        blocks += [Para("Winning method per metric, counted over the cases:"), Bullets(items)]
+    independent = _case_independent_rows(result)
+    # The paper's claims are about the universal barrier; the traditional barrier's failures of
+    # Theorem 1 and Remark 2's limit are expected (it is not universal) and listed in one line.
+    failed = [r for r in independent if r["verdict"] == "failed" and
+              (r["barrier"] == "universal" or not r.get("expected"))]  # fmt: skip
+    by_design = [r for r in independent if r["verdict"] == "failed" and r not in failed]
+    for case in result.cases:
+        c = result.checks.get(case.name)
+        if c is not None and c.status == "run":
+            failed += [
+                {**r, "claim": f"{r['claim']} (case `{case.name}`)"}
+                for r in c.results
+                if r.get("id") not in CASE_INDEPENDENT and r["verdict"] == "failed"
+            ]
+    if failed:
+        blocks += [
+            Para("Claims found false by `ubf-verify check`, with their counterexample "
+                 "(*expected*: recorded in `ubf-verify check --expect paper`):"),
+            Table(["claim", "barrier", "verdict", "counterexample"],
+                  [[f"{r['id']}: {r['claim']}", r["barrier"], _verdict_cell(r),
+                    r["counterexample"] or r["evidence"]] for r in failed]),
+        ]  # fmt: skip
+    elif result.checks:
+        blocks.append(Para("No claim of the paper checked by `ubf-verify check` was found false."))
+    if by_design:
+        ids = ", ".join(f"`{r['id']}`" for r in by_design)
+        blocks.append(Para(f"As expected, the traditional barrier fails {ids}: Theorem 1 is "
+                           "stated for the universal barrier (counterexamples below)."))
+    for p in summary_files:
+        if p.stem == "summary_tail_rms":
+            blocks.append(Image(p.relative_to(base).as_posix(),
+                                "Tail RMS tracking error per axis, case and method", small=True))
+    return blocks
 
 
 def _per_case(result: CompareResult, figures: dict[str, list[Path]], base: Path) -> list[Block]:
@@ -706,36 +849,59 @@ def _settings(result: CompareResult) -> list[Block]:
             f"kappa1 = {g.kappa1:g}, beta = {g.beta:g}"
         )
     st = result.settings
-    t = result.timings
     items += [
         f"simulation function: `{result.simulator}`",
         f"initial window of the input comparison: {st.initial_window if st.initial_window is not None else 'min(10 s, t_final / 10)'}"  # noqa: E501
         f"; almost-equal threshold {st.almost_equal:g}; tie tolerance {st.tie:g}",
-        "wall time: simulation {:.1f} s, checks {:.1f} s, figures {:.1f} s".format(
-            t.get("simulation", 0.0), t.get("checks", 0.0), t.get("figures", 0.0)
-        ),
         "libraries: " + ", ".join(f"{k} {v}" for k, v in library_versions().items()),
     ]
     return [Heading(2, "Settings"), Bullets(items)]
 
 
+def _collapsed(summary: str, blocks: list[Block]) -> list[Block]:
+    """``blocks`` in a collapsible section (its first heading becomes the summary line)."""
+    if not blocks:
+        return []
+    if isinstance(blocks[0], Heading):
+        summary, blocks = blocks[0].text, blocks[1:]
+    return [Details(summary, blocks)]
+
+
 def build_report(
     result: CompareResult, figures: dict[str, list[Path]], summary_files: Sequence[Path]
 ) -> list[Block]:
-    """The report as blocks (see the module notes)."""
+    """The report as blocks: summary first, details collapsed (see the module notes)."""
     base = result.out_dir
+    intro = _intro(result)
+    per_case = _per_case(result, figures, base)
+    cases: list[Block] = [per_case[0]]
+    current: list[Block] = []
+    for b in per_case[1:]:  # one collapsible section per case
+        if isinstance(b, Heading) and b.level == 3 and current:
+            cases += _collapsed("", current)
+            current = []
+        current.append(b)
+    cases += _collapsed("", current)
+    names = ", ".join(f"`{c.name}`" for c in result.cases)
+    horizons = ", ".join(f"{h:g}" for h in sorted({m["t_final"] for m in result.runs}))
     return [
-        *_intro(result),
-        *_headline(result),
-        Heading(2, "Findings"),
-        *_winners(result),
-        *_claims(result),
-        *_effects(result),
-        *_inputs(result),
-        *_remark6(result, figures, base),
-        *_summary(summary_files, base),
-        *_per_case(result, figures, base),
-        *_settings(result),
+        intro[0],
+        Para(f"Cases {names}; methods {', '.join(f'`{s.id}`' for s in result.methods)}; "
+             f"horizon {horizons} s. The summary comes first; every section below it opens "
+             "on a click."),  # fmt: skip
+        *_glance(result, summary_files, base),
+        *_case_independent(result),
+        Heading(2, "Details"),
+        Details("How the comparison is made, and the methods", intro[1:]),
+        *_collapsed("", _headline(result)),
+        *_collapsed("", _winners(result)),
+        *_collapsed("", _claims(result)),
+        *_collapsed("", _effects(result)),
+        *_collapsed("", _inputs(result)),
+        *_collapsed("", _remark6(result, figures, base)),
+        *_collapsed("", _summary(summary_files, base)),
+        *cases,
+        *_collapsed("", _settings(result)),
     ]
 
 

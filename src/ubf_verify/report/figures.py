@@ -60,9 +60,29 @@ def _style(traj: Trajectory) -> dict:
     return dict(method_style(traj), lw=1.2)
 
 
-def _mark_violation(ax, traj: Trajectory) -> None:
-    if traj.violated:
-        ax.axvline(traj.t_violation, color=_style(traj).get("color", "k"), lw=0.8, alpha=0.6)
+def _mark_violation(ax, traj: Trajectory, axis: int | None = None) -> None:
+    """A vertical line at a run's crossing; on the crossing's own axis, labelled."""
+    if not traj.violated:
+        return
+    colour = _style(traj).get("color", "k")
+    ax.axvline(traj.t_violation, color=colour, lw=0.8, alpha=0.6, ls="-.")
+    if axis is None or axis == (traj.axis_violation or 0):
+        ax.annotate(f"{run_label(traj)} crosses\nt = {traj.t_violation:.4g} s",
+                    xy=(traj.t_violation, 1.0), xycoords=("data", "axes fraction"),
+                    xytext=(3, -3), textcoords="offset points", ha="left", va="top",
+                    fontsize=7, color=colour,
+                    bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8})  # fmt: skip
+
+
+def _legend_outside(fig: Figure, axes) -> None:
+    """One legend below the axes, so that it never hides a curve (the k_u peak, a note)."""
+    seen: dict[str, object] = {}
+    for ax in np.atleast_1d(axes):
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            seen.setdefault(label, handle)
+    if seen:
+        fig.legend(list(seen.values()), list(seen), loc="outside lower center",
+                   ncol=min(len(seen), 5), fontsize=7, frameon=False)  # fmt: skip
 
 
 def _title(fig: Figure, trajs: Sequence[Trajectory], what: str) -> None:
@@ -79,16 +99,49 @@ def fig_tracking(trajs: Sequence[Trajectory]) -> Figure:
     ax.plot(eta_d[:, 1], eta_d[:, 0], color="k", lw=2.0, alpha=0.35, label=r"desired $\eta_d$")
     for tr in trajs:
         ax.plot(tr.eta[:, 1], tr.eta[:, 0], label=run_label(tr), **_style(tr))
-        if tr.violated:
-            ax.plot(tr.eta[-1, 1], tr.eta[-1, 0], "x", color=_style(tr)["color"], ms=8)
+        end = "x" if tr.violated else "s"
+        ax.plot(tr.eta[-1, 1], tr.eta[-1, 0], end, color=_style(tr)["color"], ms=6, mfc="none")
     ax.plot(ref.eta[0, 1], ref.eta[0, 0], "ko", ms=4, label="start")
+    ax.plot([], [], "ks", ms=6, mfc="none", label="end (x: stopped at a crossing)")
     ax.set_xlabel(r"$y$ (east) [m]")
     ax.set_ylabel(r"$x$ (north) [m]")
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
+    _inset_end(ax, trajs, t_dense, eta_d)
+    ax.legend(fontsize=8, loc="upper left")
     _title(fig, trajs, "Fig. 1 tracking in the plane")
     return fig
+
+
+def _inset_end(ax, trajs: Sequence[Trajectory], t_dense: np.ndarray, eta_d: np.ndarray) -> None:
+    """Zoom on the end of the runs, where a 120 m plot cannot separate errors of centimetres.
+
+    The inset sits in the middle of the axes (inside the paper's circular path) and shows the
+    last 10 s around the desired end point, at a scale set by the largest end error.
+    """
+    t_end = min(float(tr.t[-1]) for tr in trajs)
+    t0 = max(0.0, t_end - 10.0)
+    win = (t_dense >= t0) & (t_dense <= t_end)
+    if win.sum() < 2:
+        return
+    goal = eta_d[win][-1]
+    errors = [float(np.hypot(*(tr.eta[np.searchsorted(tr.t, t_end) - 1, :2] - goal[:2])))
+              for tr in trajs]  # fmt: skip
+    half = max(0.25, 2.0 * max(errors))
+    inset = ax.inset_axes([0.32, 0.3, 0.36, 0.36])
+    inset.plot(eta_d[win, 1], eta_d[win, 0], color="k", lw=2.0, alpha=0.35)
+    for tr in trajs:
+        sel = (tr.t >= t0) & (tr.t <= t_end)
+        inset.plot(tr.eta[sel, 1], tr.eta[sel, 0], **_style(tr))
+        inset.plot(tr.eta[sel, 1][-1:], tr.eta[sel, 0][-1:], "s", color=_style(tr)["color"],
+                   ms=5, mfc="none")  # fmt: skip
+    inset.set_xlim(goal[1] - half, goal[1] + half)
+    inset.set_ylim(goal[0] - half, goal[0] + half)
+    inset.set_aspect("equal")
+    inset.tick_params(labelsize=6)
+    inset.set_title(f"t = {t0:.4g} to {t_end:.4g} s, [m]", fontsize=7)
+    inset.grid(alpha=0.3)
+    ax.indicate_inset_zoom(inset, edgecolor="0.4")
 
 
 def _three_axes(title_fig: str, trajs: Sequence[Trajectory]):
@@ -110,16 +163,17 @@ def fig_errors(trajs: Sequence[Trajectory]) -> Figure:
     for i, ax in enumerate(axes):
         for tr in trajs:
             ax.plot(tr.t, tr.z1[:, i], label=run_label(tr), **_style(tr))
-            _mark_violation(ax, tr)
+            _mark_violation(ax, tr, i)
         if np.all(np.isfinite(up[:, i])):
             ax.plot(t_dense, up[:, i], "k--", lw=1.0, label=r"$k_u$")
         if np.all(np.isfinite(lo[:, i])):
             ax.plot(t_dense, -lo[:, i], "k:", lw=1.0, label=r"$-k_l$")
         if not (np.all(np.isfinite(up[:, i])) and np.all(np.isfinite(lo[:, i]))):
             ax.text(0.99, 0.95, "no bound drawn: bound is infinite", transform=ax.transAxes,
-                    ha="right", va="top", fontsize=7)  # fmt: skip
+                    ha="right", va="top", fontsize=7,
+                    bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8})  # fmt: skip
         ax.set_ylabel(_ERR_LABELS[i])
-    axes[0].legend(fontsize=7, ncol=2, loc="upper right")
+    _legend_outside(fig, axes)
     return fig
 
 
