@@ -166,6 +166,10 @@ def test_a_creeping_solver_ends_with_an_error_not_a_hang():
     text = case_text("paper").replace("nu = [0.0, 0.0, 0.0]", "nu = [1000.0, 0.0, 0.0]")
     case = case_from_toml(text, source="test:creep", t_final=1)
     with pytest.raises(SolverStepLimit, match=r"t = 0\.0006"):
-        simulate(case, "pbf", backend="fused", max_steps=3000)
+        simulate(case, "pbf", backend="fused", solver_method="LSODA", max_steps=3000)
     with pytest.raises(SolverStepLimit, match="max_steps"):
         simulate(case, "pbf", max_steps=300)
+    # The compiled integrator's step size collapses instead; it says so and where.
+    traj = simulate(case, "pbf", backend="fused", max_steps=3000)
+    assert not traj.solver_success and "step size" in traj.solver_message
+    assert np.all(np.isfinite(traj.eta))

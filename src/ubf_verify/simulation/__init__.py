@@ -9,7 +9,8 @@ module              topic
 ``events``          margin ``min_i (1 - |E_i|)``, crossing axis and time, step limit
 ``systems``         python-control ``nlsys`` blocks: vessel, disturbance, observer, controller
 ``reference``       backend ``"reference"``: the python-control interconnection
-``fused``           backend ``"fused"``: one fused right-hand side for single runs
+``fused``           one fused right-hand side for single runs, on scalars (Python or numba)
+``compiled``        backends ``"fused"`` / ``"batch"``: the fused loop compiled with numba
 ``ensemble``        backend ``"batch"``: N stacked loops
 ``trajectory``      :class:`Trajectory`, every signal of a run
 ``metrics``         summary metrics of a run
@@ -17,7 +18,7 @@ module              topic
 ==================  ==================================================================
 """
 
-from .driver import simulate, simulate_ensemble
+from .driver import ensemble_metrics, simulate, simulate_ensemble
 from .ensemble import EnsembleResult, initial_states_inside
 from .reference import build_closed_loop
 from .settings import (
@@ -37,6 +38,7 @@ __all__ = [
     "SolverStepLimit",
     "Trajectory",
     "build_closed_loop",
+    "ensemble_metrics",
     "initial_states_inside",
     "resolve_settings",
     "simulate",

@@ -1,12 +1,16 @@
 """The one entry point of a simulation: resolve the settings, pick a backend, run it.
 
-======================  ==========================================  =========================
-backend                 what integrates the closed loop             module
-======================  ==========================================  =========================
-``"reference"``         python-control ``interconnect`` of nlsys    :mod:`.reference`
-``"fused"``             one fused right-hand side on Python floats  :mod:`.fused`
-``"batch"``             N loops stacked into one system             :mod:`.ensemble`
-======================  ==========================================  =========================
+======================  ==============================================  =====================
+backend                 what integrates the closed loop                 module
+======================  ==============================================  =====================
+``"reference"``         python-control ``interconnect`` of nlsys        :mod:`.reference`
+``"fused"``             the fused right-hand side, compiled (numba,     :mod:`.compiled`
+                        Dormand-Prince 5(4)); on Python floats with     (:mod:`.fused`)
+                        SciPy for another ``solver_method``
+``"batch"``             N loops, each compiled with its own steps, in   :mod:`.compiled`
+                        parallel; stacked into one SciPy system for     (:mod:`.ensemble`)
+                        another ``solver_method``
+======================  ==============================================  =====================
 
 All three take the same settings (:func:`~.settings.resolve_settings`), watch the
 same crossing event (:mod:`.events`), use the same kernels (:mod:`.kernels`) and
@@ -18,11 +22,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from numpy.typing import ArrayLike
 
 from ..case import Case, load_case
 from ..control_law import Method
+from ..errors import SettingsError
+from . import compiled
 from .ensemble import BATCH_CHUNK, EnsembleResult, member_cases
 from .ensemble import run as run_ensemble
 from .fused import run as run_fused
@@ -30,7 +37,7 @@ from .reference import run as run_reference
 from .settings import check_backend, resolve_settings
 from .trajectory import Trajectory
 
-__all__ = ["simulate", "simulate_ensemble"]
+__all__ = ["ensemble_metrics", "simulate", "simulate_ensemble", "uses_compiled"]
 
 
 def simulate(
@@ -88,8 +95,22 @@ def simulate(
         return simulate_ensemble(case, method, observer, dt=dt, **solver_options).trajectory(0)
     settings = resolve_settings(case, method, observer, backend=backend, dt=dt, **solver_options)
     if backend == "fused":
+        if uses_compiled(solver_options):
+            return compiled.run(case, settings)
         return run_fused(case, settings)
     return run_reference(case, settings)
+
+
+def uses_compiled(solver_options: dict) -> bool:
+    """Whether the fused and batch backends run compiled code for these solver options.
+
+    They do unless a SciPy method other than the compiled one (``RK45``, Dormand-Prince
+    5(4)) is asked for with ``solver_method``, or numba cannot be imported; then the
+    right-hand side runs on Python floats (fused) or numpy arrays (batch) under
+    :func:`scipy.integrate.solve_ivp`.
+    """
+    asked = solver_options.get("solver_method")
+    return asked in (None, compiled.COMPILED_METHOD) and compiled.numba_available()
 
 
 def simulate_ensemble(
@@ -102,6 +123,7 @@ def simulate_ensemble(
     t_final: float | None = None,
     dt: float = 0.05,
     chunk: int = BATCH_CHUNK,
+    workers: int | None = None,
     **solver_options,
 ) -> EnsembleResult:
     """Integrate N closed loops together (same controller, per-member case and initial state).
@@ -123,18 +145,66 @@ def simulate_ensemble(
     dt : float
         Output sample spacing [s].
     chunk : int
-        Largest number of members stepped together (default :data:`BATCH_CHUNK`);
-        larger batches run as consecutive groups into the same output arrays.
+        SciPy path only: largest number of members stepped together (default
+        :data:`BATCH_CHUNK`); larger batches run as consecutive groups.
+    workers : int, optional
+        Compiled path only: threads integrating members in parallel (default all cores).
     **solver_options
-        ``solver_method`` (default
-        :data:`~ubf_verify.simulation.settings.ENSEMBLE_DEFAULT_SOLVER`), ``rtol``,
-        ``atol``, ``max_step`` (default the first case's) and ``max_steps``, the
-        solver steps one group of members may take.
+        ``rtol``, ``atol``, ``max_step`` (default the first case's) and ``max_steps``
+        (the steps one member, or one SciPy group, may take). By default each member is
+        compiled and integrated with its own step sizes (:mod:`.compiled`); a
+        ``solver_method`` other than ``RK45`` stacks the members into one SciPy system
+        (:mod:`.ensemble`, default method
+        :data:`~ubf_verify.simulation.settings.ENSEMBLE_DEFAULT_SOLVER`).
 
     Returns
     -------
     EnsembleResult
     """
+    members, E0, N0, settings = _ensemble_inputs(
+        cases, method, observer, eta0, nu0, t_final, dt, solver_options
+    )
+    if uses_compiled(solver_options):
+        return compiled.run_ensemble(members, settings, E0, N0, workers)
+    return run_ensemble(members, settings, E0, N0, chunk)
+
+
+def ensemble_metrics(
+    cases: str | Path | Case | Sequence[str | Path | Case],
+    method: str | Method = "pbf",
+    observer: bool | None = None,
+    *,
+    eta0: ArrayLike | None = None,
+    nu0: ArrayLike | None = None,
+    t_final: float | None = None,
+    dt: float = 0.05,
+    workers: int | None = None,
+    **solver_options,
+) -> list[dict[str, Any]]:
+    """Metrics of N closed loops, streamed from the samples without keeping trajectories.
+
+    Arguments as for :func:`simulate_ensemble` (compiled path only: ``solver_method``
+    may only be ``RK45``). Returns one :meth:`Trajectory.metrics` dict per member, in
+    order; memory grows with N, not with the horizon.
+
+    Raises
+    ------
+    UserInputError
+        Bad arguments, or numba unavailable or a SciPy ``solver_method``.
+    """
+    members, E0, N0, settings = _ensemble_inputs(
+        cases, method, observer, eta0, nu0, t_final, dt, solver_options
+    )
+    if not uses_compiled(solver_options):
+        raise SettingsError(
+            "streamed ensemble metrics need the compiled integrator: solver_method may only "
+            f"be {compiled.COMPILED_METHOD!r}, and numba must be importable"
+        )
+    return compiled.ensemble_metrics(members, settings, E0, N0, workers)
+
+
+def _ensemble_inputs(cases, method, observer, eta0, nu0, t_final, dt, solver_options):
+    """Members (horizon applied), initial states and settings of an ensemble."""
     members, E0, N0 = member_cases(cases, eta0, nu0)
     t_final = members[0].t_final if t_final is None else float(t_final)
     horizon: dict[int, Case] = {}
@@ -145,4 +215,4 @@ def simulate_ensemble(
     settings = resolve_settings(
         members[0], method, observer, backend="batch", dt=dt, **solver_options
     )
-    return run_ensemble(members, settings, E0, N0, chunk)
+    return members, E0, N0, settings

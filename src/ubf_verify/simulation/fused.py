@@ -21,8 +21,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable
 
 import numpy as np
 import scipy.integrate
@@ -37,101 +36,172 @@ from .kernels import (
     generated_axis_terms,
     hbar1_scalar,
 )
-from .layout import DISTURBANCE, LOWER, REFERENCE, UPPER, initial_state, jet_evaluator
+from .layout import (
+    DISTURBANCE,
+    LOWER,
+    P_BETA,
+    P_CD,
+    P_H1,
+    P_H2,
+    P_HBAR,
+    P_KAPPA1,
+    P_M,
+    P_MINV,
+    P_OBSERVER,
+    REFERENCE,
+    UPPER,
+    initial_state,
+    jet_evaluator,
+    loop_parameters,
+)
 from .settings import SimulationSettings
 from .trajectory import Trajectory, build_trajectory
 
-__all__ = ["FusedLoop", "run", "scalar_control_terms"]
+__all__ = [
+    "FusedLoop",
+    "axis_law",
+    "barrier_kernel",
+    "closed_loop_rhs",
+    "law_terms",
+    "run",
+    "scalar_control_terms",
+]
 
 _REF, _LO, _UP, _D = REFERENCE, LOWER, UPPER, DISTURBANCE
 
 
-@dataclass(frozen=True)
-class _Law:
-    """Constants of the control law for one vessel, gains and controller, as floats.
+def barrier_kernel(method: Method) -> Callable[..., tuple[float, float, float]]:
+    """The scalar barrier kernel ``(z, k, kd, kdd, zd) -> (Upsilon, n, n_dot)`` of ``method``.
 
-    ``barrier_terms`` is the scalar kernel generated from the controller's barrier
-    (:func:`~ubf_verify.simulation.kernels.generated_axis_terms`).
+    Generated from the barrier's definition (:func:`~.kernels.generated_axis_terms`).
     """
-
-    barrier_terms: Callable[..., tuple[float, float, float]]
-    use_hbar: bool
-    H1: tuple[float, float, float]
-    H2: tuple[float, float, float]
-    beta: float
-    M: tuple[tuple[float, float, float], ...]
-    cd: tuple[float, ...]
-
-    @classmethod
-    def build(cls, method: Method, vessel: VesselParams, H1, H2, beta: float) -> _Law:
-        return cls(
-            barrier_terms=generated_axis_terms(method.barrier),
-            use_hbar=method.use_hbar,
-            H1=tuple(float(h) for h in np.asarray(H1, float)),
-            H2=tuple(float(h) for h in np.asarray(H2, float)),
-            beta=float(beta),
-            M=tuple(tuple(float(x) for x in row) for row in vessel.M),
-            cd=tuple(float(x) for x in vessel.cd_coefficients),
-        )
+    return generated_axis_terms(method.barrier)
 
 
-def _law_terms(law: _Law, eta, nu, d_hat, jet: Sequence[float], nterms) -> tuple:
+def axis_law(
+    axis_terms, use_hbar, beta, H1, z, zd, ref_d, ref_dd, kl, kld, kldd, ku, kud, kudd
+):  # fmt: skip
+    """One axis of the virtual control, Eq. (17): ``(k, k_dot, E, Hbar1, n, Upsilon, w, w_dot)``.
+
+    ``w = eta_d_dot - (H1 + Hbar1) z - n`` is the axis's entry of ``R(psi) alpha`` and
+    ``w_dot`` its time derivative; ``axis_terms`` is the barrier kernel
+    (:func:`barrier_kernel`).
+    """
+    if z > 0.0:  # Eq. (6), as kernels.select_bound_scalar
+        k, kd, kdd = ku, kud, kudd
+    else:
+        k, kd, kdd = kl, kld, kldd
+    E = z / k if k != math.inf else 0.0
+    if use_hbar:
+        hb, hb_d = hbar1_scalar(kl, kld, kldd, ku, kud, kudd, beta)
+    else:
+        hb = 0.0
+        hb_d = 0.0
+    ups, n, n_dot = axis_terms(z, k, kd, kdd, zd)
+    gain = H1 + hb
+    w = ref_d - gain * z - n
+    wd = ref_dd - gain * zd - hb_d * z - n_dot
+    return k, kd, E, hb, n, ups, w, wd
+
+
+def law_terms(axis_terms, use_hbar, beta, H1, H2, M, eta, nu, d_hat, jet, nterms) -> tuple:
     """Every intermediate of the control law at one instant, as tuples of floats.
 
-    ``jet`` holds at least the reference and bound entries of the flat jet;
-    ``nterms`` is ``C(nu) nu + D(nu) nu``.
+    Eqs. (4)-(7), (17), (25), (28) / (39)-(40). ``H1``, ``H2`` hold three gains each,
+    ``M`` the inertia matrix row by row (9 floats), ``jet`` the flat jet (at least
+    reference and bounds), ``nterms`` ``C(nu) nu + D(nu) nu``. Written on scalars and
+    tuples only, so the same code runs on Python floats here and compiled by numba in
+    :mod:`.compiled`.
+
+    Returns
+    -------
+    tuple
+        ``(z1, z1_dot, k, k_dot, E, inside, Hbar1, n, alpha, alpha_dot, z2, Upsilon, tau)``.
     """
-    x, y, psi = eta
-    u, v, r = nu
+    psi = eta[2]
+    u, v, r = nu[0], nu[1], nu[2]
     c, s = math.cos(psi), math.sin(psi)
-    rd = (c * u - s * v, s * u + c * v, r)  # R(psi) nu
-    H1, H2 = law.H1, law.H2
-    barrier_terms, use_hbar, beta = law.barrier_terms, law.use_hbar, law.beta
-    z1 = [0.0] * 3
-    z1d = [0.0] * 3
-    kk = [0.0] * 3
-    kkd = [0.0] * 3
-    EE = [0.0] * 3
-    Hb = [0.0] * 3
-    nn = [0.0] * 3
-    Up = [0.0] * 3
-    w = [0.0] * 3
-    wd = [0.0] * 3
-    for i in range(3):
-        z = eta[i] - jet[_REF + i]
-        zd = rd[i] - jet[_REF + 3 + i]
-        kl, kld, kldd = jet[_LO + i], jet[_LO + 3 + i], jet[_LO + 6 + i]
-        ku, kud, kudd = jet[_UP + i], jet[_UP + 3 + i], jet[_UP + 6 + i]
-        if z > 0.0:  # Eq. (6), as kernels.select_bound_scalar
-            k, kd, kdd = ku, kud, kudd
-        else:
-            k, kd, kdd = kl, kld, kldd
-        E = z / k if k != math.inf else 0.0
-        if use_hbar:
-            hb, hb_d = hbar1_scalar(kl, kld, kldd, ku, kud, kudd, beta)
-        else:
-            hb = hb_d = 0.0
-        ups, n, n_dot = barrier_terms(z, k, kd, kdd, zd)
-        gain = H1[i] + hb
-        w[i] = jet[_REF + 3 + i] - gain * z - n
-        wd[i] = jet[_REF + 6 + i] - gain * zd - hb_d * z - n_dot
-        z1[i], z1d[i], kk[i], kkd[i], EE[i], Hb[i], nn[i], Up[i] = z, zd, k, kd, E, hb, n, ups
-    alpha = (c * w[0] + s * w[1], -s * w[0] + c * w[1], w[2])
-    alpha_dot = (
-        r * (-s * w[0] + c * w[1]) + c * wd[0] + s * wd[1],
-        r * (-c * w[0] - s * w[1]) - s * wd[0] + c * wd[1],
-        wd[2],
-    )
-    z2 = (u - alpha[0], v - alpha[1], r - alpha[2])
-    RtU = (c * Up[0] + s * Up[1], -s * Up[0] + c * Up[1], Up[2])
-    M = law.M
-    tau = tuple(
-        M[i][0] * alpha_dot[0] + M[i][1] * alpha_dot[1] + M[i][2] * alpha_dot[2]
-        + nterms[i] - d_hat[i] - H2[i] * z2[i] - RtU[i]
-        for i in range(3)
+    z0, z1, z2 = eta[0] - jet[_REF], eta[1] - jet[_REF + 1], psi - jet[_REF + 2]
+    zd0 = c * u - s * v - jet[_REF + 3]  # R(psi) nu - eta_d_dot
+    zd1 = s * u + c * v - jet[_REF + 4]
+    zd2 = r - jet[_REF + 5]
+    a0 = axis_law(
+        axis_terms, use_hbar, beta, H1[0], z0, zd0, jet[_REF + 3], jet[_REF + 6],
+        jet[_LO], jet[_LO + 3], jet[_LO + 6], jet[_UP], jet[_UP + 3], jet[_UP + 6],
     )  # fmt: skip
-    inside = abs(EE[0]) < 1.0 and abs(EE[1]) < 1.0 and abs(EE[2]) < 1.0
-    return (z1, z1d, kk, kkd, EE, inside, Hb, nn, alpha, alpha_dot, z2, Up, tau)
+    a1 = axis_law(
+        axis_terms, use_hbar, beta, H1[1], z1, zd1, jet[_REF + 4], jet[_REF + 7],
+        jet[_LO + 1], jet[_LO + 4], jet[_LO + 7], jet[_UP + 1], jet[_UP + 4], jet[_UP + 7],
+    )  # fmt: skip
+    a2 = axis_law(
+        axis_terms, use_hbar, beta, H1[2], z2, zd2, jet[_REF + 5], jet[_REF + 8],
+        jet[_LO + 2], jet[_LO + 5], jet[_LO + 8], jet[_UP + 2], jet[_UP + 5], jet[_UP + 8],
+    )  # fmt: skip
+    w0, w1, w2 = a0[6], a1[6], a2[6]
+    wd0, wd1, wd2 = a0[7], a1[7], a2[7]
+    alpha = (c * w0 + s * w1, -s * w0 + c * w1, w2)
+    alpha_dot = (
+        r * (-s * w0 + c * w1) + c * wd0 + s * wd1,
+        r * (-c * w0 - s * w1) - s * wd0 + c * wd1,
+        wd2,
+    )
+    e2 = (u - alpha[0], v - alpha[1], r - alpha[2])
+    U0, U1, U2 = a0[5], a1[5], a2[5]
+    RtU = (c * U0 + s * U1, -s * U0 + c * U1, U2)
+    tau = (
+        M[0] * alpha_dot[0] + M[1] * alpha_dot[1] + M[2] * alpha_dot[2]
+        + nterms[0] - d_hat[0] - H2[0] * e2[0] - RtU[0],
+        M[3] * alpha_dot[0] + M[4] * alpha_dot[1] + M[5] * alpha_dot[2]
+        + nterms[1] - d_hat[1] - H2[1] * e2[1] - RtU[1],
+        M[6] * alpha_dot[0] + M[7] * alpha_dot[1] + M[8] * alpha_dot[2]
+        + nterms[2] - d_hat[2] - H2[2] * e2[2] - RtU[2],
+    )  # fmt: skip
+    inside = abs(a0[2]) < 1.0 and abs(a1[2]) < 1.0 and abs(a2[2]) < 1.0
+    return (
+        (z0, z1, z2), (zd0, zd1, zd2), (a0[0], a1[0], a2[0]), (a0[1], a1[1], a2[1]),
+        (a0[2], a1[2], a2[2]), inside, (a0[3], a1[3], a2[3]), (a0[4], a1[4], a2[4]),
+        alpha, alpha_dot, e2, (U0, U1, U2), tau,
+    )  # fmt: skip
+
+
+def closed_loop_rhs(axis_terms, jet, x, p, out) -> None:
+    """``dx/dt`` of one closed loop into ``out``: Eq. (1), the observer (24) and the law.
+
+    ``x = [eta, nu, x2_hat]`` (:mod:`~ubf_verify.simulation.layout`; 6 entries without
+    the observer), ``p`` the loop's parameter vector (:func:`~.layout.loop_parameters`),
+    ``jet`` the flat jet at the same instant. On scalars and sequences only: Python
+    floats in :class:`FusedLoop`, numba in :mod:`.compiled`.
+    """
+    u, v, r = x[3], x[4], x[5]
+    nt = coriolis_damping(p[P_CD : P_CD + 18], u, v, r)
+    observer = p[P_OBSERVER] != 0.0
+    if observer:
+        k1 = p[P_KAPPA1]
+        d_hat = (k1 * (u - x[6]), k1 * (v - x[7]), k1 * (r - x[8]))  # Eq. (24)
+    else:
+        d_hat = (0.0, 0.0, 0.0)
+    tau = law_terms(
+        axis_terms, p[P_HBAR] != 0.0, p[P_BETA], p[P_H1 : P_H1 + 3], p[P_H2 : P_H2 + 3],
+        p[P_M : P_M + 9], (x[0], x[1], x[2]), (u, v, r), d_hat, jet, nt,
+    )[12]  # fmt: skip
+    c, s = math.cos(x[2]), math.sin(x[2])
+    Mi = p[P_MINV : P_MINV + 9]
+    f0 = tau[0] + jet[_D] - nt[0]
+    f1 = tau[1] + jet[_D + 1] - nt[1]
+    f2 = tau[2] + jet[_D + 2] - nt[2]
+    out[0] = c * u - s * v
+    out[1] = s * u + c * v
+    out[2] = r
+    out[3] = Mi[0] * f0 + Mi[1] * f1 + Mi[2] * f2
+    out[4] = Mi[3] * f0 + Mi[4] * f1 + Mi[5] * f2
+    out[5] = Mi[6] * f0 + Mi[7] * f1 + Mi[8] * f2
+    if observer:
+        h0 = tau[0] + d_hat[0] - nt[0]
+        h1 = tau[1] + d_hat[1] - nt[1]
+        h2 = tau[2] + d_hat[2] - nt[2]
+        out[6] = Mi[0] * h0 + Mi[1] * h1 + Mi[2] * h2
+        out[7] = Mi[3] * h0 + Mi[4] * h1 + Mi[5] * h2
+        out[8] = Mi[6] * h0 + Mi[7] * h1 + Mi[8] * h2
 
 
 def scalar_control_terms(
@@ -165,12 +235,16 @@ def scalar_control_terms(
     ControlTerms
         Arrays of shape (3,) (``inside`` a bool).
     """
-    law = _Law.build(get_method(method), vessel, H1, H2, beta)
+    method = get_method(method)
     jet = np.concatenate([np.asarray(a, float).ravel() for a in (ref, lower, upper)]).tolist()
     eta_t = tuple(np.asarray(eta, float).tolist())
     nu_t = tuple(np.asarray(nu, float).tolist())
-    nt = coriolis_damping(law.cd, *nu_t)
-    out = _law_terms(law, eta_t, nu_t, tuple(np.asarray(d_hat, float).tolist()), jet, nt)
+    nt = coriolis_damping(vessel.cd_coefficients, *nu_t)
+    out = law_terms(
+        barrier_kernel(method), method.use_hbar, float(beta), np.asarray(H1, float).tolist(),
+        np.asarray(H2, float).tolist(), np.asarray(vessel.M, float).ravel().tolist(), eta_t,
+        nu_t, tuple(np.asarray(d_hat, float).tolist()), jet, nt,
+    )  # fmt: skip
     arrays = [np.array(v, dtype=float) if i != 5 else bool(v) for i, v in enumerate(out)]
     z1, z1d, k, kd, E, inside, Hb, n, alpha, alpha_dot, z2, Up, tau = arrays
     return ControlTerms(
@@ -202,49 +276,19 @@ class FusedLoop:
     """
 
     def __init__(self, case: Case, method: str | Method, observer: bool) -> None:
-        g = case.gains
+        method = get_method(method)
         self.case = case
         self.observer = bool(observer)
-        self.law = _Law.build(get_method(method), case.vessel, g.H1, g.H2, g.beta)
-        self.kappa1 = float(g.kappa1)
-        self.M_inv = tuple(tuple(float(x) for x in row) for row in case.vessel.M_inv)
+        self.p = tuple(loop_parameters(case, method.use_hbar, self.observer).tolist())
+        self.axis_terms = barrier_kernel(method)
         self.jets = jet_evaluator(case)
         self.n_rhs = 0
 
     def rhs(self, t: float, x: NDArray[np.float64]) -> list[float]:
         """``dx/dt`` at time ``t`` [s]."""
         self.n_rhs += 1
-        jet = self.jets(t)
-        xs = x.tolist()
-        eta, nu = xs[0:3], xs[3:6]
-        u, v, r = nu
-        nt = coriolis_damping(self.law.cd, u, v, r)
-        if self.observer:
-            k1 = self.kappa1
-            d_hat = (k1 * (u - xs[6]), k1 * (v - xs[7]), k1 * (r - xs[8]))
-        else:
-            d_hat = (0.0, 0.0, 0.0)
-        tau = _law_terms(self.law, eta, nu, d_hat, jet, nt)[-1]
-        c, s = math.cos(eta[2]), math.sin(eta[2])
-        Mi = self.M_inv
-        f0 = tau[0] + jet[_D] - nt[0]
-        f1 = tau[1] + jet[_D + 1] - nt[1]
-        f2 = tau[2] + jet[_D + 2] - nt[2]
-        out = [
-            c * u - s * v, s * u + c * v, r,
-            Mi[0][0] * f0 + Mi[0][1] * f1 + Mi[0][2] * f2,
-            Mi[1][0] * f0 + Mi[1][1] * f1 + Mi[1][2] * f2,
-            Mi[2][0] * f0 + Mi[2][1] * f1 + Mi[2][2] * f2,
-        ]  # fmt: skip
-        if self.observer:
-            h0 = tau[0] + d_hat[0] - nt[0]
-            h1 = tau[1] + d_hat[1] - nt[1]
-            h2 = tau[2] + d_hat[2] - nt[2]
-            out += [
-                Mi[0][0] * h0 + Mi[0][1] * h1 + Mi[0][2] * h2,
-                Mi[1][0] * h0 + Mi[1][1] * h1 + Mi[1][2] * h2,
-                Mi[2][0] * h0 + Mi[2][1] * h1 + Mi[2][2] * h2,
-            ]
+        out = [0.0] * x.size
+        closed_loop_rhs(self.axis_terms, self.jets(t), x.tolist(), self.p, out)
         return out
 
 

@@ -8,6 +8,15 @@ One closed loop has the state ``x = [eta (3), nu (3), x2_hat (3)]``: the pose
 ``x2_hat`` [m/s, m/s, rad/s]. An ensemble stacks the members' states, member
 ``i`` at ``[i * n, (i + 1) * n)`` with ``n = state_size(observer)``.
 
+Parameters
+----------
+The compiled backend passes the constants of one loop as one float64 vector ``p``, so
+one compiled right-hand side serves every gain, vessel and observer setting: ``H1``
+at :data:`P_H1` (3), ``H2`` at :data:`P_H2` (3), ``beta``, ``kappa1``, the law's
+``Hbar1`` switch and the observer switch (1.0 or 0.0), ``M`` and ``M^-1`` row by row
+(9 each) and the 18 coefficients of :func:`~ubf_verify.vessel.coriolis_damping`
+(:data:`P_SIZE` floats); :func:`loop_parameters` builds it.
+
 Jet
 ---
 The four time signals of a case, ``eta_d``, ``k_l``, ``k_u`` and ``d``, each with
@@ -47,7 +56,18 @@ __all__ = [
     "initial_state",
     "jet_evaluator",
     "jet_index",
+    "loop_parameters",
     "state_size",
+    "P_BETA",
+    "P_CD",
+    "P_H1",
+    "P_H2",
+    "P_HBAR",
+    "P_KAPPA1",
+    "P_M",
+    "P_MINV",
+    "P_OBSERVER",
+    "P_SIZE",
 ]
 
 #: Axis names, in the order of ``eta = [x, y, psi]``.
@@ -65,6 +85,39 @@ REFERENCE, LOWER, UPPER, DISTURBANCE = 0, 9, 18, 27
 #: Entries of the whole jet, and of the part the control law reads (reference and bounds).
 JET_SIZE = 36
 LAW_JET_SIZE = 27
+
+
+#: Offsets in the parameter vector of one loop (see the module notes).
+P_H1, P_H2, P_BETA, P_KAPPA1, P_HBAR, P_OBSERVER, P_M, P_MINV, P_CD = 0, 3, 6, 7, 8, 9, 10, 19, 28
+#: Length of the parameter vector.
+P_SIZE = 46
+
+
+def loop_parameters(case: Case, use_hbar: bool, observer: bool) -> NDArray[np.float64]:
+    """The parameter vector of one closed loop (layout in the module notes).
+
+    Parameters
+    ----------
+    case : Case
+        Gains (``H1``, ``H2``, ``beta``, ``kappa1``) and vessel (``M``, ``C + D``).
+    use_hbar : bool
+        Whether the law carries ``Hbar1`` of Eq. (17).
+    observer : bool
+        Whether the observer of Eq. (24) is in the loop.
+    """
+    g = case.gains
+    v = case.vessel
+    p = np.empty(P_SIZE)
+    p[P_H1 : P_H1 + 3] = np.asarray(g.H1, float)
+    p[P_H2 : P_H2 + 3] = np.asarray(g.H2, float)
+    p[P_BETA] = float(g.beta)
+    p[P_KAPPA1] = float(g.kappa1)
+    p[P_HBAR] = 1.0 if use_hbar else 0.0
+    p[P_OBSERVER] = 1.0 if observer else 0.0
+    p[P_M : P_M + 9] = np.asarray(v.M, float).ravel()
+    p[P_MINV : P_MINV + 9] = np.asarray(v.M_inv, float).ravel()
+    p[P_CD : P_CD + 18] = np.asarray(v.cd_coefficients, float)
+    return p
 
 
 def state_size(observer: bool) -> int:

@@ -38,8 +38,8 @@ DEFAULT_MAX_STEPS = 20_000
 #: The backends that integrate a closed loop, with what each one is.
 BACKENDS: dict[str, str] = {
     "reference": "python-control interconnection of the nlsys blocks (the reference model)",
-    "fused": "one fused right-hand side on Python floats, for single runs",
-    "batch": "N loops stacked into one system, for ensembles",
+    "fused": "one fused right-hand side for single runs, compiled (numba, Dormand-Prince 5(4))",
+    "batch": "N loops for ensembles, each compiled and integrated with its own steps",
 }
 
 #: Integration method of the batch backend unless the caller chooses one. LSODA is given

@@ -1,0 +1,563 @@
+"""Compiled closed loop: one case's right-hand side, crossing event and metrics in machine code.
+
+The fused backend's closed loop (:func:`~.fused.closed_loop_rhs`: vessel Eq. (1),
+observer Eq. (24), the law of :func:`~.fused.law_terms`, ``C(nu) nu + D(nu) nu`` of
+:func:`~ubf_verify.vessel.coriolis_damping`) is written on scalars and sequences only,
+so numba compiles the very same functions (registered with
+:func:`numba.extending.register_jitable`) into a module generated per case signals
+and barrier:
+
+- ``jets(t)``: the 36 entries of the flat jet (:mod:`.layout`), printed by sympy
+  from the case's expressions after common-subexpression elimination;
+- ``axis_terms(z, k, kd, kdd, zd)``: the barrier's scalar kernel;
+- ``rhs(t, x, p, out)``, ``margin(t, x, p)`` and ``metric(t, x, p, acc)`` of the
+  signatures of :mod:`ubf_verify.ode`, taking the loop's parameter vector
+  (:func:`~.layout.loop_parameters`), so gains, vessel and observer setting are
+  numbers, not code.
+
+The module lives in the kernel cache (:func:`ubf_verify.ode.codegen.load_generated`)
+under a hash of its text and of the source of every function it compiles, so numba's
+disk cache is reused by later processes and never stale. :func:`run` integrates one
+case with :func:`ubf_verify.ode.solve` (Dormand-Prince 5(4), recorded as ``RK45``);
+:func:`run_ensemble` integrates N members, each with its own step sizes, in
+parallel, and :func:`ensemble_metrics` streams their metrics instead of keeping
+their trajectories.
+"""
+
+from __future__ import annotations
+
+import ast
+import functools
+import inspect
+import math
+import re
+import textwrap
+import time
+from collections.abc import Sequence
+from dataclasses import replace
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..case import Case, SolverOptions
+from ..control_law import Method
+from ..expressions import TIME
+from ..kernels.scalar import axis_terms_source
+from ..vessel import coriolis_damping
+from . import fused, kernels
+from .events import crossing_axis, step_limit_error
+from .fused import law_terms
+from .kernels import axis_margin
+from .layout import (
+    AXES,
+    DISTURBANCE,
+    LOWER,
+    P_BETA,
+    P_CD,
+    P_H1,
+    P_H2,
+    P_HBAR,
+    P_KAPPA1,
+    P_M,
+    P_OBSERVER,
+    REFERENCE,
+    UPPER,
+    initial_state,
+    jet_evaluator,
+    loop_parameters,
+)
+from .metrics import _finite_or_none as finite_or_none
+from .settings import SimulationSettings
+from .trajectory import Trajectory, build_trajectory
+
+__all__ = [
+    "COMPILED_METHOD",
+    "ensemble_metrics",
+    "loop_margin",
+    "loop_module",
+    "numba_available",
+    "run",
+    "run_ensemble",
+    "stream_metrics",
+]
+
+#: The scipy name of the method the compiled integrator implements (Dormand-Prince 5(4)).
+COMPILED_METHOD = "RK45"
+
+_REF, _LO, _UP, _D = REFERENCE, LOWER, UPPER, DISTURBANCE
+
+# Accumulator of the streamed metrics (one row per member): offsets and length.
+_A_MAX_E, _A_MIN_MARGIN, _A_MIN_NMARGIN, _A_SUM_Z2, _A_MAX_Z, _A_MAX_TAU = 0, 3, 6, 9, 12, 15
+_A_ENERGY, _A_PREV_T, _A_PREV_TAU2, _A_N_TAIL, _A_SUM_DERR2, _A_N = 18, 19, 20, 21, 22, 25
+_A_TAIL_START = 26
+A_SIZE = 27
+
+
+def numba_available() -> bool:
+    """Whether numba can be imported (else the Python-float path is used)."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:  # pragma: no cover - numba is a dependency
+        return False
+    return True
+
+
+def loop_margin(x, jet) -> float:
+    """Crossing event ``min_i (1 - |E_i|)`` of the pose in ``x`` (Remark 1), on scalars."""
+    return min(
+        axis_margin(x[0] - jet[_REF], jet[_LO], jet[_UP]),
+        axis_margin(x[1] - jet[_REF + 1], jet[_LO + 1], jet[_UP + 1]),
+        axis_margin(x[2] - jet[_REF + 2], jet[_LO + 2], jet[_UP + 2]),
+    )
+
+
+def fold_axis(acc, i, z, kl, ku, E, tau, tail, observer, d, d_hat) -> None:
+    """Fold one axis of a sample into the accumulator (see :func:`stream_metrics`)."""
+    acc[_A_MAX_E + i] = max(acc[_A_MAX_E + i], abs(E))
+    m = min(z + kl, ku - z)
+    if math.isfinite(m):
+        acc[_A_MIN_MARGIN + i] = min(acc[_A_MIN_MARGIN + i], m)
+    if math.isfinite(kl) or math.isfinite(ku):
+        acc[_A_MIN_NMARGIN + i] = min(acc[_A_MIN_NMARGIN + i], 1.0 - abs(E))
+    acc[_A_MAX_TAU + i] = max(acc[_A_MAX_TAU + i], abs(tau))
+    if tail:
+        acc[_A_SUM_Z2 + i] += z * z
+        acc[_A_MAX_Z + i] = max(acc[_A_MAX_Z + i], abs(z))
+        if observer:
+            e = d - d_hat
+            acc[_A_SUM_DERR2 + i] += e * e
+
+
+def stream_metrics(axis_terms, jet, t, x, p, acc) -> None:
+    """Fold the sample ``(t, x)`` into the metric accumulator ``acc`` (see :func:`_metrics`).
+
+    The same quantities as :func:`~.metrics.trajectory_metrics` computes from a whole
+    trajectory: ``|E|``, margins, tail statistics of ``z1``, ``|tau|``, the trapezoidal
+    ``int |tau|^2 dt`` and the tail error of ``d_hat``.
+    """
+    u, v, r = x[3], x[4], x[5]
+    nt = coriolis_damping(p[P_CD : P_CD + 18], u, v, r)
+    observer = p[P_OBSERVER] != 0.0
+    if observer:
+        k1 = p[P_KAPPA1]
+        d_hat = (k1 * (u - x[6]), k1 * (v - x[7]), k1 * (r - x[8]))
+    else:
+        d_hat = (0.0, 0.0, 0.0)
+    terms = law_terms(
+        axis_terms, p[P_HBAR] != 0.0, p[P_BETA], p[P_H1 : P_H1 + 3], p[P_H2 : P_H2 + 3],
+        p[P_M : P_M + 9], (x[0], x[1], x[2]), (u, v, r), d_hat, jet, nt,
+    )  # fmt: skip
+    z1, E, tau = terms[0], terms[4], terms[12]
+    tail = t >= acc[_A_TAIL_START]
+    # Axis by axis with scalar arguments: numba indexes no tuple at run time.
+    fold_axis(acc, 0, z1[0], jet[_LO], jet[_UP], E[0], tau[0], tail, observer, jet[_D], d_hat[0])
+    fold_axis(acc, 1, z1[1], jet[_LO + 1], jet[_UP + 1], E[1], tau[1], tail, observer,
+              jet[_D + 1], d_hat[1])  # fmt: skip
+    fold_axis(acc, 2, z1[2], jet[_LO + 2], jet[_UP + 2], E[2], tau[2], tail, observer,
+              jet[_D + 2], d_hat[2])  # fmt: skip
+    tau2 = tau[0] * tau[0] + tau[1] * tau[1] + tau[2] * tau[2]
+    if acc[_A_N] > 0.0:
+        acc[_A_ENERGY] += 0.5 * (acc[_A_PREV_TAU2] + tau2) * (t - acc[_A_PREV_T])
+    acc[_A_PREV_T] = t
+    acc[_A_PREV_TAU2] = tau2
+    acc[_A_N] += 1.0
+    if tail:
+        acc[_A_N_TAIL] += 1.0
+
+
+#: Leaf kernels (no function arguments) that numba compiles where they are called.
+_LEAVES = (
+    fold_axis,
+    coriolis_damping,
+    kernels.axis_margin,
+    kernels.hbar1_scalar,
+)
+#: Functions whose source is copied into every generated module and compiled there: they
+#: take the barrier kernel as an argument, which numba caches only between plain jitted
+#: functions of one module.
+_INCLUDED = (fused.axis_law, fused.law_terms, fused.closed_loop_rhs, loop_margin, stream_metrics)
+
+
+@functools.cache
+def _register() -> None:
+    from numba.extending import register_jitable
+
+    for f in _LEAVES:
+        register_jitable(f)
+
+
+class _DropBarrierArgument(ast.NodeTransformer):
+    """Turn the ``axis_terms`` argument into the generated module's global of that name."""
+
+    def visit_FunctionDef(self, node: ast.FunctionDef) -> ast.FunctionDef:
+        node.args.args = [a for a in node.args.args if a.arg != "axis_terms"]
+        node.returns = None
+        for a in node.args.args:
+            a.annotation = None
+        self.generic_visit(node)
+        return node
+
+    def visit_Call(self, node: ast.Call) -> ast.Call:
+        node.args = [a for a in node.args if not (isinstance(a, ast.Name) and a.id == "axis_terms")]
+        self.generic_visit(node)
+        return node
+
+
+def _bind_barrier(source: str) -> str:
+    """``source`` of a function with its barrier kernel bound to the module global.
+
+    numba caches a function that calls a global jitted function, but not reliably one
+    that receives it as an argument, so the generated module's copies refer to the
+    module's own ``axis_terms``.
+    """
+    tree = _DropBarrierArgument().visit(ast.parse(textwrap.dedent(source)))
+    return ast.unparse(ast.fix_missing_locations(tree)) + "\n"
+
+
+def _included_source() -> tuple[str, str]:
+    """Imports and text of :data:`_INCLUDED`, each decorated for numba."""
+    included = {f.__name__ for f in _INCLUDED}
+    imports: dict[str, str] = {}
+    blocks = []
+    for f in _INCLUDED:
+        for name in f.__code__.co_names:
+            if name in included or name not in f.__globals__:
+                continue
+            obj = f.__globals__[name]
+            if isinstance(obj, ModuleType):
+                imports.setdefault(name, f"import {obj.__name__}")
+            elif callable(obj):
+                imports.setdefault(name, f"from {obj.__module__} import {obj.__name__}")
+            else:
+                imports.setdefault(name, f"from {f.__module__} import {name}")
+        blocks.append("@numba.njit(cache=True)\n" + _bind_barrier(inspect.getsource(f)))
+    return "\n".join(sorted(imports.values())), "\n\n".join(blocks)
+
+
+def _axis_terms_source(method: Method) -> str:
+    """``axis_terms(z, k, kd, kdd, zd) -> (Upsilon, n, n_dot)``, as :func:`~.fused.barrier_kernel`.
+
+    Generated from the barrier's definition (:func:`ubf_verify.kernels.scalar.axis_terms_source`).
+    """
+    derived = axis_terms_source(method.barrier.definition, method.barrier.derive_n)
+    derived = derived.replace("def axis_terms(", "def derived_terms(", 1)
+    return (
+        "@numba.njit(cache=True)\n" + derived + "\n\n"
+        "@numba.njit(cache=True)\n"
+        "def axis_terms(z, k, kd, kdd, zd):\n"
+        "    n, n_dot, ups = derived_terms(z, k, kd, kdd, zd)\n"
+        "    return ups, n, n_dot\n"
+    )
+
+
+_TEMPLATE = '''\
+"""Closed loop of one set of case signals and one barrier, for numba. Generated; do not edit."""
+
+import math
+
+import numba
+
+{imports}
+
+{jets}
+
+{axis_terms}
+
+
+{included}
+
+@numba.njit(cache=True, nogil=True)
+def rhs(t, x, p, out):
+    closed_loop_rhs(jets(t), x, p, out)
+
+
+@numba.njit(cache=True, nogil=True)
+def margin(t, x, p):
+    return loop_margin(x, jets(t))
+
+
+@numba.njit(cache=True, nogil=True)
+def metric(t, x, p, acc):
+    stream_metrics(jets(t), t, x, p, acc)
+'''
+
+
+def _signals(case: Case) -> tuple:
+    return (case.reference, case.lower, case.upper, case.disturbance)
+
+
+@functools.lru_cache(maxsize=64)
+def _module(signals: tuple, method: Method) -> ModuleType:
+    from ..ode import codegen
+
+    _register()
+    imports, included = _included_source()
+    exprs = [c.derivatives[o] for s in signals for o in range(3) for c in s.components]
+    jets = codegen.expressions_function_source("jets", TIME, exprs, "@numba.njit(cache=True)")
+    source = _TEMPLATE.format(
+        imports=imports,
+        jets=jets.rstrip(),
+        axis_terms=_axis_terms_source(method).rstrip(),
+        included=included.rstrip(),
+    )
+    depends = [inspect.getsource(f) for f in _LEAVES]
+    stem = "loop_" + re.sub(r"\W", "_", method.barrier.name)[:40]
+    return codegen.load_generated(source, stem, depends)
+
+
+def loop_module(case: Case, method: Method, metric: bool = False) -> ModuleType:
+    """The compiled module of ``case``'s signals and ``method``'s barrier (built on first use).
+
+    Modules are cached by signals and barrier, in the process and on disk. ``rhs`` and
+    ``margin`` are compiled for the signatures of :mod:`ubf_verify.ode`, and ``metric``
+    too when asked for (each compilation, or load from the disk cache, happens once).
+    """
+    from ..ode import EVENT_SIGNATURE, RHS_SIGNATURE
+
+    module = _module(_signals(case), method)
+    wanted = [(module.rhs, RHS_SIGNATURE), (module.margin, EVENT_SIGNATURE)]
+    if metric:
+        wanted.append((module.metric, RHS_SIGNATURE))
+    for fn, sig in wanted:
+        if sig.args not in fn.overloads:
+            fn.compile(sig)
+    return module
+
+
+def _jets_agree(module: ModuleType, case: Case, t_final: float) -> bool:
+    """Whether the compiled jets equal the Python evaluator's on a grid (domain errors aside)."""
+    evaluator = jet_evaluator(case)
+    for t in np.linspace(0.0, t_final, 61):
+        a = np.asarray(module.jets(float(t)))
+        b = np.asarray(evaluator(float(t)))
+        if not np.allclose(a, b, rtol=1e-12, atol=1e-300, equal_nan=False):
+            return False
+    return True
+
+
+def compiled_settings(settings: SimulationSettings) -> SimulationSettings:
+    """``settings`` with the integration method the compiled integrator actually uses."""
+    s = settings.solver
+    return replace(
+        settings,
+        solver=SolverOptions(method=COMPILED_METHOD, rtol=s.rtol, atol=s.atol, max_step=s.max_step),
+    )
+
+
+def run(case: Case, settings: SimulationSettings) -> Trajectory:
+    """Integrate one case with the compiled loop and integrator (settings already resolved).
+
+    The crossing ``min_i (1 - |E_i|) = 0`` is located on the dense output (terminal for
+    the barrier methods). Returns a :class:`~.trajectory.Trajectory` like the other
+    backends; ``extra`` holds ``nfev``, ``n_steps`` and ``n_rejected``.
+
+    Raises
+    ------
+    SolverStepLimit
+        More than ``settings.max_steps`` accepted steps.
+    """
+    from ..ode import solve
+
+    settings = compiled_settings(settings)
+    module = loop_module(case, settings.controller)
+    p = loop_parameters(case, settings.controller.use_hbar, settings.observer)
+    n_out = int(round(settings.t_final / settings.dt))
+    T = np.linspace(0.0, settings.t_final, n_out + 1)
+    x0 = initial_state(case.eta0, case.nu0, settings.observer)
+    s = settings.solver
+    started = time.perf_counter()
+    res = solve(
+        module.rhs, (0.0, settings.t_final), x0, p, t_eval=T, rtol=s.rtol, atol=s.atol,
+        max_step=s.max_step, max_steps=settings.max_steps, event=module.margin,
+        direction=-1.0, terminal=settings.stop_at_crossing, max_events=1,
+    )  # fmt: skip
+    wall = time.perf_counter() - started
+    if res.status == -1:
+        raise step_limit_error(settings, res.t_reached)
+    t_cross = axis_cross = None
+    if res.n_events:
+        t_cross = float(res.t_events[0])
+        axis_cross = crossing_axis(res.y_events[0][:3], module.jets(t_cross))
+    x = res.y
+    traj = build_trajectory(
+        case, settings, res.t, x[:, :3], x[:, 3:6], x[:, 6:9] if settings.observer else None,
+        wall_time_s=wall, solver_success=res.success,
+        solver_message=res.message + ("" if res.success else f" at t = {res.t_reached:.6g} s"),
+        t_violation=t_cross, axis_violation=axis_cross,
+    )  # fmt: skip
+    traj.extra.update(
+        nfev=res.nfev, n_rhs=res.nfev, n_steps=res.n_accepted, n_rejected=res.n_rejected
+    )
+    return traj
+
+
+def _groups(members: Sequence[Case]) -> dict[tuple, list[int]]:
+    groups: dict[tuple, list[int]] = {}
+    for i, c in enumerate(members):
+        groups.setdefault(_signals(c), []).append(i)
+    return groups
+
+
+def _solve_members(members, settings, eta0, nu0, *, store: bool, metric: bool, workers: int | None):
+    """Integrate every member (grouped by signals); yields ``(indices, case, result)``."""
+    from ..ode import solve_ensemble
+
+    method = settings.controller
+    n_out = int(round(settings.t_final / settings.dt))
+    T = np.linspace(0.0, settings.t_final, n_out + 1)
+    X0 = initial_state(eta0, nu0, settings.observer)
+    s = settings.solver
+    for _signals_key, idx in _groups(members).items():
+        case0 = members[idx[0]]
+        module = loop_module(case0, method, metric=metric)
+        P = np.stack([loop_parameters(members[i], method.use_hbar, settings.observer) for i in idx])
+        acc0 = None
+        if metric:
+            acc0 = np.zeros((len(idx), A_SIZE))
+            acc0[:, _A_MIN_MARGIN : _A_MIN_MARGIN + 6] = np.inf
+            acc0[:, _A_TAIL_START] = [members[i].tail_start for i in idx]
+        res = solve_ensemble(
+            module.rhs, (0.0, settings.t_final), X0[idx], P, t_eval=T, rtol=s.rtol,
+            atol=s.atol, max_step=s.max_step, max_steps=settings.max_steps,
+            event=module.margin, direction=-1.0, terminal=settings.stop_at_crossing,
+            max_events=1, metric=module.metric if metric else None, acc0=acc0, store=store,
+            workers=workers,
+        )  # fmt: skip
+        yield np.asarray(idx), module, T, res
+
+
+def run_ensemble(
+    members: Sequence[Case],
+    settings: SimulationSettings,
+    eta0: NDArray,
+    nu0: NDArray,
+    workers: int | None = None,
+):
+    """Integrate N members, each with its own step sizes, and keep their samples.
+
+    Returns an :class:`~.ensemble.EnsembleResult` like the batch backend's (after a
+    terminal crossing a member's state is held at the crossing).
+    """
+    from .ensemble import EnsembleResult
+
+    settings = compiled_settings(settings)
+    n = len(members)
+    nx = 9 if settings.observer else 6
+    started = time.perf_counter()
+    states = None
+    n_samples = np.zeros(n, dtype=np.intp)
+    t_viol: list[float | None] = [None] * n
+    axis_viol: list[int | None] = [None] * n
+    stats = {"nfev": 0, "n_steps": 0, "n_rejected": 0, "n_groups": 0}
+    success = True
+    for idx, module, T, res in _solve_members(
+        members, settings, eta0, nu0, store=True, metric=False, workers=workers
+    ):
+        if states is None:
+            states = np.empty((n, T.size, nx))
+        states[idx] = res.y
+        stats["n_groups"] += 1
+        for j, i in enumerate(idx):
+            k = int(res.n_samples[j])
+            n_samples[i] = k
+            states[i, k:, :] = res.y_end[j]
+            if res.status[j] == -1:
+                raise step_limit_error(settings, float(res.t_reached[j]))
+            if res.status[j] < 0:
+                success = False
+            if res.n_events[j]:
+                tc = float(res.t_events[j, 0])
+                t_viol[i] = tc
+                axis_viol[i] = crossing_axis(res.y_events[j, 0, :3], module.jets(tc))
+        stats["nfev"] += int(res.nfev.sum())
+        stats["n_steps"] += int(res.n_accepted.sum())
+        stats["n_rejected"] += int(res.n_rejected.sum())
+    wall = time.perf_counter() - started
+    assert states is not None
+    return EnsembleResult(
+        t=T, eta=states[:, :, 0:3], nu=states[:, :, 3:6],
+        x2_hat=states[:, :, 6:9] if nx == 9 else None, n_samples=n_samples,
+        t_violation=t_viol, axis_violation=axis_viol, cases=tuple(members), settings=settings,
+        wall_time_s=wall, solver_success=success,
+        solver_message="compiled: every member reached its end" if success else
+        "compiled: a member's step size fell below its floor",
+        stats=stats,
+    )  # fmt: skip
+
+
+def ensemble_metrics(
+    members: Sequence[Case],
+    settings: SimulationSettings,
+    eta0: NDArray,
+    nu0: NDArray,
+    workers: int | None = None,
+) -> list[dict[str, Any]]:
+    """Metrics of N members streamed from the samples, without keeping any trajectory.
+
+    The same keys and values (to rounding) as :meth:`Trajectory.metrics` of each member;
+    memory grows with N times a row of :data:`A_SIZE` floats, not with the horizon.
+    """
+    from ..ode import STATUS_MESSAGES
+
+    settings = compiled_settings(settings)
+    out: list[dict[str, Any] | None] = [None] * len(members)
+    started = time.perf_counter()
+    results = list(
+        _solve_members(members, settings, eta0, nu0, store=False, metric=True, workers=workers)
+    )
+    wall = (time.perf_counter() - started) / max(len(members), 1)
+    for idx, module, T, res in results:
+        for j, i in enumerate(idx):
+            if res.status[j] == -1:
+                raise step_limit_error(settings, float(res.t_reached[j]))
+            t_c = axis = None
+            if res.n_events[j]:
+                t_c = float(res.t_events[j, 0])
+                axis = crossing_axis(res.y_events[j, 0, :3], module.jets(t_c))
+            k = int(res.n_samples[j])
+            out[i] = _metrics(
+                members[i], settings, res.acc[j], T[k - 1], k, t_c, axis, wall,
+                bool(res.status[j] >= 0), STATUS_MESSAGES[int(res.status[j])],
+            )  # fmt: skip
+    return out  # type: ignore[return-value]
+
+
+def _metrics(case, settings, acc, t_end, n, t_violation, axis, wall, success, message) -> dict:
+    """:func:`~.metrics.trajectory_metrics` from a streamed accumulator."""
+    absE = acc[_A_MAX_E : _A_MAX_E + 3].copy()
+    if t_violation is not None and settings.stop_at_crossing:
+        absE[axis] = max(absE[axis], 1.0)
+    n_tail = acc[_A_N_TAIL]
+    has_tail = n_tail > 0
+    tail = (lambda v: finite_or_none(v)) if has_tail else (lambda v: [None, None, None])
+    dhat = None
+    if settings.observer and has_tail:
+        dhat = finite_or_none(np.sqrt(acc[_A_SUM_DERR2 : _A_SUM_DERR2 + 3] / n_tail))
+    return {
+        "case": case.name,
+        "method": settings.controller.name,
+        "observer": bool(settings.observer),
+        "t_final": float(settings.t_final),
+        "t_end": float(t_end),
+        "tail_start": float(case.tail_start),
+        "max_abs_E": finite_or_none(absE),
+        "min_margin": finite_or_none(acc[_A_MIN_MARGIN : _A_MIN_MARGIN + 3]),
+        "min_normalized_margin": finite_or_none(acc[_A_MIN_NMARGIN : _A_MIN_NMARGIN + 3]),
+        "rms_tail": tail(np.sqrt(acc[_A_SUM_Z2 : _A_SUM_Z2 + 3] / max(n_tail, 1.0))),
+        "max_abs_z1_tail": tail(acc[_A_MAX_Z : _A_MAX_Z + 3]),
+        "max_abs_tau": finite_or_none(acc[_A_MAX_TAU : _A_MAX_TAU + 3]),
+        "energy": float(acc[_A_ENERGY]),
+        "dhat_rms_error_tail": dhat,
+        "violated": t_violation is not None,
+        "t_violation": t_violation,
+        "axis_violation": None if axis is None else AXES[axis],
+        "solver": {**settings.solver.as_dict(), "backend": settings.backend},
+        "dt": float(settings.dt),
+        "max_steps": int(settings.max_steps),
+        "wall_time_s": float(wall),
+        "solver_success": success,
+        "solver_message": message,
+        "n_samples": int(n),
+    }

@@ -1,0 +1,146 @@
+"""The compiled closed loop against the Python-float loop and the python-control reference."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from ubf_verify.case import case_from_toml, case_text, load_case
+from ubf_verify.control_law import get_method
+from ubf_verify.simulation import compiled, simulate, simulate_ensemble
+from ubf_verify.simulation.events import margin
+from ubf_verify.simulation.fused import FusedLoop
+from ubf_verify.simulation.layout import jet_evaluator, loop_parameters
+from ubf_verify.simulation.settings import resolve_settings
+
+METRIC_KEYS = (
+    "max_abs_E", "min_margin", "min_normalized_margin", "rms_tail", "max_abs_z1_tail",
+    "max_abs_tau", "energy", "dhat_rms_error_tail",
+)  # fmt: skip
+
+
+def _crossing_case(t_final: float = 10.0):
+    """The paper's case with a surge disturbance of 400 N, far beyond what the bound allows."""
+    text = case_text("paper").replace('name = "paper"', 'name = "crossing"')
+    text = text.replace('x = "1.3 + 2*sin(0.02*t) + 1.5*sin(0.1*t)"', 'x = "400*sin(0.5*t)"')
+    return case_from_toml(text, t_final=t_final)
+
+
+def _rel(a, b) -> float:
+    a = np.asarray([np.nan if v is None else v for v in np.atleast_1d(a)], float)
+    b = np.asarray([np.nan if v is None else v for v in np.atleast_1d(b)], float)
+    assert np.array_equal(np.isnan(a), np.isnan(b))
+    ok = ~np.isnan(a)
+    return float(np.max(np.abs(a[ok] - b[ok]) / np.maximum(np.abs(b[ok]), 1e-300), initial=0.0))
+
+
+@pytest.mark.parametrize(
+    ("case_name", "method"),
+    [
+        ("paper", "pbf"),
+        ("paper", "tangent"),
+        ("unconstrained", "tbf"),
+        ("asymmetric-ti", "quadratic"),
+    ],
+)
+def test_compiled_right_hand_side_and_event_equal_the_python_loop(method, case_name):
+    case = load_case(case_name)
+    m = get_method(method)
+    module = compiled.loop_module(case, m)
+    jets = jet_evaluator(case)
+    rng = np.random.default_rng(3)
+    for observer in (True, False):
+        loop = FusedLoop(case, m, observer)
+        p = loop_parameters(case, m.use_hbar, observer)
+        n = 9 if observer else 6
+        for _ in range(40):
+            t = float(rng.uniform(0.0, case.t_final))
+            jet = jets(t)
+            x = rng.normal(scale=0.5, size=n)
+            x[:3] += jet[:3]
+            got = np.empty(n)
+            module.rhs(t, x, p, got)
+            np.testing.assert_allclose(got, loop.rhs(t, x), rtol=1e-12, atol=1e-12)
+            assert module.margin(t, x, p) == pytest.approx(margin(x[:3], jet), rel=1e-14)
+        np.testing.assert_allclose(np.asarray(module.jets(1.5)), jets(1.5), rtol=1e-14)
+
+
+@pytest.mark.parametrize(("method", "observer"), [("pbf", True), ("tbf", False)])
+def test_compiled_run_matches_the_reference_model(method, observer):
+    # 120 s reach into the tail window (from 100 s), so every metric is exercised.
+    kw = dict(t_final=120.0, rtol=1e-8, atol=1e-10)
+    ref = simulate("paper", method, observer, backend="reference", **kw)
+    fast = simulate("paper", method, observer, backend="fused", **kw)
+    assert fast.settings.solver.method == compiled.COMPILED_METHOD
+    assert fast.metrics()["solver"]["backend"] == "fused"
+    np.testing.assert_array_equal(fast.t, ref.t)
+    states = np.hstack([fast.eta, fast.nu]) - np.hstack([ref.eta, ref.nu])
+    assert np.max(np.abs(states)) < 1e-5
+    mf, mr = fast.metrics(), ref.metrics()
+    for key in METRIC_KEYS:
+        if mr[key] is None:
+            assert mf[key] is None
+            continue
+        assert _rel(mf[key], mr[key]) <= 1e-6, key
+
+
+def test_python_float_fallback_equals_compiled(monkeypatch):
+    compiled_run = simulate("paper", "pbf", backend="fused", t_final=30.0)
+    monkeypatch.setattr(compiled, "numba_available", lambda: False)
+    python_run = simulate("paper", "pbf", backend="fused", t_final=30.0)
+    assert python_run.settings.solver.method == "LSODA"
+    mc, mp = compiled_run.metrics(), python_run.metrics()
+    for key in ("max_abs_E", "max_abs_tau", "energy"):
+        assert _rel(mc[key], mp[key]) <= 1e-6, key
+
+
+def test_explicit_scipy_method_keeps_the_python_path():
+    traj = simulate("paper", "pbf", backend="fused", t_final=5.0, solver_method="LSODA")
+    assert traj.settings.solver.method == "LSODA"
+
+
+def test_compiled_step_limit_is_a_settings_error():
+    from ubf_verify.simulation.settings import SolverStepLimit
+
+    with pytest.raises(SolverStepLimit, match="steps"):
+        simulate("paper", "pbf", backend="fused", t_final=50.0, max_steps=20)
+
+
+def test_compiled_ensemble_members_equal_single_runs_and_metrics_stream():
+    case = load_case("paper", t_final=120.0)
+    rng = np.random.default_rng(11)
+    eta0 = case.eta0 + rng.normal(scale=0.2, size=(5, 3))
+    nu0 = np.tile(case.nu0, (5, 1))
+    members = [case] * 5
+    settings = resolve_settings(case, "pbf", backend="batch")
+    res = compiled.run_ensemble(members, settings, eta0, nu0, workers=2)
+    streamed = compiled.ensemble_metrics(members, settings, eta0, nu0, workers=1)
+    single_settings = resolve_settings(case, "pbf", backend="fused")
+    for i in range(5):
+        single = compiled.run(dataclasses.replace(case, eta0=eta0[i]), single_settings)
+        traj = res.trajectory(i)
+        np.testing.assert_array_equal(traj.eta, single.eta)
+        m_stored, m_streamed = traj.metrics(), streamed[i]
+        for key in METRIC_KEYS:
+            assert _rel(m_streamed[key], m_stored[key]) <= 1e-12, key
+        assert m_streamed["n_samples"] == m_stored["n_samples"]
+        assert m_streamed["t_end"] == m_stored["t_end"]
+
+
+def test_compiled_ensemble_holds_a_crossing_member_and_spares_the_others():
+    crossing = _crossing_case(t_final=5.0)
+    calm = load_case("paper", t_final=5.0)
+    # Plain backstepping ended at a crossing: the barrier laws keep even a 400 N disturbance.
+    method = dataclasses.replace(get_method("quadratic"), stop_at_crossing=True)
+    res = simulate_ensemble([calm, crossing, calm], method, False)
+    assert res.settings.solver.method == compiled.COMPILED_METHOD
+    assert res.t_violation[0] is None and res.t_violation[2] is None
+    ref = simulate(crossing, method, False, backend="fused")
+    assert res.t_violation[1] == ref.t_violation
+    k = int(res.n_samples[1])
+    assert k == ref.t.size < res.t.size
+    assert np.all(res.eta[1, k:] == res.eta[1, k])
+    np.testing.assert_array_equal(res.eta[0], res.eta[2])
+    np.testing.assert_array_equal(res.eta[0], simulate(calm, method, False, backend="fused").eta)
