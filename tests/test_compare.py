@@ -31,6 +31,7 @@ from ubf_verify.compare import (
 from ubf_verify.errors import UserInputError
 from ubf_verify.files import to_jsonable
 from ubf_verify.methods.registry import resolve_method
+from ubf_verify.simulation.compiled import COMPILED_METHOD
 
 REPORTS = Path(__file__).resolve().parents[1] / "reports"
 
@@ -163,7 +164,7 @@ def test_html_is_self_contained(short_result):
 
 def test_report_states_settings_and_missing_checks(short_result):
     md = (short_result.out_dir / "report.md").read_text()
-    assert "rtol" in md and "LSODA" in md and "numpy" in md
+    assert "rtol" in md and "RK45" in md and "numpy" in md
     assert "Checks of `ubf-verify check`: not run" in md
 
 
@@ -291,13 +292,14 @@ def test_committed_metrics_have_not_drifted():
         key = (old["case"], old["method_id"])
         assert set(new[key]) == set(old), f"{key}: metric keys changed"
         if old["case"] in cases:
-            _close(
-                new[(old["case"], old["method_id"])],
-                old,
-                f"{old['case']}/{old['method_id']}",
-                errors,
-            )
-    assert not errors, "metrics drifted from reports/metrics.json:\n" + "\n".join(errors[:20])
+            # reports/ was computed on the Python-float fused path (LSODA); the fused
+            # backend now integrates the compiled loop with Dormand-Prince 5(4) at the
+            # same tolerances, so the record names that method and every number must
+            # still agree within the drift tolerance.
+            assert new[key]["solver"]["method"] == COMPILED_METHOD
+            expected = {**old, "solver": {**old["solver"], "method": COMPILED_METHOD}}
+            _close(new[key], expected, f"{old['case']}/{old['method_id']}", errors)
+    assert not errors, "metrics drifted from reports/metrics.json:\n" + "\n".join(errors[:40])
     print(f"drift check of {len(new)} runs took {elapsed:.1f} s")
 
 

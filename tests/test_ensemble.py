@@ -71,7 +71,7 @@ def test_batch_reproduces_serial_fast_runs():
     batch = simulate_ensemble(case, "pbf", eta0=eta0, nu0=nu0, t_final=T_SHORT)
     assert len(batch) == 3
     assert batch.eta.shape == (3, batch.t.size, 3)
-    assert batch.settings.solver.method == "LSODA"
+    assert batch.settings.solver.method == "RK45"  # compiled, each member its own steps
     metrics = batch.metrics()
     for i in range(3):
         member = case.replace(eta0=eta0[i], nu0=nu0[i])
@@ -95,7 +95,10 @@ def test_crossing_member_leaves_the_others_untouched():
     cases = [paper, crossing, paper]
     eta0, nu0 = initial_states_inside(paper, 3, seed=5)
     eta0[1] = crossing.eta0
-    batch = simulate_ensemble(cases, method, False, eta0=eta0, nu0=nu0, t_final=5.0)
+    # The stacked SciPy path, which restarts without the crossing member (the compiled
+    # path integrates members apart: tests/test_compiled.py).
+    kw = dict(solver_method="LSODA")
+    batch = simulate_ensemble(cases, method, False, eta0=eta0, nu0=nu0, t_final=5.0, **kw)
     assert batch.t_violation[0] is None and batch.t_violation[2] is None
     assert batch.axis_violation[1] == 0 and batch.stats["n_restarts"] == 1
     assert np.all(np.isfinite(batch.eta)) and np.all(np.isfinite(batch.nu))
@@ -107,7 +110,7 @@ def test_crossing_member_leaves_the_others_untouched():
     for i in range(3):
         serial = simulate(
             cases[i].replace(eta0=eta0[i], nu0=nu0[i]), method, False, backend="fused",
-            t_final=5.0,
+            t_final=5.0, **kw,
         )  # fmt: skip
         assert metric_difference(metrics[i], serial.metrics()) < 1e-6
         if i == 1:
@@ -119,7 +122,9 @@ def test_crossing_member_leaves_the_others_untouched():
 def test_bench_quick_runs():
     result = CliRunner().invoke(app, ["bench", "--quick"])
     assert result.exit_code == 0, result.output
-    for label in ("interconnected", "fast path", "batched", "peak memory", "compare"):
+    for label in (
+        "python-control model", "compiled single run", "ensemble N", "peak memory", "compare",
+    ):  # fmt: skip
         assert label in result.output
 
 
@@ -128,12 +133,15 @@ def test_batch_enforces_max_steps_with_one_line():
     text = case_text("paper").replace("nu = [0.0, 0.0, 0.0]", "nu = [1000.0, 0.0, 0.0]")
     case = case_from_toml(text, source="test:creep", t_final=1)
     with pytest.raises(SolverStepLimit) as exc:
-        simulate_ensemble([case, case], "pbf", max_steps=300)
+        simulate_ensemble([case, case], "pbf", max_steps=300, solver_method="LSODA")
     message = str(exc.value)
     assert "\n" not in message and "300 steps" in message and "max_steps" in message
     assert "of 1 s" in message
     with pytest.raises(SolverStepLimit):
-        simulate(case, "pbf", backend="batch", max_steps=300)
+        simulate(case, "pbf", backend="batch", max_steps=300, solver_method="LSODA")
+    # The compiled members end where their step size collapses, and say so.
+    res = simulate_ensemble([case, case], "pbf", max_steps=300)
+    assert not res.solver_success and "step size" in res.solver_message
 
 
 def test_backend_is_validated_and_recorded():

@@ -62,7 +62,10 @@ def test_fast_reproduces_reference(method, observer):
     fast = simulate(case, method, observer, t_final=T_SHORT, backend="fused")
     assert fast.t.shape == ref.t.shape
     assert ref.settings.backend == "reference" and fast.settings.backend == "fused"
-    assert dataclasses.replace(fast.settings, backend="reference") == ref.settings
+    # The compiled integrator is Dormand-Prince 5(4), recorded as such, at the same tolerances.
+    assert fast.settings.solver == dataclasses.replace(ref.settings.solver, method="RK45")
+    same = dataclasses.replace(fast.settings, backend="reference", solver=ref.settings.solver)
+    assert same == ref.settings
     assert _rel_diff(_states(fast), _states(ref)) < 1e-6
     assert fast.extra["n_rhs"] > 0
     assert not fast.violated and not ref.violated

@@ -10,9 +10,12 @@ alternating repeats in one process.
 Rows of :func:`run_bench`:
 
 ``interconnect``  :func:`ubf_verify.simulate` with ``backend="reference"`` / baseline
-``fast``          :func:`ubf_verify.simulate` with ``backend="fused"`` / baseline
-``batch``         :func:`ubf_verify.simulate_ensemble` of N members / N serial fused runs
-``memory``        peak memory of a batch of N members (in a child process)
+``fast``          :func:`ubf_verify.simulate` with ``backend="fused"`` (compiled) / baseline
+``ensemble_*``    streamed :func:`~ubf_verify.simulation.ensemble_metrics` of N members, on one
+                  worker and on all / N serial baseline runs (throughput)
+``memory``        peak memory of an ensemble of N members, metrics streamed (child process)
+``cold_start``    first compiled run with empty compile caches / with warm ones (children)
+``reproduce``     ``ubf-verify reproduce`` wall time / the 10 s target (child process)
 ``compare``       ``ubf-verify compare`` on the built-in matrix, split by stage
 ``campaign``      a Monte Carlo campaign in process (members built, simulated, stored) /
                   the same member groups given to :func:`ubf_verify.simulation.simulate_ensemble`
@@ -71,7 +74,7 @@ class BenchOptions:
     case: str = "paper"
     repeats: int = 5
     t_final: float = 300.0
-    n_batch: int = 256
+    n_batch: int = 1024
     n_serial: int = 16
     n_memory: int = 4096
     compare_t_final: float | None = None
@@ -281,7 +284,8 @@ class BenchRow:
 
     def as_dict(self) -> dict[str, Any]:
         return {
-            "name": self.name, "numerator": self.numerator, "denominator": self.denominator,
+            "name": self.name, "measurement": self.numerator, "against": self.denominator,
+            "numerator": self.numerator, "denominator": self.denominator,
             "ratio": self.ratio, "times_s": self.times, "difference": self.difference,
             "difference_label": self.difference_label, "note": self.note, **self.extra,
         }  # fmt: skip
@@ -309,14 +313,18 @@ def _single_rows(case: Case, opts: BenchOptions, tick: Progress) -> list[BenchRo
             else:
                 tr = simulate(case, "pbf", backend="fused", t_final=opts.t_final)
                 wall, fast_states = tr.wall_time_s, _states(tr)
-                nfev["fast"] = int(tr.extra["n_rhs"])
+                nfev["fast"] = int(tr.extra["nfev"])
             walls[name].append(wall)
             tick(f"{name} run {rep + 1}/{opts.repeats}")
         diffs["interconnect"] = max(diffs["interconnect"], state_difference(ref_states, base))
         diffs["fast"] = max(diffs["fast"], state_difference(fast_states, base))
     med = {k: _median(v) for k, v in walls.items()}
     rows = []
-    for name, label in (("interconnect", "interconnected closed loop"), ("fast", "fast path")):
+    labels = (
+        ("interconnect", "python-control model (reference backend)"),
+        ("fast", "compiled single run (fused backend)"),
+    )
+    for name, label in labels:
         rows.append(
             BenchRow(
                 name=name, numerator=label, denominator="hand-fused solve_ivp baseline",
@@ -331,81 +339,82 @@ def _single_rows(case: Case, opts: BenchOptions, tick: Progress) -> list[BenchRo
     return rows
 
 
-def _batch_row(case: Case, opts: BenchOptions, tick: Progress) -> BenchRow:
-    from .simulation import initial_states_inside, simulate, simulate_ensemble
+def _ensemble_rows(case: Case, opts: BenchOptions, tick: Progress) -> list[BenchRow]:
+    """Ensemble throughput (streamed metrics), one worker and all, against serial baseline runs."""
+    import numba
 
-    eta0, nu0 = initial_states_inside(case, opts.n_batch, opts.seed)
-    n_serial = max(1, min(opts.n_serial, opts.n_batch))
+    from .simulation import ensemble_metrics, initial_states_inside, simulate
+
+    n = opts.n_batch
+    eta0, nu0 = initial_states_inside(case, n, opts.seed)
+    n_serial = max(1, min(opts.n_serial, n))
     members = [case.replace(eta0=eta0[i], nu0=nu0[i]) for i in range(n_serial)]
-    batch_walls, serial_walls = [], []
-    worst = 0.0
-    result = None
-    serial_metrics: list[dict] = []
+    ensemble_metrics(case, "pbf", eta0=eta0[:2], nu0=nu0[:2], t_final=min(opts.t_final, 1.0))
+    cores = numba.config.NUMBA_NUM_THREADS
+    walls: dict[str, list[float]] = {"one": [], "all": [], "serial": []}
+    streamed: list[dict] = []
+    order = ["serial", "one", "all"]
     for rep in range(opts.repeats):
-        jobs = ["batch", "serial"] if rep % 2 == 0 else ["serial", "batch"]
-        for job in jobs:
-            if job == "batch":
-                result = simulate_ensemble(
-                    case, "pbf", eta0=eta0, nu0=nu0, t_final=opts.t_final
-                )
-                batch_walls.append(result.wall_time_s)
-            else:
+        for job in order[rep % 3 :] + order[: rep % 3]:
+            if job == "serial":
                 total = 0.0
-                serial_metrics = []
                 for m in members:
-                    tr = simulate(m, "pbf", backend="fused", t_final=opts.t_final)
-                    total += tr.wall_time_s
-                    serial_metrics.append(tr.metrics())
-                serial_walls.append(total / n_serial)
-            tick(f"{job} run {rep + 1}/{opts.repeats}")
-    assert result is not None
-    started = time.perf_counter()
-    batch_metrics = [result.trajectory(i).metrics() for i in range(n_serial)]
-    per_member_metrics = (time.perf_counter() - started) / n_serial
-    for a, b in zip(batch_metrics, serial_metrics, strict=True):
-        worst = max(worst, metric_difference(a, b))
-    batch_t = _median(batch_walls)
-    serial_t = _median(serial_walls) * opts.n_batch
-    e2e = (serial_t + per_member_metrics * opts.n_batch) / (
-        batch_t + per_member_metrics * opts.n_batch
-    )
-    stats = result.stats
-    return BenchRow(
-        name="batch", numerator=f"batched N = {opts.n_batch}",
-        denominator=f"{opts.n_batch} serial fast runs", ratio=serial_t / batch_t,
-        times={"batch": batch_t, "serial_scaled": serial_t},
-        difference=worst, difference_label="largest metric difference (relative)",
-        note=(
-            f"throughput ratio; serial time measured on {n_serial} members and scaled to "
-            f"{opts.n_batch}; with metrics of every member {e2e:.1f}x; solver "
-            f"{result.settings.solver.method}, {stats['n_steps']} steps, "
-            f"{stats['n_rhs']} batched RHS evaluations"
-        ),
-        extra={"batch_stats": stats, "ratio_with_metrics": e2e},
-    )  # fmt: skip
+                    total += run_baseline(m, "pbf", True, opts.t_final)[3]
+                walls["serial"].append(total / n_serial)
+            else:
+                started = time.perf_counter()
+                streamed = ensemble_metrics(
+                    case, "pbf", eta0=eta0, nu0=nu0, t_final=opts.t_final,
+                    workers=1 if job == "one" else None,
+                )  # fmt: skip
+                walls[job].append(time.perf_counter() - started)
+            tick(f"ensemble {job} run {rep + 1}/{opts.repeats}")
+    worst = 0.0
+    for i, m in enumerate(members):
+        stored = simulate(m, "pbf", backend="fused", t_final=opts.t_final).metrics()
+        worst = max(worst, metric_difference(streamed[i], stored))
+    serial = _median(walls["serial"]) * n
+    rows = []
+    for job, workers in (("one", 1), ("all", cores)):
+        t = _median(walls[job])
+        rows.append(
+            BenchRow(
+                name=f"ensemble_{job}", numerator=f"ensemble N = {n}, {workers} worker(s)",
+                denominator=f"{n} serial hand-fused baseline runs", ratio=serial / t,
+                times={"ensemble": t, "serial_scaled": serial},
+                difference=worst,
+                difference_label="largest metric difference, streamed vs stored (relative)",
+                note=(
+                    f"throughput ratio; each member integrated with its own steps (compiled "
+                    f"Dormand-Prince 5(4)), metrics streamed; serial baseline measured on "
+                    f"{n_serial} members and scaled to {n}"
+                ),
+            )
+        )  # fmt: skip
+    return rows
 
 
 def memory_probe(case: str, n: int, t_final: float, seed: int) -> dict[str, float]:
-    """Peak memory of one batch of ``n`` members (run this in a fresh process).
+    """Peak memory of one ensemble of ``n`` members, metrics streamed (run in a fresh process).
 
     Returns
     -------
     dict
         ``tracemalloc_peak_mb`` (peak of traced allocations, numpy's included),
-        ``maxrss_delta_mb`` (growth of the process's peak resident set) and
-        ``wall_s``.
+        ``maxrss_delta_mb`` (growth of the process's peak resident set), ``maxrss_mb``
+        (the process's peak resident set) and ``wall_s``.
     """
     import tracemalloc
 
-    from .simulation import initial_states_inside, simulate_ensemble
+    from .simulation import ensemble_metrics, initial_states_inside
 
     c = load_case(case)
     eta0, nu0 = initial_states_inside(c, n, seed)
-    simulate_ensemble(c, "pbf", eta0=eta0[:2], nu0=nu0[:2], t_final=min(1.0, t_final))
+    ensemble_metrics(c, "pbf", eta0=eta0[:2], nu0=nu0[:2], t_final=min(1.0, t_final))
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     tracemalloc.start()
     started = time.perf_counter()
-    simulate_ensemble(c, "pbf", eta0=eta0, nu0=nu0, t_final=t_final)
+    ensemble_metrics(c, "pbf", eta0=eta0, nu0=nu0, t_final=t_final)
     wall = time.perf_counter() - started
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
@@ -413,8 +422,93 @@ def memory_probe(case: str, n: int, t_final: float, seed: int) -> dict[str, floa
     return {
         "tracemalloc_peak_mb": peak / 2**20,
         "maxrss_delta_mb": (rss1 - rss0) / 1024.0,  # ru_maxrss is in KiB on Linux
+        "maxrss_mb": rss1 / 1024.0,
         "wall_s": wall,
     }
+
+
+def cold_start_probe(case: str, t_final: float) -> dict[str, float]:
+    """Seconds to import and run the first compiled single run in this process.
+
+    Run it in a fresh process; with empty ``NUMBA_CACHE_DIR`` and ``UBF_VERIFY_CACHE_DIR``
+    it includes compiling the integrator and the case's loop.
+    """
+    started = time.perf_counter()
+    from .simulation import simulate
+
+    imported = time.perf_counter()
+    tr = simulate(case, "pbf", backend="fused", t_final=t_final)
+    first = time.perf_counter()
+    simulate(case, "pbf", backend="fused", t_final=t_final)
+    second = time.perf_counter()
+    return {
+        "import_s": imported - started,
+        "first_run_s": first - imported,
+        "integration_s": float(tr.wall_time_s),
+        "second_run_s": second - first,
+    }
+
+
+def _child(code: str, env: dict[str, str] | None = None) -> tuple[dict | None, str]:
+    import os
+
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=False,
+        env={**os.environ, **(env or {})},
+    )  # fmt: skip
+    if proc.returncode != 0:
+        return None, proc.stderr.strip()[-300:]
+    return json.loads(proc.stdout.strip().splitlines()[-1]), ""
+
+
+def _cold_start_row(opts: BenchOptions, tick: Progress) -> BenchRow:
+    code = (
+        "import json; from ubf_verify.bench import cold_start_probe; "
+        f"print(json.dumps(cold_start_probe({opts.case!r}, {opts.t_final})))"
+    )
+    with tempfile.TemporaryDirectory(prefix="ubf-cold-") as tmp:
+        env = {"NUMBA_CACHE_DIR": f"{tmp}/numba", "UBF_VERIFY_CACHE_DIR": f"{tmp}/kernels"}
+        cold, err = _child(code, env)
+        tick("cold start")
+        warm, err2 = _child(code, env) if cold else (None, err)
+        tick("warm start")
+    if cold is None or warm is None:
+        return BenchRow("cold_start", "cold start", "-", None, {}, note=f"failed: {err or err2}")
+    compile_s = cold["first_run_s"] - warm["first_run_s"]
+    return BenchRow(
+        name="cold_start", numerator="cold start: first compiled run, empty compile caches",
+        denominator="first compiled run, warm caches (next process)",
+        ratio=cold["first_run_s"] / warm["first_run_s"],
+        times={"cold_first_run": cold["first_run_s"], "warm_first_run": warm["first_run_s"],
+               "compile": compile_s, "steady_run": warm["second_run_s"]},
+        note=(
+            f"compilation (integrator + the case's loop) {compile_s:.1f} s, paid once per "
+            f"machine and case/barrier; later processes load it in {warm['first_run_s']:.2f} s"
+        ),
+        extra={"cold": cold, "warm": warm},
+    )  # fmt: skip
+
+
+def _reproduce_row(opts: BenchOptions, tick: Progress) -> BenchRow:
+    with tempfile.TemporaryDirectory(prefix="ubf-repro-") as tmp:
+        started = time.perf_counter()
+        proc = subprocess.run(
+            [sys.executable, "-m", "ubf_verify", "reproduce", "--out", f"{tmp}/out",
+             "--t-final", repr(opts.t_final)],
+            capture_output=True, text=True, check=False,
+        )  # fmt: skip
+        wall = time.perf_counter() - started
+    tick("reproduce")
+    if proc.returncode != 0:
+        return BenchRow("reproduce", "reproduce", "-", None, {},
+                        note=f"reproduce failed: {proc.stderr.strip()[-200:]}")  # fmt: skip
+    probe = {"wall_s": wall, "exit": proc.returncode}
+    return BenchRow(
+        name="reproduce", numerator="ubf-verify reproduce (python-control model, figures)",
+        denominator="10 s target", ratio=probe["wall_s"] / 10.0,
+        times={"reproduce": probe["wall_s"]},
+        note=f"exit code {probe['exit']}; compile caches warm; in a child process",
+    )  # fmt: skip
 
 
 def _memory_row(opts: BenchOptions, tick: Progress) -> BenchRow:
@@ -430,12 +524,13 @@ def _memory_row(opts: BenchOptions, tick: Progress) -> BenchRow:
                         note=f"memory probe failed: {proc.stderr.strip()[-200:]}")  # fmt: skip
     probe = json.loads(proc.stdout.strip().splitlines()[-1])
     return BenchRow(
-        name="memory", numerator=f"peak memory, batch N = {opts.n_memory}",
-        denominator="2 GB", ratio=probe["tracemalloc_peak_mb"] / 2048.0,
+        name="memory", numerator=f"peak memory, ensemble N = {opts.n_memory}, metrics streamed",
+        denominator="1 GB", ratio=probe["maxrss_mb"] / 1024.0,
         times={"batch": probe["wall_s"]},
         note=(
-            f"tracemalloc peak {probe['tracemalloc_peak_mb']:.0f} MB (numpy arrays included), "
-            f"ru_maxrss growth {probe['maxrss_delta_mb']:.0f} MB, in a child process"
+            f"peak resident set {probe['maxrss_mb']:.0f} MB of the whole process (ratio), "
+            f"tracemalloc peak {probe['tracemalloc_peak_mb']:.0f} MB, growth during the run "
+            f"{probe['maxrss_delta_mb']:.0f} MB, in a child process"
         ),
         extra={"memory": probe},
     )  # fmt: skip
@@ -527,18 +622,22 @@ def run_bench(
     progress : callable, optional
         Called with a short message after each run.
     rows : tuple of str, optional
-        Subset of ``("single", "batch", "memory", "compare", "campaign")``.
+        Subset of ``("single", "batch", "memory", "cold", "reproduce", "compare", "campaign")``.
     """
     tick = progress or (lambda message: None)
-    rows = rows or ("single", "batch", "memory", "compare", "campaign")
+    rows = rows or ("single", "batch", "memory", "cold", "reproduce", "compare", "campaign")
     case = load_case(opts.case)
     out: list[BenchRow] = []
     if "single" in rows:
         out += _single_rows(case, opts, tick)
     if "batch" in rows:
-        out.append(_batch_row(case, opts, tick))
+        out += _ensemble_rows(case, opts, tick)
     if "memory" in rows:
         out.append(_memory_row(opts, tick))
+    if "cold" in rows:
+        out.append(_cold_start_row(opts, tick))
+    if "reproduce" in rows:
+        out.append(_reproduce_row(opts, tick))
     if "compare" in rows:
         out.append(_compare_row(opts, tick))
     if "campaign" in rows:
@@ -548,4 +647,4 @@ def run_bench(
 
 def count_ticks(opts: BenchOptions) -> int:
     """Progress calls of :func:`run_bench` without the compare row's own steps."""
-    return 3 * opts.repeats + 2 * opts.repeats + 1 + 2 * min(opts.repeats, 3)
+    return 3 * opts.repeats + 3 * opts.repeats + 1 + 2 + 1 + 2 * min(opts.repeats, 3)

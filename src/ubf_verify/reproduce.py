@@ -33,6 +33,17 @@ def _vec(values) -> list[float]:
     return [float(f"{float(x):.6g}") for x in values]
 
 
+def _model_line(backend: str) -> str:
+    if backend == "reference":
+        return (
+            "the python-control model (backend `reference`): vessel, disturbance, observer "
+            "and controller `nlsys` blocks joined by `control.interconnect`, its dynamics "
+            "integrated directly (the controller block evaluates the compiled law where numba "
+            "is available)"
+        )
+    return f"backend `{backend}`"
+
+
 def _settings_section(case: Case, trajs: list[Trajectory]) -> str:
     g = case.gains
     s = trajs[0].settings
@@ -54,7 +65,8 @@ def _settings_section(case: Case, trajs: list[Trajectory]) -> str:
         f"beta (under the root of Hbar1) = {g.beta:g}",
         f"- vessel: M = {[_vec(row) for row in v.M]}; "
         "coefficients in `metrics.json`",
-        f"- solver: scipy `solve_ivp` {s.solver.method} via `control.input_output_response`, "
+        f"- model: {_model_line(s.backend)}",
+        f"- solver: scipy `solve_ivp` {s.solver.method}, "
         f"rtol = {s.solver.rtol:g}, atol = {s.solver.atol:g}, max_step = {s.solver.max_step:g} s",
         "- libraries: " + ", ".join(f"{k} {val}" for k, val in versions.items()),
     ]

@@ -36,7 +36,7 @@ def _table(rows: list[BenchRow], opts: BenchOptions) -> Table:
 def bench(
     repeats: Annotated[int, typer.Option(min=1, help="Alternating repeats per timing.")] = 5,
     t_final: Annotated[float, typer.Option(help="Horizon [s].")] = 300.0,
-    n_batch: Annotated[int, typer.Option(min=1, help="Members of the timed batch.")] = 256,
+    n_batch: Annotated[int, typer.Option(min=1, help="Members of the timed ensemble.")] = 1024,
     n_serial: Annotated[
         int, typer.Option(min=1, help="Members also run serially (time scaled to n-batch).")
     ] = 16,
@@ -68,7 +68,10 @@ def bench(
             def tick(message: str) -> None:
                 progress.update(task, advance=1, description=message)
 
-            rows = run_bench(opts, tick)
+            # The smoke run leaves out the two child-process rows (a cold compile, a full
+            # reproduction), which take minutes.
+            smoke = ("single", "batch", "memory", "compare")
+            rows = run_bench(opts, tick, smoke if quick else None)
     if as_json:
         typer.echo(json.dumps(to_jsonable([r.as_dict() for r in rows]), indent=2))
         return

@@ -74,6 +74,7 @@ from .trajectory import Trajectory, build_trajectory
 
 __all__ = [
     "COMPILED_METHOD",
+    "controller_law",
     "ensemble_metrics",
     "loop_margin",
     "loop_module",
@@ -177,7 +178,14 @@ _LEAVES = (
 #: Functions whose source is copied into every generated module and compiled there: they
 #: take the barrier kernel as an argument, which numba caches only between plain jitted
 #: functions of one module.
-_INCLUDED = (fused.axis_law, fused.law_terms, fused.closed_loop_rhs, loop_margin, stream_metrics)
+_INCLUDED = (
+    fused.axis_law,
+    fused.law_terms,
+    fused.closed_loop_rhs,
+    fused.controller_tau,
+    loop_margin,
+    stream_metrics,
+)
 
 
 @functools.cache
@@ -279,6 +287,11 @@ def margin(t, x, p):
 
 
 @numba.njit(cache=True, nogil=True)
+def controller(t, u, p, out):
+    controller_tau(jets(t), u, p, out)
+
+
+@numba.njit(cache=True, nogil=True)
 def metric(t, x, p, acc):
     stream_metrics(jets(t), t, x, p, acc)
 '''
@@ -324,6 +337,39 @@ def loop_module(case: Case, method: Method, metric: bool = False) -> ModuleType:
         if sig.args not in fn.overloads:
             fn.compile(sig)
     return module
+
+
+def controller_law(case: Case, method: Method, observer: bool):
+    """``law(t, u, params) -> tau`` of the python-control controller block, compiled.
+
+    ``u = [eta, nu, (d_hat)]`` and ``params`` the block's ``H1``, ``H2``, ``beta``; the
+    module's ``controller`` evaluates :func:`~.fused.controller_tau`. ``None`` where
+    numba is unavailable (the block then uses the numpy kernels).
+    """
+    if not numba_available():
+        return None
+    from ..ode import RHS_SIGNATURE
+
+    module = loop_module(case, method)
+    fn = module.controller
+    if RHS_SIGNATURE.args not in fn.overloads:
+        fn.compile(RHS_SIGNATURE)
+    base = loop_parameters(case, method.use_hbar, observer)
+    state: dict[str, Any] = {"key": None, "p": base}
+
+    def law(t: float, u: NDArray[np.float64], params: dict) -> NDArray[np.float64]:
+        key = (params["H1"].tobytes(), params["H2"].tobytes(), float(params["beta"]))
+        if key != state["key"]:
+            p = base.copy()
+            p[P_H1 : P_H1 + 3] = params["H1"]
+            p[P_H2 : P_H2 + 3] = params["H2"]
+            p[P_BETA] = params["beta"]
+            state["key"], state["p"] = key, p
+        out = np.empty(3)
+        fn(t, np.ascontiguousarray(u, dtype=np.float64), state["p"], out)
+        return out
+
+    return law
 
 
 def _jets_agree(module: ModuleType, case: Case, t_final: float) -> bool:

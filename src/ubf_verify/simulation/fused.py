@@ -62,6 +62,7 @@ __all__ = [
     "axis_law",
     "barrier_kernel",
     "closed_loop_rhs",
+    "controller_tau",
     "law_terms",
     "run",
     "scalar_control_terms",
@@ -162,6 +163,26 @@ def law_terms(axis_terms, use_hbar, beta, H1, H2, M, eta, nu, d_hat, jet, nterms
         (a0[2], a1[2], a2[2]), inside, (a0[3], a1[3], a2[3]), (a0[4], a1[4], a2[4]),
         alpha, alpha_dot, e2, (U0, U1, U2), tau,
     )  # fmt: skip
+
+
+def controller_tau(axis_terms, jet, u, p, out) -> None:
+    """``tau`` of the law (28) / (40) into ``out`` for the controller inputs ``u``.
+
+    ``u = [eta, nu, d_hat]`` (``d_hat`` only with the observer flag of ``p``): the
+    inputs of the python-control controller block (:mod:`.systems`).
+    """
+    nt = coriolis_damping(p[P_CD : P_CD + 18], u[3], u[4], u[5])
+    if p[P_OBSERVER] != 0.0:
+        d_hat = (u[6], u[7], u[8])
+    else:
+        d_hat = (0.0, 0.0, 0.0)
+    tau = law_terms(
+        axis_terms, p[P_HBAR] != 0.0, p[P_BETA], p[P_H1 : P_H1 + 3], p[P_H2 : P_H2 + 3],
+        p[P_M : P_M + 9], (u[0], u[1], u[2]), (u[3], u[4], u[5]), d_hat, jet, nt,
+    )[12]  # fmt: skip
+    out[0] = tau[0]
+    out[1] = tau[1]
+    out[2] = tau[2]
 
 
 def closed_loop_rhs(axis_terms, jet, x, p, out) -> None:

@@ -2,9 +2,13 @@
 
 :func:`build_closed_loop` joins vessel, disturbance, controller and (optionally)
 observer of :mod:`~ubf_verify.simulation.systems` by signal name with
-:func:`control.interconnect`; :func:`run` integrates it with
-:func:`control.input_output_response` and returns a
-:class:`~ubf_verify.simulation.trajectory.Trajectory` holding every signal.
+:func:`control.interconnect`; :func:`run` integrates the interconnection's own
+``dynamics`` (python-control settles the static blocks at every call) with
+:func:`scipy.integrate.solve_ivp` and returns a
+:class:`~ubf_verify.simulation.trajectory.Trajectory` rebuilt from the states, so no
+output is evaluated at the samples. The controller block evaluates the law compiled
+by numba (:func:`~.compiled.controller_law`; the numpy kernels where numba is absent)
+and skips python-control's provisional all-zero pass (:mod:`.systems`).
 
 A constraint crossing (``|E_i| >= 1``, Remark 1) is a terminal event of the
 integration for the barrier methods, whose laws are undefined beyond it; the
@@ -22,6 +26,7 @@ import scipy.integrate
 
 from ..case import Case
 from ..control_law import Method, get_method
+from . import compiled
 from .events import MarginEvent, crossing_axis, step_guard
 from .layout import initial_state, jet_evaluator
 from .settings import SimulationSettings
@@ -30,9 +35,14 @@ from .trajectory import Trajectory, build_trajectory
 
 __all__ = ["build_closed_loop", "run"]
 
+_NO_INPUT = np.zeros(0)
+
 
 def build_closed_loop(
-    case: Case, method: str | Method = "pbf", observer: bool | None = None
+    case: Case,
+    method: str | Method = "pbf",
+    observer: bool | None = None,
+    compiled_law: bool = True,
 ) -> ct.InterconnectedSystem:
     """Interconnect vessel, disturbance, controller and observer (Eqs. (1), (24), (28)).
 
@@ -44,6 +54,10 @@ def build_closed_loop(
         Controller design.
     observer : bool, optional
         Include the observer; ``None`` takes the method's default.
+    compiled_law : bool
+        The controller block evaluates the law compiled by numba
+        (:func:`~.compiled.controller_law`) instead of the numpy kernels of
+        :func:`~ubf_verify.control_law.control_terms` (where numba is available).
 
     Returns
     -------
@@ -54,12 +68,13 @@ def build_closed_loop(
     m = get_method(method)
     observer = m.default_observer if observer is None else bool(observer)
     g = case.gains
+    law = compiled.controller_law(case, m, observer) if compiled_law else None
     syslist = [
         vessel_system(case.vessel),
         disturbance_system(case.disturbance),
         controller_system(
             m, case.vessel, case.reference, case.lower, case.upper,
-            g.H1, g.H2, g.beta, observer=observer,
+            g.H1, g.H2, g.beta, observer=observer, law=law,
         ),
     ]  # fmt: skip
     outputs = [f"{s}[{i}]" for s in ("eta", "nu", "tau", "d") for i in range(3)]
@@ -69,25 +84,6 @@ def build_closed_loop(
     return ct.interconnect(
         syslist, inputs=[], outputs=outputs, name=f"closed_loop_{m.name}", check_unused=False
     )
-
-
-def _locate_crossing(
-    clsys, event: MarginEvent, t0: float, x0: np.ndarray, t1: float, settings
-) -> tuple[float | None, np.ndarray | None]:
-    """Time and state of the first crossing after the last output sample ``t0``.
-
-    python-control returns the samples before a terminal event but not the event
-    itself; the crossing is located again from the last sample with the same
-    right-hand side, method, tolerances and event.
-    """
-    s = settings.solver
-    sol = scipy.integrate.solve_ivp(
-        lambda t, x: clsys.dynamics(t, x, []), (t0, t1), x0, method=s.method,
-        rtol=s.rtol, atol=s.atol, max_step=s.max_step, events=event,
-    )  # fmt: skip
-    if sol.t_events[0].size == 0:
-        return None, None
-    return float(sol.t_events[0][0]), sol.y_events[0][0]
 
 
 def run(case: Case, settings: SimulationSettings) -> Trajectory:
@@ -100,28 +96,26 @@ def run(case: Case, settings: SimulationSettings) -> Trajectory:
     event = MarginEvent(jets, settings.stop_at_crossing)
     s = settings.solver
     started = time.perf_counter()
-    resp = ct.input_output_response(
-        clsys, T, 0.0, X0,
-        solve_ivp_method=s.method,
-        solve_ivp_kwargs={
-            "rtol": s.rtol, "atol": s.atol, "max_step": s.max_step,
-            "events": step_guard(event, settings),
-        },
-        ignore_errors=True,
+    # The trajectory is rebuilt from the states, so the interconnection's dynamics are
+    # integrated directly (python-control's own right-hand side, with its settling of
+    # the static blocks) instead of input_output_response, which evaluates every output
+    # again at every sample. The crossing is the solver's terminal event.
+    sol = scipy.integrate.solve_ivp(
+        lambda t, x: clsys.dynamics(t, x, _NO_INPUT), (0.0, settings.t_final), X0,
+        method=s.method, t_eval=T, rtol=s.rtol, atol=s.atol, max_step=s.max_step,
+        events=step_guard(event, settings),
     )  # fmt: skip
     wall = time.perf_counter() - started
 
-    t = np.asarray(resp.time)
-    x = np.asarray(resp.states).T
+    t = sol.t
+    x = sol.y.T
     t_cross = axis_cross = None
-    if settings.stop_at_crossing and t[-1] < settings.t_final and resp.success:
-        t1 = min(float(t[-1]) + 2 * settings.dt, settings.t_final)
-        t_cross, x_cross = _locate_crossing(clsys, event, float(t[-1]), x[-1], t1, settings)
-        if t_cross is not None:
-            axis_cross = crossing_axis(x_cross, jets(t_cross))
+    if sol.t_events[0].size:
+        t_cross = float(sol.t_events[0][0])
+        axis_cross = crossing_axis(sol.y_events[0][0], jets(t_cross))
     return build_trajectory(
         case, settings, t, x[:, :3], x[:, 3:6],
         x[:, 6:9] if settings.observer else None,
-        wall_time_s=wall, solver_success=bool(resp.success),
-        solver_message=resp.message, t_violation=t_cross, axis_violation=axis_cross,
+        wall_time_s=wall, solver_success=bool(sol.success),
+        solver_message=sol.message, t_violation=t_cross, axis_violation=axis_cross,
     )  # fmt: skip

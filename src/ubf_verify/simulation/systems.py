@@ -20,6 +20,8 @@ controller    --                          eta[3], nu[3]        tau[3]
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import control as ct
 import numpy as np
 
@@ -125,6 +127,7 @@ def controller_system(
     beta: float = 0.0,
     observer: bool = True,
     name: str = "controller",
+    law: Callable[[float, np.ndarray, dict], np.ndarray] | None = None,
 ) -> ct.NonlinearIOSystem:
     """The static state-feedback law of Eq. (28) (or Eq. (40)) as an I/O system.
 
@@ -132,7 +135,9 @@ def controller_system(
     Gains ``H1``, ``H2`` and ``beta`` are the system's ``params``. The law is
     finite for every input, including the zeros that
     :func:`control.interconnect` feeds on its first provisional pass (see
-    :func:`ubf_verify.control_law.control_terms`).
+    :func:`ubf_verify.control_law.control_terms`). ``law(t, u, params) -> tau``, when
+    given, replaces :func:`~ubf_verify.control_law.control_terms` (the compiled law of
+    :func:`ubf_verify.simulation.compiled.controller_law`, the same formulas).
     """
 
     zeros3 = np.zeros(3)
@@ -140,20 +145,32 @@ def controller_system(
     # the inputs of the one before; the law is a pure function, so the last
     # evaluation is reused when nothing it depends on changed.
     last: dict = {}
+    # The first of those passes feeds every block zeros (python-control's provisional
+    # pass); its outputs are overwritten by the later passes, so the law is not
+    # evaluated there. A second all-zero input at the same instant is a real state
+    # (the vessel at rest at the origin) and is evaluated.
+    provisional: dict = {"t": None}
 
     def outfcn(t, x, u, params):
         t = float(t)
+        if not u.any() and provisional["t"] != t:
+            provisional["t"] = t
+            return last.get("tau", zeros3)
+        provisional["t"] = None
         key = (t, u.tobytes(), params["H1"].tobytes(), params["H2"].tobytes(), params["beta"])
         if last.get("key") == key:
             return last["tau"]
-        d_hat = u[6:9] if observer else zeros3
-        terms = control_terms(
-            method, vessel, u[:3], u[3:6], d_hat,
-            reference.jet(t), lower.jet(t), upper.jet(t),
-            params["H1"], params["H2"], params["beta"],
-        )  # fmt: skip
-        last["key"], last["tau"] = key, terms.tau
-        return terms.tau
+        if law is not None:
+            tau = law(t, u, params)
+        else:
+            d_hat = u[6:9] if observer else zeros3
+            tau = control_terms(
+                method, vessel, u[:3], u[3:6], d_hat,
+                reference.jet(t), lower.jet(t), upper.jet(t),
+                params["H1"], params["H2"], params["beta"],
+            ).tau  # fmt: skip
+        last["key"], last["tau"] = key, tau
+        return tau
 
     inputs = signal_names("eta") + signal_names("nu")
     if observer:
