@@ -69,8 +69,10 @@ def test_compiled_right_hand_side_and_event_equal_the_python_loop(method, case_n
 
 @pytest.mark.parametrize(("method", "observer"), [("pbf", True), ("tbf", False)])
 def test_compiled_run_matches_the_reference_model(method, observer):
-    # 120 s reach into the tail window (from 100 s), so every metric is exercised.
-    kw = dict(t_final=120.0, rtol=1e-8, atol=1e-10)
+    # 120 s reach into the tail window (from 100 s), so every metric is exercised. At the
+    # case's rtol 1e-8 the two integrators' errors differ by up to 3e-6 relative on the tail
+    # RMS of z1 (a few mm against a 60 m path); at 1e-10 both are well inside 1e-6.
+    kw = dict(t_final=120.0, rtol=1e-10, atol=1e-12)
     ref = simulate("paper", method, observer, backend="reference", **kw)
     fast = simulate("paper", method, observer, backend="fused", **kw)
     assert fast.settings.solver.method == compiled.COMPILED_METHOD
