@@ -70,7 +70,7 @@ def bench(
 
             # The smoke run leaves out the two child-process rows (a cold compile, a full
             # reproduction), which take minutes.
-            smoke = ("single", "batch", "memory", "compare")
+            smoke = ("single", "batch", "memory", "compare", "campaign")
             rows = run_bench(opts, tick, smoke if quick else None)
     if as_json:
         typer.echo(json.dumps(to_jsonable([r.as_dict() for r in rows]), indent=2))
