@@ -30,7 +30,11 @@ def test_unknown_claim_exit_2():
 
 
 def test_bad_barrier_and_examples_exit_2():
-    assert runner.invoke(app, ["check", "--barrier", "tangent"]).exit_code == 2
+    res = runner.invoke(app, ["check", "--barrier", "no-such-barrier", "--claims", "eq22"])
+    assert res.exit_code == 2 and "unknown barrier 'no-such-barrier'" in res.output
+    assert "tangent" in res.output and "method file" in res.output
+    res = runner.invoke(app, ["check", "--barrier", "missing.toml", "--claims", "eq22"])
+    assert res.exit_code == 2 and "missing.toml" in res.output
     res = runner.invoke(app, ["check", "--claims", "eq22", "--examples", "0"])
     assert res.exit_code == 2 and "examples" in res.output
     res = runner.invoke(app, ["check", "--claims", "invariance", "--case", "no-such-case"])
@@ -47,7 +51,9 @@ def test_json_output_traditional():
     for d in data:
         assert {"claim", "reference", "barrier", "verdict", "evidence"} <= set(d)
         assert d["barrier"] == "traditional"
-    assert data[0]["verdict"] == "failed" and data[1]["verdict"] == "passed"
+    # (9) fails; the traditional barrier is not universal: V -> 0, not z^2/2, as k -> inf
+    assert data[0]["verdict"] == "failed" and data[1]["verdict"] == "failed"
+    assert data[1]["counterexample"]["exact_limit"] == "0"
 
 
 def test_json_is_deterministic_for_a_seed():

@@ -16,11 +16,15 @@ def test_remark2_universal_limit_and_rate():
         assert abs(p["ratio_to_leading_term_at_k_1e8"] - 1) < 1e-9
 
 
-def test_remark2_traditional_loses_positive_definiteness():
+def test_remark2_traditional_is_not_universal():
     r = remark2.check(barrier="traditional")
-    assert r.verdict == "passed"
-    assert r.evidence["float_implementation_at_k_inf"]["equals_limit"]
-    assert "0" in r.evidence["finding"]
+    assert r.verdict == "failed"
+    assert r.counterexample["exact_limit"] == "0"
+    assert r.evidence["float_implementation_at_k_inf"]["V(z, inf)"] == [0.0] * 4
+    # what Remark 2 says of it: V -> 0 with rate k^-2, which loses positive definiteness
+    r = remark2.check(barrier="traditional", expected_limit="zero")
+    assert r.verdict == "proven"
+    assert all(abs(p["fitted_exponent"] + 2) < 0.01 for p in r.evidence["per_z"])
 
 
 def test_remark2_can_fail():
@@ -42,6 +46,11 @@ def test_remark3_traditional_has_no_n():
     assert remark3.check(barrier="traditional", examples=30).verdict == "passed"
 
 
+def test_remark3_traditional_law_without_n():
+    r = remark3.check(barrier="tbf", examples=20)
+    assert r.verdict == "passed" and "n = 0" in r.evidence["note"]
+
+
 class _WrongN:
     """The universal barrier with ``n`` computed from the closed form without the series."""
 
@@ -56,7 +65,10 @@ class _WrongN:
 
 
 def test_remark3_can_fail(monkeypatch):
-    monkeypatch.setattr(remark3, "get_barrier", lambda name: _WrongN())
+    from ubf_verify.checks._subject import resolve_subject
+
+    sub = resolve_subject("universal")
+    monkeypatch.setattr(type(sub), "barrier", property(lambda self: _WrongN()))
     r = remark3.check(barrier="universal", examples=60, seed=0)
     assert r.verdict == "failed"
     assert r.counterexample is not None

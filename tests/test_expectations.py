@@ -89,7 +89,7 @@ def test_per_barrier_tables_and_flat_files(tmp_path):
 @pytest.mark.parametrize(
     ("content", "suffix", "fragment"),
     [
-        ('eq16 = "failed"', ".toml", "unknown claim 'eq16'; allowed: thm1-9"),
+        ('eq16 = "failed"', ".toml", "unknown claim 'eq16'; allowed: barrier, thm1-9"),
         ('eq15 = "fail"', ".toml", "claim eq15: unknown verdict 'fail'; allowed: proven"),
         ("eq15 = []", ".toml", "claim eq15: expected a verdict or a non-empty list"),
         ("eq15 = ", ".toml", "invalid TOML"),

@@ -16,6 +16,7 @@ Each check returns a :class:`CheckResult` with a verdict:
 =================  ============================  ==========================================
 id                 reference                     module
 =================  ============================  ==========================================
+barrier            barrier property (8)          :mod:`.barrier`
 thm1-9             Theorem 1 (9)                 :mod:`.thm1_9`
 thm1-10            Theorem 1 (10)                :mod:`.thm1_10`
 thm1-certified     Theorem 1 (10) certified      :mod:`.thm1_certified`
@@ -33,9 +34,11 @@ exp-bound          Theorem 2 (35)                :mod:`.exp_bound`
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
+from typing import Any
 
 from ..case import Case, load_case
 from ..errors import UserInputError
+from . import barrier as barrier_claim
 from . import (
     eq15,
     eq22,
@@ -55,8 +58,8 @@ from ._common import (
     VERDICTS,
     CheckResult,
     Progress,
-    check_barrier_name,
 )
+from ._subject import Subject, barrier_choices, resolve_subject
 
 __all__ = [
     "BARRIER_NAMES",
@@ -65,12 +68,16 @@ __all__ = [
     "SLOW_CLAIMS",
     "VERDICTS",
     "CheckResult",
+    "Subject",
+    "barrier_choices",
     "parse_claims",
+    "resolve_subject",
     "run_checks",
 ]
 
 #: Claim ids and the functions that check them, in presentation order.
 CLAIMS: dict[str, Callable[..., CheckResult]] = {
+    "barrier": barrier_claim.check,
     "thm1-9": thm1_9.check,
     "thm1-10": thm1_10.check,
     "thm1-certified": thm1_certified.check,
@@ -119,7 +126,7 @@ def parse_claims(claims: str | Iterable[str] | None) -> list[str]:
 
 def run_checks(
     case: str | Case = "paper",
-    barrier: str = "universal",
+    barrier: Any = "universal",
     claims: str | Iterable[str] | None = None,
     examples: int = 200,
     seed: int = 0,
@@ -133,8 +140,11 @@ def run_checks(
     ----------
     case : str, path or Case
         Case of the trajectory claims (built-in name, TOML file or :class:`Case`).
-    barrier : {"universal", "traditional"}
-        Barrier (the trajectory claims use its controller: pbf or tbf).
+    barrier : str, path, Method or MethodChoice
+        A built-in barrier name (``universal``, ``traditional``, ``quadratic``, ``tangent``:
+        the trajectory claims use its built-in controller, pbf, tbf, quadratic, tangent), a
+        built-in method id (``pbf-noobs``, ...) or a method file: its barrier, with its law
+        and observer setting.
     claims : str or iterable of str, optional
         Claim ids (see :data:`CLAIMS`; comma-separated strings allowed); all by default.
     examples : int
@@ -158,7 +168,7 @@ def run_checks(
         For an unknown claim or barrier, a bad case, ``examples < 1`` or a bad horizon.
     """
     ids = parse_claims(claims)
-    check_barrier_name(barrier)
+    subject = resolve_subject(barrier)
     if int(examples) < 1:
         raise UserInputError(f"examples must be a positive integer, got {examples}")
     if t_final is not None and not (float(t_final) > 0 and float(t_final) < float("inf")):
@@ -170,8 +180,8 @@ def run_checks(
     results = []
     for cid in [c for c in CLAIMS if c in ids]:
         if progress is not None:
-            progress(f"checking {cid} ({barrier})")
-        kwargs = {"barrier": barrier, "examples": int(examples), "seed": int(seed),
+            progress(f"checking {cid} ({subject.name})")
+        kwargs = {"barrier": subject, "examples": int(examples), "seed": int(seed),
                   "t_final": t_final, "progress": progress}  # fmt: skip
         if the_case is not None:
             kwargs["case"] = the_case

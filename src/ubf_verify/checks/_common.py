@@ -14,11 +14,13 @@ from typing import TYPE_CHECKING, Any, Literal
 
 from mpmath import mpf
 
-from ..errors import UserInputError
+from ..barriers import BARRIERS
 from ..interval import workprec
+from ._subject import Subject, resolve_subject
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..case import Case
+    from ..methods.registry import Method
     from ..simulation.trajectory import Trajectory
 
 __all__ = [
@@ -28,10 +30,13 @@ __all__ = [
     "CheckResult",
     "Progress",
     "SearchOutcome",
+    "Subject",
+    "backend_for",
     "hypothesis_search",
     "interval_precision",
     "iv_sign",
     "method_for",
+    "resolve_subject",
     "simulate_many",
     "workprec",
 ]
@@ -54,10 +59,11 @@ REFERENCES: tuple[str, ...] = (
     "(22) along trajectories",
     "Theorem 2 invariance",
     "Theorem 2 (35)",
+    "barrier property (8)",
 )
 
-#: Barriers a check can be run for.
-BARRIER_NAMES: tuple[str, ...] = ("universal", "traditional")
+#: Built-in barrier names a check can be run for (besides method ids and method files).
+BARRIER_NAMES: tuple[str, ...] = BARRIERS
 
 #: Progress callback: receives one short message.
 Progress = Callable[[str], None]
@@ -79,7 +85,8 @@ class CheckResult:
     reference : str
         Where the paper states it, one of :data:`REFERENCES`.
     barrier : str
-        ``"universal"`` or ``"traditional"`` (or the name of a user-supplied barrier).
+        The barrier's name (``"universal"``, ``"traditional"``, ``"tangent"``, a method
+        file's barrier name, ...).
     verdict : str
         One of :data:`VERDICTS`.
     evidence : dict
@@ -152,24 +159,21 @@ class CheckResult:
         )
 
 
-def check_barrier_name(barrier: str) -> str:
-    """Validate a barrier name for the checks.
+def check_barrier_name(barrier: Any) -> str:
+    """Validate what a check is given as ``barrier`` and return the barrier's name.
 
     Raises
     ------
     UserInputError
-        If ``barrier`` is not one of :data:`BARRIER_NAMES`.
+        If ``barrier`` names no built-in barrier, built-in method or readable method file.
     """
-    if barrier not in BARRIER_NAMES:
-        raise UserInputError(
-            f"unknown barrier {barrier!r}; allowed: {', '.join(BARRIER_NAMES)}"
-        )
-    return barrier
+    return resolve_subject(barrier).name
 
 
-def method_for(barrier: str) -> str:
-    """Controller design that uses ``barrier``: ``pbf`` (17), (28) or ``tbf`` (39)-(40)."""
-    return {"universal": "pbf", "traditional": "tbf"}[check_barrier_name(barrier)]
+def method_for(barrier: Any) -> Method:
+    """The controller built on ``barrier``: ``pbf`` (17), (28) for the universal barrier,
+    ``tbf`` (39)-(40) for the traditional one, a method file's own law for its barrier."""
+    return resolve_subject(barrier).method
 
 
 # ----------------------------------------------------------------------------------------------
@@ -177,15 +181,15 @@ def method_for(barrier: str) -> str:
 # ----------------------------------------------------------------------------------------------
 
 
-def interval_precision(E: float, base: int = 96) -> int:
+def interval_precision(E: float, base: int = 96, order: int = 2) -> int:
     """Working precision [bits] for an interval evaluation near ``E``.
 
-    The differences of Theorem 1 are of relative size ``E^2`` near ``E = 0``, so the
-    precision grows with ``2 |log2 E|``.
+    The differences of Theorem 1 are of relative size ``E^order`` near ``E = 0`` (``order =
+    2`` for the universal barrier), so the precision grows with ``order |log2 E|``.
     """
     if E == 0.0 or not math.isfinite(E):
         return base
-    return base + int(2.2 * max(0.0, -math.log2(abs(E))))
+    return base + int(1.1 * max(2, order) * max(0.0, -math.log2(abs(E))))
 
 
 def iv_sign(x: Any) -> int | None:
@@ -302,9 +306,20 @@ def hypothesis_search(
 # ----------------------------------------------------------------------------------------------
 
 
+def backend_for(method: Method | str) -> str:
+    """How :func:`simulate_many` runs ``method``: the ensemble backend, with the hand-written
+    kernel of a built-in barrier or the kernels generated from the barrier's definition."""
+    from ..methods.registry import load_method
+    from ..simulation.kernels import handwritten_barrier
+
+    b = load_method(method).barrier
+    name = handwritten_barrier(b)
+    return f"ensemble, {'hand-written ' + name if name else 'generated'} barrier kernels"
+
+
 def simulate_many(
     cases: Sequence[Case],
-    method: str,
+    method: Method | str,
     observer: bool | None,
     *,
     t_final: float,
@@ -319,8 +334,8 @@ def simulate_many(
     ----------
     cases : sequence of Case
         The cases, initial states included.
-    method : str
-        ``pbf``, ``tbf`` or ``quadratic``.
+    method : Method or str
+        The controller (a Method, a built-in id or a method file).
     observer : bool or None
         Observer setting (``None``: the method's default).
     t_final : float
@@ -334,11 +349,15 @@ def simulate_many(
     -------
     list of Trajectory
     """
+    from ..methods.registry import load_method
+
     cases = list(cases)
+    m = load_method(method)
     if progress is not None:
         what = "with" if observer else ("default" if observer is None else "without")
-        progress(f"simulating {len(cases)} run(s) of {method} ({what} observer), {t_final:g} s")
+        progress(f"simulating {len(cases)} run(s) of {m.name} ({what} observer), {t_final:g} s, "
+                 f"{backend_for(m)}")  # fmt: skip
     from ..simulation import simulate_ensemble
 
-    result = simulate_ensemble(cases, method, observer, t_final=t_final, dt=dt)
+    result = simulate_ensemble(cases, m, observer, t_final=t_final, dt=dt)
     return [result.trajectory(i) for i in range(len(result))]

@@ -2,8 +2,12 @@
 
 A model is a function ``V(E, k, ctx)`` of the normalized error ``E = z / k`` and the bound
 ``k``, written with the operations of a context ``ctx`` (:data:`mpmath.mp` for points,
-:data:`mpmath.iv` for rigorous enclosures). The checks accept any such function, so a user can
-check a barrier of their own, or a deliberately wrong one.
+:data:`mpmath.iv` for rigorous enclosures). A barrier named as the checks accept it (a
+built-in name, a method id or file) gives the model of its definition,
+:meth:`~ubf_verify.methods.definition.BarrierDefinition.mp_V`; the pointwise checks also
+accept any such function directly, so a user can try a deliberately wrong one. The two
+functions written out here are the paper's formulas, kept as an independent reference for
+the tests.
 """
 
 from __future__ import annotations
@@ -11,7 +15,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from ._common import check_barrier_name
+from ._subject import resolve_subject
 
 __all__ = ["BarrierModel", "MODELS", "get_model", "universal_model", "traditional_model"]
 
@@ -33,8 +37,9 @@ def traditional_model(E: Any, k: Any, ctx: Any) -> Any:
 MODELS: dict[str, BarrierModel] = {"universal": universal_model, "traditional": traditional_model}
 
 
-def get_model(barrier: str | BarrierModel) -> tuple[str, BarrierModel]:
-    """``(name, model)`` for a barrier name or a user-supplied model function."""
+def get_model(barrier: Any) -> tuple[str, BarrierModel]:
+    """``(name, model)`` for a barrier as the checks accept it, or a model function."""
     if callable(barrier):
         return getattr(barrier, "__name__", "custom"), barrier
-    return barrier, MODELS[check_barrier_name(barrier)]
+    sub = resolve_subject(barrier)
+    return sub.name, sub.model

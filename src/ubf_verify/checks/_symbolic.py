@@ -8,6 +8,11 @@ symbol ``w`` for ``(R z2)_i`` therefore decides each claim exactly. On the sign 
 Along the closed loop (Eqs. (4), (17); (39) for the traditional barrier, without ``n``):
 
     z_dot = w - (H1 + Hbar1) z - n,   Hbar1 = sqrt((k_l_dot/k_l)^2 + (k_u_dot/k_u)^2 + beta).
+
+The paper's two barriers use the formulas the paper prints ((8), (25), (40), Remark 3, (15),
+(22)); any other barrier uses its definition (spec section 8): ``V(z, k)``, the law's
+``Upsilon = k^(p-1) f'(E)`` and ``n = k_dot g(E)`` as the kernels derive them, and the right
+side ``-H1 z Upsilon + Upsilon w`` of (22).
 """
 
 from __future__ import annotations
@@ -79,15 +84,22 @@ class AxisModel:
     n: Any
 
 
-def axis_model(barrier: str, side: str) -> AxisModel:
+def axis_model(barrier: Any, side: str) -> AxisModel:
     """Build the expressions of :class:`AxisModel` for ``barrier`` on region ``side``.
 
     Parameters
     ----------
-    barrier : {"universal", "traditional"}
+    barrier : str or Method
+        A barrier as the checks accept it (a built-in name, a method id or file).
     side : {"u", "l"}
         ``"u"``: ``z > 0`` with ``k = k_u``; ``"l"``: ``z < 0`` with ``k = k_l``.
     """
+    from ..methods import definition as dfn
+    from ._subject import resolve_subject
+
+    sub = resolve_subject(barrier)
+    paper = sub.paper
+    defn = sub.definition
     zf = sympy.Function("z", real=True)(t)
     klf = sympy.Function("k_l", positive=True)(t)
     kuf = sympy.Function("k_u", positive=True)(t)
@@ -95,8 +107,10 @@ def axis_model(barrier: str, side: str) -> AxisModel:
     k, kd = (KU, KUD) if side == "u" else (KL, KLD)
 
     def V_of(zz: Any, kk: Any) -> Any:
+        if paper is None:
+            return defn.V_z.xreplace({dfn.Z: zz, dfn.K: kk})
         log = sympy.log(kk**2 / (kk**2 - zz**2))
-        return kk**2 / 2 * log if barrier == "universal" else log / 2
+        return kk**2 / 2 * log if paper == "universal" else log / 2
 
     subs_fun = {
         sympy.Derivative(zf, t): ZD,
@@ -107,7 +121,7 @@ def axis_model(barrier: str, side: str) -> AxisModel:
     dV_dt = sympy.diff(V_of(zf, kf), t).subs(subs_fun).subs(subs_sym)
     V = V_of(Z, k)
     E = Z / k
-    if barrier == "universal":
+    if paper == "universal":
         Upsilon = k**2 * Z / (k**2 - Z**2)  # (25)
         l_n = kd * (k**2 - Z**2) * sympy.log(k**2 / (k**2 - Z**2)) / (k * Z)
         f_n = kd * Z / k
@@ -118,20 +132,31 @@ def axis_model(barrier: str, side: str) -> AxisModel:
             - k * Z**2 / (k**2 - Z**2) * kd
         )  # (15)
         rhs = -H1 * k**2 * E**2 / (1 - E**2) + Upsilon * W  # (22)
-    else:
+    elif paper == "traditional":
         Upsilon = E / (k * (1 - E**2))  # (40)
         n = sympy.Integer(0)
+        printed = None
+        rhs = -H1 * Z * Upsilon + Upsilon * W
+    else:
+        at = {dfn.E: Z / k}
+        Upsilon = k ** (defn.p - 1) * defn.fp.expr.xreplace(at)  # the law's gradient term
+        n = kd * defn.g.expr.xreplace(at) if sub.derive_n else sympy.Integer(0)
         printed = None
         rhs = -H1 * Z * Upsilon + Upsilon * W
     Hbar1 = sympy.sqrt((KLD / KL) ** 2 + (KUD / KU) ** 2 + BETA)
     z_dot_loop = W - (H1 + HBAR) * Z - n  # HBAR stands for Hbar1 (>= 0, HBAR^2 = radicand)
     dV_dt_loop = dV_dt.subs(ZD, z_dot_loop)
-    Es, Ks = sympy.symbols("E_s K_s", positive=True)
-    V_E = (Ks**2 / 2 if barrier == "universal" else sympy.Rational(1, 2)) * sympy.log(
-        1 / (1 - Es**2)
-    )
     E_dot = (ZD - kd * Z / k) / k
-    chain = (sympy.diff(V_E, Es) * E_dot + sympy.diff(V_E, Ks) * kd).subs({Es: E, Ks: k})
+    if paper is None:
+        V_E = defn.V
+        chain = (sympy.diff(V_E, dfn.E) * E_dot + sympy.diff(V_E, dfn.K) * kd).xreplace(
+            {dfn.E: E, dfn.K: k})
+    else:
+        Es, Ks = sympy.symbols("E_s K_s", positive=True)
+        V_E = (Ks**2 / 2 if paper == "universal" else sympy.Rational(1, 2)) * sympy.log(
+            1 / (1 - Es**2)
+        )
+        chain = (sympy.diff(V_E, Es) * E_dot + sympy.diff(V_E, Ks) * kd).subs({Es: E, Ks: k})
     return AxisModel(
         V=V, dV_dt=dV_dt, dV_dt_loop=dV_dt_loop, Upsilon=Upsilon, dV_dz=sympy.diff(V, Z),
         printed_15=printed, chain_E_k=chain, rhs_22=rhs, k=k, k_dot=kd, Hbar1=Hbar1, n=n,

@@ -16,6 +16,7 @@ from typing import Any
 from hypothesis import strategies as st
 from mpmath import iv, log10, mpf, nstr
 
+from ..methods.definition import E
 from ..strategies import constrained_points, normalized_errors
 from ._common import (
     CheckResult,
@@ -26,8 +27,10 @@ from ._common import (
     workprec,
 )
 from ._models import BarrierModel, get_model
+from ._sign import leading_term
+from ._subject import resolve_subject
 
-__all__ = ["K_RANGE", "PRECISION_DOUBLINGS", "check_theorem1"]
+__all__ = ["K_RANGE", "PRECISION_DOUBLINGS", "cancellation_order", "check_theorem1"]
 
 #: Range of the bounds ``k`` drawn (log-uniform, endpoints included).
 K_RANGE: tuple[float, float] = (1e-200, 1e200)
@@ -49,7 +52,9 @@ def _sides(model: BarrierModel, lower_factor: float, upper_factor: float) -> dic
     return {"lower": lower, "upper": upper}
 
 
-def _decide(side: Side, z: float, k: float, E_of: str) -> tuple[str, float, dict[str, Any]]:
+def _decide(
+    side: Side, z: float, k: float, E_of: str, order: int = 2
+) -> tuple[str, float, dict[str, Any]]:
     """Sign of one side's slack at a point, decided with intervals."""
     if E_of == "z":
         E_est = z / k
@@ -57,7 +62,7 @@ def _decide(side: Side, z: float, k: float, E_of: str) -> tuple[str, float, dict
         E_est = z  # (10): the example is (E, k)
     if E_est == 0.0:
         return "ok", math.inf, {"E": 0.0, "equality": True}
-    base = interval_precision(E_est)
+    base = interval_precision(E_est, order=order)
     for doubling in range(PRECISION_DOUBLINGS + 1):
         prec = base * 2**doubling
         with workprec(prec):
@@ -93,22 +98,53 @@ def _relative(E: Any, k: Any, slack_mid: Any) -> float:
 
 
 def _search(
-    sides: dict[str, Side], strategy: Any, E_of: str, examples: int, seed: int
+    sides: dict[str, Side], strategy: Any, E_of: str, examples: int, seed: int, order: int = 2
 ) -> dict[str, SearchOutcome]:
     out = {}
     for name, side in sides.items():
         out[name] = hypothesis_search(
             strategy,
-            lambda ex, side=side: _decide(side, ex[0], ex[1], E_of),
+            lambda ex, side=side: _decide(side, ex[0], ex[1], E_of, order),
             examples=examples,
             seed=seed,
         )
     return out
 
 
+def cancellation_order(barrier: Any) -> int:
+    """Relative order ``m - 2`` of the differences of (10) at ``E = 0`` (``f - E^2/2 ~ E^m``),
+    the larger of the two sides; 2 for a model function (the universal barrier's order)."""
+    if callable(barrier):
+        return 2
+    d = resolve_subject(barrier).definition
+    if d.p != 2:
+        return 2
+    f = d.f.expr
+    orders = [2]
+    for u in (f - E**2 / 2, E**2 / (2 * (1 - E**2)) - f):
+        lead = leading_term(u)
+        if lead is not None:
+            orders.append(int(lead[0]) - 2)
+    return max(orders)
+
+
+def _identically_zero_sides(barrier: Any, fl: float, fu: float) -> set[str]:
+    """Sides whose difference vanishes identically (the quadratic's lower side)."""
+    if callable(barrier):
+        return set()
+    import sympy
+
+    V = resolve_subject(barrier).definition.V
+    from ..methods.definition import K
+
+    diffs = {"lower": V - sympy.nsimplify(fl) * K**2 * E**2 / 2,
+             "upper": sympy.nsimplify(fu) * K**2 * E**2 / (2 * (1 - E**2)) - V}  # fmt: skip
+    return {s for s, u in diffs.items() if sympy.simplify(u) == 0}
+
+
 def check_theorem1(
     which: str,
-    barrier: str | BarrierModel = "universal",
+    barrier: Any = "universal",
     *,
     examples: int = 200,
     seed: int = 0,
@@ -125,8 +161,9 @@ def check_theorem1(
     ----------
     which : {"9", "10"}
         The inequality.
-    barrier : str or callable
-        ``"universal"``, ``"traditional"`` or a model ``V(E, k, ctx)``.
+    barrier : str, Method or callable
+        A barrier as the checks accept it (a built-in name, a method id or file, see
+        :mod:`._subject`) or a model ``V(E, k, ctx)``.
     examples : int
         Examples per side.
     seed : int
@@ -158,7 +195,10 @@ def check_theorem1(
         E_of = "E"
     else:  # pragma: no cover - internal
         raise ValueError(which)
-    outcomes = _search(sides, strategy, E_of, examples, seed)
+    order = cancellation_order(barrier)
+    exact = _identically_zero_sides(barrier, lower_factor, upper_factor)
+    outcomes = _search({s: f for s, f in sides.items() if s not in exact}, strategy, E_of,
+                       examples, seed, order)  # fmt: skip
 
     evidence: dict[str, Any] = {
         "examples_per_side": examples, "seed": seed, "k_range": list(k_range),
@@ -166,9 +206,15 @@ def check_theorem1(
                   f"(precision grown up to {2**PRECISION_DOUBLINGS}x as E -> 0)",
         "relative_slack": "log10(difference / (k^2 E^2 / 2)); smallest = tightest point",
         "factors": {"lower": lower_factor, "upper": upper_factor},
+        "cancellation_order": order,
     }  # fmt: skip
+    if not callable(barrier):
+        evidence["barrier"] = resolve_subject(barrier).describe()
     counterexample: dict[str, Any] | None = None
     undecided = 0
+    for side in exact:
+        evidence[side] = {"tried": 0, "holds": True,
+                          "identically_zero": "the difference is 0 (sympy): equality"}
     for side, out in outcomes.items():
         entry: dict[str, Any] = {"tried": out.tried, "holds": out.counterexample is None}
         if out.worst is not None:

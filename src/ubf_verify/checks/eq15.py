@@ -6,8 +6,9 @@ sympy with ``z`` and ``k`` functions of ``t``; it is compared with the printed e
 (``(dV/dE)|_k E_dot + (dV/dk)|_E k_dot``), which is what (15) says it computes. A nonzero
 difference is reported with its simplified form and a numeric witness.
 
-The paper prints (15) for the universal barrier only; for the traditional barrier the check
-verifies the ``(E, k)`` chain rule that (15) names.
+The paper prints (15) for the universal barrier only; for any other barrier (the traditional
+one, a method file's) the check verifies the ``(E, k)`` chain rule that (15) names, with ``V``
+from the barrier's definition.
 """
 
 from __future__ import annotations
@@ -17,18 +18,20 @@ from typing import Any
 import numpy as np
 
 from ._common import CheckResult
+from ._subject import resolve_subject
 from ._symbolic import REGIONS, axis_model, is_zero, numeric_point, simplest
 
 __all__ = ["check"]
 
 
-def check(*, barrier: str = "universal", seed: int = 0, **_: object) -> CheckResult:
+def check(*, barrier: Any = "universal", seed: int = 0, **_: object) -> CheckResult:
     """Decide whether (15) equals the true ``V1_dot`` identically (see the module notes)."""
+    sub = resolve_subject(barrier)
     rng = np.random.default_rng(seed)
     regions: dict[str, Any] = {}
     counterexample: dict[str, Any] = {}
     for region, (_, side) in REGIONS.items():
-        m = axis_model(barrier, side)
+        m = axis_model(sub, side)
         entry: dict[str, Any] = {"true_dV_dt": str(simplest(m.dV_dt))}
         chain_ok = is_zero(m.chain_E_k - m.dV_dt)
         entry["chain_rule_in_E_k_equals_true"] = chain_ok
@@ -45,8 +48,9 @@ def check(*, barrier: str = "universal", seed: int = 0, **_: object) -> CheckRes
                 counterexample[region] = {"residual_printed_minus_true": str(res),
                                           "witness": witness}  # fmt: skip
         regions[region] = entry
-    evidence: dict[str, Any] = {"regions": regions, "method": "sympy, z(t) and k(t) functions of t"}
-    if barrier == "universal":
+    evidence: dict[str, Any] = {"regions": regions, "barrier": sub.describe(),
+                                "method": "sympy, z(t) and k(t) functions of t"}  # fmt: skip
+    if sub.paper == "universal":
         claim = "The printed (15) equals the total time derivative of V1 on both sign regions."
         if counterexample:
             first = next(iter(counterexample.values()))
@@ -56,9 +60,9 @@ def check(*, barrier: str = "universal", seed: int = 0, **_: object) -> CheckRes
                 "the k_dot part of the first); the (E, k) chain rule without that sum is exact"
             )
     else:
-        claim = ("The (E, k) chain rule that (15) names gives the total time derivative of V_T "
+        claim = ("The (E, k) chain rule that (15) names gives the total time derivative of V "
                  "on both sign regions.")  # fmt: skip
         evidence["note"] = "(15) is printed for the universal barrier only"
-    return CheckResult(claim=claim, reference="(15)", barrier=barrier,
+    return CheckResult(claim=claim, reference="(15)", barrier=sub.name,
                        verdict="failed" if counterexample else "proven",
                        evidence=evidence, counterexample=counterexample or None)  # fmt: skip

@@ -8,6 +8,17 @@ Hbar1_i) z - n_i``, see :mod:`._symbolic`), the difference
 is computed per axis and sign region, simplified, and proven ``<= 0`` by
 :func:`._symbolic.nonpositive_certificate`. For the traditional barrier with (39)-(40)
 the analogue is ``V_T_dot <= -sum_i H1_i z1_i Upsilon_T,i + Upsilon_T^T R z2``.
+
+For any other barrier ``V = k^p f(E)`` (spec section 8) the right side is
+``-sum_i H1_i z1_i Upsilon_i + Upsilon^T R z2`` and ``D = A Hbar1 + B`` with
+``A = -z Upsilon = -k^p E f'(E)``. With ``n`` derived the bracket
+``(dV/dk) k_dot - Upsilon n`` cancels, ``B = 0`` exactly (sympy), and (22) holds iff
+``E f'(E) >= 0`` on the region. With ``n = 0`` it does not cancel: ``B = k_dot k^(p-1) h(E)``,
+and since ``Hbar1 >= |k_dot|/k`` (with equality for ``beta = 0`` and the other bound at
+rest), (22) holds for every rate iff ``E f'(E) - |h(E)| >= 0``, i.e. ``2 E f' - p f >= 0``
+and ``p f >= 0``. Each sign condition in ``E`` alone is decided by
+:func:`._sign.certify_sign` on the region's half of ``|E| <= 1 - delta`` (or by sympy); a
+refuted condition gives a numeric witness point where ``D > 0``.
 """
 
 from __future__ import annotations
@@ -16,19 +27,121 @@ from typing import Any
 
 import numpy as np
 
+from ..methods.definition import E
 from ._common import CheckResult
-from ._symbolic import REGIONS, axis_model, nonpositive_certificate, numeric_point, simplest
+from ._sign import certify_sign
+from ._subject import resolve_subject
+from ._symbolic import (
+    HBAR,
+    REGIONS,
+    AxisModel,
+    axis_model,
+    is_zero,
+    nonpositive_certificate,
+    numeric_point,
+    simplest,
+)
+
+#: The sign conditions are certified on ``|E| <= 1 - DELTA``.
+DELTA: float = 1e-9
+
+
+def _in_E(expr: Any, m: AxisModel, p: Any) -> Any:
+    """``expr(z = E k, k) / k^p`` as a function of ``E`` alone (``None`` if it is not)."""
+    import sympy
+
+    from ._symbolic import Z
+
+    out = sympy.simplify(expr.subs(Z, E * m.k) / m.k**p)
+    return None if out.free_symbols - {E} else out
+
+
+def _witness(D: Any, m: AxisModel, side: str, E_value: float) -> dict[str, float] | None:
+    """``D`` at ``E`` with ``beta = 0``, the other bound at rest and the worst sign of ``k_dot``."""
+    import sympy
+
+    from ._symbolic import BETA, H1, KL, KLD, KU, KUD, W, Z
+
+    best = None
+    for kdot in (0.5, -0.5):
+        vals = {KL: 1.0, KU: 1.0, KLD: 0.0, KUD: 0.0, H1: 1.0, BETA: 0.0, W: 0.3}
+        vals[m.k_dot] = kdot
+        vals[Z] = E_value * 1.0
+        expr = D.subs(HBAR, m.Hbar1).subs(vals)
+        value = float(sympy.N(expr, 30))
+        if best is None or value > best["value"]:
+            best = {str(s): float(v) for s, v in vals.items()} | {"E": E_value, "value": value}
+    return best if best is not None and best["value"] > 0 else None
+
+
+def _generic_certificate(D: Any, m: AxisModel, sub: Any, side: str) -> dict[str, Any]:
+    """The sign conditions of the module notes, for any barrier."""
+    import sympy
+
+    p = sub.definition.p
+    q = sympy.expand(D)
+    A = q.coeff(HBAR, 1)
+    B = sympy.simplify(q - A * HBAR)
+    sign = 1 if side == "u" else -1
+    out: dict[str, Any] = {"A (coefficient of Hbar1)": str(A), "B": str(B), "proven": False}
+    A_E = _in_E(-A, m, p)
+    if A_E is None:
+        out["reason"] = "-A / k^p is not a function of E alone"
+        return out
+    conditions = {"E f'(E) >= 0": A_E}
+    if not is_zero(B):
+        B_E = _in_E(B / m.k_dot, m, p - 1)
+        if B_E is None:
+            out["reason"] = "B / (k_dot k^(p-1)) is not a function of E alone"
+            return out
+        conditions = {"E f'(E) - h(E) >= 0": sympy.simplify(A_E - B_E),
+                      "E f'(E) + h(E) >= 0": sympy.simplify(A_E + B_E)}  # fmt: skip
+        out["bracket"] = "does not cancel (n = 0): Hbar1 >= |k_dot|/k must dominate it"
+    else:
+        out["bracket"] = "cancels exactly (n derived)"
+    results: dict[str, Any] = {}
+    statuses = []
+    for name, u in conditions.items():
+        if sympy.ask(sympy.Q.nonnegative(u), sympy.Q.real(E)) is True:
+            results[name] = {"u": str(u), "status": "proven (sympy)"}
+            statuses.append("proven")
+            continue
+        res = certify_sign(u, strict=False, sides=(sign,), delta=DELTA)
+        results[name] = {"u": str(u), "status": res.status, **res.evidence}
+        statuses.append(res.status)
+        if res.status == "failed":
+            w = res.witness or {}
+            E_at = w.get("point", {}).get("E") if "point" in w else None
+            if E_at is None and "box" in w:
+                E_at = sum(w["box"]["E"]) / 2
+            results[name]["witness"] = w
+            if E_at is not None:
+                out["witness"] = _witness(D, m, side, float(E_at))
+    out["conditions"] = results
+    out["statuses"] = statuses
+    if "failed" in statuses:
+        out["refuted"] = True
+    elif all(s in ("proven", "identically zero") for s in statuses):
+        out["proven"] = True
+        out["strength"] = "proven"
+    elif all(s in ("proven", "identically zero", "certified") for s in statuses):
+        out["proven"] = True
+        out["strength"] = "certified"
+    else:
+        out["reason"] = "a sign condition is undecided"
+    return out
 
 __all__ = ["check"]
 
 
-def check(*, barrier: str = "universal", seed: int = 0, h1_factor: float = 1.0,
+def check(*, barrier: Any = "universal", seed: int = 0, h1_factor: float = 1.0,
           **_: object) -> CheckResult:  # fmt: skip
     """Prove or refute (22) (or its traditional analogue) for the controller as designed.
 
     Parameters
     ----------
-    barrier : {"universal", "traditional"}
+    barrier : str or Method
+        A barrier as the checks accept it (a built-in name, a method id or file).
     seed : int
         Seed of the numeric witness search.
     h1_factor : float
@@ -39,16 +152,29 @@ def check(*, barrier: str = "universal", seed: int = 0, h1_factor: float = 1.0,
 
     from ._symbolic import H1
 
+    sub = resolve_subject(barrier)
     rng = np.random.default_rng(seed)
     regions: dict[str, Any] = {}
     refuted: dict[str, Any] = {}
     unproven = False
+    strength = "proven"
     for region, (_, side) in REGIONS.items():
-        m = axis_model(barrier, side)
+        m = axis_model(sub, side)
         rhs = m.rhs_22.subs(H1, sympy.nsimplify(h1_factor) * H1)
         D = simplest(m.dV_dt_loop - rhs)
         cert = nonpositive_certificate(D, m)
         entry = {"V_dot_minus_rhs": str(D), "certificate": cert}
+        if not cert["proven"] and sub.paper is None and h1_factor == 1.0:
+            gen = _generic_certificate(D, m, sub, side)
+            entry["sign_conditions"] = gen
+            if gen["proven"]:
+                cert["proven"] = True
+                if gen["strength"] == "certified":
+                    strength = "certified"
+            elif gen.get("refuted") and gen.get("witness"):
+                refuted[region] = {"V_dot_minus_rhs": str(D), "witness": gen["witness"]}
+                regions[region] = entry
+                continue
         if not cert["proven"]:
             witness = numeric_point(D, m, side, rng, want="positive")
             entry["witness"] = witness
@@ -57,20 +183,22 @@ def check(*, barrier: str = "universal", seed: int = 0, h1_factor: float = 1.0,
             else:
                 unproven = True
         regions[region] = entry
-    rhs_text = ("-sum H1_i k_i^2 E_i^2/(1-E_i^2) + Upsilon^T R z2" if barrier == "universal"
-                else "-sum H1_i z1_i Upsilon_T,i + Upsilon_T^T R z2")  # fmt: skip
-    evidence: dict[str, Any] = {"rhs": rhs_text, "h1_factor": h1_factor, "regions": regions,
+    rhs_text = {"universal": "-sum H1_i k_i^2 E_i^2/(1-E_i^2) + Upsilon^T R z2",
+                "traditional": "-sum H1_i z1_i Upsilon_T,i + Upsilon_T^T R z2"}.get(
+        sub.paper or "", "-sum H1_i z1_i Upsilon_i + Upsilon^T R z2")  # fmt: skip
+    evidence: dict[str, Any] = {"barrier": sub.describe(), "rhs": rhs_text,
+                                "h1_factor": h1_factor, "regions": regions,
                                 "method": "sympy; one axis with w = (R z2)_i"}  # fmt: skip
     if refuted:
         verdict = "failed"
     elif unproven:
         verdict = "inconclusive"
     else:
-        verdict = "proven"
+        verdict = strength
         evidence["finding"] = "; ".join(f"{r}: V_dot - rhs = {e['V_dot_minus_rhs']}"
                                         for r, e in regions.items())  # fmt: skip
     return CheckResult(
         claim=f"Along the closed loop, V1_dot <= {rhs_text} on both sign regions.",
-        reference="(22)", barrier=barrier, verdict=verdict, evidence=evidence,
+        reference="(22)", barrier=sub.name, verdict=verdict, evidence=evidence,
         counterexample=refuted or None,
     )  # fmt: skip

@@ -15,13 +15,14 @@ from typing import Any
 
 import numpy as np
 
-from ..barriers import get_barrier, select_bound
+from ..barriers import select_bound
 from ..case import Case, load_case
 from ..kinematics import rotation
 from ..simulation.layout import AXES
 from ..simulation.trajectory import Trajectory
-from ._common import CheckResult, Progress, method_for, simulate_many
+from ._common import CheckResult, Progress, backend_for, method_for, simulate_many
 from ._runs import TRAJECTORY_T_FINAL, drawn_cases, runs_for
+from ._subject import resolve_subject
 
 __all__ = ["FD_TOLERANCE", "SLACK_TOLERANCE", "check", "slack_along"]
 
@@ -34,7 +35,7 @@ FD_TOLERANCE: float = 1e-3
 DT: float = 0.01
 
 
-def slack_along(traj: Trajectory, barrier: str, h1_factor: float = 1.0) -> dict[str, Any]:
+def slack_along(traj: Trajectory, barrier: Any, h1_factor: float = 1.0) -> dict[str, Any]:
     """Slack of (22) at every sample of a trajectory.
 
     Returns
@@ -42,7 +43,7 @@ def slack_along(traj: Trajectory, barrier: str, h1_factor: float = 1.0) -> dict[
     dict
         ``slack`` (N,), ``scale`` (N,), ``V1_dot`` (N,), ``fd_error`` (relative), arrays.
     """
-    b = get_barrier(barrier)
+    b = resolve_subject(barrier).barrier
     case = traj.case
     t = traj.t
     lower, upper = case.lower.jet(t), case.upper.jet(t)
@@ -85,7 +86,7 @@ def slack_along(traj: Trajectory, barrier: str, h1_factor: float = 1.0) -> dict[
 def check(
     *,
     case: str | Case = "paper",
-    barrier: str = "universal",
+    barrier: Any = "universal",
     examples: int = 200,
     seed: int = 0,
     t_final: float | None = None,
@@ -108,7 +109,9 @@ def check(
     base = load_case(case)
     horizon = TRAJECTORY_T_FINAL if t_final is None else float(t_final)
     cases = [base, *drawn_cases(base, runs_for(examples), seed, vary_bounds=False)]
-    trajs = simulate_many(cases, method_for(barrier), None, t_final=horizon, dt=DT,
+    sub = resolve_subject(barrier)
+    method = method_for(sub)
+    trajs = simulate_many(cases, method, sub.observer, t_final=horizon, dt=DT,
                           progress=progress)  # fmt: skip
     worst: dict[str, Any] | None = None
     fd_worst = 0.0
@@ -116,7 +119,7 @@ def check(
     samples = 0
     counterexample = None
     for traj in trajs:
-        s = slack_along(traj, barrier, h1_factor)
+        s = slack_along(traj, sub, h1_factor)
         rel = s["slack"] / np.maximum(s["scale"], 1e-300)
         samples += rel.size
         i = int(np.argmin(rel))
@@ -135,7 +138,8 @@ def check(
             counterexample = here | {"case_toml": traj.case.to_toml()}
     evidence: dict[str, Any] = {
         "runs": len(trajs), "samples": samples, "t_final": horizon, "seed": seed,
-        "method": method_for(barrier), "observer": "method default",
+        "method": sub.method_id, "observer": sub.observer, "backend": backend_for(method),
+        "barrier": sub.describe(),
         "slack_tolerance": SLACK_TOLERANCE, "fd_tolerance": FD_TOLERANCE, "dt": DT,
         "relative_slack": "(rhs - V1_dot) / (sum of |terms|)",
         "worst": worst, "chain_rule_vs_finite_difference": fd_worst,
@@ -154,6 +158,6 @@ def check(
         verdict = "passed"
     return CheckResult(
         claim="V1_dot <= -sum H1_i z1_i Upsilon_i + Upsilon^T R z2 at every sample of the runs.",
-        reference="(22) along trajectories", barrier=barrier, verdict=verdict,
+        reference="(22) along trajectories", barrier=sub.name, verdict=verdict,
         evidence=evidence, counterexample=counterexample,
     )  # fmt: skip

@@ -22,8 +22,9 @@ import numpy as np
 from ..case import Case, load_case
 from ..interval import UnsupportedExpression, sup_norm
 from ..simulation.layout import AXES
-from ._common import CheckResult, Progress, method_for, simulate_many
+from ._common import CheckResult, Progress, backend_for, method_for, simulate_many
 from ._runs import TRAJECTORY_T_FINAL, drawn_cases, runs_for
+from ._subject import resolve_subject
 
 __all__ = ["LOOSE_RATIO", "TOLERANCE", "check", "theorem2_constants"]
 
@@ -62,7 +63,7 @@ def theorem2_constants(case: Case, t_final: float) -> dict[str, Any]:
 def check(
     *,
     case: str | Case = "paper",
-    barrier: str = "universal",
+    barrier: Any = "universal",
     examples: int = 200,
     seed: int = 0,
     t_final: float | None = None,
@@ -80,6 +81,8 @@ def check(
         check can fail).
     """
     base = load_case(case)
+    sub = resolve_subject(barrier)
+    barrier = sub.name
     horizon = TRAJECTORY_T_FINAL if t_final is None else float(t_final)
     try:
         const = theorem2_constants(base, horizon)
@@ -92,8 +95,9 @@ def check(
     beta1 = const["beta1"] * beta1_factor
     beta2 = const["beta2"] * beta2_factor
     evidence: dict[str, Any] = {"constants": const, "t_final": horizon, "seed": seed,
-                                "tolerance": TOLERANCE, "method": method_for(barrier),
-                                "observer": True,
+                                "tolerance": TOLERANCE, "method": sub.method.name,
+                                "observer": True, "backend": backend_for(sub.method),
+                                "barrier": sub.describe(),
                                 "factors": {"beta1": beta1_factor, "beta2": beta2_factor}}
     if not all(const["preconditions"].values()) or beta1 <= 0:
         evidence["reason"] = "Theorem 2's preconditions do not hold (beta1 <= 0)"
@@ -103,7 +107,7 @@ def check(
             evidence=evidence,
         )  # fmt: skip
     cases = [base, *drawn_cases(base, max(1, runs_for(examples) // 2), seed, vary_bounds=False)]
-    trajs = simulate_many(cases, method_for(barrier), True, t_final=horizon, progress=progress)
+    trajs = simulate_many(cases, method_for(sub), True, t_final=horizon, progress=progress)
     lam_min = const["lambda_min_M"]
     ratios = {"V2/Delta": 0.0, "|z1_i|/sqrt(2 Delta)": [0.0, 0.0, 0.0],
               "||z2||/sqrt(2 Delta/lambda_min(M))": 0.0,
@@ -134,7 +138,7 @@ def check(
             ratios["||z2||/sqrt(2 Delta/lambda_min(M))"], float(r_z2.max()))
         ratios["||d_tilde||/sqrt(2 Delta/lambda_min(M))"] = max(
             ratios["||d_tilde||/sqrt(2 Delta/lambda_min(M))"], float(r_d.max()))
-        if traj.method == "pbf":
+        if sub.paper == "universal":
             ratios["E_i^2/(1 - exp(-2 V2/k_i^2))"] = max(
                 ratios["E_i^2/(1 - exp(-2 V2/k_i^2))"], float(np.max(r_E)))
         checks = {"(35)": r_V, "|z1|": r_z1.max(axis=1), "||z2||": r_z2, "||d_tilde||": r_d}

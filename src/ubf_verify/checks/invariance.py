@@ -19,8 +19,9 @@ import numpy as np
 
 from ..case import Case, load_case
 from ..simulation.layout import AXES
-from ._common import CheckResult, Progress, method_for, simulate_many
+from ._common import CheckResult, Progress, backend_for, method_for, simulate_many
 from ._runs import TRAJECTORY_T_FINAL, drawn_cases, runs_for
+from ._subject import resolve_subject
 
 __all__ = ["check"]
 
@@ -28,7 +29,7 @@ __all__ = ["check"]
 def check(
     *,
     case: str | Case = "paper",
-    barrier: str = "universal",
+    barrier: Any = "universal",
     examples: int = 200,
     seed: int = 0,
     t_final: float | None = None,
@@ -39,7 +40,9 @@ def check(
     base = load_case(case)
     horizon = TRAJECTORY_T_FINAL if t_final is None else float(t_final)
     cases = [base, *drawn_cases(base, runs_for(examples), seed, vary_bounds=True)]
-    method = method_for(barrier)
+    sub = resolve_subject(barrier)
+    method = method_for(sub)
+    label = getattr(method, "name", str(method))
     runs: list[dict[str, Any]] = []
     crossings: list[dict[str, Any]] = []
     unsolved = 0
@@ -56,7 +59,7 @@ def check(
             runs.append(entry)
             if traj.violated:
                 crossings.append({
-                    "case": c.name, "observer": observer, "method": method,
+                    "case": c.name, "observer": observer, "method": label,
                     "t_violation": traj.t_violation, "axis": AXES[traj.axis_violation or 0],
                     "lower": list(c.lower.texts), "upper": list(c.upper.texts),
                     "eta0": c.eta0.tolist(), "nu0": c.nu0.tolist(), "case_toml": c.to_toml(),
@@ -73,7 +76,8 @@ def check(
     with_obs = [r for r in runs if r["observer"]]
     without = [r for r in runs if not r["observer"]]
     evidence: dict[str, Any] = {
-        "runs": len(runs), "t_final": horizon, "seed": seed, "method": method,
+        "runs": len(runs), "t_final": horizon, "seed": seed, "method": label,
+        "backend": backend_for(method), "barrier": sub.describe(),
         "crossings_with_observer": sum(r["crossed"] for r in with_obs),
         "crossings_without_observer": sum(r["crossed"] for r in without),
         "unsolved_runs": unsolved, "smallest_margin_of_kept_runs": worst_margin
@@ -93,6 +97,6 @@ def check(
     return CheckResult(
         claim="|E_i(t)| < 1 for all t along runs from initial states inside the set, for drawn "
               "bound functions, with and without the observer.",
-        reference="Theorem 2 invariance", barrier=barrier, verdict=verdict, evidence=evidence,
+        reference="Theorem 2 invariance", barrier=sub.name, verdict=verdict, evidence=evidence,
         counterexample={"crossings": crossings[:3]} if crossings else None,
     )  # fmt: skip

@@ -14,6 +14,15 @@ The check tests the implementation :meth:`ubf_verify.barriers.Barrier.n` against
 2. the one-sided limits at ``z = 0`` with ``k_l != k_u`` and ``k_dot_l != k_dot_u``;
 3. the agreement of the series (used by the generated kernel near 0) with the
    closed form evaluated in floats, where the float closed form is well conditioned.
+
+For any other barrier with the derived ``n = k_dot g(E)``, ``g = h / f'`` (spec section 8),
+the limit at ``z = 0`` is decided from the exact Taylor series of ``g`` (sympy): ``g(0) = 0``
+gives a continuous ``n`` with limit 0 from both sides; ``g(0) != 0`` a jump
+``(k_dot_u - k_dot_l) g(0)`` wherever the two bounds move at different rates, which is the
+counterexample. Parts 1 and 2 then run against the closed form ``k_dot g(E)`` evaluated in
+mpmath (precision growing as ``E -> 0`` with the order of ``g``), with the bound
+``|n| <= 2 |c| |k_dot| |E|^m`` from the leading term ``c E^m`` of ``g`` on ``|E| <= 0.01``.
+A law with ``n = 0`` (as (39)) passes trivially: the implementation must give ``n = 0``.
 """
 
 from __future__ import annotations
@@ -21,13 +30,19 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import mpmath
 import numpy as np
+import sympy
 from hypothesis import strategies as st
 from mpmath import log1p, mpf
 
-from ..barriers import get_barrier, select_bound
+from ..barriers import select_bound
+from ..methods.definition import E as E_SYM
+from ..methods.definition import ctx_function
 from ..strategies import constrained_points
 from ._common import CheckResult, hypothesis_search, interval_precision, workprec
+from ._sign import leading_term
+from ._subject import Subject, resolve_subject
 
 __all__ = ["CONDITION_LIMIT", "ULP_TOLERANCE", "check"]
 
@@ -40,6 +55,8 @@ TINY: float = 1e-300
 NORMAL_MIN: float = float(np.finfo(float).tiny)
 #: Largest condition number of the float closed form for the comparison of part 3.
 CONDITION_LIMIT: float = 100.0
+#: ``|E|`` below which the leading-term bound of a general barrier's ``n`` is tested.
+NEAR_ZERO: float = 1e-2
 #: Bounds and rates of the continuity test at ``z = 0`` (``k_l, k_u, k_dot_l, k_dot_u``).
 CONTINUITY_BOUNDS: tuple[float, float, float, float] = (0.9, 1.3, 0.2, -0.35)
 
@@ -51,40 +68,70 @@ def _g_exact(E: float | Any) -> Any:
     return (1 - w) * (-log1p(-w)) / E - E
 
 
-def _n_exact(z: float, k: float, k_dot: float) -> Any:
-    with workprec(2 * interval_precision(z / k)):
+class _Law:
+    """What parts 1 and 2 need of one barrier's ``n``: exact values, the bound near 0."""
+
+    def __init__(self, sub: Subject) -> None:
+        self.sub = sub
+        self.paper = sub.paper == "universal"
+        self.g_expr = sub.definition.g.expr
+        lead = leading_term(self.g_expr) if sub.derive_n else None
+        self.m, self.c = (int(lead[0]), lead[1]) if lead is not None else (0, sympy.Integer(0))
+        self.c_abs = float(abs(sympy.N(self.c, 30)))
+        self._g = ctx_function((E_SYM,), self.g_expr, mpmath.mp)
+
+    def g(self, E: Any) -> Any:
+        """``g(E)`` at the current precision (the paper's log1p form for the universal)."""
+        return _g_exact(E) if self.paper else self._g(mpf(E))
+
+    def bits(self, E: float) -> int:
+        return 2 * interval_precision(E, order=self.m + 1)
+
+    def bound(self, E: Any) -> Any | None:
+        """Upper bound of ``|g(E)|``: ``|E|^3`` (universal, everywhere), ``2 |c| |E|^m`` near 0."""
+        if self.paper:
+            return abs(E) ** 3
+        if abs(E) <= NEAR_ZERO:
+            return 2 * self.c_abs * abs(E) ** self.m
+        return None
+
+
+def _n_exact(law: _Law, z: float, k: float, k_dot: float) -> Any:
+    with workprec(law.bits(z / k)):
         E = mpf(z) / mpf(k)
-        return +(k_dot * _g_exact(E)) if z != 0 else mpf(0)
+        return +(k_dot * law.g(E)) if z != 0 else mpf(0)
 
 
-def _evaluate(barrier: str, example: tuple[tuple[float, float], float]):
+def _evaluate(law: _Law, example: tuple[tuple[float, float], float]):
     (z, k), k_dot = example
-    n = float(get_barrier(barrier).n(z, k, k_dot))
+    sub = law.sub
+    n = float(sub.barrier.n(z, k, k_dot))
     info: dict[str, Any] = {"z": z, "k": k, "k_dot": k_dot, "E": z / k, "n": n}
     if not math.isfinite(n):
         return "fail", math.nan, info | {"reason": "n is not finite"}
-    if barrier == "traditional":
+    if not sub.derive_n:
         ok = n == 0.0
-        return ("ok" if ok else "fail"), 0.0, info | {"reason": "traditional n must be 0"}
-    exact = _n_exact(z, k, k_dot)
-    with workprec(2 * interval_precision(z / k)):
-        bound = abs(mpf(k_dot)) * abs(mpf(z) / mpf(k)) ** 3
+        return ("ok" if ok else "fail"), 0.0, info | {"reason": "n must be 0 (n = zero)"}
+    exact = _n_exact(law, z, k, k_dot)
+    with workprec(law.bits(z / k)):
+        g_bound = law.bound(mpf(z) / mpf(k))
+        bound = None if g_bound is None else abs(mpf(k_dot)) * g_bound
         err = abs(mpf(n) - exact)
         allowed = ULP_TOLERANCE * EPS * abs(exact) + TINY
-        within_bound = abs(mpf(n)) <= bound * (1 + 4 * EPS) + TINY
+        within_bound = bound is None or abs(mpf(n)) <= bound * (1 + 4 * EPS) + TINY
         normal = abs(exact) >= NORMAL_MIN
         ulps = float(err / (EPS * abs(exact))) if normal else 0.0
     info["error_ulps"] = ulps
     if not within_bound:
-        return "fail", math.nan, info | {"reason": "|n| > |k_dot| |E|^3"}
+        return "fail", math.nan, info | {"reason": "|n| above the bound near 0"}
     if err > allowed:
         return "fail", math.nan, info | {"reason": f"error {ulps:.3g} ulps > {ULP_TOLERANCE}"}
     return "ok", -ulps, info
 
 
-def _continuity(barrier: str) -> dict[str, Any]:
+def _continuity(law: _Law) -> dict[str, Any]:
     kl, ku, kdl, kdu = CONTINUITY_BOUNDS
-    b = get_barrier(barrier)
+    b = law.sub.barrier
     mags = 0.5 * 10.0 ** -np.arange(0, 301, dtype=float)
     out: dict[str, Any] = {"k_l": kl, "k_u": ku, "k_dot_l": kdl, "k_dot_u": kdu}
     ok = True
@@ -93,14 +140,21 @@ def _continuity(barrier: str) -> dict[str, Any]:
         k, _, kd = select_bound(z, kl, ku, (kdl, kdu))
         n = np.asarray(b.n(z, k, kd), float)
         absn = np.abs(n)
-        monotone = bool(np.all(np.diff(absn) <= 0.0))
-        bound_ok = bool(np.all(absn <= np.abs(kd) * np.abs(z / k) ** 3 * (1 + 4 * EPS) + TINY))
+        E = np.abs(z / k)
+        tested = E <= (1.0 if law.paper else NEAR_ZERO)
+        coef, power = (1.0, 3) if law.paper else (2 * law.c_abs, law.m)
+        monotone = bool(np.all(np.diff(absn[tested]) <= 0.0))
+        bound_ok = bool(np.all(absn[tested] <= np.abs(kd[tested]) * coef * E[tested] ** power
+                               * (1 + 4 * EPS) + TINY))  # fmt: skip
         out[side] = {"z": [float(z[i]) for i in (0, 5, 10, 100, 300)],
                      "n": [float(n[i]) for i in (0, 5, 10, 100, 300)],
                      "abs_n_nonincreasing_as_z_to_0": monotone,
-                     "within_bound_kdot_E3": bound_ok,
+                     "within_bound": bound_ok,
+                     "bound": f"|k_dot| * {coef:.6g} * |E|^{power}",
                      "n_at_smallest_z": float(n[-1])}  # fmt: skip
-        ok &= monotone and bound_ok and abs(float(n[-1])) <= TINY
+        ok &= monotone and bound_ok and bool(np.all(np.isfinite(n)))
+        if law.m >= 1 or not law.sub.derive_n:
+            ok &= abs(float(n[-1])) <= TINY
     n0 = float(b.n(0.0, kl, kdl))
     out["n_at_0"] = n0
     out["holds"] = bool(ok and n0 == 0.0)
@@ -114,7 +168,7 @@ def _series_vs_closed_form(seed: int) -> dict[str, Any]:
                         1.0 - 10.0 ** -rng.uniform(0.1, 15.5, 100)])  # fmt: skip
     E = E[(E != 0.0) & (np.abs(E) < 1.0)]
     # g(E) = n / k_dot at k = 1: the generated kernel (series near 0, closed form in d above)
-    gf = np.asarray(get_barrier("universal").n(E, 1.0, 1.0), float)
+    gf = np.asarray(resolve_subject("universal").barrier.n(E, 1.0, 1.0), float)
     worst_mp = 0.0
     where_mp = None
     for e, gv in zip(E, gf, strict=True):
@@ -154,7 +208,23 @@ def _series_vs_closed_form(seed: int) -> dict[str, Any]:
     }  # fmt: skip
 
 
-def check(*, barrier: str = "universal", examples: int = 200, seed: int = 0,
+def _limit_at_zero(law: _Law) -> dict[str, Any]:
+    """The exact limit of ``g = n / k_dot`` at ``E = 0`` from the Taylor series of ``g``."""
+    if not law.sub.derive_n:
+        return {"n": "0 by design (n = zero, as (39))", "holds": True}
+    g0 = law.c if law.m == 0 else sympy.Integer(0)
+    kl, ku, kdl, kdu = CONTINUITY_BOUNDS
+    out = {"g_leading_term": f"{law.c}*E**{law.m}", "g(0)": str(g0),
+           "method": "Taylor series of g = h/f' at E = 0 (sympy, exact)"}  # fmt: skip
+    if g0 == 0:
+        return out | {"holds": True, "limit_of_n_at_0": "0 from both sides"}
+    jump = float(sympy.N(g0)) * (kdu - kdl)
+    return out | {"holds": False, "limit_from_above": f"k_dot_u * {g0}",
+                  "limit_from_below": f"k_dot_l * {g0}",
+                  "jump_at_0_for_the_test_rates": jump}  # fmt: skip
+
+
+def check(*, barrier: Any = "universal", examples: int = 200, seed: int = 0,
           **_: object) -> CheckResult:  # fmt: skip
     """Check Remark 3 for the implemented ``n`` (see the module notes).
 
@@ -163,19 +233,28 @@ def check(*, barrier: str = "universal", examples: int = 200, seed: int = 0,
     CheckResult
         ``passed`` when no counterexample is found in any part, ``failed`` with the first.
     """
+    sub = resolve_subject(barrier)
+    law = _Law(sub)
     strategy = st.tuples(
         constrained_points(k_min=1e-6, k_max=1e6), st.floats(-1e3, 1e3, allow_subnormal=False)
     )
     search = hypothesis_search(
-        strategy, lambda ex: _evaluate(barrier, ex), examples=examples, seed=seed
+        strategy, lambda ex: _evaluate(law, ex), examples=examples, seed=seed
     )
-    cont = _continuity(barrier)
-    series = _series_vs_closed_form(seed) if barrier == "universal" else None
+    limit = _limit_at_zero(law)
+    cont = _continuity(law)
+    series = _series_vs_closed_form(seed) if law.paper else None
+    bound_text = ("|n| <= |k_dot| |E|^3 (from the series; implies |n| < |k_dot|)" if law.paper
+                  else f"|n| <= 2 |c| |k_dot| |E|^m on |E| <= {NEAR_ZERO:g}, "
+                       f"g ~ {law.c}*E**{law.m}")  # fmt: skip
     evidence: dict[str, Any] = {
-        "examples": search.tried, "seed": seed, "ulp_tolerance": ULP_TOLERANCE,
-        "bound": "|n| <= |k_dot| |E|^3 (from the series; implies |n| < |k_dot|)",
-        "worst": search.worst, "continuity_at_0": cont,
+        "barrier": sub.describe(), "examples": search.tried, "seed": seed,
+        "ulp_tolerance": ULP_TOLERANCE, "bound": bound_text if sub.derive_n else "n = 0",
+        "limit_at_0": limit, "worst": search.worst, "continuity_at_0": cont,
     }  # fmt: skip
+    if not sub.derive_n:
+        evidence["note"] = ("the law has n = 0 (n = \"zero\", as (39)): nothing to bound; "
+                            "the implementation is checked to give n = 0")  # fmt: skip
     if series is not None:
         evidence["series_vs_closed_form"] = series
         nt = series["naive_closed_form_relative_error_for_abs_E_below_1e-6"]
@@ -186,6 +265,8 @@ def check(*, barrier: str = "universal", examples: int = 200, seed: int = 0,
     counterexample: dict[str, Any] | None = None
     if search.counterexample is not None:
         counterexample = {"search": search.counterexample}
+    if not limit["holds"]:
+        counterexample = (counterexample or {}) | {"limit_at_0": limit}
     if not cont["holds"]:
         counterexample = (counterexample or {}) | {"continuity_at_0": cont}
     if series is not None and not series["holds"]:
@@ -193,7 +274,7 @@ def check(*, barrier: str = "universal", examples: int = 200, seed: int = 0,
     verdict = "failed" if counterexample else "passed"
     claim = ("n_i is finite on the whole constraint set, continuous at z1_i = 0 with limit 0 from "
              "both sides, and its series and closed forms agree.")  # fmt: skip
-    if barrier == "traditional":
-        claim = "The traditional controller (39) has no term n: n_i = 0 on the constraint set."
-    return CheckResult(claim=claim, reference="Remark 3", barrier=barrier, verdict=verdict,
+    if not sub.derive_n:
+        claim = "The controller has no term n (n = 0, as (39)): n_i = 0 on the constraint set."
+    return CheckResult(claim=claim, reference="Remark 3", barrier=sub.name, verdict=verdict,
                        evidence=evidence, counterexample=counterexample)  # fmt: skip

@@ -17,9 +17,13 @@ The proof has two parts, both carried out by the code:
    proven, any other box is split, and a box whose difference has a negative upper bound is a
    certified counterexample.
 
-For the traditional barrier the analogue, ``k^2 E^2/2 <= (1/2) log(1/(1 - E^2)) <=
-(k^2/2) E^2/(1 - E^2)``, depends on ``k`` as well; the same bisection runs over boxes of
-``(|E|, log10 k)`` and reports the boxes where each side is certified to fail.
+Any other barrier ``V = k^p f(E)`` with ``p = 2`` gives the statement
+``E^2/2 <= f(E) <= (1/2) E^2/(1 - E^2)`` in ``E`` alone, proven for each side by
+:func:`._sign.certify_sign` (Taylor part with a rigorous remainder near 0, bisection
+elsewhere; on both signs of ``E`` unless ``f`` is even). With ``p != 2`` (the traditional
+barrier, ``p = 0``) the analogue ``k^2 E^2/2 <= V(E, k) <= (k^2/2) E^2/(1 - E^2)`` depends on
+``k`` as well; the same bisection runs over boxes of ``(E, log10 k)`` and reports the boxes
+where each side is certified to fail.
 """
 
 from __future__ import annotations
@@ -33,7 +37,10 @@ from typing import Any
 import sympy
 from mpmath import iv, mpf, nstr
 
+from ..methods.definition import E
 from ._common import CheckResult, workprec
+from ._sign import certify_sign
+from ._subject import resolve_subject
 
 __all__ = [
     "DELTA",
@@ -332,13 +339,18 @@ def _universal_slacks(fl: float, fu: float) -> dict[str, Slack]:
     }
 
 
-def _traditional_slacks() -> dict[str, Slack]:
-    def k2(lk: Any) -> Any:
-        return iv.exp(2 * lk * iv.log(10))
+def _two_dimensional_slacks(sub: Any) -> dict[str, Slack]:
+    """The sides of (10) as functions of ``(E, log10 k)`` for a barrier of any ``p``."""
+
+    def k_of(lk: Any) -> Any:
+        return iv.exp(lk * iv.log(10))
+
+    def V(E: Any, lk: Any) -> Any:
+        return sub.definition.mp_V(E, k_of(lk), iv)
 
     return {
-        "lower": lambda E, lk: _L(E) - k2(lk) * (E * E),
-        "upper": lambda E, lk: k2(lk) * (E * E) / (1 - E * E) - _L(E),
+        "lower": lambda E, lk: V(E, lk) - k_of(lk) ** 2 * (E * E) / 2,
+        "upper": lambda E, lk: k_of(lk) ** 2 * (E * E) / (2 * (1 - E * E)) - V(E, lk),
     }
 
 
@@ -368,8 +380,8 @@ def check(
 
     Parameters
     ----------
-    barrier : {"universal", "traditional"}
-        Barrier.
+    barrier : str or Method
+        A barrier as the checks accept it (a built-in name, a method id or file).
     delta : float
         The proof covers ``|E| <= 1 - delta``.
     series_switch : float
@@ -386,9 +398,12 @@ def check(
         ``certified`` with ``delta`` and the number of boxes, or ``failed`` with the box.
     """
     if progress is not None:
-        progress(f"thm1-certified: interval bisection ({barrier})")
-    if barrier == "traditional":
-        return _traditional(delta, min(max_boxes, MAX_BOXES_2D))
+        progress("thm1-certified: interval bisection")
+    sub = resolve_subject(barrier)
+    if sub.definition.p != 2:
+        return _two_dimensional(sub, delta, min(max_boxes, MAX_BOXES_2D))
+    if sympy.srepr(sub.definition.V) != sympy.srepr(resolve_subject("universal").definition.V):
+        return _generic(sub, delta, lower_factor, upper_factor, max_boxes)
     lemma = series_lemma(lower_factor, upper_factor)
     slacks = _universal_slacks(lower_factor, upper_factor)
     sides: dict[str, Any] = {}
@@ -424,16 +439,58 @@ def check(
     return CheckResult(
         claim="After division by k^2, (10) holds for every |E| <= 1 - delta "
               "(series lemma near E = 0, interval bisection elsewhere).",
-        reference="Theorem 1 (10) certified", barrier="universal", verdict=verdict,
+        reference="Theorem 1 (10) certified", barrier=sub.name, verdict=verdict,
         evidence=evidence, counterexample=counterexample or None,
     )  # fmt: skip
 
 
-def _traditional(delta: float, max_boxes: int) -> CheckResult:
-    box = ((0.0, 1.0 - delta), LOG10_K_RANGE)
+def _generic(
+    sub: Any, delta: float, fl: float, fu: float, max_boxes: int
+) -> CheckResult:
+    """(10) divided by ``k^2`` for a barrier ``V = k^2 f(E)``: sign certificates in ``E``."""
+    d = sub.definition
+    f = d.f.expr
+    fl_s, fu_s = sympy.nsimplify(fl), sympy.nsimplify(fu)
+    even = d.f.step == 2 and d.f.valuation % 2 == 0
+    sides_E = (1,) if even else (1, -1)
+    slacks = {"lower": f - fl_s * E**2 / 2, "upper": fu_s * E**2 / (2 * (1 - E**2)) - f}
     sides: dict[str, Any] = {}
     counterexample: dict[str, Any] = {}
-    for name, slack in _traditional_slacks().items():
+    statuses = []
+    for name, u in slacks.items():
+        res = certify_sign(u, strict=False, sides=sides_E, delta=delta, max_boxes=max_boxes)
+        sides[name] = {"difference": str(u), "status": res.status, **res.evidence}
+        statuses.append(res.status)
+        if res.status == "failed":
+            counterexample[name] = res.witness
+    if counterexample:
+        verdict = "failed"
+    elif all(s in ("certified", "identically zero") for s in statuses):
+        verdict = "certified"
+    else:
+        verdict = "inconclusive"
+    evidence = {
+        "barrier": sub.describe(), "delta": delta, "precision_bits": PRECISION,
+        "factors": {"lower": fl, "upper": fu}, "f_even": even,
+        "statement": "E^2/2 <= f(E) <= (1/2) E^2/(1-E^2) for 0 < |E| <= 1 - delta, V = k^2 f(E)",
+        "method": "Taylor part with a rigorous remainder near E = 0, interval bisection "
+                  "elsewhere (mpmath.iv)", **sides,
+        "finding": "; ".join(f"{n} side: {s}" for n, s in zip(slacks, statuses, strict=True)),
+    }  # fmt: skip
+    return CheckResult(
+        claim="After division by k^2, (10) holds for every |E| <= 1 - delta.",
+        reference="Theorem 1 (10) certified", barrier=sub.name, verdict=verdict,
+        evidence=evidence, counterexample=counterexample or None,
+    )  # fmt: skip
+
+
+def _two_dimensional(sub: Any, delta: float, max_boxes: int) -> CheckResult:
+    d = sub.definition
+    even = d.f.step == 2 and d.f.valuation % 2 == 0
+    box = ((0.0 if even else -(1.0 - delta), 1.0 - delta), LOG10_K_RANGE)
+    sides: dict[str, Any] = {}
+    counterexample: dict[str, Any] = {}
+    for name, slack in _two_dimensional_slacks(sub).items():
         res = bisect_2d(slack, box, max_boxes=max_boxes)
         sides[name] = res.as_dict() | {"failed_fraction_of_box": res.failed_area}
         if res.n_failed:
@@ -451,15 +508,16 @@ def _traditional(delta: float, max_boxes: int) -> CheckResult:
         else:
             findings.append(f"{name} side: no failing box found")
     evidence = {
-        "statement": "k^2 E^2/2 <= (1/2) log(1/(1-E^2)) <= (k^2/2) E^2/(1-E^2)",
+        "barrier": sub.describe(),
+        "statement": "k^2 E^2/2 <= V(E, k) <= (k^2/2) E^2/(1-E^2)",
         "box": {"E": list(box[0]), "log10_k": list(box[1])}, "delta": delta,
         "precision_bits": PRECISION, "max_boxes_per_side": max_boxes, **sides,
         "finding": "; ".join(findings),
     }  # fmt: skip
     return CheckResult(
-        claim="The analogue of (10) for the traditional barrier holds on |E| <= 1 - delta, "
+        claim=f"(10) holds for this barrier (V = k^{d.p} f(E)) on |E| <= 1 - delta, "
               f"10^{LOG10_K_RANGE[0]:g} <= k <= 10^{LOG10_K_RANGE[1]:g}.",
-        reference="Theorem 1 (10) certified", barrier="traditional",
+        reference="Theorem 1 (10) certified", barrier=sub.name,
         verdict="failed" if counterexample else "inconclusive",
         evidence=evidence, counterexample=counterexample or None,
     )  # fmt: skip

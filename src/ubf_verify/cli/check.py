@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
@@ -12,14 +11,7 @@ import typer
 from ..checks import CLAIMS, run_checks
 from .common import user_errors
 
-__all__ = ["check", "BarrierName"]
-
-
-class BarrierName(StrEnum):
-    """Barriers whose claims can be checked."""
-
-    universal = "universal"
-    traditional = "traditional"
+__all__ = ["check"]
 
 
 def check(
@@ -27,8 +19,13 @@ def check(
         str, typer.Option(help="Built-in case name or case TOML file (trajectory claims).")
     ] = "paper",
     barrier: Annotated[
-        BarrierName, typer.Option(help="Barrier whose claims are checked.")
-    ] = BarrierName.universal,
+        str,
+        typer.Option(
+            help="Barrier whose claims are checked: a built-in barrier (universal, "
+            "traditional, quadratic, tangent), a built-in method id (pbf, tbf-obs, ...) or a "
+            "method file (.toml); the trajectory claims use its controller."
+        ),
+    ] = "universal",
     claims: Annotated[
         list[str] | None,
         typer.Option(
@@ -58,11 +55,13 @@ def check(
         typer.Option("--write-expect", help="Record the verdicts of this run (.toml or .json)."),
     ] = None,
 ) -> None:
-    """Check the paper's claims (Theorems 1-2, Remarks 2-3, Eqs. (15), (22), (35)).
+    """Check the paper's claims (barrier property, Theorems 1-2, Remarks 2-3, Eqs. (15),
+    (22), (35)) for any barrier.
 
     Exit code 0 when no claim failed (with --expect: every verdict as expected), 1 when a
     claim failed (with --expect: a verdict not as expected), 2 for bad input.
     """
+    from ..checks import resolve_subject
     from ..checks.expectations import (
         check_expectation_path,
         compare_verdicts,
@@ -71,15 +70,16 @@ def check(
     )
 
     with user_errors():
-        expected = None if expect is None else load_expectation(expect, barrier.value)
+        subject = resolve_subject(barrier)
+        expected = None if expect is None else load_expectation(expect, subject.name)
         if write_expect is not None:
             check_expectation_path(write_expect)
         results = run_checks(
-            case=case, barrier=barrier.value, claims=claims, examples=examples, seed=seed,
+            case=case, barrier=subject, claims=claims, examples=examples, seed=seed,
             t_final=t_final, progress=lambda m: typer.echo(m, err=True),
         )  # fmt: skip
         if write_expect is not None:
-            header = (f"ubf-verify check --case {case} --barrier {barrier.value} "
+            header = (f"ubf-verify check --case {case} --barrier {barrier} "
                       f"--examples {examples} --seed {seed}"
                       + ("" if t_final is None else f" --t-final {t_final:g}"))  # fmt: skip
             write_expectation(write_expect, results, header=f"verdicts of {header}")
@@ -96,7 +96,8 @@ def check(
         from rich.console import Console
         from rich.table import Table
 
-        table = Table(title=f"ubf-verify check: {barrier.value} barrier, case {case}, seed {seed}")
+        table = Table(title=f"ubf-verify check: {subject.name} barrier ({subject.method_id}), "
+                      f"case {case}, seed {seed}")  # fmt: skip
         for col in ("claim", "reference", "verdict", "evidence", "worst case"):
             table.add_column(col, overflow="fold")
         colours = {"failed": "red", "inconclusive": "yellow"}

@@ -48,6 +48,7 @@ __all__ = [
     "BarrierDefinition",
     "BarrierDefinitionError",
     "Univariate",
+    "ctx_function",
     "define_barrier",
 ]
 
@@ -672,3 +673,9 @@ def _derive(text: str, name: str, where: str, derive_n: bool) -> BarrierDefiniti
 def p_mp(p: sympy.Rational) -> Any:
     """``p`` as an mpmath number."""
     return mpmath.mpf(p.p) / p.q
+
+
+def ctx_function(args: tuple[sympy.Symbol, ...], expr: sympy.Expr, ctx: Any) -> Callable[..., Any]:
+    """``expr`` as a function of ``args`` evaluated in the mpmath context ``ctx`` (``mp`` or
+    ``iv``: rigorous enclosures), with the names of the whitelist grammar bound to ``ctx``."""
+    return sympy.lambdify(args, expr, modules=[_ctx_namespace(ctx), "mpmath"])
