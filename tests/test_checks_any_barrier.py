@@ -99,12 +99,15 @@ def test_traditional_is_not_universal():
         assert r.verdict == "failed" and r.counterexample["exact_limit"] == "0"
 
 
-def test_22_for_a_law_without_n_depends_on_the_barrier(tmp_path):
-    # tangent with derived n: the bracket cancels and (22) holds
+def test_22_with_derived_n_the_bracket_cancels():
     r = eq22.check(barrier="tangent")
     assert r.verdict in ("proven", "certified")
     for e in r.evidence["regions"].values():
         assert e["sign_conditions"]["bracket"].startswith("cancels")
+
+
+@pytest.mark.slow
+def test_22_for_a_law_without_n_depends_on_the_barrier(tmp_path):
     # with n = 0 the bracket does not cancel; the verdict says whether Hbar1 dominates it
     path = tmp_path / "t0.toml"
     path.write_text(TANGENT_NO_N)

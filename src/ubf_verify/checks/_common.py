@@ -307,14 +307,8 @@ def hypothesis_search(
 
 
 def backend_for(method: Method | str) -> str:
-    """How :func:`simulate_many` runs ``method``: the ensemble backend, with the hand-written
-    kernel of a built-in barrier or the kernels generated from the barrier's definition."""
-    from ..methods.registry import load_method
-    from ..simulation.kernels import handwritten_barrier
-
-    b = load_method(method).barrier
-    name = handwritten_barrier(b)
-    return f"ensemble, {'hand-written ' + name if name else 'generated'} barrier kernels"
+    """How :func:`simulate_many` runs ``method`` (recorded in the evidence)."""
+    return "ensemble backend, barrier kernels generated from the definition"
 
 
 def simulate_many(
