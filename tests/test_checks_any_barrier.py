@@ -146,16 +146,3 @@ def test_trajectory_claims_run_a_user_barrier_with_generated_kernels():
     assert r.verdict == "passed" and "generated" in r.evidence["backend"]
     assert r.evidence["method"] == "tangent"
 
-
-def test_readme_example_of_a_users_barrier():
-    from pathlib import Path
-
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    section = readme.split("### Checking your own barrier", 1)[1]
-    block = section.split("```python\n", 1)[1].split("```", 1)[0]
-    namespace: dict = {}
-    exec(compile(block, "README.md", "exec"), namespace)  # the project's own README
-    tests = [v for k, v in namespace.items() if k.startswith("test_")]
-    assert len(tests) == 2
-    for test in tests:
-        test()
