@@ -68,7 +68,7 @@ def test_a_user_project_passes_for_universal_and_fails_readably_for_traditional(
     assert proc.returncode == 1, out  # one test fails: the traditional barrier
     assert "1 failed, 2 passed" in out, out
     assert "FAILED test_my_barrier.py::test_traditional_barrier" in out
-    assert "AssertionError: barrier 'traditional': 2 of 3 claim(s) not as expected" in out
+    assert "AssertionError: barrier 'traditional': 2 of 4 claim(s) not as expected" in out
     assert "remark2 (Remark 2) failed: The barrier tends to z^2/2 as k -> inf" in out
     assert "Counterexample:" in out
     # test_profile_is_the_plugins passed: the profile came through the entry point. Without

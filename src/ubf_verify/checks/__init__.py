@@ -58,6 +58,7 @@ from ._common import (
     VERDICTS,
     CheckResult,
     Progress,
+    check_barrier_name,
 )
 from ._subject import Subject, barrier_choices, resolve_subject
 
@@ -70,6 +71,7 @@ __all__ = [
     "CheckResult",
     "Subject",
     "barrier_choices",
+    "check_barrier_name",
     "parse_claims",
     "resolve_subject",
     "run_checks",

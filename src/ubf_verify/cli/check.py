@@ -55,8 +55,10 @@ def check(
         typer.Option("--write-expect", help="Record the verdicts of this run (.toml or .json)."),
     ] = None,
 ) -> None:
-    """Check the paper's claims (barrier property, Theorems 1-2, Remarks 2-3, Eqs. (15),
-    (22), (35)) for any barrier.
+    """Check the paper's claims (Theorems 1-2, Remarks 2-3, Eqs. (15), (22), (35)).
+
+    For any barrier (--barrier: a built-in name, method id or method file), with the barrier
+    property itself (claim 'barrier').
 
     Exit code 0 when no claim failed (with --expect: every verdict as expected), 1 when a
     claim failed (with --expect: a verdict not as expected), 2 for bad input.
