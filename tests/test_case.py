@@ -374,7 +374,7 @@ def test_bound_dip_between_grid_points_is_found(tmp_path):
     err = error_for(tmp_path, _bounds(upper=["(t - 0.005)**2 - 1e-8 + 0.8", 3.6, 0.3],
                                       lower=[0.85, 4.0, "(t - 0.005)**2 - 1e-8"]))  # fmt: skip
     assert err.key == "constraints.lower[2]"
-    assert "at t = 0.00489512 s" in err.reason
+    assert "at t = 0.004895119 s" in err.reason
 
 
 def test_bound_late_failure_on_long_horizon(tmp_path):

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import ast
 import math
+import sys
 from collections.abc import Callable, Mapping
 
 import sympy
@@ -250,9 +251,16 @@ class _Builder:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise _Reject(f"literal {value!r} is not a real number", node)
         if isinstance(value, int):
+            if abs(value) > sys.float_info.max:
+                digits = len(str(abs(value))) if value.bit_length() < 13_000 else "thousands of"
+                raise _Reject(
+                    f"integer literal of {digits} digits is beyond the range of a double "
+                    "(about 1.8e308)",
+                    node,
+                )
             return sympy.Integer(value)
         if not math.isfinite(value):
-            raise _Reject(f"number literal too large ({value!r})", node)
+            raise _Reject("number literal beyond the range of a double (about 1.8e308)", node)
         # the exact decimal of the literal: evaluates to the same double, derivatives stay exact
         return sympy.Rational(repr(value))
 
@@ -321,6 +329,12 @@ class _Builder:
             if isinstance(value, complex) or not math.isfinite(value):
                 raise _Reject("power of constants is not a finite real number", node)
             return sympy.Float(value)
+        if base.is_Number and base.is_negative and exponent.is_Number and not exponent.is_integer:
+            raise _Reject(
+                f"a negative number to a fractional power ({base})**({exponent}) is not a real "
+                "number",
+                node,
+            )
         result = sympy.Pow(base, exponent)
         if _too_large(result):
             raise _Reject("power gives a constant too large to handle exactly", node)

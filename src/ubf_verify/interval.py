@@ -302,6 +302,7 @@ def certify(
     limit: float,
     floor: float | None = None,
     max_boxes: int = 4000,
+    max_work: int = 400_000,
 ) -> Certificate:
     """Prove ``f`` finite, ``|f| <= limit`` and (optionally) ``f >= floor`` on ``[t0, t1]``.
 
@@ -323,6 +324,8 @@ def certify(
         Smallest accepted value (for bounds that must stay positive).
     max_boxes : int
         Budget of interval evaluations.
+    max_work : int
+        Budget of node evaluations: a large tree gets fewer boxes (at least 20).
 
     Returns
     -------
@@ -332,6 +335,8 @@ def certify(
         f = interval_function(expr)
     except UnsupportedExpression:
         return Certificate("inconclusive", None, None, (t0, t1), "no interval extension", 0)
+    nodes = sum(1 for _ in sympy.preorder_traversal(expr))
+    max_boxes = max(20, min(max_boxes, max_work // nodes))
     with workprec(53):
         start = _enclosure(f, float(t0), float(t0))
         reason = _box_reason(start, limit, floor)
@@ -341,9 +346,9 @@ def certify(
         cert = _search(f, float(t0), float(t1), limit, floor, max_boxes)
         spent = cert.boxes
         # move a refutation to the earliest failing time that a short search finds
-        while cert.status == "refuted" and spent < max_boxes + 400:
+        while cert.status == "refuted" and spent < 2 * max_boxes + 100:
             a = cert.interval[0]
-            earlier = _search(f, a, float(cert.t), limit, floor, 60)
+            earlier = _search(f, a, float(cert.t), limit, floor, min(60, max_boxes))
             spent += earlier.boxes
             if earlier.status != "refuted" or earlier.t >= cert.t:
                 break

@@ -25,9 +25,13 @@ import numpy as np
 import sympy
 from numpy.typing import ArrayLike, NDArray
 
-from .expressions import TIME, parse_expression
+from .expressions import TIME, ExpressionError, parse_expression
 
-__all__ = ["ScalarSignal", "VectorSignal", "AXES"]
+__all__ = ["ScalarSignal", "VectorSignal", "AXES", "MAX_NODES"]
+
+#: Largest accepted expression trees [nodes] of a time function and of its first and
+#: second derivatives (the law needs both, Eq. (28)); checked before each differentiation.
+MAX_NODES: tuple[int, int, int] = (500, 1_000, 10_000)
 
 #: Axis names of a :class:`VectorSignal`, in order.
 AXES: tuple[str, str, str] = ("x", "y", "psi")
@@ -35,13 +39,38 @@ AXES: tuple[str, str, str] = ("x", "y", "psi")
 _SCALAR_ERRORS = (ValueError, OverflowError, ZeroDivisionError, TypeError)
 
 
-def _derivatives(expr: sympy.Expr) -> tuple[sympy.Expr, sympy.Expr, sympy.Expr]:
-    """Value, first and second derivative in :data:`TIME`, Dirac impulses removed."""
+def _derivatives(
+    expr: sympy.Expr, where: str = "<expression>", text: str | None = None
+) -> tuple[sympy.Expr, sympy.Expr, sympy.Expr]:
+    """Value, first and second derivative in :data:`TIME`, Dirac impulses removed.
+
+    Each tree is measured before the next derivative is taken (:data:`MAX_NODES`), so an
+    expression whose derivatives explode (a product of many sines) is refused quickly.
+    """
     if expr == sympy.oo:
         return sympy.oo, sympy.Integer(0), sympy.Integer(0)
+    _check_size(expr, 0, where, text)
     d1 = _drop_impulses(sympy.diff(expr, TIME))
+    _check_size(d1, 1, where, text)
     d2 = _drop_impulses(sympy.diff(d1, TIME))
+    _check_size(d2, 2, where, text)
     return expr, d1, d2
+
+
+def _check_size(expr: sympy.Expr, order: int, where: str, text: str | None) -> None:
+    limit = MAX_NODES[order]
+    size = 0
+    for _ in sympy.preorder_traversal(expr):
+        size += 1
+        if size > limit:
+            what = ("the expression", "its first derivative", "its second derivative")[order]
+            raise ExpressionError(
+                where,
+                text if text is not None else str(expr)[:80],
+                f"too complex: {what} has more than {limit} nodes (limits: expression "
+                f"{MAX_NODES[0]}, first derivative {MAX_NODES[1]}, second derivative "
+                f"{MAX_NODES[2]})",
+            )
 
 
 def _drop_impulses(expr: sympy.Expr) -> sympy.Expr:
@@ -81,7 +110,9 @@ class ScalarSignal:
         Value, first and second derivative expressions.
     """
 
-    def __init__(self, expr: sympy.Expr, text: str | None = None) -> None:
+    def __init__(
+        self, expr: sympy.Expr, text: str | None = None, *, where: str = "<expression>"
+    ) -> None:
         if isinstance(expr, bool) or not isinstance(expr, (sympy.Basic, int, float)):
             raise TypeError(
                 f"ScalarSignal needs a sympy expression or a number, got {type(expr).__name__}; "
@@ -99,7 +130,7 @@ class ScalarSignal:
         self.is_infinite: bool = bool(expr == sympy.oo)
         self.text: str = text if text is not None else ("inf" if self.is_infinite else str(expr))
         self.is_constant: bool = not expr.has(TIME)
-        self.derivatives = _derivatives(expr)
+        self.derivatives = _derivatives(expr, where, text)
 
     @cached_property
     def _scalar(self) -> Callable[[float], list[float]]:
@@ -118,9 +149,9 @@ class ScalarSignal:
         Raises
         ------
         ExpressionError
-            If the text is not a valid expression.
+            If the text is not a valid expression or is too complex (:data:`MAX_NODES`).
         """
-        return cls(parse_expression(text, where=where, allow_inf=allow_inf), text=text)
+        return cls(parse_expression(text, where=where, allow_inf=allow_inf), text=text, where=where)
 
     def jet(self, t: ArrayLike) -> NDArray[np.float64]:
         """Value and first two time derivatives.

@@ -77,7 +77,11 @@ def _refusal(case: Case, key: str, what: str, order: int, component: ScalarSigna
     subject = f"{what} {_text(component)}{_ORDERS[order]}"
     a, b = cert.interval
     value = "no real value" if cert.value is None else f"value {cert.value:.3g}"
-    where = f"at t = {cert.t:.6g} s ({value}; examined [{a:.10g}, {b:.10g}] s)"
+    if b - a > 1e-6 * (1.0 + abs(cert.t)):
+        box = f"examined [{a:.7g}, {b:.7g}] s"
+    else:
+        box = f"examined a box of width {b - a:.2g} s"
+    where = f"at t = {cert.t:.7g} s ({value}; {box})"
     horizon = f"[0, t_final] = [0, {case.t_final:g}] s"
     if cert.reason == "below floor":
         why = (f"falls below {BOUND_FLOOR:g} {where}; bounds must stay >= {BOUND_FLOOR:g} "
