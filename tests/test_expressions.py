@@ -115,7 +115,7 @@ def test_inf_only_when_allowed(text):
         ("1/0", "not finite"),
         ("log(0)", "not finite"),
         ("sqrt(-1)", "not real"),
-        ("1e999", "too large"),
+        ("1e999", "beyond the range of a double"),
         ("t**1000", "exponent"),
         ("9**9**9**9", "exponent"),
         ("((((2*t)**100)**100)**100)", "too large"),
