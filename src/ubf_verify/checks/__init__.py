@@ -69,6 +69,7 @@ __all__ = [
     "SLOW_CLAIMS",
     "VERDICTS",
     "CheckResult",
+    "MAX_EXAMPLES",
     "Subject",
     "barrier_choices",
     "check_barrier_name",
@@ -76,6 +77,10 @@ __all__ = [
     "resolve_subject",
     "run_checks",
 ]
+
+#: Largest accepted examples budget per search (a trajectory claim simulates
+#: ``examples // 50`` runs, so this bounds a check to minutes, not days).
+MAX_EXAMPLES = 10_000
 
 #: Claim ids and the functions that check them, in presentation order.
 CLAIMS: dict[str, Callable[..., CheckResult]] = {
@@ -170,6 +175,11 @@ def run_checks(
         For an unknown claim or barrier, a bad case, ``examples < 1`` or a bad horizon.
     """
     ids = parse_claims(claims)
+    check_barrier_name(barrier)
+    if not 1 <= int(examples) <= MAX_EXAMPLES:
+        raise UserInputError(
+            f"examples must be an integer in [1, {MAX_EXAMPLES}] (MAX_EXAMPLES), got {examples}"
+        )
     subject = resolve_subject(barrier)
     if int(examples) < 1:
         raise UserInputError(f"examples must be a positive integer, got {examples}")

@@ -15,6 +15,8 @@ import click
 import typer
 from typer.core import TyperGroup
 
+from .errors import OneLineErrors
+
 __all__ = ["COMMANDS", "MARKUP", "app", "main"]
 
 #: How Typer renders help texts: Markdown keeps ``[s]`` literal (Rich markup would eat it).
@@ -83,9 +85,13 @@ class _LazyGroup(TyperGroup):
             self._listing = False
 
 
+class _CommandLine(OneLineErrors, _LazyGroup):
+    """The top-level group: lazy commands, and every usage error as one line."""
+
+
 app = typer.Typer(
     name="ubf-verify",
-    cls=_LazyGroup,
+    cls=_CommandLine,
     help=(
         "Check, reproduce and compare barrier-Lyapunov-function controllers for marine "
         "vessels (Zhang, Zhang, Zhang 2024, J. Mar. Sci. Eng. 12:1545)."

@@ -34,13 +34,22 @@ def _table(rows: list[BenchRow], opts: BenchOptions) -> Table:
 
 
 def bench(
-    repeats: Annotated[int, typer.Option(min=1, help="Alternating repeats per timing.")] = 5,
+    repeats: Annotated[
+        int, typer.Option(min=1, max=100, help="Alternating repeats per timing.")
+    ] = 5,
     t_final: Annotated[float, typer.Option(help="Horizon [s].")] = 300.0,
-    n_batch: Annotated[int, typer.Option(min=1, help="Members of the timed ensemble.")] = 1024,
+    n_batch: Annotated[
+        int, typer.Option(min=1, max=100_000, help="Members of the timed ensemble.")
+    ] = 1024,
     n_serial: Annotated[
-        int, typer.Option(min=1, help="Members also run serially (time scaled to n-batch).")
+        int,
+        typer.Option(
+            min=1, max=10_000, help="Members also run serially (time scaled to n-batch)."
+        ),
     ] = 16,
-    n_memory: Annotated[int, typer.Option(min=1, help="Members of the memory batch.")] = 4096,
+    n_memory: Annotated[
+        int, typer.Option(min=1, max=100_000, help="Members of the memory batch.")
+    ] = 4096,
     case: Annotated[str, typer.Option(help="Case name or TOML file.")] = "paper",
     quick: Annotated[
         bool,

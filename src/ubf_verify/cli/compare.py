@@ -10,7 +10,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from ..compare import count_steps, resolve_cases, resolve_methods, run_compare
-from ..files import check_output_dir
+from ..files import check_output_dir, staged_output
 from .common import fail, user_errors
 
 
@@ -68,15 +68,16 @@ def compare(
             def step(message: str) -> None:
                 bar.update(task, advance=1, description=message)
 
-            result = run_compare(
-                case_args,
-                [s.id for s in specs],
-                out,
-                t_final=t_final,
-                dt=dt,
-                checks=checks,
-                progress=step,
-            )
+            with staged_output(out) as stage:
+                result = run_compare(
+                    case_args,
+                    [s.id for s in specs],
+                    stage,
+                    t_final=t_final,
+                    dt=dt,
+                    checks=checks,
+                    progress=step,
+                )
     for m in result.runs:
         rms = ", ".join("-" if v is None else f"{v:.3g}" for v in m["rms_tail"])
         if m["violated"]:

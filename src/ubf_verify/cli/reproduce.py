@@ -32,7 +32,7 @@ def reproduce(
         TimeElapsedColumn,
     )
 
-    from ..files import check_output_dir
+    from ..files import check_output_dir, staged_output
     from ..reproduce import REPRODUCE_STEPS, reproduce_paper
 
     with user_errors():
@@ -52,7 +52,8 @@ def reproduce(
                 if not bar.console.is_terminal:  # a log (CI): one line per step
                     bar.console.print(f"[{steps}/{REPRODUCE_STEPS}] {message}", markup=False)
 
-            result = reproduce_paper(out, t_final=t_final, dt=dt, progress=step)
+            with staged_output(out) as stage:
+                result = reproduce_paper(stage, t_final=t_final, dt=dt, progress=step)
             bar.update(task, completed=REPRODUCE_STEPS, description="done")
     for m in result["runs"]:
         rms = ", ".join("-" if v is None else f"{v:.3g}" for v in m["rms_tail"])

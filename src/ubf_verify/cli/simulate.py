@@ -53,7 +53,7 @@ def simulate(
     ] = False,
 ) -> None:
     """Simulate one case with one controller and report its metrics."""
-    from ..files import check_output_dir, to_jsonable, write_json
+    from ..files import check_output_dir, staged_output, to_jsonable, write_json
     from ..simulation import simulate as run_simulation
 
     options = {
@@ -74,8 +74,9 @@ def simulate(
         )
         metrics = traj.metrics()
         if out is not None:
-            traj.to_csv(out / "trajectory.csv")
-            write_json(out / "metrics.json", metrics)
+            with staged_output(out) as stage:
+                traj.to_csv(stage / "trajectory.csv")
+                write_json(stage / "metrics.json", metrics)
     if as_json:
         typer.echo(json.dumps(to_jsonable(metrics), indent=2, allow_nan=False))
     else:

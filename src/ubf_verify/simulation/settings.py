@@ -23,6 +23,7 @@ from ..errors import SettingsError, UserInputError
 __all__ = [
     "BACKENDS",
     "DEFAULT_MAX_STEPS",
+    "MAX_SAMPLES",
     "ENSEMBLE_DEFAULT_SOLVER",
     "SOLVER_OPTION_KEYS",
     "SimulationSettings",
@@ -34,6 +35,10 @@ __all__ = [
 #: Solver steps after which a run is abandoned: a normal 300 s run of the paper
 #: case takes about 1500, so this is far beyond stiffness and short of a hang.
 DEFAULT_MAX_STEPS = 20_000
+
+#: Most output samples of one run (``t_final / dt + 1``); a trajectory keeps about 40
+#: numbers per sample, so this bounds a run's memory to a few hundred MB.
+MAX_SAMPLES = 200_001
 
 #: The backends that integrate a closed loop, with what each one is.
 BACKENDS: dict[str, str] = {
@@ -181,6 +186,18 @@ def resolve_settings(
         raise SettingsError(f"t_final must be a positive number of seconds, got {t_final}")
     if not (np.isfinite(dt) and 0 < dt <= t_final):
         raise SettingsError(f"dt must be in (0, t_final] seconds, got {dt}")
+    samples = t_final / dt + 1
+    if samples > MAX_SAMPLES:
+        raise SettingsError(
+            f"t_final / dt = {t_final:g} s / {dt:g} s gives {samples:.3g} output samples, more "
+            f"than the limit of {MAX_SAMPLES} (MAX_SAMPLES); use a larger dt or a shorter t_final"
+        )
+    if t_final / solver.max_step > max_steps:
+        raise SettingsError(
+            f"t_final / max_step = {t_final:g} s / {solver.max_step:g} s needs at least "
+            f"{t_final / solver.max_step:.3g} solver steps, more than max_steps = {max_steps}; "
+            "use a larger max_step, a shorter t_final or pass a larger max_steps"
+        )
     return SimulationSettings(
         controller=controller,
         observer=controller.default_observer if observer is None else bool(observer),
