@@ -37,7 +37,7 @@ def _one_line_refusal(args, fragment):
 @pytest.mark.parametrize(
     ("args", "fragment"),
     [
-        (["simulate", "--case", "paper", "--method", "foo"], "'foo' is not one of"),
+        (["simulate", "--case", "paper", "--method", "foo"], "unknown method 'foo'"),
         (["simulate", "--case", "paper", "--bogus"], "No such option: --bogus"),
         (["simulate"], "Missing option '--case'"),
         (["check", "--barrier", "nope"], "'nope' is not one of"),
