@@ -81,8 +81,8 @@ def test_all_claims_paper_horizon(barrier):
     assert {c for c, v in verdicts.items() if v == "failed"} == expected_failed, verdicts
     for claim in ("invariance", "exp-bound"):
         assert verdicts[claim] == "passed", (claim, verdicts)
-    # On the 300 s horizon the finite-difference cross-check of V1_dot loses its
-    # relative accuracy where V1_dot is close to zero in the tail, so (22) along
-    # trajectories may be undecided there; it must never be refuted.
-    assert verdicts["eq22-traj"] in ("passed", "inconclusive"), verdicts
-    assert not {c for c, v in verdicts.items() if v == "inconclusive"} - {"eq22-traj"}, verdicts
+    # (22) along trajectories is decided on the full horizon too: the finite-difference
+    # cross-check compares against the size of the terms at each sample and leaves out the
+    # samples that do not resolve a fast start.
+    assert verdicts["eq22-traj"] == "passed", verdicts
+    assert not {c for c, v in verdicts.items() if v == "inconclusive"}, verdicts

@@ -29,7 +29,10 @@ __all__ = ["FD_TOLERANCE", "SLACK_TOLERANCE", "check", "slack_along"]
 #: Accepted violation of (22), relative to the size of its terms (float rounding).
 SLACK_TOLERANCE: float = 1e-10
 #: Largest accepted disagreement of the chain-rule ``V1_dot`` with the finite difference,
-#: relative to ``max |V1_dot|`` (otherwise the run is inconclusive).
+#: relative to the sum of the magnitudes of the terms of (22) at the same sample (the scale of
+#: the slack); otherwise the run is inconclusive. Samples where the fourth-order difference
+#: disagrees with the second-order one by more than this (a transient faster than the output
+#: spacing resolves) are not compared.
 FD_TOLERANCE: float = 1e-3
 #: Output sample spacing of the runs [s] (the finite difference needs fine samples).
 DT: float = 0.01
@@ -41,7 +44,10 @@ def slack_along(traj: Trajectory, barrier: Any, h1_factor: float = 1.0) -> dict[
     Returns
     -------
     dict
-        ``slack`` (N,), ``scale`` (N,), ``V1_dot`` (N,), ``fd_error`` (relative), arrays.
+        ``slack`` (N,), ``scale`` (N,), ``V1_dot`` (N,), ``rhs`` (N,), ``fd_error`` (N,):
+        ``|fd - V1_dot| / scale`` where the finite difference is resolved, NaN elsewhere,
+        and ``fd_unresolved`` (int): samples left out because the fourth- and second-order
+        differences disagree by more than ``FD_TOLERANCE * scale``.
     """
     b = resolve_subject(barrier).barrier
     case = traj.case
@@ -63,9 +69,12 @@ def slack_along(traj: Trajectory, barrier: Any, h1_factor: float = 1.0) -> dict[
              + np.sum(np.abs(Ups * z1_dot), axis=1) + np.abs(V1_dot))  # fmt: skip
     V1 = np.sum(b.V(z1, k), axis=1)
     fd = np.full_like(V1, np.nan)
+    unresolved = 0
     if t.size >= 5:
         h = t[1] - t[0]
         fd[2:-2] = (-V1[4:] + 8 * V1[3:-1] - 8 * V1[1:-3] + V1[:-4]) / (12 * h)
+        fd2 = np.full_like(V1, np.nan)
+        fd2[2:-2] = (V1[3:-1] - V1[1:-3]) / (2 * h)
         # V is only C^1 where z1_i changes sign (the bound switches, Eq. (6)): the stencil is
         # not accurate across such a switch, so those samples are left out of the comparison.
         sign = z1 > 0
@@ -77,10 +86,14 @@ def slack_along(traj: Trajectory, barrier: Any, h1_factor: float = 1.0) -> dict[
             idx = idx - 1
             near[idx[(idx >= 0) & (idx < t.size)]] = True
         fd[near] = np.nan
-    ref_size = max(float(np.max(np.abs(V1_dot))), 1e-300)
-    fd_err = np.abs(fd - V1_dot) / ref_size
+        # where the two orders disagree the samples do not resolve V1 (a fast transient):
+        # the difference there says nothing about the chain rule
+        fast = np.abs(fd - fd2) > FD_TOLERANCE * scale
+        unresolved = int(np.count_nonzero(fast & np.isfinite(fd)))
+        fd[fast] = np.nan
+    fd_err = np.abs(fd - V1_dot) / np.maximum(scale, 1e-300)
     return {"slack": rhs - V1_dot, "scale": scale, "V1_dot": V1_dot, "rhs": rhs,
-            "fd_error": fd_err}  # fmt: skip
+            "fd_error": fd_err, "fd_unresolved": unresolved}  # fmt: skip
 
 
 def check(
@@ -116,6 +129,7 @@ def check(
     worst: dict[str, Any] | None = None
     fd_worst = 0.0
     fd_samples = 0
+    fd_unresolved = 0
     samples = 0
     counterexample = None
     for traj in trajs:
@@ -126,6 +140,7 @@ def check(
         fd = np.asarray(s["fd_error"], float)
         fd_finite = fd[np.isfinite(fd)]
         fd_samples += fd_finite.size
+        fd_unresolved += s["fd_unresolved"]
         if fd_finite.size:
             fd_worst = max(fd_worst, float(fd_finite.max()))
         here = {"case": traj.case.name, "t": float(traj.t[i]), "relative_slack": float(rel[i]),
@@ -143,7 +158,9 @@ def check(
         "slack_tolerance": SLACK_TOLERANCE, "fd_tolerance": FD_TOLERANCE, "dt": DT,
         "relative_slack": "(rhs - V1_dot) / (sum of |terms|)",
         "worst": worst, "chain_rule_vs_finite_difference": fd_worst,
-        "finite_difference_samples": fd_samples, "h1_factor": h1_factor,
+        "finite_difference_error": "|fd - V1_dot| / (sum of |terms|) at each sample",
+        "finite_difference_samples": fd_samples,
+        "finite_difference_unresolved_samples": fd_unresolved, "h1_factor": h1_factor,
         "axes": list(AXES),
     }  # fmt: skip
     if counterexample is not None:

@@ -54,7 +54,11 @@ def compare(
     with user_errors():
         check_output_dir(out)
         specs = resolve_methods(method_args)
-        n_cases = len(resolve_cases(case_args, t_final=t_final))
+        loaded = resolve_cases(case_args, t_final=t_final)
+        n_cases = len(loaded)
+        for case in loaded:
+            for note in case.warnings:
+                typer.echo(f"warning: {note}", err=True)
         with Progress(
             TextColumn("{task.description:<34}"),
             BarColumn(),

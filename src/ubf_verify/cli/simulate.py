@@ -53,6 +53,7 @@ def simulate(
     ] = False,
 ) -> None:
     """Simulate one case with one controller and report its metrics."""
+    from ..case import load_case
     from ..files import check_output_dir, staged_output, to_jsonable, write_json
     from ..simulation import simulate as run_simulation
 
@@ -68,9 +69,11 @@ def simulate(
 
         choice = resolve_method(method)
         observer = choice.observer if observer is None else observer
+        loaded = load_case(case, t_final=t_final)
+        for note in loaded.warnings:
+            typer.echo(f"warning: {note}", err=True)
         traj = run_simulation(
-            case, choice.method, observer, backend=backend.value, t_final=t_final, dt=dt,
-            **options,
+            loaded, choice.method, observer, backend=backend.value, dt=dt, **options
         )
         metrics = traj.metrics()
         if out is not None:

@@ -70,7 +70,8 @@ def trajectory_metrics(traj: Trajectory) -> dict[str, Any]:
         ``t_violation`` [s], ``axis_violation`` (``"x"``, ``"y"``, ``"psi"``),
         ``solver`` (method, rtol, atol, max_step and the ``backend`` that integrated the
         loop), ``dt`` [s], ``max_steps``, ``wall_time_s``,
-        ``solver_success``, ``solver_message``, ``n_samples``.
+        ``solver_success``, ``solver_message``, ``n_samples``, ``warnings`` (the case's
+        validation notes: what could not be proven, where Theorem 2's assumptions fail).
     """
     t = traj.t
     s = traj.settings
@@ -124,4 +125,5 @@ def trajectory_metrics(traj: Trajectory) -> dict[str, Any]:
         "solver_success": bool(traj.solver_success),
         "solver_message": traj.solver_message,
         "n_samples": int(t.size),
+        "warnings": list(traj.case.warnings),
     }
