@@ -30,9 +30,9 @@ __all__ = ["FD_TOLERANCE", "SLACK_TOLERANCE", "check", "slack_along"]
 SLACK_TOLERANCE: float = 1e-10
 #: Largest accepted disagreement of the chain-rule ``V1_dot`` with the finite difference,
 #: relative to the sum of the magnitudes of the terms of (22) at the same sample (the scale of
-#: the slack); otherwise the run is inconclusive. Samples where the fourth-order difference
-#: disagrees with the second-order one by more than this (a transient faster than the output
-#: spacing resolves) are not compared.
+#: the slack); otherwise the run is inconclusive. Samples where ``V1_dot`` changes by more
+#: than a tenth of its size between neighbouring samples of the stencil (a transient faster
+#: than the output spacing resolves) are not compared.
 FD_TOLERANCE: float = 1e-3
 #: Output sample spacing of the runs [s] (the finite difference needs fine samples).
 DT: float = 0.01
@@ -46,8 +46,8 @@ def slack_along(traj: Trajectory, barrier: Any, h1_factor: float = 1.0) -> dict[
     dict
         ``slack`` (N,), ``scale`` (N,), ``V1_dot`` (N,), ``rhs`` (N,), ``fd_error`` (N,):
         ``|fd - V1_dot| / scale`` where the finite difference is resolved, NaN elsewhere,
-        and ``fd_unresolved`` (int): samples left out because the fourth- and second-order
-        differences disagree by more than ``FD_TOLERANCE * scale``.
+        and ``fd_unresolved`` (int): samples left out because the samples do not resolve
+        ``V1`` there (see :data:`FD_TOLERANCE`).
     """
     b = resolve_subject(barrier).barrier
     case = traj.case
@@ -73,8 +73,6 @@ def slack_along(traj: Trajectory, barrier: Any, h1_factor: float = 1.0) -> dict[
     if t.size >= 5:
         h = t[1] - t[0]
         fd[2:-2] = (-V1[4:] + 8 * V1[3:-1] - 8 * V1[1:-3] + V1[:-4]) / (12 * h)
-        fd2 = np.full_like(V1, np.nan)
-        fd2[2:-2] = (V1[3:-1] - V1[1:-3]) / (2 * h)
         # V is only C^1 where z1_i changes sign (the bound switches, Eq. (6)): the stencil is
         # not accurate across such a switch, so those samples are left out of the comparison.
         sign = z1 > 0
@@ -86,9 +84,14 @@ def slack_along(traj: Trajectory, barrier: Any, h1_factor: float = 1.0) -> dict[
             idx = idx - 1
             near[idx[(idx >= 0) & (idx < t.size)]] = True
         fd[near] = np.nan
-        # where the two orders disagree the samples do not resolve V1 (a fast transient):
-        # the difference there says nothing about the chain rule
-        fast = np.abs(fd - fd2) > FD_TOLERANCE * scale
+        # where V1_dot changes by more than a tenth of its size from one sample to the next
+        # inside the stencil, the samples do not resolve V1 (a spike near a bound at the
+        # start): the difference there says nothing about the chain rule
+        windows = np.lib.stride_tricks.sliding_window_view
+        jump = np.max(windows(np.abs(np.diff(V1_dot)), 4), axis=1)  # stencil i-2..i+2
+        size = np.max(windows(np.abs(V1_dot), 5), axis=1)
+        fast = np.zeros(t.size, bool)
+        fast[2:-2] = jump > 0.1 * size + FD_TOLERANCE * scale[2:-2]
         unresolved = int(np.count_nonzero(fast & np.isfinite(fd)))
         fd[fast] = np.nan
     fd_err = np.abs(fd - V1_dot) / np.maximum(scale, 1e-300)

@@ -9,7 +9,8 @@ from typing import Annotated
 import typer
 
 from ..checks import CLAIMS, run_checks
-from .common import user_errors
+from ..simulation.settings import DEFAULT_TIME_LIMIT
+from .common import TimeLimitOption, user_errors
 
 __all__ = ["check"]
 
@@ -41,6 +42,7 @@ def check(
         float | None, typer.Option(help="Horizon of the trajectory claims [s]; default 20.")
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] = False,
+    time_limit: TimeLimitOption = DEFAULT_TIME_LIMIT,
     expect: Annotated[
         str | None,
         typer.Option(
@@ -71,7 +73,7 @@ def check(
         write_expectation,
     )
 
-    with user_errors():
+    with user_errors(time_limit):
         subject = resolve_subject(barrier)
         expected = None if expect is None else load_expectation(expect, subject.name)
         if write_expect is not None:

@@ -6,13 +6,24 @@ import contextlib
 import sys
 from collections.abc import Iterator
 from enum import StrEnum
+from typing import Annotated
 
 import typer
 
 from ..errors import UserInputError
 from ..simulation.settings import BACKENDS
 
-__all__ = ["BackendName", "user_errors", "fail"]
+__all__ = ["BackendName", "TimeLimitOption", "user_errors", "fail"]
+
+#: ``--time-limit`` of the commands that simulate: wall-clock seconds for the whole command.
+TimeLimitOption = Annotated[
+    float,
+    typer.Option(
+        "--time-limit",
+        min=0.001,
+        help="Wall-clock limit of the command \\[s]; a run still going then ends with exit 2.",
+    ),
+]
 
 
 #: Simulation backends selectable from the command line (:data:`ubf_verify.simulation.BACKENDS`).
@@ -26,10 +37,17 @@ def fail(message: str, code: int = 2) -> typer.Exit:
 
 
 @contextlib.contextmanager
-def user_errors() -> Iterator[None]:
-    """Turn a user's mistake into one line on stderr and exit code 2 (no traceback)."""
+def user_errors(time_limit: float | None = None) -> Iterator[None]:
+    """Turn a user's mistake into one line on stderr and exit code 2 (no traceback).
+
+    A run limit (steps, step size, ``time_limit`` seconds of wall clock for every run inside
+    the block) is reported the same way; a refused write ends with exit code 1.
+    """
+    from ..simulation.events import time_limit as deadline
+
     try:
-        yield
+        with deadline(time_limit):
+            yield
     except UserInputError as exc:
         raise fail(str(exc)) from None
     except FileNotFoundError as exc:
@@ -37,7 +55,7 @@ def user_errors() -> Iterator[None]:
     except OSError as exc:
         # Writing an output the system refuses (permissions, a full disk, ...).
         where = f" ({exc.filename})" if exc.filename else ""
-        raise fail(f"cannot write output{where}: {exc.strerror or exc}") from None
+        raise fail(f"cannot write output{where}: {exc.strerror or exc}", code=1) from None
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
         sys.exit(130)

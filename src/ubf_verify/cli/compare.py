@@ -11,7 +11,8 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from ..compare import count_steps, resolve_cases, resolve_methods, run_compare
 from ..files import check_output_dir, staged_output
-from .common import fail, user_errors
+from ..simulation.settings import DEFAULT_TIME_LIMIT
+from .common import TimeLimitOption, fail, user_errors
 
 
 def compare(
@@ -40,6 +41,7 @@ def compare(
     checks: Annotated[
         bool, typer.Option("--checks/--no-checks", help="Include `ubf-verify check` verdicts.")
     ] = True,
+    time_limit: TimeLimitOption = DEFAULT_TIME_LIMIT,
 ) -> None:
     """Compare universal and traditional barriers, with and without observer, across cases."""
 
@@ -51,7 +53,7 @@ def compare(
     if cases and not split(cases) or methods and not split(methods):
         raise fail("--cases and --methods need at least one name when given")
     console = Console(stderr=True)
-    with user_errors():
+    with user_errors(time_limit):
         check_output_dir(out)
         specs = resolve_methods(method_args)
         loaded = resolve_cases(case_args, t_final=t_final)

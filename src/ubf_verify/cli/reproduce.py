@@ -7,7 +7,8 @@ from typing import Annotated
 
 import typer
 
-from .common import user_errors
+from ..simulation.settings import DEFAULT_TIME_LIMIT
+from .common import TimeLimitOption, user_errors
 
 
 def reproduce(
@@ -16,6 +17,7 @@ def reproduce(
     ] = Path("reports/paper"),
     t_final: Annotated[float | None, typer.Option(help="Horizon [s]; default 300.")] = None,
     dt: Annotated[float, typer.Option(help="Output sample spacing [s].")] = 0.05,
+    time_limit: TimeLimitOption = DEFAULT_TIME_LIMIT,
 ) -> None:
     """Reproduce the paper's simulation (PBF vs TBF) with its five figures.
 
@@ -35,7 +37,7 @@ def reproduce(
     from ..files import check_output_dir, staged_output
     from ..reproduce import REPRODUCE_STEPS, reproduce_paper
 
-    with user_errors():
+    with user_errors(time_limit):
         check_output_dir(out)
         with Progress(
             SpinnerColumn(), TextColumn("{task.description:<36}"), BarColumn(),

@@ -8,7 +8,8 @@ from typing import Annotated
 
 import typer
 
-from .common import BackendName, fail, user_errors
+from ..simulation.settings import DEFAULT_MAX_STEPS, DEFAULT_TIME_LIMIT
+from .common import BackendName, TimeLimitOption, fail, user_errors
 
 
 def simulate(
@@ -51,6 +52,11 @@ def simulate(
             help="Exit with code 1 when a bound is crossed (after printing and writing).",
         ),
     ] = False,
+    max_steps: Annotated[
+        int,
+        typer.Option(min=1, max=10_000_000, help="Solver steps after which the run ends."),
+    ] = DEFAULT_MAX_STEPS,
+    time_limit: TimeLimitOption = DEFAULT_TIME_LIMIT,
 ) -> None:
     """Simulate one case with one controller and report its metrics."""
     from ..case import load_case
@@ -59,10 +65,12 @@ def simulate(
 
     options = {
         k: v
-        for k, v in {"solver_method": solver, "rtol": rtol, "atol": atol}.items()
+        for k, v in {
+            "solver_method": solver, "rtol": rtol, "atol": atol, "max_steps": max_steps
+        }.items()
         if v is not None
     }
-    with user_errors():
+    with user_errors(time_limit):
         if out is not None:
             check_output_dir(out)
         from ..methods.registry import resolve_method

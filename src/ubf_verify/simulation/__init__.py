@@ -6,7 +6,7 @@ module              topic
 ``settings``        :class:`SimulationSettings`, solver options, resolution of defaults
 ``layout``          the state ``[eta, nu, x2_hat]`` and the flat jet of a case's signals
 ``kernels``         numerical kernels shared by every backend (scalar and batched)
-``events``          margin ``min_i (1 - |E_i|)``, crossing axis and time, step limit
+``events``          margin ``min_i (1 - |E_i|)``, crossing axis and time, run limits
 ``systems``         python-control ``nlsys`` blocks: vessel, disturbance, observer, controller
 ``reference``       backend ``"reference"``: the python-control interconnection
 ``fused``           one fused right-hand side for single runs, on scalars (Python or numba)
@@ -20,12 +20,15 @@ module              topic
 
 from .driver import ensemble_metrics, simulate, simulate_ensemble
 from .ensemble import EnsembleResult, initial_states_inside
+from .events import DEFAULT_TIME_LIMIT, time_limit
 from .reference import build_closed_loop
 from .settings import (
     BACKENDS,
     DEFAULT_MAX_STEPS,
+    MAX_SAMPLES,
     SimulationSettings,
     SolverStepLimit,
+    WallClockLimit,
     resolve_settings,
 )
 from .trajectory import Trajectory
@@ -33,14 +36,18 @@ from .trajectory import Trajectory
 __all__ = [
     "BACKENDS",
     "DEFAULT_MAX_STEPS",
+    "DEFAULT_TIME_LIMIT",
     "EnsembleResult",
+    "MAX_SAMPLES",
     "SimulationSettings",
     "SolverStepLimit",
     "Trajectory",
+    "WallClockLimit",
     "build_closed_loop",
     "ensemble_metrics",
     "initial_states_inside",
     "resolve_settings",
     "simulate",
     "simulate_ensemble",
+    "time_limit",
 ]

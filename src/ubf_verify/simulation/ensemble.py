@@ -42,7 +42,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..case import Case, load_case
 from ..control_law import Method
 from ..errors import SettingsError
-from .events import crossing_axis, locate_crossing, step_limit_error
+from .events import StepMonitor, crossing_axis, locate_crossing
 from .kernels import (
     coriolis_damping,
     generated_array_terms,
@@ -551,7 +551,7 @@ def _integrate_group(
     j_next = 1  # next sample to write
     success = True
     recorded = np.zeros(X0.shape[0], dtype=bool)  # crossing recorded (non-terminal methods)
-    steps = 0  # of this group, across restarts: the group is one run for max_steps
+    monitor = StepMonitor(settings)  # of this group, across restarts: one run for the limits
     while active.size and t < settings.t_final:
         loop.select(active)
         kwargs: dict[str, Any] = {"rtol": s.rtol, "atol": s.atol, "max_step": s.max_step}
@@ -563,10 +563,9 @@ def _integrate_group(
         m_old = loop.margins(t, y)
         restart = False
         while solver.status == "running" and not restart:
-            if steps >= settings.max_steps:
-                raise step_limit_error(settings, float(solver.t))
             solver.step()
-            steps += 1
+            if solver.status != "failed":
+                monitor.step(float(solver.t))
             stats["n_steps"] += 1
             if solver.status == "failed":
                 success = False

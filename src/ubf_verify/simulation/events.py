@@ -10,13 +10,21 @@ A constraint crossing (``|E_i| >= 1``, Remark 1) is the zero of the margin
   find on the dense output, with the tolerance ``solve_ivp`` uses for its own
   events (the ensemble steps its solvers by hand and so has no events);
 - :func:`crossing_axis` names the axis that crossed;
-- :func:`step_guard` ends a run that needs more than ``max_steps`` steps with
-  :class:`~ubf_verify.simulation.settings.SolverStepLimit` instead of a hang.
+- :class:`StepMonitor` (and :func:`step_guard`, which wraps an event with it) ends
+  a run with :class:`~ubf_verify.simulation.settings.SolverStepLimit` when it needs
+  more than ``max_steps`` steps, when its step size collapses so far that the rest of
+  the horizon would need far more than that (found after about a thousand steps, not
+  after the whole budget), or when the wall-clock limit set by :func:`time_limit` has
+  passed; each message says which limit, at what simulated time, and how to raise it.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import contextlib
+import contextvars
+import math
+import time
+from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 import scipy.optimize
@@ -24,17 +32,59 @@ from numpy.typing import NDArray
 
 from .kernels import axis_margin
 from .layout import LOWER, REFERENCE, UPPER
-from .settings import SimulationSettings, SolverStepLimit
+from .settings import DEFAULT_TIME_LIMIT, SimulationSettings, SolverStepLimit, WallClockLimit
 
 __all__ = [
+    "COLLAPSE_FACTOR",
+    "COLLAPSE_MIN_STEPS",
+    "STALL_FACTOR",
+    "DEFAULT_TIME_LIMIT",
     "MarginEvent",
+    "StepMonitor",
     "ROOT_TOL",
     "crossing_axis",
     "locate_crossing",
     "margin",
     "step_guard",
     "step_limit_error",
+    "time_limit",
 ]
+
+#: Steps after which the step size is watched (in windows of 100 steps): a run whose recent
+#: steps project more than ``COLLAPSE_FACTOR * max_steps`` steps for the rest of the horizon,
+#: five windows in a row without the steps growing again, is ended. A step size so small
+#: that the projection exceeds ``STALL_FACTOR * max_steps`` (the solver is stuck, not stiff)
+#: ends it after two windows, from the 300th step on.
+COLLAPSE_MIN_STEPS = 1000
+#: See :data:`COLLAPSE_MIN_STEPS`.
+COLLAPSE_FACTOR = 50
+#: See :data:`COLLAPSE_MIN_STEPS`.
+STALL_FACTOR = 1e6
+_WINDOW = 100
+
+_DEADLINE: contextvars.ContextVar[tuple[float, float] | None] = contextvars.ContextVar(
+    "ubf_verify_deadline", default=None
+)
+
+
+@contextlib.contextmanager
+def time_limit(seconds: float | None) -> Iterator[None]:
+    """Every run started inside the block ends once ``seconds`` of wall-clock time passed.
+
+    ``None`` sets no limit. The limit is checked at every solver step of every backend
+    and raises :class:`~ubf_verify.simulation.settings.WallClockLimit`.
+    """
+    if seconds is None:
+        yield
+        return
+    seconds = float(seconds)
+    if not (math.isfinite(seconds) and seconds > 0):
+        raise WallClockLimit(f"time limit must be a positive number of seconds, got {seconds}")
+    token = _DEADLINE.set((time.monotonic() + seconds, seconds))
+    try:
+        yield
+    finally:
+        _DEADLINE.reset(token)
 
 #: Absolute and relative tolerance of a crossing time [s, -]: ``solve_ivp``'s own for events.
 ROOT_TOL = 4 * np.finfo(float).eps
@@ -99,32 +149,101 @@ def locate_crossing(
     return float(scipy.optimize.brentq(margin_at, t_old, t_new, xtol=ROOT_TOL, rtol=ROOT_TOL))
 
 
-def step_limit_error(settings: SimulationSettings, t: float) -> SolverStepLimit:
+def step_limit_error(settings: SimulationSettings, t: float, h: float | None = None,
+                     speed: float | None = None) -> SolverStepLimit:  # fmt: skip
     """The one-line error of a run that reached only ``t`` [s] within ``max_steps``."""
+    last = f"; the last steps were {h:.3g} s" if h is not None else ""
+    state = f"; largest body speed |nu_i| = {speed:.3g}" if speed is not None else ""
     return SolverStepLimit(
-        f"the solver took more than {settings.max_steps} steps and reached only "
-        f"t = {t:.6g} s of {settings.t_final:g} s; the case probably has a bound "
-        "that reaches zero or an expression that is singular on the horizon "
-        "(pass max_steps to allow more for a merely stiff case)"
+        f"run limit: the solver took more than max_steps = {settings.max_steps} steps and "
+        f"reached t = {t:.6g} s of {settings.t_final:g} s{last}{state}; raise max_steps "
+        "(simulate --max-steps) if the case is merely stiff"
     )
 
 
-def step_guard(event, settings: SimulationSettings):
-    """Wrap a solve_ivp event (called once per accepted step) to enforce ``max_steps``.
+class StepMonitor:
+    """Counts accepted steps and watches their size and the wall clock.
 
-    A bound that touches zero between the validation grid's points, or an
-    expression singular on the horizon, makes the solver creep; the run then
-    ends with :class:`SolverStepLimit` naming the time reached, not a hang.
+    Call :meth:`step` once per accepted solver step with the time reached (and the state,
+    for the diagnosis). It raises :class:`SolverStepLimit` when ``max_steps`` is exceeded,
+    when the step size has collapsed (see :data:`COLLAPSE_MIN_STEPS`), and
+    :class:`WallClockLimit` past the deadline of :func:`time_limit`.
     """
-    calls = 0
+
+    def __init__(self, settings: SimulationSettings) -> None:
+        self.settings = settings
+        self.steps = 0
+        self._marks: list[float] = []  # t every _WINDOW steps
+        self._strikes = 0
+        self._stalls = 0
+        self._deadline = _DEADLINE.get()
+
+    def _speed(self, x: NDArray[np.float64] | None) -> float | None:
+        if x is None or np.size(x) < 6:
+            return None
+        return float(np.max(np.abs(np.asarray(x)[3:6])))
+
+    def step(self, t: float, x: NDArray[np.float64] | None = None) -> None:
+        """Record one accepted step that reached ``t`` [s]."""
+        self.steps += 1
+        s = self.settings
+        if self.steps > s.max_steps:
+            h = self._recent_step(t)
+            raise step_limit_error(s, t, h, self._speed(x))
+        if self._deadline is not None and time.monotonic() > self._deadline[0]:
+            raise WallClockLimit(
+                f"run limit: the wall-clock limit of {self._deadline[1]:g} s was reached at "
+                f"t = {t:.6g} s of {s.t_final:g} s simulated ({self.steps} steps); raise it "
+                "with --time-limit"
+            )
+        if self.steps % _WINDOW == 0:
+            self._marks.append(float(t))
+            if len(self._marks) >= 3:
+                self._watch_collapse(t, x)
+
+    def _recent_step(self, t: float) -> float | None:
+        if not self._marks:
+            return None
+        n = self.steps - _WINDOW * len(self._marks)
+        return (t - self._marks[-1]) / n if n > 0 else None
+
+    def _watch_collapse(self, t: float, x: NDArray[np.float64] | None) -> None:
+        s = self.settings
+        h = (self._marks[-1] - self._marks[-2]) / _WINDOW
+        h_before = (self._marks[-2] - self._marks[-3]) / _WINDOW
+        remaining = (s.t_final - t) / max(h, 1e-300)
+        projected = self.steps + remaining
+        if h > 1.5 * h_before:  # the steps grow again: a stiff stretch, not a collapse
+            self._strikes = self._stalls = 0
+            return
+        self._stalls = self._stalls + 1 if projected > STALL_FACTOR * s.max_steps else 0
+        collapsing = self.steps >= COLLAPSE_MIN_STEPS and projected > COLLAPSE_FACTOR * s.max_steps
+        self._strikes = self._strikes + 1 if collapsing else 0
+        if self._stalls >= 2 or self._strikes >= 5:
+            speed = self._speed(x)
+            state = f"; largest body speed |nu_i| = {speed:.3g}" if speed is not None else ""
+            raise SolverStepLimit(
+                f"run limit: the step size collapsed to {h:.3g} s at t = {t:.6g} s of "
+                f"{s.t_final:g} s after {self.steps} steps; at that rate the rest of the "
+                f"horizon needs about {remaining:.2g} steps, beyond max_steps = "
+                f"{s.max_steps}{state}; raise max_steps (simulate --max-steps) to try anyway"
+            )
+
+
+def step_guard(event, settings: SimulationSettings):
+    """Wrap a solve_ivp event (called once per accepted step) with a :class:`StepMonitor`.
+
+    A creeping solver (a state far outside the range the model was tuned for, a force
+    the vessel cannot follow) then ends with :class:`SolverStepLimit` naming the time
+    reached, not a hang.
+    """
+    monitor = StepMonitor(settings)
 
     def guarded(t, x):
-        nonlocal calls
-        calls += 1
-        if calls > settings.max_steps:
-            raise step_limit_error(settings, float(t))
+        monitor.step(float(t), x)
         return event(t, x)
 
     guarded.terminal = getattr(event, "terminal", False)
     guarded.direction = getattr(event, "direction", 0)
+    guarded.monitor = monitor
     return guarded

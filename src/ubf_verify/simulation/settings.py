@@ -24,10 +24,12 @@ __all__ = [
     "BACKENDS",
     "DEFAULT_MAX_STEPS",
     "MAX_SAMPLES",
+    "DEFAULT_TIME_LIMIT",
     "ENSEMBLE_DEFAULT_SOLVER",
     "SOLVER_OPTION_KEYS",
     "SimulationSettings",
     "SolverStepLimit",
+    "WallClockLimit",
     "check_backend",
     "resolve_settings",
 ]
@@ -35,6 +37,9 @@ __all__ = [
 #: Solver steps after which a run is abandoned: a normal 300 s run of the paper
 #: case takes about 1500, so this is far beyond stiffness and short of a hang.
 DEFAULT_MAX_STEPS = 20_000
+
+#: Default wall-clock limit of one command [s] (``--time-limit``; see ``events.time_limit``).
+DEFAULT_TIME_LIMIT = 600.0
 
 #: Most output samples of one run (``t_final / dt + 1``); a trajectory keeps about 40
 #: numbers per sample, so this bounds a run's memory to a few hundred MB.
@@ -64,7 +69,11 @@ SOLVER_OPTION_KEYS: dict[str, str] = {
 
 
 class SolverStepLimit(SettingsError):
-    """A run needed more solver steps than its ``max_steps``."""
+    """A run limit was hit: more than ``max_steps`` solver steps, or a collapsed step size."""
+
+
+class WallClockLimit(SolverStepLimit):
+    """A run passed the wall-clock limit of :func:`~ubf_verify.simulation.events.time_limit`."""
 
 
 @dataclass(frozen=True)
