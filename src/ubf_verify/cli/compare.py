@@ -67,7 +67,7 @@ def compare(
             MofNCompleteColumn(),
             TimeElapsedColumn(),
             console=console,
-            transient=False,
+            transient=True,
         ) as bar:
             task = bar.add_task("starting", total=count_steps(n_cases, len(specs), checks))
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..case import Case, SolverOptions
+from ..case import Case, CaseError, SolverOptions
 from ..control_law import Method, get_method
 from ..errors import SettingsError, UserInputError
 
@@ -189,7 +189,11 @@ def resolve_settings(
         changes = dict(solver_options)
         if "solver_method" in changes:
             changes["method"] = changes.pop("solver_method")
-        solver = SolverOptions(**{**solver.as_dict(), **changes})
+        try:
+            solver = SolverOptions(**{**solver.as_dict(), **changes})
+        except CaseError as exc:  # name the option, not a case file
+            option = exc.key.removeprefix("solver.")
+            raise SettingsError(f"solver option {option}: {exc.reason}") from None
     t_final = case.t_final if t_final is None else float(t_final)
     if not (np.isfinite(t_final) and t_final > 0):
         raise SettingsError(f"t_final must be a positive number of seconds, got {t_final}")
