@@ -20,7 +20,6 @@ TimeLimitOption = Annotated[
     float,
     typer.Option(
         "--time-limit",
-        min=0.001,
         help="Wall-clock limit of the command \\[s]; a run still going then ends with exit 2.",
     ),
 ]
