@@ -65,26 +65,39 @@ def test_the_step_count_still_limits():
             monitor.step(i * 1.0)
 
 
+# the SciPy paths (a SciPy method other than the compiled Dormand-Prince) and python-control
+SCIPY = {"solver_method": "LSODA"}
+
+
 @pytest.mark.parametrize("backend", ["fused", "reference", "batch"])
-def test_every_backend_ends_a_creeping_run_quickly(backend):
+def test_every_scipy_backend_ends_a_creeping_run_quickly(backend):
     started = time.perf_counter()
     with pytest.raises(SolverStepLimit, match="run limit: the step size collapsed") as e:
         if backend == "batch":
-            simulate_ensemble([CREEP, CREEP], "pbf")
+            simulate_ensemble([CREEP, CREEP], "pbf", **SCIPY)
         else:
-            simulate(CREEP, "pbf", backend=backend)
+            simulate(CREEP, "pbf", backend=backend, **SCIPY)
     assert "of 1 s" in str(e.value)
     assert time.perf_counter() - started < 120  # 20000 steps took minutes on the reference
 
 
+def test_the_compiled_path_ends_a_creeping_run_at_its_step_size_floor():
+    started = time.perf_counter()
+    traj = simulate(CREEP, "pbf", backend="fused")
+    metrics = traj.metrics()
+    assert not metrics["solver_success"]
+    assert "step size fell below" in metrics["solver_message"]
+    assert time.perf_counter() - started < 120
+
+
 @pytest.mark.parametrize("backend", ["fused", "reference", "batch"])
-def test_wall_clock_limit_in_every_backend(backend):
+def test_wall_clock_limit_in_every_scipy_backend(backend):
     with time_limit(0.05):
         with pytest.raises(WallClockLimit, match="wall-clock limit of 0.05 s was reached at t ="):
             if backend == "batch":
-                simulate_ensemble([load_case("paper")] * 2, "pbf")
+                simulate_ensemble([load_case("paper")] * 2, "pbf", **SCIPY)
             else:
-                simulate("paper", "pbf", backend=backend)
+                simulate("paper", "pbf", backend=backend, **SCIPY)
 
 
 def test_time_limit_must_be_positive():
@@ -94,8 +107,7 @@ def test_time_limit_must_be_positive():
 
 
 def test_cli_time_limit_is_one_line_with_how_to_raise_it():
-    result = CliRunner().invoke(app, ["simulate", "--case", "paper", "--backend", "fused",
-                                      "--time-limit", "0.01"])  # fmt: skip
+    result = CliRunner().invoke(app, ["simulate", "--case", "paper", "--time-limit", "0.01"])
     assert result.exit_code == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "raise it with --time-limit" in lines[0]
