@@ -206,7 +206,7 @@ def resolve_settings(
             f"than the limit of {MAX_SAMPLES} (MAX_SAMPLES); use a larger dt or a shorter t_final"
         )
     if t_final / solver.max_step > max_steps:
-        raise SettingsError(
+        raise SolverStepLimit(
             f"t_final / max_step = {t_final:g} s / {solver.max_step:g} s needs at least "
             f"{t_final / solver.max_step:.3g} solver steps, more than max_steps = {max_steps}; "
             "use a larger max_step, a shorter t_final or pass a larger max_steps"
