@@ -40,7 +40,7 @@ def _one_line_refusal(args, fragment):
         (["simulate", "--case", "paper", "--method", "foo"], "unknown method 'foo'"),
         (["simulate", "--case", "paper", "--bogus"], "No such option: --bogus"),
         (["simulate"], "Missing option '--case'"),
-        (["check", "--barrier", "nope"], "'nope' is not one of"),
+        (["check", "--barrier", "nope"], "unknown barrier 'nope'"),
         (["bench", "--n-memory", "1000000000"], "--n-memory"),
     ],
 )
