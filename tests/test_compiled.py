@@ -9,7 +9,7 @@ import pytest
 
 from ubf_verify.case import case_from_toml, case_text, load_case
 from ubf_verify.control_law import get_method
-from ubf_verify.simulation import compiled, simulate, simulate_ensemble
+from ubf_verify.simulation import compiled, driver, simulate, simulate_ensemble
 from ubf_verify.simulation.events import margin
 from ubf_verify.simulation.fused import FusedLoop
 from ubf_verify.simulation.layout import jet_evaluator, loop_parameters
@@ -91,6 +91,7 @@ def test_compiled_run_matches_the_reference_model(method, observer):
 def test_python_float_fallback_equals_compiled(monkeypatch):
     compiled_run = simulate("paper", "pbf", backend="fused", t_final=30.0)
     monkeypatch.setattr(compiled, "numba_available", lambda: False)
+    monkeypatch.setattr(driver, "numba_available", lambda: False)
     python_run = simulate("paper", "pbf", backend="fused", t_final=30.0)
     assert python_run.settings.solver.method == "LSODA"
     mc, mp = compiled_run.metrics(), python_run.metrics()

@@ -16,7 +16,7 @@ of the simulators then apply).
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 import numpy as np
 from scipy.optimize import brentq
@@ -25,8 +25,19 @@ from ..interval import Certificate, certify
 from ..signals import AXES, ScalarSignal, VectorSignal
 from .fields import CaseError
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .model import Case
+
+class Case(Protocol):
+    """What the validators read of a case (:class:`ubf_verify.case.model.Case` has it); typed
+    structurally so that validation sits below the model that calls it."""
+
+    source: str
+    t_final: float
+    eta0: Any
+    gains: Any
+    reference: VectorSignal
+    lower: VectorSignal
+    upper: VectorSignal
+    disturbance: VectorSignal
 
 __all__ = [
     "BOUND_FLOOR",

@@ -12,7 +12,7 @@ overhead:
   bounds 0.2 and 10), which damps the step-size oscillation of a plain
   controller;
 * the first step of Hairer-Norsett-Wanner II.4 (as ``select_initial_step``);
-* the continuous extension of order 4 through :data:`tableaux.P`, which
+* the continuous extension of order 4 through :data:`P`, which
   gives the samples on a fixed grid ``t_eval`` and the event location;
 * one event function ``g(t, y, p)``, located on the dense output by the
   Illinois variant of regula falsi to a few ulps of ``t``, with a
@@ -42,7 +42,7 @@ import numba as nb
 import numpy as np
 from numba import types
 
-from . import tableaux
+from .tableaux import ERROR_ORDER, A, B, C, E, P
 
 __all__ = [
     "EVENT_SIGNATURE",
@@ -84,12 +84,12 @@ _SAFETY = 0.9
 _FAC_MIN = 0.2  # smallest step-size ratio
 _FAC_MAX = 10.0  # largest step-size ratio
 _BETA = 0.04  # PI controller: weight of the previous error (DOPRI5)
-_EXPO1 = 1.0 / (tableaux.ERROR_ORDER + 1) - 0.75 * _BETA
-_A = tableaux.A
-_B = tableaux.B
-_C = tableaux.C
-_E = tableaux.E
-_P = tableaux.P
+_EXPO1 = 1.0 / (ERROR_ORDER + 1) - 0.75 * _BETA
+_A = A
+_B = B
+_C = C
+_E = E
+_P = P
 _EPS = np.finfo(np.float64).eps
 
 _jit = nb.njit(cache=True, nogil=True)
@@ -131,7 +131,7 @@ def _initial_step(rhs, t0, y0, f0, p, t1, max_step, rtol, atol, ytmp, ftmp):
     if d1 <= 1e-15 and d2 <= 1e-15:
         h1 = max(1e-6, h0 * 1e-3)
     else:
-        h1 = (0.01 / max(d1, d2)) ** (1.0 / (tableaux.ERROR_ORDER + 1))
+        h1 = (0.01 / max(d1, d2)) ** (1.0 / (ERROR_ORDER + 1))
     if not math.isfinite(h1):
         h1 = h0
     return min(100.0 * h0, h1, t1 - t0, max_step)

@@ -46,10 +46,9 @@ from ..control_law import Method
 from ..expressions import TIME
 from ..kernels.scalar import axis_terms_source
 from ..vessel import coriolis_damping
-from . import fused, kernels
 from .events import crossing_axis, step_limit_error
-from .fused import law_terms
-from .kernels import axis_margin
+from .fused import axis_law, closed_loop_rhs, controller_tau, law_terms
+from .kernels import axis_margin, hbar1_scalar
 from .layout import (
     AXES,
     DISTURBANCE,
@@ -172,17 +171,17 @@ def stream_metrics(axis_terms, jet, t, x, p, acc) -> None:
 _LEAVES = (
     fold_axis,
     coriolis_damping,
-    kernels.axis_margin,
-    kernels.hbar1_scalar,
+    axis_margin,
+    hbar1_scalar,
 )
 #: Functions whose source is copied into every generated module and compiled there: they
 #: take the barrier kernel as an argument, which numba caches only between plain jitted
 #: functions of one module.
 _INCLUDED = (
-    fused.axis_law,
-    fused.law_terms,
-    fused.closed_loop_rhs,
-    fused.controller_tau,
+    axis_law,
+    law_terms,
+    closed_loop_rhs,
+    controller_tau,
     loop_margin,
     stream_metrics,
 )

@@ -29,7 +29,10 @@ from numpy.typing import ArrayLike
 from ..case import Case, load_case
 from ..control_law import Method
 from ..errors import SettingsError
-from . import compiled
+from .compiled import COMPILED_METHOD, numba_available
+from .compiled import ensemble_metrics as compiled_ensemble_metrics
+from .compiled import run as run_compiled
+from .compiled import run_ensemble as run_compiled_ensemble
 from .ensemble import BATCH_CHUNK, EnsembleResult, member_cases
 from .ensemble import run as run_ensemble
 from .fused import run as run_fused
@@ -96,7 +99,7 @@ def simulate(
     settings = resolve_settings(case, method, observer, backend=backend, dt=dt, **solver_options)
     if backend == "fused":
         if uses_compiled(solver_options):
-            return compiled.run(case, settings)
+            return run_compiled(case, settings)
         return run_fused(case, settings)
     return run_reference(case, settings)
 
@@ -110,7 +113,7 @@ def uses_compiled(solver_options: dict) -> bool:
     :func:`scipy.integrate.solve_ivp`.
     """
     asked = solver_options.get("solver_method")
-    return asked in (None, compiled.COMPILED_METHOD) and compiled.numba_available()
+    return asked in (None, COMPILED_METHOD) and numba_available()
 
 
 def simulate_ensemble(
@@ -165,7 +168,7 @@ def simulate_ensemble(
         cases, method, observer, eta0, nu0, t_final, dt, solver_options
     )
     if uses_compiled(solver_options):
-        return compiled.run_ensemble(members, settings, E0, N0, workers)
+        return run_compiled_ensemble(members, settings, E0, N0, workers)
     return run_ensemble(members, settings, E0, N0, chunk)
 
 
@@ -198,9 +201,9 @@ def ensemble_metrics(
     if not uses_compiled(solver_options):
         raise SettingsError(
             "streamed ensemble metrics need the compiled integrator: solver_method may only "
-            f"be {compiled.COMPILED_METHOD!r}, and numba must be importable"
+            f"be {COMPILED_METHOD!r}, and numba must be importable"
         )
-    return compiled.ensemble_metrics(members, settings, E0, N0, workers)
+    return compiled_ensemble_metrics(members, settings, E0, N0, workers)
 
 
 def _ensemble_inputs(cases, method, observer, eta0, nu0, t_final, dt, solver_options):

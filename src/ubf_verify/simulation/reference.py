@@ -7,7 +7,7 @@ observer of :mod:`~ubf_verify.simulation.systems` by signal name with
 :func:`scipy.integrate.solve_ivp` and returns a
 :class:`~ubf_verify.simulation.trajectory.Trajectory` rebuilt from the states, so no
 output is evaluated at the samples. The controller block evaluates the law compiled
-by numba (:func:`~.compiled.controller_law`; the numpy kernels where numba is absent)
+by numba (:func:`~.controller_law`; the numpy kernels where numba is absent)
 and skips python-control's provisional all-zero pass (:mod:`.systems`).
 
 A constraint crossing (``|E_i| >= 1``, Remark 1) is a terminal event of the
@@ -26,7 +26,7 @@ import scipy.integrate
 
 from ..case import Case
 from ..control_law import Method, get_method
-from . import compiled
+from .compiled import controller_law
 from .events import MarginEvent, crossing_axis, step_guard
 from .layout import initial_state, jet_evaluator
 from .settings import SimulationSettings
@@ -56,7 +56,7 @@ def build_closed_loop(
         Include the observer; ``None`` takes the method's default.
     compiled_law : bool
         The controller block evaluates the law compiled by numba
-        (:func:`~.compiled.controller_law`) instead of the numpy kernels of
+        (:func:`~.controller_law`) instead of the numpy kernels of
         :func:`~ubf_verify.control_law.control_terms` (where numba is available).
 
     Returns
@@ -68,7 +68,7 @@ def build_closed_loop(
     m = get_method(method)
     observer = m.default_observer if observer is None else bool(observer)
     g = case.gains
-    law = compiled.controller_law(case, m, observer) if compiled_law else None
+    law = controller_law(case, m, observer) if compiled_law else None
     syslist = [
         vessel_system(case.vessel),
         disturbance_system(case.disturbance),
