@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.metadata
 import os
 import subprocess
 import sys
@@ -72,7 +73,15 @@ def test_a_user_project_passes_for_universal_and_fails_readably_for_traditional(
     assert "remark2 (Remark 2) failed: The barrier tends to z^2/2 as k -> inf" in out
     assert "Counterexample:" in out
     # test_profile_is_the_plugins passed: the profile came through the entry point. Without
-    # the installed metadata the same option is an error:
+    # the installed metadata the same option is an error (only checkable where this interpreter
+    # does not have the package installed already, as in a source checkout; an installed
+    # package, as in CI, registers the plugin itself):
+    installed = any(
+        ep.value.startswith("ubf_verify")
+        for ep in importlib.metadata.entry_points(group="pytest11")
+    )
+    if installed:
+        return
     env["PYTHONPATH"] = str(ROOT / "src")
     proc = subprocess.run(
         [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
