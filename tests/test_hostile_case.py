@@ -114,7 +114,7 @@ def test_a_modest_product_is_accepted():
     ],
 )
 def test_literals_beyond_range_and_complex_constants(text, fragment):
-    with pytest.raises(ExpressionError, match="") as info:
+    with pytest.raises(ExpressionError) as info:
         parse_expression(text, where="reference.x")
     assert fragment in str(info.value)
     assert "float()" not in str(info.value)
