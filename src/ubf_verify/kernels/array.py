@@ -21,7 +21,7 @@ import sympy
 from numpy.typing import NDArray
 from sympy.printing.numpy import NumPyPrinter
 
-from .scalar import FAST_SWITCH, _closed_form_is_accurate, _horner
+from .scalar import FAST_SWITCH, k_power_times_fp, small_form, upsilon_at_infinity
 
 if TYPE_CHECKING:
     from ..methods.definition import BarrierDefinition
@@ -65,7 +65,6 @@ def law_terms_array_source(
     p = definition.p_int
     if p is None:
         raise ValueError("the generated kernels need an integer power p in V = k^p f(E)")
-    ups_inf = definition.Upsilon_inf_coeff
     use_n = derive_n and not definition.g.is_zero
     names = ["fp"] + (["g", "gp"] if use_n else [])
     units = {"fp": definition.fp, "g": definition.g, "gp": definition.gp}
@@ -84,14 +83,7 @@ def law_terms_array_source(
     L.append("        x = E * E")
     L.append("        x4 = x * x")
     for name in names:
-        u = units[name]
-        if u.is_zero:
-            text = "0.0"
-        elif _closed_form_is_accurate(u, switch):
-            text = pr.doprint(u.expr)
-        else:
-            text = _horner(u, {1: "E", 2: "x", 4: "x4"}[u.step], switch)
-        L.append(f"        {name}_s = {text} + zero")
+        L.append(f"        {name}_s = {small_form(units[name], switch, pr)} + zero")
     L.append("        d = numpy.where(small, 0.5, (kf - az) / kf)")
     L += _forms([units[n].plus for n in names], [f"{n}_p" for n in names], " " * 8)
     parity = {n: _parity(units[n]) for n in names}
@@ -107,14 +99,8 @@ def law_terms_array_source(
         for name in names:
             L.append(f"        {name} = numpy.where(small, {name}_s, numpy.where(pos, {name}_p, "
                      f"{name}_m))")  # fmt: skip
-    kpow = {0: "fp / kf", 1: "fp", 2: "kf * fp"}.get(p, f"kf**{p - 1} * fp")
-    if ups_inf is None:
-        inf_ups = "numpy.nan"
-    elif ups_inf == 0.0 or p - 1 < 0:
-        inf_ups = "0.0"
-    else:
-        inf_ups = f"{ups_inf!r} * z" if p - 1 == 1 else f"{ups_inf!r} * z**{p - 1}"
-    L.append(f"    ups = numpy.where(inf, {inf_ups}, {kpow})")
+    inf_ups = upsilon_at_infinity(definition) or "numpy.nan"  # no limit: refused by the caller
+    L.append(f"    ups = numpy.where(inf, {inf_ups}, {k_power_times_fp(p, 'kf')})")
     if use_n:
         L.append("    n = numpy.where(inf, 0.0, kd * g)")
         L.append("    n_dot = numpy.where(inf, 0.0, kdd * g + kd * gp * (zd - E * kd) / kf)")

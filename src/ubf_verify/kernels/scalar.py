@@ -73,6 +73,31 @@ def _closed_form_is_accurate(u: Univariate, switch: float) -> bool:
     return True
 
 
+def small_form(u: Univariate, switch: float, printer) -> str:
+    """Text of ``u`` below the switch: its closed form where that is accurate, else its series
+    (in ``E``, ``x = E^2`` or ``x4 = E^4``)."""
+    if u.is_zero:
+        return "0.0"
+    if _closed_form_is_accurate(u, switch):
+        return printer.doprint(u.expr)
+    return _horner(u, {1: "E", 2: "x", 4: "x4"}[u.step], switch)
+
+
+def upsilon_at_infinity(definition: BarrierDefinition) -> str | None:
+    """Text of the exact ``k -> inf`` limit of ``Upsilon`` in ``z`` (``None``: no limit)."""
+    p, coeff = definition.p_int, definition.Upsilon_inf_coeff
+    if coeff is None:
+        return None
+    if coeff == 0.0 or p - 1 < 0:
+        return "0.0"
+    return f"{coeff!r} * z" if p - 1 == 1 else f"{coeff!r} * z**{p - 1}"
+
+
+def k_power_times_fp(p: int, k: str) -> str:
+    """Text of ``Upsilon = k^(p-1) f'`` with the bound named ``k``."""
+    return {0: f"fp / {k}", 1: "fp", 2: f"{k} * fp"}.get(p, f"{k}**{p - 1} * fp")
+
+
 def _branch(forms: list[sympy.Expr], names: list[str], indent: str) -> list[str]:
     printer = PythonCodePrinter({"fully_qualified_modules": True})
     replacements, reduced = sympy.cse(forms, symbols=sympy.numbered_symbols("c_"))
@@ -95,17 +120,13 @@ def axis_terms_source(
     p = definition.p_int
     if p is None:
         raise ValueError("the generated kernels need an integer power p in V = k^p f(E)")
-    ups_inf = definition.Upsilon_inf_coeff
+    inf_ups = upsilon_at_infinity(definition)
     use_n = derive_n and not definition.g.is_zero
     lines = ["def axis_terms(z, k, kd, kdd, zd):"]
-    if ups_inf is None:
-        lines.append("    if k == math.inf:")
+    lines.append("    if k == math.inf:")
+    if inf_ups is None:
         lines.append("        raise ValueError('barrier has no limit at k = inf')")
     else:
-        inf_ups = "0.0" if ups_inf == 0.0 or p - 1 < 0 else (
-            f"{ups_inf!r} * z" if p - 1 == 1 else f"{ups_inf!r} * z**{p - 1}"
-        )
-        lines.append("    if k == math.inf:")
         lines.append(f"        return 0.0, 0.0, {inf_ups}")
     lines.append("    az = abs(z)")
     if definition.singular:
@@ -123,11 +144,7 @@ def axis_terms_source(
     for name, u in (("fp", fp), ("g", g), ("gp", gp)):
         if name != "fp" and not use_n:
             continue
-        if _closed_form_is_accurate(u, switch):
-            text = printer.doprint(u.expr)
-        else:
-            text = _horner(u, {1: "E", 2: "x", 4: "x4"}[u.step], switch)
-        lines.append(f"        {name} = {text}")
+        lines.append(f"        {name} = {small_form(u, switch, printer)}")
     lines.append("    else:")
     lines.append("        d = (k - az) / k")
     names = ["fp"] + (["g", "gp"] if use_n else [])
@@ -135,8 +152,7 @@ def axis_terms_source(
     lines += _branch([getattr(definition, n).plus for n in names], names, " " * 12)
     lines.append("        else:")
     lines += _branch([getattr(definition, n).minus for n in names], names, " " * 12)
-    kpow = {0: "fp / k", 1: "fp", 2: "k * fp"}.get(p, f"k**{p - 1} * fp")
-    lines.append(f"    ups = {kpow}")
+    lines.append(f"    ups = {k_power_times_fp(p, 'k')}")
     if use_n:
         lines.append("    n = kd * g")
         lines.append("    n_dot = kdd * g + kd * gp * (zd - E * kd) / k")
