@@ -164,7 +164,7 @@ def test_html_is_self_contained(short_result):
 
 def test_report_states_settings_and_missing_checks(short_result):
     md = (short_result.out_dir / "report.md").read_text()
-    assert "rtol" in md and "RK45" in md and "numpy" in md
+    assert "rtol" in md and COMPILED_METHOD in md and "numpy" in md
     assert "Checks of `ubf-verify check`: not run" in md
 
 
@@ -293,9 +293,9 @@ def test_committed_metrics_have_not_drifted():
         assert set(new[key]) == set(old), f"{key}: metric keys changed"
         if old["case"] in cases:
             # reports/ was computed on the Python-float fused path (LSODA); the fused
-            # backend now integrates the compiled loop with Dormand-Prince 5(4) at the
-            # same tolerances, so the record names that method and every number must
-            # still agree within the drift tolerance.
+            # backend now integrates the compiled loop with its default compiled integrator
+            # (COMPILED_METHOD) at the same tolerances, so the record names that method and
+            # every number must still agree within the drift tolerance.
             assert new[key]["solver"]["method"] == COMPILED_METHOD
             expected = {**old, "solver": {**old["solver"], "method": COMPILED_METHOD}}
             _close(new[key], expected, f"{old['case']}/{old['method_id']}", errors)

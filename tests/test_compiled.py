@@ -67,15 +67,18 @@ def test_compiled_right_hand_side_and_event_equal_the_python_loop(method, case_n
         np.testing.assert_allclose(np.asarray(module.jets(1.5)), jets(1.5), rtol=1e-14)
 
 
+@pytest.mark.parametrize("solver", compiled.COMPILED_METHODS)
 @pytest.mark.parametrize(("method", "observer"), [("pbf", True), ("tbf", False)])
-def test_compiled_run_matches_the_reference_model(method, observer):
+def test_compiled_run_matches_the_reference_model(method, observer, solver):
     # 120 s reach into the tail window (from 100 s), so every metric is exercised. At the
-    # case's rtol 1e-8 the two integrators' errors differ by up to 3e-6 relative on the tail
-    # RMS of z1 (a few mm against a 60 m path); at 1e-10 both are well inside 1e-6.
+    # case's rtol 1e-8 the two differ by up to 1.4e-5 relative on the tail maximum of |z1|
+    # (a few mm against a 60 m path), mostly the reference's own error (LSODA at 1e-8 is
+    # 1e-5 off a 1e-12 solution there, either compiled integrator 4e-6 or less); at 1e-10
+    # both are well inside 1e-6.
     kw = dict(t_final=120.0, rtol=1e-10, atol=1e-12)
     ref = simulate("paper", method, observer, backend="reference", **kw)
-    fast = simulate("paper", method, observer, backend="fused", **kw)
-    assert fast.settings.solver.method == compiled.COMPILED_METHOD
+    fast = simulate("paper", method, observer, backend="fused", solver_method=solver, **kw)
+    assert fast.settings.solver.method == solver
     assert fast.metrics()["solver"]["backend"] == "fused"
     np.testing.assert_array_equal(fast.t, ref.t)
     states = np.hstack([fast.eta, fast.nu]) - np.hstack([ref.eta, ref.nu])
@@ -147,3 +150,30 @@ def test_compiled_ensemble_holds_a_crossing_member_and_spares_the_others():
     assert np.all(res.eta[1, k:] == res.eta[1, k])
     np.testing.assert_array_equal(res.eta[0], res.eta[2])
     np.testing.assert_array_equal(res.eta[0], simulate(calm, method, False, backend="fused").eta)
+
+
+@pytest.mark.parametrize("solver", compiled.COMPILED_METHODS)
+def test_compiled_crossing_is_located_where_the_reference_finds_it(solver):
+    # A planted crossing: 400 N of surge disturbance against plain backstepping, which
+    # leaves the constraint after 1.24 s; each integrator locates it on its own interpolant.
+    crossing = _crossing_case(t_final=5.0)
+    method = dataclasses.replace(get_method("quadratic"), stop_at_crossing=True)
+    kw = dict(rtol=1e-10, atol=1e-12)
+    ref = simulate(crossing, method, False, backend="reference", **kw)
+    fast = simulate(crossing, method, False, backend="fused", solver_method=solver, **kw)
+    assert ref.t_violation is not None and 1.0 < ref.t_violation < 1.5
+    assert fast.axis_violation == ref.axis_violation
+    assert abs(fast.t_violation - ref.t_violation) < 1e-9
+    np.testing.assert_array_equal(fast.t, ref.t)
+
+
+def test_adams_is_recorded_and_refused_by_the_reference_backend():
+    from ubf_verify.errors import SettingsError
+
+    fast = simulate("paper", "pbf", backend="fused", t_final=5.0, solver_method="Adams")
+    assert fast.metrics()["solver"]["method"] == "Adams"
+    rk = simulate("paper", "pbf", backend="fused", t_final=5.0, solver_method="RK45")
+    assert rk.metrics()["solver"]["method"] == "RK45"
+    assert fast.extra["nfev"] < rk.extra["nfev"]
+    with pytest.raises(SettingsError, match="compiled backends"):
+        simulate("paper", "pbf", backend="reference", t_final=5.0, solver_method="Adams")

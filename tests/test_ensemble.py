@@ -19,6 +19,7 @@ from ubf_verify.simulation import (
     simulate,
     simulate_ensemble,
 )
+from ubf_verify.simulation.compiled import COMPILED_METHOD
 from ubf_verify.simulation.ensemble import EnsembleLoop, batch_control_tau
 
 T_SHORT = 20.0  # [s]
@@ -71,7 +72,7 @@ def test_batch_reproduces_serial_fast_runs():
     batch = simulate_ensemble(case, "pbf", eta0=eta0, nu0=nu0, t_final=T_SHORT)
     assert len(batch) == 3
     assert batch.eta.shape == (3, batch.t.size, 3)
-    assert batch.settings.solver.method == "RK45"  # compiled, each member its own steps
+    assert batch.settings.solver.method == COMPILED_METHOD  # compiled, each member its own steps
     metrics = batch.metrics()
     for i in range(3):
         member = case.replace(eta0=eta0[i], nu0=nu0[i])

@@ -10,6 +10,7 @@ import pytest
 from ubf_verify.case import case_from_toml, case_text, load_case
 from ubf_verify.control_law import control_terms, get_method
 from ubf_verify.simulation import simulate
+from ubf_verify.simulation.compiled import COMPILED_METHOD
 from ubf_verify.simulation.fused import scalar_control_terms
 
 T_SHORT = 20.0  # [s]
@@ -62,8 +63,8 @@ def test_fast_reproduces_reference(method, observer):
     fast = simulate(case, method, observer, t_final=T_SHORT, backend="fused")
     assert fast.t.shape == ref.t.shape
     assert ref.settings.backend == "reference" and fast.settings.backend == "fused"
-    # The compiled integrator is Dormand-Prince 5(4), recorded as such, at the same tolerances.
-    assert fast.settings.solver == dataclasses.replace(ref.settings.solver, method="RK45")
+    # The compiled integrator is recorded by the method it runs, at the same tolerances.
+    assert fast.settings.solver == dataclasses.replace(ref.settings.solver, method=COMPILED_METHOD)
     same = dataclasses.replace(fast.settings, backend="reference", solver=ref.settings.solver)
     assert same == ref.settings
     assert _rel_diff(_states(fast), _states(ref)) < 1e-6

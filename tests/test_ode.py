@@ -1,4 +1,5 @@
-"""The compiled Dormand-Prince integrator against SciPy and exact solutions."""
+"""The compiled integrators (Dormand-Prince 5(4), variable-order Adams) against SciPy and exact
+solutions."""
 
 from __future__ import annotations
 
@@ -61,6 +62,10 @@ def _vdp_py(mu):
     return lambda t, y: [y[1], mu * (1 - y[0] ** 2) * y[1] - y[0]]
 
 
+METHODS = tuple(ode.METHODS)
+both = pytest.mark.parametrize("method", METHODS)
+
+
 def test_tableau_is_scipys_rk45():
     rk = scipy.integrate.RK45
     for name in ("A", "B", "C", "E", "P"):
@@ -86,57 +91,118 @@ def test_van_der_pol_matches_solve_ivp(mu):
     assert r.nfev < 1.3 * rk45.nfev
 
 
-def test_linear_stiff_system_is_accurate_and_bounded():
+@pytest.mark.parametrize("mu", [1.0, 5.0])
+def test_adams_van_der_pol_matches_lsoda(mu):
+    # The same family as LSODA's non-stiff part (variable-order Adams): its accuracy class
+    # at the same tolerance, and about as few evaluations (two per step, PECE).
+    te = np.linspace(0.0, 20.0, 401)
+    r = ode.solve(
+        vdp, (0.0, 20.0), [2.0, 0.0], [mu], t_eval=te, rtol=1e-8, atol=1e-10, method="Adams"
+    )
+    ref = scipy.integrate.solve_ivp(
+        _vdp_py(mu), (0, 20), [2, 0], t_eval=te, method="DOP853", rtol=1e-13, atol=1e-13
+    )
+    lsoda = scipy.integrate.solve_ivp(
+        _vdp_py(mu), (0, 20), [2, 0], t_eval=te, method="LSODA", rtol=1e-8, atol=1e-10
+    )
+    assert r.status == 0 and r.t_reached == 20.0
+    np.testing.assert_array_equal(r.t, te)
+    err = np.abs(r.y - ref.y.T).max()
+    assert err < 10 * np.abs(lsoda.y - ref.y).max() + 1e-9
+    assert r.nfev < 1.3 * lsoda.nfev
+    assert r.nfev <= 2 * (r.n_accepted + r.n_rejected) + 1
+
+
+def test_adams_raises_its_order_on_a_smooth_problem():
+    # y = cos t at a tight tolerance: a high-order Adams step is far longer than a fifth-order
+    # one, so the run costs a fraction of Dormand-Prince's evaluations (about a tenth) at
+    # the same accuracy. Stuck at a low order it would cost more, not less.
+    te = np.linspace(0.0, 20.0, 201)
+    kw = dict(t_eval=te, rtol=1e-10, atol=1e-12)
+    adams = ode.solve(oscillator, (0, 20), [1.0, 0.0], method="Adams", **kw)
+    rk45 = ode.solve(oscillator, (0, 20), [1.0, 0.0], method="RK45", **kw)
+    exact = np.column_stack([np.cos(te), -np.sin(te)])
+    err_adams = np.abs(adams.y - exact).max()
+    assert err_adams < 1e-8
+    assert err_adams < 10 * np.abs(rk45.y - exact).max()
+    assert adams.nfev < 0.25 * rk45.nfev
+
+
+def test_unknown_method_is_refused():
+    with pytest.raises(ValueError, match="method must be one of RK45, Adams"):
+        ode.solve(oscillator, (0.0, 1.0), [1.0, 0.0], method="BDF")
+    with pytest.raises(ValueError, match="method must be one of"):
+        ode.solve_ensemble(oscillator, (0.0, 1.0), [1.0, 0.0], [[0.0]], method="adams")
+
+
+@both
+def test_linear_stiff_system_is_accurate_and_bounded(method):
     # Eigenvalues -1 and -1000: an explicit method is stability-limited but must stay accurate.
     lam1, lam2, c = -1.0, -1000.0, 1.0
     te = np.linspace(0.0, 5.0, 51)
-    r = ode.solve(linear, (0, 5), [1.0, 1.0], [lam1, c, lam2], t_eval=te, rtol=1e-6, atol=1e-9)
+    r = ode.solve(
+        linear, (0, 5), [1.0, 1.0], [lam1, c, lam2], t_eval=te, rtol=1e-6, atol=1e-9,
+        method=method,
+    )  # fmt: skip
     assert r.status == 0
     A = np.array([[lam1, c], [0.0, lam2]])
     exact = np.array([scipy.linalg.expm(A * t) @ [1.0, 1.0] for t in te])
-    np.testing.assert_allclose(r.y, exact, rtol=1e-4, atol=1e-8)
+    if method == "RK45":
+        np.testing.assert_allclose(r.y, exact, rtol=1e-4, atol=1e-8)
+    else:
+        # Adams PECE runs at the edge of its (smaller) stability region on the decayed
+        # component, where the local errors are not damped: that component stays at a few
+        # atol (1.2e-8 measured) instead of decaying. Bounded, not growing, and the slow
+        # component as accurate as above.
+        np.testing.assert_allclose(r.y[:, 0], exact[:, 0], rtol=1e-4, atol=1e-8)
+        assert np.abs(r.y[:, 1] - exact[:, 1])[5:].max() < 100 * 1e-9
     ref = scipy.integrate.solve_ivp(
         lambda t, y: A @ y, (0, 5), [1.0, 1.0], method="RK45", rtol=1e-6, atol=1e-9
     )
-    # Stability bounds the step (|h lambda| <= 3.3): both explicit solvers pay it alike.
+    # Stability bounds the step (RK45: |h lambda| <= 3.3): every explicit method pays for it.
     assert 0.5 * ref.nfev < r.nfev < 2.0 * ref.nfev
 
 
-def test_max_steps_guard_returns_status_and_time():
+@both
+def test_max_steps_guard_returns_status_and_time(method):
     r = ode.solve(
-        linear, (0, 100), [1.0, 1.0], [-1.0, 0.0, -1e6], rtol=1e-6, atol=1e-9, max_steps=200
-    )
+        linear, (0, 100), [1.0, 1.0], [-1.0, 0.0, -1e6], rtol=1e-6, atol=1e-9, max_steps=200,
+        method=method,
+    )  # fmt: skip
     assert r.status == -1 and not r.success
     assert r.n_accepted == 200
     assert 0.0 < r.t_reached < 100.0
     assert np.all(np.isfinite(r.y_end))
 
 
-def test_blow_up_ends_at_the_singularity_with_a_failure_status():
+@both
+def test_blow_up_ends_at_the_singularity_with_a_failure_status(method):
     te = np.linspace(0.0, 2.0, 21)
-    r = ode.solve(blowup, (0.0, 2.0), [1.0], t_eval=te, rtol=1e-8, atol=1e-10)
+    r = ode.solve(blowup, (0.0, 2.0), [1.0], t_eval=te, rtol=1e-8, atol=1e-10, method=method)
     assert r.status in (-1, -2)
     assert abs(r.t_reached - 1.0) < 1e-6
     assert np.all(np.isfinite(r.y)) and np.all(np.isfinite(r.y_end))
     assert np.all(r.t <= r.t_reached)
 
 
-def test_non_finite_start_is_reported():
-    r = ode.solve(nan_start, (0.0, 1.0), [1.0], t_eval=[0.0, 0.5])
+@both
+def test_non_finite_start_is_reported(method):
+    r = ode.solve(nan_start, (0.0, 1.0), [1.0], t_eval=[0.0, 0.5], method=method)
     assert r.status == -3 and r.t_reached == 0.0 and r.nfev == 1
     np.testing.assert_array_equal(r.y, [[1.0]])
 
 
+@both
 @pytest.mark.parametrize(
     ("direction", "expected"),
     [(-1.0, math.pi / 3), (1.0, 5 * math.pi / 3), (0.0, math.pi / 3)],
 )
-def test_terminal_event_direction_and_time(direction, expected):
+def test_terminal_event_direction_and_time(direction, expected, method):
     # y = cos t crosses 0.5 downwards at pi/3 and upwards at 5 pi/3.
     te = np.linspace(0.0, 7.0, 71)
     r = ode.solve(
         oscillator, (0, 7), [1.0, 0.0], [0.5], t_eval=te, rtol=1e-10, atol=1e-12,
-        event=level, direction=direction, terminal=True,
+        event=level, direction=direction, terminal=True, method=method,
     )  # fmt: skip
     assert r.status == 1 and r.n_events == 1
     assert abs(r.t_events[0] - expected) < 1e-9
@@ -146,10 +212,11 @@ def test_terminal_event_direction_and_time(direction, expected):
     assert r.t[-1] <= r.t_reached < r.t[-1] + 0.1 + 1e-12
 
 
-def test_non_terminal_events_are_all_found_and_capped():
+@both
+def test_non_terminal_events_are_all_found_and_capped(method):
     r = ode.solve(
         oscillator, (0, 20), [1.0, 0.0], [0.5], rtol=1e-10, atol=1e-12,
-        event=level, direction=0.0, max_events=4,
+        event=level, direction=0.0, max_events=4, method=method,
     )  # fmt: skip
     roots = sorted(
         [math.pi / 3 + 2 * math.pi * j for j in range(4)]
@@ -165,10 +232,11 @@ def test_non_terminal_events_are_all_found_and_capped():
     assert sp.t_events[0].size == r.n_events
 
 
-def test_dense_output_between_steps():
+@both
+def test_dense_output_between_steps(method):
     # Few, long steps (loose tolerance): the samples come from the continuous extension.
     te = np.linspace(0.0, 10.0, 1001)
-    r = ode.solve(oscillator, (0, 10), [1.0, 0.0], t_eval=te, rtol=1e-7, atol=1e-9)
+    r = ode.solve(oscillator, (0, 10), [1.0, 0.0], t_eval=te, rtol=1e-7, atol=1e-9, method=method)
     assert r.n_accepted < 200  # so most samples lie strictly inside steps
     err = np.abs(r.y[:, 0] - np.cos(te)).max()
     assert err < 1e-6
@@ -178,25 +246,35 @@ def test_dense_output_between_steps():
     assert err < 10 * np.abs(ref.y[0] - np.cos(te)).max()
 
 
-def test_max_step_is_respected():
-    r = ode.solve(oscillator, (0, 10), [1.0, 0.0], rtol=1e-3, atol=1e-6, max_step=0.05)
+@both
+def test_max_step_is_respected(method):
+    r = ode.solve(
+        oscillator, (0, 10), [1.0, 0.0], rtol=1e-3, atol=1e-6, max_step=0.05, method=method
+    )
     assert r.n_accepted >= 200
 
 
 @settings(max_examples=25, deadline=None)
-@given(rate=st.floats(-5.0, 2.0), size=st.floats(1e-3, 10.0), sign=st.sampled_from([-1.0, 1.0]))
-def test_scalar_linear_growth_matches_exponential(rate, size, sign):
+@given(
+    rate=st.floats(-5.0, 2.0), size=st.floats(1e-3, 10.0), sign=st.sampled_from([-1.0, 1.0]),
+    method=st.sampled_from(METHODS),
+)  # fmt: skip
+def test_scalar_linear_growth_matches_exponential(rate, size, sign, method):
     y0 = sign * size
     te = np.linspace(0.0, 2.0, 11)
-    r = ode.solve(linear, (0, 2), [y0, 0.0], [rate, 0.0, 0.0], t_eval=te, rtol=1e-9, atol=1e-12)
+    r = ode.solve(
+        linear, (0, 2), [y0, 0.0], [rate, 0.0, 0.0], t_eval=te, rtol=1e-9, atol=1e-12,
+        method=method,
+    )  # fmt: skip
     assert r.status == 0
     np.testing.assert_allclose(r.y[:, 0], y0 * np.exp(rate * te), rtol=1e-7, atol=1e-10)
 
 
-def test_ensemble_members_equal_single_runs_and_workers_agree():
+@both
+def test_ensemble_members_equal_single_runs_and_workers_agree(method):
     mus = np.linspace(0.5, 3.0, 12)[:, None]
     te = np.linspace(0.0, 15.0, 151)
-    kw = dict(t_eval=te, rtol=1e-8, atol=1e-10)
+    kw = dict(t_eval=te, rtol=1e-8, atol=1e-10, method=method)
     e1 = ode.solve_ensemble(vdp, (0, 15), [2.0, 0.0], mus, store=True, workers=1, **kw)
     e2 = ode.solve_ensemble(vdp, (0, 15), [2.0, 0.0], mus, store=True, workers=2, **kw)
     np.testing.assert_array_equal(e1.y, e2.y)
@@ -208,12 +286,14 @@ def test_ensemble_members_equal_single_runs_and_workers_agree():
     assert len(set(e1.n_accepted.tolist())) > 6
 
 
-def test_ensemble_streams_metrics_and_events():
+@both
+def test_ensemble_streams_metrics_and_events(method):
     thresholds = np.array([[0.5], [0.0], [-0.5], [2.0]])
     te = np.linspace(0.0, 7.0, 701)
     e = ode.solve_ensemble(
         oscillator, (0, 7), [1.0, 0.0], thresholds, t_eval=te, rtol=1e-10, atol=1e-12,
         event=level, direction=-1.0, terminal=True, metric=running_max, acc0=[0.0, 0.0],
+        method=method,
     )  # fmt: skip
     assert e.y is None
     expected = np.arccos(thresholds[:3, 0])

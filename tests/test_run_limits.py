@@ -65,7 +65,7 @@ def test_the_step_count_still_limits():
             monitor.step(i * 1.0)
 
 
-# the SciPy paths (a SciPy method other than the compiled Dormand-Prince) and python-control
+# the SciPy paths (a SciPy method other than the compiled integrators) and python-control
 SCIPY = {"solver_method": "LSODA"}
 
 

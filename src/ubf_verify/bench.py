@@ -314,6 +314,7 @@ def _single_rows(case: Case, opts: BenchOptions, tick: Progress) -> list[BenchRo
                 tr = simulate(case, "pbf", backend="fused", t_final=opts.t_final)
                 wall, fast_states = tr.wall_time_s, _states(tr)
                 nfev["fast"] = int(tr.extra["nfev"])
+                integrator = tr.settings.solver.method
             walls[name].append(wall)
             tick(f"{name} run {rep + 1}/{opts.repeats}")
         diffs["interconnect"] = max(diffs["interconnect"], state_difference(ref_states, base))
@@ -331,9 +332,10 @@ def _single_rows(case: Case, opts: BenchOptions, tick: Progress) -> list[BenchRo
                 ratio=med[name] / med["baseline"],
                 times={name: med[name], "baseline": med["baseline"]},
                 difference=diffs[name], difference_label="largest state difference (relative)",
-                note=f"RHS evaluations: baseline {nfev['baseline']}"
-                + (f", fast {nfev['fast']}" if name == "fast" else ""),
-                extra={"nfev": dict(nfev)},
+                note=f"RHS evaluations: baseline {nfev['baseline']} ({case.solver.method})"
+                + (f", fast {nfev['fast']} (compiled {integrator})" if name == "fast" else ""),
+                extra={"nfev": dict(nfev)}
+                | ({"integrator": integrator} if name == "fast" else {}),
             )
         )  # fmt: skip
     return rows
@@ -370,9 +372,12 @@ def _ensemble_rows(case: Case, opts: BenchOptions, tick: Progress) -> list[Bench
                 walls[job].append(time.perf_counter() - started)
             tick(f"ensemble {job} run {rep + 1}/{opts.repeats}")
     worst = 0.0
+    nfev = []
     for i, m in enumerate(members):
-        stored = simulate(m, "pbf", backend="fused", t_final=opts.t_final).metrics()
-        worst = max(worst, metric_difference(streamed[i], stored))
+        tr = simulate(m, "pbf", backend="fused", t_final=opts.t_final)
+        nfev.append(int(tr.extra["nfev"]))
+        worst = max(worst, metric_difference(streamed[i], tr.metrics()))
+    integrator = streamed[0]["solver"]["method"]
     serial = _median(walls["serial"]) * n
     rows = []
     for job, workers in (("one", 1), ("all", cores)):
@@ -386,9 +391,11 @@ def _ensemble_rows(case: Case, opts: BenchOptions, tick: Progress) -> list[Bench
                 difference_label="largest metric difference, streamed vs stored (relative)",
                 note=(
                     f"throughput ratio; each member integrated with its own steps (compiled "
-                    f"Dormand-Prince 5(4)), metrics streamed; serial baseline measured on "
+                    f"{integrator}, {np.mean(nfev):.0f} RHS evaluations per member), metrics "
+                    f"streamed; serial baseline ({case.solver.method}) measured on "
                     f"{n_serial} members and scaled to {n}"
                 ),
+                extra={"integrator": integrator, "nfev_per_member": float(np.mean(nfev))},
             )
         )  # fmt: skip
     return rows

@@ -14,6 +14,7 @@ from __future__ import annotations
 from .builtin import BUILTIN_CASES, case_text, list_cases, load_case
 from .fields import CaseError
 from .model import (
+    COMPILED_SOLVER_METHODS,
     DEFAULT_TAIL_START,
     MIN_MAX_STEP,
     MIN_RTOL,
@@ -28,6 +29,7 @@ from .validate import BOUND_FLOOR, MAX_MAGNITUDE
 
 __all__ = [
     "BUILTIN_CASES",
+    "COMPILED_SOLVER_METHODS",
     "SOLVER_METHODS",
     "DEFAULT_TAIL_START",
     "MIN_RTOL",

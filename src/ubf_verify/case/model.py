@@ -23,6 +23,7 @@ from .fields import CaseError, real, suggest, vector
 from .validate import SIGNAL_FIELDS, check_horizon, check_initial, signal_key, theory_warnings
 
 __all__ = [
+    "COMPILED_SOLVER_METHODS",
     "SOLVER_METHODS",
     "DEFAULT_TAIL_START",
     "MIN_RTOL",
@@ -35,6 +36,8 @@ __all__ = [
 
 #: Integration methods of :func:`scipy.integrate.solve_ivp` a case may choose.
 SOLVER_METHODS: tuple[str, ...] = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+#: Methods only the compiled integrator has (:mod:`ubf_verify.ode`): variable-order Adams.
+COMPILED_SOLVER_METHODS: tuple[str, ...] = ("Adams",)
 
 #: Start of the metrics window when a case gives none and ``t_final`` exceeds it [s].
 DEFAULT_TAIL_START = 100.0
@@ -110,7 +113,8 @@ class SolverOptions:
     Attributes
     ----------
     method : str
-        One of :data:`SOLVER_METHODS`.
+        One of :data:`SOLVER_METHODS`, or of :data:`COMPILED_SOLVER_METHODS` (compiled
+        backends only).
     rtol : float
         Relative tolerance, in ``[MIN_RTOL, 1)`` (:data:`MIN_RTOL` = 2.22e-14).
     atol : float
@@ -128,12 +132,13 @@ class SolverOptions:
         src = "<solver>"
         if not isinstance(self.method, str):
             raise CaseError(src, "solver.method", f"expected a string, got {self.method!r}")
-        if self.method not in SOLVER_METHODS:
+        known = SOLVER_METHODS + COMPILED_SOLVER_METHODS
+        if self.method not in known:
             raise CaseError(
                 src,
                 "solver.method",
-                f"unknown method {self.method!r}{suggest(self.method, SOLVER_METHODS)}; "
-                f"choose one of {', '.join(SOLVER_METHODS)}",
+                f"unknown method {self.method!r}{suggest(self.method, known)}; "
+                f"choose one of {', '.join(known)}",
             )
         rtol = real(self.rtol, src, "solver.rtol")
         if not MIN_RTOL <= rtol < 1:

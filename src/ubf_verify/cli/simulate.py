@@ -36,7 +36,10 @@ def simulate(
     t_final: Annotated[float | None, typer.Option(help="Horizon [s]; default the case's.")] = None,
     dt: Annotated[float, typer.Option(help="Output sample spacing [s].")] = 0.05,
     solver: Annotated[
-        str | None, typer.Option(help="solve_ivp method (LSODA, BDF, Radau, RK45, DOP853).")
+        str | None,
+        typer.Option(
+            help="solve_ivp method (LSODA, BDF, Radau, RK45, DOP853), or Adams (compiled only)."
+        ),
     ] = None,
     rtol: Annotated[float | None, typer.Option(help="Relative tolerance.")] = None,
     atol: Annotated[float | None, typer.Option(help="Absolute tolerance.")] = None,

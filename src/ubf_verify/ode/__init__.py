@@ -1,8 +1,17 @@
-"""Compiled ODE integration: an explicit Runge-Kutta method with error control, and ensembles.
+"""Compiled ODE integration: explicit methods with error control, and ensembles.
 
-:func:`solve` integrates one initial-value problem with the Dormand-Prince
-5(4) pair of :mod:`.dopri5`; :func:`solve_ensemble` integrates many members,
-each with its own step sizes, in parallel, streaming a per-member metric.
+:func:`solve` integrates one initial-value problem and :func:`solve_ensemble`
+many members, each with its own step sizes, in parallel, streaming a
+per-member metric. Two integrators (:data:`METHODS`) share one calling
+convention, status codes, ``max_steps`` guard, dense output for ``t_eval``
+and event location (:mod:`.roots`):
+
+* ``"Adams"`` (:mod:`.adams`): variable-step, variable-order (1-12)
+  Adams-Bashforth-Moulton PECE in Shampine and Gordon's divided-difference form
+  (DE/STEP/INTRP, MATLAB's ``ode113``), two evaluations per step;
+* ``"RK45"`` (:mod:`.dopri5`): Dormand-Prince 5(4) with PI step control, the
+  method of SciPy's RK45, six evaluations per step.
+
 Right-hand sides, events and metrics are numba functions of a fixed signature
 (:func:`compile_rhs`, :func:`compile_event`) taking a float64 parameter vector.
 
@@ -12,21 +21,31 @@ right-hand side) the Jacobian's largest eigenvalue is -14.7 (pbf with
 observer) or about 5 (tbf) along the whole run, while RK45's steps are
 0.048-0.078 s (pbf) and 0.08-0.14 s (tbf): ``|h lambda| <= 1.2``, well inside
 the stability region (about 3.3), so the steps are set by accuracy, not
-stability. SciPy needs 31,268 (RK45) and 27,794 (DOP853) evaluations against
-LSODA's 3,368 because of the tight tolerance (LSODA runs high-order Adams
-there), and the implicit methods do not do better (Radau 8,311, BDF 2,877 with
-Jacobians). A compiled explicit step costs well under a microsecond, so the
-evaluation count is affordable.
+stability. At that tight tolerance a fifth-order method needs many short
+steps: SciPy needs 31,268 (RK45) and 27,794 (DOP853) evaluations against
+LSODA's 3,368 (LSODA runs high-order Adams there), and the implicit methods do
+not do better (Radau 8,311, BDF 2,877 with Jacobians). The compiled
+integrators need 32,918 (RK45, 5,484 steps) and 7,236 (Adams, 3,517 steps and
+201 failed attempts) evaluations for pbf with observer, and 17,834 and 3,658
+for tbf; Adams is therefore the compiled backends' default.
 """
 
 from .dopri5 import EVENT_SIGNATURE, RHS_SIGNATURE, STATUS_MESSAGES
 from .ensemble import EnsembleResult, solve_ensemble
-from .single import DEFAULT_MAX_STEPS, OdeResult, compile_event, compile_rhs, solve
+from .single import (
+    DEFAULT_MAX_STEPS,
+    METHODS,
+    OdeResult,
+    compile_event,
+    compile_rhs,
+    solve,
+)
 
 __all__ = [
     "DEFAULT_MAX_STEPS",
     "EVENT_SIGNATURE",
     "EnsembleResult",
+    "METHODS",
     "OdeResult",
     "RHS_SIGNATURE",
     "STATUS_MESSAGES",

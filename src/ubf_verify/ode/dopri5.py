@@ -42,11 +42,13 @@ import numba as nb
 import numpy as np
 from numba import types
 
+from .roots import MAX_ITERATIONS, closed, crosses, trial, update
 from .tableaux import ERROR_ORDER, A, B, C, E, P
 
 __all__ = [
     "EVENT_SIGNATURE",
     "EventType",
+    "INTEGRATE_SIGNATURE",
     "NOT_FINITE",
     "RHS_SIGNATURE",
     "RhsType",
@@ -55,6 +57,7 @@ __all__ = [
     "STEP_TOO_SMALL",
     "SUCCESS",
     "TERMINAL_EVENT",
+    "TOLERANCE_TOO_SMALL",
     "integrate",
 ]
 
@@ -72,12 +75,14 @@ TERMINAL_EVENT = 1
 STEP_LIMIT = -1
 STEP_TOO_SMALL = -2
 NOT_FINITE = -3
+TOLERANCE_TOO_SMALL = -4
 STATUS_MESSAGES = {
     SUCCESS: "the end of the interval was reached",
     TERMINAL_EVENT: "a terminal event occurred",
     STEP_LIMIT: "max_steps accepted steps were taken before the end of the interval",
     STEP_TOO_SMALL: "the step size fell below ten ulps of t",
     NOT_FINITE: "the right-hand side is not finite at the initial point",
+    TOLERANCE_TOO_SMALL: "the tolerance is below the rounding error of the state",
 }
 
 _SAFETY = 0.9
@@ -90,7 +95,6 @@ _B = B
 _C = C
 _E = E
 _P = P
-_EPS = np.finfo(np.float64).eps
 
 _jit = nb.njit(cache=True, nogil=True)
 
@@ -189,54 +193,23 @@ def _dense(t_old, h, y_old, Q, t, out):
 def _locate(event, p, t_old, h, y_old, Q, ta, ga, tb, gb, ytmp):
     """Root of ``event`` on the dense output between ``ta`` and ``tb`` (``ga gb <= 0``).
 
-    Illinois regula falsi with a bisection fallback; stops when the bracket is
-    a few ulps wide.
+    The root finder of :mod:`.roots` on :func:`_dense`.
     """
     if ga == 0.0:
         return ta
     if gb == 0.0:
         return tb
     side = 0
-    for _ in range(200):
-        width = tb - ta
-        if width <= 4.0 * _EPS * max(abs(ta), abs(tb)) + 1e-300:
+    for _ in range(MAX_ITERATIONS):
+        if closed(ta, tb):
             break
-        tc = (ta * gb - tb * ga) / (gb - ga)
-        if not (ta < tc < tb):
-            tc = ta + 0.5 * width
+        tc = trial(ta, ga, tb, gb)
         _dense(t_old, h, y_old, Q, tc, ytmp)
         gc = event(tc, ytmp, p)
         if gc == 0.0:
             return tc
-        if not math.isfinite(gc):
-            # The event is undefined there: shrink towards the left end, where it was defined.
-            tb = tc
-            gb = -ga
-            side = 0
-            continue
-        if (gc > 0.0) == (gb > 0.0):
-            tb, gb = tc, gc
-            if side == -1:
-                ga *= 0.5
-            side = -1
-        else:
-            ta, ga = tc, gc
-            if side == 1:
-                gb *= 0.5
-            side = 1
+        ta, ga, tb, gb, side = update(ta, ga, tb, gb, side, tc, gc)
     return ta + 0.5 * (tb - ta)
-
-
-@_jit
-def _crosses(g_old, g_new, direction):
-    """Whether ``g`` crosses zero between two values in ``direction`` (SciPy's rule)."""
-    up = g_old <= 0.0 and g_new >= 0.0
-    down = g_old >= 0.0 and g_new <= 0.0
-    if direction > 0.0:
-        return up
-    if direction < 0.0:
-        return down
-    return up or down
 
 
 def _integrate(
@@ -332,7 +305,7 @@ def _integrate(
             stop = False
             if use_event:
                 g_new = event(t_new, y_new, p)
-                if _crosses(g_old, g_new, direction):
+                if crosses(g_old, g_new, direction):
                     _dense_coefficients(K, Q)
                     have_q = True
                     t_root = _locate(event, p, t, h, y, Q, t, g_old, t_new, g_new, ytmp)
@@ -375,7 +348,8 @@ def _integrate(
     return status, t, k, n_ev
 
 
-_INTEGRATE_SIGNATURE = types.Tuple((types.int64, types.float64, types.int64, types.int64))(
+#: Signature of every compiled integrator's entry point (arguments of :func:`_integrate`).
+INTEGRATE_SIGNATURE = types.Tuple((types.int64, types.float64, types.int64, types.int64))(
     RhsType, EventType, RhsType,
     types.float64, types.float64, types.float64[::1], types.float64[::1], types.float64[::1],
     types.float64[::1], types.float64[::1], types.float64, types.float64, types.int64,
@@ -385,4 +359,4 @@ _INTEGRATE_SIGNATURE = types.Tuple((types.int64, types.float64, types.int64, typ
 )  # fmt: skip
 
 #: The compiled integrator (see :func:`_integrate`), cached on disk.
-integrate = nb.njit(_INTEGRATE_SIGNATURE, cache=True, nogil=True)(_integrate)
+integrate = nb.njit(INTEGRATE_SIGNATURE, cache=True, nogil=True)(_integrate)

@@ -1,6 +1,7 @@
 """Ensembles: many members of one compiled system, each integrated with its own step sizes.
 
-Every member is an independent run of :func:`.dopri5.integrate` with its own
+Every member is an independent run of one compiled integrator
+(:data:`~.single.METHODS`: :func:`.dopri5.integrate` or :func:`.adams.integrate`) with its own
 initial state and parameter vector (the same compiled right-hand side), so a
 member's non-smooth point or near-crossing shrinks only its own steps. Members
 run in parallel over numba's thread pool (``prange``, scheduled in chunks of
@@ -22,8 +23,17 @@ import numpy as np
 from numba import types
 from numpy.typing import ArrayLike, NDArray
 
-from .dopri5 import EventType, RhsType, integrate
-from .single import DEFAULT_MAX_STEPS, check_grid, no_event, no_metric, tolerance_vector
+from . import adams, dopri5
+from .dopri5 import EventType, RhsType
+from .single import (
+    DEFAULT_MAX_STEPS,
+    METHODS,
+    check_grid,
+    check_method,
+    no_event,
+    no_metric,
+    tolerance_vector,
+)
 
 __all__ = ["EnsembleResult", "solve_ensemble"]
 
@@ -31,14 +41,21 @@ __all__ = ["EnsembleResult", "solve_ensemble"]
 def _ensemble(
     rhs, event, metric, t0, t1, Y0, P, t_eval, rtol, atol, max_step, first_step, max_steps,
     use_event, direction, terminal, use_metric, store, Ys, ACC, T_EV, Y_EV, STATUS, T_END,
-    N_OUT, N_EV, COUNTERS, Y_END,
+    N_OUT, N_EV, COUNTERS, Y_END, use_adams,
 ):  # fmt: skip
     for i in nb.prange(Y0.shape[0]):
-        status, t_end, k, n_ev = integrate(
-            rhs, event, metric, t0, t1, Y0[i], P[i], t_eval, rtol, atol, max_step, first_step,
-            max_steps, use_event, direction, terminal, use_metric, store, Ys[i], ACC[i],
-            T_EV[i], Y_EV[i], COUNTERS[i], Y_END[i],
-        )  # fmt: skip
+        if use_adams:
+            status, t_end, k, n_ev = adams.integrate(
+                rhs, event, metric, t0, t1, Y0[i], P[i], t_eval, rtol, atol, max_step,
+                first_step, max_steps, use_event, direction, terminal, use_metric, store, Ys[i],
+                ACC[i], T_EV[i], Y_EV[i], COUNTERS[i], Y_END[i],
+            )  # fmt: skip
+        else:
+            status, t_end, k, n_ev = dopri5.integrate(
+                rhs, event, metric, t0, t1, Y0[i], P[i], t_eval, rtol, atol, max_step,
+                first_step, max_steps, use_event, direction, terminal, use_metric, store, Ys[i],
+                ACC[i], T_EV[i], Y_EV[i], COUNTERS[i], Y_END[i],
+            )  # fmt: skip
         STATUS[i] = status
         T_END[i] = t_end
         N_OUT[i] = k
@@ -52,7 +69,7 @@ _ENSEMBLE_SIGNATURE = types.void(
     RhsType, EventType, RhsType, types.float64, types.float64, _F2, _F2, _F1, _F1, _F1,
     types.float64, types.float64, types.int64, types.boolean, types.float64, types.boolean,
     types.boolean, types.boolean, _F3, _F2, _F2, _F3, types.int64[::1], _F1,
-    types.int64[::1], types.int64[::1], types.int64[:, ::1], _F2,
+    types.int64[::1], types.int64[::1], types.int64[:, ::1], _F2, types.boolean,
 )  # fmt: skip
 
 
@@ -122,6 +139,7 @@ def solve_ensemble(
     acc0: ArrayLike | None = None,
     store: bool = False,
     workers: int | None = None,
+    method: str = "RK45",
 ) -> EnsembleResult:
     """Integrate ``N`` members ``dy/dt = rhs(t, y, p_i)``, each with its own steps, in parallel.
 
@@ -142,11 +160,14 @@ def solve_ensemble(
         Keep every member's samples (``N * len(t_eval) * n`` floats).
     workers : int, optional
         Threads (default: numba's, all cores).
+    method : {"RK45", "Adams"}
+        Integrator of every member (:data:`~.single.METHODS`).
 
     Returns
     -------
     EnsembleResult
     """
+    check_method(method)
     t0, t1 = float(t_span[0]), float(t_span[1])
     te = check_grid(t0, t1, t_eval)
     P = np.array(np.atleast_2d(np.asarray(p, dtype=np.float64)), order="C")
@@ -191,7 +212,7 @@ def solve_ensemble(
                 rhs, no_event if event is None else event, metric if use_metric else no_metric,
                 t0, t1, Y0, P, te, rt, at, max_step, fs, int(max_steps), event is not None,
                 float(direction), bool(terminal), use_metric, bool(store), Ys, ACC, T_EV, Y_EV,
-                STATUS, T_END, N_OUT, N_EV, COUNTERS, Y_END,
+                STATUS, T_END, N_OUT, N_EV, COUNTERS, Y_END, METHODS[method] is adams.integrate,
             )  # fmt: skip
     finally:
         nb.set_num_threads(previous)

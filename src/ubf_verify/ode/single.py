@@ -10,17 +10,12 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .dopri5 import (
-    EVENT_SIGNATURE,
-    RHS_SIGNATURE,
-    STATUS_MESSAGES,
-    SUCCESS,
-    TERMINAL_EVENT,
-    integrate,
-)
+from . import adams, dopri5
+from .dopri5 import EVENT_SIGNATURE, RHS_SIGNATURE, STATUS_MESSAGES, SUCCESS, TERMINAL_EVENT
 
 __all__ = [
     "DEFAULT_MAX_STEPS",
+    "METHODS",
     "OdeResult",
     "compile_event",
     "compile_rhs",
@@ -32,6 +27,18 @@ __all__ = [
 
 #: Accepted steps after which a run stops with ``STEP_LIMIT``.
 DEFAULT_MAX_STEPS: int = 100_000
+
+#: The compiled integrators by name: ``"RK45"`` Dormand-Prince 5(4) (:mod:`.dopri5`, the
+#: method of SciPy's RK45), ``"Adams"`` variable-order Adams-Bashforth-Moulton PECE
+#: (:mod:`.adams`, Shampine and Gordon's DE/STEP). Same arguments, results and status codes.
+METHODS = {"RK45": dopri5.integrate, "Adams": adams.integrate}
+
+
+def check_method(method: str) -> str:
+    """``method`` if it names a compiled integrator (:data:`METHODS`), else ``ValueError``."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    return method
 
 
 def compile_rhs(func: Callable) -> Callable:
@@ -71,7 +78,8 @@ class OdeResult:
         Samples reached, shape (k,) and (k, n) (``y`` empty when not stored).
     status : int
         0 end reached, 1 terminal event, -1 ``max_steps`` hit, -2 step size
-        below ten ulps of ``t``, -3 right-hand side not finite at the start.
+        below ten ulps of ``t``, -3 right-hand side not finite at the start, -4
+        tolerance below the rounding error of the state (Adams).
     message : str
         The meaning of ``status``.
     t_reached : float
@@ -83,7 +91,8 @@ class OdeResult:
     n_events : int
         Number of events found (may exceed ``max_events``).
     nfev, n_accepted, n_rejected : int
-        Right-hand-side evaluations (events excluded) and steps.
+        Right-hand-side evaluations (events excluded), accepted steps and rejected
+        step attempts.
     """
 
     t: NDArray[np.float64]
@@ -148,8 +157,9 @@ def solve(
     metric: Callable | None = None,
     acc: NDArray[np.float64] | None = None,
     store: bool = True,
+    method: str = "RK45",
 ) -> OdeResult:
-    """Integrate ``dy/dt = rhs(t, y, p)`` over ``t_span`` with the compiled Dormand-Prince 5(4).
+    """Integrate ``dy/dt = rhs(t, y, p)`` over ``t_span`` with a compiled integrator.
 
     Parameters
     ----------
@@ -185,11 +195,14 @@ def solve(
         The metric's accumulator (float64, contiguous), updated in place.
     store : bool
         Whether the samples are kept in the result.
+    method : {"RK45", "Adams"}
+        Integrator (:data:`METHODS`): Dormand-Prince 5(4), or variable-order Adams.
 
     Returns
     -------
     OdeResult
     """
+    integrate = METHODS[check_method(method)]
     t0, t1 = float(t_span[0]), float(t_span[1])
     te = check_grid(t0, t1, t_eval)
     y0 = np.ascontiguousarray(np.asarray(y0, dtype=np.float64).ravel()).copy()

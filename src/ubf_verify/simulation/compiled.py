@@ -18,7 +18,8 @@ and barrier:
 The module lives in the kernel cache (:func:`ubf_verify.ode.codegen.load_generated`)
 under a hash of its text and of the source of every function it compiles, so numba's
 disk cache is reused by later processes and never stale. :func:`run` integrates one
-case with :func:`ubf_verify.ode.solve` (Dormand-Prince 5(4), recorded as ``RK45``);
+case with :func:`ubf_verify.ode.solve` (:data:`COMPILED_METHOD` unless the settings name
+another compiled integrator, :data:`COMPILED_METHODS`; the method used is recorded);
 :func:`run_ensemble` integrates N members, each with its own step sizes, in
 parallel, and :func:`ensemble_metrics` streams their metrics instead of keeping
 their trajectories.
@@ -73,6 +74,7 @@ from .trajectory import Trajectory, build_trajectory
 
 __all__ = [
     "COMPILED_METHOD",
+    "COMPILED_METHODS",
     "controller_law",
     "ensemble_metrics",
     "loop_margin",
@@ -83,8 +85,13 @@ __all__ = [
     "stream_metrics",
 ]
 
-#: The scipy name of the method the compiled integrator implements (Dormand-Prince 5(4)).
-COMPILED_METHOD = "RK45"
+#: The compiled integrators (:data:`ubf_verify.ode.METHODS`): ``"RK45"`` Dormand-Prince
+#: 5(4), the method of SciPy's RK45, and ``"Adams"`` variable-order Adams-Bashforth-Moulton.
+COMPILED_METHODS: tuple[str, ...] = ("RK45", "Adams")
+#: The compiled integrator used unless the settings name one of :data:`COMPILED_METHODS`:
+#: Adams, which needs about a fifth of Dormand-Prince's right-hand-side evaluations at the
+#: cases' rtol 1e-8 (7,236 against 32,918 on the paper case, pbf with observer).
+COMPILED_METHOD = "Adams"
 
 _REF, _LO, _UP, _D = REFERENCE, LOWER, UPPER, DISTURBANCE
 
@@ -383,11 +390,16 @@ def _jets_agree(module: ModuleType, case: Case, t_final: float) -> bool:
 
 
 def compiled_settings(settings: SimulationSettings) -> SimulationSettings:
-    """``settings`` with the integration method the compiled integrator actually uses."""
+    """``settings`` with the integration method the compiled integrator actually uses.
+
+    That is the settings' method where it names a compiled integrator
+    (:data:`COMPILED_METHODS`), else :data:`COMPILED_METHOD`.
+    """
     s = settings.solver
+    method = s.method if s.method in COMPILED_METHODS else COMPILED_METHOD
     return replace(
         settings,
-        solver=SolverOptions(method=COMPILED_METHOD, rtol=s.rtol, atol=s.atol, max_step=s.max_step),
+        solver=SolverOptions(method=method, rtol=s.rtol, atol=s.atol, max_step=s.max_step),
     )
 
 
@@ -416,7 +428,7 @@ def run(case: Case, settings: SimulationSettings) -> Trajectory:
     res = solve(
         module.rhs, (0.0, settings.t_final), x0, p, t_eval=T, rtol=s.rtol, atol=s.atol,
         max_step=s.max_step, max_steps=settings.max_steps, event=module.margin,
-        direction=-1.0, terminal=settings.stop_at_crossing, max_events=1,
+        direction=-1.0, terminal=settings.stop_at_crossing, max_events=1, method=s.method,
     )  # fmt: skip
     wall = time.perf_counter() - started
     if res.status == -1:
@@ -468,7 +480,7 @@ def _solve_members(members, settings, eta0, nu0, *, store: bool, metric: bool, w
             atol=s.atol, max_step=s.max_step, max_steps=settings.max_steps,
             event=module.margin, direction=-1.0, terminal=settings.stop_at_crossing,
             max_events=1, metric=module.metric if metric else None, acc0=acc0, store=store,
-            workers=workers,
+            workers=workers, method=s.method,
         )  # fmt: skip
         yield np.asarray(idx), module, T, res
 

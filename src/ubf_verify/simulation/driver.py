@@ -5,8 +5,9 @@ backend                 what integrates the closed loop                 module
 ======================  ==============================================  =====================
 ``"reference"``         python-control ``interconnect`` of nlsys        :mod:`.reference`
 ``"fused"``             the fused right-hand side, compiled (numba,     :mod:`.compiled`
-                        Dormand-Prince 5(4)); on Python floats with     (:mod:`.fused`)
-                        SciPy for another ``solver_method``
+                        variable-order Adams or Dormand-Prince 5(4));   (:mod:`.fused`)
+                        on Python floats with SciPy for another
+                        ``solver_method``
 ``"batch"``             N loops, each compiled with its own steps, in   :mod:`.compiled`
                         parallel; stacked into one SciPy system for     (:mod:`.ensemble`)
                         another ``solver_method``
@@ -26,10 +27,10 @@ from typing import Any
 
 from numpy.typing import ArrayLike
 
-from ..case import Case, load_case
+from ..case import COMPILED_SOLVER_METHODS, Case, load_case
 from ..control_law import Method
 from ..errors import SettingsError
-from .compiled import COMPILED_METHOD, numba_available
+from .compiled import COMPILED_METHODS, numba_available
 from .compiled import ensemble_metrics as compiled_ensemble_metrics
 from .compiled import run as run_compiled
 from .compiled import run_ensemble as run_compiled_ensemble
@@ -107,13 +108,17 @@ def simulate(
 def uses_compiled(solver_options: dict) -> bool:
     """Whether the fused and batch backends run compiled code for these solver options.
 
-    They do unless a SciPy method other than the compiled one (``RK45``, Dormand-Prince
-    5(4)) is asked for with ``solver_method``, or numba cannot be imported; then the
+    They do unless a SciPy method other than the compiled ones
+    (:data:`~.compiled.COMPILED_METHODS`: ``RK45``, Dormand-Prince 5(4), and ``Adams``)
+    is asked for with ``solver_method``, or numba cannot be imported; then the
     right-hand side runs on Python floats (fused) or numpy arrays (batch) under
     :func:`scipy.integrate.solve_ivp`.
     """
     asked = solver_options.get("solver_method")
-    return asked in (None, COMPILED_METHOD) and numba_available()
+    if asked in COMPILED_SOLVER_METHODS and not numba_available():
+        raise SettingsError(f"solver_method {asked!r} needs the compiled integrator, and numba "
+                            "cannot be imported; choose a solve_ivp method such as LSODA")
+    return (asked is None or asked in COMPILED_METHODS) and numba_available()
 
 
 def simulate_ensemble(
@@ -156,8 +161,8 @@ def simulate_ensemble(
         ``rtol``, ``atol``, ``max_step`` (default the first case's) and ``max_steps``
         (the steps one member, or one SciPy group, may take). By default each member is
         compiled and integrated with its own step sizes (:mod:`.compiled`); a
-        ``solver_method`` other than ``RK45`` stacks the members into one SciPy system
-        (:mod:`.ensemble`, default method
+        ``solver_method`` other than ``RK45`` or ``Adams`` stacks the members into one
+        SciPy system (:mod:`.ensemble`, default method
         :data:`~ubf_verify.simulation.settings.ENSEMBLE_DEFAULT_SOLVER`).
 
     Returns
@@ -187,8 +192,9 @@ def ensemble_metrics(
     """Metrics of N closed loops, streamed from the samples without keeping trajectories.
 
     Arguments as for :func:`simulate_ensemble` (compiled path only: ``solver_method``
-    may only be ``RK45``). Returns one :meth:`Trajectory.metrics` dict per member, in
-    order; memory grows with N, not with the horizon.
+    may only name a compiled integrator, ``RK45`` or ``Adams``). Returns one
+    :meth:`Trajectory.metrics` dict per member, in order; memory grows with N, not with
+    the horizon.
 
     Raises
     ------
@@ -201,7 +207,7 @@ def ensemble_metrics(
     if not uses_compiled(solver_options):
         raise SettingsError(
             "streamed ensemble metrics need the compiled integrator: solver_method may only "
-            f"be {COMPILED_METHOD!r}, and numba must be importable"
+            f"be one of {', '.join(COMPILED_METHODS)}, and numba must be importable"
         )
     return compiled_ensemble_metrics(members, settings, E0, N0, workers)
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..case import Case, CaseError, SolverOptions
+from ..case import COMPILED_SOLVER_METHODS, Case, CaseError, SolverOptions
 from ..control_law import Method, get_method
 from ..errors import SettingsError, UserInputError
 
@@ -48,7 +48,7 @@ MAX_SAMPLES = 200_001
 #: The backends that integrate a closed loop, with what each one is.
 BACKENDS: dict[str, str] = {
     "reference": "python-control interconnection of the nlsys blocks (the reference model)",
-    "fused": "one fused right-hand side for single runs, compiled (numba, Dormand-Prince 5(4))",
+    "fused": "one fused right-hand side for single runs, compiled (numba, Adams or RK45)",
     "batch": "N loops for ensembles, each compiled and integrated with its own steps",
 }
 
@@ -60,7 +60,10 @@ ENSEMBLE_DEFAULT_SOLVER = "LSODA"
 
 #: Solver options a caller may override, with their meaning.
 SOLVER_OPTION_KEYS: dict[str, str] = {
-    "solver_method": "scipy.integrate.solve_ivp method (LSODA, BDF, Radau, RK45, RK23, DOP853)",
+    "solver_method": (
+        "scipy.integrate.solve_ivp method (LSODA, BDF, Radau, RK45, RK23, DOP853), or Adams "
+        "(compiled fused and batch backends only)"
+    ),
     "rtol": "relative tolerance",
     "atol": "absolute tolerance",
     "max_step": "largest step [s]",
@@ -194,6 +197,12 @@ def resolve_settings(
         except CaseError as exc:  # name the option, not a case file
             option = exc.key.removeprefix("solver.")
             raise SettingsError(f"solver option {option}: {exc.reason}") from None
+    if solver.method in COMPILED_SOLVER_METHODS and backend == "reference":
+        raise SettingsError(
+            f"solver method {solver.method!r} is an integrator of the compiled backends (fused, "
+            "batch); the reference backend takes a solve_ivp method (LSODA, BDF, Radau, RK45, "
+            "RK23, DOP853)"
+        )
     t_final = case.t_final if t_final is None else float(t_final)
     if not (np.isfinite(t_final) and t_final > 0):
         raise SettingsError(f"t_final must be a positive number of seconds, got {t_final}")
