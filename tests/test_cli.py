@@ -49,8 +49,9 @@ def test_simulate_out_writes_trajectory_csv_with_units(tmp_path):
     result = run("simulate", "--case", "paper", "--t-final", "2", "--out", out)
     assert result.exit_code == 0, result.output
     header = (out / "trajectory.csv").read_text().splitlines()[0]
-    assert header.startswith("t [s],eta_x [m],eta_y [m],eta_psi [rad]")
-    assert "tau_psi [N m]" in header and "d_hat_x [N]" in header
+    assert header.startswith("t [s],x [m],y [m],psi [rad],u [m/s],v [m/s],r [rad/s]")
+    assert "tau_r [N m]" in header and "d_hat_u [N]" in header and "k_l_psi [rad]" in header
+    assert "eta_offset_x" not in header  # the inputs appear only where a run had them
     assert json.loads((out / "metrics.json").read_text())["observer"] is True
     assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "trajectory.csv"]
 

@@ -40,7 +40,7 @@ def test_alpha_dot_is_the_exact_derivative_along_the_closed_loop(method, t0):
 
     def flow(t_end):
         sol = scipy.integrate.solve_ivp(
-            lambda t, x: clsys.dynamics(t, x, []), (t0, t_end), x0, method="DOP853",
+            lambda t, x: clsys.dynamics(t, x, np.zeros(12)), (t0, t_end), x0, method="DOP853",
             rtol=1e-13, atol=1e-13, dense_output=True,
         )  # fmt: skip
         return sol.sol

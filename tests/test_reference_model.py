@@ -66,7 +66,7 @@ def test_settling_skips_the_provisional_zero_pass(observer):
         syslist.append(observer_system(case.vessel, case.gains.kappa1))
     clsys = ct.interconnect(syslist, inputs=[], outputs=[], check_unused=False)
     x = np.concatenate([case.eta0, [0.3, -0.1, 0.02]] + ([[0.1, 0.0, 0.0]] if observer else []))
-    clsys.dynamics(1.0, x, [])
+    clsys.dynamics(1.0, x, np.zeros(clsys.ninputs))
     # One evaluation on the settled inputs; with the observer one more on the pass that
     # still carries its provisional estimate. None on the all-zero first pass.
     assert calls["n"] == (2 if observer else 1)
@@ -86,4 +86,5 @@ def test_a_vessel_at_rest_at_the_origin_gets_its_real_law():
     nu_dot = case.vessel.M_inv @ (tau + case.disturbance.jet(0.0)[0])
     for compiled_law in (True, False):
         clsys = build_closed_loop(case, m, False, compiled_law=compiled_law)
-        np.testing.assert_allclose(clsys.dynamics(0.0, np.zeros(6), [])[3:6], nu_dot, rtol=1e-9)
+        nu_dot_loop = clsys.dynamics(0.0, np.zeros(6), np.zeros(12))[3:6]
+        np.testing.assert_allclose(nu_dot_loop, nu_dot, rtol=1e-9)

@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .barriers import select_bound
+from .barriers import Barrier, select_bound
 from .kernels.array import law_terms_array_function
 from .kinematics import rotation, rotation_dot
 from .methods.registry import Method, get_method
@@ -31,9 +31,40 @@ __all__ = [
     "Method",
     "get_method",
     "ControlTerms",
+    "barrier_sum",
     "control_terms",
     "hbar1",
+    "normalised_error",
 ]
+
+
+def normalised_error(z1: ArrayLike, k: ArrayLike) -> NDArray[np.float64]:
+    """``E_i = z1_i / k_i`` of Eq. (7) [-], exactly 0 where the active bound is absent.
+
+    Parameters
+    ----------
+    z1 : array_like
+        Position error [m, m, rad].
+    k : array_like
+        Active bound magnitude of Eq. (6) (``inf`` for no bound), same units.
+    """
+    z1 = np.asarray(z1, float)
+    k = np.asarray(k, float)
+    finite = np.isfinite(k)
+    return np.where(finite, z1 / np.where(finite, k, 1.0), 0.0)
+
+
+def barrier_sum(
+    barrier: Barrier, z1: ArrayLike, k: ArrayLike, outside: str = "raise"
+) -> NDArray[np.float64]:
+    """``V1 = sum_i V(z1_i, k_i)`` over the last axis (Section 3) [-].
+
+    Outside the constraint set of a barrier defined only inside it this raises
+    :class:`~ubf_verify.barriers.BarrierDomainError` (``outside="raise"``) or, with
+    ``outside="zero"``, takes such an axis as at ``z1_i = 0`` (its ``V_i`` is 0), the
+    convention of :func:`control_terms`.
+    """
+    return np.sum(barrier.V(z1, k, outside=outside), axis=-1)
 
 
 def _rate(k: NDArray, k_dot: NDArray) -> NDArray:
@@ -176,7 +207,7 @@ def control_terms(
         (lower[..., 2, :], upper[..., 2, :]),
     )  # fmt: skip
     del P
-    E = np.where(np.isfinite(k), z1 / np.where(np.isfinite(k), k, 1.0), 0.0)
+    E = normalised_error(z1, k)
     # Membership of the case's constraint set, whatever barrier the method uses.
     inside = np.all(np.abs(E) < 1.0, axis=-1)
 

@@ -41,9 +41,10 @@ __all__ = [
 ]
 
 _POS_LABELS = (r"$x$ [m]", r"$y$ [m]", r"$\psi$ [rad]")
-_ERR_LABELS = (r"$z_{1,1}$ [m]", r"$z_{1,2}$ [m]", r"$z_{1,3}$ [rad]")
+# Signal names of ubf_verify.simulation.names (z1_x, ..., tau_u, ..., d_u, ...) in TeX.
+_ERR_LABELS = (r"$z_{1,x}$ [m]", r"$z_{1,y}$ [m]", r"$z_{1,\psi}$ [rad]")
 _FORCE_LABELS = (r"$\tau_u$ [N]", r"$\tau_v$ [N]", r"$\tau_r$ [N m]")
-_DIST_LABELS = (r"$d_1$ [N]", r"$d_2$ [N]", r"$d_3$ [N m]")
+_DIST_LABELS = (r"$d_u$ [N]", r"$d_v$ [N]", r"$d_r$ [N m]")
 
 def run_label(traj: Trajectory) -> str:
     """Legend label of a run (the paper's names for its two configurations), from the method

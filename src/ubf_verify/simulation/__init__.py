@@ -7,7 +7,9 @@ module              topic
 ``layout``          the state ``[eta, nu, x2_hat]`` and the flat jet of a case's signals
 ``kernels``         numerical kernels shared by every backend (scalar and batched)
 ``events``          margin ``min_i (1 - |E_i|)``, crossing axis and time, run limits
-``systems``         python-control ``nlsys`` blocks: vessel, disturbance, observer, controller
+``names``           names and units of every signal, the closed loop's inputs/states/outputs
+``systems``         python-control ``nlsys`` blocks: vessel, disturbance, observer, controller,
+                    the output-only monitor
 ``reference``       backend ``"reference"``: the python-control interconnection
 ``fused``           one fused right-hand side for single runs, on scalars (Python or numba)
 ``compiled``        backends ``"fused"`` / ``"batch"``: the fused loop compiled with numba

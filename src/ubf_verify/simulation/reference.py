@@ -10,6 +10,12 @@ output is evaluated at the samples. The controller block evaluates the law compi
 by numba (:func:`~.controller_law`; the numpy kernels where numba is absent)
 and skips python-control's provisional all-zero pass (:mod:`.systems`).
 
+The loop has twelve inputs (:data:`~.names.LOOP_INPUTS`: a reference offset, the
+measurement noise of pose and velocities, an extra disturbance); :func:`run` feeds
+them from an optional ``inputs(t)``, zeros by default, so every result of the paper's
+loop is unchanged. With nonzero inputs the crossing is that of the pose the law sees
+(``eta + eta_noise`` against ``eta_d + eta_offset``), where its barrier ends.
+
 A constraint crossing (``|E_i| >= 1``, Remark 1) is a terminal event of the
 integration for the barrier methods, whose laws are undefined beyond it; the
 quadratic law is defined everywhere, so for it the crossing is recorded and the
@@ -19,89 +25,158 @@ run goes on. Either way the crossing is reported, never a crash or a NaN.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+from pathlib import Path
 
 import control as ct
 import numpy as np
 import scipy.integrate
+from numpy.typing import NDArray
 
-from ..case import Case
+from ..case import Case, load_case
 from ..control_law import Method, get_method
+from ..errors import UserInputError
 from .compiled import controller_law
-from .events import MarginEvent, crossing_axis, step_guard
+from .events import MarginEvent, crossing_axis, margin, step_guard
 from .layout import initial_state, jet_evaluator
+from .names import LOOP_INPUTS, MONITOR_OUTPUTS, loop_outputs, loop_states
 from .settings import SimulationSettings
-from .systems import controller_system, disturbance_system, observer_system, vessel_system
+from .systems import (
+    controller_system,
+    disturbance_system,
+    monitor_system,
+    observer_system,
+    vessel_system,
+)
 from .trajectory import Trajectory, build_trajectory
 
-__all__ = ["build_closed_loop", "run"]
+__all__ = ["build_closed_loop", "run", "LOOP_INPUTS"]
 
-_NO_INPUT = np.zeros(0)
+#: Names of the controller's and the observer's ``params`` that ``build_closed_loop``
+#: accepts in ``params``.
+_PARAMS = ("H1", "H2", "beta", "kappa1")
 
 
 def build_closed_loop(
-    case: Case,
-    method: str | Method = "pbf",
+    case: str | Path | Case,
+    method: str | Path | Method = "pbf",
     observer: bool | None = None,
     compiled_law: bool = True,
+    *,
+    params: dict | None = None,
+    monitor: bool = True,
 ) -> ct.InterconnectedSystem:
     """Interconnect vessel, disturbance, controller and observer (Eqs. (1), (24), (28)).
 
     Parameters
     ----------
-    case : Case
-        Reference, bounds, disturbance, gains and vessel.
-    method : str or Method
-        Controller design.
+    case : str, path or Case
+        A built-in case name, a TOML case file or a :class:`~ubf_verify.case.Case`
+        (as for :func:`~ubf_verify.simulation.simulate`): reference, bounds,
+        disturbance, gains and vessel.
+    method : str, path or Method
+        Controller: a built-in id (``"pbf"``, ``"tbf"``, ...) or a method file.
     observer : bool, optional
         Include the observer; ``None`` takes the method's default.
     compiled_law : bool
         The controller block evaluates the law compiled by numba
         (:func:`~.controller_law`) instead of the numpy kernels of
         :func:`~ubf_verify.control_law.control_terms` (where numba is available).
+    params : dict, optional
+        Gains replacing the case's: ``H1``, ``H2`` (array_like of 3 numbers),
+        ``beta``, ``kappa1``. They become the blocks' ``params`` (so
+        ``input_output_response(..., params=...)`` changes them as well).
+    monitor : bool
+        Include the output-only block of ``z1``, ``E``, the bounds and ``V1``
+        (:func:`~.systems.monitor_system`); it does not enter the dynamics.
 
     Returns
     -------
     control.InterconnectedSystem
-        States ``vessel_eta[i]``, ``vessel_nu[i]`` and, with the observer,
-        ``observer_x2_hat[i]``; outputs ``eta``, ``nu``, ``tau``, ``d`` and ``d_hat``.
+        States ``x, y, psi, u, v, r`` (and ``x2_hat_u, x2_hat_v, x2_hat_r`` with the
+        observer); inputs :data:`LOOP_INPUTS` (``eta_offset_*``, ``eta_noise_*``,
+        ``nu_noise_*``, ``d_extra_*``; zero gives the paper's loop); outputs
+        :func:`~.names.loop_outputs` (``x, ..., r``, ``tau_*``, ``d_*``, ``d_hat_*``,
+        ``z1_*``, ``E_*``, ``k_l_*``, ``k_u_*``, ``V1``). Units in :mod:`.names`.
+
+    Raises
+    ------
+    UserInputError
+        An unknown case or controller, or an unknown name in ``params``.
     """
+    case = load_case(case)
     m = get_method(method)
     observer = m.default_observer if observer is None else bool(observer)
     g = case.gains
+    gains = {"H1": g.H1, "H2": g.H2, "beta": g.beta, "kappa1": g.kappa1}
+    for key, value in (params or {}).items():
+        if key not in _PARAMS:
+            raise UserInputError(
+                f"build_closed_loop: unknown parameter {key!r}; allowed: {', '.join(_PARAMS)}"
+            )
+        gains[key] = value
     law = controller_law(case, m, observer) if compiled_law else None
     syslist = [
         vessel_system(case.vessel),
         disturbance_system(case.disturbance),
         controller_system(
             m, case.vessel, case.reference, case.lower, case.upper,
-            g.H1, g.H2, g.beta, observer=observer, law=law,
+            gains["H1"], gains["H2"], gains["beta"], observer=observer, law=law,
         ),
     ]  # fmt: skip
-    outputs = [f"{s}[{i}]" for s in ("eta", "nu", "tau", "d") for i in range(3)]
     if observer:
-        syslist.append(observer_system(case.vessel, g.kappa1))
-        outputs += [f"d_hat[{i}]" for i in range(3)]
+        syslist.append(observer_system(case.vessel, gains["kappa1"]))
+    outputs = loop_outputs(observer)
+    if monitor:
+        syslist.append(monitor_system(m, case.reference, case.lower, case.upper))
+    else:
+        outputs = outputs[: len(outputs) - len(MONITOR_OUTPUTS)]
     return ct.interconnect(
-        syslist, inputs=[], outputs=outputs, name=f"closed_loop_{m.name}", check_unused=False
-    )
+        syslist, inputs=list(LOOP_INPUTS), outputs=outputs, states=loop_states(observer),
+        name=f"closed_loop_{m.name}", check_unused=False,
+    )  # fmt: skip
 
 
-def run(case: Case, settings: SimulationSettings) -> Trajectory:
-    """Integrate one case with resolved settings (see :func:`ubf_verify.simulation.simulate`)."""
-    clsys = build_closed_loop(case, settings.controller, settings.observer)
+def run(
+    case: Case,
+    settings: SimulationSettings,
+    inputs: Callable[[float], NDArray] | None = None,
+) -> Trajectory:
+    """Integrate one case with resolved settings (see :func:`ubf_verify.simulation.simulate`).
+
+    Parameters
+    ----------
+    case, settings
+        What to simulate.
+    inputs : callable, optional
+        ``inputs(t) -> ndarray`` of the 12 closed-loop inputs :data:`LOOP_INPUTS` at
+        ``t`` [s] (reference offset, pose and velocity noise, extra disturbance; units
+        in :mod:`.names`); default zeros, the paper's loop. It is evaluated at every
+        right-hand side and at the output samples, so it must be a deterministic
+        function of ``t``.
+    """
+    # The monitor's outputs feed nothing and the trajectory recomputes them at the
+    # samples, so the integrated interconnection leaves that block out.
+    clsys = build_closed_loop(case, settings.controller, settings.observer, monitor=False)
     n_out = int(round(settings.t_final / settings.dt))
     T = np.linspace(0.0, settings.t_final, n_out + 1)
     X0 = initial_state(case.eta0, case.nu0, settings.observer)
     jets = jet_evaluator(case)
-    event = MarginEvent(jets, settings.stop_at_crossing)
     s = settings.solver
+    if inputs is None:
+        zeros = np.zeros(len(LOOP_INPUTS))
+        rhs = lambda t, x: clsys.dynamics(t, x, zeros)  # noqa: E731
+        event = MarginEvent(jets, settings.stop_at_crossing)
+    else:
+        rhs = lambda t, x: clsys.dynamics(t, x, _loop_inputs(inputs, t))  # noqa: E731
+        event = _MeasuredMarginEvent(jets, settings.stop_at_crossing, inputs)
     started = time.perf_counter()
     # The trajectory is rebuilt from the states, so the interconnection's dynamics are
     # integrated directly (python-control's own right-hand side, with its settling of
     # the static blocks) instead of input_output_response, which evaluates every output
     # again at every sample. The crossing is the solver's terminal event.
     sol = scipy.integrate.solve_ivp(
-        lambda t, x: clsys.dynamics(t, x, _NO_INPUT), (0.0, settings.t_final), X0,
+        rhs, (0.0, settings.t_final), X0,
         method=s.method, t_eval=T, rtol=s.rtol, atol=s.atol, max_step=s.max_step,
         events=step_guard(event, settings),
     )  # fmt: skip
@@ -110,12 +185,44 @@ def run(case: Case, settings: SimulationSettings) -> Trajectory:
     t = sol.t
     x = sol.y.T
     t_cross = axis_cross = None
+    sampled = None
+    if inputs is not None:
+        sampled = np.array([_loop_inputs(inputs, float(ti)) for ti in t]).reshape(-1, 12)
     if sol.t_events[0].size:
         t_cross = float(sol.t_events[0][0])
-        axis_cross = crossing_axis(sol.y_events[0][0], jets(t_cross))
+        pose = sol.y_events[0][0][:3]
+        if inputs is not None:
+            u = _loop_inputs(inputs, t_cross)
+            pose = pose + u[3:6] - u[0:3]
+        axis_cross = crossing_axis(pose, jets(t_cross))
     return build_trajectory(
         case, settings, t, x[:, :3], x[:, 3:6],
         x[:, 6:9] if settings.observer else None,
         wall_time_s=wall, solver_success=bool(sol.success),
         solver_message=sol.message, t_violation=t_cross, axis_violation=axis_cross,
+        inputs=sampled,
     )  # fmt: skip
+
+
+def _loop_inputs(inputs: Callable[[float], NDArray], t: float) -> NDArray[np.float64]:
+    """``inputs(t)`` as 12 finite floats, or a one-line error naming the problem."""
+    u = np.asarray(inputs(float(t)), dtype=float)
+    if u.shape != (len(LOOP_INPUTS),) or not np.all(np.isfinite(u)):
+        raise UserInputError(
+            f"closed-loop inputs at t = {t:g} s: expected {len(LOOP_INPUTS)} finite numbers "
+            f"({', '.join(LOOP_INPUTS)}), got shape {u.shape}"
+            + ("" if u.shape != (len(LOOP_INPUTS),) else " with a non-finite value")
+        )
+    return u
+
+
+class _MeasuredMarginEvent(MarginEvent):
+    """The margin of the pose the law sees: ``eta + eta_noise`` against ``eta_d + eta_offset``."""
+
+    def __init__(self, jets, terminal: bool, inputs: Callable[[float], NDArray]) -> None:
+        super().__init__(jets, terminal)
+        self._inputs = inputs
+
+    def __call__(self, t: float, x: NDArray[np.float64]) -> float:
+        u = _loop_inputs(self._inputs, t)
+        return margin(x[0:3] + u[3:6] - u[0:3], self._jets(float(t)))

@@ -4,7 +4,9 @@
 integrated states with the same kernels the controller ran
 (:func:`ubf_verify.control_law.control_terms`, batched over time), so the
 stored ``tau``, ``z2`` and ``Upsilon`` are exactly what was applied.
-Arrays have time along the first axis.
+Arrays have time along the first axis. Signal names and units (CSV columns,
+:meth:`Trajectory.to_response`, :meth:`Trajectory.to_dataframe`) follow
+:mod:`.names`.
 """
 
 from __future__ import annotations
@@ -12,35 +14,49 @@ from __future__ import annotations
 import csv
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..case import Case
-from ..control_law import control_terms
+from ..control_law import barrier_sum, control_terms
 from ..files import atomic_write
 from .layout import AXES
+from .names import (
+    LOOP_INPUTS,
+    UNITS,
+    loop_outputs,
+    loop_states,
+    no_bound_as_zero,
+    vector_names,
+)
 from .settings import SimulationSettings
 
-__all__ = ["Trajectory", "build_trajectory", "AXES", "CSV_COLUMNS"]
-_POS_UNITS = ("m", "m", "rad")
-_VEL_UNITS = ("m/s", "m/s", "rad/s")
-_FORCE_UNITS = ("N", "N", "N m")
+if TYPE_CHECKING:
+    import control
+    import pandas
 
-#: Vector signals written to CSV: (attribute, column stem, units per axis).
+__all__ = ["Trajectory", "build_trajectory", "AXES", "CSV_COLUMNS"]
+
+#: Vector signals written to CSV, in order: (attribute, stem of the names in :mod:`.names`).
 CSV_COLUMNS = (
-    ("eta", "eta", _POS_UNITS),
-    ("nu", "nu", _VEL_UNITS),
-    ("eta_d", "eta_d", _POS_UNITS),
-    ("z1", "z1", _POS_UNITS),
-    ("z2", "z2", _VEL_UNITS),
-    ("E", "E", ("-", "-", "-")),
-    ("k_lower", "k_lower", _POS_UNITS),
-    ("k_upper", "k_upper", _POS_UNITS),
-    ("tau", "tau", _FORCE_UNITS),
-    ("d", "d", _FORCE_UNITS),
-    ("d_hat", "d_hat", _FORCE_UNITS),
+    ("eta", "eta"),
+    ("nu", "nu"),
+    ("eta_d", "eta_d"),
+    ("z1", "z1"),
+    ("z2", "z2"),
+    ("E", "E"),
+    ("k_lower", "k_l"),
+    ("k_upper", "k_u"),
+    ("tau", "tau"),
+    ("d", "d"),
+    ("d_hat", "d_hat"),
+)
+
+_PANDAS_MISSING = (
+    "Trajectory.to_dataframe needs pandas, an optional dependency: "
+    "pip install 'ubf-verify[pandas]'"
 )
 
 
@@ -53,18 +69,20 @@ class Trajectory:
     t : ndarray, shape (N,)
         Time [s].
     eta, eta_d : ndarray, shape (N, 3)
-        Pose and desired pose ``[x, y, psi]`` [m, m, rad].
+        Pose ``[x, y, psi]`` [m, m, rad] and the desired pose the law tracked
+        (``eta_d + eta_offset``).
     nu : ndarray, shape (N, 3)
         Body velocities ``[u, v, r]`` [m/s, m/s, rad/s].
     z1, z2 : ndarray, shape (N, 3)
-        Position error [m, m, rad] and velocity error [m/s, m/s, rad/s], Eq. (4).
+        Position error [m, m, rad] and velocity error [m/s, m/s, rad/s], Eq. (4), as
+        the law saw them (measured state ``eta + eta_noise``, ``nu + nu_noise``).
     E : ndarray, shape (N, 3)
         Normalised error ``z1_i / k_i``, Eq. (7) [-].
     k_lower, k_upper : ndarray, shape (N, 3)
         Bound magnitudes ``k_l``, ``k_u`` (``inf`` for no bound) [m, m, rad].
     tau, d, d_hat : ndarray, shape (N, 3)
-        Control input, disturbance and its estimate [N, N, N m] (``d_hat`` zero
-        without the observer).
+        Control input, disturbance acting on the vessel (``d(t) + d_extra``) and its
+        estimate [N, N, N m] (``d_hat`` zero without the observer).
     alpha, Upsilon, n, Hbar1 : ndarray, shape (N, 3)
         Virtual control, barrier gradient, Remark 3 term and bound-rate gain.
     V1, V2 : ndarray, shape (N,)
@@ -76,6 +94,9 @@ class Trajectory:
         Wall-clock time of the integration [s].
     t_violation, axis_violation
         First constraint crossing (time [s], axis index), or ``None``.
+    inputs : ndarray, shape (N, 12) or None
+        The closed-loop inputs :data:`~.names.LOOP_INPUTS` at the samples, ``None``
+        when they were zero (every backend but ``reference`` with ``inputs``).
     """
 
     t: NDArray
@@ -105,6 +126,7 @@ class Trajectory:
     t_violation: float | None = None
     axis_violation: int | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    inputs: NDArray | None = None
 
     @property
     def violated(self) -> bool:
@@ -127,21 +149,41 @@ class Trajectory:
 
         return trajectory_metrics(self)
 
+    def signals(self) -> dict[str, NDArray]:
+        """Every signal by its name (:mod:`.names`), each of shape (N,), in CSV order.
+
+        The pose and velocities, ``eta_d_*``, ``z1_*``, ``z2_*``, ``E_*``, ``k_l_*``,
+        ``k_u_*``, ``tau_*``, ``d_*``, ``d_hat_*``, ``V1``, ``V2``, then ``x2_hat_*``
+        with the observer and the inputs ``eta_offset_*``, ..., ``d_extra_*`` (zeros
+        unless the run had inputs). ``k_l_*``, ``k_u_*`` are ``inf`` for no bound.
+        """
+        out: dict[str, NDArray] = {}
+        for attr, stem in CSV_COLUMNS:
+            arr = getattr(self, attr)
+            for i, name in enumerate(vector_names(stem)):
+                out[name] = arr[:, i]
+        out["V1"], out["V2"] = self.V1, self.V2
+        if self.x2_hat is not None:
+            for i, name in enumerate(vector_names("x2_hat")):
+                out[name] = self.x2_hat[:, i]
+        inputs = self.inputs if self.inputs is not None else np.zeros((self.t.size, 12))
+        for i, name in enumerate(LOOP_INPUTS):
+            out[name] = inputs[:, i]
+        return out
+
     def to_csv(self, path: str | Path) -> Path:
         """Write every signal, one column per component, units in the header.
 
-        The file is written atomically: it appears whole or not at all.
+        Columns ``t [s]`` and those of :meth:`signals` (``x [m]``, ..., ``V2 [-]``); the
+        observer state and the inputs only where the run had them. The file is written
+        atomically: it appears whole or not at all.
         """
-        header = ["t [s]"]
-        cols = [self.t]
-        for attr, stem, units in CSV_COLUMNS:
-            arr = getattr(self, attr)
-            for i, axis in enumerate(AXES):
-                header.append(f"{stem}_{axis} [{units[i]}]")
-                cols.append(arr[:, i])
-        header += ["V1 [-]", "V2 [-]"]
-        cols += [self.V1, self.V2]
-        data = np.column_stack(cols)
+        signals = self.signals()
+        names = [n for n in signals if n not in LOOP_INPUTS and not n.startswith("x2_hat")]
+        if self.inputs is not None:
+            names += list(LOOP_INPUTS)
+        header = ["t [s]"] + [f"{n} [{UNITS[n]}]" for n in names]
+        data = np.column_stack([self.t] + [signals[n] for n in names])
 
         def write(fh):
             w = csv.writer(fh)
@@ -152,6 +194,61 @@ class Trajectory:
                 w.writerow([repr(float(v)) for v in row])
 
         return atomic_write(path, write)
+
+    def to_response(self) -> control.TimeResponseData:
+        """The run as python-control's :class:`control.TimeResponseData`.
+
+        Signals named as the closed loop of
+        :func:`~ubf_verify.simulation.reference.build_closed_loop`: states
+        ``x, y, psi, u, v, r`` (and ``x2_hat_*``), inputs :data:`~.names.LOOP_INPUTS`,
+        outputs :func:`~.names.loop_outputs` (``x, ..., r``, ``tau_*``, ``d_*``,
+        ``d_hat_*``, ``z1_*``, ``E_*``, ``k_l_*``, ``k_u_*``, ``V1``); units in
+        :mod:`.names`. Built from the sampled arrays, so it is the same for every
+        backend. ``k_l_*``/``k_u_*`` are 0 on an axis without that bound, as in the
+        closed loop's outputs (python-control signals must be finite;
+        :func:`~.names.no_bound_as_zero`).
+        """
+        import control as ct
+
+        signals = self.signals()
+        for name in vector_names("k_l") + vector_names("k_u"):
+            signals[name] = no_bound_as_zero(signals[name])
+        observer = self.x2_hat is not None
+        outputs = loop_outputs(observer)
+        states = loop_states(observer)
+        g = self.case.gains
+        return ct.TimeResponseData(
+            self.t,
+            np.array([signals[n] for n in outputs]),
+            np.array([signals[n] for n in states]),
+            np.array([signals[n] for n in LOOP_INPUTS]),
+            output_labels=outputs, state_labels=states, input_labels=list(LOOP_INPUTS),
+            title=f"{self.case.name}, {self.method}", sysname=f"closed_loop_{self.method}",
+            params={"H1": np.asarray(g.H1, float), "H2": np.asarray(g.H2, float),
+                    "beta": float(g.beta), "kappa1": float(g.kappa1)},
+            success=self.solver_success, message=self.solver_message,
+        )  # fmt: skip
+
+    def to_dataframe(self) -> pandas.DataFrame:
+        """Every signal of :meth:`signals` as a :class:`pandas.DataFrame`.
+
+        One column per signal, index ``t`` [s]; ``df.attrs["units"]`` maps every column
+        (and ``"t"``) to its unit. Needs the optional dependency pandas
+        (``pip install 'ubf-verify[pandas]'``).
+
+        Raises
+        ------
+        ImportError
+            pandas is not installed.
+        """
+        try:
+            import pandas as pd
+        except ImportError as exc:
+            raise ImportError(_PANDAS_MISSING) from exc
+        signals = self.signals()
+        df = pd.DataFrame(signals, index=pd.Index(self.t, name="t"))
+        df.attrs["units"] = {"t": UNITS["t"], **{n: UNITS[n] for n in signals}}
+        return df
 
 
 def build_trajectory(
@@ -167,6 +264,7 @@ def build_trajectory(
     solver_message: str | None = None,
     t_violation: float | None = None,
     axis_violation: int | None = None,
+    inputs: NDArray | None = None,
 ) -> Trajectory:
     """Assemble a :class:`Trajectory` from integrated states.
 
@@ -180,6 +278,10 @@ def build_trajectory(
         Vessel states.
     x2_hat : ndarray, shape (N, 3) or None
         Observer state (``None`` without the observer).
+    inputs : ndarray, shape (N, 12) or None
+        The closed-loop inputs :data:`~.names.LOOP_INPUTS` at the samples; ``None`` for
+        zeros. The law is recomputed on what it saw: ``eta + eta_noise``,
+        ``nu + nu_noise``, ``eta_d + eta_offset``; ``d`` includes ``d_extra``.
     """
     method = settings.controller
     t = np.asarray(t, float)
@@ -187,13 +289,21 @@ def build_trajectory(
     lower = case.lower.jet(t)
     upper = case.upper.jet(t)
     d = case.disturbance.jet(t)[:, 0, :]
+    eta_m, nu_m = eta, nu
+    if inputs is not None:
+        inputs = np.asarray(inputs, float)
+        ref = ref.copy()
+        ref[:, 0, :] += inputs[:, 0:3]
+        eta_m = eta + inputs[:, 3:6]
+        nu_m = nu + inputs[:, 6:9]
+        d = d + inputs[:, 9:12]
     if x2_hat is not None:
-        d_hat = case.gains.kappa1 * (nu - x2_hat)
+        d_hat = case.gains.kappa1 * (nu_m - x2_hat)
     else:
         d_hat = np.zeros_like(nu)
     g = case.gains
     terms = control_terms(
-        method, case.vessel, eta, nu, d_hat, ref, lower, upper, g.H1, g.H2, g.beta
+        method, case.vessel, eta_m, nu_m, d_hat, ref, lower, upper, g.H1, g.H2, g.beta
     )
     E = terms.E
     if t_violation is None and not np.all(terms.inside):
@@ -211,7 +321,7 @@ def build_trajectory(
 
     # Barrier runs end at a crossing, so every sample is inside the set; the
     # quadratic function, the only one that runs on, is defined everywhere.
-    V1 = np.sum(method.barrier.V(terms.z1, terms.k), axis=-1)
+    V1 = barrier_sum(method.barrier, terms.z1, terms.k)
     M = case.vessel.M
     d_tilde = d - d_hat
     V2 = (
@@ -226,5 +336,5 @@ def build_trajectory(
         V1=V1, V2=V2, case=case, settings=settings, x2_hat=x2_hat,
         wall_time_s=wall_time_s, solver_success=solver_success,
         solver_message=solver_message, t_violation=t_violation,
-        axis_violation=axis_violation,
+        axis_violation=axis_violation, inputs=inputs,
     )  # fmt: skip
