@@ -9,7 +9,6 @@ from ubf_verify.case import load_case
 from ubf_verify.control_law import control_terms, get_method
 from ubf_verify.simulation import compiled
 from ubf_verify.simulation.reference import build_closed_loop
-from ubf_verify.simulation.systems import controller_system
 
 
 @pytest.mark.parametrize(("method", "observer"), [("pbf", True), ("tbf", False)])
@@ -36,39 +35,32 @@ def test_compiled_controller_law_equals_the_numpy_law(method, observer):
     assert not np.allclose(law(1.0, u, doubled), law(1.0, u, params))
 
 
-def _counting_loop(case, method, observer):
-    m = get_method(method)
-    g = case.gains
-    calls = {"n": 0}
-    inner = compiled.controller_law(case, m, observer)
-
-    def law(t, u, params):
-        calls["n"] += 1
-        return inner(t, u, params)
-
-    block = controller_system(
-        m, case.vessel, case.reference, case.lower, case.upper, g.H1, g.H2, g.beta,
-        observer=observer, law=law,
-    )  # fmt: skip
-    return block, calls
-
-
 @pytest.mark.parametrize("observer", [True, False])
-def test_settling_skips_the_provisional_zero_pass(observer):
-    import control as ct
+def test_settling_skips_the_provisional_zero_pass(observer, monkeypatch):
+    from ubf_verify.simulation import reference
 
-    from ubf_verify.simulation.systems import disturbance_system, observer_system, vessel_system
+    calls = {"n": 0}
 
+    def counting_law(case, method, observer):
+        inner = compiled.controller_law(case, method, observer)
+
+        def law(t, u, params):
+            calls["n"] += 1
+            return inner(t, u, params)
+
+        return law
+
+    monkeypatch.setattr(reference, "controller_law", counting_law)
     case = load_case("paper")
-    block, calls = _counting_loop(case, "pbf", observer)
-    syslist = [vessel_system(case.vessel), disturbance_system(case.disturbance), block]
-    if observer:
-        syslist.append(observer_system(case.vessel, case.gains.kappa1))
-    clsys = ct.interconnect(syslist, inputs=[], outputs=[], check_unused=False)
+    clsys = build_closed_loop(case, "pbf", observer, monitor=False)
     x = np.concatenate([case.eta0, [0.3, -0.1, 0.02]] + ([[0.1, 0.0, 0.0]] if observer else []))
     clsys.dynamics(1.0, x, np.zeros(clsys.ninputs))
     # One evaluation on the settled inputs; with the observer one more on the pass that
     # still carries its provisional estimate. None on the all-zero first pass.
+    assert calls["n"] == (2 if observer else 1)
+    # the output-only monitor adds no evaluation of the law
+    calls["n"] = 0
+    build_closed_loop(case, "pbf", observer).dynamics(1.0, x, np.zeros(12))
     assert calls["n"] == (2 if observer else 1)
 
 

@@ -39,9 +39,10 @@ from ..errors import UserInputError
 from .compiled import controller_law
 from .events import MarginEvent, crossing_axis, margin, step_guard
 from .layout import initial_state, jet_evaluator
-from .names import LOOP_INPUTS, MONITOR_OUTPUTS, loop_outputs, loop_states
+from .names import ETA, LOOP_INPUTS, MONITOR_OUTPUTS, NU, loop_outputs, loop_states, vector_names
 from .settings import SimulationSettings
 from .systems import (
+    MEASURED,
     controller_system,
     disturbance_system,
     monitor_system,
@@ -126,15 +127,56 @@ def build_closed_loop(
     ]  # fmt: skip
     if observer:
         syslist.append(observer_system(case.vessel, gains["kappa1"]))
-    outputs = loop_outputs(observer)
     if monitor:
         syslist.append(monitor_system(m, case.reference, case.lower, case.upper))
-    else:
-        outputs = outputs[: len(outputs) - len(MONITOR_OUTPUTS)]
+    connections, inplist, outlist = _wiring(observer, monitor)
+    outputs = loop_outputs(observer)
     return ct.interconnect(
-        syslist, inputs=list(LOOP_INPUTS), outputs=outputs, states=loop_states(observer),
-        name=f"closed_loop_{m.name}", check_unused=False,
+        syslist, connections=connections, inplist=inplist, outlist=outlist,
+        inputs=list(LOOP_INPUTS), outputs=outputs[: len(outlist)],
+        states=loop_states(observer), name=f"closed_loop_{m.name}",
     )  # fmt: skip
+
+
+def _wiring(observer: bool, monitor: bool) -> tuple[list, list, list]:
+    """``connections``, ``inplist`` and ``outlist`` of the closed loop.
+
+    The measured inputs ``*_m`` of controller, observer and monitor are the vessel's
+    state plus the noise inputs, and the vessel's ``d_*`` the disturbance plus
+    ``d_extra_*``: python-control adds every signal connected to one input.
+    """
+    pose, body = list(range(3)), list(range(3, 6))
+    readers = {i: ["controller"] for i in pose + body}
+    for i in body:
+        if observer:
+            readers[i].append("observer")
+    if monitor:
+        for i in pose:
+            readers[i].append("monitor")
+    state = ETA + NU
+    connections = [
+        [f"{blk}.{MEASURED[i]}", f"vessel.{state[i]}"] for i in pose + body for blk in readers[i]
+    ]
+    tau, d, d_hat = vector_names("tau"), vector_names("d"), vector_names("d_hat")
+    connections += [[f"vessel.{name}", f"controller.{name}"] for name in tau]
+    connections += [[f"vessel.{name}", f"disturbance.{name}"] for name in d]
+    if observer:
+        connections += [[f"observer.{name}", f"controller.{name}"] for name in tau]
+        connections += [[f"controller.{name}", f"observer.{name}"] for name in d_hat]
+    offset = vector_names("eta_offset")
+    inplist = [
+        [f"controller.{name}"] + ([f"monitor.{name}"] if monitor else []) for name in offset
+    ]
+    inplist += [[f"{blk}.{MEASURED[i]}" for blk in readers[i]] for i in pose]  # eta_noise
+    inplist += [[f"{blk}.{MEASURED[i]}" for blk in readers[i]] for i in body]  # nu_noise
+    inplist += [[f"vessel.{name}"] for name in d]  # d_extra
+    outlist = [f"vessel.{name}" for name in state] + [f"controller.{name}" for name in tau]
+    outlist += [f"vessel.{name}" for name in d]  # the vessel's input: d(t) + d_extra
+    if observer:
+        outlist += [f"observer.{name}" for name in d_hat]
+    if monitor:
+        outlist += [f"monitor.{name}" for name in MONITOR_OUTPUTS]
+    return connections, inplist, outlist
 
 
 def run(

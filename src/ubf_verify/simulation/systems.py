@@ -4,26 +4,27 @@ Each factory returns a :class:`control.NonlinearIOSystem` with an explicit
 ``name``, named signals (:mod:`.names`: ``x, y, psi`` for the pose, ``u, v, r`` for
 the body velocities, ``tau_u``, ``z1_x``, ...) and ``params``. The systems are thin
 wrappers around the kernels of :mod:`ubf_verify.vessel` and
-:mod:`ubf_verify.control_law`; signals with equal names are joined by
-:func:`control.interconnect` in :mod:`ubf_verify.simulation.reference`.
+:mod:`ubf_verify.control_law`; :func:`~ubf_verify.simulation.reference.build_closed_loop`
+joins them with :func:`control.interconnect`.
 
 ============  ==================  ===================================  =====================
 system        states              inputs                               outputs
 ============  ==================  ===================================  =====================
 vessel        x, y, psi, u, v, r  tau_*, d_*                           x, y, psi, u, v, r
-disturbance   --                  d_extra_*                            d_*
-observer      x2_hat_*            u, v, r, nu_noise_*, tau_*           d_hat_*
-controller    --                  x, y, psi, u, v, r, eta_offset_*,    tau_*
-                                  eta_noise_*, nu_noise_*, (d_hat_*)
-monitor       --                  x, y, psi, eta_offset_*,             z1_*, E_*, k_l_*,
-                                  eta_noise_*                          k_u_*, V1
+disturbance   --                  --                                   d_*
+observer      x2_hat_*            u_m, v_m, r_m, tau_*                 d_hat_*
+controller    --                  x_m, y_m, psi_m, u_m, v_m, r_m,      tau_*
+                                  (d_hat_*), eta_offset_*
+monitor       --                  x_m, y_m, psi_m, eta_offset_*        z1_*, E_*, k_l_*,
+                                                                       k_u_*, V1
 ============  ==================  ===================================  =====================
 
-The controller, the observer and the monitor see the measured state
-``eta + eta_noise``, ``nu + nu_noise``; the vessel integrates the true one. The
-controller tracks ``eta_d + eta_offset`` (the offset's time derivatives are taken as
-zero); the disturbance block outputs ``d(t) + d_extra``, the disturbance acting on
-the vessel.
+The inputs ``x_m, ..., r_m`` (:data:`MEASURED`) are the measured state: the
+interconnection feeds them the vessel's state plus the measurement noise, and the
+vessel's ``d_*`` the disturbance plus ``d_extra`` (python-control sums the signals
+connected to one input), so the noise and the extra disturbance cost no evaluation.
+The controller tracks ``eta_d + eta_offset`` (the offset's time derivatives are taken
+as zero).
 """
 
 from __future__ import annotations
@@ -39,12 +40,16 @@ from ..signals import VectorSignal
 from ..vessel import VesselParams, vessel_rhs
 from .names import ETA, MONITOR_OUTPUTS, NU, no_bound_as_zero, vector_names
 
+#: Inputs of the controller, observer and monitor that carry the measured state.
+MEASURED = [f"{n}_m" for n in ETA + NU]
+
 __all__ = [
     "vessel_system",
     "disturbance_system",
     "observer_system",
     "controller_system",
     "monitor_system",
+    "MEASURED",
 ]
 
 def vessel_system(vessel: VesselParams, name: str = "vessel") -> ct.NonlinearIOSystem:
@@ -73,12 +78,7 @@ def vessel_system(vessel: VesselParams, name: str = "vessel") -> ct.NonlinearIOS
 def disturbance_system(
     disturbance: VectorSignal, name: str = "disturbance"
 ) -> ct.NonlinearIOSystem:
-    """The ocean disturbance ``d(t)`` of Assumption 1 plus the input ``d_extra`` [N, N, N m].
-
-    A static block: input ``d_extra_u, d_extra_v, d_extra_r``, output ``d_u, d_v, d_r``,
-    the disturbance acting on the vessel.
-    """
-
+    """The ocean disturbance ``d(t)`` [N, N, N m] as a static source (Assumption 1)."""
     # interconnect evaluates the block several times per instant while it settles.
     last: dict = {"t": None}
 
@@ -86,12 +86,11 @@ def disturbance_system(
         t = float(t)
         if last["t"] != t:
             last["t"], last["d"] = t, disturbance.jet(t)[0]
-        return last["d"] + u
+        return last["d"]
 
     return ct.nlsys(
-        None, outfcn, name=name,
-        inputs=vector_names("d_extra"), outputs=vector_names("d"), params={},
-    )  # fmt: skip
+        None, outfcn, name=name, inputs=[], outputs=vector_names("d"), params={}
+    )
 
 
 def observer_system(
@@ -100,8 +99,8 @@ def observer_system(
     """The simplified disturbance observer of Eq. (24), on the measured velocities.
 
     ``d_hat = kappa1 (nu_m - x2_hat)``, ``x2_hat_dot = M^-1 (tau + d_hat - C nu_m - D nu_m)``
-    with ``nu_m = nu + nu_noise``. The output does not depend on ``tau``, so the loop
-    through the controller has no algebraic part.
+    with the inputs ``nu_m = [u_m, v_m, r_m]``. The output does not depend on ``tau``, so
+    the loop through the controller has no algebraic part.
 
     Parameters
     ----------
@@ -112,12 +111,12 @@ def observer_system(
     """
 
     def output(x, u, params):
-        return float(params["kappa1"]) * (u[:3] + u[3:6] - x)
+        return params["kappa1"] * (u[:3] - x)
 
     def updfcn(t, x, u, params):
-        nu_m, tau = u[:3] + u[3:6], u[6:9]
+        nu, tau = u[:3], u[3:]
         d_hat = output(x, u, params)
-        return vessel.M_inv @ (tau + d_hat - vessel.coriolis_damping(nu_m))
+        return vessel.M_inv @ (tau + d_hat - vessel.coriolis_damping(nu))
 
     def outfcn(t, x, u, params):
         return output(x, u, params)
@@ -125,17 +124,27 @@ def observer_system(
     return ct.nlsys(
         updfcn, outfcn, name=name,
         states=vector_names("x2_hat"),
-        inputs=NU + vector_names("nu_noise") + vector_names("tau"),
+        inputs=MEASURED[3:] + vector_names("tau"),
         outputs=vector_names("d_hat"),
         params={"kappa1": float(kappa1)},
     )  # fmt: skip
 
 
-def _gain(value) -> np.ndarray:
-    """A diagonal gain of the controller's ``params`` (any array_like of 3 numbers)."""
-    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (3,):
-        return value
-    return np.asarray(value, dtype=float).reshape(3)
+def _gains(params: dict) -> dict:
+    """The controller's ``params`` with ``H1``, ``H2`` as float arrays of 3 (from any
+    array_like) and ``beta`` a float; the same dict when they already are."""
+    H1, H2 = params["H1"], params["H2"]
+    if (
+        type(H1) is np.ndarray and H1.dtype == np.float64 and H1.shape == (3,)
+        and type(H2) is np.ndarray and H2.dtype == np.float64 and H2.shape == (3,)
+        and type(params["beta"]) is float
+    ):  # fmt: skip
+        return params
+    return {
+        "H1": np.asarray(H1, dtype=float).reshape(3),
+        "H2": np.asarray(H2, dtype=float).reshape(3),
+        "beta": float(params["beta"]),
+    }
 
 
 def controller_system(
@@ -153,9 +162,8 @@ def controller_system(
 ) -> ct.NonlinearIOSystem:
     """The static state-feedback law of Eq. (28) (or Eq. (40)) as an I/O system.
 
-    Inputs ``x, y, psi, u, v, r``, ``eta_offset_*``, ``eta_noise_*``, ``nu_noise_*``
-    and, with an observer, ``d_hat_*``; output ``tau_u, tau_v, tau_r``. The law sees
-    the measured state ``eta + eta_noise``, ``nu + nu_noise`` and tracks
+    Inputs the measured state ``x_m, y_m, psi_m, u_m, v_m, r_m``, with an observer
+    ``d_hat_*``, and ``eta_offset_*``; output ``tau_u, tau_v, tau_r``. The law tracks
     ``eta_d + eta_offset`` (the offset's derivatives are zero). Gains ``H1``, ``H2``
     (array_like of 3) and ``beta`` are the system's ``params``. The law is finite for
     every input, including the zeros that :func:`control.interconnect` feeds on its
@@ -167,6 +175,7 @@ def controller_system(
     """
 
     zeros3 = np.zeros(3)
+    n = 9 if observer else 6  # inputs of the law, before the offset
     # interconnect settles static blocks by repeated passes, the last of which feeds
     # the inputs of the one before; the law is a pure function, so the last
     # evaluation is reused when nothing it depends on changed.
@@ -179,37 +188,28 @@ def controller_system(
 
     def outfcn(t, x, u, params):
         t = float(t)
-        internal = u[:6].any() or (observer and u[15:18].any())
-        if not internal and provisional["t"] != t:
+        if not u[:n].any() and provisional["t"] != t:
             provisional["t"] = t
             return last.get("tau", zeros3)
         provisional["t"] = None
-        H1, H2, beta = _gain(params["H1"]), _gain(params["H2"]), float(params["beta"])
-        key = (t, u.tobytes(), H1.tobytes(), H2.tobytes(), beta)
+        params = _gains(params)
+        key = (t, u.tobytes(), params["H1"].tobytes(), params["H2"].tobytes(), params["beta"])
         if last.get("key") == key:
             return last["tau"]
-        offset = u[6:9]
-        noisy = u[9:15].any()
-        eta_m = u[:3] + u[9:12] if noisy else u[:3]
-        nu_m = u[3:6] + u[12:15] if noisy else u[3:6]
-        d_hat = u[15:18] if observer else zeros3
+        offset = u[n:]
         if law is not None and not offset.any():
-            measured = np.concatenate([eta_m, nu_m, d_hat] if observer else [eta_m, nu_m])
-            tau = law(t, measured, {"H1": H1, "H2": H2, "beta": beta})
+            tau = law(t, u[:n], params)
         else:
             ref = np.array(reference.jet(t), dtype=float)
             ref[0] += offset
             tau = control_terms(
-                method, vessel, eta_m, nu_m, d_hat, ref, lower.jet(t), upper.jet(t),
-                H1, H2, beta,
+                method, vessel, u[:3], u[3:6], u[6:9] if observer else zeros3,
+                ref, lower.jet(t), upper.jet(t), params["H1"], params["H2"], params["beta"],
             ).tau  # fmt: skip
         last["key"], last["tau"] = key, tau
         return tau
 
-    inputs = ETA + NU + vector_names("eta_offset") + vector_names("eta_noise")
-    inputs += vector_names("nu_noise")
-    if observer:
-        inputs += vector_names("d_hat")
+    inputs = MEASURED + (vector_names("d_hat") if observer else []) + vector_names("eta_offset")
     return ct.nlsys(
         None, outfcn, name=name, inputs=inputs, outputs=vector_names("tau"),
         params={
@@ -227,8 +227,8 @@ def monitor_system(
 ) -> ct.NonlinearIOSystem:
     """The constraint quantities of the law as outputs of a static block.
 
-    Inputs ``x, y, psi``, ``eta_offset_*``, ``eta_noise_*``; outputs (as the law sees
-    them: measured pose against ``eta_d + eta_offset``):
+    Inputs the measured pose ``x_m, y_m, psi_m`` and ``eta_offset_*``; outputs (as the
+    law sees them: measured pose against ``eta_d + eta_offset``):
 
     - ``z1_x, z1_y, z1_psi``: position error of Eq. (4) [m, m, rad];
     - ``E_x, E_y, E_psi``: normalised error ``z1_i / k_i`` of Eq. (7) [-] (0 on an axis
@@ -253,7 +253,7 @@ def monitor_system(
         key = (t, u.tobytes())
         if last.get("key") == key:
             return last["y"]
-        z1 = u[:3] + u[6:9] - (reference.jet(t)[0] + u[3:6])
+        z1 = u[:3] - (reference.jet(t)[0] + u[3:6])
         k_l, k_u = lower.jet(t)[0], upper.jet(t)[0]
         k = select_bound(z1, k_l, k_u)[0]
         V1 = float(barrier_sum(barrier, z1, k, outside="zero"))
@@ -264,6 +264,6 @@ def monitor_system(
 
     return ct.nlsys(
         None, outfcn, name=name,
-        inputs=ETA + vector_names("eta_offset") + vector_names("eta_noise"),
+        inputs=MEASURED[:3] + vector_names("eta_offset"),
         outputs=list(MONITOR_OUTPUTS), params={},
     )  # fmt: skip
