@@ -146,8 +146,10 @@ def _with_input(name, value, t_final=10.0):
     return run(case, settings), run(case, settings, inputs=inputs)
 
 
-def test_an_extra_disturbance_changes_the_run_and_the_observer_sees_it():
+def test_an_extra_disturbance_changes_the_run_and_the_observer_sees_it(tmp_path):
     plain, pushed = _with_input("d_extra_u", 20.0)
+    header = pushed.to_csv(tmp_path / "pushed.csv").read_text().splitlines()[0].split(",")
+    assert header[-12:] == [f"{n} [{UNITS[n]}]" for n in LOOP_INPUTS]
     assert not np.allclose(plain.eta, pushed.eta)
     np.testing.assert_allclose(pushed.d[:, 0] - plain.d[:, 0], 20.0)
     # the observer's estimate follows the whole disturbance
