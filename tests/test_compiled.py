@@ -177,3 +177,11 @@ def test_adams_is_recorded_and_refused_by_the_reference_backend():
     assert fast.extra["nfev"] < rk.extra["nfev"]
     with pytest.raises(SettingsError, match="compiled backends"):
         simulate("paper", "pbf", backend="reference", t_final=5.0, solver_method="Adams")
+
+
+def test_adams_without_numba_is_a_settings_error(monkeypatch):
+    from ubf_verify.errors import SettingsError
+
+    monkeypatch.setattr(driver, "numba_available", lambda: False)
+    with pytest.raises(SettingsError, match="numba"):
+        simulate("paper", "pbf", backend="fused", t_final=5.0, solver_method="Adams")

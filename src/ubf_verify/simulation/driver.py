@@ -116,8 +116,10 @@ def uses_compiled(solver_options: dict) -> bool:
     """
     asked = solver_options.get("solver_method")
     if asked in COMPILED_SOLVER_METHODS and not numba_available():
-        raise SettingsError(f"solver_method {asked!r} needs the compiled integrator, and numba "
-                            "cannot be imported; choose a solve_ivp method such as LSODA")
+        raise SettingsError(
+            f"solver_method {asked!r} needs the compiled integrator, and numba "
+            "cannot be imported; choose a solve_ivp method such as LSODA"
+        )
     return (asked is None or asked in COMPILED_METHODS) and numba_available()
 
 
