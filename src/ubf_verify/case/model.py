@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from ..signals import VectorSignal
 from ..vessel import VesselParams
 from .fields import CaseError, real, suggest, vector
+from .uncertainty import Actuator, MeasurementNoise
 from .validate import SIGNAL_FIELDS, check_horizon, check_initial, signal_key, theory_warnings
 
 __all__ = [
@@ -208,6 +209,14 @@ class Case:
         The vessel.
     solver : SolverOptions
         Integrator settings.
+    plant : VesselParams or None
+        The simulated vessel when it differs from the controller's model ``vessel``
+        (:mod:`.uncertainty`); ``None``: the plant is ``vessel``.
+    actuator : Actuator or None
+        Saturation of the control channels; ``None``: unlimited.
+    noise : MeasurementNoise or None
+        Measurement noise on ``eta`` and ``nu`` seen by controller and observer; ``None``:
+        exact measurements.
     source : str
         Where the case comes from (file path or ``"built-in:NAME"``).
     warnings : tuple of str
@@ -238,6 +247,9 @@ class Case:
     gains: Gains
     vessel: VesselParams
     solver: SolverOptions
+    plant: VesselParams | None = None
+    actuator: Actuator | None = None
+    noise: MeasurementNoise | None = None
     source: str = "<case>"
     warnings: tuple[str, ...] = field(default=(), init=False, compare=False, repr=False)
 
@@ -287,6 +299,27 @@ class Case:
                 raise CaseError(
                     src, key, f"expected {kind.__name__}, got {type(getattr(self, key)).__name__}"
                 )
+        optional = (("plant", VesselParams), ("actuator", Actuator), ("noise", MeasurementNoise))
+        for key, kind in optional:
+            value = getattr(self, key)
+            if value is not None and not isinstance(value, kind):
+                raise CaseError(
+                    src, key, f"expected {kind.__name__} or None, got {type(value).__name__}"
+                )
+
+    @property
+    def plant_vessel(self) -> VesselParams:
+        """The simulated vessel: ``plant``, or the controller's ``vessel`` when none is given."""
+        return self.vessel if self.plant is None else self.plant
+
+    @property
+    def nominal(self) -> bool:
+        """Whether the loop is the paper's: no plant mismatch, no saturation, no noise."""
+        return (
+            (self.plant is None or self.plant == self.vessel)
+            and (self.actuator is None or not self.actuator.limited)
+            and (self.noise is None or not self.noise.std.any())
+        )
 
     def replace(self, **changes: Any) -> Case:
         """A copy with some fields changed, validated again.

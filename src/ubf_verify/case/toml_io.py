@@ -29,8 +29,18 @@ File format (all keys documented in the built-in ``paper`` case)::
     beta = 0.0                     # optional
     [disturbance]                  # d(t) [N, N, N m]
     ...
-    [vessel]
+    [vessel]                       # the controller's model
     preset = "cybership2"          # or every coefficient of VesselParams
+    [plant]                        # optional: the simulated vessel, if it differs
+    relative = { m = 0.1, X_u = -0.2 }   # or preset, or every coefficient
+    [actuator]                     # optional: saturation
+    tau_max = [2.0, 2.0, "inf"]    # [N, N, N m]; "inf" = no limit
+    [noise]                        # optional: measurement noise (module ..uncertainty)
+    eta = [0.05, 0.05, 0.005]      # RMS [m, m, rad]
+    nu = [0.01, 0.01, 0.001]       # RMS [m/s, m/s, rad/s]
+    bandwidth = 1.0                # [rad/s]
+    components = 16                # sinusoids per channel
+    seed = 0
     [solver]                       # optional
     method = "LSODA"
     rtol = 1e-8
@@ -43,6 +53,7 @@ Limits: a file of at most :data:`MAX_FILE_BYTES`, values nested at most
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from collections.abc import Mapping
@@ -56,6 +67,7 @@ from ..signals import AXES, ScalarSignal, VectorSignal
 from ..vessel import VESSEL_PRESETS, VesselParams
 from .fields import CaseError, kind, real, shown, source_context, suggest, vector
 from .model import Case, Gains, SolverOptions, default_tail_start
+from .uncertainty import Actuator, MeasurementNoise, relative_vessel
 
 __all__ = [
     "SCHEMA",
@@ -83,13 +95,19 @@ _BOM = "\ufeff"
 SCHEMA: dict[str, tuple[tuple[str, bool], ...]] = {
     "": (("name", True), ("title", False), ("description", False), ("t_final", True),
          ("tail_start", False), ("reference", True), ("constraints", True), ("initial", True),
-         ("gains", True), ("disturbance", True), ("vessel", True), ("solver", False)),
+         ("gains", True), ("disturbance", True), ("vessel", True), ("plant", False),
+         ("actuator", False), ("noise", False), ("solver", False)),
     "reference": tuple((axis, True) for axis in AXES),
     "constraints": (("lower", True), ("upper", True)),
     "initial": (("eta", True), ("nu", False)),
     "gains": (("H1", True), ("H2", True), ("kappa1", True), ("beta", False)),
     "disturbance": tuple((axis, True) for axis in AXES),
     "vessel": (("preset", False), *((k, False) for k in VesselParams.field_names())),
+    "plant": (("preset", False), ("relative", False),
+              *((k, False) for k in VesselParams.field_names())),
+    "actuator": (("tau_max", True),),
+    "noise": (("eta", True), ("nu", True), ("bandwidth", False), ("components", False),
+              ("seed", False)),
     "solver": (("method", False), ("rtol", False), ("atol", False), ("max_step", False)),
 }  # fmt: skip
 
@@ -177,8 +195,9 @@ def _bound_signal(table: Mapping[str, Any], name: str, source: str) -> VectorSig
     )
 
 
-def _vessel(data: Mapping[str, Any], source: str) -> VesselParams:
-    table = _table(data, "vessel", source)
+def _vessel(data: Mapping[str, Any], source: str, section: str = "vessel") -> VesselParams:
+    """The vessel of ``[vessel]`` (or of ``[plant]``): a preset or every coefficient."""
+    table = _table(data, section, source)
     fields = VesselParams.field_names()
     presets = ", ".join(VESSEL_PRESETS)
     if "preset" in table:
@@ -186,14 +205,14 @@ def _vessel(data: Mapping[str, Any], source: str) -> VesselParams:
         if others:
             raise CaseError(
                 source,
-                f"vessel.{others[0]}",
+                f"{section}.{others[0]}",
                 "give either preset or every coefficient, not both",
             )
-        name = _string(table["preset"], source, "vessel.preset")
+        name = _string(table["preset"], source, f"{section}.preset")
         if name not in VESSEL_PRESETS:
             raise CaseError(
                 source,
-                "vessel.preset",
+                f"{section}.preset",
                 f"unknown preset {name!r}{suggest(name, VESSEL_PRESETS)}; presets: {presets}",
             )
         return VESSEL_PRESETS[name]
@@ -201,7 +220,7 @@ def _vessel(data: Mapping[str, Any], source: str) -> VesselParams:
         if key not in fields:
             raise CaseError(
                 source,
-                f"vessel.{key}",
+                f"{section}.{key}",
                 f"unknown key {key!r}{suggest(key, (*fields, 'preset'))}; give preset "
                 f"({presets}) or every coefficient: {', '.join(fields)}",
             )
@@ -209,15 +228,59 @@ def _vessel(data: Mapping[str, Any], source: str) -> VesselParams:
     if missing:
         raise CaseError(
             source,
-            f"vessel.{missing[0]}",
+            f"{section}.{missing[0]}",
             f"missing vessel coefficient(s) {', '.join(missing)}; give preset ({presets}) "
             "or every coefficient",
         )
-    values = {k: real(table[k], source, f"vessel.{k}") for k in fields}
+    values = {k: real(table[k], source, f"{section}.{k}") for k in fields}
     try:
         return VesselParams(**values)
     except ValueError as exc:
-        raise CaseError(source, "vessel", str(exc)) from None
+        raise CaseError(source, section, str(exc)) from None
+
+
+def _plant(data: Mapping[str, Any], vessel: VesselParams, source: str) -> VesselParams | None:
+    """``[plant]``: a preset, every coefficient, or ``relative`` errors of ``[vessel]``'s."""
+    if "plant" not in data:
+        return None
+    table = _table(data, "plant", source)
+    if "relative" not in table:
+        return _vessel(data, source, "plant")
+    others = [k for k in table if k != "relative"]
+    if others:
+        raise CaseError(
+            source, f"plant.{others[0]}", "give relative errors, a preset or every coefficient, "
+            "not several",
+        )  # fmt: skip
+    errors = table["relative"]
+    if not isinstance(errors, Mapping) or not errors:
+        raise CaseError(
+            source, "plant.relative", "expected a table of relative errors per coefficient, "
+            f"e.g. {{ m = 0.1, X_u = -0.2 }}, got {kind(errors)} {shown(errors)}",
+        )  # fmt: skip
+    return relative_vessel(vessel, errors, source, "plant.relative")
+
+
+def _actuator(data: Mapping[str, Any], source: str) -> Actuator | None:
+    if "actuator" not in data:
+        return None
+    table = _table(data, "actuator", source)
+    _check_keys(table, "actuator", source)
+    return Actuator(tau_max=table["tau_max"], source=source)
+
+
+def _noise(data: Mapping[str, Any], source: str) -> MeasurementNoise | None:
+    if "noise" not in data:
+        return None
+    table = _table(data, "noise", source)
+    _check_keys(table, "noise", source)
+    defaults = {f.name: f.default for f in dataclasses.fields(MeasurementNoise)}
+    return MeasurementNoise(
+        eta_std=table["eta"], nu_std=table["nu"],
+        bandwidth=table.get("bandwidth", defaults["bandwidth"]),
+        components=table.get("components", defaults["components"]),
+        seed=table.get("seed", defaults["seed"]), source=source,
+    )  # fmt: skip
 
 
 def _case_from_dict(data: Mapping[str, Any], source: str) -> Case:
@@ -256,6 +319,9 @@ def _case_from_dict(data: Mapping[str, Any], source: str) -> Case:
 
     disturbance = _axes_signal(data, "disturbance", source)
     vessel = _vessel(data, source)
+    plant = _plant(data, vessel, source)
+    actuator = _actuator(data, source)
+    noise = _noise(data, source)
 
     solver_table = _table(data, "solver", source) if "solver" in data else {}
     _check_keys(solver_table, "solver", source)
@@ -285,6 +351,9 @@ def _case_from_dict(data: Mapping[str, Any], source: str) -> Case:
         gains=gains,
         vessel=vessel,
         solver=solver,
+        plant=plant,
+        actuator=actuator,
+        noise=noise,
         source=source,
     )
 
@@ -466,6 +535,19 @@ def case_to_toml(case: Case) -> str:
         },
         "disturbance": _toml_axes(case.disturbance),
         "vessel": _toml_vessel(case.vessel),
+        "plant": {} if case.plant is None else _toml_vessel(case.plant),
+        "actuator": {} if case.actuator is None else {
+            "tau_max": "[" + ", ".join(
+                '"inf"' if math.isinf(v) else _toml_float(v) for v in case.actuator.tau_max
+            ) + "]  # [N, N, N m]",
+        },
+        "noise": {} if case.noise is None else {
+            "eta": f"{_toml_float_list(case.noise.eta_std)}  # RMS [m, m, rad]",
+            "nu": f"{_toml_float_list(case.noise.nu_std)}  # RMS [m/s, m/s, rad/s]",
+            "bandwidth": f"{_toml_float(case.noise.bandwidth)}  # [rad/s]",
+            "components": str(case.noise.components),
+            "seed": str(case.noise.seed),
+        },
         "solver": {
             "method": _toml_string(case.solver.method),
             "rtol": _toml_float(case.solver.rtol),
@@ -476,6 +558,8 @@ def case_to_toml(case: Case) -> str:
     lines: list[str] = []
     for section, keys in SCHEMA.items():
         table = values[section]
+        if section in _OPTIONAL_TABLES and not table:
+            continue
         if section:
             comment = _SECTION_COMMENTS.get(section)
             lines += ["", f"[{section}]" + (f"  # {comment}" if comment else "")]
@@ -485,7 +569,13 @@ def case_to_toml(case: Case) -> str:
     return "\n".join(lines) + "\n"
 
 
+_OPTIONAL_TABLES = ("plant", "actuator", "noise")
+
 _SECTION_COMMENTS = {
+    "vessel": "the controller's model",
+    "plant": "the simulated vessel; law and observer keep [vessel]",
+    "actuator": "saturation of each channel",
+    "noise": "measurement noise seen by controller and observer",
     "reference": "eta_d(t) [m, m, rad]",
     "constraints": '-lower_i(t) < z1_i < upper_i(t) [m, m, rad]; "inf" = no bound',
     "disturbance": "d(t) [N, N, N m]",

@@ -48,20 +48,24 @@ from ..expressions import TIME
 from ..kernels.scalar import axis_terms_source
 from ..vessel import coriolis_damping
 from .events import crossing_axis, step_limit_error
-from .fused import axis_law, closed_loop_rhs, controller_tau, law_terms
-from .kernels import axis_margin, hbar1_scalar
+from .fused import (
+    axis_law,
+    closed_loop_rhs,
+    controller_tau,
+    law_terms,
+    loop_terms,
+    measured_state,
+)
+from .kernels import axis_margin, hbar1_scalar, noise_scalar, saturate_scalar
 from .layout import (
     AXES,
     DISTURBANCE,
     LOWER,
     P_BETA,
-    P_CD,
     P_H1,
     P_H2,
-    P_HBAR,
-    P_KAPPA1,
-    P_M,
     P_OBSERVER,
+    P_TAU_MAX,
     REFERENCE,
     UPPER,
     initial_state,
@@ -98,8 +102,8 @@ _REF, _LO, _UP, _D = REFERENCE, LOWER, UPPER, DISTURBANCE
 # Accumulator of the streamed metrics (one row per member): offsets and length.
 _A_MAX_E, _A_MIN_MARGIN, _A_MIN_NMARGIN, _A_SUM_Z2, _A_MAX_Z, _A_MAX_TAU = 0, 3, 6, 9, 12, 15
 _A_ENERGY, _A_PREV_T, _A_PREV_TAU2, _A_N_TAIL, _A_SUM_DERR2, _A_N = 18, 19, 20, 21, 22, 25
-_A_TAIL_START = 26
-A_SIZE = 27
+_A_TAIL_START, _A_SATURATED = 26, 27
+A_SIZE = 30
 
 
 def numba_available() -> bool:
@@ -141,29 +145,30 @@ def stream_metrics(axis_terms, jet, t, x, p, acc) -> None:
     """Fold the sample ``(t, x)`` into the metric accumulator ``acc`` (see :func:`_metrics`).
 
     The same quantities as :func:`~.metrics.trajectory_metrics` computes from a whole
-    trajectory: ``|E|``, margins, tail statistics of ``z1``, ``|tau|``, the trapezoidal
-    ``int |tau|^2 dt`` and the tail error of ``d_hat``.
+    trajectory: ``|E|`` and margins of the true pose, tail statistics of ``z1``, the
+    applied ``|tau|``, the trapezoidal ``int |tau|^2 dt``, the tail error of ``d_hat`` and
+    the samples where the actuator saturates (``|tau_cmd_i| > tau_max_i``).
     """
-    u, v, r = x[3], x[4], x[5]
-    nt = coriolis_damping(p[P_CD : P_CD + 18], u, v, r)
+    terms, tau, d_hat, _nt = loop_terms(axis_terms, jet, t, x, p)
+    cmd = terms[12]
     observer = p[P_OBSERVER] != 0.0
-    if observer:
-        k1 = p[P_KAPPA1]
-        d_hat = (k1 * (u - x[6]), k1 * (v - x[7]), k1 * (r - x[8]))
-    else:
-        d_hat = (0.0, 0.0, 0.0)
-    terms = law_terms(
-        axis_terms, p[P_HBAR] != 0.0, p[P_BETA], p[P_H1 : P_H1 + 3], p[P_H2 : P_H2 + 3],
-        p[P_M : P_M + 9], (x[0], x[1], x[2]), (u, v, r), d_hat, jet, nt,
-    )  # fmt: skip
-    z1, E, tau = terms[0], terms[4], terms[12]
     tail = t >= acc[_A_TAIL_START]
+    z0, z1, z2 = x[0] - jet[_REF], x[1] - jet[_REF + 1], x[2] - jet[_REF + 2]
+    e0 = 1.0 - axis_margin(z0, jet[_LO], jet[_UP])
+    e1 = 1.0 - axis_margin(z1, jet[_LO + 1], jet[_UP + 1])
+    e2 = 1.0 - axis_margin(z2, jet[_LO + 2], jet[_UP + 2])
     # Axis by axis with scalar arguments: numba indexes no tuple at run time.
-    fold_axis(acc, 0, z1[0], jet[_LO], jet[_UP], E[0], tau[0], tail, observer, jet[_D], d_hat[0])
-    fold_axis(acc, 1, z1[1], jet[_LO + 1], jet[_UP + 1], E[1], tau[1], tail, observer,
+    fold_axis(acc, 0, z0, jet[_LO], jet[_UP], e0, tau[0], tail, observer, jet[_D], d_hat[0])
+    fold_axis(acc, 1, z1, jet[_LO + 1], jet[_UP + 1], e1, tau[1], tail, observer,
               jet[_D + 1], d_hat[1])  # fmt: skip
-    fold_axis(acc, 2, z1[2], jet[_LO + 2], jet[_UP + 2], E[2], tau[2], tail, observer,
+    fold_axis(acc, 2, z2, jet[_LO + 2], jet[_UP + 2], e2, tau[2], tail, observer,
               jet[_D + 2], d_hat[2])  # fmt: skip
+    if abs(cmd[0]) > p[P_TAU_MAX]:
+        acc[_A_SATURATED] += 1.0
+    if abs(cmd[1]) > p[P_TAU_MAX + 1]:
+        acc[_A_SATURATED + 1] += 1.0
+    if abs(cmd[2]) > p[P_TAU_MAX + 2]:
+        acc[_A_SATURATED + 2] += 1.0
     tau2 = tau[0] * tau[0] + tau[1] * tau[1] + tau[2] * tau[2]
     if acc[_A_N] > 0.0:
         acc[_A_ENERGY] += 0.5 * (acc[_A_PREV_TAU2] + tau2) * (t - acc[_A_PREV_T])
@@ -180,6 +185,9 @@ _LEAVES = (
     coriolis_damping,
     axis_margin,
     hbar1_scalar,
+    noise_scalar,
+    saturate_scalar,
+    measured_state,
 )
 #: Functions whose source is copied into every generated module and compiled there: they
 #: take the barrier kernel as an argument, which numba caches only between plain jitted
@@ -187,6 +195,7 @@ _LEAVES = (
 _INCLUDED = (
     axis_law,
     law_terms,
+    loop_terms,
     closed_loop_rhs,
     controller_tau,
     loop_margin,
@@ -284,7 +293,7 @@ import numba
 
 @numba.njit(cache=True, nogil=True)
 def rhs(t, x, p, out):
-    closed_loop_rhs(jets(t), x, p, out)
+    closed_loop_rhs(jets(t), t, x, p, out)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -592,6 +601,9 @@ def _metrics(case, settings, acc, t_end, n, t_violation, axis, wall, success, me
     dhat = None
     if settings.observer and has_tail:
         dhat = finite_or_none(np.sqrt(acc[_A_SUM_DERR2 : _A_SUM_DERR2 + 3] / n_tail))
+    saturated = None
+    if case.actuator is not None and case.actuator.limited:
+        saturated = [float(v) / max(n, 1) for v in acc[_A_SATURATED : _A_SATURATED + 3]]
     return {
         "case": case.name,
         "method": settings.controller.name,
@@ -607,6 +619,7 @@ def _metrics(case, settings, acc, t_end, n, t_violation, axis, wall, success, me
         "max_abs_tau": finite_or_none(acc[_A_MAX_TAU : _A_MAX_TAU + 3]),
         "energy": float(acc[_A_ENERGY]),
         "dhat_rms_error_tail": dhat,
+        "saturated_fraction": saturated,
         "violated": t_violation is not None,
         "t_violation": t_violation,
         "axis_violation": None if axis is None else AXES[axis],

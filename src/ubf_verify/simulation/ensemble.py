@@ -48,6 +48,7 @@ from .kernels import (
     generated_array_terms,
     hbar1_batch,
     margins_batch,
+    noise_batch,
     select_bound_batch,
 )
 from .layout import (
@@ -57,6 +58,7 @@ from .layout import (
     UPPER,
     initial_state,
     jet_evaluator,
+    loop_parameters,
     state_size,
 )
 from .settings import SimulationSettings
@@ -134,9 +136,27 @@ def initial_states_inside(
     return eta0, nu0
 
 
+def _stacked(rows: list[NDArray], shared: bool) -> NDArray:
+    return rows[0] if shared else np.stack(rows)
+
+
+def _cd_columns(vessels: Sequence) -> tuple:
+    """``cd_coefficients`` of the vessels: 18 floats if all equal, else 18 columns (N,)."""
+    if all(v == vessels[0] for v in vessels):
+        return tuple(float(c) for c in vessels[0].cd_coefficients)
+    rows = np.array([v.cd_coefficients for v in vessels], float)
+    return tuple(rows[:, j] for j in range(rows.shape[1]))
+
+
 @dataclass(frozen=True)
 class _Coefficients:
-    """Vessel and gains of the members, as scalars/rows (shared) or per-member columns."""
+    """Vessel and gains of the members, as scalars/rows (shared) or per-member columns.
+
+    ``M``, ``M_inv`` and ``cd`` are the controller's model (law and observer);
+    ``plant_M_inv`` and ``plant_cd`` the simulated vessel (``None``: the model);
+    ``tau_max`` the actuator limits (``None``: unlimited); ``noise`` the members'
+    parameter vectors for :func:`~.kernels.noise_batch` (``None``: exact measurements).
+    """
 
     M: NDArray  # (3, 3) or (N, 3, 3)
     M_inv: NDArray
@@ -145,20 +165,20 @@ class _Coefficients:
     H2: NDArray
     kappa1: Any  # float or (N, 1)
     beta: Any
+    plant_M_inv: NDArray | None = None
+    plant_cd: tuple | None = None
+    tau_max: NDArray | None = None  # (3,) or (N, 3)
+    noise: NDArray | None = None  # (N, P_SIZE)
 
     @classmethod
     def build(cls, cases: Sequence[Case]) -> _Coefficients:
         vessels = [c.vessel for c in cases]
         gains = [c.gains for c in cases]
         first_v, first_g = vessels[0], gains[0]
-        if all(v == first_v for v in vessels):
-            M, M_inv = first_v.M, first_v.M_inv
-            cd = tuple(float(c) for c in first_v.cd_coefficients)
-        else:
-            M = np.stack([v.M for v in vessels])
-            M_inv = np.stack([v.M_inv for v in vessels])
-            rows = np.array([v.cd_coefficients for v in vessels], float)
-            cd = tuple(rows[:, j] for j in range(rows.shape[1]))
+        shared_v = all(v == first_v for v in vessels)
+        M = _stacked([v.M for v in vessels], shared_v)
+        M_inv = _stacked([v.M_inv for v in vessels], shared_v)
+        cd = _cd_columns(vessels)
         if all(g == first_g for g in gains):
             H1, H2 = np.asarray(first_g.H1, float), np.asarray(first_g.H2, float)
             kappa1, beta = float(first_g.kappa1), float(first_g.beta)
@@ -167,7 +187,19 @@ class _Coefficients:
             H2 = np.stack([g.H2 for g in gains])
             kappa1 = np.array([[g.kappa1] for g in gains], float)
             beta = np.array([[g.beta] for g in gains], float)
-        return cls(M, M_inv, cd, H1, H2, kappa1, beta)
+        plant_M_inv = plant_cd = tau_max = noise = None
+        if any(c.plant_vessel != c.vessel for c in cases):
+            plants = [c.plant_vessel for c in cases]
+            shared_p = all(v == plants[0] for v in plants)
+            plant_M_inv = _stacked([v.M_inv for v in plants], shared_p)
+            plant_cd = _cd_columns(plants)
+        if any(c.actuator is not None and c.actuator.limited for c in cases):
+            limits = [np.full(3, np.inf) if c.actuator is None else c.actuator.tau_max
+                      for c in cases]  # fmt: skip
+            tau_max = np.stack(limits)
+        if any(c.noise is not None and c.noise.std.any() for c in cases):
+            noise = np.stack([loop_parameters(c, False, False) for c in cases])
+        return cls(M, M_inv, cd, H1, H2, kappa1, beta, plant_M_inv, plant_cd, tau_max, noise)
 
     def take(self, idx: NDArray[np.intp]) -> _Coefficients:
         """The coefficients of the members ``idx`` only."""
@@ -178,6 +210,9 @@ class _Coefficients:
         return _Coefficients(
             sel(self.M, 3), sel(self.M_inv, 3), tuple(sel(c, 1) for c in self.cd),
             sel(self.H1, 2), sel(self.H2, 2), sel(self.kappa1, 2), sel(self.beta, 2),
+            sel(self.plant_M_inv, 3),
+            None if self.plant_cd is None else tuple(sel(c, 1) for c in self.plant_cd),
+            sel(self.tau_max, 2), sel(self.noise, 2),
         )  # fmt: skip
 
 
@@ -188,10 +223,13 @@ def _matvec(A: NDArray, x: NDArray) -> NDArray:
     return np.matmul(A, x[..., None])[..., 0]
 
 
-def _coriolis_damping(co: _Coefficients, nu: NDArray) -> NDArray:
-    """``C(nu) nu + D(nu) nu`` of Eq. (1) for every member [N, N, N m], shape (N, 3)."""
+def _coriolis_damping(cd: tuple, nu: NDArray) -> NDArray:
+    """``C(nu) nu + D(nu) nu`` of Eq. (1) for every member [N, N, N m], shape (N, 3).
+
+    ``cd``: :attr:`_Coefficients.cd` (the model) or ``plant_cd``.
+    """
     out = np.empty_like(nu)
-    out[:, 0], out[:, 1], out[:, 2] = coriolis_damping(co.cd, nu[:, 0], nu[:, 1], nu[:, 2])
+    out[:, 0], out[:, 1], out[:, 2] = coriolis_damping(cd, nu[:, 0], nu[:, 1], nu[:, 2])
     return out
 
 
@@ -248,7 +286,7 @@ def batch_control_tau(
     alpha_dot[:, 1] = c * wd1 - s * wd0 - r * alpha[:, 0]
     alpha_dot[:, 2] = wd[:, 2]
     tau = _matvec(co.M, alpha_dot)
-    tau += _coriolis_damping(co, nu) if nterms is None else nterms
+    tau += _coriolis_damping(co.cd, nu) if nterms is None else nterms
     tau -= d_hat
     tau -= co.H2 * (nu - alpha)
     tau[:, 0] -= c * U0 + s * U1
@@ -310,18 +348,36 @@ class EnsembleLoop:
         return np.array(rows)[self.group]
 
     def rhs(self, t: float, y: NDArray) -> NDArray:
-        """``dy/dt`` of the stacked state of the active members."""
+        """``dy/dt`` of the stacked state of the active members.
+
+        The law and the observer run on the measured state with the controller's model;
+        the vessel integrates the plant with the applied (saturated) ``tau``, as
+        :func:`~.fused.closed_loop_rhs`.
+        """
         self.n_rhs += 1
         Y = y.reshape(-1, self.nx)
         eta, nu = Y[:, 0:3], Y[:, 3:6]
         jet = self.jets(float(t))
         co = self.co
+        eta_m, nu_m = eta, nu
+        if co.noise is not None:
+            n = noise_batch(co.noise, float(t))
+            eta_m, nu_m = eta + n[:, :3], nu + n[:, 3:]
         if self.observer:
-            d_hat = co.kappa1 * (nu - Y[:, 6:9])
+            d_hat = co.kappa1 * (nu_m - Y[:, 6:9])
         else:
             d_hat = np.zeros_like(nu)
-        nt = _coriolis_damping(co, nu)
-        tau = batch_control_tau(self.method, co, eta, nu, d_hat, jet, nt)
+        nt = _coriolis_damping(co.cd, nu_m)
+        tau = batch_control_tau(self.method, co, eta_m, nu_m, d_hat, jet, nt)
+        if co.tau_max is not None:
+            tau = np.clip(tau, -co.tau_max, co.tau_max)
+        if co.plant_cd is not None:
+            nt_plant = _coriolis_damping(co.plant_cd, nu)
+        elif co.noise is not None:
+            nt_plant = _coriolis_damping(co.cd, nu)
+        else:
+            nt_plant = nt
+        plant_M_inv = co.M_inv if co.plant_M_inv is None else co.plant_M_inv
         out = np.empty_like(Y)
         psi = eta[:, 2]
         c, s = np.cos(psi), np.sin(psi)
@@ -329,7 +385,7 @@ class EnsembleLoop:
         out[:, 0] = c * u - s * v
         out[:, 1] = s * u + c * v
         out[:, 2] = nu[:, 2]
-        out[:, 3:6] = _matvec(co.M_inv, tau + jet[..., DISTURBANCE : DISTURBANCE + 3] - nt)
+        out[:, 3:6] = _matvec(plant_M_inv, tau + jet[..., DISTURBANCE : DISTURBANCE + 3] - nt_plant)
         if self.observer:
             out[:, 6:9] = _matvec(co.M_inv, tau + d_hat - nt)
         return out.ravel()

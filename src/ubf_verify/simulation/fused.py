@@ -35,6 +35,8 @@ from .kernels import (
     coriolis_damping,
     generated_axis_terms,
     hbar1_scalar,
+    noise_scalar,
+    saturate_scalar,
 )
 from .layout import (
     DISTURBANCE,
@@ -47,7 +49,12 @@ from .layout import (
     P_KAPPA1,
     P_M,
     P_MINV,
+    P_MISMATCH,
+    P_NOISE_K,
     P_OBSERVER,
+    P_PLANT_CD,
+    P_PLANT_MINV,
+    P_TAU_MAX,
     REFERENCE,
     UPPER,
     initial_state,
@@ -64,6 +71,8 @@ __all__ = [
     "closed_loop_rhs",
     "controller_tau",
     "law_terms",
+    "loop_terms",
+    "measured_state",
     "run",
     "scalar_control_terms",
 ]
@@ -185,44 +194,95 @@ def controller_tau(axis_terms, jet, u, p, out) -> None:
     out[2] = tau[2]
 
 
-def closed_loop_rhs(axis_terms, jet, x, p, out) -> None:
+def measured_state(t, x, p) -> tuple:
+    """``(eta_m, nu_m)``: the pose and velocities the controller and observer see.
+
+    ``x[0:6]`` plus the measurement noise of ``p`` at ``t`` (:func:`~.kernels.noise_scalar`);
+    exactly ``x[0:6]`` without noise.
+    """
+    if p[P_NOISE_K] > 0.0:
+        eta_m = (x[0] + noise_scalar(p, t, 0), x[1] + noise_scalar(p, t, 1),
+                 x[2] + noise_scalar(p, t, 2))  # fmt: skip
+        nu_m = (x[3] + noise_scalar(p, t, 3), x[4] + noise_scalar(p, t, 4),
+                x[5] + noise_scalar(p, t, 5))  # fmt: skip
+    else:
+        eta_m = (x[0], x[1], x[2])
+        nu_m = (x[3], x[4], x[5])
+    return eta_m, nu_m
+
+
+def loop_terms(axis_terms, jet, t, x, p) -> tuple:
+    """The controller's side of one closed loop at ``(t, x)``.
+
+    The law (28) / (40) on the measured state (:func:`measured_state`) with the
+    controller's model and the observer's ``d_hat`` (Eq. (24), on the measured
+    ``nu``), then the actuator's saturation.
+
+    Returns
+    -------
+    tuple
+        ``(terms, tau, d_hat, nterms)``: :func:`law_terms` of the measured state, the
+        applied ``tau`` (saturated), ``d_hat``, and the controller model's
+        ``C(nu_m) nu_m + D(nu_m) nu_m``.
+    """
+    eta_m, nu_m = measured_state(t, x, p)
+    nt = coriolis_damping(p[P_CD : P_CD + 18], nu_m[0], nu_m[1], nu_m[2])
+    if p[P_OBSERVER] != 0.0:
+        k1 = p[P_KAPPA1]
+        d_hat = (k1 * (nu_m[0] - x[6]), k1 * (nu_m[1] - x[7]), k1 * (nu_m[2] - x[8]))
+    else:
+        d_hat = (0.0, 0.0, 0.0)
+    terms = law_terms(
+        axis_terms, p[P_HBAR] != 0.0, p[P_BETA], p[P_H1 : P_H1 + 3], p[P_H2 : P_H2 + 3],
+        p[P_M : P_M + 9], eta_m, nu_m, d_hat, jet, nt,
+    )  # fmt: skip
+    cmd = terms[12]
+    tau = (
+        saturate_scalar(cmd[0], p[P_TAU_MAX]),
+        saturate_scalar(cmd[1], p[P_TAU_MAX + 1]),
+        saturate_scalar(cmd[2], p[P_TAU_MAX + 2]),
+    )
+    return terms, tau, d_hat, nt
+
+
+def closed_loop_rhs(axis_terms, jet, t, x, p, out) -> None:
     """``dx/dt`` of one closed loop into ``out``: Eq. (1), the observer (24) and the law.
 
     ``x = [eta, nu, x2_hat]`` (:mod:`~ubf_verify.simulation.layout`; 6 entries without
     the observer), ``p`` the loop's parameter vector (:func:`~.layout.loop_parameters`),
-    ``jet`` the flat jet at the same instant. On scalars and sequences only: Python
-    floats in :class:`FusedLoop`, numba in :mod:`.compiled`.
+    ``jet`` the flat jet at time ``t`` [s]. The vessel integrates the plant (the
+    controller's model unless the case has a ``plant``) with the applied ``tau``; the
+    observer integrates the controller's model with the same ``tau``
+    (:func:`loop_terms`). On scalars and sequences only: Python floats in
+    :class:`FusedLoop`, numba in :mod:`.compiled`.
     """
     u, v, r = x[3], x[4], x[5]
-    nt = coriolis_damping(p[P_CD : P_CD + 18], u, v, r)
-    observer = p[P_OBSERVER] != 0.0
-    if observer:
-        k1 = p[P_KAPPA1]
-        d_hat = (k1 * (u - x[6]), k1 * (v - x[7]), k1 * (r - x[8]))  # Eq. (24)
+    terms, tau, d_hat, nt = loop_terms(axis_terms, jet, t, x, p)
+    if p[P_MISMATCH] != 0.0:
+        nt_plant = coriolis_damping(p[P_PLANT_CD : P_PLANT_CD + 18], u, v, r)
+    elif p[P_NOISE_K] > 0.0:
+        nt_plant = coriolis_damping(p[P_CD : P_CD + 18], u, v, r)
     else:
-        d_hat = (0.0, 0.0, 0.0)
-    tau = law_terms(
-        axis_terms, p[P_HBAR] != 0.0, p[P_BETA], p[P_H1 : P_H1 + 3], p[P_H2 : P_H2 + 3],
-        p[P_M : P_M + 9], (x[0], x[1], x[2]), (u, v, r), d_hat, jet, nt,
-    )[12]  # fmt: skip
+        nt_plant = nt  # the model, at the true velocity
     c, s = math.cos(x[2]), math.sin(x[2])
-    Mi = p[P_MINV : P_MINV + 9]
-    f0 = tau[0] + jet[_D] - nt[0]
-    f1 = tau[1] + jet[_D + 1] - nt[1]
-    f2 = tau[2] + jet[_D + 2] - nt[2]
+    Mi = p[P_PLANT_MINV : P_PLANT_MINV + 9]
+    f0 = tau[0] + jet[_D] - nt_plant[0]
+    f1 = tau[1] + jet[_D + 1] - nt_plant[1]
+    f2 = tau[2] + jet[_D + 2] - nt_plant[2]
     out[0] = c * u - s * v
     out[1] = s * u + c * v
     out[2] = r
     out[3] = Mi[0] * f0 + Mi[1] * f1 + Mi[2] * f2
     out[4] = Mi[3] * f0 + Mi[4] * f1 + Mi[5] * f2
     out[5] = Mi[6] * f0 + Mi[7] * f1 + Mi[8] * f2
-    if observer:
+    if p[P_OBSERVER] != 0.0:
+        Mo = p[P_MINV : P_MINV + 9]
         h0 = tau[0] + d_hat[0] - nt[0]
         h1 = tau[1] + d_hat[1] - nt[1]
         h2 = tau[2] + d_hat[2] - nt[2]
-        out[6] = Mi[0] * h0 + Mi[1] * h1 + Mi[2] * h2
-        out[7] = Mi[3] * h0 + Mi[4] * h1 + Mi[5] * h2
-        out[8] = Mi[6] * h0 + Mi[7] * h1 + Mi[8] * h2
+        out[6] = Mo[0] * h0 + Mo[1] * h1 + Mo[2] * h2
+        out[7] = Mo[3] * h0 + Mo[4] * h1 + Mo[5] * h2
+        out[8] = Mo[6] * h0 + Mo[7] * h1 + Mo[8] * h2
 
 
 def scalar_control_terms(
@@ -309,7 +369,7 @@ class FusedLoop:
         """``dx/dt`` at time ``t`` [s]."""
         self.n_rhs += 1
         out = [0.0] * x.size
-        closed_loop_rhs(self.axis_terms, self.jets(t), x.tolist(), self.p, out)
+        closed_loop_rhs(self.axis_terms, self.jets(t), t, x.tolist(), self.p, out)
         return out
 
 

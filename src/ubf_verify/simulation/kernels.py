@@ -8,6 +8,8 @@ bound selection, Eq. (6)   :func:`select_bound_scalar`  :func:`select_bound_batc
 margin ``1 - |E_i|``       :func:`axis_margin`          :func:`margins_batch`
 ``Hbar1``, Eq. (17)        :func:`hbar1_scalar`         :func:`hbar1_batch`
 barrier terms              :func:`generated_axis_terms` :func:`generated_array_terms`
+measurement noise          :func:`noise_scalar`         :func:`noise_batch`
+saturation                 :func:`saturate_scalar`      ``numpy.clip``
 =========================  ===========================  ==============================
 
 The fused single-run backend evaluates its right-hand side on Python floats,
@@ -39,9 +41,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..barriers import Barrier
+from ..case.uncertainty import MAX_NOISE_COMPONENTS
 from ..kernels.array import law_terms_array_function
 from ..kernels.scalar import axis_terms_function
 from ..vessel import coriolis_damping
+from .layout import P_NOISE_AMP, P_NOISE_K, P_NOISE_OMEGA, P_NOISE_PHASE
 
 __all__ = [
     "axis_margin",
@@ -51,6 +55,9 @@ __all__ = [
     "hbar1_batch",
     "hbar1_scalar",
     "margins_batch",
+    "noise_batch",
+    "noise_scalar",
+    "saturate_scalar",
     "select_bound_batch",
     "select_bound_scalar",
 ]
@@ -78,6 +85,41 @@ def axis_margin(z: float, k_lower: float, k_upper: float) -> float:
 def margins_batch(z: NDArray, k_lower: NDArray, k_upper: NDArray) -> NDArray:
     """:func:`axis_margin` elementwise, shape of ``z`` (reduce with ``min`` over the axes)."""
     return 1.0 - np.abs(z) / np.where(z > 0.0, k_upper, k_lower)
+
+
+# ---------------------------------------------------------------------------------------
+# Measurement noise and actuator saturation (ubf_verify.case.uncertainty)
+
+
+def noise_scalar(p, t: float, channel: int) -> float:
+    """Noise ``n_c(t)`` of one measured channel (``x, y, psi, u, v, r`` = 0..5).
+
+    ``sum_j a_cj cos(omega_cj t + phi_cj)`` over the ``K`` sinusoids stored in the loop's
+    parameter vector ``p`` (:mod:`.layout`); 0 when ``K = 0``. The numpy form is
+    :meth:`ubf_verify.case.uncertainty.MeasurementNoise.sample` (tested equal).
+    """
+    K = int(p[P_NOISE_K])
+    base = channel * MAX_NOISE_COMPONENTS
+    s = 0.0
+    for j in range(K):
+        i = base + j
+        s += p[P_NOISE_AMP + i] * math.cos(p[P_NOISE_OMEGA + i] * t + p[P_NOISE_PHASE + i])
+    return s
+
+
+def noise_batch(P: NDArray, t: float) -> NDArray:
+    """:func:`noise_scalar` of every channel and member: ``P`` of shape (N, P_SIZE) -> (N, 6)."""
+    span = 6 * MAX_NOISE_COMPONENTS
+    shape = (P.shape[0], 6, MAX_NOISE_COMPONENTS)
+    a = P[:, P_NOISE_AMP : P_NOISE_AMP + span].reshape(shape)
+    w = P[:, P_NOISE_OMEGA : P_NOISE_OMEGA + span].reshape(shape)
+    phi = P[:, P_NOISE_PHASE : P_NOISE_PHASE + span].reshape(shape)
+    return np.sum(a * np.cos(w * t + phi), axis=-1)
+
+
+def saturate_scalar(tau: float, tau_max: float) -> float:
+    """``tau`` clipped to ``[-tau_max, tau_max]`` [N or N m]; ``tau_max = inf``: unchanged."""
+    return min(max(tau, -tau_max), tau_max)
 
 
 # ---------------------------------------------------------------------------------------

@@ -14,8 +14,15 @@ The compiled backend passes the constants of one loop as one float64 vector ``p`
 one compiled right-hand side serves every gain, vessel and observer setting: ``H1``
 at :data:`P_H1` (3), ``H2`` at :data:`P_H2` (3), ``beta``, ``kappa1``, the law's
 ``Hbar1`` switch and the observer switch (1.0 or 0.0), ``M`` and ``M^-1`` row by row
-(9 each) and the 18 coefficients of :func:`~ubf_verify.vessel.coriolis_damping`
-(:data:`P_SIZE` floats); :func:`loop_parameters` builds it.
+(9 each) and the 18 coefficients of :func:`~ubf_verify.vessel.coriolis_damping` of the
+controller's model; then what a case may add to the nominal loop
+(:mod:`ubf_verify.case.uncertainty`): a plant switch (1.0 when the plant differs from
+the model), the plant's ``M^-1`` (9) and coefficients (18), the actuator limits
+``tau_max`` (3, ``inf`` for none), the number ``K`` of noise sinusoids per channel (0: no
+noise) and the noise table: amplitudes, frequencies and phases, each
+``6 x`` :data:`~ubf_verify.case.uncertainty.MAX_NOISE_COMPONENTS` row by row (channel
+``c`` of ``x, y, psi, u, v, r``, sinusoid ``j`` at ``c * MAX_NOISE_COMPONENTS + j``).
+:data:`P_SIZE` floats in all; :func:`loop_parameters` builds it.
 
 Jet
 ---
@@ -30,6 +37,7 @@ function.
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -37,6 +45,7 @@ import sympy
 from numpy.typing import NDArray
 
 from ..case import Case
+from ..case.uncertainty import MAX_NOISE_COMPONENTS
 from ..expressions import TIME
 from ..signals import VectorSignal
 
@@ -67,6 +76,14 @@ __all__ = [
     "P_M",
     "P_MINV",
     "P_OBSERVER",
+    "P_MISMATCH",
+    "P_PLANT_MINV",
+    "P_PLANT_CD",
+    "P_TAU_MAX",
+    "P_NOISE_K",
+    "P_NOISE_AMP",
+    "P_NOISE_OMEGA",
+    "P_NOISE_PHASE",
     "P_SIZE",
 ]
 
@@ -89,8 +106,13 @@ LAW_JET_SIZE = 27
 
 #: Offsets in the parameter vector of one loop (see the module notes).
 P_H1, P_H2, P_BETA, P_KAPPA1, P_HBAR, P_OBSERVER, P_M, P_MINV, P_CD = 0, 3, 6, 7, 8, 9, 10, 19, 28
+#: Offsets of the plant, actuator and noise entries (see the module notes).
+P_MISMATCH, P_PLANT_MINV, P_PLANT_CD, P_TAU_MAX, P_NOISE_K = 46, 47, 56, 74, 77
+P_NOISE_AMP = 78
+P_NOISE_OMEGA = P_NOISE_AMP + 6 * MAX_NOISE_COMPONENTS
+P_NOISE_PHASE = P_NOISE_OMEGA + 6 * MAX_NOISE_COMPONENTS
 #: Length of the parameter vector.
-P_SIZE = 46
+P_SIZE = P_NOISE_PHASE + 6 * MAX_NOISE_COMPONENTS
 
 
 def loop_parameters(case: Case, use_hbar: bool, observer: bool) -> NDArray[np.float64]:
@@ -99,7 +121,8 @@ def loop_parameters(case: Case, use_hbar: bool, observer: bool) -> NDArray[np.fl
     Parameters
     ----------
     case : Case
-        Gains (``H1``, ``H2``, ``beta``, ``kappa1``) and vessel (``M``, ``C + D``).
+        Gains (``H1``, ``H2``, ``beta``, ``kappa1``), the controller's vessel (``M``,
+        ``C + D``), the plant, the actuator limits and the measurement noise.
     use_hbar : bool
         Whether the law carries ``Hbar1`` of Eq. (17).
     observer : bool
@@ -117,6 +140,21 @@ def loop_parameters(case: Case, use_hbar: bool, observer: bool) -> NDArray[np.fl
     p[P_M : P_M + 9] = np.asarray(v.M, float).ravel()
     p[P_MINV : P_MINV + 9] = np.asarray(v.M_inv, float).ravel()
     p[P_CD : P_CD + 18] = np.asarray(v.cd_coefficients, float)
+    plant = case.plant_vessel
+    p[P_MISMATCH] = 0.0 if plant == v else 1.0
+    p[P_PLANT_MINV : P_PLANT_MINV + 9] = np.asarray(plant.M_inv, float).ravel()
+    p[P_PLANT_CD : P_PLANT_CD + 18] = np.asarray(plant.cd_coefficients, float)
+    p[P_TAU_MAX : P_TAU_MAX + 3] = math.inf if case.actuator is None else case.actuator.tau_max
+    p[P_NOISE_K] = 0.0
+    p[P_NOISE_AMP:] = 0.0
+    noise = case.noise
+    if noise is not None and noise.std.any():
+        K = noise.components
+        p[P_NOISE_K] = float(K)
+        for offset, values in zip((P_NOISE_AMP, P_NOISE_OMEGA, P_NOISE_PHASE), noise.table,
+                                  strict=True):  # fmt: skip
+            block = p[offset : offset + 6 * MAX_NOISE_COMPONENTS].reshape(6, MAX_NOISE_COMPONENTS)
+            block[:, :K] = values
     return p
 
 

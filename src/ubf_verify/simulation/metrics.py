@@ -26,6 +26,7 @@ PER_AXIS_KEYS = (
     "max_abs_z1_tail",
     "max_abs_tau",
     "dhat_rms_error_tail",
+    "saturated_fraction",
 )
 
 
@@ -66,7 +67,10 @@ def trajectory_metrics(traj: Trajectory) -> dict[str, Any]:
         ``1 - |E_i|``), ``rms_tail`` [3] and ``max_abs_z1_tail`` [3] (over
         ``t >= tail_start``), ``max_abs_tau`` [3] [N, N, N m], ``energy``
         (``int |tau|^2 dt`` [N^2 s]), ``dhat_rms_error_tail`` [3] (RMS of
-        ``d - d_hat`` in the tail, ``None`` without observer), ``violated``,
+        ``d - d_hat`` in the tail, ``None`` without observer), ``saturated_fraction`` [3]
+        (share of the samples where the law's command exceeded the actuator's limit,
+        ``|tau_cmd_i| > tau_max_i``; ``None`` for a case without actuator limits),
+        ``violated``,
         ``t_violation`` [s], ``axis_violation`` (``"x"``, ``"y"``, ``"psi"``),
         ``solver`` (method, rtol, atol, max_step and the ``backend`` that integrated the
         loop), ``dt`` [s], ``max_steps``, ``wall_time_s``,
@@ -100,6 +104,12 @@ def trajectory_metrics(traj: Trajectory) -> dict[str, Any]:
     else:
         dhat_rms = None
 
+    saturated = None
+    actuator = traj.case.actuator
+    if actuator is not None and actuator.limited:
+        cmd = traj.tau if traj.tau_cmd is None else traj.tau_cmd
+        saturated = [float(v) for v in np.mean(np.abs(cmd) > actuator.tau_max, axis=0)]
+
     return {
         "case": traj.case.name,
         "method": s.controller.name,
@@ -115,6 +125,7 @@ def trajectory_metrics(traj: Trajectory) -> dict[str, Any]:
         "max_abs_tau": _finite_or_none(np.max(np.abs(traj.tau), axis=0)),
         "energy": float(np.trapezoid(tau_sq, t)) if t.size > 1 else 0.0,
         "dhat_rms_error_tail": dhat_rms,
+        "saturated_fraction": saturated,
         "violated": traj.violated,
         "t_violation": traj.t_violation,
         "axis_violation": None if traj.axis_violation is None else AXES[traj.axis_violation],

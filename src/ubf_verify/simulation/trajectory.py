@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..barriers import normalized_error, select_bound
 from ..case import Case
 from ..control_law import barrier_sum, control_terms
 from ..files import atomic_write
@@ -81,10 +82,12 @@ class Trajectory:
     k_lower, k_upper : ndarray, shape (N, 3)
         Bound magnitudes ``k_l``, ``k_u`` (``inf`` for no bound) [m, m, rad].
     tau, d, d_hat : ndarray, shape (N, 3)
-        Control input, disturbance acting on the vessel (``d(t) + d_extra``) and its
-        estimate [N, N, N m] (``d_hat`` zero without the observer).
+        Applied control input (after the actuator's saturation, if the case has one),
+        disturbance acting on the vessel (``d(t) + d_extra``) and its estimate
+        [N, N, N m] (``d_hat`` zero without the observer).
     alpha, Upsilon, n, Hbar1 : ndarray, shape (N, 3)
-        Virtual control, barrier gradient, Remark 3 term and bound-rate gain.
+        Virtual control, barrier gradient, Remark 3 term and bound-rate gain, as the
+        controller computed them (from the measured state when the case has noise).
     V1, V2 : ndarray, shape (N,)
         ``sum_i V_i`` of the method's barrier and the Theorem 2 function
         ``V1 + z2^T M z2 / 2 + d_tilde^T M d_tilde / 2`` (``d_tilde = d - d_hat``).
@@ -97,6 +100,17 @@ class Trajectory:
     inputs : ndarray, shape (N, 12) or None
         The closed-loop inputs :data:`~.names.LOOP_INPUTS` at the samples, ``None``
         when they were zero (every backend but ``reference`` with ``inputs``).
+    tau_cmd : ndarray, shape (N, 3) or None
+        The law's command before saturation [N, N, N m] (``None``: the case has no
+        actuator limits, so it equals ``tau``).
+
+    Notes
+    -----
+    ``z1``, ``E``, ``V1`` and the crossing are of the true pose against the case's
+    ``eta_d``; with measurement noise (the case's, :mod:`ubf_verify.case.uncertainty`, or
+    the loop's noise inputs) or a reference offset the controller saw ``eta + n_eta``,
+    ``nu + n_nu`` and ``eta_d + eta_offset``, and ``z2 = nu - alpha`` is the true
+    velocity's error to the ``alpha`` it computed.
     """
 
     t: NDArray
@@ -127,6 +141,7 @@ class Trajectory:
     axis_violation: int | None = None
     extra: dict[str, Any] = field(default_factory=dict)
     inputs: NDArray | None = None
+    tau_cmd: NDArray | None = None
 
     @property
     def violated(self) -> bool:
@@ -290,12 +305,16 @@ def build_trajectory(
     upper = case.upper.jet(t)
     d = case.disturbance.jet(t)[:, 0, :]
     eta_m, nu_m = eta, nu
+    if case.noise is not None and case.noise.std.any():
+        n = case.noise.sample(t)
+        eta_m, nu_m = eta + n[:, :3], nu + n[:, 3:]
+    ref_c = ref  # the reference the controller tracks
     if inputs is not None:
         inputs = np.asarray(inputs, float)
-        ref = ref.copy()
-        ref[:, 0, :] += inputs[:, 0:3]
-        eta_m = eta + inputs[:, 3:6]
-        nu_m = nu + inputs[:, 6:9]
+        ref_c = ref.copy()
+        ref_c[:, 0, :] += inputs[:, 0:3]
+        eta_m = eta_m + inputs[:, 3:6]
+        nu_m = nu_m + inputs[:, 6:9]
         d = d + inputs[:, 9:12]
     if x2_hat is not None:
         d_hat = case.gains.kappa1 * (nu_m - x2_hat)
@@ -303,13 +322,23 @@ def build_trajectory(
         d_hat = np.zeros_like(nu)
     g = case.gains
     terms = control_terms(
-        method, case.vessel, eta_m, nu_m, d_hat, ref, lower, upper, g.H1, g.H2, g.beta
+        method, case.vessel, eta_m, nu_m, d_hat, ref_c, lower, upper, g.H1, g.H2, g.beta
     )
-    E = terms.E
-    if t_violation is None and not np.all(terms.inside):
+    tau_cmd = None
+    tau = terms.tau
+    if case.actuator is not None and case.actuator.limited:
+        tau_cmd, tau = tau, case.actuator.saturate(tau)
+    z1, k, E, z2 = terms.z1, terms.k, terms.E, terms.z2
+    if eta_m is not eta or ref_c is not ref:  # the constraint: true pose, case's eta_d
+        z1 = eta - ref[:, 0, :]
+        k = select_bound(z1, lower[:, 0, :], upper[:, 0, :])[0]
+        E = normalized_error(z1, k)
+        z2 = nu - terms.alpha
+    inside = np.all(np.abs(E) < 1.0, axis=-1)
+    if t_violation is None and not np.all(inside):
         # Crossing seen in the samples (runs that continue past it): interpolate
         # the margin 1 - max|E| between the last sample inside and the first outside.
-        j = int(np.argmin(terms.inside))
+        j = int(np.argmin(inside))
         axis_violation = int(np.argmax(np.abs(E[j])))
         if j == 0:
             t_violation = float(t[0])
@@ -321,20 +350,20 @@ def build_trajectory(
 
     # Barrier runs end at a crossing, so every sample is inside the set; the
     # quadratic function, the only one that runs on, is defined everywhere.
-    V1 = barrier_sum(method.barrier, terms.z1, terms.k)
+    V1 = barrier_sum(method.barrier, z1, k)
     M = case.vessel.M
     d_tilde = d - d_hat
     V2 = (
         V1
-        + 0.5 * np.einsum("ni,ij,nj->n", terms.z2, M, terms.z2)
+        + 0.5 * np.einsum("ni,ij,nj->n", z2, M, z2)
         + 0.5 * np.einsum("ni,ij,nj->n", d_tilde, M, d_tilde)
     )
     return Trajectory(
-        t=t, eta=eta, nu=nu, eta_d=ref[:, 0, :], z1=terms.z1, z2=terms.z2, E=E,
-        k_lower=lower[:, 0, :], k_upper=upper[:, 0, :], tau=terms.tau, d=d, d_hat=d_hat,
+        t=t, eta=eta, nu=nu, eta_d=ref[:, 0, :], z1=z1, z2=z2, E=E,
+        k_lower=lower[:, 0, :], k_upper=upper[:, 0, :], tau=tau, d=d, d_hat=d_hat,
         alpha=terms.alpha, Upsilon=terms.Upsilon, n=terms.n, Hbar1=terms.Hbar1,
         V1=V1, V2=V2, case=case, settings=settings, x2_hat=x2_hat,
         wall_time_s=wall_time_s, solver_success=solver_success,
         solver_message=solver_message, t_violation=t_violation,
-        axis_violation=axis_violation, inputs=inputs,
+        axis_violation=axis_violation, inputs=inputs, tau_cmd=tau_cmd,
     )  # fmt: skip
