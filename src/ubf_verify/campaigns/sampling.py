@@ -27,6 +27,15 @@ What the set contains:
     On an axis without a bound ``z1 = (1, 1, 0.1) E`` [m, m, rad].
 ``gains``
     ``H1``, ``H2``, ``kappa1`` of the case times a factor in ``[lo, hi]``.
+``plant``
+    The case's ``[plant]``: every coefficient ``c`` of the controller's model named in the
+    set becomes ``c (1 + e_c)`` (:func:`ubf_verify.case.uncertainty.relative_vessel`); the
+    law and the observer keep the model.
+``noise``
+    The case's ``[noise]``: RMS ``level * (eta, nu)`` with the realisation of seed
+    ``floor(noise_seed)``, a coordinate of the point like any other.
+``actuator``
+    The case's ``[actuator]``: ``tau_max * scale``.
 
 Randomness: member ``i`` of phase ``p`` draws from
 ``numpy.random.SeedSequence(seed, spawn_key=(p, i))``, so a member's point depends on
@@ -41,8 +50,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..case import Case, Gains
+from ..case.uncertainty import Actuator, MeasurementNoise, relative_vessel
 from ..signals import ScalarSignal, VectorSignal
-from .spec import Dimension, Uncertainty
+from .spec import NOISE_SEEDS, Dimension, Uncertainty
 
 __all__ = ["PHASES", "member_rng", "random_points", "member_case", "point_values"]
 
@@ -125,5 +135,20 @@ def member_case(base: Case, unc: Uncertainty, u: NDArray, name: str) -> Case:
         f = {k: values.get(f"gain_{k}", 1.0) for k in ("H1", "H2", "kappa1")}
         changes["gains"] = Gains(
             H1=g.H1 * f["H1"], H2=g.H2 * f["H2"], kappa1=g.kappa1 * f["kappa1"], beta=g.beta
+        )
+    if unc.plant:
+        errors = {name: values[f"plant_{name}"] for name in unc.plant}
+        changes["plant"] = relative_vessel(base.vessel, errors, changes["source"], "plant")
+    if unc.noise_eta is not None:
+        level = values.get("noise_level", 1.0)
+        changes["noise"] = MeasurementNoise(
+            eta_std=level * np.asarray(unc.noise_eta), nu_std=level * np.asarray(unc.noise_nu),
+            bandwidth=unc.noise_bandwidth, components=unc.noise_components,
+            seed=min(int(values["noise_seed"]), NOISE_SEEDS - 1), source=changes["source"],
+        )  # fmt: skip
+    if unc.tau_max is not None:
+        scale = values.get("tau_max_scale", 1.0)
+        changes["actuator"] = Actuator(
+            tau_max=scale * np.asarray(unc.tau_max), source=changes["source"]
         )
     return base.replace(**changes)

@@ -34,6 +34,23 @@ show NAME``)::
     [uncertainty.gains]                # optional factors on the case's gains, [lo, hi]
     H1 = [0.8, 1.2]                    # also H2, kappa1
 
+    [uncertainty.plant]                # optional: the simulated vessel differs from the
+    relative = 0.2                     # controller's: every nonzero coefficient c of the
+                                       # case's vessel becomes c (1 + e), e in [-0.2, 0.2];
+    # relative = { m = 0.1, X_u = 0.3 }  # or a range per named coefficient
+
+    [uncertainty.noise]                # optional measurement noise (case key [noise])
+    eta = [0.05, 0.05, 0.005]          # RMS at level 1 [m, m, rad]
+    nu = [0.01, 0.01, 0.001]           # RMS at level 1 [m/s, m/s, rad/s]
+    level = [0.0, 2.0]                 # optional RMS factor drawn per member
+                                       # (each member draws its own realisation too)
+    bandwidth = 1.0                    # optional [rad/s]
+    components = 16                    # optional, sinusoids per channel
+
+    [uncertainty.actuator]             # optional saturation (case key [actuator])
+    tau_max = [5.0, 5.0, 2.0]          # [N, N, N m] at scale 1; "inf" = no limit
+    scale = [0.5, 1.5]                 # optional factor drawn per member
+
     [falsify]                          # mode = "falsify"
     budget = 200                       # simulations per method (and as many for the baseline)
     optimizer = "differential_evolution"
@@ -63,6 +80,7 @@ from pathlib import Path
 from typing import Any
 
 from ..case import BUILTIN_CASES, Case, load_case
+from ..case.uncertainty import MAX_NOISE_BANDWIDTH, MAX_NOISE_COMPONENTS
 from ..errors import UserInputError
 from .backend import builtin_method_ids, resolve_method
 from .statistics import sample_size
@@ -93,6 +111,8 @@ OPTIMIZERS: tuple[str, ...] = ("differential_evolution",)
 FAMILIES: tuple[str, ...] = ("scale", "sinusoids")
 #: Largest number of simulations a campaign may ask for (a bound on time and memory).
 MAX_RUNS = 1_000_000
+#: Number of distinct noise realisations a campaign draws from (seeds ``0 .. NOISE_SEEDS-1``).
+NOISE_SEEDS = 2**52
 #: Smallest population of :func:`scipy.optimize.differential_evolution`.
 DE_MIN_POPULATION = 5
 
@@ -163,6 +183,22 @@ class Uncertainty:
         Sinusoids per axis (``"sinusoids"``).
     gains : dict
         ``{name: (lo, hi)}`` factors on ``H1``, ``H2``, ``kappa1``.
+    plant : dict
+        ``{coefficient: (lo, hi)}`` relative errors of the plant's coefficients against
+        the controller's model (empty: no mismatch).
+    noise_eta, noise_nu : tuple of float or None
+        RMS of the measurement noise at level 1 (``None``: no noise). With noise, the
+        dimension ``noise_seed`` picks the realisation of each point.
+    noise_level : tuple of float or None
+        ``[lo, hi]`` of the RMS factor (``None``: level 1).
+    noise_bandwidth : float
+        [rad/s].
+    noise_components : int
+        Sinusoids per channel.
+    tau_max : tuple of float or None
+        Actuator limits at scale 1 [N, N, N m] (``None``: unlimited).
+    tau_max_scale : tuple of float or None
+        ``[lo, hi]`` of the factor on ``tau_max`` (``None``: scale 1).
     """
 
     initial: str = "nominal"
@@ -173,6 +209,14 @@ class Uncertainty:
     U_dot: tuple[float, float, float] | None = None
     components: int = 2
     gains: dict[str, tuple[float, float]] = field(default_factory=dict)
+    plant: dict[str, tuple[float, float]] = field(default_factory=dict)
+    noise_eta: tuple[float, float, float] | None = None
+    noise_nu: tuple[float, float, float] | None = None
+    noise_level: tuple[float, float] | None = None
+    noise_bandwidth: float = 1.0
+    noise_components: int = 16
+    tau_max: tuple[float, float, float] | None = None
+    tau_max_scale: tuple[float, float] | None = None
 
     def dimensions(self) -> tuple[Dimension, ...]:
         """The coordinates of the set, in the order of a parameter vector."""
@@ -192,6 +236,14 @@ class Uncertainty:
         for name in _GAIN_KEYS:
             if name in self.gains:
                 dims.append(Dimension(f"gain_{name}", *self.gains[name]))
+        dims += [Dimension(f"plant_{name}", *r) for name, r in self.plant.items()]
+        if self.noise_eta is not None:
+            # the realisation is a coordinate too: seed = floor(value), one per point
+            dims.append(Dimension("noise_seed", 0.0, float(NOISE_SEEDS)))
+        if self.noise_level is not None:
+            dims.append(Dimension("noise_level", *self.noise_level))
+        if self.tau_max_scale is not None:
+            dims.append(Dimension("tau_max_scale", *self.tau_max_scale))
         return tuple(dims)
 
 
@@ -370,22 +422,101 @@ class _Reader:
         return out  # type: ignore[return-value]
 
 
-def _uncertainty(r: _Reader, data: Mapping) -> Uncertainty:
+def _plant_ranges(r: _Reader, plant: Mapping, case: Case) -> dict[str, tuple[float, float]]:
+    """``[uncertainty.plant] relative``: one number for every nonzero coefficient, or a table."""
+    key = "uncertainty.plant.relative"
+    r.keys(plant, "uncertainty.plant.", ("relative",))
+    values = case.vessel.as_dict()
+    relative = plant["relative"]
+    if not isinstance(relative, Mapping):
+        e = r.real(relative, key)
+        if not 0.0 < e < 1.0:
+            raise r.error(key, f"must lie in the open interval (0, 1), got {e!r}")
+        return {name: (-e, e) for name, v in values.items() if v != 0.0}
+    if not relative:
+        raise r.error(key, "empty table; give a range per coefficient, e.g. { m = [-0.1, 0.1] }")
+    out = {}
+    for name, rng in relative.items():
+        if name not in values:
+            raise r.error(
+                f"{key}.{name}", f"unknown vessel coefficient {name!r}{_suggest(name, values)}; "
+                f"coefficients: {', '.join(values)}",
+            )  # fmt: skip
+        if values[name] == 0.0:
+            raise r.error(
+                f"{key}.{name}", "is 0 in the case's vessel, so a relative error leaves it 0; "
+                "give the plant that coefficient in a case file's [plant] table instead",
+            )  # fmt: skip
+        lo, hi = r.range(rng, f"{key}.{name}")
+        if lo <= -1.0:
+            raise r.error(f"{key}.{name}", f"relative errors must be > -1, got {lo:g}")
+        out[name] = (lo, hi)
+    return out
+
+
+def _noise(r: _Reader, noise: Mapping) -> dict[str, Any]:
+    p = "uncertainty.noise."
+    r.keys(noise, p, ("eta", "nu"), ("level", "bandwidth", "components"))
+    out: dict[str, Any] = {}
+    for key in ("eta", "nu"):
+        values = r.vector(noise[key], p + key, positive=False)
+        if any(v < 0 for v in values):
+            raise r.error(p + key, f"RMS values must be >= 0, got {list(values)}")
+        out[f"noise_{key}"] = values
+    if not any(out["noise_eta"]) and not any(out["noise_nu"]):
+        raise r.error(p + "eta", "every RMS value is 0; leave [uncertainty.noise] out instead")
+    if "level" in noise:
+        out["noise_level"] = r.range(noise["level"], p + "level", lo_min=0.0)
+    bw = r.real(noise.get("bandwidth", 1.0), p + "bandwidth")
+    if not 0.0 < bw <= MAX_NOISE_BANDWIDTH:
+        raise r.error(p + "bandwidth", f"must lie in (0, {MAX_NOISE_BANDWIDTH:g}] rad/s, "
+                      f"got {bw:g}")  # fmt: skip
+    out["noise_bandwidth"] = bw
+    out["noise_components"] = r.integer(
+        noise.get("components", 16), p + "components", 1, MAX_NOISE_COMPONENTS
+    )
+    return out
+
+
+def _actuator(r: _Reader, actuator: Mapping) -> dict[str, Any]:
+    p = "uncertainty.actuator."
+    r.keys(actuator, p, ("tau_max",), ("scale",))
+    limits = actuator["tau_max"]
+    if not isinstance(limits, list) or len(limits) != 3:
+        raise r.error(p + "tau_max", f"expected a list of 3 limits (u, v, r), got {limits!r}")
+    values = []
+    for i, v in enumerate(limits):
+        if isinstance(v, str) and v.strip() == "inf":
+            values.append(math.inf)
+            continue
+        x = r.real(v, f"{p}tau_max[{i}]")
+        if x <= 0:
+            raise r.error(f"{p}tau_max[{i}]", f'must be positive or "inf", got {x:g}')
+        values.append(x)
+    if all(math.isinf(v) for v in values):
+        raise r.error(p + "tau_max", 'every limit is "inf"; leave [uncertainty.actuator] out')
+    out: dict[str, Any] = {"tau_max": tuple(values)}
+    if "scale" in actuator:
+        lo, hi = r.range(actuator["scale"], p + "scale")
+        if lo <= 0:
+            raise r.error(p + "scale", f"factors must be positive (lo > 0), got {lo:g}")
+        out["tau_max_scale"] = (lo, hi)
+    return out
+
+
+def _uncertainty(r: _Reader, data: Mapping, case: Case) -> Uncertainty:
     table = r.table(data, "uncertainty")
     r.keys(
-        table, "uncertainty.", (), ("initial", "initial_margin", "disturbance", "gains", "plant")
-    )
+        table, "uncertainty.", (),
+        ("initial", "initial_margin", "disturbance", "gains", "plant", "noise", "actuator"),
+    )  # fmt: skip
+    kwargs: dict[str, Any] = {}
     if "plant" in table:
-        plant = r.table(table, "plant", "uncertainty.")
-        r.keys(plant, "uncertainty.plant.", ("relative",))
-        r.unit(plant["relative"], "uncertainty.plant.relative")
-        # The simulators still integrate the controller's own vessel; a campaign that only
-        # pretended to vary the plant (by changing the controller's model too) would be wrong.
-        raise r.error(
-            "uncertainty.plant",
-            "plant/controller mismatch needs simulation backends with a separate plant model, "
-            "which this version does not have yet; remove [uncertainty.plant] to run the rest",
-        )
+        kwargs["plant"] = _plant_ranges(r, r.table(table, "plant", "uncertainty."), case)
+    if "noise" in table:
+        kwargs.update(_noise(r, r.table(table, "noise", "uncertainty.")))
+    if "actuator" in table:
+        kwargs.update(_actuator(r, r.table(table, "actuator", "uncertainty.")))
     initial = r.string(table.get("initial", "nominal"), "uncertainty.initial",
                        ("nominal", "inside"))  # fmt: skip
     margin = 0.9
@@ -393,7 +524,7 @@ def _uncertainty(r: _Reader, data: Mapping) -> Uncertainty:
         if initial != "inside":
             raise r.error("uncertainty.initial_margin", 'only with initial = "inside"')
         margin = r.unit(table["initial_margin"], "uncertainty.initial_margin")
-    kwargs: dict[str, Any] = {"initial": initial, "initial_margin": margin}
+    kwargs.update(initial=initial, initial_margin=margin)
     if "disturbance" in table:
         dist = r.table(table, "disturbance", "uncertainty.")
         p = "uncertainty.disturbance."
@@ -468,12 +599,13 @@ def _campaign_from_dict(data: Mapping, source: str, text: str, base: Path | None
     case = _resolve_case(r, data["case"], base, t_final)
     if not 0 < dt <= case.t_final:
         raise r.error("dt", f"must lie in (0, t_final = {case.t_final:g}] s, got {dt:g}")
-    uncertainty = _uncertainty(r, data)
+    uncertainty = _uncertainty(r, data, case)
     kwargs: dict[str, Any] = {}
     n_dims = len(uncertainty.dimensions())
     if n_dims == 0:
         raise r.error("uncertainty", "the uncertainty set is a single point; give at least one "
-                      "range (disturbance, initial = \"inside\", gains)")  # fmt: skip
+                      "range (disturbance, initial = \"inside\", gains, plant, noise level, "
+                      "actuator scale)")  # fmt: skip
     execution = r.table(data, "execution")
     r.keys(execution, "execution.", (), ("task_size",))
     kwargs["task_size"] = r.integer(execution.get("task_size", 8), "execution.task_size", 1, 256)
