@@ -141,6 +141,18 @@ BAD = [
      r"certificate.epsilon: must lie in the open interval \(0, 1\)"),
     (MONTECARLO.replace("[montecarlo]\nsamples = 24", "[certificate]\nepsilon = 0.1\ndelta = 1"),
      r"certificate.delta: must lie in the open interval \(0, 1\)"),
+    (MONTECARLO.replace("[uncertainty]", "[uncertainty.plant]\nrelative = 1.5\n[uncertainty]"),
+     r"uncertainty.plant.relative: must lie in the open interval \(0, 1\)"),
+    (MONTECARLO.replace("[uncertainty]", "[uncertainty.plant]\nrelative = { mm = [0, 1] }\n"
+                        "[uncertainty]"), "unknown vessel coefficient 'mm'.*did you mean 'm'"),
+    (MONTECARLO.replace("[uncertainty]", "[uncertainty.plant]\nrelative = { Y_rdot = [0, 1] }"
+                        "\n[uncertainty]"), "Y_rdot: is 0 in the case's vessel"),
+    (MONTECARLO.replace("[uncertainty]", '[uncertainty.actuator]\ntau_max = ["inf", "inf", '
+                        '"inf"]\n[uncertainty]'), 'every limit is "inf"'),
+    (MONTECARLO.replace("[uncertainty]", "[uncertainty.noise]\neta = [0, 0, 0]\nnu = [0, 0, 0]"
+                        "\n[uncertainty]"), "every RMS value is 0"),
+    (MONTECARLO.replace("[uncertainty]", "[uncertainty.noise]\neta = [1, 1, 1]\nnu = [0, 0, 0]"
+                        "\nlevel = [2, 1]\n[uncertainty]"), "noise.level: lo > hi"),
 ]  # fmt: skip
 
 
@@ -266,6 +278,64 @@ def test_sigkill_midway_then_resume_gives_the_same_results(tmp_path):
         assert (out / "parts" / name).stat().st_mtime_ns == mtime
 
 
-def test_plant_mismatch_is_refused_not_faked():
-    with pytest.raises(UserInputError, match="separate plant model"):
-        load_campaign("montecarlo-mismatch")
+def test_montecarlo_mismatch_varies_the_plant_only():
+    c = load_campaign("montecarlo-mismatch")
+    assert c.samples == 135 and c.methods == ("pbf", "tbf")
+    plant_dims = [d for d in c.dimensions if d.name.startswith("plant_")]
+    nonzero = [k for k, v in c.case.vessel.as_dict().items() if v != 0.0]
+    assert [d.name for d in plant_dims] == [f"plant_{k}" for k in nonzero]
+    assert all((d.lo, d.hi) == (-0.2, 0.2) for d in plant_dims)
+    from ubf_verify.campaigns.sampling import member_case, random_points
+
+    u = random_points(c.seed, "montecarlo", [0], len(c.dimensions))[0]
+    member = member_case(c.case, c.uncertainty, u, "m0")
+    assert member.vessel == c.case.vessel  # the controller keeps its model
+    ratio = {k: member.plant.as_dict()[k] / v for k, v in c.case.vessel.as_dict().items() if v}
+    assert all(0.8 <= r <= 1.2 for r in ratio.values()) and len(set(ratio.values())) > 5
+
+
+NOISY = MONTECARLO.replace(
+    "[uncertainty]",
+    """[uncertainty.noise]
+eta = [0.05, 0.05, 0.005]
+nu = [0.01, 0.01, 0.001]
+level = [0.5, 2.0]
+components = 4
+[uncertainty.actuator]
+tau_max = [40.0, 40.0, "inf"]
+scale = [0.5, 1.0]
+[uncertainty.plant]
+relative = { m = [-0.1, 0.1], X_u = [-0.3, 0.3] }
+[uncertainty]""",
+)
+
+
+def test_noise_actuator_and_plant_dimensions_reach_the_member_case(tmp_path):
+    c = campaign_from_toml(NOISY.replace("samples = 24", "samples = 3"))
+    names = [d.name for d in c.dimensions]
+    for name in ("plant_m", "plant_X_u", "noise_seed", "noise_level", "tau_max_scale"):
+        assert name in names
+    out = tmp_path / "o"
+    (s,) = run_campaign(c, out, workers=0)
+    rows = _rows(out)
+    assert len(rows) == 3 and len({r["noise_seed"] for r in rows}) == 3
+    worst = load_case_file(out / s["worst_case_file"])
+    assert worst.noise is not None and worst.actuator is not None and worst.plant is not None
+    assert worst.noise.components == 4 and worst.actuator.tau_max[2] == math.inf
+    row = min(rows, key=lambda r: r["rho"])
+    assert worst.noise.seed == int(row["noise_seed"])
+    assert np.allclose(worst.noise.eta_std, row["noise_level"] * np.array([0.05, 0.05, 0.005]))
+    assert worst.plant.m == pytest.approx(c.case.vessel.m * (1 + row["plant_m"]))
+    # the worst case reproduces with the reference backend (python-control) too
+    result = CliRunner().invoke(
+        app, ["simulate", "--case", str(out / s["worst_case_file"]), "--method", s["method"],
+              "--dt", repr(s["dt"]), "--json"],
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert rho_from_metrics(json.loads(result.output)) == pytest.approx(s["worst_rho"], abs=1e-6)
+
+
+def load_case_file(path):
+    from ubf_verify.case import load_case
+
+    return load_case(path)

@@ -142,7 +142,7 @@ class BaselineLoop:
         self.nfev += 1
         c = self.case
         ref, lo, up = c.reference.jet(t), c.lower.jet(t), c.upper.jet(t)
-        dist = c.disturbance.jet(t)[0]
+        dist = c.disturbance_value(t)
         eta, nu = x[0:3], x[3:6]
         cs, sn, r = math.cos(eta[2]), math.sin(eta[2]), nu[2]
         R = np.array([[cs, -sn, 0.0], [sn, cs, 0.0], [0.0, 0.0, 1.0]])

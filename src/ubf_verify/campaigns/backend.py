@@ -13,7 +13,7 @@ from typing import Any
 
 from ..case import Case
 from ..methods.registry import MethodChoice, method_ids, resolve_method
-from ..simulation import simulate_ensemble
+from ..simulation import ensemble_metrics, simulate_ensemble, uses_compiled
 
 __all__ = ["builtin_method_ids", "method_label", "resolve_method", "run_members"]
 
@@ -25,13 +25,14 @@ def builtin_method_ids() -> list[str]:
 
 def run_members(
     cases: Sequence[Case], method_id: str, *, t_final: float, dt: float, **solver_options: Any
-):
-    """Simulate the members ``cases`` together with one controller.
+) -> tuple[list[dict[str, Any]], bool]:
+    """Simulate the members ``cases`` together with one controller; their metrics.
 
     Parameters
     ----------
     cases : sequence of Case
-        One case per member (initial state, disturbance, gains, vessel of each).
+        One case per member (initial state, disturbance, gains, vessel, plant, noise,
+        actuator of each).
     method_id : str
         A method id or method file (see :func:`ubf_verify.methods.registry.resolve_method`).
     t_final : float
@@ -43,14 +44,25 @@ def run_members(
 
     Returns
     -------
-    EnsembleResult
-        With ``trajectory(i)`` for member ``i``.
+    list of dict, bool
+        :meth:`~ubf_verify.simulation.Trajectory.metrics` of each member, in order, and
+        whether the method's runs end at a crossing. The compiled integrator streams the
+        metrics from the samples (no trajectory is kept); with a SciPy ``solver_method``
+        the members' trajectories are built and summarised.
     """
     choice: MethodChoice = resolve_method(method_id)
-    return simulate_ensemble(
+    stop = bool(choice.method.stop_at_crossing)
+    if uses_compiled(solver_options):
+        metrics = ensemble_metrics(
+            list(cases), choice.method, choice.observer, t_final=t_final, dt=dt,
+            **solver_options,
+        )  # fmt: skip
+        return metrics, stop
+    result = simulate_ensemble(
         list(cases), choice.method, choice.observer, t_final=t_final, dt=dt, chunk=len(cases),
         **solver_options,
     )  # fmt: skip
+    return result.metrics(), stop
 
 
 def method_label(method_id: str) -> str:

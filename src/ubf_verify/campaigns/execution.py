@@ -99,7 +99,7 @@ def run_task(task: Task) -> list[dict[str, Any]]:
     """Simulate the members of a task; one row per member (see :mod:`.storage`)."""
     base = _base_case(task.case_toml)
     cases = [build_member(task, k) for k in range(len(task.members))]
-    result = run_members(cases, task.method, t_final=base.t_final, dt=task.dt)
+    metrics, stop_at_crossing = run_members(cases, task.method, t_final=base.t_final, dt=task.dt)
     dims = task.uncertainty.dimensions()
     rows = []
     for k, member in enumerate(task.members):
@@ -108,7 +108,7 @@ def run_task(task: Task) -> list[dict[str, Any]]:
         for d, x in zip(dims, u, strict=True):
             row[f"u_{d.name}"] = float(x)
         row.update(point_values(dims, u))
-        row.update(member_row(result.trajectory(k)))
+        row.update(member_row(metrics[k], stop_at_crossing))
         rows.append(row)
     return rows
 

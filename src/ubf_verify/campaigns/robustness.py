@@ -16,9 +16,7 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-
-from ..simulation.trajectory import AXES, Trajectory
+from ..simulation.layout import AXES
 
 __all__ = ["ROW_METRICS", "rho_from_metrics", "worst_point", "member_row"]
 
@@ -43,23 +41,35 @@ def rho_from_metrics(metrics: dict[str, Any]) -> float:
     return rho
 
 
-def worst_point(traj: Trajectory) -> tuple[float, str]:
-    """Time [s] and axis of the smallest ``1 - |E_i|`` (the crossing, for a crossed run)."""
-    if traj.violated and traj.settings.stop_at_crossing:
-        return float(traj.t_violation), AXES[int(traj.axis_violation)]
-    bounded = np.isfinite(traj.k_lower) | np.isfinite(traj.k_upper)
-    margin = np.where(bounded, 1.0 - np.abs(traj.E), np.inf)
-    j, i = np.unravel_index(int(np.argmin(margin)), margin.shape)
-    return float(traj.t[j]), AXES[int(i)]
+def worst_point(metrics: dict[str, Any], stop_at_crossing: bool) -> tuple[float, str]:
+    """Time [s] and axis of the smallest ``1 - |E_i|`` (the crossing, for a run ended by one).
+
+    From the metrics ``min_normalized_margin`` and ``t_min_normalized_margin`` (the first
+    sample where the smallest value occurs); ties between axes go to the earlier time.
+    """
+    if metrics["violated"] and stop_at_crossing:
+        return float(metrics["t_violation"]), str(metrics["axis_violation"])
+    candidates = [
+        (m, t, i)
+        for i, (m, t) in enumerate(
+            zip(metrics["min_normalized_margin"], metrics["t_min_normalized_margin"], strict=True)
+        )
+        if m is not None
+    ]
+    if not candidates:
+        raise ValueError("the worst point is undefined: the case has no bound on any axis")
+    _, t, i = min(candidates)
+    return float(t), AXES[i]
 
 
-def member_row(traj: Trajectory) -> dict[str, Any]:
-    """The stored outcome of one member: ``rho``, where it occurred, and summary metrics.
+def member_row(metrics: dict[str, Any], stop_at_crossing: bool) -> dict[str, Any]:
+    """The stored outcome of one member from its metrics: ``rho``, where it occurred, and
+    summary metrics (:data:`ROW_METRICS`).
 
+    ``stop_at_crossing``: whether the method's runs end at a crossing (the barrier laws).
     Values that do not exist are ``None`` (never NaN or inf).
     """
-    metrics = traj.metrics()
-    t_worst, axis_worst = worst_point(traj)
+    t_worst, axis_worst = worst_point(metrics, stop_at_crossing)
     row: dict[str, Any] = {
         "rho": rho_from_metrics(metrics),
         "worst_time": t_worst,

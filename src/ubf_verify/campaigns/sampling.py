@@ -9,8 +9,8 @@ What the set contains:
 
 ``disturbance.family = "scale"``
     ``d(t) = s d_case(t)`` with ``s`` in ``scale = [lo, hi]``: the case's disturbance,
-    larger or smaller. If the case's ``d`` meets Assumption 1 with ``U``, ``U_dot``, the
-    member's meets it with ``s U``, ``s U_dot``.
+    larger or smaller (the case key ``disturbance.scale``). If the case's ``d`` meets
+    Assumption 1 with ``U``, ``U_dot``, the member's meets it with ``s U``, ``s U_dot``.
 ``disturbance.family = "sinusoids"``
     Per axis ``i``, with ``m = components``::
 
@@ -121,9 +121,8 @@ def member_case(base: Case, unc: Uncertainty, u: NDArray, name: str) -> Case:
     values = point_values(unc.dimensions(), u)
     changes: dict = {"name": name, "source": f"{base.source}#{name}"}
     if unc.family == "scale":
-        s = values["disturbance_scale"]
-        texts = [f"{_num(s)}*({text})" for text in base.disturbance.texts]
-        changes["disturbance"] = VectorSignal([ScalarSignal.from_text(t) for t in texts])
+        # the case's own signals with a factor: members share one compiled loop
+        changes["disturbance_scale"] = values["disturbance_scale"] * base.disturbance_scale
     elif unc.family == "sinusoids":
         texts = _sinusoid_texts(unc, values)
         changes["disturbance"] = VectorSignal([ScalarSignal.from_text(t) for t in texts])

@@ -198,7 +198,8 @@ class Case:
         Constraint magnitudes ``k_l(t)``, ``k_u(t)`` [m, m, rad]:
         ``-lower_i(t) < z1_i(t) < upper_i(t)``; infinite components mean no bound.
     disturbance : VectorSignal
-        Disturbance ``d(t)`` [N, N, N m].
+        Disturbance shape ``d(t)`` [N, N, N m]; the vessel receives
+        ``disturbance_scale * d(t)``.
     eta0 : ndarray, shape (3,)
         Initial pose [m, m, rad].
     nu0 : ndarray, shape (3,)
@@ -217,6 +218,9 @@ class Case:
     noise : MeasurementNoise or None
         Measurement noise on ``eta`` and ``nu`` seen by controller and observer; ``None``:
         exact measurements.
+    disturbance_scale : float
+        Factor on ``d(t)`` (finite, ``>= 0``; default 1): a disturbance larger or smaller
+        than designed, without new expressions (so compiled loops are shared).
     source : str
         Where the case comes from (file path or ``"built-in:NAME"``).
     warnings : tuple of str
@@ -250,6 +254,7 @@ class Case:
     plant: VesselParams | None = None
     actuator: Actuator | None = None
     noise: MeasurementNoise | None = None
+    disturbance_scale: float = 1.0
     source: str = "<case>"
     warnings: tuple[str, ...] = field(default=(), init=False, compare=False, repr=False)
 
@@ -299,6 +304,10 @@ class Case:
                 raise CaseError(
                     src, key, f"expected {kind.__name__}, got {type(getattr(self, key)).__name__}"
                 )
+        scale = real(self.disturbance_scale, src, "disturbance.scale")
+        if scale < 0.0:
+            raise CaseError(src, "disturbance.scale", f"must be >= 0, got {scale!r}")
+        object.__setattr__(self, "disturbance_scale", scale)
         optional = (("plant", VesselParams), ("actuator", Actuator), ("noise", MeasurementNoise))
         for key, kind in optional:
             value = getattr(self, key)
@@ -306,6 +315,13 @@ class Case:
                 raise CaseError(
                     src, key, f"expected {kind.__name__} or None, got {type(value).__name__}"
                 )
+
+    def disturbance_value(self, t) -> NDArray[np.float64]:
+        """The disturbance acting on the vessel, ``disturbance_scale * d(t)`` [N, N, N m].
+
+        Shape ``t.shape + (3,)``.
+        """
+        return self.disturbance_scale * self.disturbance.jet(t)[..., 0, :]
 
     @property
     def plant_vessel(self) -> VesselParams:
@@ -319,6 +335,7 @@ class Case:
             (self.plant is None or self.plant == self.vessel)
             and (self.actuator is None or not self.actuator.limited)
             and (self.noise is None or not self.noise.std.any())
+            and self.disturbance_scale == 1.0
         )
 
     def replace(self, **changes: Any) -> Case:

@@ -101,7 +101,7 @@ SCHEMA: dict[str, tuple[tuple[str, bool], ...]] = {
     "constraints": (("lower", True), ("upper", True)),
     "initial": (("eta", True), ("nu", False)),
     "gains": (("H1", True), ("H2", True), ("kappa1", True), ("beta", False)),
-    "disturbance": tuple((axis, True) for axis in AXES),
+    "disturbance": (*((axis, True) for axis in AXES), ("scale", False)),
     "vessel": (("preset", False), *((k, False) for k in VesselParams.field_names())),
     "plant": (("preset", False), ("relative", False),
               *((k, False) for k in VesselParams.field_names())),
@@ -318,6 +318,8 @@ def _case_from_dict(data: Mapping[str, Any], source: str) -> Case:
         )
 
     disturbance = _axes_signal(data, "disturbance", source)
+    d_table = _table(data, "disturbance", source)
+    disturbance_scale = real(d_table.get("scale", 1.0), source, "disturbance.scale")
     vessel = _vessel(data, source)
     plant = _plant(data, vessel, source)
     actuator = _actuator(data, source)
@@ -354,6 +356,7 @@ def _case_from_dict(data: Mapping[str, Any], source: str) -> Case:
         plant=plant,
         actuator=actuator,
         noise=noise,
+        disturbance_scale=disturbance_scale,
         source=source,
     )
 
@@ -533,7 +536,11 @@ def case_to_toml(case: Case) -> str:
             "kappa1": _toml_float(case.gains.kappa1),
             "beta": _toml_float(case.gains.beta),
         },
-        "disturbance": _toml_axes(case.disturbance),
+        "disturbance": {
+            **_toml_axes(case.disturbance),
+            **({} if case.disturbance_scale == 1.0 else
+               {"scale": f"{_toml_float(case.disturbance_scale)}  # the vessel gets scale * d"}),
+        },
         "vessel": _toml_vessel(case.vessel),
         "plant": {} if case.plant is None else _toml_vessel(case.plant),
         "actuator": {} if case.actuator is None else {

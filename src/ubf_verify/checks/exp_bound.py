@@ -15,6 +15,7 @@ so the same ``beta1`` applies to it when it runs with the observer.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -50,6 +51,11 @@ def theorem2_constants(case: Case, t_final: float) -> dict[str, Any]:
                       terms["2 (kappa1 - 1)/lambda_max(M)"]))  # fmt: skip
     exprs = [c.derivatives[1] for c in case.disturbance.components]
     sup = sup_norm(exprs, 0.0, float(t_final))
+    if case.disturbance_scale != 1.0:  # the vessel receives scale * d(t)
+        s = case.disturbance_scale
+        # rounded up, so the bound stays rigorous
+        sup = {**sup, "upper": math.nextafter(s * sup["upper"], math.inf),
+               "lower": s * sup["lower"]}  # fmt: skip
     norm_M = float(np.linalg.norm(M, 2))
     beta2 = 0.5 * norm_M**2 * sup["upper"] ** 2
     return {

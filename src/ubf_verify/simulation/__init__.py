@@ -20,7 +20,7 @@ module              topic
 ==================  ==================================================================
 """
 
-from .driver import ensemble_metrics, simulate, simulate_ensemble
+from .driver import ensemble_metrics, simulate, simulate_ensemble, uses_compiled
 from .ensemble import EnsembleResult, initial_states_inside
 from .events import DEFAULT_TIME_LIMIT, time_limit
 from .reference import build_closed_loop
@@ -51,5 +51,6 @@ __all__ = [
     "resolve_settings",
     "simulate",
     "simulate_ensemble",
+    "uses_compiled",
     "time_limit",
 ]

@@ -62,6 +62,7 @@ from .layout import (
     DISTURBANCE,
     LOWER,
     P_BETA,
+    P_D_SCALE,
     P_H1,
     P_H2,
     P_OBSERVER,
@@ -102,8 +103,8 @@ _REF, _LO, _UP, _D = REFERENCE, LOWER, UPPER, DISTURBANCE
 # Accumulator of the streamed metrics (one row per member): offsets and length.
 _A_MAX_E, _A_MIN_MARGIN, _A_MIN_NMARGIN, _A_SUM_Z2, _A_MAX_Z, _A_MAX_TAU = 0, 3, 6, 9, 12, 15
 _A_ENERGY, _A_PREV_T, _A_PREV_TAU2, _A_N_TAIL, _A_SUM_DERR2, _A_N = 18, 19, 20, 21, 22, 25
-_A_TAIL_START, _A_SATURATED = 26, 27
-A_SIZE = 30
+_A_TAIL_START, _A_SATURATED, _A_T_MIN_NMARGIN = 26, 27, 30
+A_SIZE = 33
 
 
 def numba_available() -> bool:
@@ -124,14 +125,16 @@ def loop_margin(x, jet) -> float:
     )
 
 
-def fold_axis(acc, i, z, kl, ku, E, tau, tail, observer, d, d_hat) -> None:
-    """Fold one axis of a sample into the accumulator (see :func:`stream_metrics`)."""
+def fold_axis(acc, i, t, z, kl, ku, E, tau, tail, observer, d, d_hat) -> None:
+    """Fold one axis of the sample at ``t`` into the accumulator (see :func:`stream_metrics`)."""
     acc[_A_MAX_E + i] = max(acc[_A_MAX_E + i], abs(E))
     m = min(z + kl, ku - z)
     if math.isfinite(m):
         acc[_A_MIN_MARGIN + i] = min(acc[_A_MIN_MARGIN + i], m)
     if math.isfinite(kl) or math.isfinite(ku):
-        acc[_A_MIN_NMARGIN + i] = min(acc[_A_MIN_NMARGIN + i], 1.0 - abs(E))
+        if 1.0 - abs(E) < acc[_A_MIN_NMARGIN + i]:
+            acc[_A_MIN_NMARGIN + i] = 1.0 - abs(E)
+            acc[_A_T_MIN_NMARGIN + i] = t
     acc[_A_MAX_TAU + i] = max(acc[_A_MAX_TAU + i], abs(tau))
     if tail:
         acc[_A_SUM_Z2 + i] += z * z
@@ -158,11 +161,13 @@ def stream_metrics(axis_terms, jet, t, x, p, acc) -> None:
     e1 = 1.0 - axis_margin(z1, jet[_LO + 1], jet[_UP + 1])
     e2 = 1.0 - axis_margin(z2, jet[_LO + 2], jet[_UP + 2])
     # Axis by axis with scalar arguments: numba indexes no tuple at run time.
-    fold_axis(acc, 0, z0, jet[_LO], jet[_UP], e0, tau[0], tail, observer, jet[_D], d_hat[0])
-    fold_axis(acc, 1, z1, jet[_LO + 1], jet[_UP + 1], e1, tau[1], tail, observer,
-              jet[_D + 1], d_hat[1])  # fmt: skip
-    fold_axis(acc, 2, z2, jet[_LO + 2], jet[_UP + 2], e2, tau[2], tail, observer,
-              jet[_D + 2], d_hat[2])  # fmt: skip
+    ds = p[P_D_SCALE]
+    fold_axis(acc, 0, t, z0, jet[_LO], jet[_UP], e0, tau[0], tail, observer, ds * jet[_D],
+              d_hat[0])  # fmt: skip
+    fold_axis(acc, 1, t, z1, jet[_LO + 1], jet[_UP + 1], e1, tau[1], tail, observer,
+              ds * jet[_D + 1], d_hat[1])  # fmt: skip
+    fold_axis(acc, 2, t, z2, jet[_LO + 2], jet[_UP + 2], e2, tau[2], tail, observer,
+              ds * jet[_D + 2], d_hat[2])  # fmt: skip
     if abs(cmd[0]) > p[P_TAU_MAX]:
         acc[_A_SATURATED] += 1.0
     if abs(cmd[1]) > p[P_TAU_MAX + 1]:
@@ -593,6 +598,7 @@ def ensemble_metrics(
 def _metrics(case, settings, acc, t_end, n, t_violation, axis, wall, success, message) -> dict:
     """:func:`~.metrics.trajectory_metrics` from a streamed accumulator."""
     absE = acc[_A_MAX_E : _A_MAX_E + 3].copy()
+    nmargin = acc[_A_MIN_NMARGIN : _A_MIN_NMARGIN + 3]
     if t_violation is not None and settings.stop_at_crossing:
         absE[axis] = max(absE[axis], 1.0)
     n_tail = acc[_A_N_TAIL]
@@ -613,7 +619,11 @@ def _metrics(case, settings, acc, t_end, n, t_violation, axis, wall, success, me
         "tail_start": float(case.tail_start),
         "max_abs_E": finite_or_none(absE),
         "min_margin": finite_or_none(acc[_A_MIN_MARGIN : _A_MIN_MARGIN + 3]),
-        "min_normalized_margin": finite_or_none(acc[_A_MIN_NMARGIN : _A_MIN_NMARGIN + 3]),
+        "min_normalized_margin": finite_or_none(nmargin),
+        "t_min_normalized_margin": [
+            float(acc[_A_T_MIN_NMARGIN + i]) if math.isfinite(nmargin[i]) else None
+            for i in range(3)
+        ],
         "rms_tail": tail(np.sqrt(acc[_A_SUM_Z2 : _A_SUM_Z2 + 3] / max(n_tail, 1.0))),
         "max_abs_z1_tail": tail(acc[_A_MAX_Z : _A_MAX_Z + 3]),
         "max_abs_tau": finite_or_none(acc[_A_MAX_TAU : _A_MAX_TAU + 3]),

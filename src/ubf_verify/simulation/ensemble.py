@@ -169,6 +169,7 @@ class _Coefficients:
     plant_cd: tuple | None = None
     tau_max: NDArray | None = None  # (3,) or (N, 3)
     noise: NDArray | None = None  # (N, P_SIZE)
+    d_scale: Any = 1.0  # float or (N, 1)
 
     @classmethod
     def build(cls, cases: Sequence[Case]) -> _Coefficients:
@@ -199,7 +200,11 @@ class _Coefficients:
             tau_max = np.stack(limits)
         if any(c.noise is not None and c.noise.std.any() for c in cases):
             noise = np.stack([loop_parameters(c, False, False) for c in cases])
-        return cls(M, M_inv, cd, H1, H2, kappa1, beta, plant_M_inv, plant_cd, tau_max, noise)
+        scales = [c.disturbance_scale for c in cases]
+        d_scale = scales[0] if all(s == scales[0] for s in scales) else np.array(scales)[:, None]
+        return cls(
+            M, M_inv, cd, H1, H2, kappa1, beta, plant_M_inv, plant_cd, tau_max, noise, d_scale
+        )
 
     def take(self, idx: NDArray[np.intp]) -> _Coefficients:
         """The coefficients of the members ``idx`` only."""
@@ -212,7 +217,7 @@ class _Coefficients:
             sel(self.H1, 2), sel(self.H2, 2), sel(self.kappa1, 2), sel(self.beta, 2),
             sel(self.plant_M_inv, 3),
             None if self.plant_cd is None else tuple(sel(c, 1) for c in self.plant_cd),
-            sel(self.tau_max, 2), sel(self.noise, 2),
+            sel(self.tau_max, 2), sel(self.noise, 2), sel(self.d_scale, 2),
         )  # fmt: skip
 
 
@@ -385,7 +390,8 @@ class EnsembleLoop:
         out[:, 0] = c * u - s * v
         out[:, 1] = s * u + c * v
         out[:, 2] = nu[:, 2]
-        out[:, 3:6] = _matvec(plant_M_inv, tau + jet[..., DISTURBANCE : DISTURBANCE + 3] - nt_plant)
+        d = co.d_scale * jet[..., DISTURBANCE : DISTURBANCE + 3]
+        out[:, 3:6] = _matvec(plant_M_inv, tau + d - nt_plant)
         if self.observer:
             out[:, 6:9] = _matvec(co.M_inv, tau + d_hat - nt)
         return out.ravel()

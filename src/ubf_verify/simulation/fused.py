@@ -43,6 +43,7 @@ from .layout import (
     LOWER,
     P_BETA,
     P_CD,
+    P_D_SCALE,
     P_H1,
     P_H2,
     P_HBAR,
@@ -266,9 +267,10 @@ def closed_loop_rhs(axis_terms, jet, t, x, p, out) -> None:
         nt_plant = nt  # the model, at the true velocity
     c, s = math.cos(x[2]), math.sin(x[2])
     Mi = p[P_PLANT_MINV : P_PLANT_MINV + 9]
-    f0 = tau[0] + jet[_D] - nt_plant[0]
-    f1 = tau[1] + jet[_D + 1] - nt_plant[1]
-    f2 = tau[2] + jet[_D + 2] - nt_plant[2]
+    ds = p[P_D_SCALE]
+    f0 = tau[0] + ds * jet[_D] - nt_plant[0]
+    f1 = tau[1] + ds * jet[_D + 1] - nt_plant[1]
+    f2 = tau[2] + ds * jet[_D + 2] - nt_plant[2]
     out[0] = c * u - s * v
     out[1] = s * u + c * v
     out[2] = r

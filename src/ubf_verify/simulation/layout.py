@@ -21,7 +21,8 @@ the model), the plant's ``M^-1`` (9) and coefficients (18), the actuator limits
 ``tau_max`` (3, ``inf`` for none), the number ``K`` of noise sinusoids per channel (0: no
 noise) and the noise table: amplitudes, frequencies and phases, each
 ``6 x`` :data:`~ubf_verify.case.uncertainty.MAX_NOISE_COMPONENTS` row by row (channel
-``c`` of ``x, y, psi, u, v, r``, sinusoid ``j`` at ``c * MAX_NOISE_COMPONENTS + j``).
+``c`` of ``x, y, psi, u, v, r``, sinusoid ``j`` at ``c * MAX_NOISE_COMPONENTS + j``),
+and last the disturbance scale (the vessel receives ``scale * d(t)``).
 :data:`P_SIZE` floats in all; :func:`loop_parameters` builds it.
 
 Jet
@@ -84,6 +85,7 @@ __all__ = [
     "P_NOISE_AMP",
     "P_NOISE_OMEGA",
     "P_NOISE_PHASE",
+    "P_D_SCALE",
     "P_SIZE",
 ]
 
@@ -111,8 +113,10 @@ P_MISMATCH, P_PLANT_MINV, P_PLANT_CD, P_TAU_MAX, P_NOISE_K = 46, 47, 56, 74, 77
 P_NOISE_AMP = 78
 P_NOISE_OMEGA = P_NOISE_AMP + 6 * MAX_NOISE_COMPONENTS
 P_NOISE_PHASE = P_NOISE_OMEGA + 6 * MAX_NOISE_COMPONENTS
+#: Offset of the disturbance scale (the vessel receives ``p[P_D_SCALE] * d(t)``).
+P_D_SCALE = P_NOISE_PHASE + 6 * MAX_NOISE_COMPONENTS
 #: Length of the parameter vector.
-P_SIZE = P_NOISE_PHASE + 6 * MAX_NOISE_COMPONENTS
+P_SIZE = P_D_SCALE + 1
 
 
 def loop_parameters(case: Case, use_hbar: bool, observer: bool) -> NDArray[np.float64]:
@@ -155,6 +159,7 @@ def loop_parameters(case: Case, use_hbar: bool, observer: bool) -> NDArray[np.fl
                                   strict=True):  # fmt: skip
             block = p[offset : offset + 6 * MAX_NOISE_COMPONENTS].reshape(6, MAX_NOISE_COMPONENTS)
             block[:, :K] = values
+    p[P_D_SCALE] = case.disturbance_scale
     return p
 
 

@@ -22,6 +22,7 @@ PER_AXIS_KEYS = (
     "max_abs_E",
     "min_margin",
     "min_normalized_margin",
+    "t_min_normalized_margin",
     "rms_tail",
     "max_abs_z1_tail",
     "max_abs_tau",
@@ -64,7 +65,9 @@ def trajectory_metrics(traj: Trajectory) -> dict[str, Any]:
         (reached), ``tail_start`` [s], ``max_abs_E`` [3] (largest ``|E_i|``; 1.0 on
         the axis that crossed), ``min_margin`` [3] (smallest distance of ``z1_i``
         to the nearer bound [m, m, rad]), ``min_normalized_margin`` [3] (smallest
-        ``1 - |E_i|``), ``rms_tail`` [3] and ``max_abs_z1_tail`` [3] (over
+        ``1 - |E_i|``), ``t_min_normalized_margin`` [3] (the first sample time where it
+        occurs [s]; ``None`` on an axis without bounds), ``rms_tail`` [3] and
+        ``max_abs_z1_tail`` [3] (over
         ``t >= tail_start``), ``max_abs_tau`` [3] [N, N, N m], ``energy``
         (``int |tau|^2 dt`` [N^2 s]), ``dhat_rms_error_tail`` [3] (RMS of
         ``d - d_hat`` in the tail, ``None`` without observer), ``saturated_fraction`` [3]
@@ -92,6 +95,10 @@ def trajectory_metrics(traj: Trajectory) -> dict[str, Any]:
         np.isfinite(traj.k_lower) | np.isfinite(traj.k_upper), 1.0 - np.abs(traj.E), np.inf
     )
     tau_sq = np.sum(traj.tau**2, axis=1)
+    j_min = np.argmin(norm_margin, axis=0)
+    t_min = [
+        float(t[j]) if np.isfinite(norm_margin[j, i]) else None for i, j in enumerate(j_min)
+    ]
 
     def tail_stat(f) -> list[float | None]:
         if not has_tail:
@@ -120,6 +127,7 @@ def trajectory_metrics(traj: Trajectory) -> dict[str, Any]:
         "max_abs_E": _finite_or_none(absE),
         "min_margin": _finite_or_none(np.min(margin, axis=0)),
         "min_normalized_margin": _finite_or_none(np.min(norm_margin, axis=0)),
+        "t_min_normalized_margin": t_min,
         "rms_tail": tail_stat(lambda z: np.sqrt(np.mean(z**2, axis=0))),
         "max_abs_z1_tail": tail_stat(lambda z: np.max(np.abs(z), axis=0)),
         "max_abs_tau": _finite_or_none(np.max(np.abs(traj.tau), axis=0)),

@@ -119,7 +119,7 @@ def build_closed_loop(
     law = controller_law(case, m, observer) if compiled_law else None
     syslist = [
         vessel_system(case.vessel),
-        disturbance_system(case.disturbance),
+        disturbance_system(case.disturbance, case.disturbance_scale),
         controller_system(
             m, case.vessel, case.reference, case.lower, case.upper,
             gains["H1"], gains["H2"], gains["beta"], observer=observer, law=law,

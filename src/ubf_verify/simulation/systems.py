@@ -76,16 +76,16 @@ def vessel_system(vessel: VesselParams, name: str = "vessel") -> ct.NonlinearIOS
 
 
 def disturbance_system(
-    disturbance: VectorSignal, name: str = "disturbance"
+    disturbance: VectorSignal, scale: float = 1.0, name: str = "disturbance"
 ) -> ct.NonlinearIOSystem:
-    """The ocean disturbance ``d(t)`` [N, N, N m] as a static source (Assumption 1)."""
+    """The ocean disturbance ``scale d(t)`` [N, N, N m] as a static source (Assumption 1)."""
     # interconnect evaluates the block several times per instant while it settles.
     last: dict = {"t": None}
 
     def outfcn(t, x, u, params):
         t = float(t)
         if last["t"] != t:
-            last["t"], last["d"] = t, disturbance.jet(t)[0]
+            last["t"], last["d"] = t, scale * disturbance.jet(t)[0]
         return last["d"]
 
     return ct.nlsys(

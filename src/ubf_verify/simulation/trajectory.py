@@ -303,7 +303,7 @@ def build_trajectory(
     ref = case.reference.jet(t)
     lower = case.lower.jet(t)
     upper = case.upper.jet(t)
-    d = case.disturbance.jet(t)[:, 0, :]
+    d = case.disturbance_value(t)
     eta_m, nu_m = eta, nu
     if case.noise is not None and case.noise.std.any():
         n = case.noise.sample(t)
