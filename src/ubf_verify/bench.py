@@ -18,7 +18,7 @@ Rows of :func:`run_bench`:
 ``reproduce``     ``ubf-verify reproduce`` wall time / the 10 s target (child process)
 ``compare``       ``ubf-verify compare`` on the built-in matrix, split by stage
 ``campaign``      a Monte Carlo campaign in process (members built, simulated, stored) /
-                  the same member groups given to :func:`ubf_verify.simulation.simulate_ensemble`
+                  the same member groups given to :func:`ubf_verify.simulation.ensemble_metrics`
 """
 
 from __future__ import annotations
@@ -574,7 +574,7 @@ def _campaign_row(opts: BenchOptions, tick: Progress) -> BenchRow:
     from .campaigns import campaign_from_toml, run_campaign
     from .campaigns.execution import Task, build_member, tasks_for
     from .campaigns.sampling import random_points
-    from .simulation import simulate_ensemble
+    from .simulation import ensemble_metrics
 
     n = max(4, 2 * opts.n_serial)
     text = (
@@ -592,12 +592,10 @@ def _campaign_row(opts: BenchOptions, tick: Progress) -> BenchRow:
     tasks = tasks_for(make, range(n), points, c.task_size)
     groups = [[build_member(t, k) for k in range(len(t.members))] for t in tasks]
     walls: dict[str, list[float]] = {"direct": [], "campaign": []}
-    for _ in range(min(opts.repeats, 3)):
+    for _ in range(opts.repeats):
         started = time.perf_counter()
         for cases in groups:
-            simulate_ensemble(
-                cases, "pbf", True, t_final=c.case.t_final, dt=c.dt, chunk=len(cases)
-            )
+            ensemble_metrics(cases, "pbf", True, t_final=c.case.t_final, dt=c.dt)
         walls["direct"].append(time.perf_counter() - started)
         tick("campaign: direct batches")
         with tempfile.TemporaryDirectory(prefix="ubf-bench-") as out:
@@ -609,7 +607,7 @@ def _campaign_row(opts: BenchOptions, tick: Progress) -> BenchRow:
     ratio = campaign / direct
     return BenchRow(
         name="campaign", numerator=f"campaign, {n} members in process",
-        denominator="simulate_ensemble on the same groups", ratio=ratio,
+        denominator="ensemble_metrics on the same groups", ratio=ratio,
         times={"campaign": campaign, "direct": direct},
         note=(f"overhead {100 * (ratio - 1):.1f} % (target < 15 %): member cases built and "
               "validated, metrics, Parquet; throughput "

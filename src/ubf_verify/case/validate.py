@@ -15,6 +15,7 @@ of the simulators then apply).
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, Protocol
 
@@ -119,6 +120,13 @@ def _grid_failure(component: ScalarSignal, order: int, span: tuple[float, float]
     return float(grid[i]), float(values[i])
 
 
+@functools.lru_cache(maxsize=4096)
+def _certified(expr, t_final: float, floor: float | None) -> Certificate:
+    """:func:`certify` on ``[0, t_final]``, remembered: cases that share signals (the members
+    of a campaign, a case and its copies) prove each expression once per process."""
+    return certify(expr, 0.0, t_final, limit=MAX_MAGNITUDE, floor=floor)
+
+
 def check_horizon(case: Case) -> list[str]:
     """Prove every signal finite (with two derivatives) and every bound positive.
 
@@ -144,7 +152,7 @@ def check_horizon(case: Case) -> list[str]:
             key = signal_key(section, axis)
             for order, expr in enumerate(component.derivatives):
                 floor = BOUND_FLOOR if is_bound and order == 0 else None
-                cert = certify(expr, 0.0, case.t_final, limit=MAX_MAGNITUDE, floor=floor)
+                cert = _certified(expr, case.t_final, floor)
                 if cert.status == "refuted":
                     raise _refusal(case, key, what, order, component, cert)
                 if cert.status == "inconclusive":
@@ -227,11 +235,16 @@ def theory_warnings(case: Case) -> list[str]:
 
 def _hbar_kink(case: Case, axis: int) -> float | None:
     """A time where both bound rates of ``axis`` vanish but not identically, else ``None``."""
-    parts = [s.components[axis] for s in (case.lower, case.upper)]
-    varying = [c for c in parts if not (c.is_infinite or c.is_constant)]
+    return _rates_vanish(case.lower.components[axis], case.upper.components[axis], case.t_final)
+
+
+@functools.lru_cache(maxsize=1024)
+def _rates_vanish(lower: ScalarSignal, upper: ScalarSignal, t_final: float) -> float | None:
+    """:func:`_hbar_kink` of one pair of bounds on ``[0, t_final]`` (remembered)."""
+    varying = [c for c in (lower, upper) if not (c.is_infinite or c.is_constant)]
     if not varying:
         return None
-    grid = np.linspace(0.0, case.t_final, _GRID_POINTS)
+    grid = np.linspace(0.0, t_final, _GRID_POINTS)
 
     def rate(c: ScalarSignal, t: np.ndarray | float) -> np.ndarray:
         jet = c.jet(t)
