@@ -4,6 +4,7 @@
 - :mod:`.validate`: certified finiteness and positivity on the horizon, the initial
   state, warnings where Theorem 2's assumptions fail;
 - :mod:`.toml_io`: reading and writing case files from one schema;
+- :mod:`.uncertainty`: what a case may add to the nominal loop (plant, actuator, noise);
 - :mod:`.builtin`: the built-in cases and :func:`load_case`.
 
 Every error is a :class:`CaseError` naming the file, the dotted key and the reason.
@@ -25,6 +26,7 @@ from .model import (
     default_tail_start,
 )
 from .toml_io import MAX_FILE_BYTES, MAX_NESTING, case_from_toml, case_to_toml
+from .uncertainty import Actuator, MeasurementNoise, relative_vessel
 from .validate import BOUND_FLOOR, MAX_MAGNITUDE
 
 __all__ = [
@@ -39,6 +41,9 @@ __all__ = [
     "MAX_FILE_BYTES",
     "MAX_NESTING",
     "CaseError",
+    "Actuator",
+    "MeasurementNoise",
+    "relative_vessel",
     "Gains",
     "SolverOptions",
     "Case",
