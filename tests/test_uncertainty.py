@@ -153,12 +153,14 @@ def _key_metrics(m):
 
 
 def test_backends_agree_on_a_loop_with_mismatch_saturation_and_noise():
+    """python-control (sensor and actuator blocks), compiled, SciPy fused and SciPy batch."""
     case = _case(PLANT + ACTUATOR + NOISE)
     runs = {
         "compiled": simulate(case, "pbf", backend="fused"),
         "fused-lsoda": simulate(case, "pbf", backend="fused", solver_method="LSODA"),
         "batch-lsoda": simulate(case, "pbf", backend="batch", solver_method="LSODA"),
         "batch": simulate(case, "pbf", backend="batch"),
+        "reference": simulate(case, "pbf", backend="reference"),
     }
     ref = _key_metrics(runs["compiled"].metrics())
     for name, traj in runs.items():

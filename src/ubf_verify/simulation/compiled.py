@@ -65,6 +65,7 @@ from .layout import (
     P_D_SCALE,
     P_H1,
     P_H2,
+    P_NOISE_K,
     P_OBSERVER,
     P_TAU_MAX,
     REFERENCE,
@@ -123,6 +124,16 @@ def loop_margin(x, jet) -> float:
         axis_margin(x[1] - jet[_REF + 1], jet[_LO + 1], jet[_UP + 1]),
         axis_margin(x[2] - jet[_REF + 2], jet[_LO + 2], jet[_UP + 2]),
     )
+
+
+def event_margin(jet, t, x, p) -> float:
+    """The crossing event: :func:`loop_margin` of the true pose and, with the case's
+    measurement noise, of the measured one (where a barrier law is undefined), the smaller."""
+    m = loop_margin(x, jet)
+    if p[P_NOISE_K] > 0.0:
+        eta_m, _nu_m = measured_state(t, x, p)
+        m = min(m, loop_margin(eta_m, jet))
+    return m
 
 
 def fold_axis(acc, i, t, z, kl, ku, E, tau, tail, observer, d, d_hat) -> None:
@@ -204,6 +215,7 @@ _INCLUDED = (
     closed_loop_rhs,
     controller_tau,
     loop_margin,
+    event_margin,
     stream_metrics,
 )
 
@@ -303,7 +315,7 @@ def rhs(t, x, p, out):
 
 @numba.njit(cache=True, nogil=True)
 def margin(t, x, p):
-    return loop_margin(x, jets(t))
+    return event_margin(jets(t), t, x, p)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -450,7 +462,7 @@ def run(case: Case, settings: SimulationSettings) -> Trajectory:
     t_cross = axis_cross = None
     if res.n_events:
         t_cross = float(res.t_events[0])
-        axis_cross = crossing_axis(res.y_events[0][:3], module.jets(t_cross))
+        axis_cross = crossing_axis(res.y_events[0][:3], module.jets(t_cross), case.noise, t_cross)
     x = res.y
     traj = build_trajectory(
         case, settings, res.t, x[:, :3], x[:, 3:6], x[:, 6:9] if settings.observer else None,
@@ -541,7 +553,9 @@ def run_ensemble(
             if res.n_events[j]:
                 tc = float(res.t_events[j, 0])
                 t_viol[i] = tc
-                axis_viol[i] = crossing_axis(res.y_events[j, 0, :3], module.jets(tc))
+                axis_viol[i] = crossing_axis(
+                    res.y_events[j, 0, :3], module.jets(tc), members[i].noise, tc
+                )
         stats["nfev"] += int(res.nfev.sum())
         stats["n_steps"] += int(res.n_accepted.sum())
         stats["n_rejected"] += int(res.n_rejected.sum())
@@ -586,7 +600,9 @@ def ensemble_metrics(
             t_c = axis = None
             if res.n_events[j]:
                 t_c = float(res.t_events[j, 0])
-                axis = crossing_axis(res.y_events[j, 0, :3], module.jets(t_c))
+                axis = crossing_axis(
+                    res.y_events[j, 0, :3], module.jets(t_c), members[i].noise, t_c
+                )
             k = int(res.n_samples[j])
             out[i] = _metrics(
                 members[i], settings, res.acc[j], T[k - 1], k, t_c, axis, wall,

@@ -321,6 +321,7 @@ class EnsembleLoop:
     def __init__(self, cases: Sequence[Case], method: Method, observer: bool) -> None:
         self.method = method
         self.observer = bool(observer)
+        self.cases = tuple(cases)
         self.nx = state_size(observer)
         evaluators = [jet_evaluator(c) for c in cases]
         unique: dict[int, int] = {}
@@ -400,10 +401,13 @@ class EnsembleLoop:
         """``min_i (1 - |E_i|)`` of every active member, shape (N,) [-]."""
         Y = y.reshape(-1, self.nx)
         jet = self.jets(float(t))
+        lower, upper = jet[..., LOWER : LOWER + 3], jet[..., UPPER : UPPER + 3]
         z = Y[:, 0:3] - jet[..., REFERENCE : REFERENCE + 3]
-        return np.min(
-            margins_batch(z, jet[..., LOWER : LOWER + 3], jet[..., UPPER : UPPER + 3]), axis=1
-        )
+        m = np.min(margins_batch(z, lower, upper), axis=1)
+        if self.co.noise is not None:  # and of the measured pose, where the law ends
+            z_m = z + noise_batch(self.co.noise, float(t))[:, :3]
+            m = np.minimum(m, np.min(margins_batch(z_m, lower, upper), axis=1))
+        return m
 
     def sparsity(self, n_members: int) -> scipy.sparse.csc_matrix:
         """Block-diagonal Jacobian structure of ``n_members`` stacked members."""
@@ -646,7 +650,9 @@ def _integrate_group(
                 x_c = dense(t_c).reshape(active.size, nx)[h]
                 out.t_viol[member] = t_c
                 jet = loop.jets(t_c)
-                out.axis_viol[member] = crossing_axis(x_c, jet if jet.ndim == 1 else jet[h])
+                out.axis_viol[member] = crossing_axis(
+                    x_c, jet if jet.ndim == 1 else jet[h], loop.cases[member].noise, t_c
+                )
                 recorded[member] = True
                 if settings.stop_at_crossing:
                     keep = int(np.searchsorted(T, t_c, side="right"))

@@ -30,6 +30,7 @@ import numpy as np
 import scipy.optimize
 from numpy.typing import NDArray
 
+from ..case.uncertainty import MeasurementNoise
 from .kernels import axis_margin
 from .layout import LOWER, REFERENCE, UPPER
 from .settings import DEFAULT_TIME_LIMIT, SimulationSettings, SolverStepLimit, WallClockLimit
@@ -106,8 +107,20 @@ def margin(eta: Sequence[float], jet: Sequence[float]) -> float:
     )
 
 
-def crossing_axis(eta: Sequence[float], jet: Sequence[float]) -> int:
-    """Axis with the smallest margin (the largest ``|E_i|``) of one pose."""
+def crossing_axis(
+    eta: Sequence[float], jet: Sequence[float], noise: MeasurementNoise | None = None,
+    t: float = 0.0,
+) -> int:
+    """Axis with the smallest margin (the largest ``|E_i|``) of one pose.
+
+    With the case's measurement ``noise``, of the true pose or of the measured one at
+    ``t`` [s], whichever has the smaller margin (the pose whose crossing ended the run,
+    :class:`MarginEvent`).
+    """
+    if noise is not None and noise.std.any():
+        seen = np.asarray(eta[:3], float) + noise.sample(float(t))[:3]
+        if margin(seen, jet) < margin(eta, jet):
+            eta = seen
     m = [
         axis_margin(float(eta[i]) - jet[REFERENCE + i], jet[LOWER + i], jet[UPPER + i])
         for i in range(3)
@@ -124,16 +137,27 @@ class MarginEvent:
         ``jets(t)`` returns the flat jet at ``t`` [s].
     terminal : bool
         Whether the integration ends at the first crossing.
+    noise : MeasurementNoise, optional
+        The case's measurement noise: the margin is then the smaller of the true pose's
+        (the constraint) and the measured pose's (where a barrier law is undefined).
     """
 
     direction = -1.0
 
-    def __init__(self, jets: Callable[[float], Sequence[float]], terminal: bool) -> None:
+    def __init__(
+        self, jets: Callable[[float], Sequence[float]], terminal: bool,
+        noise: MeasurementNoise | None = None,
+    ) -> None:  # fmt: skip
         self._jets = jets
         self.terminal = bool(terminal)
+        self._noise = noise if noise is not None and noise.std.any() else None
 
     def __call__(self, t: float, x: NDArray[np.float64]) -> float:
-        return margin(x[0:3], self._jets(float(t)))
+        jet = self._jets(float(t))
+        m = margin(x[0:3], jet)
+        if self._noise is not None:
+            m = min(m, margin(x[0:3] + self._noise.sample(float(t))[:3], jet))
+        return m
 
 
 def locate_crossing(

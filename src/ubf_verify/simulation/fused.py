@@ -389,7 +389,7 @@ def run(case: Case, settings: SimulationSettings) -> Trajectory:
     T = np.linspace(0.0, settings.t_final, n_out + 1)
     x0 = initial_state(case.eta0, case.nu0, settings.observer)
     s = settings.solver
-    event = MarginEvent(loop.jets, settings.stop_at_crossing)
+    event = MarginEvent(loop.jets, settings.stop_at_crossing, case.noise)
     started = time.perf_counter()
     sol = scipy.integrate.solve_ivp(
         loop.rhs, (0.0, settings.t_final), x0, method=s.method, t_eval=T,
@@ -399,7 +399,7 @@ def run(case: Case, settings: SimulationSettings) -> Trajectory:
     t_cross = axis_cross = None
     if sol.t_events[0].size:
         t_cross = float(sol.t_events[0][0])
-        axis_cross = crossing_axis(sol.y_events[0][0], loop.jets(t_cross))
+        axis_cross = crossing_axis(sol.y_events[0][0], loop.jets(t_cross), case.noise, t_cross)
     x = sol.y.T
     traj = build_trajectory(
         case, settings, sol.t, x[:, :3], x[:, 3:6],

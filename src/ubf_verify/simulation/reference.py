@@ -13,8 +13,12 @@ and skips python-control's provisional all-zero pass (:mod:`.systems`).
 The loop has twelve inputs (:data:`~.names.LOOP_INPUTS`: a reference offset, the
 measurement noise of pose and velocities, an extra disturbance); :func:`run` feeds
 them from an optional ``inputs(t)``, zeros by default, so every result of the paper's
-loop is unchanged. With nonzero inputs the crossing is that of the pose the law sees
-(``eta + eta_noise`` against ``eta_d + eta_offset``), where its barrier ends.
+loop is unchanged. A case's own measurement noise (``[noise]``) enters through the same
+``eta_noise``, ``nu_noise`` inputs; its plant (``[plant]``) is the vessel block, while the
+law and the observer keep the case's ``vessel``; its actuator limits (``[actuator]``) are
+a saturation block after the controller. A barrier run ends at the first crossing of
+the true pose (against ``eta_d``: the constraint) or of the pose the law sees
+(``eta + eta_noise`` against ``eta_d + eta_offset``: where its barrier is undefined).
 
 A constraint crossing (``|E_i| >= 1``, Remark 1) is a terminal event of the
 integration for the barrier methods, whose laws are undefined beyond it; the
@@ -43,6 +47,7 @@ from .names import ETA, LOOP_INPUTS, MONITOR_OUTPUTS, NU, loop_outputs, loop_sta
 from .settings import SimulationSettings
 from .systems import (
     MEASURED,
+    actuator_system,
     controller_system,
     disturbance_system,
     monitor_system,
@@ -117,19 +122,23 @@ def build_closed_loop(
             )
         gains[key] = value
     law = controller_law(case, m, observer) if compiled_law else None
+    saturated = case.actuator is not None and case.actuator.limited
     syslist = [
-        vessel_system(case.vessel),
+        vessel_system(case.plant_vessel),
         disturbance_system(case.disturbance, case.disturbance_scale),
         controller_system(
             m, case.vessel, case.reference, case.lower, case.upper,
             gains["H1"], gains["H2"], gains["beta"], observer=observer, law=law,
+            saturated=saturated,
         ),
     ]  # fmt: skip
+    if saturated:
+        syslist.append(actuator_system(case.actuator))
     if observer:
         syslist.append(observer_system(case.vessel, gains["kappa1"]))
     if monitor:
         syslist.append(monitor_system(m, case.reference, case.lower, case.upper))
-    connections, inplist, outlist = _wiring(observer, monitor)
+    connections, inplist, outlist = _wiring(observer, monitor, saturated)
     outputs = loop_outputs(observer)
     return ct.interconnect(
         syslist, connections=connections, inplist=inplist, outlist=outlist,
@@ -138,40 +147,42 @@ def build_closed_loop(
     )  # fmt: skip
 
 
-def _wiring(observer: bool, monitor: bool) -> tuple[list, list, list]:
+def _wiring(observer: bool, monitor: bool, saturated: bool) -> tuple[list, list, list]:
     """``connections``, ``inplist`` and ``outlist`` of the closed loop.
 
-    The measured inputs ``*_m`` of controller, observer and monitor are the vessel's
-    state plus the noise inputs, and the vessel's ``d_*`` the disturbance plus
-    ``d_extra_*``: python-control adds every signal connected to one input.
+    The measured inputs ``*_m`` of controller and observer are the vessel's state plus
+    the noise inputs, and the vessel's ``d_*`` the disturbance plus ``d_extra_*``:
+    python-control adds every signal connected to one input. The monitor reads the
+    vessel's true pose. With ``saturated`` the controller's ``tau_cmd_*`` pass through
+    the actuator block, whose ``tau_*`` drive the vessel and the observer.
     """
     pose, body = list(range(3)), list(range(3, 6))
     readers = {i: ["controller"] for i in pose + body}
     for i in body:
         if observer:
             readers[i].append("observer")
-    if monitor:
-        for i in pose:
-            readers[i].append("monitor")
     state = ETA + NU
     connections = [
         [f"{blk}.{MEASURED[i]}", f"vessel.{state[i]}"] for i in pose + body for blk in readers[i]
     ]
+    if monitor:
+        connections += [[f"monitor.{name}", f"vessel.{name}"] for name in ETA]
     tau, d, d_hat = vector_names("tau"), vector_names("d"), vector_names("d_hat")
-    connections += [[f"vessel.{name}", f"controller.{name}"] for name in tau]
+    source = "actuator" if saturated else "controller"
+    if saturated:
+        tau_cmd = vector_names("tau_cmd")
+        connections += [[f"actuator.{name}", f"controller.{name}"] for name in tau_cmd]
+    connections += [[f"vessel.{name}", f"{source}.{name}"] for name in tau]
     connections += [[f"vessel.{name}", f"disturbance.{name}"] for name in d]
     if observer:
-        connections += [[f"observer.{name}", f"controller.{name}"] for name in tau]
+        connections += [[f"observer.{name}", f"{source}.{name}"] for name in tau]
         connections += [[f"controller.{name}", f"observer.{name}"] for name in d_hat]
-    offset = vector_names("eta_offset")
-    inplist = [
-        [f"controller.{name}"] + ([f"monitor.{name}"] if monitor else []) for name in offset
-    ]
+    inplist = [[f"controller.{name}"] for name in vector_names("eta_offset")]
     inplist += [[f"{blk}.{MEASURED[i]}" for blk in readers[i]] for i in pose]  # eta_noise
     inplist += [[f"{blk}.{MEASURED[i]}" for blk in readers[i]] for i in body]  # nu_noise
     inplist += [[f"vessel.{name}"] for name in d]  # d_extra
-    outlist = [f"vessel.{name}" for name in state] + [f"controller.{name}" for name in tau]
-    outlist += [f"vessel.{name}" for name in d]  # the vessel's input: d(t) + d_extra
+    outlist = [f"vessel.{name}" for name in state] + [f"{source}.{name}" for name in tau]
+    outlist += [f"vessel.{name}" for name in d]  # the vessel's input: scale d(t) + d_extra
     if observer:
         outlist += [f"observer.{name}" for name in d_hat]
     if monitor:
@@ -205,6 +216,9 @@ def run(
     X0 = initial_state(case.eta0, case.nu0, settings.observer)
     jets = jet_evaluator(case)
     s = settings.solver
+    user_inputs = inputs
+    if case.noise is not None and case.noise.std.any():
+        inputs = _with_case_noise(case, user_inputs)
     if inputs is None:
         zeros = np.zeros(len(LOOP_INPUTS))
         rhs = lambda t, x: clsys.dynamics(t, x, zeros)  # noqa: E731
@@ -228,14 +242,16 @@ def run(
     x = sol.y.T
     t_cross = axis_cross = None
     sampled = None
-    if inputs is not None:
-        sampled = np.array([_loop_inputs(inputs, float(ti)) for ti in t]).reshape(-1, 12)
+    if user_inputs is not None:  # the case's own noise is the case's, not an input
+        sampled = np.array([_loop_inputs(user_inputs, float(ti)) for ti in t]).reshape(-1, 12)
     if sol.t_events[0].size:
         t_cross = float(sol.t_events[0][0])
         pose = sol.y_events[0][0][:3]
         if inputs is not None:
             u = _loop_inputs(inputs, t_cross)
-            pose = pose + u[3:6] - u[0:3]
+            seen = pose + u[3:6] - u[0:3]
+            if margin(seen, jets(t_cross)) < margin(pose, jets(t_cross)):
+                pose = seen
         axis_cross = crossing_axis(pose, jets(t_cross))
     return build_trajectory(
         case, settings, t, x[:, :3], x[:, 3:6],
@@ -258,8 +274,23 @@ def _loop_inputs(inputs: Callable[[float], NDArray], t: float) -> NDArray[np.flo
     return u
 
 
+def _with_case_noise(
+    case: Case, inputs: Callable[[float], NDArray] | None
+) -> Callable[[float], NDArray]:
+    """``inputs(t)`` (zeros if ``None``) plus the case's noise in ``eta_noise``, ``nu_noise``."""
+    noise = case.noise
+
+    def total(t: float) -> NDArray[np.float64]:
+        u = np.zeros(len(LOOP_INPUTS)) if inputs is None else _loop_inputs(inputs, t).copy()
+        u[3:9] += noise.sample(float(t))
+        return u
+
+    return total
+
+
 class _MeasuredMarginEvent(MarginEvent):
-    """The margin of the pose the law sees: ``eta + eta_noise`` against ``eta_d + eta_offset``."""
+    """The smaller of two margins: of the true pose against ``eta_d`` (the constraint) and
+    of the pose the law sees, ``eta + eta_noise`` against ``eta_d + eta_offset``."""
 
     def __init__(self, jets, terminal: bool, inputs: Callable[[float], NDArray]) -> None:
         super().__init__(jets, terminal)
@@ -267,4 +298,5 @@ class _MeasuredMarginEvent(MarginEvent):
 
     def __call__(self, t: float, x: NDArray[np.float64]) -> float:
         u = _loop_inputs(self._inputs, t)
-        return margin(x[0:3] + u[3:6] - u[0:3], self._jets(float(t)))
+        jet = self._jets(float(t))
+        return min(margin(x[0:3], jet), margin(x[0:3] + u[3:6] - u[0:3], jet))

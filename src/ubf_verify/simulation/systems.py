@@ -13,18 +13,23 @@ system        states              inputs                               outputs
 vessel        x, y, psi, u, v, r  tau_*, d_*                           x, y, psi, u, v, r
 disturbance   --                  --                                   d_*
 observer      x2_hat_*            u_m, v_m, r_m, tau_*                 d_hat_*
-controller    --                  x_m, y_m, psi_m, u_m, v_m, r_m,      tau_*
+controller    --                  x_m, y_m, psi_m, u_m, v_m, r_m,      tau_* (tau_cmd_*)
                                   (d_hat_*), eta_offset_*
-monitor       --                  x_m, y_m, psi_m, eta_offset_*        z1_*, E_*, k_l_*,
+actuator      --                  tau_cmd_*                            tau_*
+monitor       --                  x, y, psi                            z1_*, E_*, k_l_*,
                                                                        k_u_*, V1
 ============  ==================  ===================================  =====================
 
-The inputs ``x_m, ..., r_m`` (:data:`MEASURED`) are the measured state: the
-interconnection feeds them the vessel's state plus the measurement noise, and the
-vessel's ``d_*`` the disturbance plus ``d_extra`` (python-control sums the signals
-connected to one input), so the noise and the extra disturbance cost no evaluation.
+The inputs ``x_m, ..., r_m`` (:data:`MEASURED`) of the controller and the observer are
+the measured state: the interconnection feeds them the vessel's state plus the
+measurement noise, and the vessel's ``d_*`` the disturbance ``scale d(t)`` plus
+``d_extra`` (python-control sums the signals connected to one input), so the noise and
+the extra disturbance cost no evaluation. The vessel integrates the true state, and the
+monitor reports the true pose against the case's ``eta_d`` (the constraint of Remark 1).
 The controller tracks ``eta_d + eta_offset`` (the offset's time derivatives are taken
-as zero).
+as zero). The actuator block (saturation, a case's ``[actuator]``) is there only for a
+case with limits; the controller's output is then ``tau_cmd_*``, and the observer reads
+the applied ``tau_*``.
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ import control as ct
 import numpy as np
 
 from ..barriers import select_bound
+from ..case.uncertainty import Actuator
 from ..control_law import Method, barrier_sum, control_terms, normalised_error
 from ..signals import VectorSignal
 from ..vessel import VesselParams, vessel_rhs
@@ -44,6 +50,7 @@ from .names import ETA, MONITOR_OUTPUTS, NU, no_bound_as_zero, vector_names
 MEASURED = [f"{n}_m" for n in ETA + NU]
 
 __all__ = [
+    "actuator_system",
     "vessel_system",
     "disturbance_system",
     "observer_system",
@@ -159,6 +166,7 @@ def controller_system(
     observer: bool = True,
     name: str = "controller",
     law: Callable[[float, np.ndarray, dict], np.ndarray] | None = None,
+    saturated: bool = False,
 ) -> ct.NonlinearIOSystem:
     """The static state-feedback law of Eq. (28) (or Eq. (40)) as an I/O system.
 
@@ -171,7 +179,8 @@ def controller_system(
     ``law(t, u, params) -> tau`` on ``u = [eta, nu, (d_hat)]``, when given, replaces
     :func:`~ubf_verify.control_law.control_terms` (the compiled law of
     :func:`ubf_verify.simulation.compiled.controller_law`, the same formulas) while the
-    offset is zero.
+    offset is zero. With ``saturated`` the output is ``tau_cmd_*``, for
+    :func:`actuator_system`.
     """
 
     zeros3 = np.zeros(3)
@@ -211,10 +220,27 @@ def controller_system(
 
     inputs = MEASURED + (vector_names("d_hat") if observer else []) + vector_names("eta_offset")
     return ct.nlsys(
-        None, outfcn, name=name, inputs=inputs, outputs=vector_names("tau"),
+        None, outfcn, name=name, inputs=inputs,
+        outputs=vector_names("tau_cmd" if saturated else "tau"),
         params={
             "H1": np.asarray(H1, float), "H2": np.asarray(H2, float), "beta": float(beta),
         },
+    )  # fmt: skip
+
+
+def actuator_system(actuator: Actuator, name: str = "actuator") -> ct.NonlinearIOSystem:
+    """Saturation of each channel, ``tau = clip(tau_cmd, -tau_max, tau_max)`` [N, N, N m].
+
+    Inputs ``tau_cmd_u, tau_cmd_v, tau_cmd_r``; outputs ``tau_u, tau_v, tau_r``
+    (:class:`~ubf_verify.case.uncertainty.Actuator`).
+    """
+
+    def outfcn(t, x, u, params):
+        return actuator.saturate(u)
+
+    return ct.nlsys(
+        None, outfcn, name=name, inputs=vector_names("tau_cmd"), outputs=vector_names("tau"),
+        params={},
     )  # fmt: skip
 
 
@@ -227,8 +253,8 @@ def monitor_system(
 ) -> ct.NonlinearIOSystem:
     """The constraint quantities of the law as outputs of a static block.
 
-    Inputs the measured pose ``x_m, y_m, psi_m`` and ``eta_offset_*``; outputs (as the
-    law sees them: measured pose against ``eta_d + eta_offset``):
+    Inputs ``x, y, psi``; outputs of the true pose against the case's ``eta_d`` (the
+    constraint; the law itself sees ``eta + eta_noise`` against ``eta_d + eta_offset``):
 
     - ``z1_x, z1_y, z1_psi``: position error of Eq. (4) [m, m, rad];
     - ``E_x, E_y, E_psi``: normalised error ``z1_i / k_i`` of Eq. (7) [-] (0 on an axis
@@ -253,7 +279,7 @@ def monitor_system(
         key = (t, u.tobytes())
         if last.get("key") == key:
             return last["y"]
-        z1 = u[:3] - (reference.jet(t)[0] + u[3:6])
+        z1 = u[:3] - reference.jet(t)[0]
         k_l, k_u = lower.jet(t)[0], upper.jet(t)[0]
         k = select_bound(z1, k_l, k_u)[0]
         V1 = float(barrier_sum(barrier, z1, k, outside="zero"))
@@ -264,6 +290,5 @@ def monitor_system(
 
     return ct.nlsys(
         None, outfcn, name=name,
-        inputs=MEASURED[:3] + vector_names("eta_offset"),
-        outputs=list(MONITOR_OUTPUTS), params={},
+        inputs=ETA, outputs=list(MONITOR_OUTPUTS), params={},
     )  # fmt: skip
