@@ -201,3 +201,34 @@ def test_relative_vessel_refuses_a_plant_that_is_not_a_vessel():
     with pytest.raises(CaseError, match="positive definite"):
         relative_vessel(v, {"xg": 1000.0}, "x.toml", "plant.relative")
     assert relative_vessel(v, {}).as_dict() == v.as_dict()
+
+
+def test_every_backend_watches_the_smaller_of_the_true_and_the_measured_margin():
+    """A barrier law is undefined where the pose it sees leaves the set, so with noise the
+    crossing event of every backend is the smaller of the two margins."""
+    from ubf_verify.control_law import get_method
+    from ubf_verify.simulation.compiled import loop_module
+    from ubf_verify.simulation.ensemble import EnsembleLoop
+    from ubf_verify.simulation.events import MarginEvent, margin
+
+    loud = NOISE.replace("eta = [0.02, 0.02, 0.002]", "eta = [0.6, 0.02, 0.002]")
+    case = _case(loud, t_final=20.0)
+    method = get_method("pbf")
+    jets = jet_evaluator(case)
+    p = loop_parameters(case, method.use_hbar, True)
+    module = loop_module(case, method)
+    x = np.array([2.0, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    checked = 0
+    for t in np.linspace(0.0, 20.0, 41):
+        jet = jets(float(t))
+        true = margin(x[:3], jet)
+        seen = margin(x[:3] + case.noise.sample(float(t))[:3], jet)
+        expected = min(true, seen)
+        checked += seen < true
+        assert MarginEvent(jets, True, case.noise)(float(t), x) == pytest.approx(expected)
+        assert module.margin(float(t), x, p) == pytest.approx(expected, rel=1e-12)
+        loop = EnsembleLoop([case], method, True)
+        assert loop.margins(float(t), x)[0] == pytest.approx(expected, rel=1e-12)
+    assert checked > 5  # the measured pose had the smaller margin at several instants
+    nominal = load_case("paper", t_final=20.0)
+    assert MarginEvent(jets, True, nominal.noise)(1.0, x) == margin(x[:3], jets(1.0))

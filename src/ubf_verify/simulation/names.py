@@ -8,7 +8,8 @@ body frame the body axes ``u, v, r`` (surge, sway, yaw)::
 
     pose eta = [x, y, psi]        [m, m, rad]
     body velocities nu = [u, v, r] [m/s, m/s, rad/s]
-    tau = [tau_u, tau_v, tau_r]   [N, N, N m]      (likewise d_*, d_hat_*, d_extra_*)
+    tau = [tau_u, tau_v, tau_r]   [N, N, N m]      (likewise tau_cmd_*, d_*, d_hat_*,
+                                                    d_extra_*)
     z1 = [z1_x, z1_y, z1_psi]     [m, m, rad]      (likewise eta_d_*, eta_offset_*,
                                                     eta_noise_*, k_l_*, k_u_*; E_* [-])
     z2 = [z2_u, z2_v, z2_r]       [m/s, m/s, rad/s] (likewise nu_noise_*, x2_hat_*)
@@ -61,6 +62,7 @@ VECTORS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "k_l": (POSE_AXES, POSE_UNITS),
     "k_u": (POSE_AXES, POSE_UNITS),
     "tau": (BODY_AXES, FORCE_UNITS),
+    "tau_cmd": (BODY_AXES, FORCE_UNITS),
     "d": (BODY_AXES, FORCE_UNITS),
     "d_hat": (BODY_AXES, FORCE_UNITS),
     "x2_hat": (BODY_AXES, VELOCITY_UNITS),
