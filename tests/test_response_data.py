@@ -160,10 +160,11 @@ def test_an_extra_disturbance_changes_the_run_and_the_observer_sees_it(tmp_path)
 def test_noise_and_offset_reach_the_law_not_the_vessel():
     plain, noisy = _with_input("eta_noise_x", 0.05, t_final=60.0)
     assert not np.allclose(plain.eta, noisy.eta)
-    # z1 is the error the law sees (measured pose); it settles as without noise, so the
-    # true pose sits off by the noise
-    np.testing.assert_allclose(noisy.z1[:, 0] - (noisy.eta[:, 0] - noisy.eta_d[:, 0]), 0.05)
-    assert abs(noisy.z1[-1, 0] - plain.z1[-1, 0]) < 0.01
+    # z1 is the true error; the law drives the measured pose (true + 0.05) to the
+    # reference, so the true pose settles off by the noise
+    np.testing.assert_array_equal(noisy.z1[:, 0], noisy.eta[:, 0] - noisy.eta_d[:, 0])
+    np.testing.assert_array_equal(noisy.eta_d, plain.eta_d)
+    assert abs(noisy.z1[-1, 0] - (plain.z1[-1, 0] - 0.05)) < 0.01
     plain, offset = _with_input("eta_offset_y", 0.3, t_final=60.0)
     np.testing.assert_allclose(offset.eta_d[:, 1] - plain.eta_d[:, 1], 0.3)
     assert abs(offset.z1[-1, 1] - plain.z1[-1, 1]) < 0.01  # it tracks the shifted reference

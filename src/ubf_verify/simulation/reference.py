@@ -16,9 +16,9 @@ them from an optional ``inputs(t)``, zeros by default, so every result of the pa
 loop is unchanged. A case's own measurement noise (``[noise]``) enters through the same
 ``eta_noise``, ``nu_noise`` inputs; its plant (``[plant]``) is the vessel block, while the
 law and the observer keep the case's ``vessel``; its actuator limits (``[actuator]``) are
-a saturation block after the controller. A barrier run ends at the first crossing of
-the true pose (against ``eta_d``: the constraint) or of the pose the law sees
-(``eta + eta_noise`` against ``eta_d + eta_offset``: where its barrier is undefined).
+a saturation block after the controller. A barrier run ends at the first crossing, against
+the tracked reference ``eta_d + eta_offset``, of the true pose (the constraint) or of
+the pose the law sees (``eta + eta_noise``: where its barrier is undefined).
 
 A constraint crossing (``|E_i| >= 1``, Remark 1) is a terminal event of the
 integration for the barrier methods, whose laws are undefined beyond it; the
@@ -177,7 +177,10 @@ def _wiring(observer: bool, monitor: bool, saturated: bool) -> tuple[list, list,
     if observer:
         connections += [[f"observer.{name}", f"{source}.{name}"] for name in tau]
         connections += [[f"controller.{name}", f"observer.{name}"] for name in d_hat]
-    inplist = [[f"controller.{name}"] for name in vector_names("eta_offset")]
+    inplist = [
+        [f"controller.{name}"] + ([f"monitor.{name}"] if monitor else [])
+        for name in vector_names("eta_offset")
+    ]
     inplist += [[f"{blk}.{MEASURED[i]}" for blk in readers[i]] for i in pose]  # eta_noise
     inplist += [[f"{blk}.{MEASURED[i]}" for blk in readers[i]] for i in body]  # nu_noise
     inplist += [[f"vessel.{name}"] for name in d]  # d_extra
@@ -249,9 +252,9 @@ def run(
         pose = sol.y_events[0][0][:3]
         if inputs is not None:
             u = _loop_inputs(inputs, t_cross)
-            seen = pose + u[3:6] - u[0:3]
-            if margin(seen, jets(t_cross)) < margin(pose, jets(t_cross)):
-                pose = seen
+            true, seen = pose - u[0:3], pose + u[3:6] - u[0:3]
+            jet = jets(t_cross)
+            pose = seen if margin(seen, jet) < margin(true, jet) else true
         axis_cross = crossing_axis(pose, jets(t_cross))
     return build_trajectory(
         case, settings, t, x[:, :3], x[:, 3:6],
@@ -289,8 +292,8 @@ def _with_case_noise(
 
 
 class _MeasuredMarginEvent(MarginEvent):
-    """The smaller of two margins: of the true pose against ``eta_d`` (the constraint) and
-    of the pose the law sees, ``eta + eta_noise`` against ``eta_d + eta_offset``."""
+    """The smaller of two margins against the tracked reference ``eta_d + eta_offset``: of
+    the true pose (the constraint) and of the pose the law sees, ``eta + eta_noise``."""
 
     def __init__(self, jets, terminal: bool, inputs: Callable[[float], NDArray]) -> None:
         super().__init__(jets, terminal)
@@ -299,4 +302,5 @@ class _MeasuredMarginEvent(MarginEvent):
     def __call__(self, t: float, x: NDArray[np.float64]) -> float:
         u = _loop_inputs(self._inputs, t)
         jet = self._jets(float(t))
-        return min(margin(x[0:3], jet), margin(x[0:3] + u[3:6] - u[0:3], jet))
+        true = x[0:3] - u[0:3]
+        return min(margin(true, jet), margin(true + u[3:6], jet))

@@ -16,7 +16,7 @@ observer      x2_hat_*            u_m, v_m, r_m, tau_*                 d_hat_*
 controller    --                  x_m, y_m, psi_m, u_m, v_m, r_m,      tau_* (tau_cmd_*)
                                   (d_hat_*), eta_offset_*
 actuator      --                  tau_cmd_*                            tau_*
-monitor       --                  x, y, psi                            z1_*, E_*, k_l_*,
+monitor       --                  x, y, psi, eta_offset_*              z1_*, E_*, k_l_*,
                                                                        k_u_*, V1
 ============  ==================  ===================================  =====================
 
@@ -25,7 +25,7 @@ the measured state: the interconnection feeds them the vessel's state plus the
 measurement noise, and the vessel's ``d_*`` the disturbance ``scale d(t)`` plus
 ``d_extra`` (python-control sums the signals connected to one input), so the noise and
 the extra disturbance cost no evaluation. The vessel integrates the true state, and the
-monitor reports the true pose against the case's ``eta_d`` (the constraint of Remark 1).
+monitor reports the true pose against ``eta_d + eta_offset`` (the constraint of Remark 1).
 The controller tracks ``eta_d + eta_offset`` (the offset's time derivatives are taken
 as zero). The actuator block (saturation, a case's ``[actuator]``) is there only for a
 case with limits; the controller's output is then ``tau_cmd_*``, and the observer reads
@@ -253,8 +253,9 @@ def monitor_system(
 ) -> ct.NonlinearIOSystem:
     """The constraint quantities of the law as outputs of a static block.
 
-    Inputs ``x, y, psi``; outputs of the true pose against the case's ``eta_d`` (the
-    constraint; the law itself sees ``eta + eta_noise`` against ``eta_d + eta_offset``):
+    Inputs the vessel's true pose ``x, y, psi`` and ``eta_offset_*``; outputs of the true
+    pose against the tracked reference ``eta_d + eta_offset`` (the constraint; the law
+    itself sees the measured pose ``eta + eta_noise``):
 
     - ``z1_x, z1_y, z1_psi``: position error of Eq. (4) [m, m, rad];
     - ``E_x, E_y, E_psi``: normalised error ``z1_i / k_i`` of Eq. (7) [-] (0 on an axis
@@ -279,7 +280,7 @@ def monitor_system(
         key = (t, u.tobytes())
         if last.get("key") == key:
             return last["y"]
-        z1 = u[:3] - reference.jet(t)[0]
+        z1 = u[:3] - (reference.jet(t)[0] + u[3:6])
         k_l, k_u = lower.jet(t)[0], upper.jet(t)[0]
         k = select_bound(z1, k_l, k_u)[0]
         V1 = float(barrier_sum(barrier, z1, k, outside="zero"))
@@ -290,5 +291,5 @@ def monitor_system(
 
     return ct.nlsys(
         None, outfcn, name=name,
-        inputs=ETA, outputs=list(MONITOR_OUTPUTS), params={},
+        inputs=ETA + vector_names("eta_offset"), outputs=list(MONITOR_OUTPUTS), params={},
     )  # fmt: skip

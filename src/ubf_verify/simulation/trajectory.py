@@ -75,8 +75,8 @@ class Trajectory:
     nu : ndarray, shape (N, 3)
         Body velocities ``[u, v, r]`` [m/s, m/s, rad/s].
     z1, z2 : ndarray, shape (N, 3)
-        Position error [m, m, rad] and velocity error [m/s, m/s, rad/s], Eq. (4), as
-        the law saw them (measured state ``eta + eta_noise``, ``nu + nu_noise``).
+        Position error [m, m, rad] and velocity error [m/s, m/s, rad/s], Eq. (4), of the
+        true state (the law itself saw ``eta + eta_noise``, ``nu + nu_noise``).
     E : ndarray, shape (N, 3)
         Normalised error ``z1_i / k_i``, Eq. (7) [-].
     k_lower, k_upper : ndarray, shape (N, 3)
@@ -106,11 +106,12 @@ class Trajectory:
 
     Notes
     -----
-    ``z1``, ``E``, ``V1`` and the crossing are of the true pose against the case's
-    ``eta_d``; with measurement noise (the case's, :mod:`ubf_verify.case.uncertainty`, or
-    the loop's noise inputs) or a reference offset the controller saw ``eta + n_eta``,
-    ``nu + n_nu`` and ``eta_d + eta_offset``, and ``z2 = nu - alpha`` is the true
-    velocity's error to the ``alpha`` it computed.
+    ``z1``, ``E``, ``V1`` and the crossing are of the true pose against the tracked
+    reference ``eta_d`` (the case's plus the loop's ``eta_offset``: an offset moves the
+    reference and its constraint set with it); with measurement noise (the case's,
+    :mod:`ubf_verify.case.uncertainty`, or the loop's noise inputs) the controller saw
+    ``eta + n_eta`` and ``nu + n_nu``, and ``z2 = nu - alpha`` is the true velocity's
+    error to the ``alpha`` it computed.
     """
 
     t: NDArray
@@ -329,8 +330,8 @@ def build_trajectory(
     if case.actuator is not None and case.actuator.limited:
         tau_cmd, tau = tau, case.actuator.saturate(tau)
     z1, k, E, z2 = terms.z1, terms.k, terms.E, terms.z2
-    if eta_m is not eta or ref_c is not ref:  # the constraint: true pose, case's eta_d
-        z1 = eta - ref[:, 0, :]
+    if eta_m is not eta:  # the constraint: true pose against the tracked eta_d
+        z1 = eta - ref_c[:, 0, :]
         k = select_bound(z1, lower[:, 0, :], upper[:, 0, :])[0]
         E = normalized_error(z1, k)
         z2 = nu - terms.alpha
@@ -359,7 +360,7 @@ def build_trajectory(
         + 0.5 * np.einsum("ni,ij,nj->n", d_tilde, M, d_tilde)
     )
     return Trajectory(
-        t=t, eta=eta, nu=nu, eta_d=ref[:, 0, :], z1=z1, z2=z2, E=E,
+        t=t, eta=eta, nu=nu, eta_d=ref_c[:, 0, :], z1=z1, z2=z2, E=E,
         k_lower=lower[:, 0, :], k_upper=upper[:, 0, :], tau=tau, d=d, d_hat=d_hat,
         alpha=terms.alpha, Upsilon=terms.Upsilon, n=terms.n, Hbar1=terms.Hbar1,
         V1=V1, V2=V2, case=case, settings=settings, x2_hat=x2_hat,
