@@ -27,7 +27,7 @@ from ubf_verify.campaigns import (
     run_campaign,
     sample_size,
 )
-from ubf_verify.campaigns.falsification import differential_evolution_search
+from ubf_verify.campaigns.falsification import add_common_target, differential_evolution_search
 from ubf_verify.campaigns.robustness import rho_from_metrics
 from ubf_verify.cli import app
 from ubf_verify.errors import UserInputError
@@ -235,6 +235,21 @@ def test_falsify_finds_a_crossing_and_the_worst_case_file_reproduces(tmp_path):
     assert rho_from_metrics(json.loads(result.output)) == pytest.approx(s["worst_rho"], abs=1e-6)
     for name in ("summary.json", "report.md", "report.html", "figures/search.png"):
         assert (out / name).is_file()
+    o, b = s["optimizer"], s["baseline"]
+    assert o["common_rho"] == b["common_rho"] == max(o["best_rho"], b["best_rho"])
+    for search, phase in ((o, "optimizer"), (b, "random")):
+        rho = [r["rho"] for r in sorted(table, key=lambda r: r["member"]) if r["phase"] == phase]
+        n = search["evaluations_to_common"]
+        assert rho[n - 1] <= search["common_rho"] < min(rho[: n - 1], default=np.inf)
+
+
+def test_common_target_is_the_worse_best_and_each_search_s_first_reach():
+    o, b = {}, {}
+    add_common_target(o, b, [0.5, 0.2, -0.1, -0.3], [0.4, 0.1, 0.0])
+    assert o == {"common_rho": 0.0, "evaluations_to_common": 3}
+    assert b == {"common_rho": 0.0, "evaluations_to_common": 3}
+    add_common_target(o, b, [0.5, 0.6], [0.4, 0.1, 0.0])
+    assert o["evaluations_to_common"] == 1 and b["evaluations_to_common"] == 1
 
 
 # --------------------------------------------------------------------------- execution

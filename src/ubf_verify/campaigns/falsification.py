@@ -28,6 +28,7 @@ __all__ = [
     "differential_evolution_search",
     "first_reaching",
     "search_summary",
+    "add_common_target",
 ]
 
 
@@ -125,3 +126,21 @@ def search_summary(values: list[float], violated: list[bool]) -> dict[str, Any]:
         "evaluations_to_best": first_reaching(values, best),
         "evaluations_to_violation": first_violation,
     }
+
+
+def add_common_target(
+    optimizer: dict[str, Any], baseline: dict[str, Any], rho_opt: list[float],
+    rho_base: list[float],
+) -> None:
+    """Add ``common_rho`` and ``evaluations_to_common`` to both search summaries.
+
+    ``common_rho`` is the worse of the two best values, the best one both searches
+    reached; ``evaluations_to_common`` is how many simulations each needed to reach it,
+    the like-for-like comparison of the optimiser with random sampling.
+    """
+    if not rho_opt or not rho_base:
+        return
+    target = max(min(rho_opt), min(rho_base))
+    for summary, values in ((optimizer, rho_opt), (baseline, rho_base)):
+        summary["common_rho"] = float(target)
+        summary["evaluations_to_common"] = first_reaching(values, target)

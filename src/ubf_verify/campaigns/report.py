@@ -120,12 +120,15 @@ def _blocks(c: Campaign, summary: list[dict], executor: str) -> list[tuple[str, 
         if s["mode"] == "falsify":
             o, b = s["optimizer"], s["baseline"]
             blocks.append(("table", (
-                ["search", "runs", "violations", "best rho", "runs to best", "to 1st crossing"],
+                ["search", "runs", "violations", "best rho", "runs to best",
+                 f"runs to rho <= {_fmt(o.get('common_rho'))} (both reached)",
+                 "to 1st crossing"],
                 [[f"{o['name']} (popsize {o['popsize']})", o["runs"], o["violations"],
                   _fmt(o["best_rho"]), _fmt(o["evaluations_to_best"]),
-                  _fmt(o["evaluations_to_violation"])],
+                  _fmt(o.get("evaluations_to_common")), _fmt(o["evaluations_to_violation"])],
                  ["random sampling", b["runs"], b["violations"], _fmt(b["best_rho"]),
-                  _fmt(b["evaluations_to_best"]), _fmt(b["evaluations_to_violation"])]],
+                  _fmt(b["evaluations_to_best"]), _fmt(b.get("evaluations_to_common")),
+                  _fmt(b["evaluations_to_violation"])]],
             )))  # fmt: skip
         point = ", ".join(f"{k} = {v:.6g}" for k, v in s["worst_point"].items())
         blocks.append(("p", f"Worst member ({s['worst_phase']} {s['worst_member']}): {point}; "

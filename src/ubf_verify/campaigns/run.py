@@ -13,7 +13,7 @@ from ..errors import UserInputError
 from ..files import atomic_write, write_json
 from .backend import method_label, resolve_method
 from .execution import DEFAULT_CONNECT_TIMEOUT, Executor, Task, _base_case, tasks_for
-from .falsification import differential_evolution_search, search_summary
+from .falsification import add_common_target, differential_evolution_search, search_summary
 from .sampling import member_case, random_points
 from .spec import Campaign, load_campaign
 from .statistics import certificate_statement, clopper_pearson
@@ -250,6 +250,8 @@ def summarize(c: Campaign, traces: dict[str, dict[str, list[dict]]]) -> list[dic
             entry["baseline"] = search_summary(
                 [r["rho"] for r in base], [r["violated"] for r in base]
             )
+            add_common_target(entry["optimizer"], entry["baseline"],
+                              [r["rho"] for r in opt], [r["rho"] for r in base])  # fmt: skip
             entry["budget"] = c.budget
         out.append(entry)
     return out

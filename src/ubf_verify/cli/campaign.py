@@ -110,7 +110,9 @@ def run(
             typer.echo(
                 f"  optimiser best rho {o['best_rho']:.6g} after {o['evaluations_to_best']} of "
                 f"{o['runs']} runs; random baseline best {b['best_rho']:.6g} after "
-                f"{b['evaluations_to_best']} of {b['runs']}"
+                f"{b['evaluations_to_best']} of {b['runs']}; to rho <= {o['common_rho']:.6g} "
+                f"(both reached): optimiser {o['evaluations_to_common']}, random "
+                f"{b['evaluations_to_common']}"
             )
         if s.get("certificate"):
             typer.echo(f"  certificate: {s['certificate']}")
