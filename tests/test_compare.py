@@ -146,6 +146,8 @@ def test_outputs_exist_and_agree(short_result):
     row = next(r for r in rows if (r["case"], r["method_id"], r["axis"]) == ("paper", "tbf", "y"))
     m = next(m for m in runs if (m["case"], m["method_id"]) == ("paper", "tbf"))
     assert float(row["rms_tail"]) == m["rms_tail"][1]
+    # the machine's wall times stay out of the files, so reports/ regenerates unchanged
+    assert "wall_time_s" not in m and "wall_time_s" not in rows[0]
 
     assert set(short_result.timings) >= {"simulation", "checks", "figures", "report", "total"}
 

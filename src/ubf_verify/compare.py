@@ -188,7 +188,6 @@ _SCALAR_COLUMNS = (
     "t_final",
     "t_end",
     "tail_start",
-    "wall_time_s",
 )
 
 
@@ -357,8 +356,11 @@ def run_compare(
         timings=timings,
     )
     t0 = time.perf_counter()
-    files.append(_write_csv(out_dir / "metrics.csv", runs))
-    files.append(write_json(out_dir / "metrics.json", runs))
+    # Wall times describe the machine, not the result: they are in the returned result
+    # and the console, not in the files, so a regenerated reports/ matches its commit.
+    stored = [{k: v for k, v in m.items() if k != "wall_time_s"} for m in runs]
+    files.append(_write_csv(out_dir / "metrics.csv", stored))
+    files.append(write_json(out_dir / "metrics.json", stored))
     files.append(write_json(out_dir / "findings.json", result.findings_dict()))
     files.extend(write_report(result, figures, summary_files))
     _tick(progress, "report")

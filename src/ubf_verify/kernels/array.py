@@ -35,17 +35,6 @@ def _printer() -> NumPyPrinter:
     return NumPyPrinter({"fully_qualified_modules": True})
 
 
-def _parity(u) -> int:
-    """+1 where ``u(-E) = u(E)``, -1 where ``u(-E) = -u(E)``, 0 otherwise (from its forms)."""
-    if u.is_zero:
-        return 1
-    if sympy.simplify(u.minus - u.plus) == 0:
-        return 1
-    if sympy.simplify(u.minus + u.plus) == 0:
-        return -1
-    return 0
-
-
 def _forms(exprs: list[sympy.Expr], names: list[str], indent: str) -> list[str]:
     replacements, reduced = sympy.cse(exprs, symbols=sympy.numbered_symbols("c_"))
     pr = _printer()
@@ -86,7 +75,7 @@ def law_terms_array_source(
         L.append(f"        {name}_s = {small_form(units[name], switch, pr)} + zero")
     L.append("        d = numpy.where(small, 0.5, (kf - az) / kf)")
     L += _forms([units[n].plus for n in names], [f"{n}_p" for n in names], " " * 8)
-    parity = {n: _parity(units[n]) for n in names}
+    parity = {n: units[n].parity for n in names}
     if all(parity.values()):
         # even or odd functions: the form at E = -(1 - d) is +-1 times the one at 1 - d
         L.append("        sgn = numpy.where(zf > 0.0, 1.0, -1.0)")

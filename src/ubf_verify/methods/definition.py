@@ -94,6 +94,10 @@ class Univariate:
         The same to :data:`_COEFF_DPS` digits (for error estimates).
     plus, minus : sympy.Expr
         Closed forms in :data:`D` for ``E = 1 - d`` and ``E = -(1 - d)``.
+    parity : int
+        ``+1`` where ``u(-E) = u(E)``, ``-1`` where ``u(-E) = -u(E)``, 0 otherwise, from the
+        two forms (derived once with the definition and kept in its cache, since the
+        symbolic simplification costs about half a second per barrier).
     """
 
     name: str
@@ -104,6 +108,18 @@ class Univariate:
     coeffs_mp: tuple[Any, ...] = field(repr=False)
     plus: sympy.Expr
     minus: sympy.Expr
+    parity: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        if self.expr == 0 and not any(self.coeffs_mp):
+            parity = 1
+        elif sympy.simplify(self.minus - self.plus) == 0:
+            parity = 1
+        elif sympy.simplify(self.minus + self.plus) == 0:
+            parity = -1
+        else:
+            parity = 0
+        object.__setattr__(self, "parity", parity)
 
     @property
     def is_zero(self) -> bool:
