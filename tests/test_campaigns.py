@@ -341,6 +341,13 @@ def test_noise_actuator_and_plant_dimensions_reach_the_member_case(tmp_path):
     assert worst.noise.seed == int(row["noise_seed"])
     assert np.allclose(worst.noise.eta_std, row["noise_level"] * np.array([0.05, 0.05, 0.005]))
     assert worst.plant.m == pytest.approx(c.case.vessel.m * (1 + row["plant_m"]))
+    # saturation is a column per channel and a summary entry the report states
+    keys = ("saturated_fraction_tau_u", "saturated_fraction_tau_v", "saturated_fraction_tau_r")
+    assert all(0.0 <= r[k] <= 1.0 for r in rows for k in keys)
+    sat = s["saturation"]
+    assert sat["runs"] == 3 and sat["max_fraction"] == [max(r[k] for r in rows) for k in keys]
+    assert sat["runs_saturated"] == sum(any(r[k] > 0 for k in keys) for r in rows)
+    assert "Actuator saturation: active" in (out / "report.md").read_text()
     # the worst case reproduces with the reference backend (python-control) too
     result = CliRunner().invoke(
         app, ["simulate", "--case", str(out / s["worst_case_file"]), "--method", s["method"],

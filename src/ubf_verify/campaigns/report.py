@@ -104,6 +104,14 @@ def _blocks(c: Campaign, summary: list[dict], executor: str) -> list[tuple[str, 
     for s in summary:
         blocks.append(("h2", s["method"]))
         blocks.append(("p", f"Counts are of {s['statistics_of']}."))
+        sat = s.get("saturation")
+        if sat is not None:
+            shares = ", ".join(f"{ch} {f:.3g}" for ch, f in
+                               zip(("tau_u", "tau_v", "tau_r"), sat["max_fraction"], strict=True))
+            blocks.append(("p", f"Actuator saturation: active at one output sample or more in "
+                                f"{sat['runs_saturated']} of {sat['runs']} runs; largest share "
+                                f"of samples per channel {shares} (saturation shorter than the "
+                                f"sample spacing dt = {s['dt']:g} s does not show)."))  # fmt: skip
         if s["mode"] == "montecarlo" and "epsilon" in s:
             if s.get("certificate"):
                 blocks.append(("p", "Certificate: " + s["certificate"] + "."))

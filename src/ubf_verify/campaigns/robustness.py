@@ -22,6 +22,8 @@ __all__ = ["ROW_METRICS", "rho_from_metrics", "worst_point", "member_row"]
 
 #: Per-axis metrics stored with every member, as ``<name>_<axis>`` columns.
 ROW_METRICS = ("min_normalized_margin", "rms_tail", "max_abs_tau")
+#: Control channels of the ``saturated_fraction_*`` columns (cases with ``[actuator]``).
+TAU_CHANNELS = ("tau_u", "tau_v", "tau_r")
 
 
 def rho_from_metrics(metrics: dict[str, Any]) -> float:
@@ -83,4 +85,8 @@ def member_row(metrics: dict[str, Any], stop_at_crossing: bool) -> dict[str, Any
     for key in ROW_METRICS:
         for axis, value in zip(AXES, metrics[key], strict=True):
             row[f"{key}_{axis}"] = value
+    saturated = metrics.get("saturated_fraction")
+    if saturated is not None:  # a case with actuator limits: one column per channel
+        for channel, value in zip(TAU_CHANNELS, saturated, strict=True):
+            row[f"saturated_fraction_{channel}"] = value
     return row

@@ -14,6 +14,7 @@ from ..files import atomic_write, write_json
 from .backend import method_label, resolve_method
 from .execution import DEFAULT_CONNECT_TIMEOUT, Executor, Task, _base_case, tasks_for
 from .falsification import add_common_target, differential_evolution_search, search_summary
+from .robustness import TAU_CHANNELS
 from .sampling import member_case, random_points
 from .spec import Campaign, load_campaign
 from .statistics import certificate_statement, clopper_pearson
@@ -186,6 +187,24 @@ def _worst(rows: list[dict]) -> dict:
     return min(rows, key=lambda r: (r["rho"], r["phase"], r["member"]))
 
 
+def saturation_summary(rows: list[dict[str, Any]]) -> dict[str, Any] | None:
+    """Actuator saturation over ``rows`` (``None`` for a case without actuator limits).
+
+    ``runs_saturated``: runs with the command beyond a limit at one output sample or more;
+    ``max_fraction``: per channel ``tau_u, tau_v, tau_r``, the largest share of samples.
+    Saturation shorter than the sample spacing ``dt`` does not show (see the README).
+    """
+    keys = [f"saturated_fraction_{ch}" for ch in TAU_CHANNELS]
+    rows = [r for r in rows if r.get(keys[0]) is not None]
+    if not rows:
+        return None
+    return {
+        "runs": len(rows),
+        "runs_saturated": sum(any(r[k] > 0.0 for k in keys) for r in rows),
+        "max_fraction": [max(r[k] for r in rows) for k in keys],
+    }
+
+
 def summarize(c: Campaign, traces: dict[str, dict[str, list[dict]]]) -> list[dict[str, Any]]:
     """The summary objects, one per method (the content of ``summary.json``)."""
     out = []
@@ -230,6 +249,7 @@ def summarize(c: Campaign, traces: dict[str, dict[str, list[dict]]]) -> list[dic
                 f"--dt {c.dt!r} --json"
             ),
         }
+        entry["saturation"] = saturation_summary(stats_rows)
         if c.mode == "montecarlo":
             entry["statistics_of"] = "independent uniform draws of the uncertainty set"
             if c.epsilon is not None:

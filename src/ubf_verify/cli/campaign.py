@@ -114,6 +114,10 @@ def run(
                 f"(both reached): optimiser {o['evaluations_to_common']}, random "
                 f"{b['evaluations_to_common']}"
             )
+        if s.get("saturation"):
+            sat = s["saturation"]
+            typer.echo(f"  actuator saturation seen at the samples in {sat['runs_saturated']} of "
+                       f"{sat['runs']} runs")  # fmt: skip
         if s.get("certificate"):
             typer.echo(f"  certificate: {s['certificate']}")
     typer.echo(f"wrote {folder}/summary.json, results.parquet, report.md, report.html")
