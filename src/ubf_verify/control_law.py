@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .barriers import Barrier, select_bound
+from .barriers import Barrier, normalized_error, select_bound
 from .kernels.array import law_terms_array_function
 from .kinematics import rotation, rotation_dot
 from .methods.registry import Method, get_method
@@ -34,24 +34,7 @@ __all__ = [
     "barrier_sum",
     "control_terms",
     "hbar1",
-    "normalised_error",
 ]
-
-
-def normalised_error(z1: ArrayLike, k: ArrayLike) -> NDArray[np.float64]:
-    """``E_i = z1_i / k_i`` of Eq. (7) [-], exactly 0 where the active bound is absent.
-
-    Parameters
-    ----------
-    z1 : array_like
-        Position error [m, m, rad].
-    k : array_like
-        Active bound magnitude of Eq. (6) (``inf`` for no bound), same units.
-    """
-    z1 = np.asarray(z1, float)
-    k = np.asarray(k, float)
-    finite = np.isfinite(k)
-    return np.where(finite, z1 / np.where(finite, k, 1.0), 0.0)
 
 
 def barrier_sum(
@@ -207,7 +190,7 @@ def control_terms(
         (lower[..., 2, :], upper[..., 2, :]),
     )  # fmt: skip
     del P
-    E = normalised_error(z1, k)
+    E = normalized_error(z1, k)
     # Membership of the case's constraint set, whatever barrier the method uses.
     inside = np.all(np.abs(E) < 1.0, axis=-1)
 

@@ -39,9 +39,9 @@ from collections.abc import Callable
 import control as ct
 import numpy as np
 
-from ..barriers import select_bound
+from ..barriers import normalized_error, select_bound
 from ..case.uncertainty import Actuator
-from ..control_law import Method, barrier_sum, control_terms, normalised_error
+from ..control_law import Method, barrier_sum, control_terms
 from ..signals import VectorSignal
 from ..vessel import VesselParams, vessel_rhs
 from .names import ETA, MONITOR_OUTPUTS, NU, no_bound_as_zero, vector_names
@@ -284,7 +284,7 @@ def monitor_system(
         k_l, k_u = lower.jet(t)[0], upper.jet(t)[0]
         k = select_bound(z1, k_l, k_u)[0]
         V1 = float(barrier_sum(barrier, z1, k, outside="zero"))
-        y = np.concatenate([z1, normalised_error(z1, k), no_bound_as_zero(k_l),
+        y = np.concatenate([z1, normalized_error(z1, k), no_bound_as_zero(k_l),
                             no_bound_as_zero(k_u), [V1]])  # fmt: skip
         last["key"], last["y"] = key, y
         return y
