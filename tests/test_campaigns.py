@@ -270,7 +270,10 @@ def test_results_identical_for_one_and_two_workers_and_in_process(tmp_path):
 
 
 def test_sigkill_midway_then_resume_gives_the_same_results(tmp_path):
-    path = _write(tmp_path, MONTECARLO)
+    # 24 one-member tasks over the full 300 s horizon: long enough (tens of ms a task) for
+    # the kill to land between the second part and the last
+    spec = MONTECARLO.replace("t_final = 4.0", "t_final = 300.0")
+    path = _write(tmp_path, spec.replace("task_size = 4", "task_size = 1"))
     full = run_campaign(load_campaign(path), tmp_path / "full", workers=0, report=False)
     out = tmp_path / "killed"
     env = {**os.environ, "PYTHONPATH": str(SRC)}
@@ -279,11 +282,11 @@ def test_sigkill_midway_then_resume_gives_the_same_results(tmp_path):
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and len(list((out / "parts").glob("*.parquet"))) < 2:
-        time.sleep(0.05)
+        time.sleep(0.005)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     parts = list((out / "parts").glob("*.parquet"))
-    assert 2 <= len(parts) < 6, "the kill must come midway"
+    assert 2 <= len(parts) < 24, "the kill must come midway"
     assert not (out / "results.parquet").exists()
     before = {p.name: p.stat().st_mtime_ns for p in parts}
     resumed = run_campaign(load_campaign(path), out, workers=0, resume=True, report=False)

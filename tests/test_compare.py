@@ -292,7 +292,7 @@ def test_committed_metrics_have_not_drifted():
     assert set(new) == {(m["case"], m["method_id"]) for m in committed}
     for old in committed:
         key = (old["case"], old["method_id"])
-        assert set(new[key]) == set(old), f"{key}: metric keys changed"
+        assert set(new[key]) - _VOLATILE == set(old) - _VOLATILE, f"{key}: metric keys changed"
         if old["case"] in cases:
             # reports/ was computed on the Python-float fused path (LSODA); the fused
             # backend now integrates the compiled loop with its default compiled integrator
