@@ -78,11 +78,17 @@ def test_reproduce_twice_writes_identical_files_and_shows_progress(tmp_path):
     for name in ("a", "b"):
         res = run("reproduce", "--out", tmp_path / name, "--t-final", "3")
         assert res.exit_code == 0, res.output
-        assert "[1/3] simulating pbf (with observer)" in res.output
-        assert "[3/3] writing figures" in res.output
+        assert "[1/2] simulating pbf (with observer) and tbf (without observer)" in res.output
+        assert "[2/2] writing figures" in res.output
         outs.append({p.name: p.read_bytes() for p in (tmp_path / name).iterdir()})
     assert outs[0].keys() == outs[1].keys() and len(outs[0]) == 7
     assert [k for k in outs[0] if outs[0][k] != outs[1][k]] == []
+    # in this process, one after the other: the same files as the forked runs and figures
+    from ubf_verify.reproduce import reproduce_paper
+
+    reproduce_paper(tmp_path / "serial", t_final=3.0, processes=1)
+    serial = {p.name: p.read_bytes() for p in (tmp_path / "serial").iterdir()}
+    assert [k for k in outs[0] if outs[0][k] != serial[k]] == []
     runs = json.loads(outs[0]["metrics.json"])["runs"]
     assert all("wall_time_s" not in m for m in runs)
     assert b"wall time" not in outs[0]["README.md"]

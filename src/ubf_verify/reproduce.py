@@ -9,23 +9,26 @@ settings that produced them.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from .case import Case, load_case
 from .files import atomic_write, write_json
+from .parallel import fork_map
 from .report.figures import FIGURES, run_label, save_paper_figures
 from .report.tables import fmt, metrics_table
 from .simulation import simulate
 from .simulation.metrics import library_versions
+from .simulation.settings import resolve_settings
 from .simulation.trajectory import Trajectory
 
 __all__ = ["reproduce_paper", "PAPER_RUNS", "REPRODUCE_STEPS"]
 
 #: The paper's two configurations: (method, observer).
 PAPER_RUNS = (("pbf", True), ("tbf", False))
-#: Steps reported to ``progress``: one per run, then the figures.
-REPRODUCE_STEPS = len(PAPER_RUNS) + 1
+#: Steps reported to ``progress``: the runs (side by side where cores allow), the figures.
+REPRODUCE_STEPS = 2
 
 
 def _vec(values) -> list[float]:
@@ -104,6 +107,40 @@ def _findings(runs: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
+def _simulate_runs(
+    case: Case,
+    t_final: float | None,
+    dt: float,
+    solver_options: dict[str, Any],
+    processes: int | None,
+    progress: Callable[[str], None] | None,
+) -> list[Trajectory]:
+    """The :data:`PAPER_RUNS` on the python-control model, in parallel where possible.
+
+    A child returns its trajectory without ``case`` and ``settings`` (they hold generated
+    functions that do not pickle); they are put back from this process, resolved as
+    :func:`~ubf_verify.simulation.simulate` resolves them.
+    """
+    case = load_case(case, t_final=t_final)
+    if progress:
+        progress("simulating " + " and ".join(
+            f"{m} ({'with' if o else 'without'} observer)" for m, o in PAPER_RUNS
+        ))  # fmt: skip
+
+    def run(i: int) -> Trajectory:
+        method, observer = PAPER_RUNS[i]
+        traj = simulate(case, method, observer, dt=dt, **solver_options)
+        return replace(traj, case=None, settings=None)
+
+    out = []
+    for (method, observer), traj in zip(PAPER_RUNS, fork_map(run, len(PAPER_RUNS), processes),
+                                        strict=True):  # fmt: skip
+        settings = resolve_settings(case, method, observer, backend="reference", dt=dt,
+                                    **solver_options)  # fmt: skip
+        out.append(replace(traj, case=case, settings=settings))
+    return out
+
+
 def reproduce_paper(
     out_dir: str | Path = "reports/paper",
     *,
@@ -111,6 +148,7 @@ def reproduce_paper(
     t_final: float | None = None,
     dt: float = 0.05,
     progress: Callable[[str], None] | None = None,
+    processes: int | None = None,
     **solver_options,
 ) -> dict[str, Any]:
     """Run PBF and TBF on the paper's case and write figures, metrics and a README.
@@ -127,6 +165,10 @@ def reproduce_paper(
         Output sample spacing [s].
     progress : callable, optional
         Called with a short message before each of the :data:`REPRODUCE_STEPS` steps.
+    processes : int, optional
+        The two runs, then the five figures, go to this many forked processes
+        (:func:`~ubf_verify.parallel.fork_map`; default the usable cores, 1 runs everything
+        here). The files are the same either way.
     **solver_options
         Overrides of the case's solver settings (see :func:`ubf_verify.simulate`).
 
@@ -137,15 +179,11 @@ def reproduce_paper(
     """
     out_dir = Path(out_dir)
     case = load_case(case)
-    trajs = []
-    for method, observer in PAPER_RUNS:
-        if progress:
-            progress(f"simulating {method} ({'with' if observer else 'without'} observer)")
-        trajs.append(simulate(case, method, observer, t_final=t_final, dt=dt, **solver_options))
+    trajs = _simulate_runs(case, t_final, dt, solver_options, processes, progress)
     runs = [tr.metrics() for tr in trajs]
     if progress:
         progress("writing figures")
-    files = save_paper_figures(trajs, out_dir)
+    files = save_paper_figures(trajs, out_dir, processes=processes)
     # Wall times are printed, not written: rerunning the reproduction leaves its files as they
     # were, so a committed reports/paper stays clean.
     payload = {

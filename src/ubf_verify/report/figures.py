@@ -25,6 +25,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from ..files import atomic_write  # noqa: E402
 from ..methods.registry import presentation  # noqa: E402
+from ..parallel import fork_map  # noqa: E402
 from ..simulation.trajectory import Trajectory  # noqa: E402
 
 __all__ = [
@@ -249,8 +250,18 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = 130) -> Path:
 
 
 def save_paper_figures(
-    trajs: Sequence[Trajectory], out_dir: str | Path, prefix: str = ""
+    trajs: Sequence[Trajectory], out_dir: str | Path, prefix: str = "",
+    processes: int | None = 1,
 ) -> list[Path]:
-    """Write the five figures for runs of one case into ``out_dir``; returns the paths."""
+    """Write the five figures for runs of one case into ``out_dir``; returns the paths.
+
+    ``processes > 1`` (or ``None``: the usable cores) draws them in that many forked
+    processes (:func:`~ubf_verify.parallel.fork_map`); the files are the same.
+    """
     out_dir = Path(out_dir)
-    return [save_figure(build(trajs), out_dir / f"{prefix}{stem}.png") for stem, build in FIGURES]
+
+    def draw(i: int) -> Path:
+        stem, build = FIGURES[i]
+        return save_figure(build(trajs), out_dir / f"{prefix}{stem}.png")
+
+    return fork_map(draw, len(FIGURES), processes)
