@@ -3,14 +3,16 @@
 :func:`fork_map` runs ``task(0), ..., task(n - 1)`` in up to ``processes`` children forked
 from the current process, so each child starts with everything the parent has imported
 and built (cases, compiled kernels, trajectories) and nothing needs pickling on the way
-in; the results come back pickled. Where ``fork`` is unavailable or one process is asked
-for, the tasks run here, in order, with the same results.
+in; the results come back pickled. Forking is used on Linux only (macOS and Windows
+default to ``spawn`` because system libraries there are not fork-safe); elsewhere, or
+when one process is asked for, the tasks run here, in order, with the same results.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
+import sys
 from collections.abc import Callable
 from typing import Any
 
@@ -42,12 +44,12 @@ def fork_map(task: Callable[[int], Any], n: int, processes: int | None = None) -
     n : int
         Number of calls.
     processes : int, optional
-        Most processes at once; default :func:`default_processes`. With 1, or without
-        ``fork`` on this platform, the calls run in this process.
+        Most processes at once; default :func:`default_processes`. With 1, or off Linux,
+        the calls run in this process.
     """
     global _TASK
     processes = default_processes() if processes is None else processes
-    if processes < 2 or n < 2 or "fork" not in multiprocessing.get_all_start_methods():
+    if processes < 2 or n < 2 or not sys.platform.startswith("linux"):
         return [task(i) for i in range(n)]
     _TASK = task
     try:
