@@ -23,8 +23,9 @@ import numpy as np
 from numba import types
 from numpy.typing import ArrayLike, NDArray
 
-from . import adams, dopri5
+from .adams import integrate as adams_integrate
 from .dopri5 import EventType, RhsType
+from .dopri5 import integrate as dopri5_integrate
 from .single import (
     DEFAULT_MAX_STEPS,
     METHODS,
@@ -45,13 +46,13 @@ def _ensemble(
 ):  # fmt: skip
     for i in nb.prange(Y0.shape[0]):
         if use_adams:
-            status, t_end, k, n_ev = adams.integrate(
+            status, t_end, k, n_ev = adams_integrate(
                 rhs, event, metric, t0, t1, Y0[i], P[i], t_eval, rtol, atol, max_step,
                 first_step, max_steps, use_event, direction, terminal, use_metric, store, Ys[i],
                 ACC[i], T_EV[i], Y_EV[i], COUNTERS[i], Y_END[i],
             )  # fmt: skip
         else:
-            status, t_end, k, n_ev = dopri5.integrate(
+            status, t_end, k, n_ev = dopri5_integrate(
                 rhs, event, metric, t0, t1, Y0[i], P[i], t_eval, rtol, atol, max_step,
                 first_step, max_steps, use_event, direction, terminal, use_metric, store, Ys[i],
                 ACC[i], T_EV[i], Y_EV[i], COUNTERS[i], Y_END[i],
@@ -212,7 +213,7 @@ def solve_ensemble(
                 rhs, no_event if event is None else event, metric if use_metric else no_metric,
                 t0, t1, Y0, P, te, rt, at, max_step, fs, int(max_steps), event is not None,
                 float(direction), bool(terminal), use_metric, bool(store), Ys, ACC, T_EV, Y_EV,
-                STATUS, T_END, N_OUT, N_EV, COUNTERS, Y_END, METHODS[method] is adams.integrate,
+                STATUS, T_END, N_OUT, N_EV, COUNTERS, Y_END, METHODS[method] is adams_integrate,
             )  # fmt: skip
     finally:
         nb.set_num_threads(previous)

@@ -10,8 +10,15 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import adams, dopri5
-from .dopri5 import EVENT_SIGNATURE, RHS_SIGNATURE, STATUS_MESSAGES, SUCCESS, TERMINAL_EVENT
+from .adams import integrate as adams_integrate
+from .dopri5 import (
+    EVENT_SIGNATURE,
+    RHS_SIGNATURE,
+    STATUS_MESSAGES,
+    SUCCESS,
+    TERMINAL_EVENT,
+)
+from .dopri5 import integrate as dopri5_integrate
 
 __all__ = [
     "DEFAULT_MAX_STEPS",
@@ -31,7 +38,7 @@ DEFAULT_MAX_STEPS: int = 100_000
 #: The compiled integrators by name: ``"RK45"`` Dormand-Prince 5(4) (:mod:`.dopri5`, the
 #: method of SciPy's RK45), ``"Adams"`` variable-order Adams-Bashforth-Moulton PECE
 #: (:mod:`.adams`, Shampine and Gordon's DE/STEP). Same arguments, results and status codes.
-METHODS = {"RK45": dopri5.integrate, "Adams": adams.integrate}
+METHODS = {"RK45": dopri5_integrate, "Adams": adams_integrate}
 
 
 def check_method(method: str) -> str:
