@@ -329,12 +329,22 @@ class Case:
         return self.vessel if self.plant is None else self.plant
 
     @property
+    def active_actuator(self) -> Actuator | None:
+        """``actuator`` when it limits a channel, else ``None`` (nothing saturates)."""
+        return self.actuator if self.actuator is not None and self.actuator.limited else None
+
+    @property
+    def active_noise(self) -> MeasurementNoise | None:
+        """``noise`` when some channel has a nonzero RMS, else ``None`` (exact measurements)."""
+        return self.noise if self.noise is not None and self.noise.std.any() else None
+
+    @property
     def nominal(self) -> bool:
         """Whether the loop is the paper's: no plant mismatch, no saturation, no noise."""
         return (
             (self.plant is None or self.plant == self.vessel)
-            and (self.actuator is None or not self.actuator.limited)
-            and (self.noise is None or not self.noise.std.any())
+            and self.active_actuator is None
+            and self.active_noise is None
             and self.disturbance_scale == 1.0
         )
 

@@ -462,7 +462,9 @@ def run(case: Case, settings: SimulationSettings) -> Trajectory:
     t_cross = axis_cross = None
     if res.n_events:
         t_cross = float(res.t_events[0])
-        axis_cross = crossing_axis(res.y_events[0][:3], module.jets(t_cross), case.noise, t_cross)
+        axis_cross = crossing_axis(
+            res.y_events[0][:3], module.jets(t_cross), case.active_noise, t_cross
+        )
     x = res.y
     traj = build_trajectory(
         case, settings, res.t, x[:, :3], x[:, 3:6], x[:, 6:9] if settings.observer else None,
@@ -554,7 +556,7 @@ def run_ensemble(
                 tc = float(res.t_events[j, 0])
                 t_viol[i] = tc
                 axis_viol[i] = crossing_axis(
-                    res.y_events[j, 0, :3], module.jets(tc), members[i].noise, tc
+                    res.y_events[j, 0, :3], module.jets(tc), members[i].active_noise, tc
                 )
         stats["nfev"] += int(res.nfev.sum())
         stats["n_steps"] += int(res.n_accepted.sum())
@@ -601,7 +603,7 @@ def ensemble_metrics(
             if res.n_events[j]:
                 t_c = float(res.t_events[j, 0])
                 axis = crossing_axis(
-                    res.y_events[j, 0, :3], module.jets(t_c), members[i].noise, t_c
+                    res.y_events[j, 0, :3], module.jets(t_c), members[i].active_noise, t_c
                 )
             k = int(res.n_samples[j])
             out[i] = _metrics(
@@ -624,7 +626,7 @@ def _metrics(case, settings, acc, t_end, n, t_violation, axis, wall, success, me
     if settings.observer and has_tail:
         dhat = finite_or_none(np.sqrt(acc[_A_SUM_DERR2 : _A_SUM_DERR2 + 3] / n_tail))
     saturated = None
-    if case.actuator is not None and case.actuator.limited:
+    if case.active_actuator is not None:
         saturated = [float(v) / max(n, 1) for v in acc[_A_SATURATED : _A_SATURATED + 3]]
     return {
         "case": case.name,

@@ -194,11 +194,11 @@ class _Coefficients:
             shared_p = all(v == plants[0] for v in plants)
             plant_M_inv = _stacked([v.M_inv for v in plants], shared_p)
             plant_cd = _cd_columns(plants)
-        if any(c.actuator is not None and c.actuator.limited for c in cases):
+        if any(c.active_actuator is not None for c in cases):
             limits = [np.full(3, np.inf) if c.actuator is None else c.actuator.tau_max
                       for c in cases]  # fmt: skip
             tau_max = np.stack(limits)
-        if any(c.noise is not None and c.noise.std.any() for c in cases):
+        if any(c.active_noise is not None for c in cases):
             noise = np.stack([loop_parameters(c, False, False) for c in cases])
         scales = [c.disturbance_scale for c in cases]
         d_scale = scales[0] if all(s == scales[0] for s in scales) else np.array(scales)[:, None]

@@ -117,7 +117,7 @@ def crossing_axis(
     ``t`` [s], whichever has the smaller margin (the pose whose crossing ended the run,
     :class:`MarginEvent`).
     """
-    if noise is not None and noise.std.any():
+    if noise is not None:
         seen = np.asarray(eta[:3], float) + noise.sample(float(t))[:3]
         if margin(seen, jet) < margin(eta, jet):
             eta = seen
@@ -150,7 +150,7 @@ class MarginEvent:
     ) -> None:  # fmt: skip
         self._jets = jets
         self.terminal = bool(terminal)
-        self._noise = noise if noise is not None and noise.std.any() else None
+        self._noise = noise
 
     def __call__(self, t: float, x: NDArray[np.float64]) -> float:
         jet = self._jets(float(t))

@@ -389,7 +389,7 @@ def run(case: Case, settings: SimulationSettings) -> Trajectory:
     T = np.linspace(0.0, settings.t_final, n_out + 1)
     x0 = initial_state(case.eta0, case.nu0, settings.observer)
     s = settings.solver
-    event = MarginEvent(loop.jets, settings.stop_at_crossing, case.noise)
+    event = MarginEvent(loop.jets, settings.stop_at_crossing, case.active_noise)
     started = time.perf_counter()
     sol = scipy.integrate.solve_ivp(
         loop.rhs, (0.0, settings.t_final), x0, method=s.method, t_eval=T,

@@ -151,8 +151,8 @@ def loop_parameters(case: Case, use_hbar: bool, observer: bool) -> NDArray[np.fl
     p[P_TAU_MAX : P_TAU_MAX + 3] = math.inf if case.actuator is None else case.actuator.tau_max
     p[P_NOISE_K] = 0.0
     p[P_NOISE_AMP:] = 0.0
-    noise = case.noise
-    if noise is not None and noise.std.any():
+    noise = case.active_noise
+    if noise is not None:
         K = noise.components
         p[P_NOISE_K] = float(K)
         for offset, values in zip((P_NOISE_AMP, P_NOISE_OMEGA, P_NOISE_PHASE), noise.table,

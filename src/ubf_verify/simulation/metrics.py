@@ -15,7 +15,7 @@ import numpy as np
 from .layout import AXES
 from .trajectory import Trajectory
 
-__all__ = ["trajectory_metrics", "PER_AXIS_KEYS", "library_versions"]
+__all__ = ["trajectory_metrics", "PER_AXIS_KEYS", "library_versions", "without_wall_time"]
 
 #: Metrics that hold one value per axis.
 PER_AXIS_KEYS = (
@@ -112,8 +112,8 @@ def trajectory_metrics(traj: Trajectory) -> dict[str, Any]:
         dhat_rms = None
 
     saturated = None
-    actuator = traj.case.actuator
-    if actuator is not None and actuator.limited:
+    actuator = traj.case.active_actuator
+    if actuator is not None:
         cmd = traj.tau if traj.tau_cmd is None else traj.tau_cmd
         saturated = [float(v) for v in np.mean(np.abs(cmd) > actuator.tau_max, axis=0)]
 
@@ -146,3 +146,9 @@ def trajectory_metrics(traj: Trajectory) -> dict[str, Any]:
         "n_samples": int(t.size),
         "warnings": list(traj.case.warnings),
     }
+
+
+def without_wall_time(metrics: dict[str, Any]) -> dict[str, Any]:
+    """``metrics`` without ``wall_time_s``, for files that must not change from one run to
+    the next (``reports/``): the wall time describes the machine, not the result."""
+    return {k: v for k, v in metrics.items() if k != "wall_time_s"}

@@ -37,7 +37,7 @@ import numpy as np
 import scipy.integrate
 from numpy.typing import NDArray
 
-from ..case import Case, load_case
+from ..case import Case, MeasurementNoise, load_case
 from ..control_law import Method, get_method
 from ..errors import UserInputError
 from .compiled import controller_law
@@ -122,7 +122,7 @@ def build_closed_loop(
             )
         gains[key] = value
     law = controller_law(case, m, observer) if compiled_law else None
-    saturated = case.actuator is not None and case.actuator.limited
+    saturated = case.active_actuator is not None
     syslist = [
         vessel_system(case.plant_vessel),
         disturbance_system(case.disturbance, case.disturbance_scale),
@@ -220,8 +220,8 @@ def run(
     jets = jet_evaluator(case)
     s = settings.solver
     user_inputs = inputs
-    if case.noise is not None and case.noise.std.any():
-        inputs = _with_case_noise(case, user_inputs)
+    if case.active_noise is not None:
+        inputs = _with_case_noise(case.active_noise, user_inputs)
     if inputs is None:
         zeros = np.zeros(len(LOOP_INPUTS))
         rhs = lambda t, x: clsys.dynamics(t, x, zeros)  # noqa: E731
@@ -278,10 +278,9 @@ def _loop_inputs(inputs: Callable[[float], NDArray], t: float) -> NDArray[np.flo
 
 
 def _with_case_noise(
-    case: Case, inputs: Callable[[float], NDArray] | None
+    noise: MeasurementNoise, inputs: Callable[[float], NDArray] | None
 ) -> Callable[[float], NDArray]:
     """``inputs(t)`` (zeros if ``None``) plus the case's noise in ``eta_noise``, ``nu_noise``."""
-    noise = case.noise
 
     def total(t: float) -> NDArray[np.float64]:
         u = np.zeros(len(LOOP_INPUTS)) if inputs is None else _loop_inputs(inputs, t).copy()

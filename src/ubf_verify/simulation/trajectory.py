@@ -306,8 +306,8 @@ def build_trajectory(
     upper = case.upper.jet(t)
     d = case.disturbance_value(t)
     eta_m, nu_m = eta, nu
-    if case.noise is not None and case.noise.std.any():
-        n = case.noise.sample(t)
+    if case.active_noise is not None:
+        n = case.active_noise.sample(t)
         eta_m, nu_m = eta + n[:, :3], nu + n[:, 3:]
     ref_c = ref  # the reference the controller tracks
     if inputs is not None:
@@ -327,8 +327,8 @@ def build_trajectory(
     )
     tau_cmd = None
     tau = terms.tau
-    if case.actuator is not None and case.actuator.limited:
-        tau_cmd, tau = tau, case.actuator.saturate(tau)
+    if case.active_actuator is not None:
+        tau_cmd, tau = tau, case.active_actuator.saturate(tau)
     z1, k, E, z2 = terms.z1, terms.k, terms.E, terms.z2
     if eta_m is not eta:  # the constraint: true pose against the tracked eta_d
         z1 = eta - ref_c[:, 0, :]
