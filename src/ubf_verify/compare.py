@@ -45,7 +45,7 @@ from .methods.registry import MethodChoice, resolve_method
 from .results import CheckReport, CompareResult
 from .simulation import simulate
 from .simulation.layout import AXES
-from .simulation.metrics import PER_AXIS_KEYS
+from .simulation.metrics import PER_AXIS_KEYS, without_wall_time
 from .simulation.settings import check_backend
 from .simulation.trajectory import Trajectory
 
@@ -358,7 +358,7 @@ def run_compare(
     t0 = time.perf_counter()
     # Wall times describe the machine, not the result: they are in the returned result
     # and the console, not in the files, so a regenerated reports/ matches its commit.
-    stored = [{k: v for k, v in m.items() if k != "wall_time_s"} for m in runs]
+    stored = [without_wall_time(m) for m in runs]
     files.append(_write_csv(out_dir / "metrics.csv", stored))
     files.append(write_json(out_dir / "metrics.json", stored))
     files.append(write_json(out_dir / "findings.json", result.findings_dict()))

@@ -18,8 +18,8 @@ from .files import atomic_write, write_json
 from .parallel import fork_map
 from .report.figures import FIGURES, run_label, save_paper_figures
 from .report.tables import fmt, metrics_table
-from .simulation import simulate
-from .simulation.metrics import library_versions
+from .simulation.metrics import library_versions, without_wall_time
+from .simulation.reference import run as run_reference
 from .simulation.settings import resolve_settings
 from .simulation.trajectory import Trajectory
 
@@ -117,28 +117,26 @@ def _simulate_runs(
 ) -> list[Trajectory]:
     """The :data:`PAPER_RUNS` on the python-control model, in parallel where possible.
 
-    A child returns its trajectory without ``case`` and ``settings`` (they hold generated
-    functions that do not pickle); they are put back from this process, resolved as
-    :func:`~ubf_verify.simulation.simulate` resolves them.
+    The settings are resolved here, as :func:`~ubf_verify.simulation.simulate` resolves
+    them, before any child starts. A child returns its trajectory without ``case`` and
+    ``settings`` (they hold generated functions that do not pickle); this process puts
+    its own back.
     """
     case = load_case(case, t_final=t_final)
+    settings = [
+        resolve_settings(case, method, observer, backend="reference", dt=dt, **solver_options)
+        for method, observer in PAPER_RUNS
+    ]
     if progress:
         progress("simulating " + " and ".join(
             f"{m} ({'with' if o else 'without'} observer)" for m, o in PAPER_RUNS
         ))  # fmt: skip
 
     def run(i: int) -> Trajectory:
-        method, observer = PAPER_RUNS[i]
-        traj = simulate(case, method, observer, dt=dt, **solver_options)
-        return replace(traj, case=None, settings=None)
+        return replace(run_reference(case, settings[i]), case=None, settings=None)
 
-    out = []
-    for (method, observer), traj in zip(PAPER_RUNS, fork_map(run, len(PAPER_RUNS), processes),
-                                        strict=True):  # fmt: skip
-        settings = resolve_settings(case, method, observer, backend="reference", dt=dt,
-                                    **solver_options)  # fmt: skip
-        out.append(replace(traj, case=case, settings=settings))
-    return out
+    trajs = fork_map(run, len(PAPER_RUNS), processes)
+    return [replace(tr, case=case, settings=s) for tr, s in zip(trajs, settings, strict=True)]
 
 
 def reproduce_paper(
@@ -188,7 +186,7 @@ def reproduce_paper(
     # were, so a committed reports/paper stays clean.
     payload = {
         "case": case.name,
-        "runs": [{k: v for k, v in m.items() if k != "wall_time_s"} for m in runs],
+        "runs": [without_wall_time(m) for m in runs],
         "settings": [tr.settings.as_dict() for tr in trajs],
         "vessel": case.vessel.as_dict(),
         "gains": {"H1": case.gains.H1, "H2": case.gains.H2, "kappa1": case.gains.kappa1,

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..files import atomic_write
 from ..simulation.trajectory import AXES
+from .robustness import TAU_CHANNELS
 from .spec import Campaign
 
 __all__ = ["write_report"]
@@ -107,7 +108,7 @@ def _blocks(c: Campaign, summary: list[dict], executor: str) -> list[tuple[str, 
         sat = s.get("saturation")
         if sat is not None:
             shares = ", ".join(f"{ch} {f:.3g}" for ch, f in
-                               zip(("tau_u", "tau_v", "tau_r"), sat["max_fraction"], strict=True))
+                               zip(TAU_CHANNELS, sat["max_fraction"], strict=True))
             blocks.append(("p", f"Actuator saturation: active at one output sample or more in "
                                 f"{sat['runs_saturated']} of {sat['runs']} runs; largest share "
                                 f"of samples per channel {shares} (saturation shorter than the "
