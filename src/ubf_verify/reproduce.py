@@ -19,6 +19,7 @@ from .parallel import fork_map
 from .report.figures import FIGURES, run_label, save_paper_figures
 from .report.tables import fmt, metrics_table
 from .simulation.metrics import library_versions, without_wall_time
+from .simulation.reference import prepare as prepare_reference
 from .simulation.reference import run as run_reference
 from .simulation.settings import resolve_settings
 from .simulation.trajectory import Trajectory
@@ -131,6 +132,11 @@ def _simulate_runs(
         progress("simulating " + " and ".join(
             f"{m} ({'with' if o else 'without'} observer)" for m, o in PAPER_RUNS
         ))  # fmt: skip
+
+    # The compiled laws load here, before any fork, so the children share them instead of
+    # each starting numba and loading its law.
+    for s in settings:
+        prepare_reference(case, s)
 
     def run(i: int) -> Trajectory:
         return replace(run_reference(case, settings[i]), case=None, settings=None)

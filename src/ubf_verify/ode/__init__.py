@@ -28,18 +28,42 @@ not do better (Radau 8,311, BDF 2,877 with Jacobians). The compiled
 integrators need 32,918 (RK45, 5,484 steps) and 7,236 (Adams, 3,517 steps and
 201 failed attempts) evaluations for pbf with observer, and 17,834 and 3,658
 for tbf; Adams is therefore the compiled backends' default.
+
+The signatures and status codes (:mod:`.signatures`) load with the package; the
+integrators, compiled on first use or loaded from numba's disk cache, load when one of
+their names is first asked for, so code that only compiles functions of these
+signatures does not pay for them.
 """
 
-from .dopri5 import EVENT_SIGNATURE, RHS_SIGNATURE, STATUS_MESSAGES
-from .ensemble import EnsembleResult, solve_ensemble
-from .single import (
-    DEFAULT_MAX_STEPS,
-    METHODS,
-    OdeResult,
-    compile_event,
-    compile_rhs,
-    solve,
-)
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+from .signatures import EVENT_SIGNATURE, RHS_SIGNATURE, STATUS_MESSAGES
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers only
+    from .ensemble import EnsembleResult, solve_ensemble
+    from .single import (
+        DEFAULT_MAX_STEPS,
+        METHODS,
+        OdeResult,
+        compile_event,
+        compile_rhs,
+        solve,
+    )
+
+#: Where each integrator-side name lives (loaded on first access).
+_LAZY = {
+    "EnsembleResult": "ensemble",
+    "solve_ensemble": "ensemble",
+    "DEFAULT_MAX_STEPS": "single",
+    "METHODS": "single",
+    "OdeResult": "single",
+    "compile_event": "single",
+    "compile_rhs": "single",
+    "solve": "single",
+}
 
 __all__ = [
     "DEFAULT_MAX_STEPS",
@@ -54,3 +78,15 @@ __all__ = [
     "solve",
     "solve_ensemble",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

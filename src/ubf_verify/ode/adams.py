@@ -32,8 +32,9 @@ import math
 import numba as nb
 import numpy as np
 
-from .dopri5 import (
-    INTEGRATE_SIGNATURE,
+from .dopri5 import INTEGRATE_SIGNATURE
+from .roots import MAX_ITERATIONS, closed, crosses, trial, update
+from .signatures import (
     NOT_FINITE,
     STEP_LIMIT,
     STEP_TOO_SMALL,
@@ -41,7 +42,6 @@ from .dopri5 import (
     TERMINAL_EVENT,
     TOLERANCE_TOO_SMALL,
 )
-from .roots import MAX_ITERATIONS, closed, crosses, trial, update
 
 __all__ = ["MAX_ORDER", "integrate"]
 

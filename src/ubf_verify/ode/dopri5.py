@@ -22,11 +22,11 @@ overhead:
 
 Calling convention
 ------------------
-A right-hand side is a numba function of :data:`RHS_SIGNATURE`,
+A right-hand side is a numba function of :data:`.signatures.RHS_SIGNATURE`,
 ``rhs(t, y, p, out)``, writing ``dy/dt`` into ``out``; ``p`` is a float64
 parameter vector, so one compiled right-hand side serves every case and every
 ensemble member that differ only in numbers. Functions are passed as numba
-first-class function values (:data:`RhsType`): the integrator is compiled once
+first-class function values (:data:`.signatures.RhsType`): the integrator is compiled once
 for that type and cached on disk, and any right-hand side compiled with the
 signature runs in it through an indirect call (a few nanoseconds per call).
 A closure over the right-hand side would inline it but cannot be cached across
@@ -43,47 +43,18 @@ import numpy as np
 from numba import types
 
 from .roots import MAX_ITERATIONS, closed, crosses, trial, update
+from .signatures import (
+    NOT_FINITE,
+    STEP_LIMIT,
+    STEP_TOO_SMALL,
+    SUCCESS,
+    TERMINAL_EVENT,
+    EventType,
+    RhsType,
+)
 from .tableaux import ERROR_ORDER, A, B, C, E, P
 
-__all__ = [
-    "EVENT_SIGNATURE",
-    "EventType",
-    "INTEGRATE_SIGNATURE",
-    "NOT_FINITE",
-    "RHS_SIGNATURE",
-    "RhsType",
-    "STATUS_MESSAGES",
-    "STEP_LIMIT",
-    "STEP_TOO_SMALL",
-    "SUCCESS",
-    "TERMINAL_EVENT",
-    "TOLERANCE_TOO_SMALL",
-    "integrate",
-]
-
-#: ``rhs(t, y, p, out) -> None``: writes ``dy/dt`` at ``(t, y)`` with parameters ``p`` into ``out``.
-RHS_SIGNATURE = types.void(
-    types.float64, types.float64[::1], types.float64[::1], types.float64[::1]
-)
-#: ``event(t, y, p) -> float``: an event occurs where the value crosses zero.
-EVENT_SIGNATURE = types.float64(types.float64, types.float64[::1], types.float64[::1])
-RhsType = types.FunctionType(RHS_SIGNATURE)
-EventType = types.FunctionType(EVENT_SIGNATURE)
-
-SUCCESS = 0
-TERMINAL_EVENT = 1
-STEP_LIMIT = -1
-STEP_TOO_SMALL = -2
-NOT_FINITE = -3
-TOLERANCE_TOO_SMALL = -4
-STATUS_MESSAGES = {
-    SUCCESS: "the end of the interval was reached",
-    TERMINAL_EVENT: "a terminal event occurred",
-    STEP_LIMIT: "max_steps accepted steps were taken before the end of the interval",
-    STEP_TOO_SMALL: "the step size fell below ten ulps of t",
-    NOT_FINITE: "the right-hand side is not finite at the initial point",
-    TOLERANCE_TOO_SMALL: "the tolerance is below the rounding error of the state",
-}
+__all__ = ["INTEGRATE_SIGNATURE", "integrate"]
 
 _SAFETY = 0.9
 _FAC_MIN = 0.2  # smallest step-size ratio

@@ -24,8 +24,8 @@ from numba import types
 from numpy.typing import ArrayLike, NDArray
 
 from .adams import integrate as adams_integrate
-from .dopri5 import EventType, RhsType
 from .dopri5 import integrate as dopri5_integrate
+from .signatures import EventType, RhsType
 from .single import (
     DEFAULT_MAX_STEPS,
     METHODS,

@@ -11,14 +11,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .adams import integrate as adams_integrate
-from .dopri5 import (
+from .dopri5 import integrate as dopri5_integrate
+from .signatures import (
     EVENT_SIGNATURE,
     RHS_SIGNATURE,
     STATUS_MESSAGES,
     SUCCESS,
     TERMINAL_EVENT,
 )
-from .dopri5 import integrate as dopri5_integrate
 
 __all__ = [
     "DEFAULT_MAX_STEPS",

@@ -56,7 +56,7 @@ from .systems import (
 )
 from .trajectory import Trajectory, build_trajectory
 
-__all__ = ["build_closed_loop", "run", "LOOP_INPUTS"]
+__all__ = ["build_closed_loop", "prepare", "run", "LOOP_INPUTS"]
 
 #: Names of the controller's and the observer's ``params`` that ``build_closed_loop``
 #: accepts in ``params``.
@@ -191,6 +191,17 @@ def _wiring(observer: bool, monitor: bool, saturated: bool) -> tuple[list, list,
     if monitor:
         outlist += [f"monitor.{name}" for name in MONITOR_OUTPUTS]
     return connections, inplist, outlist
+
+
+def prepare(case: Case, settings: SimulationSettings) -> None:
+    """Load what :func:`run` of these settings compiles, here, once.
+
+    That is the controller block's compiled law (:func:`~.controller_law`: numba's start-up
+    and the law's module, from the disk cache when warm). A later :func:`run` in this
+    process, or in a process forked from it, finds it loaded, so forked runs do not each
+    pay for it.
+    """
+    controller_law(case, get_method(settings.controller), settings.observer)
 
 
 def run(
