@@ -242,7 +242,21 @@ FIGURES = (
 
 
 def save_figure(fig: Figure, path: str | Path, dpi: int = 130) -> Path:
-    """Save a figure as PNG atomically and close it."""
+    """Save a figure as PNG atomically and close it.
+
+    A figure with a layout engine is laid out here, at the dpi it is saved at, and saved
+    without one: ``savefig`` would otherwise draw the whole figure once more (without
+    rendering) only to lay it out. The file is the same, for about a tenth less time.
+    """
+    engine = fig.get_layout_engine()
+    if engine is not None:
+        fig.set_dpi(dpi)
+        engine.execute(fig)
+        # None, not "none": a placeholder engine would still make savefig draw twice.
+        with matplotlib.rc_context(
+            {"figure.autolayout": False, "figure.constrained_layout.use": False}
+        ):
+            fig.set_layout_engine(None)
     try:
         return atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=dpi), binary=True)
     finally:
