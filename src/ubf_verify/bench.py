@@ -496,25 +496,47 @@ def _cold_start_row(opts: BenchOptions, tick: Progress) -> BenchRow:
     )  # fmt: skip
 
 
-def _reproduce_row(opts: BenchOptions, tick: Progress) -> BenchRow:
+def _reproduce_once(t_final: float) -> tuple[float, subprocess.CompletedProcess]:
+    """Wall seconds of one ``ubf-verify reproduce`` in a child process, and the process."""
     with tempfile.TemporaryDirectory(prefix="ubf-repro-") as tmp:
         started = time.perf_counter()
         proc = subprocess.run(
             [sys.executable, "-m", "ubf_verify", "reproduce", "--out", f"{tmp}/out",
-             "--t-final", repr(opts.t_final)],
+             "--t-final", repr(t_final)],
             capture_output=True, text=True, check=False,
         )  # fmt: skip
-        wall = time.perf_counter() - started
-    tick("reproduce")
-    if proc.returncode != 0:
-        return BenchRow("reproduce", "reproduce", "-", None, {},
-                        note=f"reproduce failed: {proc.stderr.strip()[-200:]}")  # fmt: skip
-    probe = {"wall_s": wall, "exit": proc.returncode}
+        return time.perf_counter() - started, proc
+
+
+def _reproduce_row(opts: BenchOptions, tick: Progress) -> BenchRow:
+    """``ubf-verify reproduce``: one run to warm the caches, then ``repeats`` runs, each
+    followed by a hand-fused baseline run in this process, so that the row also records how
+    fast the machine was while it was measured."""
+    case = load_case(opts.case)
+    walls: list[float] = []
+    baseline: list[float] = []
+    for rep in range(opts.repeats + 1):
+        wall, proc = _reproduce_once(opts.t_final)
+        tick("reproduce" if rep == 0 else f"reproduce run {rep}/{opts.repeats}")
+        if proc.returncode != 0:
+            return BenchRow("reproduce", "reproduce", "-", None, {},
+                            note=f"reproduce failed: {proc.stderr.strip()[-200:]}")  # fmt: skip
+        if rep == 0:
+            continue  # warm-up: compile caches, page cache
+        walls.append(wall)
+        baseline.append(run_baseline(case, "pbf", True, opts.t_final)[3])
+    med, base = _median(walls), _median(baseline)
     return BenchRow(
         name="reproduce", numerator="ubf-verify reproduce (python-control model, figures)",
-        denominator="10 s target", ratio=probe["wall_s"] / 10.0,
-        times={"reproduce": probe["wall_s"]},
-        note=f"exit code {probe['exit']}; compile caches warm; in a child process",
+        denominator="10 s target", ratio=med / 10.0,
+        times={"reproduce": med, "reproduce_min": min(walls), "reproduce_max": max(walls),
+               "baseline": base},  # fmt: skip
+        note=(
+            f"median of {len(walls)} runs after a warm-up, child processes, compile caches "
+            f"warm; range {min(walls):.2f}-{max(walls):.2f} s; the hand-fused baseline run "
+            f"between them took {base:.3f} s (median), {med / base:.1f}x of it"
+        ),
+        extra={"walls_s": walls, "baseline_s": baseline, "per_baseline": med / base},
     )  # fmt: skip
 
 
@@ -652,4 +674,5 @@ def run_bench(
 
 def count_ticks(opts: BenchOptions) -> int:
     """Progress calls of :func:`run_bench` without the compare row's own steps."""
-    return 3 * opts.repeats + 3 * opts.repeats + 1 + 2 + 1 + 2 * min(opts.repeats, 3)
+    reproduce = opts.repeats + 1  # a warm-up, then the counted runs
+    return 3 * opts.repeats + 3 * opts.repeats + 1 + 2 + reproduce + 2 * min(opts.repeats, 3)
