@@ -327,3 +327,26 @@ def test_bad_span_and_state_are_refused():
         ode.solve(oscillator, (1.0, 1.0), [1.0, 0.0])
     with pytest.raises(ValueError, match="y0"):
         ode.solve(oscillator, (0.0, 1.0), [math.nan, 0.0])
+
+
+def test_the_package_loads_the_integrators_only_when_asked_for():
+    """The python-control controller block compiles a law of ``RHS_SIGNATURE`` only; building
+    the closed loop must not load (or compile) the integrators in that process."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "import ubf_verify.ode as ode\n"
+        "from ubf_verify.simulation.reference import build_closed_loop\n"
+        "build_closed_loop('paper', 'pbf')\n"
+        "integrators = ('adams', 'dopri5', 'single', 'ensemble')\n"
+        "loaded = [m for m in integrators if 'ubf_verify.ode.' + m in sys.modules]\n"
+        "assert loaded == [], loaded\n"
+        "assert ode.solve is ode.single.solve and 'ubf_verify.ode.adams' in sys.modules\n"
+        "assert 'solve_ensemble' in dir(ode)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    with pytest.raises(AttributeError, match="no attribute 'nonexistent'"):
+        ode.nonexistent  # noqa: B018
