@@ -92,3 +92,20 @@ def test_reproduce_twice_writes_identical_files_and_shows_progress(tmp_path):
     runs = json.loads(outs[0]["metrics.json"])["runs"]
     assert all("wall_time_s" not in m for m in runs)
     assert b"wall time" not in outs[0]["README.md"]
+
+
+def test_commands_that_never_simulate_do_not_import_the_simulators():
+    """``cases``, ``methods`` and every refusal of bad input share ``cli.common``; it must not
+    pull in python-control and numba (seconds of imports) through the simulation package."""
+    code = (
+        "import sys\n"
+        "import ubf_verify.cli.common, ubf_verify.cli.cases, ubf_verify.cli.methods\n"
+        "heavy = [m for m in ('control', 'numba', 'ubf_verify.simulation.reference') "
+        "if m in sys.modules]\n"
+        "assert heavy == [], heavy\n"
+        "import ubf_verify.simulation as simulation\n"
+        "assert simulation.reference.build_closed_loop is simulation.build_closed_loop\n"
+        "assert 'simulate' in dir(simulation)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[-2000:]

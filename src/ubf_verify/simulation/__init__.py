@@ -18,22 +18,58 @@ module              topic
 ``metrics``         summary metrics of a run
 ``driver``          :func:`simulate` and :func:`simulate_ensemble`
 ==================  ==================================================================
+
+The names below load on first access (PEP 562), so that a command that only needs
+``settings`` or ``events`` (the command line's option types and error handling) does not
+import python-control, numba and the integrators with them.
 """
 
-from .driver import ensemble_metrics, simulate, simulate_ensemble, uses_compiled
-from .ensemble import EnsembleResult, initial_states_inside
-from .events import DEFAULT_TIME_LIMIT, time_limit
-from .reference import build_closed_loop
-from .settings import (
-    BACKENDS,
-    DEFAULT_MAX_STEPS,
-    MAX_SAMPLES,
-    SimulationSettings,
-    SolverStepLimit,
-    WallClockLimit,
-    resolve_settings,
-)
-from .trajectory import Trajectory
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers only
+    from .driver import ensemble_metrics, simulate, simulate_ensemble, uses_compiled
+    from .ensemble import EnsembleResult, initial_states_inside
+    from .events import DEFAULT_TIME_LIMIT, time_limit
+    from .reference import build_closed_loop
+    from .settings import (
+        BACKENDS,
+        DEFAULT_MAX_STEPS,
+        MAX_SAMPLES,
+        SimulationSettings,
+        SolverStepLimit,
+        WallClockLimit,
+        resolve_settings,
+    )
+    from .trajectory import Trajectory
+
+_SUBMODULES = frozenset({
+    "compiled", "driver", "ensemble", "events", "fused", "kernels", "layout", "metrics",
+    "names", "reference", "settings", "systems", "trajectory",
+})  # fmt: skip
+
+#: Public name -> the submodule that defines it.
+_EXPORTS: dict[str, str] = {
+    "ensemble_metrics": "driver",
+    "simulate": "driver",
+    "simulate_ensemble": "driver",
+    "uses_compiled": "driver",
+    "EnsembleResult": "ensemble",
+    "initial_states_inside": "ensemble",
+    "DEFAULT_TIME_LIMIT": "events",
+    "time_limit": "events",
+    "build_closed_loop": "reference",
+    "BACKENDS": "settings",
+    "DEFAULT_MAX_STEPS": "settings",
+    "MAX_SAMPLES": "settings",
+    "SimulationSettings": "settings",
+    "SolverStepLimit": "settings",
+    "WallClockLimit": "settings",
+    "resolve_settings": "settings",
+    "Trajectory": "trajectory",
+}
 
 __all__ = [
     "BACKENDS",
@@ -54,3 +90,17 @@ __all__ = [
     "uses_compiled",
     "time_limit",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    if name in _SUBMODULES:  # ``simulation.reference`` and the like, as before
+        return importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))
