@@ -103,6 +103,7 @@ def test_time_response_plot_draws_z1_and_its_bounds(short_pbf):
     import matplotlib.pyplot as plt
 
     response = short_pbf.to_response()
+    plt.figure(figsize=(8, 56))  # 28 outputs and 12 inputs, stacked
     cplt = ct.time_response_plot(response)
     titles = [ax.get_ylabel() for ax in cplt.axes.ravel()]
     for name in ("z1_x", "k_l_x", "k_u_x", "E_psi", "V1", "tau_u", "eta_noise_x"):
