@@ -37,9 +37,9 @@ signatures does not pay for them.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
+from .._lazy import lazy_attributes
 from .signatures import EVENT_SIGNATURE, RHS_SIGNATURE, STATUS_MESSAGES
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only
@@ -55,14 +55,14 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only
 
 #: Where each integrator-side name lives (loaded on first access).
 _LAZY = {
-    "EnsembleResult": "ensemble",
-    "solve_ensemble": "ensemble",
-    "DEFAULT_MAX_STEPS": "single",
-    "METHODS": "single",
-    "OdeResult": "single",
-    "compile_event": "single",
-    "compile_rhs": "single",
-    "solve": "single",
+    "EnsembleResult": ".ensemble",
+    "solve_ensemble": ".ensemble",
+    "DEFAULT_MAX_STEPS": ".single",
+    "METHODS": ".single",
+    "OdeResult": ".single",
+    "compile_event": ".single",
+    "compile_rhs": ".single",
+    "solve": ".single",
 }
 
 __all__ = [
@@ -80,13 +80,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_attributes(__name__, _LAZY)

@@ -26,8 +26,9 @@ import python-control, numba and the integrators with them.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from .._lazy import lazy_attributes
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only
     from .driver import ensemble_metrics, simulate, simulate_ensemble, uses_compiled
@@ -45,30 +46,25 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only
     )
     from .trajectory import Trajectory
 
-_SUBMODULES = frozenset({
-    "compiled", "driver", "ensemble", "events", "fused", "kernels", "layout", "metrics",
-    "names", "reference", "settings", "systems", "trajectory",
-})  # fmt: skip
-
 #: Public name -> the submodule that defines it.
 _EXPORTS: dict[str, str] = {
-    "ensemble_metrics": "driver",
-    "simulate": "driver",
-    "simulate_ensemble": "driver",
-    "uses_compiled": "driver",
-    "EnsembleResult": "ensemble",
-    "initial_states_inside": "ensemble",
-    "DEFAULT_TIME_LIMIT": "events",
-    "time_limit": "events",
-    "build_closed_loop": "reference",
-    "BACKENDS": "settings",
-    "DEFAULT_MAX_STEPS": "settings",
-    "MAX_SAMPLES": "settings",
-    "SimulationSettings": "settings",
-    "SolverStepLimit": "settings",
-    "WallClockLimit": "settings",
-    "resolve_settings": "settings",
-    "Trajectory": "trajectory",
+    "ensemble_metrics": ".driver",
+    "simulate": ".driver",
+    "simulate_ensemble": ".driver",
+    "uses_compiled": ".driver",
+    "EnsembleResult": ".ensemble",
+    "initial_states_inside": ".ensemble",
+    "DEFAULT_TIME_LIMIT": ".events",
+    "time_limit": ".events",
+    "build_closed_loop": ".reference",
+    "BACKENDS": ".settings",
+    "DEFAULT_MAX_STEPS": ".settings",
+    "MAX_SAMPLES": ".settings",
+    "SimulationSettings": ".settings",
+    "SolverStepLimit": ".settings",
+    "WallClockLimit": ".settings",
+    "resolve_settings": ".settings",
+    "Trajectory": ".trajectory",
 }
 
 __all__ = [
@@ -92,15 +88,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
-    if name in _EXPORTS:
-        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    if name in _SUBMODULES:  # ``simulation.reference`` and the like, as before
-        return importlib.import_module(f".{name}", __name__)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_EXPORTS))
+__getattr__, __dir__ = lazy_attributes(__name__, _EXPORTS)
