@@ -96,11 +96,13 @@ def test_reproduce_twice_writes_identical_files_and_shows_progress(tmp_path):
 
 def test_commands_that_never_simulate_do_not_import_the_simulators():
     """``cases``, ``methods`` and every refusal of bad input share ``cli.common``; it must not
-    pull in python-control and numba (seconds of imports) through the simulation package."""
+    pull in python-control and numba (seconds of imports) through the simulation package,
+    nor scipy.optimize (half a second) through the case checks."""
     code = (
         "import sys\n"
         "import ubf_verify.cli.common, ubf_verify.cli.cases, ubf_verify.cli.methods\n"
-        "heavy = [m for m in ('control', 'numba', 'ubf_verify.simulation.reference') "
+        "heavy = [m for m in ('control', 'numba', 'ubf_verify.simulation.reference', "
+        "'scipy.optimize') "
         "if m in sys.modules]\n"
         "assert heavy == [], heavy\n"
         "import ubf_verify.simulation as simulation\n"

@@ -20,7 +20,6 @@ import math
 from typing import Any, Protocol
 
 import numpy as np
-from scipy.optimize import brentq
 
 from ..interval import Certificate, certify
 from ..signals import AXES, ScalarSignal, VectorSignal
@@ -255,6 +254,8 @@ def _rates_vanish(lower: ScalarSignal, upper: ScalarSignal, t_final: float) -> f
     scales = [float(np.max(np.abs(r))) for r in rates]
     if not all(np.isfinite(s) and s > 0 for s in scales):
         return None
+    from scipy.optimize import brentq  # 0.5 s to import; most cases never need it
+
     first, r = varying[0], rates[0]
     for i in np.flatnonzero(np.sign(r[:-1]) * np.sign(r[1:]) <= 0):
         a, b = float(grid[i]), float(grid[i + 1])

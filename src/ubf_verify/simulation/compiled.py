@@ -256,8 +256,9 @@ def _bind_barrier(source: str) -> str:
     return ast.unparse(ast.fix_missing_locations(tree)) + "\n"
 
 
+@functools.cache
 def _included_source() -> tuple[str, str]:
-    """Imports and text of :data:`_INCLUDED`, each decorated for numba."""
+    """Imports and text of :data:`_INCLUDED`, each decorated for numba (built once)."""
     included = {f.__name__ for f in _INCLUDED}
     imports: dict[str, str] = {}
     blocks = []
@@ -334,20 +335,33 @@ def _signals(case: Case) -> tuple:
 
 
 @functools.lru_cache(maxsize=64)
+def _jets_source(signals: tuple) -> str:
+    """``jets(t)`` of a set of case signals, printed once for all barriers run on them."""
+    from ..ode import codegen
+
+    exprs = [c.derivatives[o] for s in signals for o in range(3) for c in s.components]
+    return codegen.expressions_function_source("jets", TIME, exprs, "@numba.njit(cache=True)")
+
+
+@functools.cache
+def _leaves_source() -> tuple[str, ...]:
+    """Sources of :data:`_LEAVES`, part of each generated module's cache key."""
+    return tuple(inspect.getsource(f) for f in _LEAVES)
+
+
+@functools.lru_cache(maxsize=64)
 def _module(signals: tuple, method: Method) -> ModuleType:
     from ..ode import codegen
 
     _register()
     imports, included = _included_source()
-    exprs = [c.derivatives[o] for s in signals for o in range(3) for c in s.components]
-    jets = codegen.expressions_function_source("jets", TIME, exprs, "@numba.njit(cache=True)")
     source = _TEMPLATE.format(
         imports=imports,
-        jets=jets.rstrip(),
+        jets=_jets_source(signals).rstrip(),
         axis_terms=_axis_terms_source(method).rstrip(),
         included=included.rstrip(),
     )
-    depends = [inspect.getsource(f) for f in _LEAVES]
+    depends = _leaves_source()
     stem = "loop_" + re.sub(r"\W", "_", method.barrier.name)[:40]
     return codegen.load_generated(source, stem, depends)
 
