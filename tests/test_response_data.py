@@ -114,6 +114,16 @@ def test_time_response_plot_draws_z1_and_its_bounds(short_pbf):
     plt.close("all")
 
 
+#: Agreement of a run with the committed record, which may come from another kind of CPU:
+#: with the same libraries, the record and a rerun on an AVX2-only machine differ by up to
+#: 1.2e-6 relative (a tail maximum of |z1| of 0.014 m, 1.7e-8 m absolute) and about 1e-7
+#: elsewhere (README, "Reproducibility across CPUs"). Relative: the project's agreement
+#: standard on metrics at rtol 1e-8; absolute [m, rad, N, ...]: for metrics that are small
+#: differences of states of order 10.
+RECORD_RTOL = 1e-6
+RECORD_ATOL = 1e-7
+
+
 def test_zero_inputs_leave_the_reference_metrics_unchanged():
     committed = json.loads((ROOT / "reports/paper/metrics.json").read_text())
     want = next(r for r in committed["runs"] if r["method"] == "pbf")
@@ -121,7 +131,9 @@ def test_zero_inputs_leave_the_reference_metrics_unchanged():
     for key, value in want.items():
         if isinstance(value, float) or (isinstance(value, list) and value and
                                         isinstance(value[0], float)):  # fmt: skip
-            np.testing.assert_allclose(got[key], value, rtol=1e-8, err_msg=key)
+            np.testing.assert_allclose(
+                got[key], value, rtol=RECORD_RTOL, atol=RECORD_ATOL, err_msg=key
+            )
         else:
             assert got[key] == value, key
     # an explicit zero input function takes the other path and gives the same run
