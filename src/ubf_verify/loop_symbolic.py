@@ -1,0 +1,278 @@
+"""The closed loop in error coordinates, symbolically, from a method's own definition.
+
+One axis ``i`` of the loop (4), (17), (28) (Eqs. (39)-(40) for the traditional design) in the
+error coordinates ``z = z1_i`` and ``w = (R(psi) z2)_i``. The virtual control (17) as
+:func:`ubf_verify.control_law.control_terms` implements it,
+
+    alpha = R^T(psi) (eta_d_dot - (H1 + [hbar1] Hbar1) z1 - [n derived] n),
+
+gives with ``z1_dot = R nu - eta_d_dot`` and ``z2 = nu - alpha`` (Eq. (4))
+
+    z_dot = w - (H1 + [hbar1] Hbar1) z - [n derived] n                     (4), (17)
+
+where the brackets are the method's ``[law]`` choices: ``hbar1 = false`` drops the
+bound-rate gain, ``n = "zero"`` the compensation (as (39) does). Everything else comes from
+the method's one barrier definition (:class:`~ubf_verify.methods.definition.BarrierDefinition`,
+``V = k^p f(E)``, spec section 8), from the same univariate pieces the simulator's kernels are
+generated from (:mod:`ubf_verify.kernels.array`):
+
+    V = k^p f(E),  Upsilon = dV/dz = k^(p-1) f'(E)  (25),  dV/dk = k^(p-1) h(E),
+    n = k_dot g(E)  (Remark 3; g = h / f'),   E = z / k  (7).
+
+Sign regions (Eqs. (5)-(6)): on ``z > 0`` the selected bound is ``k = k_u``, on ``z < 0`` it is
+``k = k_l``; ``Hbar1`` involves the rates of both bounds of the axis:
+
+    Hbar1 = sqrt((k_l_dot/k_l)^2 + (k_u_dot/k_u)^2 + beta)                (17)
+
+Expressions carry ``Hbar1`` as the nonnegative symbol :data:`HBAR` (so a proof can use
+``HBAR >= 0`` and ``HBAR^2`` = the radicand); :meth:`AxisLoop.with_hbar1` substitutes the square
+root. The model covers finite bounds (``0 < k < inf``) on the open constraint set
+``0 < |z| < k``; an axis without a bound (``k = inf``, so ``k_dot = 0``, ``n = 0``) is not part
+of it.
+
+Symbols
+-------
+``z`` (:data:`Z`) position error ``z1_i`` [m or rad]; ``w`` (:data:`W`) ``(R z2)_i`` [m/s or
+rad/s] (not the ``w`` of :func:`~ubf_verify.control_law.control_terms`); ``H1`` (:data:`H1`)
+gain ``H1_i`` > 0 [1/s]; ``beta`` (:data:`BETA`) regularisation under the root [1/s^2];
+``k_l``, ``k_u`` (:data:`KL`, :data:`KU`) bound magnitudes > 0 [m or rad]; ``k_l_dot``,
+``k_u_dot`` (:data:`KLD`, :data:`KUD`) their rates; ``Hbar1`` (:data:`HBAR`) >= 0 [1/s].
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from dataclasses import dataclass
+from typing import Any
+
+import sympy
+
+from .methods.definition import E as _E
+from .methods.registry import Method, MethodChoice, resolve_method
+
+__all__ = [
+    "BETA",
+    "H1",
+    "HBAR",
+    "KL",
+    "KLD",
+    "KU",
+    "KUD",
+    "REGIONS",
+    "W",
+    "Z",
+    "AxisLoop",
+    "ClosedLoop",
+    "axis_loop",
+    "closed_loop",
+    "hbar1_expr",
+]
+
+#: Position error of one axis ``z = z1_i`` [m or rad].
+Z = sympy.Symbol("z", real=True)
+#: ``w = (R(psi) z2)_i``, the velocity error seen in the earth frame [m/s or rad/s].
+W = sympy.Symbol("w", real=True)
+#: Gain ``H1_i`` of (17) [1/s].
+H1 = sympy.Symbol("H1", positive=True)
+#: Regularisation ``beta`` under the root of ``Hbar1`` [1/s^2] (0 in the paper).
+BETA = sympy.Symbol("beta", nonnegative=True)
+#: Bound magnitudes ``k_l``, ``k_u`` of the axis [m or rad].
+KL, KU = sympy.symbols("k_l k_u", positive=True)
+#: Their rates ``k_l_dot``, ``k_u_dot`` [m/s or rad/s].
+KLD, KUD = sympy.symbols("k_l_dot k_u_dot", real=True)
+#: ``Hbar1_i`` as a symbol (>= 0); its value is :func:`hbar1_expr`.
+HBAR = sympy.Symbol("Hbar1", nonnegative=True)
+
+#: Sign regions of ``z``: key -> (sign of ``z``, description). Eqs. (5)-(6).
+REGIONS: dict[str, tuple[int, str]] = {"u": (1, "z1 > 0 (k = k_u)"),
+                                       "l": (-1, "z1 < 0 (k = k_l)")}  # fmt: skip
+
+
+def hbar1_expr() -> sympy.Expr:
+    """``Hbar1 = sqrt((k_l_dot/k_l)^2 + (k_u_dot/k_u)^2 + beta)`` of Eq. (17) [1/s]."""
+    return sympy.sqrt((KLD / KL) ** 2 + (KUD / KU) ** 2 + BETA)
+
+
+@dataclass(frozen=True, eq=False)
+class AxisLoop:
+    """One axis of the closed loop on one sign region, as sympy expressions.
+
+    Expressions are in the symbols of the module notes (``z``, ``w``, ``H1``, ``Hbar1``, the
+    region's ``k`` and ``k_dot``); ``Hbar1`` appears as :data:`HBAR`.
+
+    Attributes
+    ----------
+    method_id : str
+        The controller x observer id the loop was built from.
+    side : {"u", "l"}
+        The sign region (:data:`REGIONS`).
+    sign : int
+        ``+1`` on ``z > 0``, ``-1`` on ``z < 0``.
+    k, k_dot : sympy.Symbol
+        The selected bound (:data:`KU` or :data:`KL`) and its rate.
+    use_hbar : bool
+        The method's ``[law] hbar1``.
+    derive_n : bool
+        The method's ``[law] n`` is ``"derived"`` (else ``n = 0``).
+    observer : bool
+        The observer setting of the id (the ``z1`` dynamics do not depend on it; the rest of
+        the loop, ``z2`` and ``d_tilde``, does).
+    V : sympy.Expr
+        ``V(z, k) = k^p f(z/k)`` [-].
+    Upsilon : sympy.Expr
+        ``dV/dz = k^(p-1) f'(z/k)``, Eq. (25) (Eq. (40) for the traditional barrier).
+    dV_dk : sympy.Expr
+        ``dV/dk`` at fixed ``z``, ``k^(p-1) h(z/k)``.
+    n : sympy.Expr
+        The compensation the law uses: ``k_dot g(z/k)`` (Remark 3) or 0.
+    Hbar1 : sympy.Expr
+        The bound-rate gain the law uses: :func:`hbar1_expr` or 0.
+    gain : sympy.Expr
+        ``H1 + HBAR`` (or ``H1`` without ``hbar1``): the coefficient of ``-z`` in ``z_dot``.
+    z1_dot : sympy.Expr
+        ``w - gain z - n``, Eqs. (4), (17).
+    V_dot : sympy.Expr
+        ``Upsilon z1_dot + (dV/dk) k_dot``: the true total time derivative of ``V`` along
+        the loop (spec section 8).
+    """
+
+    method_id: str
+    side: str
+    sign: int
+    k: sympy.Symbol
+    k_dot: sympy.Symbol
+    use_hbar: bool
+    derive_n: bool
+    observer: bool
+    V: sympy.Expr
+    Upsilon: sympy.Expr
+    dV_dk: sympy.Expr
+    n: sympy.Expr
+    Hbar1: sympy.Expr
+    gain: sympy.Expr
+    z1_dot: sympy.Expr
+    V_dot: sympy.Expr
+
+    def with_hbar1(self, expr: sympy.Expr) -> sympy.Expr:
+        """``expr`` with :data:`HBAR` replaced by the law's ``Hbar1`` (the root, or 0)."""
+        return expr.xreplace({HBAR: self.Hbar1})
+
+    def describe(self) -> dict[str, str]:
+        """The law of this axis as text, for the evidence of a result."""
+        return {"region": REGIONS[self.side][1], "z1_dot": str(self.z1_dot),
+                "Hbar1": str(self.Hbar1), "n": str(self.n), "Upsilon": str(self.Upsilon),
+                "hbar1": str(self.use_hbar).lower(),
+                "n_mode": "derived" if self.derive_n else "zero"}  # fmt: skip
+
+
+@dataclass(frozen=True, eq=False)
+class ClosedLoop:
+    """The closed loop of one method in error coordinates, per sign region.
+
+    Attributes
+    ----------
+    method_id : str
+        The controller x observer id.
+    method : Method
+        The controller it was derived from.
+    observer : bool
+        Whether the disturbance observer (24) is in the loop.
+    axes : dict of str to AxisLoop
+        ``"u"`` and ``"l"`` (:data:`REGIONS`).
+    """
+
+    method_id: str
+    method: Method
+    observer: bool
+    axes: dict[str, AxisLoop]
+
+    @property
+    def use_hbar(self) -> bool:
+        """The method's ``[law] hbar1``."""
+        return self.method.use_hbar
+
+    @property
+    def derive_n(self) -> bool:
+        """Whether the law uses the derived ``n`` (Remark 3)."""
+        return self.method.barrier.derive_n
+
+    def law(self) -> dict[str, Any]:
+        """The law as text (both regions), for the evidence of a result."""
+        return {"method": self.method_id, "hbar1": self.use_hbar,
+                "n": "derived" if self.derive_n else "zero", "observer": self.observer,
+                "V": self.method.barrier.definition.text,
+                "regions": {s: a.describe() for s, a in self.axes.items()}}  # fmt: skip
+
+
+def _choice(method: Any) -> MethodChoice:
+    """A controller x observer choice from what the caller gives (see :func:`closed_loop`)."""
+    if isinstance(method, (Method, MethodChoice, str, os.PathLike)):
+        return resolve_method(method)
+    if hasattr(method, "method") and hasattr(method, "observer"):  # e.g. a checks Subject
+        inner = method.method
+        return MethodChoice(getattr(method, "method_id", inner.name), inner, bool(method.observer))
+    raise TypeError(f"expected a method id, method file, Method or MethodChoice, got "
+                    f"{type(method).__name__}")  # fmt: skip
+
+
+@functools.lru_cache(maxsize=64)
+def _axis(method: Method, method_id: str, observer: bool, side: str) -> AxisLoop:
+    if side not in REGIONS:
+        raise ValueError(f"side must be one of {sorted(REGIONS)}, got {side!r}")
+    defn = method.barrier.definition
+    derive_n = bool(method.barrier.derive_n)
+    k, kd = (KU, KUD) if side == "u" else (KL, KLD)
+    at = {_E: Z / k}
+    p = defn.p
+    V = k**p * defn.f.expr.xreplace(at)
+    Upsilon = k ** (p - 1) * defn.fp.expr.xreplace(at)
+    dV_dk = k ** (p - 1) * defn.h.expr.xreplace(at)
+    n = kd * defn.g.expr.xreplace(at) if derive_n and not defn.g.is_zero else sympy.Integer(0)
+    Hbar1 = hbar1_expr() if method.use_hbar else sympy.Integer(0)
+    gain = H1 + HBAR if method.use_hbar else H1
+    z1_dot = W - gain * Z - n
+    V_dot = Upsilon * z1_dot + dV_dk * kd
+    return AxisLoop(
+        method_id=method_id, side=side, sign=REGIONS[side][0], k=k, k_dot=kd,
+        use_hbar=bool(method.use_hbar), derive_n=derive_n, observer=observer, V=V,
+        Upsilon=Upsilon, dV_dk=dV_dk, n=n, Hbar1=Hbar1, gain=gain, z1_dot=z1_dot, V_dot=V_dot,
+    )  # fmt: skip
+
+
+def axis_loop(method: Any, side: str) -> AxisLoop:
+    """One axis of the closed loop of ``method`` on the sign region ``side``.
+
+    Parameters
+    ----------
+    method : str, os.PathLike, Method or MethodChoice
+        A method id (``pbf``, ``tbf-obs``, ...), a method file, or the controller itself
+        (anything :func:`~ubf_verify.methods.registry.resolve_method` accepts, or an object
+        with ``method`` and ``observer`` attributes).
+    side : {"u", "l"}
+        ``"u"``: ``z > 0`` with ``k = k_u``; ``"l"``: ``z < 0`` with ``k = k_l``.
+
+    Returns
+    -------
+    AxisLoop
+    """
+    choice = _choice(method)
+    return _axis(choice.method, choice.id, bool(choice.observer), side)
+
+
+def closed_loop(method: Any) -> ClosedLoop:
+    """The closed loop of ``method`` in error coordinates, on both sign regions.
+
+    Parameters
+    ----------
+    method : str, os.PathLike, Method or MethodChoice
+        As for :func:`axis_loop`.
+
+    Returns
+    -------
+    ClosedLoop
+    """
+    choice = _choice(method)
+    axes = {s: _axis(choice.method, choice.id, bool(choice.observer), s) for s in REGIONS}
+    return ClosedLoop(method_id=choice.id, method=choice.method, observer=bool(choice.observer),
+                      axes=axes)  # fmt: skip
