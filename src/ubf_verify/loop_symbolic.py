@@ -216,6 +216,24 @@ def _choice(method: Any) -> MethodChoice:
                     f"{type(method).__name__}")  # fmt: skip
 
 
+def _in_z(u: sympy.Expr, k: sympy.Symbol) -> sympy.Expr:
+    """``u(E)`` at ``E = z / k``, each ``log`` argument as one fraction with a numerator that
+    carries no minus sign (``log(-1/(E^2 - 1))`` becomes ``log(k^2/(k^2 - z^2))``).
+
+    Both rewritings are identities; they keep sympy from splitting a logarithm into logarithms
+    of negative numbers when it expands it.
+    """
+
+    def tidy(arg: sympy.Expr) -> sympy.Expr:
+        num, den = sympy.fraction(sympy.together(arg))
+        if num.could_extract_minus_sign():
+            num, den = sympy.expand(-num), sympy.expand(-den)
+        return sympy.log(num / den)
+
+    x = u.xreplace({_E: Z / k})
+    return x.replace(lambda e: isinstance(e, sympy.log), lambda e: tidy(e.args[0]))
+
+
 @functools.lru_cache(maxsize=64)
 def _axis(method: Method, method_id: str, observer: bool, side: str) -> AxisLoop:
     if side not in REGIONS:
@@ -223,12 +241,11 @@ def _axis(method: Method, method_id: str, observer: bool, side: str) -> AxisLoop
     defn = method.barrier.definition
     derive_n = bool(method.barrier.derive_n)
     k, kd = (KU, KUD) if side == "u" else (KL, KLD)
-    at = {_E: Z / k}
     p = defn.p
-    V = k**p * defn.f.expr.xreplace(at)
-    Upsilon = k ** (p - 1) * defn.fp.expr.xreplace(at)
-    dV_dk = k ** (p - 1) * defn.h.expr.xreplace(at)
-    n = kd * defn.g.expr.xreplace(at) if derive_n and not defn.g.is_zero else sympy.Integer(0)
+    V = k**p * _in_z(defn.f.expr, k)
+    Upsilon = k ** (p - 1) * _in_z(defn.fp.expr, k)
+    dV_dk = k ** (p - 1) * _in_z(defn.h.expr, k)
+    n = kd * _in_z(defn.g.expr, k) if derive_n and not defn.g.is_zero else sympy.Integer(0)
     Hbar1 = hbar1_expr() if method.use_hbar else sympy.Integer(0)
     gain = H1 + HBAR if method.use_hbar else H1
     z1_dot = W - gain * Z - n

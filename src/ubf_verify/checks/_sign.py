@@ -16,6 +16,19 @@ certificate therefore has two parts:
 2. **Bisection**, ``s <= |E| <= 1 - delta``: boxes evaluated with :mod:`mpmath.iv`; a box
    whose enclosure has the required sign is proven, a box whose enclosure has the opposite
    sign is a certified counterexample, any other box is split.
+3. **Boundary part**, ``1 - delta <= |E| < 1``, i.e. ``0 < d <= delta`` with ``d = 1 - |E|``:
+   the closed form of ``u`` in ``d`` (substituted and rewritten without cancellation, as the
+   barrier definition derives its own forms) is bisected on boxes of ``d`` split
+   geometrically. The last box ``[0, b]`` reaches the boundary; it is proven by one of
+   (a) an enclosure of ``u`` on ``[0, b]`` of the required sign (interval arithmetic extends
+   ``log`` and ``1/d`` to ``[0, b]`` with infinite ends), (b) ``u(b)`` of the required sign and
+   ``du/dd <= 0`` on ``[0, b]`` (``u`` does not decrease towards the boundary, so
+   ``u(d) >= u(b)``), or (c) ``u(b)``, ``-u'(b)`` of the required sign and ``u'' >= 0`` on
+   ``[0, b]``. Otherwise it is cut at ``b 10^-BOUNDARY_STEP_DECADES`` and the inner part tried
+   again, down to ``d = 10^-BOUNDARY_MIN_DECADES``; what is left then is reported as not
+   covered (the result is ``undecided``, never ``certified``).
+
+``certified`` therefore means: on the whole of ``0 < |E| < 1`` on the requested sides.
 """
 
 from __future__ import annotations
@@ -29,9 +42,11 @@ import sympy
 from mpmath import iv, mpf, nstr
 
 from ..interval import workprec
-from ..methods.definition import E, ctx_function
+from ..methods.definition import D, E, ctx_function
+from ..methods.definition import _boundary_form as boundary_form  # the definition's own forms
+from ..methods.definition import _tidy as tidy_in_d
 
-__all__ = ["SignResult", "certify_sign", "leading_term"]
+__all__ = ["SignResult", "certify_boundary", "certify_sign", "leading_term"]
 
 #: Largest operation count of the ``N``-th derivative used for the remainder.
 MAX_DERIVATIVE_OPS: int = 6000
@@ -45,6 +60,14 @@ RADII: tuple[float, ...] = (0.5, 0.25, 0.125, 1 / 16, 1 / 32, 1 / 64)
 PRECISION: int = 96
 #: Smallest box before an undecided box is given up.
 MIN_WIDTH: float = 1e-12
+#: Boundary part: decades cut off the last box ``[0, b]`` at each step.
+BOUNDARY_STEP_DECADES: int = 8
+#: Boundary part: the last box is given up at ``d = 10^-BOUNDARY_MIN_DECADES``.
+BOUNDARY_MIN_DECADES: int = 400
+#: Boundary part: budget of interval evaluations per side.
+BOUNDARY_MAX_BOXES: int = 4000
+#: Boundary part: smallest relative width ``(b - a)/a`` of a box of ``d`` before it is given up.
+BOUNDARY_MIN_RELATIVE_WIDTH: float = 1e-9
 
 
 @dataclass
@@ -54,7 +77,8 @@ class SignResult:
     Attributes
     ----------
     status : str
-        ``"certified"`` (rigorous on the stated domain), ``"passed"`` (bisection rigorous but
+        ``"certified"`` (rigorous on ``0 < |E| < 1``, the requested sides), ``"passed"`` (rigorous
+        but short of that: the boundary part not attempted, or
         the Taylor part rests on the leading term), ``"failed"`` (a certified point or box of
         the wrong sign, in ``witness``), ``"identically zero"`` (``u = 0``) or
         ``"undecided"``.
@@ -190,6 +214,159 @@ def _point_witness(fn: Any, m: int, sign_side: int, want: int) -> dict[str, Any]
     return None
 
 
+def _enclose(fn: Any, x: Any) -> tuple[Any, Any] | None:
+    """``(low, high)`` of the enclosure of ``fn`` on ``x`` (``None``: no valid enclosure)."""
+    try:
+        value = _enclosure(fn(x))
+        low, high = mpf(value.a), mpf(value.b)
+    except (ZeroDivisionError, ValueError, OverflowError, TypeError, AttributeError):
+        return None
+    if mpmath.isnan(low) or mpmath.isnan(high):
+        return None
+    return low, high
+
+
+def _good(bounds: tuple[Any, Any] | None, strict: bool) -> bool:
+    """Whether an enclosure has the required sign (``> 0``, or ``>= 0`` if not strict)."""
+    if bounds is None:
+        return False
+    low = bounds[0]
+    return bool(low > 0 or (low >= 0 and not strict))
+
+
+def _bad(bounds: tuple[Any, Any] | None, strict: bool) -> bool:
+    """Whether an enclosure certifies the opposite sign."""
+    if bounds is None:
+        return False
+    high = bounds[1]
+    return bool(mpmath.isfinite(high) and (high < 0 or (high <= 0 and strict)))
+
+
+def _last_box(fns: list[Any], b: Any, strict: bool) -> str | None:
+    """Try to prove the sign of ``u`` on ``(0, b]`` (module notes, boundary part (a)-(c))."""
+    u, du, ddu = fns
+    whole = iv.mpf([0, b])
+    if _good(_enclose(u, whole), strict):
+        return "enclosure of u on [0, b]"
+    at_b = _enclose(u, iv.mpf(b))
+    if not _good(at_b, strict) or du is None:
+        return None
+    d1 = _enclose(du, whole)
+    if d1 is not None and d1[1] <= 0:
+        return "u(b) of the sign, du/dd <= 0 on [0, b]"
+    if ddu is None:
+        return None
+    d1b = _enclose(du, iv.mpf(b))
+    d2 = _enclose(ddu, whole)
+    if d1b is not None and d1b[1] <= 0 and d2 is not None and d2[0] >= 0:
+        return "u(b) of the sign, du/dd(b) <= 0, d2u/dd2 >= 0 on [0, b]"
+    return None
+
+
+def certify_boundary(
+    u: sympy.Expr,
+    sign: int,
+    *,
+    strict: bool,
+    delta: float,
+    max_boxes: int = BOUNDARY_MAX_BOXES,
+    form: sympy.Expr | None = None,
+) -> dict[str, Any]:
+    """Certify the sign of ``u`` on ``1 - delta <= sign E < 1`` in ``d = 1 - |E|`` (module
+    notes, part 3).
+
+    Parameters
+    ----------
+    u : sympy.Expr
+        A function of :data:`~ubf_verify.methods.definition.E`.
+    sign : {1, -1}
+        The side of ``E``.
+    strict : bool
+        ``> 0`` or ``>= 0``.
+    delta : float
+        The part covers ``0 < d <= delta``.
+    max_boxes : int
+        Interval-evaluation budget.
+    form : sympy.Expr, optional
+        The closed form of ``u`` in :data:`~ubf_verify.methods.definition.D` on this side
+        (default: derived from ``u`` as the definition derives its own).
+
+    Returns
+    -------
+    dict
+        ``status`` (``"certified"``, ``"failed"`` or ``"undecided"``), ``covered`` (the set
+        proven, as text), ``uncovered`` (``None`` or the part left), ``witness`` (a box of
+        ``d`` with the wrong sign) and counts.
+    """
+    side = "E > 0" if sign > 0 else "E < 0"
+    out: dict[str, Any] = {"side": side, "status": "undecided", "witness": None,
+                           "uncovered": f"0 < d <= {delta:g}"}  # fmt: skip
+    try:
+        form = boundary_form(u, sign) if form is None else form
+        du = tidy_in_d(sympy.diff(form, D))
+        ddu = tidy_in_d(sympy.diff(du, D))
+        fns = [ctx_function((D,), e, iv) for e in (form, du, ddu)]
+    except Exception as exc:  # noqa: BLE001 - sympy can fail in many ways on user input
+        out["reason"] = f"no closed form in d = 1 - |E|: {type(exc).__name__}"
+        return out
+    out["u(d)"] = str(form)
+    proven = evaluations = 0
+    undecided: list[list[str]] = []
+    witness = None
+    last_reason = None
+    b = mpf(delta)
+    stack: list[tuple[Any, Any]] = []
+    floor = mpf(10) ** -BOUNDARY_MIN_DECADES
+    with workprec(PRECISION):
+        while True:  # the last box [0, b], cut towards the boundary
+            evaluations += 3
+            last_reason = _last_box(fns, b, strict)
+            if last_reason is not None:
+                break
+            if b <= floor or evaluations >= max_boxes:
+                break
+            cut = b * mpf(10) ** -BOUNDARY_STEP_DECADES
+            stack.append((cut, b))
+            b = cut
+        while stack:
+            a, c = stack.pop()
+            if evaluations >= max_boxes:
+                undecided.append([nstr(a, 6), nstr(c, 6)])
+                undecided += [[nstr(x, 6), nstr(y, 6)] for x, y in stack[:4]]
+                stack.clear()
+                break
+            evaluations += 1
+            bounds = _enclose(fns[0], iv.mpf([a, c]))
+            if _good(bounds, strict):
+                proven += 1
+                continue
+            if _bad(bounds, strict):
+                if witness is None:
+                    witness = {"d": [nstr(a, 8), nstr(c, 8)],
+                               "E": [float(sign * (1 - c)), float(sign * (1 - a))],
+                               "value": [nstr(bounds[0], 6), nstr(bounds[1], 6)]}  # fmt: skip
+                continue
+            if c - a <= BOUNDARY_MIN_RELATIVE_WIDTH * a:
+                if len(undecided) < 5:
+                    undecided.append([nstr(a, 6), nstr(c, 6)])
+                continue
+            mid = mpmath.sqrt(a * c) if c > 4 * a else (a + c) / 2
+            stack.extend([(mid, c), (a, mid)])
+    out.update(evaluations=evaluations, proven_boxes=proven, precision_bits=PRECISION)
+    if witness is not None:
+        out.update(status="failed", witness=witness)
+        return out
+    if last_reason is None:
+        undecided.insert(0, ["0", nstr(b, 6)])
+    if undecided:
+        out["undecided_d"] = undecided[:5]
+        out["uncovered"] = "d in " + ", ".join(f"[{x}, {y}]" for x, y in undecided[:5])
+        return out
+    out.update(status="certified", uncovered=None, last_box=f"0 < d <= {nstr(b, 6)}",
+               last_box_argument=last_reason, covered=f"1 - {delta:g} <= |E| < 1 ({side})")
+    return out
+
+
 def certify_sign(
     u: sympy.Expr,
     *,
@@ -197,8 +374,12 @@ def certify_sign(
     sides: tuple[int, ...] = (1, -1),
     delta: float = 1e-9,
     max_boxes: int = 20000,
+    boundary: bool = True,
 ) -> SignResult:
-    """Certify ``u(E) > 0`` (``strict``) or ``u(E) >= 0`` on ``0 < +-E <= 1 - delta``.
+    """Certify ``u(E) > 0`` (``strict``) or ``u(E) >= 0`` on ``0 < +-E < 1``.
+
+    The Taylor part and the bisection in ``E`` cover ``0 < |E| <= 1 - delta``, the boundary
+    part (:func:`certify_boundary`) ``1 - delta <= |E| < 1``; ``certified`` needs all three.
 
     Parameters
     ----------
@@ -209,17 +390,24 @@ def certify_sign(
     sides : tuple of int
         ``1`` for ``0 < E``, ``-1`` for ``E < 0``.
     delta : float
-        The domain ends at ``|E| = 1 - delta``.
+        The bisection in ``E`` ends at ``|E| = 1 - delta``, where the boundary part begins.
     max_boxes : int
         Budget of the bisection, per side.
+    boundary : bool
+        Whether to run the boundary part (``False``: the domain ends at ``1 - delta``, and
+        the evidence says so).
 
     Returns
     -------
     SignResult
+        ``evidence["covered"]`` is the set the certificate covers; ``evidence["uncovered"]``
+        what is left of ``0 < |E| < 1`` (``None`` when nothing is).
     """
-    evidence: dict[str, Any] = {"domain": f"0 < |E| <= 1 - {delta:g}", "strict": strict,
-                                "sides": ["E > 0" if s > 0 else "E < 0" for s in sides],
-                                "precision_bits": PRECISION}  # fmt: skip
+    names = ["E > 0" if s > 0 else "E < 0" for s in sides]
+    evidence: dict[str, Any] = {"domain": "0 < |E| < 1" if boundary else
+                                f"0 < |E| <= 1 - {delta:g}", "strict": strict,
+                                "sides": names, "precision_bits": PRECISION,
+                                "delta": delta}  # fmt: skip
     if sympy.simplify(u) == 0:
         evidence["u"] = "0"
         return SignResult("identically zero", evidence)
@@ -256,6 +444,32 @@ def certify_sign(
     evidence["bisection"] = bis
     if witness is not None:
         return SignResult("failed", evidence, {"box": witness})
+    uncovered = []
+    boundary_open = False
+    if boundary:
+        parts = {}
+        for s in sides:
+            name = "E > 0" if s > 0 else "E < 0"
+            part = certify_boundary(u, s, strict=strict, delta=delta)
+            parts[name] = {k: v for k, v in part.items() if k != "witness"}
+            if part["status"] == "failed":
+                evidence["boundary_part"] = parts
+                return SignResult("failed", evidence, {"box": part["witness"],
+                                                       "near": "|E| = 1"})  # fmt: skip
+            if part["status"] != "certified":
+                boundary_open = True
+                uncovered.append(f"{name}: {part['uncovered']} (|E| = 1 - d)")
+        evidence["boundary_part"] = parts
+    else:
+        uncovered += [f"{n}: 1 - {delta:g} < |E| < 1 (not attempted)" for n in names]
     if undecided:
+        uncovered.append("undecided boxes of the bisection in E (see bisection)")
+    if not taylor["rigorous"]:
+        uncovered.append(f"0 < |E| <= {radius:g}: the Taylor part rests on the leading term")
+    evidence["covered"] = f"0 < |E| < 1 ({', '.join(names)})" if not uncovered else None
+    evidence["uncovered"] = uncovered or None
+    if undecided or boundary_open:
         return SignResult("undecided", evidence)
+    if not boundary:
+        return SignResult("passed", evidence)
     return SignResult("certified" if taylor["rigorous"] else "passed", evidence)

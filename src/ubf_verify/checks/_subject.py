@@ -53,7 +53,8 @@ class Subject:
         The controller x observer id.
     paper : str or None
         ``"universal"`` or ``"traditional"`` when this is one of the paper's barriers with the
-        paper's law (text identical to the built-in definition), else ``None``.
+        paper's law (text identical to the built-in definition, the paper's ``n`` and the
+        ``Hbar1`` term of (17)/(39)), else ``None``.
     """
 
     name: str
@@ -91,6 +92,8 @@ class Subject:
 def _paper_name(method: Method) -> str | None:
     d = method.barrier.definition
     derive = method.barrier.derive_n
+    if not method.use_hbar:  # both laws of the paper carry Hbar1 z1, (17) and (39)
+        return None
     for name, paper_n in PAPER_BARRIERS.items():
         ref = builtin_barrier(name).definition
         if derive == paper_n and sympy.srepr(d.V) == sympy.srepr(ref.V):

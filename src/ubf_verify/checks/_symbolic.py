@@ -3,16 +3,19 @@
 ``V1 = sum_i V_i(z1_i, k_i)`` is a sum of one-axis terms, and so are (15) and (22); the cross
 term ``Upsilon^T R z2`` is ``sum_i Upsilon_i w_i`` with ``w = R(psi) z2``. One axis with a
 symbol ``w`` for ``(R z2)_i`` therefore decides each claim exactly. On the sign region
-``z > 0`` the selected bound is ``k = k_u(t)``; on ``z < 0`` it is ``k = k_l(t)`` (Eqs. (5)-(6)).
+``z > 0`` the selected bound is ``k = k_u``; on ``z < 0`` it is ``k = k_l`` (Eqs. (5)-(6)).
 
-Along the closed loop (Eqs. (4), (17); (39) for the traditional barrier, without ``n``):
+The loop is the one the method defines (:mod:`ubf_verify.loop_symbolic`, derived from its
+barrier, its ``n`` and its ``[law] hbar1``, and tested against the law the simulator
+integrates):
 
-    z_dot = w - (H1 + Hbar1) z - n,   Hbar1 = sqrt((k_l_dot/k_l)^2 + (k_u_dot/k_u)^2 + beta).
+    z_dot = w - (H1 + [hbar1] Hbar1) z - [n derived] n,
+    Hbar1 = sqrt((k_l_dot/k_l)^2 + (k_u_dot/k_u)^2 + beta).
 
-The paper's two barriers use the formulas the paper prints ((8), (25), (40), Remark 3, (15),
-(22)); any other barrier uses its definition (spec section 8): ``V(z, k)``, the law's
-``Upsilon = k^(p-1) f'(E)`` and ``n = k_dot g(E)`` as the kernels derive them, and the right
-side ``-H1 z Upsilon + Upsilon w`` of (22).
+``V``, ``Upsilon = k^(p-1) f'(E)`` and ``n = k_dot g(E)`` are the law's (spec section 8). For
+the paper's two barriers with the paper's laws the model adds what the paper prints ((15),
+(25), (40), the right side of (22)); for any other barrier the right side of (22) is
+``-H1 z Upsilon + Upsilon w``.
 """
 
 from __future__ import annotations
@@ -23,37 +26,36 @@ from typing import Any
 import numpy as np
 import sympy
 
+from ..loop_symbolic import BETA, H1, HBAR, KL, KLD, KU, KUD, AxisLoop, W, Z, axis_loop
+from ..loop_symbolic import REGIONS as _SIDES
+
 __all__ = ["AxisModel", "axis_model", "is_zero", "nonpositive_certificate", "REGIONS"]
 
 #: Sign regions of ``z1_i``: name -> (sign, selected bound).
-REGIONS: dict[str, tuple[int, str]] = {"z1 > 0 (k = k_u)": (1, "u"), "z1 < 0 (k = k_l)": (-1, "l")}
+REGIONS: dict[str, tuple[int, str]] = {text: (sign, side) for side, (sign, text) in
+                                       _SIDES.items()}  # fmt: skip
 
 t = sympy.Symbol("t", real=True)
-Z = sympy.Symbol("z", real=True)
 ZD = sympy.Symbol("z_dot", real=True)
-W = sympy.Symbol("w", real=True)
-H1 = sympy.Symbol("H1", positive=True)
-BETA = sympy.Symbol("beta", nonnegative=True)
-KL, KU = sympy.symbols("k_l k_u", positive=True)
-KLD, KUD = sympy.symbols("k_l_dot k_u_dot", real=True)
-HBAR = sympy.Symbol("Hbar1", nonnegative=True)
 
 
 @dataclass
 class AxisModel:
-    """Expressions of one axis on one sign region (symbols: see the module constants).
+    """Expressions of one axis on one sign region (symbols: :mod:`ubf_verify.loop_symbolic`).
 
     Attributes
     ----------
     V : sympy.Expr
-        Barrier value in ``z``, ``k``.
+        Barrier value in ``z``, ``k`` (the law's definition).
     dV_dt : sympy.Expr
         True total time derivative with ``z_dot`` a free symbol.
     dV_dt_loop : sympy.Expr
-        True total time derivative along the closed loop (``z_dot`` substituted), with the
-        symbol ``HBAR`` standing for ``Hbar1``.
+        True total time derivative along the method's closed loop (``z_dot`` substituted),
+        with the symbol ``HBAR`` standing for ``Hbar1`` where the law has it.
     Upsilon : sympy.Expr
-        The controller's gradient term, Eq. (25) or (40).
+        The law's gradient term ``k^(p-1) f'(E)`` (what the kernels are generated from).
+    Upsilon_printed : sympy.Expr or None
+        The paper's (25) or (40) for the paper's barriers, else ``None``.
     dV_dz : sympy.Expr
         ``partial V / partial z``.
     printed_15 : sympy.Expr or None
@@ -65,15 +67,18 @@ class AxisModel:
     k, k_dot : sympy.Symbol
         The selected bound and its rate.
     Hbar1 : sympy.Expr
-        ``sqrt((k_l_dot/k_l)^2 + (k_u_dot/k_u)^2 + beta)``.
+        ``sqrt((k_l_dot/k_l)^2 + (k_u_dot/k_u)^2 + beta)``, or 0 when the law has no Hbar1.
     n : sympy.Expr
-        The Remark 3 term (0 for the traditional barrier).
+        The law's Remark 3 term (0 for ``n = "zero"``).
+    loop : AxisLoop
+        The method's closed loop on this region.
     """
 
     V: Any
     dV_dt: Any
     dV_dt_loop: Any
     Upsilon: Any
+    Upsilon_printed: Any
     dV_dz: Any
     printed_15: Any
     chain_E_k: Any
@@ -82,6 +87,7 @@ class AxisModel:
     k_dot: Any
     Hbar1: Any
     n: Any
+    loop: AxisLoop
 
 
 def axis_model(barrier: Any, side: str) -> AxisModel:
@@ -100,66 +106,36 @@ def axis_model(barrier: Any, side: str) -> AxisModel:
     sub = resolve_subject(barrier)
     paper = sub.paper
     defn = sub.definition
+    loop = axis_loop(sub, side)
+    k, kd = loop.k, loop.k_dot
     zf = sympy.Function("z", real=True)(t)
-    klf = sympy.Function("k_l", positive=True)(t)
-    kuf = sympy.Function("k_u", positive=True)(t)
-    kf = kuf if side == "u" else klf
-    k, kd = (KU, KUD) if side == "u" else (KL, KLD)
-
-    def V_of(zz: Any, kk: Any) -> Any:
-        if paper is None:
-            return defn.V_z.xreplace({dfn.Z: zz, dfn.K: kk})
-        log = sympy.log(kk**2 / (kk**2 - zz**2))
-        return kk**2 / 2 * log if paper == "universal" else log / 2
-
-    subs_fun = {
-        sympy.Derivative(zf, t): ZD,
-        sympy.Derivative(klf, t): KLD,
-        sympy.Derivative(kuf, t): KUD,
-    }
-    subs_sym = {zf: Z, klf: KL, kuf: KU}
-    dV_dt = sympy.diff(V_of(zf, kf), t).subs(subs_fun).subs(subs_sym)
-    V = V_of(Z, k)
+    kf = sympy.Function(str(k), positive=True)(t)
+    subs_fun = {sympy.Derivative(zf, t): ZD, sympy.Derivative(kf, t): kd}
+    dV_dt = sympy.diff(loop.V.xreplace({Z: zf, k: kf}), t).subs(subs_fun).subs({zf: Z, kf: k})
+    V = loop.V
     E = Z / k
+    printed = None
+    Upsilon_printed = None
     if paper == "universal":
-        Upsilon = k**2 * Z / (k**2 - Z**2)  # (25)
-        l_n = kd * (k**2 - Z**2) * sympy.log(k**2 / (k**2 - Z**2)) / (k * Z)
-        f_n = kd * Z / k
-        n = l_n - f_n  # Remark 3
+        Upsilon_printed = k**2 * Z / (k**2 - Z**2)  # (25)
         printed = (
             k**2 * E / (1 - E**2) * (ZD - kd * Z / k) / k
             + k * sympy.log(k**2 / (k**2 - Z**2)) * kd
             - k * Z**2 / (k**2 - Z**2) * kd
         )  # (15)
-        rhs = -H1 * k**2 * E**2 / (1 - E**2) + Upsilon * W  # (22)
-    elif paper == "traditional":
-        Upsilon = E / (k * (1 - E**2))  # (40)
-        n = sympy.Integer(0)
-        printed = None
-        rhs = -H1 * Z * Upsilon + Upsilon * W
+        rhs = -H1 * k**2 * E**2 / (1 - E**2) + loop.Upsilon * W  # (22)
     else:
-        at = {dfn.E: Z / k}
-        Upsilon = k ** (defn.p - 1) * defn.fp.expr.xreplace(at)  # the law's gradient term
-        n = kd * defn.g.expr.xreplace(at) if sub.derive_n else sympy.Integer(0)
-        printed = None
-        rhs = -H1 * Z * Upsilon + Upsilon * W
-    Hbar1 = sympy.sqrt((KLD / KL) ** 2 + (KUD / KU) ** 2 + BETA)
-    z_dot_loop = W - (H1 + HBAR) * Z - n  # HBAR stands for Hbar1 (>= 0, HBAR^2 = radicand)
-    dV_dt_loop = dV_dt.subs(ZD, z_dot_loop)
+        if paper == "traditional":
+            Upsilon_printed = E / (k * (1 - E**2))  # (40)
+        rhs = -H1 * Z * loop.Upsilon + loop.Upsilon * W
+    dV_dt_loop = dV_dt.subs(ZD, loop.z1_dot)
     E_dot = (ZD - kd * Z / k) / k
-    if paper is None:
-        V_E = defn.V
-        chain = (sympy.diff(V_E, dfn.E) * E_dot + sympy.diff(V_E, dfn.K) * kd).xreplace(
-            {dfn.E: E, dfn.K: k})
-    else:
-        Es, Ks = sympy.symbols("E_s K_s", positive=True)
-        V_E = (Ks**2 / 2 if paper == "universal" else sympy.Rational(1, 2)) * sympy.log(
-            1 / (1 - Es**2)
-        )
-        chain = (sympy.diff(V_E, Es) * E_dot + sympy.diff(V_E, Ks) * kd).subs({Es: E, Ks: k})
+    chain = (sympy.diff(defn.V, dfn.E) * E_dot + sympy.diff(defn.V, dfn.K) * kd).xreplace(
+        {dfn.E: E, dfn.K: k})  # fmt: skip
     return AxisModel(
-        V=V, dV_dt=dV_dt, dV_dt_loop=dV_dt_loop, Upsilon=Upsilon, dV_dz=sympy.diff(V, Z),
-        printed_15=printed, chain_E_k=chain, rhs_22=rhs, k=k, k_dot=kd, Hbar1=Hbar1, n=n,
+        V=V, dV_dt=dV_dt, dV_dt_loop=dV_dt_loop, Upsilon=loop.Upsilon,
+        Upsilon_printed=Upsilon_printed, dV_dz=sympy.diff(V, Z), printed_15=printed,
+        chain_E_k=chain, rhs_22=rhs, k=k, k_dot=kd, Hbar1=loop.Hbar1, n=loop.n, loop=loop,
     )  # fmt: skip
 
 

@@ -4,9 +4,11 @@ Three properties (spec section 8; what makes (8) a barrier and gives Theorem 2's
 
 1. ``V(0, k) = 0`` for every ``k > 0``: with ``V = k^p f(E)`` (the factorisation is exact,
    from the definition), the constant Taylor coefficient of ``f`` at 0 is 0 (sympy, exact).
-2. ``V > 0`` for ``0 < |E| < 1``: ``k^p > 0``, so this is ``f(E) > 0``, certified on
-   ``0 < |E| <= 1 - delta`` by :func:`._sign.certify_sign` (Taylor part with a rigorous
-   remainder near 0, :mod:`mpmath.iv` bisection elsewhere).
+2. ``V > 0`` for ``0 < |E| < 1``: ``k^p > 0``, so this is ``f(E) > 0``, certified on the
+   whole open set by :func:`._sign.certify_sign` (Taylor part with a rigorous remainder near
+   0, :mod:`mpmath.iv` bisection up to ``|E| = 1 - delta``, and the boundary part in
+   ``d = 1 - |E|`` on ``0 < d <= delta``). A part of the set the certificate does not cover
+   is named in the evidence (``uncovered``) and makes the verdict ``inconclusive``.
 3. ``V -> inf`` as ``|E| -> 1`` from inside, on both sides: the limit ``d -> 0+`` of the
    definition's cancellation-free forms of ``f`` in ``d = 1 - |E|`` (sympy), cross-checked
    with interval enclosures of ``f`` at ``d = 10^-j``. A finite limit is a counterexample: the
@@ -27,7 +29,7 @@ from ._subject import resolve_subject
 
 __all__ = ["DELTA", "check"]
 
-#: The positivity proof covers ``0 < |E| <= 1 - DELTA``.
+#: The bisection in ``E`` ends at ``|E| = 1 - DELTA``; the boundary part covers the rest.
 DELTA: float = 1e-9
 #: Distances ``d = 1 - |E|`` at which ``V`` is enclosed near the boundary.
 BOUNDARY_DISTANCES: tuple[int, ...] = (2, 4, 8, 12, 16, 24, 32)
@@ -104,7 +106,7 @@ def check(*, barrier: Any = "universal", **_: object) -> CheckResult:
     f = d.f.expr
     zero = _value_at_zero(f)
     pos = certify_sign(f, strict=True, delta=DELTA)
-    positive = {"statement": "f(E) = V(E, k)/k^p > 0 for 0 < |E| <= 1 - delta",
+    positive = {"statement": "f(E) = V(E, k)/k^p > 0 for 0 < |E| < 1",
                 "status": pos.status, **pos.evidence}  # fmt: skip
     positive["verdict"] = {"certified": "certified", "passed": "passed", "failed": "failed",
                            "identically zero": "failed"}.get(pos.status, "inconclusive")
@@ -125,7 +127,11 @@ def check(*, barrier: Any = "universal", **_: object) -> CheckResult:
         verdict = "failed"
     else:
         verdict = min(verdicts, key=_RANK.get)
-    evidence: dict[str, Any] = {"barrier": sub.describe(), "delta": DELTA, "parts": parts}
+    evidence: dict[str, Any] = {"barrier": sub.describe(), "delta": DELTA, "parts": parts,
+                                "covered": {"V(0) = 0": "E = 0, every k > 0",
+                                            "V > 0": pos.evidence.get("covered"),
+                                            "V -> inf": "d -> 0+ on both sides"},
+                                "uncovered": pos.evidence.get("uncovered")}  # fmt: skip
     if counterexample:
         evidence["finding"] = "not a barrier: " + "; ".join(
             f"{k} fails" for k in counterexample)  # fmt: skip

@@ -1,7 +1,8 @@
 """Claim ``eq22``: inequality (22) holds along the closed loop, symbolically.
 
-With the true derivative of ``V_i`` along the closed loop (``z_dot = (R z2)_i - (H1_i +
-Hbar1_i) z - n_i``, see :mod:`._symbolic`), the difference
+With the true derivative of ``V_i`` along the closed loop the method defines (``z_dot =
+(R z2)_i - (H1_i + [hbar1] Hbar1_i) z - [n derived] n_i``, :mod:`ubf_verify.loop_symbolic`:
+the method's barrier, ``n`` and ``[law] hbar1``), the difference
 
     D = V1_dot - [ -sum_i H1_i k_i^2 E_i^2/(1 - E_i^2) + Upsilon^T R z2 ]        (22)
 
@@ -16,9 +17,16 @@ For any other barrier ``V = k^p f(E)`` (spec section 8) the right side is
 ``E f'(E) >= 0`` on the region. With ``n = 0`` it does not cancel: ``B = k_dot k^(p-1) h(E)``,
 and since ``Hbar1 >= |k_dot|/k`` (with equality for ``beta = 0`` and the other bound at
 rest), (22) holds for every rate iff ``E f'(E) - |h(E)| >= 0``, i.e. ``2 E f' - p f >= 0``
-and ``p f >= 0``. Each sign condition in ``E`` alone is decided by
-:func:`._sign.certify_sign` on the region's half of ``|E| <= 1 - delta`` (or by sympy); a
-refuted condition gives a numeric witness point where ``D > 0``.
+and ``p f >= 0``. A law without ``Hbar1`` (``hbar1 = false``) has ``A = 0``: with ``n = 0``
+(22) then holds for every rate iff ``h(E) = 0``, which the same two conditions express. Each
+sign condition in ``E`` alone is decided by :func:`._sign.certify_sign` on the region's half
+of ``0 < |E| < 1`` (or by sympy); a refuted condition gives an exact witness point (rational
+``E``, ``k = 1``, ``k_dot = +-3``, the other bound at rest, ``beta = 0``) where ``D > 0``.
+
+The evidence names the law (``law``) and the set covered (``covered``): one axis on both
+sign regions, every ``0 < |z| < k``, ``k > 0``, rates ``k_l_dot``, ``k_u_dot``, ``beta >= 0``,
+``H1 > 0`` and ``w``; that is every axis and every instant of the loop, since (22) is a sum
+of one-axis terms.
 """
 
 from __future__ import annotations
@@ -42,8 +50,14 @@ from ._symbolic import (
     simplest,
 )
 
-#: The sign conditions are certified on ``|E| <= 1 - DELTA``.
+#: The bisection of a sign condition in ``E`` ends at ``|E| = 1 - DELTA`` (the boundary part
+#: of :func:`._sign.certify_sign` covers the rest of the open set).
 DELTA: float = 1e-9
+#: Magnitude of the bound rate at a witness point [m/s].
+WITNESS_RATE: int = 3
+#: The set (22) is claimed on, per axis.
+COVERED: str = ("every axis, both sign regions: 0 < |z| < k, k > 0, every k_l_dot, k_u_dot, "
+                "beta >= 0, H1 > 0 and w = (R z2)_i real")
 
 
 def _in_E(expr: Any, m: AxisModel, p: Any) -> Any:
@@ -56,21 +70,27 @@ def _in_E(expr: Any, m: AxisModel, p: Any) -> Any:
     return None if out.free_symbols - {E} else out
 
 
-def _witness(D: Any, m: AxisModel, side: str, E_value: float) -> dict[str, float] | None:
-    """``D`` at ``E`` with ``beta = 0``, the other bound at rest and the worst sign of ``k_dot``."""
+def _witness(D: Any, m: AxisModel, side: str, E_value: float) -> dict[str, Any] | None:
+    """``D`` at an exact point: ``E`` (a nearby rational), ``k = 1``, ``k_dot = +-WITNESS_RATE``
+    (the sign that makes ``D`` larger), the other bound at rest, ``beta = 0``, ``H1 = 1``,
+    ``w = 0``; ``None`` when ``D <= 0`` at both."""
     import sympy
 
     from ._symbolic import BETA, H1, KL, KLD, KU, KUD, W, Z
 
+    E_exact = sympy.Rational(E_value).limit_denominator(64)
+    if not 0 < abs(E_exact) < 1:
+        E_exact = sympy.Rational(E_value).limit_denominator(10**6)
     best = None
-    for kdot in (0.5, -0.5):
-        vals = {KL: 1.0, KU: 1.0, KLD: 0.0, KUD: 0.0, H1: 1.0, BETA: 0.0, W: 0.3}
+    for kdot in (WITNESS_RATE, -WITNESS_RATE):
+        vals = {KL: 1, KU: 1, KLD: 0, KUD: 0, H1: 1, BETA: 0, W: 0}
         vals[m.k_dot] = kdot
-        vals[Z] = E_value * 1.0
-        expr = D.subs(HBAR, m.Hbar1).subs(vals)
-        value = float(sympy.N(expr, 30))
+        vals[Z] = E_exact
+        exact = sympy.nsimplify(sympy.simplify(D.subs(HBAR, m.Hbar1).subs(vals)))
+        value = float(sympy.N(exact, 30))
         if best is None or value > best["value"]:
-            best = {str(s): float(v) for s, v in vals.items()} | {"E": E_value, "value": value}
+            best = {str(s): (str(v) if not isinstance(v, int) else v) for s, v in vals.items()}
+            best |= {"E": str(E_exact), "value": value, "value_exact": str(exact)}
     return best if best is not None and best["value"] > 0 else None
 
 
@@ -89,6 +109,8 @@ def _generic_certificate(D: Any, m: AxisModel, sub: Any, side: str) -> dict[str,
         out["reason"] = "-A / k^p is not a function of E alone"
         return out
     conditions = {"E f'(E) >= 0": A_E}
+    if A == 0:
+        out["Hbar1"] = "absent from the law (hbar1 = false): nothing dominates the bracket"
     if not is_zero(B):
         B_E = _in_E(B / m.k_dot, m, p - 1)
         if B_E is None:
@@ -163,8 +185,8 @@ def check(*, barrier: Any = "universal", seed: int = 0, h1_factor: float = 1.0,
         rhs = m.rhs_22.subs(H1, sympy.nsimplify(h1_factor) * H1)
         D = simplest(m.dV_dt_loop - rhs)
         cert = nonpositive_certificate(D, m)
-        entry = {"V_dot_minus_rhs": str(D), "certificate": cert}
-        if not cert["proven"] and sub.paper is None and h1_factor == 1.0:
+        entry = {"V_dot_minus_rhs": str(D), "certificate": cert, "law": m.loop.describe()}
+        if not cert["proven"] and h1_factor == 1.0:
             gen = _generic_certificate(D, m, sub, side)
             entry["sign_conditions"] = gen
             if gen["proven"]:
@@ -186,8 +208,15 @@ def check(*, barrier: Any = "universal", seed: int = 0, h1_factor: float = 1.0,
     rhs_text = {"universal": "-sum H1_i k_i^2 E_i^2/(1-E_i^2) + Upsilon^T R z2",
                 "traditional": "-sum H1_i z1_i Upsilon_T,i + Upsilon_T^T R z2"}.get(
         sub.paper or "", "-sum H1_i z1_i Upsilon_i + Upsilon^T R z2")  # fmt: skip
+    loop = m.loop
     evidence: dict[str, Any] = {"barrier": sub.describe(), "rhs": rhs_text,
                                 "h1_factor": h1_factor, "regions": regions,
+                                "law": {"hbar1": loop.use_hbar,
+                                        "n": "derived" if loop.derive_n else "zero",
+                                        "z1_dot": str(loop.z1_dot),
+                                        "source": "ubf_verify.loop_symbolic (the method's "
+                                                  "law, as control_terms integrates it)"},
+                                "covered": COVERED, "delta_of_bisection": DELTA,
                                 "method": "sympy; one axis with w = (R z2)_i"}  # fmt: skip
     if refuted:
         verdict = "failed"
