@@ -11,8 +11,9 @@ from ubf_verify.checks import eq15, eq22, upsilon
 def test_upsilon_is_the_gradient(barrier):
     r = upsilon.check(barrier=barrier)
     assert r.verdict == "proven"
-    assert all(e["identical"] for e in r.evidence["regions"].values())
-    assert r.evidence["implementation_worst_relative_error"] < 1e-13
+    parts = r.evidence["parts"]
+    assert all(e["identical"] for e in parts["symbolic identity"]["regions"].values())
+    assert parts["float kernel test"]["worst_relative_error"] < 1e-13
 
 
 def test_printed_15_is_not_the_derivative():

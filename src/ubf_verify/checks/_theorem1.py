@@ -5,6 +5,12 @@ of each difference is decided with interval arithmetic (:mod:`mpmath.iv`) at a p
 grows as ``E -> 0`` (where the sides touch), so float rounding can neither hide nor create a
 counterexample; a point whose sign stays undecided at the largest precision is reported as
 undecided, never as passing.
+
+The tightest point reported (``worst``) is the one of smallest relative slack among the points
+where the two sides differ measurably, ``log10(difference / (k^2 E^2/2)) >=
+MEASURABLE_LOG10``: near ``E = 0`` both sides of (9)-(10) touch (the relative slack is about
+``E^2/2``), so the smallest slack overall is always the draw closest to 0 and says nothing of
+the bound; such points are counted (``touching``), not ranked.
 """
 
 from __future__ import annotations
@@ -36,6 +42,8 @@ __all__ = ["K_RANGE", "PRECISION_DOUBLINGS", "cancellation_order", "check_theore
 K_RANGE: tuple[float, float] = (1e-200, 1e200)
 #: How many times the precision is doubled before a point is declared undecided.
 PRECISION_DOUBLINGS: int = 4
+#: Sides differ measurably where ``log10(relative slack)`` is at least this.
+MEASURABLE_LOG10: float = -12.0
 
 Side = Callable[[Any, Any, Any, Any], Any]
 
@@ -99,16 +107,25 @@ def _relative(E: Any, k: Any, slack_mid: Any) -> float:
 
 def _search(
     sides: dict[str, Side], strategy: Any, E_of: str, examples: int, seed: int, order: int = 2
-) -> dict[str, SearchOutcome]:
+) -> tuple[dict[str, SearchOutcome], dict[str, int]]:
+    """The search per side, and per side the number of points where the sides touch."""
     out = {}
+    touching: dict[str, int] = {}
     for name, side in sides.items():
-        out[name] = hypothesis_search(
-            strategy,
-            lambda ex, side=side: _decide(side, ex[0], ex[1], E_of, order),
-            examples=examples,
-            seed=seed,
-        )
-    return out
+        touching[name] = 0
+
+        def evaluate(ex: Any, side: Side = side, name: str = name) -> tuple[str, float, dict]:
+            status, rel, info = _decide(side, ex[0], ex[1], E_of, order)
+            if status == "ok" and not rel >= MEASURABLE_LOG10:
+                touching[name] += 1
+                return status, math.inf, info  # never ranked as the tightest point
+            return status, rel, info
+
+        res = hypothesis_search(strategy, evaluate, examples=examples, seed=seed)
+        if res.worst is not None and res.worst["relative_slack"] == math.inf:
+            res.worst = None  # every point touched: no measurable slack to report
+        out[name] = res
+    return out, touching
 
 
 def cancellation_order(barrier: Any) -> int:
@@ -197,14 +214,17 @@ def check_theorem1(
         raise ValueError(which)
     order = cancellation_order(barrier)
     exact = _identically_zero_sides(barrier, lower_factor, upper_factor)
-    outcomes = _search({s: f for s, f in sides.items() if s not in exact}, strategy, E_of,
-                       examples, seed, order)  # fmt: skip
+    outcomes, touching = _search({s: f for s, f in sides.items() if s not in exact}, strategy,
+                                 E_of, examples, seed, order)  # fmt: skip
 
     evidence: dict[str, Any] = {
         "examples_per_side": examples, "seed": seed, "k_range": list(k_range),
         "method": "hypothesis search; sign of each difference decided with mpmath.iv "
                   f"(precision grown up to {2**PRECISION_DOUBLINGS}x as E -> 0)",
-        "relative_slack": "log10(difference / (k^2 E^2 / 2)); smallest = tightest point",
+        "relative_slack": "log10(difference / (k^2 E^2 / 2)); worst = smallest among the "
+                          f"points where it is >= {MEASURABLE_LOG10:g} (the sides differ "
+                          "measurably); points below are counted as touching",
+        "measurable_log10": MEASURABLE_LOG10,
         "factors": {"lower": lower_factor, "upper": upper_factor},
         "cancellation_order": order,
     }  # fmt: skip
@@ -216,9 +236,12 @@ def check_theorem1(
         evidence[side] = {"tried": 0, "holds": True,
                           "identically_zero": "the difference is 0 (sympy): equality"}
     for side, out in outcomes.items():
-        entry: dict[str, Any] = {"tried": out.tried, "holds": out.counterexample is None}
+        entry: dict[str, Any] = {"tried": out.tried, "holds": out.counterexample is None,
+                                 "touching": touching[side]}  # fmt: skip
         if out.worst is not None:
             entry["worst"] = out.worst
+        else:
+            entry["worst_note"] = "no point with a measurable difference"
         if out.counterexample is not None:
             entry["counterexample"] = out.counterexample
             counterexample = counterexample or {}

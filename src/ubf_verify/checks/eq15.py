@@ -49,7 +49,9 @@ def check(*, barrier: Any = "universal", seed: int = 0, **_: object) -> CheckRes
                                           "witness": witness}  # fmt: skip
         regions[region] = entry
     evidence: dict[str, Any] = {"regions": regions, "barrier": sub.describe(),
-                                "method": "sympy, z(t) and k(t) functions of t"}  # fmt: skip
+                                "method": "sympy, z(t) and k(t) functions of t",
+                                "covered": "an identity in z, k, z_dot, k_dot: every "
+                                           "0 < |z| < k, k > 0, on both sign regions"}  # fmt: skip
     if sub.paper == "universal":
         claim = "The printed (15) equals the total time derivative of V1 on both sign regions."
         if counterexample:

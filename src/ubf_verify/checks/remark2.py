@@ -16,6 +16,12 @@ for every ``z``: it is not universal and loses positive definiteness, as Remark 
 check fails it with that limit as the counterexample (``expected_limit="zero"`` checks
 Remark 2's statement about it instead).
 
+The evidence names three parts with their own verdicts (``parts``): the ``exact limit``
+(``proven``: for every fixed ``z``, from the Taylor coefficients, since ``V = k^p f(z/k)`` and
+``f`` is analytic at 0), the ``measured rate`` and the ``float kernel at k = inf`` (tests at the
+listed ``z`` and ``k``, ``passed``). The verdict is ``proven`` when the exact limit is the
+stated one and neither test fails.
+
 A model function ``V(E, k, ctx)`` (no definition) is checked numerically only, against the
 paper's rate ``k^-2`` and the universal barrier's remainder bound
 ``0 <= r <= (2/3) E^2/(1 - E^2)`` from the series lemma of :mod:`.thm1_certified`.
@@ -275,6 +281,16 @@ def check(
                   "256-bit arithmetic",
     }  # fmt: skip
     target_text = "z^2/2" if expected_limit == "quadratic" else "0"
+    evidence["parts"] = {
+        "exact limit": {"verdict": "proven" if exact_ok else "failed",
+                        "limit": str(limit), "expected": target_text,
+                        "covered": "every fixed z, k -> inf (exact, sympy)"},
+        "measured rate": {"verdict": "passed" if rate_ok else "failed",
+                          "covered": f"z in {list(Z_VALUES)}, k = 10^{K_EXPONENTS[0]}.."
+                                     f"10^{K_EXPONENTS[-1]} (a test)"},
+        "float kernel at k = inf": {"verdict": "passed" if impl_ok else "failed",
+                                    "covered": f"z in {zf.tolist()} (a test)"},
+    }  # fmt: skip
     counterexample = None
     if exact_ok and rate_ok and impl_ok:
         verdict = "proven"

@@ -1,4 +1,4 @@
-"""Claim ``thm1-certified``: a rigorous proof of Theorem 1, (10), on ``|E| <= 1 - delta``.
+"""Claim ``thm1-certified``: a rigorous proof of Theorem 1, (10), on the open set ``|E| < 1``.
 
 After division by ``k^2``, (10) for the universal barrier is a statement in ``w = E^2`` alone:
 
@@ -16,6 +16,12 @@ The proof has two parts, both carried out by the code:
    evaluated with :mod:`mpmath.iv`; a box whose differences have positive lower bounds is
    proven, any other box is split, and a box whose difference has a negative upper bound is a
    certified counterexample.
+3. **Boundary part** on ``1 - delta <= |E| < 1``: the differences in ``d = 1 - |E|``, by
+   :func:`._sign.certify_boundary` (interval enclosures on boxes of ``d`` down to the boundary,
+   closed by the sign of the derivative in ``d``).
+
+The verdict is ``certified`` only when the three parts cover ``0 < |E| < 1``; the evidence
+names the set covered (``covered``) and what is not (``uncovered``).
 
 Any other barrier ``V = k^p f(E)`` with ``p = 2`` gives the statement
 ``E^2/2 <= f(E) <= (1/2) E^2/(1 - E^2)`` in ``E`` alone, proven for each side by
@@ -39,7 +45,7 @@ from mpmath import iv, mpf, nstr
 
 from ..methods.definition import E
 from ._common import CheckResult, workprec
-from ._sign import certify_sign
+from ._sign import certify_boundary, certify_sign
 from ._subject import resolve_subject
 
 __all__ = [
@@ -376,14 +382,14 @@ def check(
     progress: Callable[[str], None] | None = None,
     **_: object,
 ) -> CheckResult:
-    """Prove (10) on ``|E| <= 1 - delta`` (universal), or map where its analogue fails.
+    """Prove (10) on ``0 < |E| < 1`` (universal), or map where its analogue fails.
 
     Parameters
     ----------
     barrier : str or Method
         A barrier as the checks accept it (a built-in name, a method id or file).
     delta : float
-        The proof covers ``|E| <= 1 - delta``.
+        The bisection in ``E`` ends at ``|E| = 1 - delta``; the boundary part covers the rest.
     series_switch : float
         ``|E|`` below which the series lemma is used (universal barrier).
     lower_factor, upper_factor : float
@@ -406,9 +412,14 @@ def check(
         return _generic(sub, delta, lower_factor, upper_factor, max_boxes)
     lemma = series_lemma(lower_factor, upper_factor)
     slacks = _universal_slacks(lower_factor, upper_factor)
+    fl_s, fu_s = sympy.nsimplify(lower_factor), sympy.nsimplify(upper_factor)
+    L = sympy.log(1 / (1 - E**2))
+    boundary_slacks = {"lower": L / 2 - fl_s * E**2 / 2,
+                       "upper": fu_s * E**2 / (2 * (1 - E**2)) - L / 2}  # fmt: skip
     sides: dict[str, Any] = {}
     counterexample: dict[str, Any] = {}
     undecided = False
+    uncovered: list[str] = []
     for name, slack in slacks.items():
         res = bisect_1d(slack, series_switch, 1 - delta, max_boxes=max_boxes)
         entry = {"series_lemma": lemma[name], "bisection": res.as_dict()}
@@ -422,12 +433,24 @@ def check(
                 undecided = True
         if res.n_undecided:
             undecided = True
+        near = certify_boundary(boundary_slacks[name], 1, strict=False, delta=delta)
+        entry["boundary_part"] = {k: v for k, v in near.items() if k != "witness"}
+        if near["status"] == "failed":
+            counterexample.setdefault(name, {})["near_boundary"] = near["witness"]
+        elif near["status"] != "certified":
+            undecided = True
+            uncovered.append(f"{name} side: {near['uncovered']} (|E| = 1 - d)")
         sides[name] = entry
     evidence: dict[str, Any] = {
         "delta": delta, "series_switch": series_switch, "precision_bits": PRECISION,
         "max_boxes_per_side": max_boxes, "factors": {"lower": lower_factor, "upper": upper_factor},
         "boxes": sum(s["bisection"]["proven_boxes"] for s in sides.values()),
-        "statement": "w/2 <= (1/2) log(1/(1-w)) <= (1/2) w/(1-w), w = E^2 <= (1-delta)^2",
+        "statement": "w/2 <= (1/2) log(1/(1-w)) <= (1/2) w/(1-w), w = E^2 < 1",
+        "covered": None if uncovered or undecided else
+        f"0 < |E| < 1, every k > 0 (series lemma on |E| <= {series_switch:g}, bisection on "
+        f"[{series_switch:g}, 1 - {delta:g}], boundary part on 1 - {delta:g} <= |E| < 1; "
+        "both signs of E, the sides being even in E)",
+        "uncovered": uncovered or None,
         **sides,
     }  # fmt: skip
     if counterexample:
@@ -437,8 +460,8 @@ def check(
     else:
         verdict = "certified"
     return CheckResult(
-        claim="After division by k^2, (10) holds for every |E| <= 1 - delta "
-              "(series lemma near E = 0, interval bisection elsewhere).",
+        claim="After division by k^2, (10) holds for every |E| < 1 "
+              "(series lemma near E = 0, interval bisection, boundary part in d = 1 - |E|).",
         reference="Theorem 1 (10) certified", barrier=sub.name, verdict=verdict,
         evidence=evidence, counterexample=counterexample or None,
     )  # fmt: skip
@@ -457,6 +480,7 @@ def _generic(
     sides: dict[str, Any] = {}
     counterexample: dict[str, Any] = {}
     statuses = []
+    signs = "both signs of E: f is even" if even else "E > 0 and E < 0"
     for name, u in slacks.items():
         res = certify_sign(u, strict=False, sides=sides_E, delta=delta, max_boxes=max_boxes)
         sides[name] = {"difference": str(u), "status": res.status, **res.evidence}
@@ -472,13 +496,15 @@ def _generic(
     evidence = {
         "barrier": sub.describe(), "delta": delta, "precision_bits": PRECISION,
         "factors": {"lower": fl, "upper": fu}, "f_even": even,
-        "statement": "E^2/2 <= f(E) <= (1/2) E^2/(1-E^2) for 0 < |E| <= 1 - delta, V = k^2 f(E)",
+        "statement": "E^2/2 <= f(E) <= (1/2) E^2/(1-E^2) for 0 < |E| < 1, V = k^2 f(E)",
         "method": "Taylor part with a rigorous remainder near E = 0, interval bisection "
-                  "elsewhere (mpmath.iv)", **sides,
+                  "(mpmath.iv), boundary part in d = 1 - |E|", **sides,
+        "covered": (f"0 < |E| < 1, every k > 0 ({signs})" if verdict == "certified" else None),
+        "uncovered": [u for n in slacks for u in (sides[n].get("uncovered") or [])] or None,
         "finding": "; ".join(f"{n} side: {s}" for n, s in zip(slacks, statuses, strict=True)),
     }  # fmt: skip
     return CheckResult(
-        claim="After division by k^2, (10) holds for every |E| <= 1 - delta.",
+        claim="After division by k^2, (10) holds for every |E| < 1.",
         reference="Theorem 1 (10) certified", barrier=sub.name, verdict=verdict,
         evidence=evidence, counterexample=counterexample or None,
     )  # fmt: skip

@@ -8,7 +8,14 @@ with a high-precision derivative of the barrier at points across the constraint 
 
 For any other barrier the gradient term is the one the law is built with,
 ``Upsilon = k^(p-1) f'(E)`` from the definition (spec section 8), and the identity is checked
-against ``dV/dz`` of ``V(z, k)`` in the same way.
+against ``dV/dz`` of ``V(z, k)`` in the same way. For the paper's barriers both the printed
+form ((25), (40)) and the law's (the piece the kernels are generated from) are checked.
+
+The result has two named parts with their own verdicts (``evidence["parts"]``): the
+``symbolic identity`` (``proven``: every ``0 < |z| < k``, ``k > 0``, both sign regions) and the
+``float kernel test`` (``passed``: :data:`POINTS` random points, relative error within
+:data:`IMPLEMENTATION_TOLERANCE`). The verdict is ``proven`` when the identity is proven and
+the kernel test does not fail; either failing fails the claim.
 """
 
 from __future__ import annotations
@@ -27,6 +34,8 @@ __all__ = ["IMPLEMENTATION_TOLERANCE", "check"]
 
 #: Accepted relative error of the float gradient against the mpmath derivative.
 IMPLEMENTATION_TOLERANCE: float = 1e-13
+#: Random points of the float kernel test.
+POINTS: int = 200
 
 
 def check(*, barrier: Any = "universal", seed: int = 0, **_: object) -> CheckResult:
@@ -37,14 +46,19 @@ def check(*, barrier: Any = "universal", seed: int = 0, **_: object) -> CheckRes
     for region, (_, side) in REGIONS.items():
         m = axis_model(sub, side)
         same = is_zero(m.dV_dz - m.Upsilon)
-        regions[region] = {"dV_dz": str(simplest(m.dV_dz)), "Upsilon": str(m.Upsilon),
+        regions[region] = {"dV_dz": str(simplest(m.dV_dz)), "Upsilon (law)": str(m.Upsilon),
                            "identical": same}  # fmt: skip
+        if m.Upsilon_printed is not None:
+            printed = is_zero(m.dV_dz - m.Upsilon_printed)
+            regions[region] |= {"Upsilon (printed)": str(m.Upsilon_printed),
+                                "printed_identical": printed}  # fmt: skip
+            same &= printed
         proven &= same
     rng = np.random.default_rng(seed)
     model = sub.model
     worst, where = 0.0, None
     impl = sub.barrier
-    for _ in range(200):
+    for _ in range(POINTS):
         k = float(10.0 ** rng.uniform(-3, 3))
         E = float(rng.uniform(-1, 1) * (1 - 10.0 ** -rng.uniform(0, 8)))
         z = E * k
@@ -58,9 +72,22 @@ def check(*, barrier: Any = "universal", seed: int = 0, **_: object) -> CheckRes
             worst, where = err, {"z": z, "k": k, "E": E, "dV_dz_float": got,
                                  "dV_dz_exact": float(exact)}  # fmt: skip
     impl_ok = worst <= IMPLEMENTATION_TOLERANCE
-    evidence = {"regions": regions, "implementation_worst_relative_error": worst,
-                "implementation_worst_at": where, "tolerance": IMPLEMENTATION_TOLERANCE,
-                "points": 200, "seed": seed, "barrier": sub.describe()}  # fmt: skip
+    parts = {
+        "symbolic identity": {
+            "verdict": "proven" if proven else "failed", "method": "sympy, exact",
+            "covered": "every 0 < |z| < k, k > 0, on both sign regions", "regions": regions},
+        "float kernel test": {
+            "verdict": "passed" if impl_ok else "failed",
+            "method": "Barrier.dV_dz against a 160-bit mpmath derivative of V",
+            "covered": f"{POINTS} random points, k = 10^-3..10^3, |E| < 1 (a test, not a "
+                       "proof)", "points": POINTS, "seed": seed,
+            "tolerance": IMPLEMENTATION_TOLERANCE, "worst_relative_error": worst,
+            "worst_at": where},
+    }  # fmt: skip
+    evidence = {"parts": parts, "barrier": sub.describe(),
+                "finding": f"symbolic identity: {parts['symbolic identity']['verdict']}; "
+                           f"float kernel test: {parts['float kernel test']['verdict']} "
+                           f"({POINTS} points, worst relative error {worst:.3g})"}  # fmt: skip
     counterexample = None
     if not proven:
         counterexample = {"regions": regions}
