@@ -127,6 +127,15 @@ def check(*, barrier: Any = "universal", **_: object) -> CheckResult:
         verdict = "failed"
     else:
         verdict = min(verdicts, key=_RANK.get)
+    from . import smt
+
+    cross = {("E > 0" if s > 0 else "E < 0"): smt.barrier_condition(sub, s) for s in (1, -1)}
+    positive["cross_check"] = {k: r.as_dict() for k, r in cross.items()}
+    disagree = [f"{k}: intervals say {positive['verdict']}, z3 says {r.status}"
+                for k, r in cross.items() if smt.contradicts(positive["verdict"], r)]
+    if disagree:
+        positive["disagreement"] = "; ".join(disagree)
+        verdict = "inconclusive"
     evidence: dict[str, Any] = {"barrier": sub.describe(), "delta": DELTA, "parts": parts,
                                 "covered": {"V(0) = 0": "E = 0, every k > 0",
                                             "V > 0": pos.evidence.get("covered"),

@@ -156,6 +156,28 @@ def _generic_certificate(D: Any, m: AxisModel, sub: Any, side: str) -> dict[str,
 __all__ = ["check"]
 
 
+def _cross_check(sub: Any, verdict: str, h1_factor: float, evidence: dict[str, Any],
+                 refuted: dict[str, Any]) -> str:  # fmt: skip
+    """The z3 question of :mod:`.smt` per region; a disagreement makes the verdict
+    ``inconclusive`` and is named in the evidence, a z3 counterexample joins the witnesses."""
+    from . import smt
+
+    cross: dict[str, Any] = {}
+    disagree = []
+    for region, (_, side) in REGIONS.items():
+        res = smt.eq22_condition(sub, side, h1_factor=h1_factor)
+        cross[region] = res.as_dict()
+        if smt.contradicts(verdict, res):
+            disagree.append(f"{region}: sympy/intervals say {verdict}, z3 says {res.status}")
+        if res.status == "refuted" and region in refuted:
+            refuted[region]["z3_witness"] = {"point": res.model, "value": res.value_at_model}
+    evidence["cross_check"] = cross
+    if disagree:
+        evidence["disagreement"] = "; ".join(disagree)
+        return "inconclusive"
+    return verdict
+
+
 def check(*, barrier: Any = "universal", seed: int = 0, h1_factor: float = 1.0,
           **_: object) -> CheckResult:  # fmt: skip
     """Prove or refute (22) (or its traditional analogue) for the controller as designed.
@@ -226,6 +248,7 @@ def check(*, barrier: Any = "universal", seed: int = 0, h1_factor: float = 1.0,
         verdict = strength
         evidence["finding"] = "; ".join(f"{r}: V_dot - rhs = {e['V_dot_minus_rhs']}"
                                         for r, e in regions.items())  # fmt: skip
+    verdict = _cross_check(sub, verdict, h1_factor, evidence, refuted)
     return CheckResult(
         claim=f"Along the closed loop, V1_dot <= {rhs_text} on both sign regions.",
         reference="(22)", barrier=sub.name, verdict=verdict, evidence=evidence,
