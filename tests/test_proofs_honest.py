@@ -225,3 +225,26 @@ def test_exp_bound_refuses_a_design_outside_theorem2(change):
     r = exp_bound.check(case=case.replace(gains=gains), barrier="universal", t_final=1.0)
     assert r.verdict not in ("passed", "proven", "certified")
     assert not all(r.evidence["constants"]["preconditions"].values())
+
+
+def test_upsilon_fails_when_the_kernel_is_not_the_gradient(monkeypatch):
+    from ubf_verify.barriers import Barrier
+
+    good = Barrier.dV_dz
+    monkeypatch.setattr(Barrier, "dV_dz", lambda self, z, k, **kw: good(self, z, k, **kw)
+                        * (1 + 1e-9))  # fmt: skip
+    r = upsilon.check(barrier="universal")
+    assert r.verdict == "failed"
+    assert r.evidence["parts"]["symbolic identity"]["verdict"] == "proven"
+    assert r.evidence["parts"]["float kernel test"]["verdict"] == "failed"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("barrier", ["universal", "traditional", "quadratic", "tangent",
+                                     "tbf_nohbar", "tbf_hbar", "neg"])
+def test_z3_never_contradicts_the_primary_verdict(barrier, files):
+    barrier = files.get(barrier, barrier)
+    for mod in (eq22, barrier_claim):
+        r = mod.check(barrier=barrier)
+        assert "disagreement" not in r.evidence
+        assert "disagreement" not in r.evidence.get("parts", {}).get("V > 0 on 0 < |E| < 1", {})

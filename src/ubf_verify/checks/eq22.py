@@ -80,14 +80,19 @@ def _witness(D: Any, m: AxisModel, side: str, E_value: float) -> dict[str, Any] 
 
     E_exact = sympy.Rational(E_value).limit_denominator(64)
     if not 0 < abs(E_exact) < 1:
-        E_exact = sympy.Rational(E_value).limit_denominator(10**6)
+        E_exact = sympy.Rational(E_value)  # the double itself, exactly
+    if not 0 < abs(E_exact) < 1:
+        return None
     best = None
     for kdot in (WITNESS_RATE, -WITNESS_RATE):
         vals = {KL: 1, KU: 1, KLD: 0, KUD: 0, H1: 1, BETA: 0, W: 0}
         vals[m.k_dot] = kdot
         vals[Z] = E_exact
         exact = sympy.nsimplify(sympy.simplify(D.subs(HBAR, m.Hbar1).subs(vals)))
-        value = float(sympy.N(exact, 30))
+        number = sympy.N(exact, 30)
+        if not (number.is_real and number.is_finite):
+            continue
+        value = float(number)
         if best is None or value > best["value"]:
             best = {str(s): (str(v) if not isinstance(v, int) else v) for s, v in vals.items()}
             best |= {"E": str(E_exact), "value": value, "value_exact": str(exact)}
