@@ -183,12 +183,12 @@ def test_thm1_certified_covers_the_open_set_or_says_what_it_leaves():
 
 
 @pytest.mark.slow
-def test_thm1_certified_tangent_names_the_part_it_does_not_cover():
+def test_thm1_certified_tangent_reaches_the_bound_by_splitting_the_pole_of_cot():
+    # tan(pi E^2/2)/pi - E^2/(2(1 - E^2)) is inf - inf at |E| = 1 for plain intervals
     t = thm1_certified.check(barrier="tangent")
-    # tan(pi E^2/2)/pi - E^2/(2(1 - E^2)) is inf - inf at |E| = 1 for interval arithmetic
-    assert t.verdict != "certified" or t.evidence["uncovered"] is None
-    if t.verdict == "inconclusive":
-        assert any("d in" in u for u in t.evidence["uncovered"])
+    assert t.verdict == "certified" and t.evidence["covered"].startswith("0 < |E| < 1")
+    part = t.evidence["upper"]["boundary_part"]["E > 0"]
+    assert "cot x = 1/x + s" in part["last_box_argument"]
 
 
 # -- defect 5: labels -------------------------------------------------------------------------

@@ -24,8 +24,13 @@ certificate therefore has two parts:
    ``log`` and ``1/d`` to ``[0, b]`` with infinite ends), (b) ``u(b)`` of the required sign and
    ``du/dd <= 0`` on ``[0, b]`` (``u`` does not decrease towards the boundary, so
    ``u(d) >= u(b)``), or (c) ``u(b)``, ``-u'(b)`` of the required sign and ``u'' >= 0`` on
-   ``[0, b]``. Otherwise it is cut at ``b 10^-BOUNDARY_STEP_DECADES`` and the inner part tried
-   again, down to ``d = 10^-BOUNDARY_MIN_DECADES``; what is left then is reported as not
+   ``[0, b]``, or (d) the enclosure after the poles of ``cot`` and ``csc`` are split off:
+   each ``cot(x)`` or ``csc(x)`` whose argument vanishes at ``d = 0`` is written ``1/x + s``
+   with ``|s| <= |x|/2`` for ``|x| <= 1`` (``1/x - cot x`` and ``csc x - 1/x`` have positive
+   series coefficients, and are ``0.358 x`` and ``0.188 x`` at ``x = 1``), and the rational
+   parts are combined over one denominator, so that ``1/d`` terms cancel symbolically
+   (the tangent barrier). Otherwise it is cut at ``b 10^-BOUNDARY_STEP_DECADES`` and the inner
+   part tried again, down to ``d = 10^-BOUNDARY_MIN_DECADES``; what is left then is reported as not
    covered (the result is ``undecided``, never ``certified``).
 
 ``certified`` therefore means: on the whole of ``0 < |E| < 1`` on the requested sides.
@@ -242,12 +247,39 @@ def _bad(bounds: tuple[Any, Any] | None, strict: bool) -> bool:
     return bool(mpmath.isfinite(high) and (high < 0 or (high <= 0 and strict)))
 
 
-def _last_box(fns: list[Any], b: Any, strict: bool) -> str | None:
-    """Try to prove the sign of ``u`` on ``(0, b]`` (module notes, boundary part (a)-(c))."""
+def _split_poles(form: sympy.Expr) -> tuple[Any, list[Any]] | None:
+    """``form`` with ``cot(x)``, ``csc(x)`` (``x -> 0`` as ``d -> 0``) written ``1/x + s_i``, as
+    an interval function of ``(d, s_1, ...)``, and the functions ``x_i(d)``; ``None`` if none."""
+    atoms = sorted((a for a in form.atoms(sympy.cot, sympy.csc)
+                    if sympy.simplify(a.args[0].subs(D, 0)) == 0), key=sympy.default_sort_key)
+    if not atoms:
+        return None
+    syms = sympy.symbols(f"_s0:{len(atoms)}", real=True)
+    split = form.xreplace({a: 1 / a.args[0] + s for a, s in zip(atoms, syms, strict=True)})
+    num, den = sympy.fraction(sympy.cancel(sympy.together(split)))
+    split = num / sympy.factor(den)  # a factored denominator keeps its sign in intervals
+    fn = ctx_function((D, *syms), split, iv)
+    return fn, [ctx_function((D,), a.args[0], iv) for a in atoms]
+
+
+def _last_box(fns: list[Any], b: Any, strict: bool, poles: Any = None) -> str | None:
+    """Try to prove the sign of ``u`` on ``(0, b]`` (module notes, boundary part (a)-(d))."""
     u, du, ddu = fns
     whole = iv.mpf([0, b])
     if _good(_enclose(u, whole), strict):
         return "enclosure of u on [0, b]"
+    if poles is not None:
+        fn, args = poles
+        radii = []
+        for x in args:
+            bounds = _enclose(x, whole)
+            if bounds is None:
+                break
+            radii.append(max(abs(bounds[0]), abs(bounds[1])))
+        if len(radii) == len(args) and all(r <= 1 for r in radii):
+            rests = [iv.mpf([-r / 2, r / 2]) for r in radii]
+            if _good(_enclose(lambda d: fn(d, *rests), whole), strict):
+                return "enclosure on [0, b] with cot x = 1/x + s, |s| <= |x|/2 split off"
     at_b = _enclose(u, iv.mpf(b))
     if not _good(at_b, strict) or du is None:
         return None
@@ -306,6 +338,7 @@ def certify_boundary(
         du = tidy_in_d(sympy.diff(form, D))
         ddu = tidy_in_d(sympy.diff(du, D))
         fns = [ctx_function((D,), e, iv) for e in (form, du, ddu)]
+        poles = _split_poles(form)
     except Exception as exc:  # noqa: BLE001 - sympy can fail in many ways on user input
         out["reason"] = f"no closed form in d = 1 - |E|: {type(exc).__name__}"
         return out
@@ -320,7 +353,7 @@ def certify_boundary(
     with workprec(PRECISION):
         while True:  # the last box [0, b], cut towards the boundary
             evaluations += 3
-            last_reason = _last_box(fns, b, strict)
+            last_reason = _last_box(fns, b, strict, poles)
             if last_reason is not None:
                 break
             if b <= floor or evaluations >= max_boxes:

@@ -162,7 +162,7 @@ __all__ = ["check"]
 
 
 def _cross_check(sub: Any, verdict: str, h1_factor: float, evidence: dict[str, Any],
-                 refuted: dict[str, Any]) -> str:  # fmt: skip
+                 refuted: dict[str, Any], diffs: dict[str, Any]) -> str:  # fmt: skip
     """The z3 question of :mod:`.smt` per region; a disagreement makes the verdict
     ``inconclusive`` and is named in the evidence, a z3 counterexample joins the witnesses."""
     from . import smt
@@ -170,7 +170,8 @@ def _cross_check(sub: Any, verdict: str, h1_factor: float, evidence: dict[str, A
     cross: dict[str, Any] = {}
     disagree = []
     for region, (_, side) in REGIONS.items():
-        res = smt.eq22_condition(sub, side, h1_factor=h1_factor)
+        m, D = diffs[region]
+        res = smt.eq22_condition(sub, side, h1_factor=h1_factor, model=m, difference=D)
         cross[region] = res.as_dict()
         if smt.contradicts(verdict, res):
             disagree.append(f"{region}: sympy/intervals say {verdict}, z3 says {res.status}")
@@ -205,12 +206,14 @@ def check(*, barrier: Any = "universal", seed: int = 0, h1_factor: float = 1.0,
     rng = np.random.default_rng(seed)
     regions: dict[str, Any] = {}
     refuted: dict[str, Any] = {}
+    diffs: dict[str, Any] = {}
     unproven = False
     strength = "proven"
     for region, (_, side) in REGIONS.items():
         m = axis_model(sub, side)
         rhs = m.rhs_22.subs(H1, sympy.nsimplify(h1_factor) * H1)
         D = simplest(m.dV_dt_loop - rhs)
+        diffs[region] = (m, D)
         cert = nonpositive_certificate(D, m)
         entry = {"V_dot_minus_rhs": str(D), "certificate": cert, "law": m.loop.describe()}
         if not cert["proven"] and h1_factor == 1.0:
@@ -253,7 +256,7 @@ def check(*, barrier: Any = "universal", seed: int = 0, h1_factor: float = 1.0,
         verdict = strength
         evidence["finding"] = "; ".join(f"{r}: V_dot - rhs = {e['V_dot_minus_rhs']}"
                                         for r, e in regions.items())  # fmt: skip
-    verdict = _cross_check(sub, verdict, h1_factor, evidence, refuted)
+    verdict = _cross_check(sub, verdict, h1_factor, evidence, refuted, diffs)
     return CheckResult(
         claim=f"Along the closed loop, V1_dot <= {rhs_text} on both sign regions.",
         reference="(22)", barrier=sub.name, verdict=verdict, evidence=evidence,

@@ -291,6 +291,8 @@ def check(
         "float kernel at k = inf": {"verdict": "passed" if impl_ok else "failed",
                                     "covered": f"z in {zf.tolist()} (a test)"},
     }  # fmt: skip
+    evidence["covered"] = ("proven: every fixed z as k -> inf (the exact limit); tested: the "
+                           "rate and the float kernel at the listed z and k")  # fmt: skip
     counterexample = None
     if exact_ok and rate_ok and impl_ok:
         verdict = "proven"

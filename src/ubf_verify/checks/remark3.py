@@ -251,6 +251,8 @@ def check(*, barrier: Any = "universal", examples: int = 200, seed: int = 0,
         "barrier": sub.describe(), "examples": search.tried, "seed": seed,
         "ulp_tolerance": ULP_TOLERANCE, "bound": bound_text if sub.derive_n else "n = 0",
         "limit_at_0": limit, "worst": search.worst, "continuity_at_0": cont,
+        "covered": "tested (not proven): drawn points with 1e-6 <= k <= 1e6, |k_dot| <= 1e3 "
+                   "in the constraint set, and the one-sided limits at z = 0",
     }  # fmt: skip
     if not sub.derive_n:
         evidence["note"] = ("the law has n = 0 (n = \"zero\", as (39)): nothing to bound; "

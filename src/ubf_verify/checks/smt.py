@@ -226,7 +226,8 @@ def _confirm(expr: sympy.Expr, point: dict[sympy.Symbol, sympy.Rational], cond: 
 
 
 def eq22_condition(barrier: Any, side: str, *, h1_factor: float = 1.0,
-                   timeout_ms: int = TIMEOUT_MS) -> SmtResult:  # fmt: skip
+                   timeout_ms: int = TIMEOUT_MS, model: Any = None,
+                   difference: sympy.Expr | None = None) -> SmtResult:  # fmt: skip
     """z3 on ``D = V_dot - rhs > 0`` of (22) on one sign region (module notes).
 
     Parameters
@@ -239,6 +240,9 @@ def eq22_condition(barrier: Any, side: str, *, h1_factor: float = 1.0,
         Multiplies ``H1`` in the right side, as :func:`.eq22.check` does.
     timeout_ms : int
         Time limit of the query.
+    model, difference : optional
+        The :class:`._symbolic.AxisModel` of the region and ``D`` as :func:`.eq22.check`
+        computed them (``D`` is then not simplified again).
 
     Returns
     -------
@@ -247,8 +251,9 @@ def eq22_condition(barrier: Any, side: str, *, h1_factor: float = 1.0,
     from ..loop_symbolic import BETA, H1, HBAR, KL, KLD, KU, KUD, Z
     from ._symbolic import axis_model, simplest
 
-    m = axis_model(barrier, side)
-    D = simplest(m.dV_dt_loop - m.rhs_22.subs(H1, sympy.nsimplify(h1_factor) * H1))
+    m = axis_model(barrier, side) if model is None else model
+    D = difference if difference is not None else simplest(
+        m.dV_dt_loop - m.rhs_22.subs(H1, sympy.nsimplify(h1_factor) * H1))
     sign = 1 if side == "u" else -1
     statement = (f"exists z, k_l, k_u > 0, rates, beta >= 0, H1 > 0, w with "
                  f"0 < {'z' if sign > 0 else '-z'} < {m.k} and V_dot - rhs > 0, "
@@ -262,22 +267,27 @@ def eq22_condition(barrier: Any, side: str, *, h1_factor: float = 1.0,
     z, k = tr.var(Z), tr.var(m.k)
     cons = [tr.var(KL) > 0, tr.var(KU) > 0, sign * z > 0, sign * z < k, tr.var(H1) > 0,
             tr.var(BETA) >= 0]  # fmt: skip
+    hbar_defined = []
     if D.has(HBAR):
         h, kl, ku = tr.var(HBAR), tr.var(KL), tr.var(KU)
         kld, kud, beta = tr.var(KLD), tr.var(KUD), tr.var(BETA)
-        cons += [h >= 0, h * h * kl * kl * ku * ku
-                 == kld * kld * ku * ku + kud * kud * kl * kl + beta * kl * kl * ku * ku]
+        cons.append(h >= 0)
+        hbar_defined = [h * h * kl * kl * ku * ku
+                        == kld * kld * ku * ku + kud * kud * kl * kl + beta * kl * kl * ku * ku]
     try:
-        res, model = _solve(D, ">", cons, tr, timeout_ms)
+        # first with Hbar1 >= 0 only (a relaxation: unsat is already a proof), then exact
+        res, found = _solve(D, ">", cons, tr, timeout_ms)
+        if res != "unsat" and hbar_defined:
+            res, found = _solve(D, ">", cons + hbar_defined, tr, timeout_ms)
     except _NotDecidable as exc:
         return SmtResult("not decidable", statement, tr.relaxed,
                          reason=f"{exc} is outside z3's arithmetic", timeout_ms=timeout_ms)
     if res == "unsat":
         return SmtResult("proven", statement, tr.relaxed, reason="unsat",
                          timeout_ms=timeout_ms)  # fmt: skip
-    if model is None:
+    if found is None:
         return SmtResult("unknown", statement, tr.relaxed, reason=res, timeout_ms=timeout_ms)
-    point = {s: _rational(model.eval(v, model_completion=True)) for s, v in tr.vars.items()
+    point = {s: _rational(found.eval(v, model_completion=True)) for s, v in tr.vars.items()
              if s != HBAR}  # fmt: skip
     extra = {HBAR: m.loop.Hbar1} if D.has(HBAR) else None
     ok, value = _confirm(D, point, ">", extra)

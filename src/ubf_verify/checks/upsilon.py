@@ -85,6 +85,8 @@ def check(*, barrier: Any = "universal", seed: int = 0, **_: object) -> CheckRes
             "worst_at": where},
     }  # fmt: skip
     evidence = {"parts": parts, "barrier": sub.describe(),
+                "covered": "proven: every 0 < |z| < k, k > 0, both sign regions (the identity); "
+                           f"tested: {POINTS} points (the float kernel)",
                 "finding": f"symbolic identity: {parts['symbolic identity']['verdict']}; "
                            f"float kernel test: {parts['float kernel test']['verdict']} "
                            f"({POINTS} points, worst relative error {worst:.3g})"}  # fmt: skip
