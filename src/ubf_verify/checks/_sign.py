@@ -1,4 +1,4 @@
-"""Rigorous sign of a function ``u(E)`` on ``0 < |E| <= 1 - delta``, for any barrier.
+"""Rigorous sign of a function ``u(E)`` on the open set ``0 < |E| < 1``, for any barrier.
 
 Several claims reduce, for a barrier ``V = k^p f(E)``, to the sign of one function of ``E``
 alone: ``f > 0`` (the barrier property), ``f - E^2/2 >= 0`` (Theorem 1's lower bound with
