@@ -60,6 +60,7 @@ from ._common import (
     Progress,
     check_barrier_name,
 )
+from ._runs import DEFAULT_RUNS, MAX_RUNS, run_count
 from ._subject import Subject, barrier_choices, resolve_subject
 
 __all__ = [
@@ -69,7 +70,9 @@ __all__ = [
     "SLOW_CLAIMS",
     "VERDICTS",
     "CheckResult",
+    "DEFAULT_RUNS",
     "MAX_EXAMPLES",
+    "MAX_RUNS",
     "Subject",
     "barrier_choices",
     "check_barrier_name",
@@ -78,8 +81,7 @@ __all__ = [
     "run_checks",
 ]
 
-#: Largest accepted examples budget per search (a trajectory claim simulates
-#: ``examples // 50`` runs, so this bounds a check to minutes, not days).
+#: Largest accepted examples budget per search (bounds a check to minutes, not days).
 MAX_EXAMPLES = 10_000
 
 #: Claim ids and the functions that check them, in presentation order.
@@ -139,6 +141,7 @@ def run_checks(
     seed: int = 0,
     *,
     t_final: float | None = None,
+    runs: int | None = None,
     progress: Progress | None = None,
 ) -> list[CheckResult]:
     """Check the paper's claims for one barrier.
@@ -155,12 +158,14 @@ def run_checks(
     claims : str or iterable of str, optional
         Claim ids (see :data:`CLAIMS`; comma-separated strings allowed); all by default.
     examples : int
-        Budget: examples per side for the searches; the trajectory claims simulate
-        ``examples // 50`` (at least 1) drawn runs besides the case itself.
+        Budget: examples per side for the searches.
     seed : int
         Seed; the results are a deterministic function of the arguments.
     t_final : float, optional
-        Horizon of the trajectory claims [s] (default 20 s).
+        Horizon of the trajectory claims [s] (default: the case's whole horizon).
+    runs : int, optional
+        Runs of each trajectory claim, the case's own and drawn ones
+        (default :data:`~._runs.DEFAULT_RUNS`, 100); recorded as ``runs`` in the evidence.
     progress : callable, optional
         Receives short progress messages.
 
@@ -172,7 +177,8 @@ def run_checks(
     Raises
     ------
     UserInputError
-        For an unknown claim or barrier, a bad case, ``examples < 1`` or a bad horizon.
+        For an unknown claim or barrier, a bad case, ``examples < 1``, a bad horizon or a bad
+        number of runs.
     """
     ids = parse_claims(claims)
     check_barrier_name(barrier)
@@ -185,6 +191,7 @@ def run_checks(
         raise UserInputError(f"examples must be a positive integer, got {examples}")
     if t_final is not None and not (float(t_final) > 0 and float(t_final) < float("inf")):
         raise UserInputError(f"t_final must be a positive number of seconds, got {t_final}")
+    n_runs = run_count(runs)
     # Loaded (and so validated) even when only claims that need no run are selected:
     # a broken case file is an error whatever is checked.
     loaded = load_case(case)
@@ -194,7 +201,7 @@ def run_checks(
         if progress is not None:
             progress(f"checking {cid} ({subject.name})")
         kwargs = {"barrier": subject, "examples": int(examples), "seed": int(seed),
-                  "t_final": t_final, "progress": progress}  # fmt: skip
+                  "t_final": t_final, "runs": n_runs, "progress": progress}  # fmt: skip
         if the_case is not None:
             kwargs["case"] = the_case
         result = CLAIMS[cid](**kwargs)

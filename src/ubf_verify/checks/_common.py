@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -37,6 +37,7 @@ __all__ = [
     "iv_sign",
     "method_for",
     "resolve_subject",
+    "simulate_each",
     "simulate_many",
     "workprec",
 ]
@@ -121,7 +122,7 @@ class CheckResult:
         e = self.evidence
         if "finding" in e:
             return _short(e["finding"], width)
-        keys = ("examples_per_side", "examples", "boxes", "runs", "samples", "delta", "t_final",
+        keys = ("examples_per_side", "examples", "boxes", "runs", "horizon_s", "samples", "delta",
                 "seed")  # fmt: skip
         parts = [f"{k}={e[k]}" for k in keys if k in e]
         return ", ".join(parts) or _short(e, width)
@@ -311,7 +312,7 @@ def backend_for(method: Method | str) -> str:
     return "ensemble backend, barrier kernels generated from the definition"
 
 
-def simulate_many(
+def simulate_each(
     cases: Sequence[Case],
     method: Method | str,
     observer: bool | None,
@@ -319,10 +320,13 @@ def simulate_many(
     t_final: float,
     dt: float = 0.05,
     progress: Progress | None = None,
-) -> list[Trajectory]:
+) -> Iterator[Trajectory]:
     """Simulate several cases (each with its own initial state) with one controller.
 
-    Runs them as one ensemble (:func:`ubf_verify.simulation.simulate_ensemble`).
+    Runs them as one ensemble (:func:`ubf_verify.simulation.simulate_ensemble`, the compiled
+    backend: each member with its own step sizes) and yields the trajectories one at a time,
+    in the order of ``cases``, so that a claim over many long runs keeps one trajectory in
+    memory, not all of them.
 
     Parameters
     ----------
@@ -339,9 +343,9 @@ def simulate_many(
     progress : callable, optional
         Receives one message before the simulations start.
 
-    Returns
-    -------
-    list of Trajectory
+    Yields
+    ------
+    Trajectory
     """
     from ..methods.registry import load_method
 
@@ -354,4 +358,19 @@ def simulate_many(
     from ..simulation import simulate_ensemble
 
     result = simulate_ensemble(cases, m, observer, t_final=t_final, dt=dt)
-    return [result.trajectory(i) for i in range(len(result))]
+    for i in range(len(result)):
+        yield result.trajectory(i)
+
+
+def simulate_many(
+    cases: Sequence[Case],
+    method: Method | str,
+    observer: bool | None,
+    *,
+    t_final: float,
+    dt: float = 0.05,
+    progress: Progress | None = None,
+) -> list[Trajectory]:
+    """The trajectories of :func:`simulate_each` as a list (same parameters)."""
+    return list(simulate_each(cases, method, observer, t_final=t_final, dt=dt,
+                              progress=progress))  # fmt: skip

@@ -1,24 +1,73 @@
-"""Closed-loop runs for the trajectory claims: cases with drawn bounds and initial states."""
+"""Closed-loop runs for the trajectory claims: cases with drawn bounds and initial states.
+
+Every trajectory claim simulates, by default, the case's whole horizon (``case.t_final``) and
+:data:`DEFAULT_RUNS` runs: the case as given and variants whose initial states are drawn
+strictly inside the constraint set (and, for ``invariance``, whose bounds are drawn from the
+families of :func:`ubf_verify.strategies.sample_bound_functions`). The settings used are
+recorded in each result's evidence as ``horizon_s`` and ``runs`` (:func:`run_settings`).
+"""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from ..case import Case
+from ..errors import UserInputError
 from ..signals import VectorSignal
 from ..strategies import sample_bound_functions, sample_initial_states
 
-__all__ = ["TRAJECTORY_T_FINAL", "EXAMPLES_PER_RUN", "runs_for", "with_state", "drawn_cases"]
+__all__ = [
+    "BOUND_DRAWS",
+    "DEFAULT_RUNS",
+    "MAX_RUNS",
+    "drawn_cases",
+    "horizon_for",
+    "run_count",
+    "run_settings",
+    "split_runs",
+    "with_state",
+]
 
-#: Default horizon of the trajectory claims [s].
-TRAJECTORY_T_FINAL: float = 20.0
-#: Pointwise examples that count as one simulated run (``examples`` -> number of runs).
-EXAMPLES_PER_RUN: int = 50
+#: Runs a trajectory claim simulates by default (the case's own and drawn ones, every
+#: observer setting the claim uses counted).
+DEFAULT_RUNS: int = 100
+#: Largest accepted number of runs per claim (bounds a check's time and memory).
+MAX_RUNS: int = 5000
+#: Bound sets drawn for the claims that vary the bounds, cycling through the families
+#: asymmetric/symmetric x time-varying/constant; the drawn initial states are spread over
+#: them. Each distinct set of bound functions is one generated (compiled) loop module, so
+#: this, not the number of runs, sets the compile time of a first run.
+BOUND_DRAWS: int = 4
 
 
-def runs_for(examples: int) -> int:
-    """Number of drawn runs for an ``examples`` budget: ``max(1, examples // 50)``."""
-    return max(1, int(examples) // EXAMPLES_PER_RUN)
+def horizon_for(case: Case, t_final: float | None) -> float:
+    """Horizon of a trajectory claim [s]: ``t_final``, or the case's whole horizon."""
+    return float(case.t_final) if t_final is None else float(t_final)
+
+
+def run_count(runs: int | None) -> int:
+    """Number of runs of a trajectory claim: ``runs``, or :data:`DEFAULT_RUNS`.
+
+    Raises
+    ------
+    UserInputError
+        If ``runs`` is not an integer in ``[1, MAX_RUNS]``.
+    """
+    if runs is None:
+        return DEFAULT_RUNS
+    if isinstance(runs, bool) or int(runs) != runs or not 1 <= int(runs) <= MAX_RUNS:
+        raise UserInputError(
+            f"runs must be an integer in [1, {MAX_RUNS}] (MAX_RUNS), got {runs!r}"
+        )
+    return int(runs)
+
+
+def run_settings(horizon: float, runs: int, **more: object) -> dict[str, object]:
+    """The settings of a trajectory claim as recorded in its evidence (``horizon_s``,
+    ``runs``, and ``t_final`` for older readers)."""
+    return {"horizon_s": float(horizon), "runs": int(runs), "t_final": float(horizon), **more}
 
 
 def with_state(case: Case, eta0: np.ndarray, nu0: np.ndarray, name: str | None = None) -> Case:
@@ -29,25 +78,35 @@ def with_state(case: Case, eta0: np.ndarray, nu0: np.ndarray, name: str | None =
     return case.replace(**changes)
 
 
-def drawn_cases(case: Case, n: int, seed: int, *, vary_bounds: bool) -> list[Case]:
+def drawn_cases(
+    case: Case, n: int, seed: int, *, vary_bounds: bool, bound_draws: int = BOUND_DRAWS
+) -> list[Case]:
     """``n`` variants of ``case`` with initial states drawn inside the constraint set.
 
-    With ``vary_bounds`` the bounds are drawn as well, cycling through the families
-    (asymmetric/symmetric x time-varying/constant; ``inf`` axes allowed).
+    With ``vary_bounds``, ``bound_draws`` bound sets are drawn as well, cycling through the
+    families (asymmetric/symmetric x time-varying/constant; ``inf`` axes allowed), and variant
+    ``j`` uses set ``j % bound_draws``.
     """
     rng = np.random.default_rng(seed)
     out = []
     families = [(False, True), (True, True), (False, False), (True, False)]
-    for j in range(n):
-        c = case
-        if vary_bounds:
+    bound_sets: list[Case] = []
+    if vary_bounds and n > 0:
+        for j in range(max(1, min(int(bound_draws), n))):
             sym, tv = families[j % len(families)]
             lower, upper = sample_bound_functions(rng, symmetric=sym, time_varying=tv)
-            c = c.replace(
+            bound_sets.append(case.replace(
                 lower=VectorSignal.from_texts(lower, where="drawn.lower", allow_inf=True),
                 upper=VectorSignal.from_texts(upper, where="drawn.upper", allow_inf=True),
-                eta0=c.reference.value(0.0), nu0=np.zeros(3),
-            )  # fmt: skip
+                eta0=case.reference.value(0.0), nu0=np.zeros(3),
+            ))  # fmt: skip
+    for j in range(n):
+        c = bound_sets[j % len(bound_sets)] if bound_sets else case
         eta0, nu0 = sample_initial_states(c, 1, rng)
         out.append(with_state(c, eta0[0], nu0[0], name=f"{case.name}-drawn-{seed}-{j}"))
     return out
+
+
+def split_runs(runs: int, settings: int) -> int:
+    """Cases per observer setting so that ``settings`` settings give at least ``runs`` runs."""
+    return max(1, math.ceil(int(runs) / max(1, int(settings))))

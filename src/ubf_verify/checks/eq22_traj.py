@@ -20,8 +20,8 @@ from ..case import Case, load_case
 from ..kinematics import rotation
 from ..simulation.layout import AXES
 from ..simulation.trajectory import Trajectory
-from ._common import CheckResult, Progress, backend_for, method_for, simulate_many
-from ._runs import TRAJECTORY_T_FINAL, drawn_cases, runs_for
+from ._common import CheckResult, Progress, backend_for, method_for, simulate_each
+from ._runs import drawn_cases, horizon_for, run_count, run_settings
 from ._subject import resolve_subject
 
 __all__ = ["FD_TOLERANCE", "SLACK_TOLERANCE", "check", "slack_along"]
@@ -34,8 +34,11 @@ SLACK_TOLERANCE: float = 1e-10
 #: than a tenth of its size between neighbouring samples of the stencil (a transient faster
 #: than the output spacing resolves) are not compared.
 FD_TOLERANCE: float = 1e-3
-#: Output sample spacing of the runs [s] (the finite difference needs fine samples).
-DT: float = 0.01
+#: Output sample spacing of the runs [s]: (22) is tested at every sample, and the
+#: fourth-order finite difference that cross-checks ``V1_dot`` is accurate to about 1e-5 of
+#: the terms at this spacing on the paper case (samples it does not resolve are left out and
+#: counted, see :data:`FD_TOLERANCE`).
+DT: float = 0.02
 
 
 def slack_along(traj: Trajectory, barrier: Any, h1_factor: float = 1.0) -> dict[str, Any]:
@@ -106,28 +109,36 @@ def check(
     examples: int = 200,
     seed: int = 0,
     t_final: float | None = None,
+    runs: int | None = None,
+    dt: float = DT,
     h1_factor: float = 1.0,
     progress: Progress | None = None,
     **_: object,
 ) -> CheckResult:
     """Check (22) at every output sample of closed-loop runs.
 
-    Runs: the case as given and ``examples // 50`` (at least 1) variants with initial states
-    drawn inside the constraint set, with the barrier's controller (pbf or tbf) and its
-    default observer setting.
+    Runs: the case as given and ``runs - 1`` variants with initial states drawn inside the
+    constraint set, with the barrier's controller (pbf or tbf) and its default observer
+    setting, over the case's whole horizon unless ``t_final`` is given.
 
     Parameters
     ----------
+    t_final : float, optional
+        Horizon [s]; default the case's whole horizon.
+    runs : int, optional
+        Runs in all (default :data:`~._runs.DEFAULT_RUNS`).
+    dt : float
+        Output sample spacing [s] (:data:`DT`).
     h1_factor : float
         Multiplies ``H1`` in the right side (``1``: the paper's claim; larger values test
         that the check can fail).
     """
     base = load_case(case)
-    horizon = TRAJECTORY_T_FINAL if t_final is None else float(t_final)
-    cases = [base, *drawn_cases(base, runs_for(examples), seed, vary_bounds=False)]
+    horizon = horizon_for(base, t_final)
+    cases = [base, *drawn_cases(base, run_count(runs) - 1, seed, vary_bounds=False)]
     sub = resolve_subject(barrier)
     method = method_for(sub)
-    trajs = simulate_many(cases, method, sub.observer, t_final=horizon, dt=DT,
+    trajs = simulate_each(cases, method, sub.observer, t_final=horizon, dt=dt,
                           progress=progress)  # fmt: skip
     worst: dict[str, Any] | None = None
     fd_worst = 0.0
@@ -135,7 +146,9 @@ def check(
     fd_unresolved = 0
     samples = 0
     counterexample = None
+    n_runs = 0
     for traj in trajs:
+        n_runs += 1
         s = slack_along(traj, sub, h1_factor)
         rel = s["slack"] / np.maximum(s["scale"], 1e-300)
         samples += rel.size
@@ -155,10 +168,10 @@ def check(
         if rel[i] < -SLACK_TOLERANCE and counterexample is None:
             counterexample = here | {"case_toml": traj.case.to_toml()}
     evidence: dict[str, Any] = {
-        "runs": len(trajs), "samples": samples, "t_final": horizon, "seed": seed,
+        **run_settings(horizon, n_runs), "samples": samples, "seed": seed,
         "method": sub.method_id, "observer": sub.observer, "backend": backend_for(method),
         "barrier": sub.describe(),
-        "slack_tolerance": SLACK_TOLERANCE, "fd_tolerance": FD_TOLERANCE, "dt": DT,
+        "slack_tolerance": SLACK_TOLERANCE, "fd_tolerance": FD_TOLERANCE, "dt": dt,
         "relative_slack": "(rhs - V1_dot) / (sum of |terms|)",
         "worst": worst, "chain_rule_vs_finite_difference": fd_worst,
         "finite_difference_error": "|fd - V1_dot| / (sum of |terms|) at each sample",

@@ -7,10 +7,16 @@
 ``U_dot`` is a rigorous upper bound of ``sup_t ||d_dot(t)||`` on the horizon, from interval
 arithmetic on the symbolic derivative of the case's disturbance
 (:func:`~.interval.sup_norm`). Along runs of the barrier's controller *with* the observer (the
-theorem's setting) the check tests (35) and the derived bounds ``|z1_i| <= sqrt(2 Delta)``,
-``||z2|| <= sqrt(2 Delta/lambda_min(M))``, ``||d_tilde|| <= sqrt(2 Delta/lambda_min(M))``, and
-reports how tight they are. The traditional barrier satisfies ``V_T <= (1/2) E^2/(1 - E^2)``,
-so the same ``beta1`` applies to it when it runs with the observer.
+theorem's setting; the case and ``runs - 1`` drawn initial states, the case's whole horizon by
+default) the check tests (35), ``||z2|| <= sqrt(2 Delta/lambda_min(M))``,
+``||d_tilde|| <= sqrt(2 Delta/lambda_min(M))`` and the bound on ``|z1_i|`` that the barrier's
+*own* lower bound gives (:mod:`._lower_bound`): ``V >= m k^(p-2) z^2`` certified on the open
+set turns ``V_i <= Delta`` into ``|z1_i| <= k_i^((2-p)/2) sqrt(Delta/m)``, which is
+``sqrt(2 Delta)`` for the universal barrier (Theorem 1) and ``k_i sqrt(2 Delta)`` for the
+traditional one (``V_T >= z^2/(2 k^2)``); a barrier with no certified quadratic lower bound
+gets no ``|z1|`` bound, and the evidence says so. The traditional barrier satisfies
+``V_T <= (1/2) E^2/(1 - E^2)``, so the same ``beta1`` applies to it when it runs with the
+observer.
 """
 
 from __future__ import annotations
@@ -23,8 +29,9 @@ import numpy as np
 from ..case import Case, load_case
 from ..interval import UnsupportedExpression, sup_norm
 from ..simulation.layout import AXES
-from ._common import CheckResult, Progress, backend_for, method_for, simulate_many
-from ._runs import TRAJECTORY_T_FINAL, drawn_cases, runs_for
+from ._common import CheckResult, Progress, backend_for, method_for, simulate_each
+from ._lower_bound import quadratic_lower_bound, z1_bound
+from ._runs import drawn_cases, horizon_for, run_count, run_settings
 from ._subject import resolve_subject
 
 __all__ = ["LOOSE_RATIO", "TOLERANCE", "check", "theorem2_constants"]
@@ -73,6 +80,7 @@ def check(
     examples: int = 200,
     seed: int = 0,
     t_final: float | None = None,
+    runs: int | None = None,
     beta1_factor: float = 1.0,
     beta2_factor: float = 1.0,
     progress: Progress | None = None,
@@ -82,6 +90,10 @@ def check(
 
     Parameters
     ----------
+    t_final : float, optional
+        Horizon [s]; default the case's whole horizon.
+    runs : int, optional
+        Runs in all (default :data:`~._runs.DEFAULT_RUNS`).
     beta1_factor, beta2_factor : float
         Multiply ``beta1`` and ``beta2`` (``1``: the paper's claim; other values test that the
         check can fail).
@@ -89,7 +101,8 @@ def check(
     base = load_case(case)
     sub = resolve_subject(barrier)
     barrier = sub.name
-    horizon = TRAJECTORY_T_FINAL if t_final is None else float(t_final)
+    horizon = horizon_for(base, t_final)
+    n_runs = run_count(runs)
     try:
         const = theorem2_constants(base, horizon)
     except UnsupportedExpression as exc:
@@ -100,7 +113,10 @@ def check(
         )  # fmt: skip
     beta1 = const["beta1"] * beta1_factor
     beta2 = const["beta2"] * beta2_factor
-    evidence: dict[str, Any] = {"constants": const, "t_final": horizon, "seed": seed,
+    lower = quadratic_lower_bound(sub)
+    evidence: dict[str, Any] = {"constants": const, **run_settings(horizon, n_runs),
+                                "seed": seed, "lower_bound_of_V": lower,
+                                "z1_bound_used": lower["z1_bound"],
                                 "tolerance": TOLERANCE, "method": sub.method.name,
                                 "observer": True, "backend": backend_for(sub.method),
                                 "barrier": sub.describe(),
@@ -112,24 +128,31 @@ def check(
             reference="Theorem 2 (35)", barrier=barrier, verdict="inconclusive",
             evidence=evidence,
         )  # fmt: skip
-    cases = [base, *drawn_cases(base, max(1, runs_for(examples) // 2), seed, vary_bounds=False)]
-    trajs = simulate_many(cases, method_for(sub), True, t_final=horizon, progress=progress)
+    cases = [base, *drawn_cases(base, n_runs - 1, seed, vary_bounds=False)]
+    trajs = simulate_each(cases, method_for(sub), True, t_final=horizon, progress=progress)
     lam_min = const["lambda_min_M"]
-    ratios = {"V2/Delta": 0.0, "|z1_i|/sqrt(2 Delta)": [0.0, 0.0, 0.0],
+    z1_key = f"|z1_i|/({lower['z1_bound'] or 'no bound'})".replace("|z1_i| <= ", "")
+    ratios = {"V2/Delta": 0.0, z1_key: [0.0, 0.0, 0.0],
               "||z2||/sqrt(2 Delta/lambda_min(M))": 0.0,
               "||d_tilde||/sqrt(2 Delta/lambda_min(M))": 0.0,
               "E_i^2/(1 - exp(-2 V2/k_i^2))": 0.0}  # fmt: skip
     counterexample = None
     end_ratio = 0.0
     k_max: float | None = None
+    largest_abs_E = 0.0
+    n_done = 0
     for traj in trajs:
+        n_done += 1
         kk = np.concatenate([traj.k_lower.ravel(), traj.k_upper.ravel()])
         kk = kk[np.isfinite(kk)]
         if kk.size:
             k_max = max(k_max or 0.0, float(kk.max()))
         Delta = traj.V2[0] * np.exp(-beta1 * traj.t) + beta2 / beta1
         r_V = traj.V2 / Delta
-        r_z1 = np.abs(traj.z1) / np.sqrt(2 * Delta)[:, None]
+        k_side = np.where(traj.z1 > 0, traj.k_upper, traj.k_lower)
+        with np.errstate(all="ignore"):
+            r_z1 = np.abs(traj.z1) / z1_bound(lower, Delta, k_side)
+        largest_abs_E = max(largest_abs_E, float(np.nanmax(np.abs(traj.E))))
         r_z2 = np.linalg.norm(traj.z2, axis=1) / np.sqrt(2 * Delta / lam_min)
         r_d = np.linalg.norm(traj.d - traj.d_hat, axis=1) / np.sqrt(2 * Delta / lam_min)
         k = np.where(traj.z1 > 0, traj.k_upper, traj.k_lower)
@@ -138,8 +161,7 @@ def check(
             r_E = np.where(np.isfinite(k) & (cap > 0), traj.E**2 / cap, 0.0)
         ratios["V2/Delta"] = max(ratios["V2/Delta"], float(r_V.max()))
         end_ratio = max(end_ratio, float(r_V[-1]))
-        ratios["|z1_i|/sqrt(2 Delta)"] = np.maximum(ratios["|z1_i|/sqrt(2 Delta)"],
-                                                    r_z1.max(axis=0)).tolist()  # fmt: skip
+        ratios[z1_key] = np.maximum(ratios[z1_key], r_z1.max(axis=0)).tolist()
         ratios["||z2||/sqrt(2 Delta/lambda_min(M))"] = max(
             ratios["||z2||/sqrt(2 Delta/lambda_min(M))"], float(r_z2.max()))
         ratios["||d_tilde||/sqrt(2 Delta/lambda_min(M))"] = max(
@@ -147,40 +169,59 @@ def check(
         if sub.paper == "universal":
             ratios["E_i^2/(1 - exp(-2 V2/k_i^2))"] = max(
                 ratios["E_i^2/(1 - exp(-2 V2/k_i^2))"], float(np.max(r_E)))
-        checks = {"(35)": r_V, "|z1|": r_z1.max(axis=1), "||z2||": r_z2, "||d_tilde||": r_d}
+        checks = {"(35)": r_V, "||z2||": r_z2, "||d_tilde||": r_d}
+        if lower["z1_bound"] is not None:
+            checks["|z1| (" + lower["z1_bound"] + ")"] = r_z1.max(axis=1)
         for name, r in checks.items():
             i = int(np.argmax(r))
             if r[i] > 1 + TOLERANCE and counterexample is None:
                 counterexample = {"bound": name, "case": traj.case.name, "t": float(traj.t[i]),
                                   "ratio": float(r[i]), "V2": float(traj.V2[i]),
                                   "Delta": float(Delta[i]), "case_toml": traj.case.to_toml()}
-    evidence["runs"] = len(trajs)
+    evidence.update(run_settings(horizon, n_done))
     evidence["largest_ratio_to_bound"] = ratios
+    evidence["largest_abs_E"] = largest_abs_E
+    # the certificate of V >= m k^(p-2) z^2 covers |E| <= 1 - delta: every sample must lie there
+    covered = lower["z1_bound"] is None or largest_abs_E <= 1 - 1e-9
+    evidence["z1_bound_covers_every_sample"] = covered
     evidence["axes"] = list(AXES)
     evidence["preconditions_hold"] = True
     ratios["V2/Delta at t_final"] = end_ratio
-    ultimate = float(np.sqrt(2 * beta2 / beta1))
+    radius = float(np.sqrt(2 * beta2 / beta1))
+    evidence["ultimate_radius_sqrt_2_beta2_over_beta1"] = radius
+    # the barrier's own bound on |z1_i| as t -> inf (Delta -> beta2/beta1), at the largest bound
+    ult = z1_bound(lower, np.array([beta2 / beta1]), np.array([[k_max or np.inf] * 3]))
+    ultimate = float(ult[0, 0]) if np.isfinite(ult[0, 0]) else None
     evidence["ultimate_bound_on_abs_z1"] = ultimate
     evidence["largest_finite_bound_k"] = k_max
     if counterexample is None:
-        z1r = max(ratios["|z1_i|/sqrt(2 Delta)"])
+        z1r = max(ratios[z1_key])
         binding = min(const["beta1_terms"].items(),
                       key=lambda kv: min(kv[1]) if isinstance(kv[1], list) else kv[1])[0]
-        loose = z1r < LOOSE_RATIO or (k_max is not None and ultimate > k_max)
+        useless = ultimate is not None and k_max is not None and ultimate > k_max
+        loose = (lower["z1_bound"] is not None and z1r < LOOSE_RATIO) or useless
         evidence["finding"] = (
             f"(35) holds{' but is loose' if loose else ''}: V2/Delta is {end_ratio:.3g} at "
-            f"t_final (at most {ratios['V2/Delta']:.3g}, near t = 0); |z1_i| reaches at most "
-            f"{z1r:.3g} of sqrt(2 Delta); the ultimate bound sqrt(2 beta2/beta1) = "
-            f"{ultimate:.4g} on |z1_i|"
-            + (f" is {ultimate / k_max:.3g} times the largest constraint bound {k_max:.3g}, "
-               "so it says nothing the constraint does not" if k_max is not None
-               and ultimate > k_max else "")
+            f"t_final (at most {ratios['V2/Delta']:.3g}, near t = 0); "
+            + (f"|z1_i| reaches at most {z1r:.3g} of the barrier's own bound "
+               f"{lower['z1_bound']} (from {lower['statement']})" if lower["z1_bound"] else
+               f"no bound on |z1_i| follows from this barrier ({lower['status']}: "
+               f"{lower.get('reason', '')})")
+            + f" over {n_done} runs of {horizon:g} s; sqrt(2 beta2/beta1) = {radius:.4g}"
+            + (f", so the ultimate bound on |z1_i| is {ultimate:.4g}" if ultimate is not None
+               else "")
+            + (f", {ultimate / k_max:.3g} times the largest constraint bound {k_max:.3g}: it "
+               "says nothing the constraint does not" if useless else "")
             + f"; beta1 = {beta1:.4g} 1/s is set by {binding}"
         )
+    verdict = "failed" if counterexample else "passed"
+    if not covered and verdict == "passed":
+        verdict = "inconclusive"
+        evidence["reason"] = ("a sample has |E| > 1 - 1e-9, outside the set on which the "
+                              "barrier's lower bound is certified")  # fmt: skip
     return CheckResult(
-        claim="V2(t) <= V2(0) exp(-beta1 t) + beta2/beta1 along the runs, and the derived "
-              "bounds on |z1_i|, ||z2|| and ||d_tilde||.",
-        reference="Theorem 2 (35)", barrier=barrier,
-        verdict="failed" if counterexample else "passed", evidence=evidence,
+        claim="V2(t) <= V2(0) exp(-beta1 t) + beta2/beta1 along the runs, and the bounds on "
+              "||z2||, ||d_tilde|| and (from the barrier's own lower bound) |z1_i| it implies.",
+        reference="Theorem 2 (35)", barrier=barrier, verdict=verdict, evidence=evidence,
         counterexample=counterexample,
     )  # fmt: skip

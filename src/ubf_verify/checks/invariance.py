@@ -1,10 +1,13 @@
 """Claim ``invariance``: Theorem 2 keeps ``|E_i(t)| < 1`` for all ``t`` (the constraint set).
 
 Runs of the barrier's controller (pbf for the universal barrier, tbf for the traditional one)
-from initial states drawn inside the constraint set, for bound functions drawn from the
-families of :func:`ubf_verify.strategies.sample_bound_functions` (asymmetric and symmetric,
-time-varying and constant, finite and infinite), each with and without the observer, plus the
-case as given. A crossing of ``|E_i| = 1`` is a counterexample, reported with its case TOML.
+over the case's whole horizon (by default), from the case as given and from initial states
+drawn inside the constraint set, a tenth of them for the case's own bounds and the rest for
+:data:`~._runs.BOUND_DRAWS` bound sets drawn from the families of
+:func:`ubf_verify.strategies.sample_bound_functions` (asymmetric and symmetric, time-varying
+and constant, finite and infinite), each with and without the observer: ``runs`` runs in all
+(:data:`~._runs.DEFAULT_RUNS`). A crossing of ``|E_i| = 1`` is a counterexample, reported with
+its case TOML.
 
 Theorem 2 assumes a bounded disturbance with bounded rate and its gain conditions; the paper
 runs the traditional controller without the observer, which the theorem does not cover, so
@@ -19,8 +22,8 @@ import numpy as np
 
 from ..case import Case, load_case
 from ..simulation.layout import AXES
-from ._common import CheckResult, Progress, backend_for, method_for, simulate_many
-from ._runs import TRAJECTORY_T_FINAL, drawn_cases, runs_for
+from ._common import CheckResult, Progress, backend_for, method_for, simulate_each
+from ._runs import drawn_cases, horizon_for, run_count, run_settings, split_runs
 from ._subject import resolve_subject
 
 __all__ = ["check"]
@@ -33,30 +36,42 @@ def check(
     examples: int = 200,
     seed: int = 0,
     t_final: float | None = None,
+    runs: int | None = None,
     progress: Progress | None = None,
     **_: object,
 ) -> CheckResult:
-    """Search closed-loop runs for a constraint crossing (see the module notes)."""
+    """Search closed-loop runs for a constraint crossing (see the module notes).
+
+    Parameters
+    ----------
+    t_final : float, optional
+        Horizon [s]; default the case's whole horizon.
+    runs : int, optional
+        Runs in all, both observer settings counted (default :data:`~._runs.DEFAULT_RUNS`).
+    """
     base = load_case(case)
-    horizon = TRAJECTORY_T_FINAL if t_final is None else float(t_final)
-    cases = [base, *drawn_cases(base, runs_for(examples), seed, vary_bounds=True)]
+    horizon = horizon_for(base, t_final)
+    per_setting = split_runs(run_count(runs), 2)
+    own = max(0, (per_setting - 1) // 10)  # drawn states for the case's own bounds
+    cases = [base, *drawn_cases(base, own, seed, vary_bounds=False),
+             *drawn_cases(base, per_setting - 1 - own, seed + 1, vary_bounds=True)]
     sub = resolve_subject(barrier)
     method = method_for(sub)
     label = getattr(method, "name", str(method))
-    runs: list[dict[str, Any]] = []
+    per_run: list[dict[str, Any]] = []
     crossings: list[dict[str, Any]] = []
     unsolved = 0
     worst_margin = np.inf
     worst_at: dict[str, Any] | None = None
     for observer in (True, False):
-        trajs = simulate_many(cases, method, observer, t_final=horizon, progress=progress)
+        trajs = simulate_each(cases, method, observer, t_final=horizon, progress=progress)
         for c, traj in zip(cases, trajs, strict=True):
             absE = np.abs(traj.E)
             finite = np.isfinite(absE)
             margin = float(1.0 - np.max(np.where(finite, absE, 0.0)))
             entry = {"case": c.name, "observer": observer, "crossed": traj.violated,
                      "t_end": float(traj.t[-1]), "min_margin_1_minus_abs_E": margin}  # fmt: skip
-            runs.append(entry)
+            per_run.append(entry)
             if traj.violated:
                 crossings.append({
                     "case": c.name, "observer": observer, "method": label,
@@ -73,20 +88,21 @@ def check(
                 worst_at = {"case": c.name, "observer": observer, "t": float(traj.t[i]),
                             "E": traj.E[i].tolist(), "lower": list(c.lower.texts),
                             "upper": list(c.upper.texts)}  # fmt: skip
-    with_obs = [r for r in runs if r["observer"]]
-    without = [r for r in runs if not r["observer"]]
+    with_obs = [r for r in per_run if r["observer"]]
+    without = [r for r in per_run if not r["observer"]]
     evidence: dict[str, Any] = {
-        "runs": len(runs), "t_final": horizon, "seed": seed, "method": label,
+        **run_settings(horizon, len(per_run)), "seed": seed, "method": label,
+        "bound_sets": sorted({(tuple(c.lower.texts), tuple(c.upper.texts)) for c in cases}),
         "backend": backend_for(method), "barrier": sub.describe(),
         "crossings_with_observer": sum(r["crossed"] for r in with_obs),
         "crossings_without_observer": sum(r["crossed"] for r in without),
         "unsolved_runs": unsolved, "smallest_margin_of_kept_runs": worst_margin
-        if np.isfinite(worst_margin) else None, "where": worst_at, "per_run": runs,
+        if np.isfinite(worst_margin) else None, "where": worst_at, "per_run": per_run,
     }  # fmt: skip
     if crossings:
         verdict = "failed"
         evidence["finding"] = (
-            f"{len(crossings)} of {len(runs)} runs crossed the constraint "
+            f"{len(crossings)} of {len(per_run)} runs crossed the constraint "
             f"({evidence['crossings_with_observer']} with observer, "
             f"{evidence['crossings_without_observer']} without)"
         )
@@ -94,6 +110,11 @@ def check(
         verdict = "inconclusive"
     else:
         verdict = "passed"
+        evidence["finding"] = (
+            f"no crossing in {len(per_run)} runs of {horizon:g} s ({len(cases)} initial states "
+            f"and bound sets, with and without the observer); smallest margin 1 - |E_i| "
+            f"{worst_margin:.3g}"
+        )
     return CheckResult(
         claim="|E_i(t)| < 1 for all t along runs from initial states inside the set, for drawn "
               "bound functions, with and without the observer.",

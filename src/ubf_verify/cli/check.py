@@ -34,12 +34,15 @@ def check(
             help="Claim id(s), repeatable or comma-separated; default all: " + ", ".join(CLAIMS),
         ),
     ] = None,
-    examples: Annotated[
-        int, typer.Option(help="Examples per search (trajectory runs: examples // 50).")
-    ] = 200,
+    examples: Annotated[int, typer.Option(help="Examples per search.")] = 200,
+    runs: Annotated[
+        int | None,
+        typer.Option(help="Runs of each trajectory claim (case's own and drawn); default 100."),
+    ] = None,
     seed: Annotated[int, typer.Option(help="Seed; results are deterministic for a seed.")] = 0,
     t_final: Annotated[
-        float | None, typer.Option(help="Horizon of the trajectory claims [s]; default 20.")
+        float | None,
+        typer.Option(help="Horizon of the trajectory claims [s]; default the case's horizon."),
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] = False,
     time_limit: TimeLimitOption = DEFAULT_TIME_LIMIT,
@@ -80,12 +83,13 @@ def check(
             check_expectation_path(write_expect)
         results = run_checks(
             case=case, barrier=subject, claims=claims, examples=examples, seed=seed,
-            t_final=t_final, progress=lambda m: typer.echo(m, err=True),
+            t_final=t_final, runs=runs, progress=lambda m: typer.echo(m, err=True),
         )  # fmt: skip
         if write_expect is not None:
             header = (f"ubf-verify check --case {case} --barrier {barrier} "
                       f"--examples {examples} --seed {seed}"
-                      + ("" if t_final is None else f" --t-final {t_final:g}"))  # fmt: skip
+                      + ("" if t_final is None else f" --t-final {t_final:g}")
+                      + ("" if runs is None else f" --runs {runs}"))  # fmt: skip
             write_expectation(write_expect, results, header=f"verdicts of {header}")
     mismatches = None if expected is None else compare_verdicts(results, expected)
     if as_json:
