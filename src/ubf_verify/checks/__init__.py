@@ -28,6 +28,10 @@ eq22               (22)                          :mod:`.eq22`
 eq22-traj          (22) along trajectories       :mod:`.eq22_traj`
 invariance         Theorem 2 invariance          :mod:`.invariance`
 exp-bound          Theorem 2 (35)                :mod:`.exp_bound`
+exp-stability      Theorem 2 exp. stability      :mod:`.exp_stability`
+bound-35-tightness Theorem 2 (35) tightness      :mod:`.bound35_tightness`
+tbf-symmetric      Section 4.2 symmetric         :mod:`.tbf_claims`
+tbf-unconstrained  Section 4.2 no constraint     :mod:`.tbf_claims`
 =================  ============================  ==========================================
 """
 
@@ -40,13 +44,16 @@ from ..case import Case, load_case
 from ..errors import UserInputError
 from . import barrier as barrier_claim
 from . import (
+    bound35_tightness,
     eq15,
     eq22,
     eq22_traj,
     exp_bound,
+    exp_stability,
     invariance,
     remark2,
     remark3,
+    tbf_claims,
     thm1_9,
     thm1_10,
     thm1_certified,
@@ -98,10 +105,15 @@ CLAIMS: dict[str, Callable[..., CheckResult]] = {
     "eq22-traj": eq22_traj.check,
     "invariance": invariance.check,
     "exp-bound": exp_bound.check,
+    "exp-stability": exp_stability.check,
+    "bound-35-tightness": bound35_tightness.check,
+    "tbf-symmetric": tbf_claims.check_symmetric,
+    "tbf-unconstrained": tbf_claims.check_unconstrained,
 }
 
 #: Claims that simulate the closed loop (slow).
-SLOW_CLAIMS: tuple[str, ...] = ("eq22-traj", "invariance", "exp-bound")
+SLOW_CLAIMS: tuple[str, ...] = ("eq22-traj", "invariance", "exp-bound", "exp-stability",
+                                "bound-35-tightness", "tbf-symmetric", "tbf-unconstrained")
 
 
 def parse_claims(claims: str | Iterable[str] | None) -> list[str]:

@@ -61,6 +61,10 @@ REFERENCES: tuple[str, ...] = (
     "Theorem 2 invariance",
     "Theorem 2 (35)",
     "barrier property (8)",
+    "Theorem 2 exponential stability",
+    "Theorem 2 (35) tightness",
+    "Section 4.2 symmetric constraints",
+    "Section 4.2 no constraint",
 )
 
 #: Built-in barrier names a check can be run for (besides method ids and method files).
