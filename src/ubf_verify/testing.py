@@ -60,10 +60,6 @@ BARRIER_CLAIMS: tuple[str, ...] = ("barrier", "remark2", "remark3", "thm1-9")
 #: needs the barrier's compensation term n, which a bare function does not define).
 MODEL_CLAIMS: tuple[str, ...] = ("remark2", "thm1-9")
 
-#: Barrier of each built-in controller (the trajectory claims run that controller).
-_BARRIER_OF: dict[str, str] = {"pbf": "universal", "pbf-noobs": "universal",
-                               "tbf": "traditional", "tbf-obs": "traditional"}  # fmt: skip
-
 
 def register_profiles() -> None:
     """Register :data:`PROFILES` with hypothesis (idempotent; the pytest plugin calls it)."""
@@ -102,17 +98,23 @@ def assert_barrier(
 ) -> list[CheckResult]:
     """Assert the barrier-level claims for a barrier: it is a universal barrier.
 
-    Runs, of :data:`BARRIER_CLAIMS`, those the toolkit has and the barrier supports: Remark 2
-    as universality (``V -> z^2/2`` as ``k -> inf``, with the rate of the universal barrier),
-    Remark 3 (the compensation term ``n`` finite and continuous at ``z1 = 0``) and Theorem 1
-    (9) (``z^2/2 <= V <= (z^2/2)/(1 - E^2)`` on ``|z| < k``).
+    Runs, by default, :data:`BARRIER_CLAIMS`: the barrier property, Remark 2 as universality
+    (``V -> z^2/2`` as ``k -> inf``), Remark 3 (the compensation term ``n`` finite and
+    continuous at ``z1 = 0``) and Theorem 1 (9) (``z^2/2 <= V <= (z^2/2)/(1 - E^2)`` on
+    ``|z| < k``). For a barrier named as ``ubf-verify check --barrier`` takes it (a built-in
+    barrier, a method id or a method file) the results are those of
+    :func:`ubf_verify.checks.run_checks`, so the verdicts are the CLI's; any claim that needs
+    no closed-loop run may be asked for. A model function is checked numerically (it has no
+    definition to prove from): Remark 2 by the measured rate of ``V - z^2/2``, whatever its
+    exponent and coefficient, and Theorem 1 (9) by the interval search.
 
     Parameters
     ----------
-    barrier : str or callable
-        A built-in barrier name (``"universal"``, ``"traditional"``) or a model
-        ``V(E, k, ctx)`` written with the operations of an mpmath context ``ctx`` (``E = z/k``
-        [-], ``k`` [unit]); a model gets :data:`MODEL_CLAIMS`.
+    barrier : str, path or callable
+        A built-in barrier name (``"universal"``, ``"traditional"``, ``"quadratic"``,
+        ``"tangent"``), a method id, a method file, or a model ``V(E, k, ctx)`` written with
+        the operations of an mpmath context ``ctx`` (``E = z/k`` [-], ``k`` [unit]); a model
+        gets :data:`MODEL_CLAIMS`.
     claims : iterable of str, optional
         A subset of the claims to run.
     examples : int
@@ -131,32 +133,36 @@ def assert_barrier(
         Naming each claim that failed (or was inconclusive) with its finding and
         counterexample.
     """
-    from .checks import CLAIMS, check_barrier_name
+    from .checks import CLAIMS, SLOW_CLAIMS, check_barrier_name, run_checks
 
     if isinstance(barrier, (str, os.PathLike)):
         name = check_barrier_name(str(barrier))
-        applicable = [c for c in BARRIER_CLAIMS if c in CLAIMS]
+        applicable = [c for c in CLAIMS if c not in SLOW_CLAIMS]
+        default = [c for c in BARRIER_CLAIMS if c in CLAIMS]
     elif callable(barrier):
         name = getattr(barrier, "__name__", "custom")
-        applicable = list(MODEL_CLAIMS)
+        applicable = default = list(MODEL_CLAIMS)
     else:
         raise TypeError(f"barrier must be a built-in name or a model V(E, k, ctx), got {barrier!r}")
-    ids = applicable if claims is None else list(claims)
+    ids = default if claims is None else list(claims)
     unknown = [c for c in ids if c not in applicable]
     if unknown:
         raise ValueError(
             f"claim(s) {', '.join(unknown)} do not apply to barrier {name!r}; "
             f"allowed: {', '.join(applicable)}"
         )
-    results = []
-    for cid in ids:
-        kwargs: dict[str, Any] = {"barrier": barrier, "examples": int(examples),
-                                  "seed": int(seed)}  # fmt: skip
-        if cid == "remark2":
-            kwargs["expected_limit"] = "quadratic"  # universality, whatever the barrier
-        result = CLAIMS[cid](**kwargs)
-        result.claim_id = cid
-        results.append(result)
+    if isinstance(barrier, (str, os.PathLike)):
+        # exactly what `ubf-verify check --barrier BARRIER --claims ...` runs
+        results = run_checks(barrier=os.fspath(barrier), claims=ids, examples=int(examples),
+                             seed=int(seed))  # fmt: skip
+        order = {c: i for i, c in enumerate(ids)}
+        results.sort(key=lambda r: order[r.claim_id])
+    else:
+        results = []
+        for cid in ids:
+            result = CLAIMS[cid](barrier=barrier, examples=int(examples), seed=int(seed))
+            result.claim_id = cid
+            results.append(result)
     bad = [_describe_failed(r) for r in results if r.verdict in ("failed", "inconclusive")]
     if bad:
         raise AssertionError(_failure_message(f"barrier {name!r}", results, bad))
@@ -229,13 +235,14 @@ def assert_invariant(
 
 def assert_claims(
     case: str | os.PathLike[str] | Case = "paper",
-    method: str = "pbf",
+    method: str | os.PathLike[str] = "pbf",
     expect: str | os.PathLike[str] | Mapping[str, str | Sequence[str]] | None = None,
     *,
     claims: Iterable[str] | None = None,
     examples: int = 200,
     seed: int = 0,
     t_final: float | None = None,
+    runs: int | None = None,
 ) -> list[CheckResult]:
     """Assert that the verdicts of ``ubf-verify check`` are the expected ones.
 
@@ -243,14 +250,17 @@ def assert_claims(
     ----------
     case : str, path or Case
         Case of the trajectory claims.
-    method : {"pbf", "pbf-noobs", "tbf", "tbf-obs"} or {"universal", "traditional"}
-        Controller whose barrier's claims are checked (or the barrier itself).
+    method : str or path
+        Whatever ``ubf-verify check --barrier`` takes: a built-in barrier (``universal``,
+        ``traditional``, ``quadratic``, ``tangent``), a method id (``pbf``, ``tbf-obs``,
+        ``tangent-noobs``, ...) or a method file; its barrier's claims are checked with its
+        law and observer setting.
     expect : str, path or mapping, optional
         A built-in expectation (``"paper"``), a TOML/JSON expectation file, or a mapping of
         claim id to verdict(s). ``None``: no claim may fail.
     claims : iterable of str, optional
         Claim ids to run (default: all).
-    examples, seed, t_final
+    examples, seed, t_final, runs
         As for :func:`ubf_verify.checks.run_checks`.
 
     Returns
@@ -263,24 +273,19 @@ def assert_claims(
         Naming each claim whose verdict is not expected: the expected and actual verdict and
         the counterexample.
     """
-    from .checks import run_checks
+    from .checks import resolve_subject, run_checks
     from .checks.expectations import _parse, compare_verdicts, load_expectation
-    from .errors import UserInputError
 
-    barrier = _BARRIER_OF.get(method, method)
-    if barrier not in ("universal", "traditional"):
-        raise UserInputError(
-            f"no barrier claims for method {method!r}; allowed: {', '.join(_BARRIER_OF)}, "
-            "universal, traditional"
-        )
+    subject = resolve_subject(os.fspath(method) if isinstance(method, os.PathLike) else method)
+    barrier = subject.name
     if expect is None:
         expected: Mapping[str, Sequence[str]] = {}
     elif isinstance(expect, Mapping):
         expected = _parse(dict(expect), "expect", barrier)
     else:
         expected = load_expectation(expect, barrier)
-    results = run_checks(case=case, barrier=barrier, claims=claims, examples=examples,
-                         seed=seed, t_final=t_final)  # fmt: skip
+    results = run_checks(case=case, barrier=subject, claims=claims, examples=examples,
+                         seed=seed, t_final=t_final, runs=runs)  # fmt: skip
     mismatches = compare_verdicts(results, expected)
     if mismatches:
         what = f"claims of {method} ({barrier} barrier)"

@@ -27,6 +27,7 @@ __all__ = [
     "run_count",
     "run_settings",
     "split_runs",
+    "tail_start_for",
     "with_state",
 ]
 
@@ -45,6 +46,15 @@ BOUND_DRAWS: int = 4
 def horizon_for(case: Case, t_final: float | None) -> float:
     """Horizon of a trajectory claim [s]: ``t_final``, or the case's whole horizon."""
     return float(case.t_final) if t_final is None else float(t_final)
+
+
+def tail_start_for(case: Case, horizon: float) -> float:
+    """Start of the tail window [s]: the case's, or the default for a horizon that ends
+    before it (:func:`ubf_verify.case.model.default_tail_start`)."""
+    from ..case.model import default_tail_start
+
+    start = float(case.tail_start)
+    return start if start < horizon else default_tail_start(horizon)
 
 
 def run_count(runs: int | None) -> int:

@@ -111,11 +111,33 @@ def _search(
     return out
 
 
+def _model_order(model: Any) -> int:
+    """``cancellation_order`` of a model function, measured: the slope of
+    ``log |V(E, 1) - E^2/2|`` (and of the upper side) between ``E = 1e-3`` and ``1e-4``, in
+    512-bit arithmetic (no definition to expand)."""
+    from mpmath import mp, mpf
+
+    orders = [2]
+    with workprec(512):
+        for E1, E2 in ((mpf("1e-3"), mpf("1e-4")), (mpf("-1e-3"), mpf("-1e-4"))):
+            for u in (lambda e: model(e, mpf(1), mp) - e * e / 2,
+                      lambda e: e * e / (2 * (1 - e * e)) - model(e, mpf(1), mp)):
+                try:
+                    a, b = u(E1), u(E2)
+                except (ArithmeticError, ValueError, TypeError):
+                    continue
+                if a != 0 and b != 0:
+                    m = float(mp.log(abs(a / b)) / mp.log(abs(E1 / E2)))
+                    if math.isfinite(m):
+                        orders.append(int(round(m)) - 2)
+    return max(orders)
+
+
 def cancellation_order(barrier: Any) -> int:
     """Relative order ``m - 2`` of the differences of (10) at ``E = 0`` (``f - E^2/2 ~ E^m``),
-    the larger of the two sides; 2 for a model function (the universal barrier's order)."""
+    the larger of the two sides; measured for a model function."""
     if callable(barrier):
-        return 2
+        return _model_order(barrier)
     d = resolve_subject(barrier).definition
     if d.p != 2:
         return 2

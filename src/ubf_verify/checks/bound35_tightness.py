@@ -23,7 +23,7 @@ from ..interval import UnsupportedExpression
 from ..simulation.layout import AXES
 from ._common import CheckResult, Progress, backend_for, method_for, simulate_each
 from ._lower_bound import quadratic_lower_bound, z1_bound
-from ._runs import drawn_cases, horizon_for, run_count, run_settings
+from ._runs import drawn_cases, horizon_for, run_count, run_settings, tail_start_for
 from ._subject import resolve_subject
 from .exp_bound import theorem2_constants
 from .exp_stability import half_widths
@@ -90,7 +90,7 @@ def check(
     n_done = 0
     for traj in simulate_each(cases, method_for(sub), True, t_final=horizon, progress=progress):
         n_done += 1
-        tail = traj.t >= base.tail_start
+        tail = traj.t >= tail_start_for(base, horizon)
         if np.any(tail):
             tail_z1 = np.maximum(tail_z1, np.max(np.abs(traj.z1)[tail], axis=0))
     constrained = np.isfinite(widths)
@@ -102,7 +102,7 @@ def check(
         "constraint_half_widths": widths.tolist(), "largest_bound_k": k_big.tolist(),
         "bound_over_half_width": [float(u / w) if np.isfinite(w) else None
                                   for u, w in zip(ultimate, widths, strict=True)],
-        "tail_start_s": base.tail_start, "tail_max_abs_z1": tail_z1.tolist(),
+        "tail_start_s": tail_start_for(base, horizon), "tail_max_abs_z1": tail_z1.tolist(),
         "bound_over_tail_error": [float(u / e) if e > 0 else None
                                   for u, e in zip(ultimate, tail_z1, strict=True)],
         "axes_where_bound_is_not_inside_the_constraint": useless,

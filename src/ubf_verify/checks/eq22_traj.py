@@ -189,6 +189,11 @@ def check(
         evidence["reason"] = "the chain-rule V1_dot disagrees with the finite difference"
     else:
         verdict = "passed"
+        evidence["finding"] = (
+            f"(22) holds at all {samples} samples of {n_runs} runs of {horizon:g} s (smallest "
+            f"relative slack {worst['relative_slack']:.3g}); the chain-rule V1_dot agrees with "
+            f"the finite difference to {fd_worst:.2g} of the terms"
+        ) if worst is not None else "no sample"
     return CheckResult(
         claim="V1_dot <= -sum H1_i z1_i Upsilon_i + Upsilon^T R z2 at every sample of the runs.",
         reference="(22) along trajectories", barrier=sub.name, verdict=verdict,

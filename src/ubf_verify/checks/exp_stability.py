@@ -31,7 +31,7 @@ from ..case import Case, load_case
 from ..interval import UnsupportedExpression, sup_norm
 from ..simulation.layout import AXES
 from ._common import CheckResult, Progress, backend_for, method_for, simulate_each
-from ._runs import drawn_cases, horizon_for, run_count, run_settings
+from ._runs import drawn_cases, horizon_for, run_count, run_settings, tail_start_for
 from ._subject import resolve_subject
 from .exp_bound import TOLERANCE, theorem2_constants
 
@@ -121,7 +121,7 @@ def check(
     n_done = 0
     for traj in trajs:
         n_done += 1
-        tail = traj.t >= base.tail_start
+        tail = traj.t >= tail_start_for(base, horizon)
         if np.any(tail):
             tail_d = np.maximum(tail_d, np.max(np.abs(traj.d - traj.d_hat)[tail], axis=0))
             tail_z1 = np.maximum(tail_z1, np.max(np.abs(traj.z1)[tail], axis=0))
@@ -129,7 +129,7 @@ def check(
             worst_decay = max(worst_decay,
                               float(np.max(traj.V2 / (traj.V2[0] * np.exp(-beta1 * traj.t)))))
     evidence.update(run_settings(horizon, n_done))
-    evidence["tail_start_s"] = base.tail_start
+    evidence["tail_start_s"] = tail_start_for(base, horizon)
     evidence["tail_max_abs_d_tilde"] = tail_d.tolist()
     evidence["tail_d_tilde_over_prediction"] = [
         float(a / b) if b > 0 else None for a, b in zip(tail_d, predicted, strict=True)]

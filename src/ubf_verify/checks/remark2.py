@@ -16,9 +16,8 @@ for every ``z``: it is not universal and loses positive definiteness, as Remark 
 check fails it with that limit as the counterexample (``expected_limit="zero"`` checks
 Remark 2's statement about it instead).
 
-A model function ``V(E, k, ctx)`` (no definition) is checked numerically only, against the
-paper's rate ``k^-2`` and the universal barrier's remainder bound
-``0 <= r <= (2/3) E^2/(1 - E^2)`` from the series lemma of :mod:`.thm1_certified`.
+A model function ``V(E, k, ctx)`` (no definition) is checked numerically only: ``V - z^2/2``
+must decay as a clean power law of ``k`` (any negative integer exponent, any coefficient).
 """
 
 from __future__ import annotations
@@ -30,13 +29,11 @@ import numpy as np
 import sympy
 from mpmath import mp, mpf
 
-from ..barriers import get_barrier
 from ..methods.definition import E
 from ._common import CheckResult, workprec
 from ._models import BarrierModel, get_model
 from ._sign import leading_term
 from ._subject import resolve_subject
-from .thm1_certified import series_lemma
 
 __all__ = ["K_EXPONENTS", "RATE_TOLERANCE", "Z_VALUES", "check"]
 
@@ -57,6 +54,14 @@ def _fit(logk: np.ndarray, logd: np.ndarray) -> float:
 def _check_model(barrier: BarrierModel, expected_limit: str | None) -> CheckResult:
     """The numeric check of a model function (see the module notes).
 
+    A model has no definition to take exact limits from, so the limit is tested by its
+    approach: ``V - target`` at ``k = 10^1 .. 10^8`` must be a power law ``c z^j k^a`` with an
+    integer exponent ``a < 0`` (fitted to within :data:`RATE_TOLERANCE`) whose coefficient
+    ``(V - target)/k^a`` agrees at the two largest ``k`` to within 1e-6, or vanish. No
+    particular exponent or coefficient is assumed, so a barrier that the definition-based
+    check proves universal with another rate or coefficient passes here too (as ``passed``:
+    numeric, not a proof).
+
     Parameters
     ----------
     barrier : callable
@@ -72,84 +77,56 @@ def _check_model(barrier: BarrierModel, expected_limit: str | None) -> CheckResu
     name, model = get_model(barrier)
     if expected_limit is None:
         expected_limit = "quadratic"
-    builtin = False
     per_z: list[dict[str, Any]] = []
     problems: list[dict[str, Any]] = []
     with workprec(PRECISION):
         for z in Z_VALUES:
             zz = mpf(z)
-            logk, logd, ratios = [], [], []
+            target = zz * zz / 2 if expected_limit == "quadratic" else mpf(0)
+            logk, logd, diffs = [], [], []
             for j in K_EXPONENTS:
                 k = mpf(10) ** j
-                E = zz / k
-                V = model(E, k, mp)
-                if expected_limit == "quadratic":
-                    diff = V - zz * zz / 2
-                    lead = zz**4 / (4 * k * k)
-                    r_max = mpf(2) / 3 * E * E / (1 - E * E)
-                else:
-                    diff = V
-                    lead = zz * zz / (2 * k * k)
-                    r_max = E * E / (1 - E * E)
-                r = diff / lead - 1
-                ratios.append(float(diff / lead))
-                if not (diff > 0 and -mpf(2) ** -200 <= r <= r_max * (1 + mpf(2) ** -100)):
-                    problems.append({"z": z, "k": float(k), "difference": float(diff),
-                                     "ratio_to_leading_term": float(diff / lead),
-                                     "allowed_remainder": float(r_max)})  # fmt: skip
+                diff = model(zz / k, k, mp) - target
+                diffs.append(diff)
                 logk.append(j)
                 logd.append(float(mp.log10(abs(diff))) if diff != 0 else -math.inf)
-            rate = _fit(np.array(logk, float), np.array(logd)) if all(
-                np.isfinite(logd)) else math.nan  # fmt: skip
-            per_z.append({"z": z, "fitted_exponent": rate,
-                          "ratio_to_leading_term_at_k_1e8": ratios[-1],
-                          "difference_at_k_1e8": 10.0 ** logd[-1]})  # fmt: skip
-    rates = [p["fitted_exponent"] for p in per_z]
-    rate_ok = all(np.isfinite(r) and abs(r + 2.0) <= RATE_TOLERANCE for r in rates)
-
-    float_limit: dict[str, Any] = {}
-    impl_ok = True
-    if builtin:
-        zs = np.array([-3.0, -0.5, 0.25, 2.0])
-        V_inf = get_barrier(name).V(zs, np.inf)
-        target = zs**2 / 2 if expected_limit == "quadratic" else np.zeros_like(zs)
-        impl_ok = bool(np.array_equal(V_inf, target))
-        float_limit = {"z": zs.tolist(), "V(z, inf)": np.asarray(V_inf).tolist(),
-                       "equals_limit": impl_ok}  # fmt: skip
-
-    lead = "z^4/(4 k^2)" if expected_limit == "quadratic" else "z^2/(2 k^2)"
+            entry: dict[str, Any] = {"z": z, "difference_at_k_1e8": float(diffs[-1])}
+            if all(d == 0 for d in diffs):
+                entry["equals_limit"] = True
+            elif all(np.isfinite(logd)):
+                rate = _fit(np.array(logk, float), np.array(logd))
+                a = round(rate)
+                c7 = diffs[-2] / mpf(10) ** (a * K_EXPONENTS[-2])
+                c8 = diffs[-1] / mpf(10) ** (a * K_EXPONENTS[-1])
+                settled = c8 != 0 and abs(c7 / c8 - 1) <= mpf("1e-6")
+                entry.update(fitted_exponent=rate, exponent=a,
+                             coefficient_at_k_1e8=float(c8 / zz), coefficient_settled=bool(settled))
+                if not (abs(rate - a) <= RATE_TOLERANCE and a < 0 and settled):
+                    problems.append(entry)
+            else:
+                problems.append(entry | {"reason": "V equals the limit at some k but not all"})
+            per_z.append(entry)
+    rates = [p.get("fitted_exponent") for p in per_z]
+    target_text = "z^2/2" if expected_limit == "quadratic" else "0"
     evidence: dict[str, Any] = {
         "k": [10.0**j for j in K_EXPONENTS], "z": list(Z_VALUES), "precision_bits": PRECISION,
-        "rate_tolerance": RATE_TOLERANCE, "expected_exponent": -2.0,
-        "leading_term": lead, "per_z": per_z, "remainder_bound_violations": problems,
-        "float_implementation_at_k_inf": float_limit,
+        "rate_tolerance": RATE_TOLERANCE, "per_z": per_z,
+        "method": "numeric (a model function has no definition): V - target fitted to a power "
+                  "law c k^a with integer a < 0 in 256-bit arithmetic",
     }  # fmt: skip
-    ok = rate_ok and not problems and impl_ok
-    if expected_limit == "quadratic":
-        claim = "The barrier tends to z^2/2 as k -> inf, the difference decaying like k^-2."
-        lemma = series_lemma()["lower"]["holds"] if name == "universal" and builtin else False
-        evidence["series_lemma_holds"] = lemma
-        evidence["finding"] = (
-            f"V - z^2/2 ~ {lead}: fitted exponents {', '.join(f'{r:.4f}' for r in rates)}"
-        )
-        verdict = ("proven" if lemma else "passed") if ok else "failed"
-    else:
-        claim = ("The traditional barrier tends to 0 as k -> inf for every z, so it loses "
-                 "positive definiteness.")  # fmt: skip
-        evidence["finding"] = (
-            f"V_T ~ {lead} -> 0 for every z: fitted exponents "
-            f"{', '.join(f'{r:.4f}' for r in rates)}; the limit is identically 0"
-        )
-        verdict = "passed" if ok else "failed"
     counterexample = None
-    if not ok:
-        evidence["finding"] = (
-            f"not the claimed limit: fitted exponents {', '.join(f'{r:.4f}' for r in rates)} "
-            f"(expected -2 +- {RATE_TOLERANCE}), {len(problems)} point(s) outside "
-            f"the bound on {lead} (1 + r), float limit matches: {impl_ok}"
-        )
-        counterexample = {"rates": rates, "remainder_bound_violations": problems[:5],
-                          "float_implementation_at_k_inf": float_limit}  # fmt: skip
+    if not problems:
+        verdict = "passed"
+        evidence["finding"] = (f"V - {target_text} -> 0 like k^a: fitted exponents "
+                               + ", ".join("exact" if r is None else f"{r:.4f}" for r in rates))
+    else:
+        verdict = "failed"
+        evidence["finding"] = (f"V does not tend to {target_text} as k -> inf: "
+                               f"{len(problems)} z value(s) where V - {target_text} is no "
+                               "decaying power law of k")  # fmt: skip
+        counterexample = {"per_z": problems[:3]}
+    claim = ("The barrier tends to z^2/2 as k -> inf (universality)." if expected_limit ==
+             "quadratic" else "The barrier tends to 0 as k -> inf for every z.")  # fmt: skip
     return CheckResult(claim=claim, reference="Remark 2", barrier=name, verdict=verdict,
                        evidence=evidence, counterexample=counterexample)  # fmt: skip
 

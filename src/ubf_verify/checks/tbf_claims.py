@@ -39,7 +39,7 @@ from ..case import Case, load_case
 from ..methods.definition import K, Z
 from ..simulation.layout import AXES
 from ._common import CheckResult, Progress, backend_for, simulate_each
-from ._runs import drawn_cases, horizon_for, run_count, run_settings, split_runs
+from ._runs import drawn_cases, horizon_for, run_count, run_settings, split_runs, tail_start_for
 from ._subject import resolve_subject
 
 __all__ = ["SYMMETRIC_CASES", "UNCONSTRAINED_CASE", "check_symmetric", "check_unconstrained"]
@@ -81,7 +81,7 @@ def _runs_over(
                                                       progress=progress), strict=True):
                 absE = np.abs(traj.E)
                 finite = np.isfinite(absE)
-                tail = traj.t >= base.tail_start
+                tail = traj.t >= tail_start_for(base, h)
                 out.append({
                     "case": c.name, "observer": observer, "crossed": bool(traj.violated),
                     "t_violation": traj.t_violation, "solver_success": bool(traj.solver_success),
