@@ -12,36 +12,36 @@ SHORT = 5.0  # [s]
 
 @pytest.mark.parametrize("barrier", ["universal", "traditional"])
 def test_22_along_trajectories(barrier):
-    r = eq22_traj.check(barrier=barrier, examples=50, t_final=SHORT)
+    r = eq22_traj.check(barrier=barrier, runs=2, t_final=SHORT)
     assert r.verdict == "passed", r.evidence
-    assert r.evidence["runs"] == 2
+    assert r.evidence["runs"] == 2 and r.evidence["horizon_s"] == SHORT
     assert r.evidence["worst"]["relative_slack"] > -eq22_traj.SLACK_TOLERANCE
 
 
 def test_22_along_trajectories_can_fail():
-    r = eq22_traj.check(barrier="universal", examples=10, t_final=SHORT, h1_factor=3.0)
+    r = eq22_traj.check(barrier="universal", runs=1, t_final=SHORT, h1_factor=3.0)
     assert r.verdict == "failed"
     assert r.counterexample["relative_slack"] < 0 and "case_toml" in r.counterexample
 
 
 def test_invariance_universal():
-    r = invariance.check(barrier="universal", examples=100, t_final=SHORT)
+    r = invariance.check(barrier="universal", runs=6, t_final=SHORT)
     assert r.verdict == "passed", r.counterexample
-    assert r.evidence["runs"] == 6
+    assert r.evidence["runs"] == 6 and r.evidence["horizon_s"] == SHORT
 
 
 def test_invariance_can_fail(monkeypatch):
     # the quadratic law ignores the constraint: from near the bound it crosses
     monkeypatch.setattr(invariance, "method_for", lambda barrier: "quadratic")
     case = load_case("asymmetric-ti").replace(eta0=[1.2 + 1.19, 0.0, 0.0], nu0=[2.0, 0.0, 0.0])
-    r = invariance.check(case=case, barrier="universal", examples=50, t_final=SHORT)
+    r = invariance.check(case=case, barrier="universal", runs=2, t_final=SHORT)
     assert r.verdict == "failed"
     cx = r.counterexample["crossings"][0]
     assert cx["t_violation"] is not None and "[constraints]" in cx["case_toml"]
 
 
 def test_exp_bound_holds_and_is_loose():
-    r = exp_bound.check(barrier="universal", examples=50, t_final=SHORT)
+    r = exp_bound.check(barrier="universal", runs=2, t_final=SHORT)
     assert r.verdict == "passed", r.counterexample
     c = r.evidence["constants"]
     assert c["preconditions"] == {"H2 - I/2 > 0": True, "kappa1 > 1": True}
@@ -50,7 +50,7 @@ def test_exp_bound_holds_and_is_loose():
 
 
 def test_exp_bound_can_fail():
-    r = exp_bound.check(barrier="universal", examples=10, t_final=SHORT,
+    r = exp_bound.check(barrier="universal", runs=1, t_final=SHORT,
                         beta1_factor=50.0, beta2_factor=0.0)  # fmt: skip
     assert r.verdict == "failed" and r.counterexample["ratio"] > 1
 
@@ -58,7 +58,7 @@ def test_exp_bound_can_fail():
 def test_exp_bound_inconclusive_without_preconditions():
     case = load_case("paper")
     case = case.replace(gains=type(case.gains)(H1=case.gains.H1, H2=[0.4, 2, 2], kappa1=40.0))
-    r = exp_bound.check(case=case, barrier="universal", examples=10, t_final=SHORT)
+    r = exp_bound.check(case=case, barrier="universal", runs=1, t_final=SHORT)
     assert r.verdict == "inconclusive"
     assert r.evidence["constants"]["preconditions"]["H2 - I/2 > 0"] is False
 

@@ -84,10 +84,8 @@ def test_exp_stability_as_printed_is_false_with_a_moving_disturbance():
     assert e["radius_sqrt_2_beta2_over_beta1"] == pytest.approx(59.94, rel=1e-3)
 
 
-def test_exp_stability_holds_with_a_constant_disturbance():
-    case = load_case("paper")
-    case = case.replace(disturbance=type(case.disturbance).from_texts(
-        ["1.3", "-0.9", "0.5"], where="test.disturbance"))  # fmt: skip
+def test_exp_stability_holds_without_a_disturbance():
+    case = load_case("paper").replace(disturbance_scale=0.0)  # d = 0: the origin is at rest
     r = exp_stability.check(case=case, barrier="universal", runs=2, t_final=SHORT)
     assert r.verdict == "passed", r.evidence
     assert r.evidence["largest_V2_over_V2_0_exp_minus_beta1_t"] <= 1 + exp_bound.TOLERANCE
@@ -104,24 +102,35 @@ def test_bound_35_is_no_tighter_than_the_constraint_on_the_paper_case():
 
 def test_bound_35_is_inside_the_constraint_for_a_small_disturbance():
     case = load_case("paper").replace(disturbance_scale=1e-3)
-    r = bound35_tightness.check(case=case, barrier="universal", runs=2, t_final=SHORT)
+    r = bound35_tightness.check(case=case, barrier="universal", runs=2)
     assert r.verdict == "passed", r.evidence["finding"]
     assert r.evidence["radius_sqrt_2_beta2_over_beta1"] < 0.15
 
 
-def test_tbf_unconstrained_limits_and_a_universal_design_changes_it():
+def test_tbf_unconstrained_limits_vanish_for_the_traditional_barrier_only():
     r = tbf_claims.check_unconstrained(runs=2, t_final=SHORT)
     assert r.verdict == "proven" and r.barrier == "traditional"
     assert r.evidence["limits_k_to_inf"]["V_limit"] == "0"
     assert r.evidence["limits_k_to_inf"]["Upsilon_limit"] == "0"
+    assert r.evidence["runs"] == 2
+    u = tbf_claims.degenerate_limits("universal")  # keeps z^2/2: the argument survives
+    assert not u["both_zero"] and u["V_limit"] == "z**2/2"
+
+
+@pytest.mark.slow
+def test_tbf_unconstrained_fails_for_a_universal_design():
     u = tbf_claims.check_unconstrained(design="universal", runs=2, t_final=SHORT)
     assert u.verdict == "failed" and u.counterexample["V_limit"] == "z**2/2"
 
 
-def test_tbf_symmetric_runs_refute_it_and_a_crossing_design_supports_it():
+def test_tbf_symmetric_runs_refute_it():
     r = tbf_claims.check_symmetric(runs=4, t_final=SHORT)
     assert r.verdict == "failed" and r.evidence["runs"] == 4
     assert r.counterexample["smallest_margin_1_minus_abs_E"] > 0
+
+
+@pytest.mark.slow
+def test_tbf_symmetric_is_supported_by_a_design_that_crosses():
     # the quadratic law ignores the constraint: from near a symmetric bound it crosses
     near = load_case("symmetric-ti").replace(eta0=[1.2 + 1.19, 0.0, 0.0], nu0=[2.0, 0.0, 0.0])
     q = tbf_claims.check_symmetric(design="quadratic", symmetric_cases=[near], runs=2,

@@ -7,9 +7,10 @@ presents this as convergence of the tracking error to a small neighbourhood of t
 The check compares the bound, per constrained axis, with the constraint half-width
 ``min_t min(k_l,i, k_u,i)`` (a bound no smaller than the constraint says nothing the constraint
 does not) and with the largest tail error ``max |z1_i(t)|, t >= tail_start`` of runs with the
-observer (the case and drawn initial states, the case's whole horizon by default). ``passed``
-when the bound lies inside the constraint on every constrained axis and every tail error lies
-below it; ``failed`` otherwise, with the axes where it does not.
+observer (the case and drawn initial states, the case's whole horizon by default), reported as
+the ratio of bound to tail error (the bound holds only as ``t -> inf``; (35) at finite ``t`` is
+claim ``exp-bound``). ``passed`` when the bound lies inside the constraint on every
+constrained axis; ``failed`` otherwise, with the axes where it does not.
 """
 
 from __future__ import annotations
@@ -31,8 +32,7 @@ from .exp_stability import half_widths
 __all__ = ["CLAIM", "check"]
 
 CLAIM = ("The ultimate bound of (35) on |z1_i| (sqrt(2 beta2/beta1) for the universal barrier) "
-         "confines the tracking error to a neighbourhood inside the constraint set, and the "
-         "runs' tail errors lie below it.")  # fmt: skip
+         "confines the tracking error to a neighbourhood inside the constraint set.")
 
 
 def check(
@@ -106,25 +106,25 @@ def check(
         "bound_over_tail_error": [float(u / e) if e > 0 else None
                                   for u, e in zip(ultimate, tail_z1, strict=True)],
         "axes_where_bound_is_not_inside_the_constraint": useless,
-        "axes_where_a_tail_error_exceeds_the_bound": exceeded,
+        "axes_where_a_tail_error_exceeds_the_ultimate_bound": exceeded,
     })  # fmt: skip
     per_axis = "; ".join(
         f"{AXES[i]}: bound {ultimate[i]:.3g} vs half-width {widths[i]:.3g}, tail error "
         f"{tail_z1[i]:.3g}" for i in range(3))  # fmt: skip
-    verdict = "failed" if useless or exceeded else "passed"
+    verdict = "failed" if useless else "passed"
     if verdict == "failed":
         evidence["finding"] = (
-            (f"the ultimate bound of (35) does not lie inside the constraint on "
-             f"{', '.join(useless)} (it says nothing the constraint does not)" if useless else
-             f"a tail error exceeds the bound on {', '.join(exceeded)}")
-            + f"; sqrt(2 beta2/beta1) = {radius:.4g}; {per_axis} ({n_done} runs of {horizon:g} s)"
+            f"the ultimate bound of (35) does not lie inside the constraint on "
+            f"{', '.join(useless)} (it says nothing the constraint does not); sqrt(2 beta2/beta1) = {radius:.4g}; {per_axis} ({n_done} runs of {horizon:g} s)"
         )
     else:
-        evidence["finding"] = (f"the bound lies inside the constraint and above every tail "
-                               f"error: {per_axis} ({n_done} runs of {horizon:g} s)")
+        evidence["finding"] = (f"the bound lies inside the constraint: {per_axis} ({n_done} "
+                               f"runs of {horizon:g} s)"
+                               + (f"; the tail error still exceeds it on {', '.join(exceeded)} "
+                                  "(the bound holds as t -> inf)" if exceeded else ""))
     counterexample = None
     if verdict == "failed":
-        counterexample = {"axes": useless or exceeded, "ultimate_bound_on_abs_z1":
+        counterexample = {"axes": useless, "ultimate_bound_on_abs_z1":
                           ultimate.tolist(), "constraint_half_widths": widths.tolist(),
                           "tail_max_abs_z1": tail_z1.tolist()}  # fmt: skip
     return CheckResult(claim=CLAIM, reference="Theorem 2 (35) tightness", barrier=sub.name,

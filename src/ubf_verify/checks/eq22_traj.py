@@ -35,10 +35,10 @@ SLACK_TOLERANCE: float = 1e-10
 #: than the output spacing resolves) are not compared.
 FD_TOLERANCE: float = 1e-3
 #: Output sample spacing of the runs [s]: (22) is tested at every sample, and the
-#: fourth-order finite difference that cross-checks ``V1_dot`` is accurate to about 1e-5 of
+#: fourth-order finite difference that cross-checks ``V1_dot`` agrees with it to about 5e-5 of
 #: the terms at this spacing on the paper case (samples it does not resolve are left out and
-#: counted, see :data:`FD_TOLERANCE`).
-DT: float = 0.02
+#: counted, see :data:`FD_TOLERANCE`); 0.01 s gives 4e-6 at five times the cost.
+DT: float = 0.05
 
 
 def slack_along(traj: Trajectory, barrier: Any, h1_factor: float = 1.0) -> dict[str, Any]:

@@ -61,7 +61,7 @@ def theorem2_constants(case: Case, t_final: float) -> dict[str, Any]:
     if case.disturbance_scale != 1.0:  # the vessel receives scale * d(t)
         s = case.disturbance_scale
         # rounded up, so the bound stays rigorous
-        sup = {**sup, "upper": math.nextafter(s * sup["upper"], math.inf),
+        sup = {**sup, "upper": 0.0 if s == 0 else math.nextafter(s * sup["upper"], math.inf),
                "lower": s * sup["lower"]}  # fmt: skip
     norm_M = float(np.linalg.norm(M, 2))
     beta2 = 0.5 * norm_M**2 * sup["upper"] ** 2

@@ -48,8 +48,12 @@ def disturbance_rate_per_axis(case: Case, t_final: float) -> list[dict[str, Any]
     out = []
     for comp in case.disturbance.components:
         r = sup_norm([comp.derivatives[1]], 0.0, float(t_final))
-        out.append({"upper": math.nextafter(s * float(r["upper"]), math.inf) if s != 1 else
-                    float(r["upper"]), "lower": s * float(r["lower"]),
+        upper = float(r["upper"])
+        if s == 0:
+            upper = 0.0  # no disturbance reaches the vessel
+        elif s != 1:
+            upper = math.nextafter(s * upper, math.inf)  # rounded up: stays rigorous
+        out.append({"upper": upper, "lower": s * float(r["lower"]),
                     "t_at_lower": float(r.get("t_at_lower", math.nan))})  # fmt: skip
     return out
 
@@ -125,9 +129,11 @@ def check(
         if np.any(tail):
             tail_d = np.maximum(tail_d, np.max(np.abs(traj.d - traj.d_hat)[tail], axis=0))
             tail_z1 = np.maximum(tail_z1, np.max(np.abs(traj.z1)[tail], axis=0))
-        if beta1 > 0:
-            worst_decay = max(worst_decay,
-                              float(np.max(traj.V2 / (traj.V2[0] * np.exp(-beta1 * traj.t)))))
+        if beta1 > 0 and traj.V2[0] > 0:
+            envelope = traj.V2[0] * np.exp(-beta1 * traj.t)
+            with np.errstate(all="ignore"):
+                r = np.where(envelope > 0, traj.V2 / envelope, np.where(traj.V2 > 0, np.inf, 0))
+            worst_decay = max(worst_decay, float(np.max(r)))
     evidence.update(run_settings(horizon, n_done))
     evidence["tail_start_s"] = tail_start_for(base, horizon)
     evidence["tail_max_abs_d_tilde"] = tail_d.tolist()

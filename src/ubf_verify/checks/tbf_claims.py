@@ -42,7 +42,13 @@ from ._common import CheckResult, Progress, backend_for, simulate_each
 from ._runs import drawn_cases, horizon_for, run_count, run_settings, split_runs, tail_start_for
 from ._subject import resolve_subject
 
-__all__ = ["SYMMETRIC_CASES", "UNCONSTRAINED_CASE", "check_symmetric", "check_unconstrained"]
+__all__ = [
+    "SYMMETRIC_CASES",
+    "UNCONSTRAINED_CASE",
+    "check_symmetric",
+    "check_unconstrained",
+    "degenerate_limits",
+]
 
 #: The built-in cases with symmetric bounds (time-varying, time-invariant).
 SYMMETRIC_CASES: tuple[str, ...] = ("symmetric-tv", "symmetric-ti")
