@@ -115,7 +115,8 @@ def check(
     if verdict == "failed":
         evidence["finding"] = (
             f"the ultimate bound of (35) does not lie inside the constraint on "
-            f"{', '.join(useless)} (it says nothing the constraint does not); sqrt(2 beta2/beta1) = {radius:.4g}; {per_axis} ({n_done} runs of {horizon:g} s)"
+            f"{', '.join(useless)} (it says nothing the constraint does not); "
+            f"sqrt(2 beta2/beta1) = {radius:.4g}; {per_axis} ({n_done} runs of {horizon:g} s)"
         )
     else:
         evidence["finding"] = (f"the bound lies inside the constraint: {per_axis} ({n_done} "
