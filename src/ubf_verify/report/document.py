@@ -672,10 +672,11 @@ def _summary(summary_files: Sequence[Path], base: Path) -> list[Block]:
 
 
 #: Claims of ``ubf-verify check`` whose verdict does not depend on the case (the barrier alone,
-#: or the law symbolically): reported once, not per case.
+#: the law symbolically, or the traditional barrier on its own fixed cases): reported once, not
+#: per case.
 CASE_INDEPENDENT: tuple[str, ...] = (
     "barrier", "thm1-9", "thm1-10", "thm1-certified", "remark2", "remark3", "upsilon", "eq15",
-    "eq22",
+    "eq22", "tbf-symmetric", "tbf-unconstrained",
 )  # fmt: skip
 
 _EXPECTED_NOTE = (
@@ -713,8 +714,10 @@ def _case_independent(result: CompareResult) -> list[Block]:
         return []
     return [
         Heading(2, "Checks that do not depend on the case"),
-        Para("Theorem 1, Remarks 2 and 3, and the symbolic checks of (15), (22) and (25): the "
-             "barrier and the law alone, the same for every case. " + _EXPECTED_NOTE),
+        Para("Theorem 1, Remarks 2 and 3, the symbolic checks of (15), (22) and (25), and the "
+             "traditional barrier on symmetric bounds and without bounds (its own runs of "
+             "symmetric-tv, symmetric-ti and unconstrained): the same for every case. "
+             + _EXPECTED_NOTE),
         _check_rows(rows),
     ]  # fmt: skip
 
