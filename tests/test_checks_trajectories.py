@@ -76,8 +76,10 @@ def test_all_claims_paper_horizon(barrier):
     assert {r.claim_id for r in results} == set(run_checks.__globals__["CLAIMS"])
     verdicts = {r.claim_id: r.verdict for r in results}
     # What the quick checks establish must hold on the paper's full horizon too.
-    expected_failed = {"eq15"} if barrier == "universal" else {
-        "thm1-9", "thm1-10", "thm1-certified"}  # fmt: skip
+    # exp-stability as printed, the tightness of (35) and tbf-symmetric are refuted for both
+    expected_failed = {"exp-stability", "bound-35-tightness", "tbf-symmetric"} | (
+        {"eq15"} if barrier == "universal" else {
+            "thm1-9", "thm1-10", "thm1-certified", "remark2"})  # fmt: skip
     assert {c for c, v in verdicts.items() if v == "failed"} == expected_failed, verdicts
     for claim in ("invariance", "exp-bound"):
         assert verdicts[claim] == "passed", (claim, verdicts)
