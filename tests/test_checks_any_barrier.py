@@ -142,7 +142,7 @@ def test_cli_bounded_file_fails_barrier(bounded_file):
 
 
 def test_trajectory_claims_run_a_user_barrier_with_generated_kernels():
-    (r,) = run_checks("paper", "tangent", claims="invariance", examples=1, t_final=2.0)
+    (r,) = run_checks("paper", "tangent", claims="invariance", runs=2, t_final=2.0)
     assert r.verdict == "passed" and "generated" in r.evidence["backend"]
     assert r.evidence["method"] == "tangent"
 

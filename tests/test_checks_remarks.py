@@ -28,9 +28,15 @@ def test_remark2_traditional_is_not_universal():
 
 
 def test_remark2_can_fail():
-    r = remark2.check(barrier=lambda E, k, ctx: k * k / 2 * ctx.log(1 / (1 - E * E)) + k * E * E)
+    # V -> 0.6 z^2, not z^2/2: V - z^2/2 tends to 0.1 z^2 (exponent 0, no decay)
+    r = remark2.check(barrier=lambda E, k, ctx: k * k / 2 * ctx.log(1 / (1 - E * E))
+                      + k * k * E * E / 10)  # fmt: skip
     assert r.verdict == "failed"
-    assert r.counterexample["rates"][0] > -1.5
+    assert abs(r.counterexample["per_z"][0]["fitted_exponent"]) < 0.5
+    # V - z^2/2 ~ z^2/k: another rate, but the limit is z^2/2, which is what Remark 2 states
+    slow = remark2.check(barrier=lambda E, k, ctx: k * k / 2 * ctx.log(1 / (1 - E * E))
+                         + k * E * E)  # fmt: skip
+    assert slow.verdict == "passed" and slow.evidence["per_z"][0]["exponent"] == -1
     assert remark2.check(barrier="universal", expected_limit="zero").verdict == "failed"
 
 

@@ -160,7 +160,12 @@ def check(
             f"{rates[i]['lower']:.3g} at t = {rates[i]['t_at_lower']:.4g} s), so the origin is "
             f"not an equilibrium; the tail of |d_tilde| over {n_done} runs is "
             f"{', '.join(f'{v:.3g}' for v in tail_d)} against M_ii U_dot_i/kappa1 = "
-            f"{', '.join(f'{v:.3g}' for v in predicted)}, it does not decay; {uub}"
+            f"{', '.join(f'{v:.3g}' for v in predicted)}"
+            + (" (ratios " + ", ".join(f"{a / b:.2g}" for a, b in zip(tail_d, predicted,
+                                                                     strict=True))
+               + "): it stays of the order of the prediction instead of decaying to 0"
+               if all(b > 0 and a > 0.1 * b for a, b in zip(tail_d, predicted, strict=True))
+               else "") + f"; {uub}"
         )
     elif constant and beta1 > 0 and all(const["preconditions"].values()):
         ok = worst_decay <= 1 + TOLERANCE
