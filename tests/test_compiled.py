@@ -9,7 +9,7 @@ import pytest
 
 from ubf_verify.case import case_from_toml, case_text, load_case
 from ubf_verify.control_law import get_method
-from ubf_verify.simulation import compiled, driver, simulate, simulate_ensemble
+from ubf_verify.simulation import backends, compiled, simulate, simulate_ensemble
 from ubf_verify.simulation.events import margin
 from ubf_verify.simulation.fused import FusedLoop
 from ubf_verify.simulation.layout import jet_evaluator, loop_parameters
@@ -94,7 +94,7 @@ def test_compiled_run_matches_the_reference_model(method, observer, solver):
 def test_python_float_fallback_equals_compiled(monkeypatch):
     compiled_run = simulate("paper", "pbf", backend="fused", t_final=30.0)
     monkeypatch.setattr(compiled, "numba_available", lambda: False)
-    monkeypatch.setattr(driver, "numba_available", lambda: False)
+    monkeypatch.setattr(backends, "numba_available", lambda: False)
     python_run = simulate("paper", "pbf", backend="fused", t_final=30.0)
     assert python_run.settings.solver.method == "LSODA"
     mc, mp = compiled_run.metrics(), python_run.metrics()
@@ -182,6 +182,6 @@ def test_adams_is_recorded_and_refused_by_the_reference_backend():
 def test_adams_without_numba_is_a_settings_error(monkeypatch):
     from ubf_verify.errors import SettingsError
 
-    monkeypatch.setattr(driver, "numba_available", lambda: False)
+    monkeypatch.setattr(backends, "numba_available", lambda: False)
     with pytest.raises(SettingsError, match="numba"):
         simulate("paper", "pbf", backend="fused", t_final=5.0, solver_method="Adams")

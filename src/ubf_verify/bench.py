@@ -11,6 +11,9 @@ Rows of :func:`run_bench`:
 
 ``interconnect``  :func:`ubf_verify.simulate` with ``backend="reference"`` / baseline
 ``fast``          :func:`ubf_verify.simulate` with ``backend="fused"`` (compiled) / baseline
+``call``          one whole call ``simulate(CASE, "pbf", backend="fused")`` by case name, from
+                  the name to the finished trajectory (case loading, settings, integration,
+                  samples), repeated in one process after a warm-up / baseline
 ``ensemble_*``    streamed :func:`~ubf_verify.simulation.ensemble_metrics` of N members, on one
                   worker and on all / N serial baseline runs (throughput)
 ``memory``        peak memory of an ensemble of N members, metrics streamed (child process)
@@ -298,13 +301,20 @@ def _median(values: list[float]) -> float:
 def _single_rows(case: Case, opts: BenchOptions, tick: Progress) -> list[BenchRow]:
     from .simulation import simulate
 
-    walls: dict[str, list[float]] = {"baseline": [], "interconnect": [], "fast": []}
+    walls: dict[str, list[float]] = {"baseline": [], "interconnect": [], "fast": [], "call": []}
+    around: list[float] = []
     nfev: dict[str, int] = {}
     diffs = {"interconnect": 0.0, "fast": 0.0}
-    order = ["baseline", "interconnect", "fast"]
+    order = ["baseline", "interconnect", "fast", "call"]
+    simulate(opts.case, "pbf", backend="fused", t_final=opts.t_final)  # compiles, loads caches
     for rep in range(opts.repeats):
-        for name in order[rep % 3 :] + order[: rep % 3]:
-            if name == "baseline":
+        for name in order[rep % 4 :] + order[: rep % 4]:
+            if name == "call":
+                started = time.perf_counter()
+                tr = simulate(opts.case, "pbf", backend="fused", t_final=opts.t_final)
+                wall = time.perf_counter() - started
+                around.append(wall - tr.wall_time_s)
+            elif name == "baseline":
                 _, xb, nfev["baseline"], wall = run_baseline(case, "pbf", True, opts.t_final)
                 base = xb
             elif name == "interconnect":
@@ -338,6 +348,17 @@ def _single_rows(case: Case, opts: BenchOptions, tick: Progress) -> list[BenchRo
                 | ({"integrator": integrator} if name == "fast" else {}),
             )
         )  # fmt: skip
+    rows.append(
+        BenchRow(
+            name="call", numerator=f"one simulate({opts.case!r}, 'pbf', backend='fused') call",
+            denominator="hand-fused solve_ivp baseline", ratio=med["call"] / med["baseline"],
+            times={"call": med["call"], "baseline": med["baseline"]},
+            note=f"end to end {med['call'] * 1e3:.1f} ms, of which "
+            f"{_median(around) * 1e3:.1f} ms around the integration (case by name, settings, "
+            "samples)",
+            extra={"around_s": _median(around)},
+        )
+    )  # fmt: skip
     return rows
 
 
@@ -675,4 +696,4 @@ def run_bench(
 def count_ticks(opts: BenchOptions) -> int:
     """Progress calls of :func:`run_bench` without the compare row's own steps."""
     reproduce = opts.repeats + 1  # a warm-up, then the counted runs
-    return 3 * opts.repeats + 3 * opts.repeats + 1 + 2 + reproduce + 2 * min(opts.repeats, 3)
+    return 4 * opts.repeats + 3 * opts.repeats + 1 + 2 + reproduce + 2 * min(opts.repeats, 3)

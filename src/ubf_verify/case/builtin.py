@@ -6,6 +6,7 @@ in the package ``ubf_verify.cases``, read with the same reader as any case file.
 
 from __future__ import annotations
 
+import functools
 import importlib.resources
 import os
 import tomllib
@@ -97,7 +98,12 @@ def load_case(case: str | os.PathLike[str] | Case, **overrides: Any) -> Case:
                 changes["tail_start"] = default_tail_start(changes["t_final"])
         return case.replace(**changes)
     if isinstance(case, str) and case in BUILTIN_CASES:
-        return case_from_toml(case_text(case), source=f"built-in:{case}", **overrides)
+        given = tuple(sorted((k, v) for k, v in overrides.items() if v is not None))
+        try:
+            hash(given)
+        except TypeError:  # an unhashable override value: parsed afresh, and refused there
+            return case_from_toml(case_text(case), source=f"built-in:{case}", **overrides)
+        return _parsed_builtin(case_text(case), case, given)
     if not isinstance(case, (str, os.PathLike)):
         raise CaseError("<case>", "", f"expected a case name, path or Case, got {case!r}")
     path = Path(case)
@@ -117,3 +123,13 @@ def load_case(case: str | os.PathLike[str] | Case, **overrides: Any) -> Case:
         raise CaseError(source, "", f"cannot read the case file: {exc}") from None
     return case_from_toml(text, source=source, **overrides)
 
+
+@functools.lru_cache(maxsize=32)
+def _parsed_builtin(text: str, name: str, overrides: tuple[tuple[str, Any], ...]) -> Case:
+    """A built-in case parsed once per content and overrides.
+
+    A :class:`Case` is immutable (frozen, read-only arrays), so every caller may share
+    one; keyed by the file's text, an edited file is read afresh. Sharing also keeps the
+    signals' compiled evaluators (built on first use), which a fresh parse would rebuild.
+    """
+    return case_from_toml(text, source=f"built-in:{name}", **dict(overrides))

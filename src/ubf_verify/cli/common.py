@@ -11,7 +11,7 @@ from typing import Annotated
 import typer
 
 from ..errors import UserInputError
-from ..simulation.settings import BACKENDS
+from ..simulation.settings import BACKEND_DESCRIPTIONS
 
 __all__ = ["BackendName", "TimeLimitOption", "user_errors", "fail"]
 
@@ -25,8 +25,9 @@ TimeLimitOption = Annotated[
 ]
 
 
-#: Simulation backends selectable from the command line (:data:`ubf_verify.simulation.BACKENDS`).
-BackendName = StrEnum("BackendName", {name: name for name in BACKENDS})
+#: Simulation backends selectable from the command line
+#: (:data:`ubf_verify.simulation.settings.BACKEND_DESCRIPTIONS`).
+BackendName = StrEnum("BackendName", {name: name for name in BACKEND_DESCRIPTIONS})
 
 
 def fail(message: str, code: int = 2) -> typer.Exit:

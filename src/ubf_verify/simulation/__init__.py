@@ -10,9 +10,11 @@ module              topic
 ``names``           names and units of every signal, the closed loop's inputs/states/outputs
 ``systems``         python-control ``nlsys`` blocks: vessel, disturbance, observer, controller,
                     the output-only monitor
+``backends``        :data:`BACKENDS`: every backend behind one interface (:class:`Backend`)
 ``reference``       backend ``"reference"``: the python-control interconnection
 ``fused``           one fused right-hand side for single runs, on scalars (Python or numba)
 ``compiled``        backends ``"fused"`` / ``"batch"``: the fused loop compiled with numba
+``samples``         a compiled run's samples: one loop evaluation per output sample
 ``ensemble``        backend ``"batch"``: N stacked loops
 ``trajectory``      :class:`Trajectory`, every signal of a run
 ``metrics``         summary metrics of a run
@@ -31,12 +33,12 @@ from typing import TYPE_CHECKING
 from .._lazy import lazy_attributes
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers only
-    from .driver import ensemble_metrics, simulate, simulate_ensemble, uses_compiled
+    from .backends import BACKENDS, Backend, uses_compiled
+    from .driver import ensemble_metrics, simulate, simulate_ensemble
     from .ensemble import EnsembleResult, initial_states_inside
     from .events import DEFAULT_TIME_LIMIT, time_limit
     from .reference import build_closed_loop
     from .settings import (
-        BACKENDS,
         DEFAULT_MAX_STEPS,
         MAX_SAMPLES,
         SimulationSettings,
@@ -48,16 +50,17 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers only
 
 #: Public name -> the submodule that defines it.
 _EXPORTS: dict[str, str] = {
+    "BACKENDS": ".backends",
+    "Backend": ".backends",
+    "uses_compiled": ".backends",
     "ensemble_metrics": ".driver",
     "simulate": ".driver",
     "simulate_ensemble": ".driver",
-    "uses_compiled": ".driver",
     "EnsembleResult": ".ensemble",
     "initial_states_inside": ".ensemble",
     "DEFAULT_TIME_LIMIT": ".events",
     "time_limit": ".events",
     "build_closed_loop": ".reference",
-    "BACKENDS": ".settings",
     "DEFAULT_MAX_STEPS": ".settings",
     "MAX_SAMPLES": ".settings",
     "SimulationSettings": ".settings",
@@ -69,6 +72,7 @@ _EXPORTS: dict[str, str] = {
 
 __all__ = [
     "BACKENDS",
+    "Backend",
     "DEFAULT_MAX_STEPS",
     "DEFAULT_TIME_LIMIT",
     "EnsembleResult",

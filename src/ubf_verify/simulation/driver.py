@@ -1,21 +1,8 @@
-"""The one entry point of a simulation: resolve the settings, pick a backend, run it.
+"""The one entry point of a simulation: resolve the settings once, call the backend.
 
-======================  ==============================================  =====================
-backend                 what integrates the closed loop                 module
-======================  ==============================================  =====================
-``"reference"``         python-control ``interconnect`` of nlsys        :mod:`.reference`
-``"fused"``             the fused right-hand side, compiled (numba,     :mod:`.compiled`
-                        variable-order Adams or Dormand-Prince 5(4));   (:mod:`.fused`)
-                        on Python floats with SciPy for another
-                        ``solver_method``
-``"batch"``             N loops, each compiled with its own steps, in   :mod:`.compiled`
-                        parallel; stacked into one SciPy system for     (:mod:`.ensemble`)
-                        another ``solver_method``
-======================  ==============================================  =====================
-
-All three take the same settings (:func:`~.settings.resolve_settings`), watch the
-same crossing event (:mod:`.events`), use the same kernels (:mod:`.kernels`) and
-return the same :class:`~.trajectory.Trajectory`; the backend is recorded in
+The backends and their registry are :mod:`.backends`: each takes the same settings
+(:func:`~.settings.resolve_settings`), watches the same crossing event (:mod:`.events`)
+and returns the same :class:`~.trajectory.Trajectory`; the backend is recorded in
 ``settings.backend`` and in the metrics (``solver.backend``).
 """
 
@@ -27,18 +14,14 @@ from typing import Any
 
 from numpy.typing import ArrayLike
 
-from ..case import COMPILED_SOLVER_METHODS, Case, load_case
+from ..case import Case, load_case
 from ..control_law import Method
 from ..errors import SettingsError
-from .compiled import COMPILED_METHODS, numba_available
+from .backends import BACKENDS, uses_compiled
+from .compiled import COMPILED_METHODS
 from .compiled import ensemble_metrics as compiled_ensemble_metrics
-from .compiled import run as run_compiled
-from .compiled import run_ensemble as run_compiled_ensemble
 from .ensemble import BATCH_CHUNK, EnsembleResult, member_cases
-from .ensemble import run as run_ensemble
-from .fused import run as run_fused
-from .reference import run as run_reference
-from .settings import check_backend, resolve_settings
+from .settings import SimulationSettings, check_backend
 from .trajectory import Trajectory
 
 __all__ = ["ensemble_metrics", "simulate", "simulate_ensemble", "uses_compiled"]
@@ -68,9 +51,9 @@ def simulate(
         Use the disturbance observer (Eq. (24)). ``None``: the method's default
         (on for pbf and quadratic, off for tbf, as in the paper).
     backend : {"reference", "fused", "batch"}
-        What integrates the loop: the python-control interconnection (the
-        reference model), the fused right-hand side (several times faster, same
-        results to solver tolerance) or a one-member ensemble.
+        What integrates the loop (:data:`~.backends.BACKENDS`): the python-control
+        interconnection (the reference model), the fused right-hand side (several
+        times faster, same results to solver tolerance) or a one-member ensemble.
     t_final : float, optional
         Horizon [s]; default the case's. It also moves a default tail window.
     dt : float
@@ -92,35 +75,11 @@ def simulate(
         An unknown case, controller, backend or solver option, or a bad value,
         before anything runs.
     """
-    check_backend(backend)
+    runner = BACKENDS[check_backend(backend)]
     # The horizon is a case property: overriding it here also moves a default tail window.
     case = load_case(case, t_final=t_final)
-    if backend == "batch":
-        return simulate_ensemble(case, method, observer, dt=dt, **solver_options).trajectory(0)
-    settings = resolve_settings(case, method, observer, backend=backend, dt=dt, **solver_options)
-    if backend == "fused":
-        if uses_compiled(solver_options):
-            return run_compiled(case, settings)
-        return run_fused(case, settings)
-    return run_reference(case, settings)
-
-
-def uses_compiled(solver_options: dict) -> bool:
-    """Whether the fused and batch backends run compiled code for these solver options.
-
-    They do unless a SciPy method other than the compiled ones
-    (:data:`~.compiled.COMPILED_METHODS`: ``RK45``, Dormand-Prince 5(4), and ``Adams``)
-    is asked for with ``solver_method``, or numba cannot be imported; then the
-    right-hand side runs on Python floats (fused) or numpy arrays (batch) under
-    :func:`scipy.integrate.solve_ivp`.
-    """
-    asked = solver_options.get("solver_method")
-    if asked in COMPILED_SOLVER_METHODS and not numba_available():
-        raise SettingsError(
-            f"solver_method {asked!r} needs the compiled integrator, and numba "
-            "cannot be imported; choose a solve_ivp method such as LSODA"
-        )
-    return (asked is None or asked in COMPILED_METHODS) and numba_available()
+    settings = runner.resolve(case, method, observer, dt=dt, **solver_options)
+    return runner.run(case, settings.controller, settings)
 
 
 def simulate_ensemble(
@@ -174,9 +133,9 @@ def simulate_ensemble(
     members, E0, N0, settings = _ensemble_inputs(
         cases, method, observer, eta0, nu0, t_final, dt, solver_options
     )
-    if uses_compiled(solver_options):
-        return run_compiled_ensemble(members, settings, E0, N0, workers)
-    return run_ensemble(members, settings, E0, N0, chunk)
+    return BACKENDS["batch"].run_ensemble(
+        members, settings.controller, settings, E0, N0, chunk=chunk, workers=workers
+    )
 
 
 def ensemble_metrics(
@@ -214,7 +173,9 @@ def ensemble_metrics(
     return compiled_ensemble_metrics(members, settings, E0, N0, workers)
 
 
-def _ensemble_inputs(cases, method, observer, eta0, nu0, t_final, dt, solver_options):
+def _ensemble_inputs(
+    cases, method, observer, eta0, nu0, t_final, dt, solver_options
+) -> tuple[list[Case], Any, Any, SimulationSettings]:
     """Members (horizon applied), initial states and settings of an ensemble."""
     members, E0, N0 = member_cases(cases, eta0, nu0)
     t_final = members[0].t_final if t_final is None else float(t_final)
@@ -223,7 +184,5 @@ def _ensemble_inputs(cases, method, observer, eta0, nu0, t_final, dt, solver_opt
         if id(c) not in horizon:
             horizon[id(c)] = load_case(c, t_final=t_final) if c.t_final != t_final else c
     members = [horizon[id(c)] for c in members]
-    settings = resolve_settings(
-        members[0], method, observer, backend="batch", dt=dt, **solver_options
-    )
+    settings = BACKENDS["batch"].resolve(members[0], method, observer, dt=dt, **solver_options)
     return members, E0, N0, settings

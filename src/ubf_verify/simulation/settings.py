@@ -21,7 +21,7 @@ from ..control_law import Method, get_method
 from ..errors import SettingsError, UserInputError
 
 __all__ = [
-    "BACKENDS",
+    "BACKEND_DESCRIPTIONS",
     "DEFAULT_MAX_STEPS",
     "MAX_SAMPLES",
     "DEFAULT_TIME_LIMIT",
@@ -45,8 +45,10 @@ DEFAULT_TIME_LIMIT = 600.0
 #: numbers per sample, so this bounds a run's memory to a few hundred MB.
 MAX_SAMPLES = 200_001
 
-#: The backends that integrate a closed loop, with what each one is.
-BACKENDS: dict[str, str] = {
+#: The backends that integrate a closed loop, with what each one is: the names the command
+#: line and :func:`check_backend` accept before any backend is imported (their
+#: implementations are :data:`ubf_verify.simulation.backends.BACKENDS`, same keys).
+BACKEND_DESCRIPTIONS: dict[str, str] = {
     "reference": "python-control interconnection of the nlsys blocks (the reference model)",
     "fused": "one fused right-hand side for single runs, compiled (numba, Adams or RK45)",
     "batch": "N loops for ensembles, each compiled and integrated with its own steps",
@@ -98,7 +100,7 @@ class SimulationSettings:
     max_steps : int
         Solver steps after which the run is abandoned (:class:`SolverStepLimit`).
     backend : str
-        What integrated the loop, one of :data:`BACKENDS`.
+        What integrated the loop, one of :data:`BACKEND_DESCRIPTIONS`.
     """
 
     controller: Method
@@ -134,9 +136,11 @@ class SimulationSettings:
 
 
 def check_backend(backend: str) -> str:
-    """``backend`` if it names one of :data:`BACKENDS`, else a :class:`UserInputError`."""
-    if backend not in BACKENDS:
-        raise UserInputError(f"unknown backend {backend!r}; allowed: {', '.join(BACKENDS)}")
+    """``backend`` if it is a key of :data:`BACKEND_DESCRIPTIONS`, else a UserInputError."""
+    if backend not in BACKEND_DESCRIPTIONS:
+        raise UserInputError(
+            f"unknown backend {backend!r}; allowed: {', '.join(BACKEND_DESCRIPTIONS)}"
+        )
     return backend
 
 
@@ -161,7 +165,7 @@ def resolve_settings(
     observer : bool, optional
         Disturbance observer of Eq. (24).
     backend : str
-        One of :data:`BACKENDS`; the batch backend's default integration method
+        One of :data:`BACKEND_DESCRIPTIONS`; the batch backend's default integration method
         is :data:`ENSEMBLE_DEFAULT_SOLVER` unless ``solver_method`` is given.
     t_final : float, optional
         Horizon [s]; default the case's.

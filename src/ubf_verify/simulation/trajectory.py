@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ..barriers import normalized_error, select_bound
 from ..case import Case
@@ -38,7 +38,15 @@ if TYPE_CHECKING:
     import control
     import pandas
 
-__all__ = ["Trajectory", "build_trajectory", "AXES", "CSV_COLUMNS"]
+__all__ = [
+    "AXES",
+    "CSV_COLUMNS",
+    "LAW_SIGNALS",
+    "Trajectory",
+    "assemble_trajectory",
+    "build_trajectory",
+    "observer_output",
+]
 
 #: Vector signals written to CSV, in order: (attribute, stem of the names in :mod:`.names`).
 CSV_COLUMNS = (
@@ -282,7 +290,11 @@ def build_trajectory(
     axis_violation: int | None = None,
     inputs: NDArray | None = None,
 ) -> Trajectory:
-    """Assemble a :class:`Trajectory` from integrated states.
+    """Assemble a :class:`Trajectory` from integrated states, the law evaluated in numpy.
+
+    The backends that do not run the compiled loop use this; the compiled ones take the
+    law's intermediates from the loop itself (:func:`assemble_trajectory` with
+    :func:`~.samples.sample_rows`).
 
     Parameters
     ----------
@@ -299,7 +311,6 @@ def build_trajectory(
         zeros. The law is recomputed on what it saw: ``eta + eta_noise``,
         ``nu + nu_noise``, ``eta_d + eta_offset``; ``d`` includes ``d_extra``.
     """
-    method = settings.controller
     t = np.asarray(t, float)
     ref = case.reference.jet(t)
     lower = case.lower.jet(t)
@@ -318,23 +329,87 @@ def build_trajectory(
         nu_m = nu_m + inputs[:, 6:9]
         d = d + inputs[:, 9:12]
     if x2_hat is not None:
-        d_hat = case.gains.kappa1 * (nu_m - x2_hat)
+        d_hat = observer_output(case.gains.kappa1, nu_m, x2_hat)
     else:
         d_hat = np.zeros_like(nu)
     g = case.gains
     terms = control_terms(
-        method, case.vessel, eta_m, nu_m, d_hat, ref_c, lower, upper, g.H1, g.H2, g.beta
-    )
+        settings.controller, case.vessel, eta_m, nu_m, d_hat, ref_c, lower, upper,
+        g.H1, g.H2, g.beta,
+    )  # fmt: skip
     tau_cmd = None
     tau = terms.tau
     if case.active_actuator is not None:
         tau_cmd, tau = tau, case.active_actuator.saturate(tau)
-    z1, k, E, z2 = terms.z1, terms.k, terms.E, terms.z2
-    if eta_m is not eta:  # the constraint: true pose against the tracked eta_d
-        z1 = eta - ref_c[:, 0, :]
-        k = select_bound(z1, lower[:, 0, :], upper[:, 0, :])[0]
+    law = {name: getattr(terms, name) for name in LAW_SIGNALS}
+    return assemble_trajectory(
+        case, settings, t, eta, nu, x2_hat, ref_c, lower[:, 0, :], upper[:, 0, :], d,
+        d_hat, law, tau, tau_cmd, measured=eta_m is not eta, wall_time_s=wall_time_s,
+        solver_success=solver_success, solver_message=solver_message,
+        t_violation=t_violation, axis_violation=axis_violation, inputs=inputs,
+    )  # fmt: skip
+
+
+#: The law's intermediates :func:`assemble_trajectory` takes, each of shape (N, 3).
+LAW_SIGNALS = ("z1", "k", "E", "z2", "alpha", "Upsilon", "n", "Hbar1")
+
+
+def observer_output(kappa1: float, nu: ArrayLike, x2_hat: ArrayLike) -> NDArray[np.float64]:
+    """The observer's estimate ``d_hat = kappa1 (nu - x2_hat)`` of Eq. (24) [N, N, N m].
+
+    Batched over any leading axes; ``nu`` is the velocity the observer sees (measured).
+    """
+    return kappa1 * (np.asarray(nu, float) - np.asarray(x2_hat, float))
+
+
+def assemble_trajectory(
+    case: Case,
+    settings: SimulationSettings,
+    t: NDArray,
+    eta: NDArray,
+    nu: NDArray,
+    x2_hat: NDArray | None,
+    ref: NDArray,
+    k_lower: NDArray,
+    k_upper: NDArray,
+    d: NDArray,
+    d_hat: NDArray,
+    law: dict[str, NDArray],
+    tau: NDArray,
+    tau_cmd: NDArray | None,
+    *,
+    measured: bool,
+    wall_time_s: float = 0.0,
+    solver_success: bool = True,
+    solver_message: str | None = None,
+    t_violation: float | None = None,
+    axis_violation: int | None = None,
+    inputs: NDArray | None = None,
+) -> Trajectory:
+    """A :class:`Trajectory` from the states and what the controller computed at the samples.
+
+    Parameters
+    ----------
+    ref : ndarray, shape (N, 3, 3)
+        Jet of the reference the law tracked (``[sample, order, axis]``).
+    k_lower, k_upper : ndarray, shape (N, 3)
+        Bound magnitudes [m, m, rad] (``inf``: no bound).
+    d, d_hat : ndarray, shape (N, 3)
+        Disturbance on the vessel and the observer's estimate [N, N, N m].
+    law : dict
+        :data:`LAW_SIGNALS`, as the law computed them on the state it saw.
+    tau, tau_cmd : ndarray, shape (N, 3)
+        Applied input and the command before saturation (``None``: no actuator limit).
+    measured : bool
+        Whether the law saw another state than the true one (noise, inputs): then
+        ``z1``, ``E`` and ``z2`` are recomputed of the true state.
+    """
+    z1, k, E, z2 = law["z1"], law["k"], law["E"], law["z2"]
+    if measured:  # the constraint: true pose against the tracked eta_d
+        z1 = eta - ref[:, 0, :]
+        k = select_bound(z1, k_lower, k_upper)[0]
         E = normalized_error(z1, k)
-        z2 = nu - terms.alpha
+        z2 = nu - law["alpha"]
     inside = np.all(np.abs(E) < 1.0, axis=-1)
     if t_violation is None and not np.all(inside):
         # Crossing seen in the samples (runs that continue past it): interpolate
@@ -351,7 +426,7 @@ def build_trajectory(
 
     # Barrier runs end at a crossing, so every sample is inside the set; the
     # quadratic function, the only one that runs on, is defined everywhere.
-    V1 = barrier_sum(method.barrier, z1, k)
+    V1 = barrier_sum(settings.controller.barrier, z1, k)
     M = case.vessel.M
     d_tilde = d - d_hat
     V2 = (
@@ -360,9 +435,9 @@ def build_trajectory(
         + 0.5 * np.einsum("ni,ij,nj->n", d_tilde, M, d_tilde)
     )
     return Trajectory(
-        t=t, eta=eta, nu=nu, eta_d=ref_c[:, 0, :], z1=z1, z2=z2, E=E,
-        k_lower=lower[:, 0, :], k_upper=upper[:, 0, :], tau=tau, d=d, d_hat=d_hat,
-        alpha=terms.alpha, Upsilon=terms.Upsilon, n=terms.n, Hbar1=terms.Hbar1,
+        t=t, eta=eta, nu=nu, eta_d=ref[:, 0, :], z1=z1, z2=z2, E=E,
+        k_lower=k_lower, k_upper=k_upper, tau=tau, d=d, d_hat=d_hat,
+        alpha=law["alpha"], Upsilon=law["Upsilon"], n=law["n"], Hbar1=law["Hbar1"],
         V1=V1, V2=V2, case=case, settings=settings, x2_hat=x2_hat,
         wall_time_s=wall_time_s, solver_success=solver_success,
         solver_message=solver_message, t_violation=t_violation,

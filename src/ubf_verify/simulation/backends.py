@@ -1,0 +1,230 @@
+"""The simulation backends behind one interface, and :data:`BACKENDS`, their registry.
+
+Every backend implements :class:`Backend`: it resolves the settings of a run (its own
+defaults of the integration method), integrates one case (:meth:`Backend.run`) and, where
+it can, N members together (:meth:`Backend.run_ensemble`). :func:`~.driver.simulate`
+looks the name up here once and calls it.
+
+======================  ==============================================  =====================
+backend                 what integrates the closed loop                 module
+======================  ==============================================  =====================
+``"reference"``         python-control ``interconnect`` of nlsys        :mod:`.reference`
+``"fused"``             the loop of :mod:`.fused`, compiled (numba,     :mod:`.compiled`,
+                        Adams or Dormand-Prince 5(4)); on Python        :mod:`.samples`
+                        floats with SciPy for another ``solver_method``
+``"batch"``             N loops, each compiled with its own steps, in   :mod:`.compiled`
+                        parallel; stacked into one SciPy system for     (:mod:`.ensemble`)
+                        another ``solver_method``
+======================  ==============================================  =====================
+
+Adding a backend: one module with a class of this protocol, and one line in
+:data:`BACKENDS` (with its one-line description in
+:data:`~.settings.BACKEND_DESCRIPTIONS`, which the command line reads without importing
+any backend).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..case import COMPILED_SOLVER_METHODS, Case
+from ..control_law import Method
+from ..errors import SettingsError
+from ..ode import solve
+from . import ensemble, fused, reference
+from .compiled import (
+    COMPILED_METHODS,
+    compiled_settings,
+    loop_module,
+    numba_available,
+)
+from .compiled import run_ensemble as compiled_run_ensemble
+from .ensemble import EnsembleResult
+from .events import crossing_axis, step_limit_error
+from .layout import DISTURBANCE, LOWER, REFERENCE, UPPER, initial_state, loop_parameters
+from .samples import sample_rows
+from .settings import SimulationSettings, resolve_settings
+from .trajectory import LAW_SIGNALS, Trajectory, assemble_trajectory
+
+__all__ = ["BACKENDS", "Backend", "uses_compiled"]
+
+
+@runtime_checkable
+class Backend(Protocol):
+    """What integrates a closed loop: resolve the settings, run one case, run N."""
+
+    #: Registry name, recorded in ``settings.backend``.
+    name: str
+
+    def resolve(
+        self, case: Case, method: str | Method, observer: bool | None, *, dt: float,
+        **solver_options,
+    ) -> SimulationSettings:  # fmt: skip
+        """The settings of a run on this backend (:func:`~.settings.resolve_settings`)."""
+        ...
+
+    def run(self, case: Case, method: Method, settings: SimulationSettings) -> Trajectory:
+        """Integrate one case with resolved settings (``settings.controller is method``)."""
+        ...
+
+    def run_ensemble(
+        self, members: Sequence[Case], method: Method, settings: SimulationSettings,
+        eta0: NDArray, nu0: NDArray, *, chunk: int, workers: int | None,
+    ) -> EnsembleResult:  # fmt: skip
+        """Integrate N members; a :class:`~ubf_verify.errors.SettingsError` where unsupported."""
+        ...
+
+
+def uses_compiled(solver_options: dict) -> bool:
+    """Whether the fused and batch backends run compiled code for these solver options.
+
+    They do unless a SciPy method other than the compiled ones
+    (:data:`~.compiled.COMPILED_METHODS`: ``RK45``, Dormand-Prince 5(4), and ``Adams``)
+    is asked for with ``solver_method``, or numba cannot be imported; then the
+    right-hand side runs on Python floats (fused) or numpy arrays (batch) under
+    :func:`scipy.integrate.solve_ivp`.
+    """
+    asked = solver_options.get("solver_method")
+    if asked in COMPILED_SOLVER_METHODS and not numba_available():
+        raise SettingsError(
+            f"solver_method {asked!r} needs the compiled integrator, and numba "
+            "cannot be imported; choose a solve_ivp method such as LSODA"
+        )
+    return (asked is None or asked in COMPILED_METHODS) and numba_available()
+
+
+def _compiled(settings: SimulationSettings) -> bool:
+    """Whether resolved settings name a compiled integrator (see :func:`uses_compiled`)."""
+    return settings.solver.method in COMPILED_METHODS and numba_available()
+
+
+def _no_ensemble(name: str) -> SettingsError:
+    return SettingsError(f"backend {name!r} runs single cases only; ensembles run on 'batch'")
+
+
+class _Resolve:
+    """Settings of a run: :func:`resolve_settings`, with the compiled integrator's method."""
+
+    name: str
+
+    def resolve(self, case, method, observer, *, dt, **solver_options) -> SimulationSettings:
+        settings = resolve_settings(
+            case, method, observer, backend=self.name, dt=dt, **solver_options
+        )
+        if self.name != "reference" and uses_compiled(solver_options):
+            settings = compiled_settings(settings)
+        return settings
+
+
+class ReferenceBackend(_Resolve):
+    """The python-control interconnection of named blocks (:mod:`.reference`)."""
+
+    name = "reference"
+
+    def run(self, case: Case, method: Method, settings: SimulationSettings) -> Trajectory:
+        return reference.run(case, settings)
+
+    def run_ensemble(self, members, method, settings, eta0, nu0, *, chunk, workers):
+        raise _no_ensemble(self.name)
+
+
+class FusedBackend(_Resolve):
+    """One loop as one right-hand side: compiled (:mod:`.compiled`), else on Python floats.
+
+    The compiled run's samples are one evaluation of the compiled loop per output sample
+    (:func:`~.samples.sample_rows`), not a second evaluation of the law.
+    """
+
+    name = "fused"
+
+    def run(self, case: Case, method: Method, settings: SimulationSettings) -> Trajectory:
+        if not _compiled(settings):
+            return fused.run(case, settings)
+        module = loop_module(case, method)
+        p = loop_parameters(case, method.use_hbar, settings.observer)
+        T = np.linspace(0.0, settings.t_final, int(round(settings.t_final / settings.dt)) + 1)
+        x0 = initial_state(case.eta0, case.nu0, settings.observer)
+        s = settings.solver
+        started = time.perf_counter()
+        res = solve(
+            module.rhs, (0.0, settings.t_final), x0, p, t_eval=T, rtol=s.rtol, atol=s.atol,
+            max_step=s.max_step, max_steps=settings.max_steps, event=module.margin,
+            direction=-1.0, terminal=settings.stop_at_crossing, max_events=1, method=s.method,
+        )  # fmt: skip
+        wall = time.perf_counter() - started
+        if res.status == -1:
+            raise step_limit_error(settings, res.t_reached)
+        t_cross = axis_cross = None
+        if res.n_events:
+            t_cross = float(res.t_events[0])
+            axis_cross = crossing_axis(
+                res.y_events[0][:3], module.jets(t_cross), case.active_noise, t_cross
+            )
+        traj = trajectory_from_loop(
+            case, settings, res.t, res.y, p, wall_time_s=wall, solver_success=res.success,
+            solver_message=res.message
+            + ("" if res.success else f" at t = {res.t_reached:.6g} s"),
+            t_violation=t_cross, axis_violation=axis_cross,
+        )  # fmt: skip
+        traj.extra.update(
+            nfev=res.nfev, n_rhs=res.nfev, n_steps=res.n_accepted, n_rejected=res.n_rejected
+        )
+        return traj
+
+    def run_ensemble(self, members, method, settings, eta0, nu0, *, chunk, workers):
+        raise _no_ensemble(self.name)
+
+
+class BatchBackend(_Resolve):
+    """N loops: each compiled with its own steps (:mod:`.compiled`), else stacked together
+    (:mod:`.ensemble`)."""
+
+    name = "batch"
+
+    def run(self, case: Case, method: Method, settings: SimulationSettings) -> Trajectory:
+        one = self.run_ensemble(
+            [case], method, settings, case.eta0[None, :], case.nu0[None, :],
+            chunk=ensemble.BATCH_CHUNK, workers=None,
+        )  # fmt: skip
+        return one.trajectory(0)
+
+    def run_ensemble(self, members, method, settings, eta0, nu0, *, chunk, workers):
+        if _compiled(settings):
+            return compiled_run_ensemble(members, settings, eta0, nu0, workers)
+        return ensemble.run(members, settings, eta0, nu0, chunk)
+
+
+def trajectory_from_loop(
+    case: Case, settings: SimulationSettings, t: NDArray, x: NDArray, p: NDArray, **status
+) -> Trajectory:
+    """A compiled run's :class:`Trajectory`: the states and one loop evaluation per sample.
+
+    ``x`` the integrated states (N, n), ``p`` the loop parameters; ``status`` the
+    keywords of :func:`~.trajectory.assemble_trajectory` (wall time, solver status,
+    crossing).
+    """
+    method = settings.controller
+    rows = sample_rows(case, method, t, x, p)
+    jet = rows["jet"]
+    s_ref, s_lo, s_up, s_d = (i // 9 for i in (REFERENCE, LOWER, UPPER, DISTURBANCE))
+    tau_cmd = rows["tau_cmd"] if case.active_actuator is not None else None
+    return assemble_trajectory(
+        case, settings, np.asarray(t, float), x[:, 0:3], x[:, 3:6],
+        x[:, 6:9] if settings.observer else None, jet[:, s_ref], jet[:, s_lo, 0, :],
+        jet[:, s_up, 0, :], case.disturbance_scale * jet[:, s_d, 0, :], rows["d_hat"],
+        {name: rows[name] for name in LAW_SIGNALS}, rows["tau"], tau_cmd,
+        measured=case.active_noise is not None, **status,
+    )  # fmt: skip
+
+
+#: Every backend by name: the one place a backend is registered.
+BACKENDS: dict[str, Backend] = {
+    "reference": ReferenceBackend(),
+    "fused": FusedBackend(),
+    "batch": BatchBackend(),
+}
