@@ -124,3 +124,57 @@ def test_builtin_cases_are_parsed_once_per_content_and_override():
     assert load_case("paper", t_final=None) is load_case("paper")
     with pytest.raises(UserInputError):
         load_case("paper", t_final=[1.0])  # an unhashable override is still refused
+
+
+def _mixed_members():
+    paper = load_case("paper", t_final=20.0)
+    other = load_case("symmetric-tv", t_final=20.0)
+    stiff = paper.replace(gains=type(paper.gains)(**{**paper.gains.__dict__, "kappa1": 3.0}))
+    return [paper, other, stiff, paper]
+
+
+def _member_states(members, rng):
+    rows = []
+    for c in members:
+        eta = c.reference.value(1.5) + rng.normal(scale=0.05, size=3)
+        rows.append(np.concatenate([eta, rng.normal(size=3), rng.normal(size=3)]))
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_stacked_loop_is_each_members_own_loop(compiled, monkeypatch):
+    """An ensemble integrates the single run's loop, member by member."""
+    from ubf_verify.control_law import get_method
+    from ubf_verify.simulation import vectorized
+    from ubf_verify.simulation.compiled import event_margin
+    from ubf_verify.simulation.fused import FusedLoop
+
+    if not compiled:
+        monkeypatch.setattr(vectorized, "numba_available", lambda: False)
+    members = _mixed_members()
+    method = get_method("pbf")
+    loop = vectorized.StackedLoop(members, method, observer=True)
+    X = _member_states(members, np.random.default_rng(5))
+    t = 1.5
+    dy = loop.rhs(t, X.ravel()).reshape(X.shape)
+    margins = loop.margins(t, X.ravel())
+    for i, c in enumerate(members):
+        single = FusedLoop(c, method, True)
+        np.testing.assert_allclose(dy[i], single.rhs(t, X[i]), rtol=1e-12, atol=1e-12)
+        assert margins[i] == pytest.approx(event_margin(single.jets(t), t, X[i], single.p))
+    loop.select(np.array([3, 1]))
+    again = loop.rhs(t, X[[3, 1]].ravel()).reshape(2, -1)
+    np.testing.assert_allclose(again, dy[[3, 1]], rtol=1e-12, atol=1e-12)
+    assert loop.jets(t).shape == (2, 36)
+
+
+def test_scipy_ensemble_equals_serial_runs_of_the_same_loop():
+    members = _mixed_members()[:2]
+    from ubf_verify.simulation import simulate_ensemble
+
+    batch = simulate_ensemble(members, "pbf", t_final=10.0, solver_method="LSODA")
+    assert batch.settings.solver.method == "LSODA"
+    for i, c in enumerate(members):
+        serial = simulate(c, "pbf", backend="fused", t_final=10.0, solver_method="LSODA")
+        # one shared step size against each member's own: the same loop to solver tolerance
+        np.testing.assert_allclose(batch.eta[i], serial.eta, rtol=0, atol=1e-5)

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 from ubf_verify.bench import metric_difference
 from ubf_verify.case import case_from_toml, case_text, load_case
 from ubf_verify.cli import app
-from ubf_verify.control_law import control_terms, get_method
+from ubf_verify.control_law import get_method
 from ubf_verify.errors import UserInputError
 from ubf_verify.simulation import (
     SolverStepLimit,
@@ -20,7 +20,6 @@ from ubf_verify.simulation import (
     simulate_ensemble,
 )
 from ubf_verify.simulation.compiled import COMPILED_METHOD
-from ubf_verify.simulation.ensemble import EnsembleLoop, batch_control_tau
 
 T_SHORT = 20.0  # [s]
 
@@ -46,24 +45,6 @@ def test_initial_states_inside_is_deterministic_and_inside():
     k = np.where(z1 > 0, case.upper.value(0.0), case.lower.value(0.0))
     assert np.all(np.abs(z1 / k) < 0.9)
     assert nu0.shape == (50, 3)
-
-
-@pytest.mark.parametrize("method", ["pbf", "tbf", "quadratic"])
-def test_batch_kernel_equals_control_terms(method):
-    case = load_case("paper")
-    g = case.gains
-    rng = np.random.default_rng(11)
-    t = 37.5
-    ref, lo, up = case.reference.jet(t), case.lower.jet(t), case.upper.jet(t)
-    E = rng.uniform(-1.1, 1.1, (200, 3)) * rng.choice([1.0, 1e-4, 1e-9], (200, 3))
-    eta = ref[0] + np.where(E > 0, E * up[0], E * lo[0])
-    nu, d_hat = rng.normal(size=(200, 3)), rng.normal(size=(200, 3))
-    m = get_method(method)
-    loop = EnsembleLoop([case] * 200, m, observer=True)
-    jet = np.concatenate([ref.ravel(), lo.ravel(), up.ravel()])
-    tau = batch_control_tau(m, loop.co, eta, nu, d_hat, jet)
-    expected = control_terms(m, case.vessel, eta, nu, d_hat, ref, lo, up, g.H1, g.H2, g.beta)
-    np.testing.assert_allclose(tau, expected.tau, rtol=1e-10, atol=1e-10)
 
 
 def test_batch_reproduces_serial_fast_runs():

@@ -1,8 +1,7 @@
-"""The shared kernels of the simulation backends: scalar and batched forms agree.
+"""The scalar kernels of the closed loop against the numpy definitions (the oracle).
 
-Every kernel that exists twice for speed (Python floats for the fused backend,
-arrays for the ensemble) is checked against the other form and against the
-numpy definition the trajectory post-processing uses.
+Every backend evaluates the loop built from these kernels (Python floats or compiled);
+each is checked against the numpy definition the tests and the numpy post-processing use.
 """
 
 from __future__ import annotations
@@ -37,29 +36,23 @@ def test_coriolis_damping_is_C_plus_D_times_nu(nu):
 
 
 @given(bound, rate, rate, bound, rate, rate, st.floats(0.0, 2.0))
-def test_hbar1_scalar_batch_and_numpy_agree(kl, kld, kldd, ku, kud, kudd, beta):
+def test_hbar1_scalar_and_numpy_agree(kl, kld, kldd, ku, kud, kudd, beta):
     if kl == math.inf:
         kld = kldd = 0.0
     if ku == math.inf:
         kud = kudd = 0.0
     s = K.hbar1_scalar(kl, kld, kldd, ku, kud, kudd, beta)
-    b = K.hbar1_batch(*(np.array([v]) for v in (kl, kld, kldd, ku, kud, kudd)), beta)
     lower = np.array([[kl] * 3, [kld] * 3, [kldd] * 3])
     upper = np.array([[ku] * 3, [kud] * 3, [kudd] * 3])
     n = hbar1(lower, upper, beta)
     for i in range(2):
-        assert s[i] == b[i][0]
         np.testing.assert_allclose(n[i], s[i], rtol=1e-15, atol=0.0)
 
 
 @given(finite, bound, bound)
-def test_bound_selection_and_margin_agree(z, kl, ku):
-    k_ref, _ = select_bound(np.array([z]), np.array([kl]), np.array([ku]))
-    assert K.select_bound_scalar(z, kl, ku) == K.select_bound_batch(z, kl, ku) == k_ref[0]
-    m = K.axis_margin(z, kl, ku)
-    assert m == K.margins_batch(np.array([z]), np.array([kl]), np.array([ku]))[0]
-    k = K.select_bound_scalar(z, kl, ku)
-    assert m == (1.0 if k == math.inf else 1.0 - abs(z) / k)
+def test_margin_selects_the_bound_of_eq6(z, kl, ku):
+    k, _ = select_bound(np.array([z]), np.array([kl]), np.array([ku]))
+    assert K.axis_margin(z, kl, ku) == (1.0 if k[0] == math.inf else 1.0 - abs(z) / k[0])
 
 
 @pytest.mark.parametrize("barrier", ["universal", "traditional", "quadratic", "tangent"])
@@ -70,19 +63,17 @@ def test_bound_selection_and_margin_agree(z, kl, ku):
     kdd=rate,
     zd=finite,
 )
-def test_generated_barrier_terms_scalar_array_and_numpy_agree(barrier, E, k, kd, kdd, zd):
+def test_generated_barrier_terms_scalar_and_numpy_agree(barrier, E, k, kd, kdd, zd):
     b_ = get_barrier(barrier)
     z = E * k if k != math.inf else E
     if k == math.inf:
         kd = kdd = 0.0
     s = K.generated_axis_terms(b_)(z, k, kd, kdd, zd)
-    b = K.generated_array_terms(b_)(*(np.array([v]) for v in (z, k, kd, kdd, zd)))
     ref = b_.law_terms(
         np.array([z]), np.array([k]), np.array([kd]), np.array([kdd]), np.array([zd]),
         outside="zero",
     )  # fmt: skip
     for i in range(3):
-        np.testing.assert_allclose(b[i][0], s[i], rtol=1e-13, atol=1e-300)
         np.testing.assert_allclose(ref[i][0], s[i], rtol=1e-12, atol=1e-14)
 
 

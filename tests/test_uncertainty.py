@@ -16,7 +16,7 @@ from ubf_verify.case import CaseError, case_from_toml, load_case
 from ubf_verify.case.uncertainty import MeasurementNoise, relative_vessel
 from ubf_verify.simulation import simulate
 from ubf_verify.simulation.fused import barrier_kernel, closed_loop_rhs
-from ubf_verify.simulation.kernels import noise_batch, noise_scalar
+from ubf_verify.simulation.kernels import noise_scalar
 from ubf_verify.simulation.layout import jet_evaluator, loop_parameters
 from ubf_verify.vessel import vessel_rhs
 
@@ -97,7 +97,6 @@ def test_noise_formula_and_its_two_forms_agree():
     for ti, row in zip(t, direct, strict=True):
         scalar = [noise_scalar(p, float(ti), c) for c in range(6)]
         assert np.allclose(scalar, row, rtol=1e-13, atol=1e-15)
-        assert np.allclose(noise_batch(p[None, :], float(ti))[0], row, rtol=1e-13, atol=1e-15)
     # the channel without noise is exactly zero; the RMS over a long window is sigma
     long = noise.sample(np.linspace(0.0, 20000.0, 400001))
     assert np.all(long[:, 3] == 0.0)
@@ -208,8 +207,8 @@ def test_every_backend_watches_the_smaller_of_the_true_and_the_measured_margin()
     crossing event of every backend is the smaller of the two margins."""
     from ubf_verify.control_law import get_method
     from ubf_verify.simulation.compiled import loop_module
-    from ubf_verify.simulation.ensemble import EnsembleLoop
     from ubf_verify.simulation.events import MarginEvent, margin
+    from ubf_verify.simulation.vectorized import StackedLoop
 
     loud = NOISE.replace("eta = [0.02, 0.02, 0.002]", "eta = [0.6, 0.02, 0.002]")
     case = _case(loud, t_final=20.0)
@@ -227,7 +226,7 @@ def test_every_backend_watches_the_smaller_of_the_true_and_the_measured_margin()
         checked += seen < true
         assert MarginEvent(jets, True, case.noise)(float(t), x) == pytest.approx(expected)
         assert module.margin(float(t), x, p) == pytest.approx(expected, rel=1e-12)
-        loop = EnsembleLoop([case], method, True)
+        loop = StackedLoop([case], method, True)
         assert loop.margins(float(t), x)[0] == pytest.approx(expected, rel=1e-12)
     assert checked > 5  # the measured pose had the smaller margin at several instants
     nominal = load_case("paper", t_final=20.0)

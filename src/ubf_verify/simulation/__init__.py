@@ -14,7 +14,7 @@ module              topic
 ``reference``       backend ``"reference"``: the python-control interconnection
 ``fused``           one fused right-hand side for single runs, on scalars (Python or numba)
 ``compiled``        backends ``"fused"`` / ``"batch"``: the fused loop compiled with numba
-``samples``         a compiled run's samples: one loop evaluation per output sample
+``vectorized``      the compiled loop at many points: a run's samples, an ensemble's members
 ``ensemble``        backend ``"batch"``: N stacked loops
 ``trajectory``      :class:`Trajectory`, every signal of a run
 ``metrics``         summary metrics of a run

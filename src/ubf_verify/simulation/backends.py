@@ -10,7 +10,7 @@ backend                 what integrates the closed loop                 module
 ======================  ==============================================  =====================
 ``"reference"``         python-control ``interconnect`` of nlsys        :mod:`.reference`
 ``"fused"``             the loop of :mod:`.fused`, compiled (numba,     :mod:`.compiled`,
-                        Adams or Dormand-Prince 5(4)); on Python        :mod:`.samples`
+                        Adams or Dormand-Prince 5(4)); on Python        :mod:`.vectorized`
                         floats with SciPy for another ``solver_method``
 ``"batch"``             N loops, each compiled with its own steps, in   :mod:`.compiled`
                         parallel; stacked into one SciPy system for     (:mod:`.ensemble`)
@@ -47,9 +47,9 @@ from .compiled import run_ensemble as compiled_run_ensemble
 from .ensemble import EnsembleResult
 from .events import crossing_axis, step_limit_error
 from .layout import DISTURBANCE, LOWER, REFERENCE, UPPER, initial_state, loop_parameters
-from .samples import sample_rows
 from .settings import SimulationSettings, resolve_settings
 from .trajectory import LAW_SIGNALS, Trajectory, assemble_trajectory
+from .vectorized import StackedLoop, sample_rows
 
 __all__ = ["BACKENDS", "Backend", "uses_compiled"]
 
@@ -137,7 +137,7 @@ class FusedBackend(_Resolve):
     """One loop as one right-hand side: compiled (:mod:`.compiled`), else on Python floats.
 
     The compiled run's samples are one evaluation of the compiled loop per output sample
-    (:func:`~.samples.sample_rows`), not a second evaluation of the law.
+    (:func:`~.vectorized.sample_rows`), not a second evaluation of the law.
     """
 
     name = "fused"
@@ -196,7 +196,8 @@ class BatchBackend(_Resolve):
     def run_ensemble(self, members, method, settings, eta0, nu0, *, chunk, workers):
         if _compiled(settings):
             return compiled_run_ensemble(members, settings, eta0, nu0, workers)
-        return ensemble.run(members, settings, eta0, nu0, chunk)
+        loop = StackedLoop(members, method, settings.observer)
+        return ensemble.run(loop, settings, eta0, nu0, chunk)
 
 
 def trajectory_from_loop(

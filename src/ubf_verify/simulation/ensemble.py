@@ -1,12 +1,10 @@
-"""Batch backend: an ensemble of N closed loops integrated together as one stacked system.
+"""Batch backend's SciPy path: N closed loops integrated together as one stacked system.
 
-Every member is a closed loop of :mod:`ubf_verify.simulation.reference` (vessel Eq. (1),
-observer Eq. (24), control law Eq. (17)/(28) or (39)-(40)); member ``i`` owns the
-states ``y[9 i : 9 i + 9] = [eta, nu, x2_hat]`` (6 without the observer;
-:mod:`~ubf_verify.simulation.layout`). The
-right-hand side evaluates the law for all members at once on arrays of shape
-``(N, 3)``, and each distinct set of time signals (reference, bounds,
-disturbance) once per call, however many members share it.
+The stacked system is given (:class:`Stacked`; the backend's is
+:class:`~ubf_verify.simulation.vectorized.StackedLoop`, which evaluates each member's own
+compiled loop): member ``i`` owns the states ``y[9 i : 9 i + 9] = [eta, nu, x2_hat]`` (6
+without the observer; :mod:`~ubf_verify.simulation.layout`). This module integrates it
+with one of SciPy's ``OdeSolver`` classes.
 
 The members do not interact, so the Jacobian of the stacked system is block
 diagonal: LSODA (the default, as for single runs) is given the band that holds
@@ -32,7 +30,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import scipy.integrate
@@ -40,35 +38,16 @@ import scipy.sparse
 from numpy.typing import ArrayLike, NDArray
 
 from ..case import Case, load_case
-from ..control_law import Method
 from ..errors import SettingsError
 from .events import StepMonitor, crossing_axis, locate_crossing
-from .kernels import (
-    coriolis_damping,
-    generated_array_terms,
-    hbar1_batch,
-    margins_batch,
-    noise_batch,
-    select_bound_batch,
-)
-from .layout import (
-    DISTURBANCE,
-    LOWER,
-    REFERENCE,
-    UPPER,
-    initial_state,
-    jet_evaluator,
-    loop_parameters,
-    state_size,
-)
+from .layout import initial_state
 from .settings import SimulationSettings
 from .trajectory import Trajectory, build_trajectory
 
 __all__ = [
     "BATCH_CHUNK",
-    "EnsembleLoop",
     "EnsembleResult",
-    "batch_control_tau",
+    "Stacked",
     "initial_states_inside",
     "member_cases",
     "run",
@@ -136,283 +115,27 @@ def initial_states_inside(
     return eta0, nu0
 
 
-def _stacked(rows: list[NDArray], shared: bool) -> NDArray:
-    return rows[0] if shared else np.stack(rows)
+class Stacked(Protocol):
+    """N closed loops as one system, as :func:`run` integrates them.
 
-
-def _cd_columns(vessels: Sequence) -> tuple:
-    """``cd_coefficients`` of the vessels: 18 floats if all equal, else 18 columns (N,)."""
-    if all(v == vessels[0] for v in vessels):
-        return tuple(float(c) for c in vessels[0].cd_coefficients)
-    rows = np.array([v.cd_coefficients for v in vessels], float)
-    return tuple(rows[:, j] for j in range(rows.shape[1]))
-
-
-@dataclass(frozen=True)
-class _Coefficients:
-    """Vessel and gains of the members, as scalars/rows (shared) or per-member columns.
-
-    ``M``, ``M_inv`` and ``cd`` are the controller's model (law and observer);
-    ``plant_M_inv`` and ``plant_cd`` the simulated vessel (``None``: the model);
-    ``tau_max`` the actuator limits (``None``: unlimited); ``noise`` the members'
-    parameter vectors for :func:`~.kernels.noise_batch` (``None``: exact measurements).
+    ``cases`` one per member, ``nx`` states per member, ``active`` the members
+    :meth:`select` kept, ``n_rhs`` right-hand-side evaluations so far.
     """
 
-    M: NDArray  # (3, 3) or (N, 3, 3)
-    M_inv: NDArray
-    cd: tuple  # VesselParams.cd_coefficients: 18 floats, or 18 arrays of shape (N,)
-    H1: NDArray  # (3,) or (N, 3)
-    H2: NDArray
-    kappa1: Any  # float or (N, 1)
-    beta: Any
-    plant_M_inv: NDArray | None = None
-    plant_cd: tuple | None = None
-    tau_max: NDArray | None = None  # (3,) or (N, 3)
-    noise: NDArray | None = None  # (N, P_SIZE)
-    d_scale: Any = 1.0  # float or (N, 1)
+    cases: tuple[Case, ...]
+    nx: int
+    active: NDArray[np.intp]
+    n_rhs: int
 
-    @classmethod
-    def build(cls, cases: Sequence[Case]) -> _Coefficients:
-        vessels = [c.vessel for c in cases]
-        gains = [c.gains for c in cases]
-        first_v, first_g = vessels[0], gains[0]
-        shared_v = all(v == first_v for v in vessels)
-        M = _stacked([v.M for v in vessels], shared_v)
-        M_inv = _stacked([v.M_inv for v in vessels], shared_v)
-        cd = _cd_columns(vessels)
-        if all(g == first_g for g in gains):
-            H1, H2 = np.asarray(first_g.H1, float), np.asarray(first_g.H2, float)
-            kappa1, beta = float(first_g.kappa1), float(first_g.beta)
-        else:
-            H1 = np.stack([g.H1 for g in gains])
-            H2 = np.stack([g.H2 for g in gains])
-            kappa1 = np.array([[g.kappa1] for g in gains], float)
-            beta = np.array([[g.beta] for g in gains], float)
-        plant_M_inv = plant_cd = tau_max = noise = None
-        if any(c.plant_vessel != c.vessel for c in cases):
-            plants = [c.plant_vessel for c in cases]
-            shared_p = all(v == plants[0] for v in plants)
-            plant_M_inv = _stacked([v.M_inv for v in plants], shared_p)
-            plant_cd = _cd_columns(plants)
-        if any(c.active_actuator is not None for c in cases):
-            limits = [np.full(3, np.inf) if c.actuator is None else c.actuator.tau_max
-                      for c in cases]  # fmt: skip
-            tau_max = np.stack(limits)
-        if any(c.active_noise is not None for c in cases):
-            noise = np.stack([loop_parameters(c, False, False) for c in cases])
-        scales = [c.disturbance_scale for c in cases]
-        d_scale = scales[0] if all(s == scales[0] for s in scales) else np.array(scales)[:, None]
-        return cls(
-            M, M_inv, cd, H1, H2, kappa1, beta, plant_M_inv, plant_cd, tau_max, noise, d_scale
-        )
+    def select(self, active: NDArray[np.intp]) -> None: ...
 
-    def take(self, idx: NDArray[np.intp]) -> _Coefficients:
-        """The coefficients of the members ``idx`` only."""
+    def rhs(self, t: float, y: NDArray) -> NDArray: ...
 
-        def sel(a, rows: int):
-            return a[idx] if isinstance(a, np.ndarray) and a.ndim == rows else a
+    def margins(self, t: float, y: NDArray) -> NDArray: ...
 
-        return _Coefficients(
-            sel(self.M, 3), sel(self.M_inv, 3), tuple(sel(c, 1) for c in self.cd),
-            sel(self.H1, 2), sel(self.H2, 2), sel(self.kappa1, 2), sel(self.beta, 2),
-            sel(self.plant_M_inv, 3),
-            None if self.plant_cd is None else tuple(sel(c, 1) for c in self.plant_cd),
-            sel(self.tau_max, 2), sel(self.noise, 2), sel(self.d_scale, 2),
-        )  # fmt: skip
+    def jets(self, t: float) -> NDArray: ...
 
-
-def _matvec(A: NDArray, x: NDArray) -> NDArray:
-    """``A x`` row by row for ``A`` of shape (3, 3) or (N, 3, 3) and ``x`` (N, 3)."""
-    if A.ndim == 2:
-        return x @ A.T
-    return np.matmul(A, x[..., None])[..., 0]
-
-
-def _coriolis_damping(cd: tuple, nu: NDArray) -> NDArray:
-    """``C(nu) nu + D(nu) nu`` of Eq. (1) for every member [N, N, N m], shape (N, 3).
-
-    ``cd``: :attr:`_Coefficients.cd` (the model) or ``plant_cd``.
-    """
-    out = np.empty_like(nu)
-    out[:, 0], out[:, 1], out[:, 2] = coriolis_damping(cd, nu[:, 0], nu[:, 1], nu[:, 2])
-    return out
-
-
-def batch_control_tau(
-    method: Method,
-    co: _Coefficients,
-    eta: NDArray,
-    nu: NDArray,
-    d_hat: NDArray,
-    jet: NDArray,
-    nterms: NDArray | None = None,
-) -> NDArray:
-    """Control law of Eq. (28) (Eq. (40) for TBF) for every member, shape (N, 3) [N, N, N m].
-
-    The mathematics of :func:`ubf_verify.control_law.control_terms` on arrays of
-    shape (N, 3), with fewer array operations. ``jet`` holds the jets of
-    reference, lower and upper bound, shape (27,) (shared) or (N, 27), in the
-    layout of :mod:`~ubf_verify.simulation.layout`; ``nterms`` is
-    ``C(nu) nu + D(nu) nu`` if already known.
-    """
-    ref0, ref1, ref2 = (jet[..., REFERENCE + 3 * j : REFERENCE + 3 * j + 3] for j in range(3))
-    kl, kld, kldd = (jet[..., LOWER + 3 * j : LOWER + 3 * j + 3] for j in range(3))
-    ku, kud, kudd = (jet[..., UPPER + 3 * j : UPPER + 3 * j + 3] for j in range(3))
-    psi = eta[:, 2]
-    c, s = np.cos(psi), np.sin(psi)
-    u, v, r = nu[:, 0], nu[:, 1], nu[:, 2]
-    z1 = eta - ref0
-    z1d = np.empty_like(nu)
-    z1d[:, 0] = c * u - s * v
-    z1d[:, 1] = s * u + c * v
-    z1d[:, 2] = r
-    z1d -= ref1
-    k = select_bound_batch(z1, kl, ku)
-    kd = select_bound_batch(z1, kld, kud)
-    kdd = select_bound_batch(z1, kldd, kudd)
-    if method.use_hbar:
-        Hb, Hb_d = hbar1_batch(kl, kld, kldd, ku, kud, kudd, co.beta)
-    else:
-        Hb = Hb_d = 0.0
-    Ups, n, n_dot = generated_array_terms(method.barrier)(z1, k, kd, kdd, z1d)
-    gain = co.H1 + Hb
-    w = ref1 - gain * z1 - n
-    wd = ref2 - gain * z1d - Hb_d * z1 - n_dot
-    w0, w1 = w[:, 0], w[:, 1]
-    wd0, wd1 = wd[:, 0], wd[:, 1]
-    U0, U1 = Ups[:, 0], Ups[:, 1]
-    # R^T w, d(R^T)/dt w + R^T w_dot and R^T Upsilon, Eq. (17), (28)
-    alpha = np.empty_like(w)
-    alpha[:, 0] = c * w0 + s * w1
-    alpha[:, 1] = c * w1 - s * w0
-    alpha[:, 2] = w[:, 2]
-    alpha_dot = np.empty_like(w)
-    alpha_dot[:, 0] = r * alpha[:, 1] + c * wd0 + s * wd1
-    alpha_dot[:, 1] = c * wd1 - s * wd0 - r * alpha[:, 0]
-    alpha_dot[:, 2] = wd[:, 2]
-    tau = _matvec(co.M, alpha_dot)
-    tau += _coriolis_damping(co.cd, nu) if nterms is None else nterms
-    tau -= d_hat
-    tau -= co.H2 * (nu - alpha)
-    tau[:, 0] -= c * U0 + s * U1
-    tau[:, 1] -= c * U1 - s * U0
-    tau[:, 2] -= Ups[:, 2]
-    return tau
-
-
-class EnsembleLoop:
-    """Right-hand side and crossing margin of N stacked closed loops.
-
-    Parameters
-    ----------
-    cases : sequence of Case
-        One case per member (members may share a case object).
-    method : Method
-        Controller design.
-    observer : bool
-        Whether the observer of Eq. (24) is in the loop.
-
-    Attributes
-    ----------
-    n_rhs : int
-        Right-hand-side evaluations so far (each covers every active member).
-    """
-
-    def __init__(self, cases: Sequence[Case], method: Method, observer: bool) -> None:
-        self.method = method
-        self.observer = bool(observer)
-        self.cases = tuple(cases)
-        self.nx = state_size(observer)
-        evaluators = [jet_evaluator(c) for c in cases]
-        unique: dict[int, int] = {}
-        self.evaluators = []
-        group = np.empty(len(cases), dtype=np.intp)
-        for i, ev in enumerate(evaluators):
-            if id(ev) not in unique:
-                unique[id(ev)] = len(self.evaluators)
-                self.evaluators.append(ev)
-            group[i] = unique[id(ev)]
-        self._coefficients = _Coefficients.build(cases)
-        self._group_all = group
-        self.n_rhs = 0
-        self.select(np.arange(len(cases)))
-
-    def select(self, active: NDArray[np.intp]) -> None:
-        """Restrict the right-hand side to the members ``active``."""
-        self.active = np.asarray(active, dtype=np.intp)
-        self.co = self._coefficients.take(self.active)
-        self.group = self._group_all[self.active]
-
-    def jets(self, t: float) -> NDArray:
-        """Jets of the active members, shape (36,) if they share signals, else (N, 36).
-
-        Layout of :mod:`~ubf_verify.simulation.layout`.
-        """
-        rows = [ev(t) for ev in self.evaluators]
-        if len(rows) == 1:
-            return np.array(rows[0])
-        return np.array(rows)[self.group]
-
-    def rhs(self, t: float, y: NDArray) -> NDArray:
-        """``dy/dt`` of the stacked state of the active members.
-
-        The law and the observer run on the measured state with the controller's model;
-        the vessel integrates the plant with the applied (saturated) ``tau``, as
-        :func:`~.fused.closed_loop_rhs`.
-        """
-        self.n_rhs += 1
-        Y = y.reshape(-1, self.nx)
-        eta, nu = Y[:, 0:3], Y[:, 3:6]
-        jet = self.jets(float(t))
-        co = self.co
-        eta_m, nu_m = eta, nu
-        if co.noise is not None:
-            n = noise_batch(co.noise, float(t))
-            eta_m, nu_m = eta + n[:, :3], nu + n[:, 3:]
-        if self.observer:
-            d_hat = co.kappa1 * (nu_m - Y[:, 6:9])
-        else:
-            d_hat = np.zeros_like(nu)
-        nt = _coriolis_damping(co.cd, nu_m)
-        tau = batch_control_tau(self.method, co, eta_m, nu_m, d_hat, jet, nt)
-        if co.tau_max is not None:
-            tau = np.clip(tau, -co.tau_max, co.tau_max)
-        if co.plant_cd is not None:
-            nt_plant = _coriolis_damping(co.plant_cd, nu)
-        elif co.noise is not None:
-            nt_plant = _coriolis_damping(co.cd, nu)
-        else:
-            nt_plant = nt
-        plant_M_inv = co.M_inv if co.plant_M_inv is None else co.plant_M_inv
-        out = np.empty_like(Y)
-        psi = eta[:, 2]
-        c, s = np.cos(psi), np.sin(psi)
-        u, v = nu[:, 0], nu[:, 1]
-        out[:, 0] = c * u - s * v
-        out[:, 1] = s * u + c * v
-        out[:, 2] = nu[:, 2]
-        d = co.d_scale * jet[..., DISTURBANCE : DISTURBANCE + 3]
-        out[:, 3:6] = _matvec(plant_M_inv, tau + d - nt_plant)
-        if self.observer:
-            out[:, 6:9] = _matvec(co.M_inv, tau + d_hat - nt)
-        return out.ravel()
-
-    def margins(self, t: float, y: NDArray) -> NDArray:
-        """``min_i (1 - |E_i|)`` of every active member, shape (N,) [-]."""
-        Y = y.reshape(-1, self.nx)
-        jet = self.jets(float(t))
-        lower, upper = jet[..., LOWER : LOWER + 3], jet[..., UPPER : UPPER + 3]
-        z = Y[:, 0:3] - jet[..., REFERENCE : REFERENCE + 3]
-        m = np.min(margins_batch(z, lower, upper), axis=1)
-        if self.co.noise is not None:  # and of the measured pose, where the law ends
-            z_m = z + noise_batch(self.co.noise, float(t))[:, :3]
-            m = np.minimum(m, np.min(margins_batch(z_m, lower, upper), axis=1))
-        return m
-
-    def sparsity(self, n_members: int) -> scipy.sparse.csc_matrix:
-        """Block-diagonal Jacobian structure of ``n_members`` stacked members."""
-        block = np.ones((self.nx, self.nx))
-        return scipy.sparse.kron(scipy.sparse.identity(n_members), block, format="csc")
+    def sparsity(self, n_members: int) -> scipy.sparse.csc_matrix: ...
 
 
 @dataclass
@@ -522,18 +245,18 @@ def member_cases(
 
 
 def run(
-    members: Sequence[Case],
+    loop: Stacked,
     settings: SimulationSettings,
     eta0: NDArray,
     nu0: NDArray,
     chunk: int = BATCH_CHUNK,
 ) -> EnsembleResult:
-    """Integrate the members with resolved settings (:func:`~.driver.simulate_ensemble`).
+    """Integrate the members of ``loop`` with resolved settings (see :func:`~.driver.simulate`).
 
     Parameters
     ----------
-    members : sequence of Case
-        Case of every member (horizon already set).
+    loop : Stacked
+        The members' closed loops, one case each (horizon already set).
     settings : SimulationSettings
         Resolved for the batch backend.
     eta0, nu0 : ndarray, shape (N, 3)
@@ -545,7 +268,7 @@ def run(
         raise SettingsError(
             f"unknown solver {settings.solver.method!r}; allowed: {', '.join(_SOLVERS)}"
         )
-    loop = EnsembleLoop(members, settings.controller, settings.observer)
+    members = loop.cases
     n_out = int(round(settings.t_final / settings.dt))
     T = np.linspace(0.0, settings.t_final, n_out + 1)
     X0 = initial_state(eta0, nu0, settings.observer)
@@ -556,7 +279,7 @@ def run(
 
 
 def _integrate(
-    loop: EnsembleLoop, settings: SimulationSettings, T: NDArray, X0: NDArray, chunk: int
+    loop: Stacked, settings: SimulationSettings, T: NDArray, X0: NDArray, chunk: int
 ) -> dict[str, Any]:
     """Integrate the members in consecutive groups of at most ``chunk``, into shared arrays."""
     n, nx = X0.shape
@@ -600,7 +323,7 @@ class _Outputs:
 
 
 def _integrate_group(
-    loop: EnsembleLoop,
+    loop: Stacked,
     settings: SimulationSettings,
     T: NDArray,
     X0: NDArray,
@@ -678,7 +401,7 @@ def _integrate_group(
     return success
 
 
-def _member_margin(loop: EnsembleLoop, dense, h: int, nx: int):
+def _member_margin(loop: Stacked, dense, h: int, nx: int):
     """``t -> min_i (1 - |E_i|)`` of active member ``h`` on the dense output of a step."""
     n_act = loop.active.size
 

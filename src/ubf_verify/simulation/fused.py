@@ -98,7 +98,7 @@ def axis_law(
     ``w_dot`` its time derivative; ``axis_terms`` is the barrier kernel
     (:func:`barrier_kernel`).
     """
-    if z > 0.0:  # Eq. (6), as kernels.select_bound_scalar
+    if z > 0.0:  # Eq. (6), as kernels.axis_margin and barriers.select_bound
         k, kd, kdd = ku, kud, kudd
     else:
         k, kd, kdd = kl, kld, kldd
@@ -228,7 +228,7 @@ def loop_terms(axis_terms, jet, t, x, p) -> tuple:
     """
     eta_m, nu_m = measured_state(t, x, p)
     nt = coriolis_damping(p[P_CD : P_CD + 18], nu_m[0], nu_m[1], nu_m[2])
-    if p[P_OBSERVER] != 0.0:
+    if p[P_OBSERVER] != 0.0:  # kernels.observer_output, Eq. (24), per axis
         k1 = p[P_KAPPA1]
         d_hat = (k1 * (nu_m[0] - x[6]), k1 * (nu_m[1] - x[7]), k1 * (nu_m[2] - x[8]))
     else:

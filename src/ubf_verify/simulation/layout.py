@@ -48,7 +48,7 @@ from numpy.typing import NDArray
 from ..case import Case
 from ..case.uncertainty import MAX_NOISE_COMPONENTS
 from ..expressions import TIME
-from ..signals import VectorSignal
+from ..signals import AXES, VectorSignal  # AXES: the names of eta = [x, y, psi]
 
 __all__ = [
     "AXES",
@@ -88,9 +88,6 @@ __all__ = [
     "P_D_SCALE",
     "P_SIZE",
 ]
-
-#: Axis names, in the order of ``eta = [x, y, psi]``.
-AXES = ("x", "y", "psi")
 
 #: Slices of one loop's state: pose, body velocities, observer state.
 ETA = slice(0, 3)

@@ -8,12 +8,14 @@ estimation error of a run without observer) is ``None``, never NaN or inf.
 from __future__ import annotations
 
 import platform
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .layout import AXES
-from .trajectory import Trajectory
+
+if TYPE_CHECKING:  # the trajectory holds its metrics' function, not the other way round
+    from .trajectory import Trajectory
 
 __all__ = ["trajectory_metrics", "PER_AXIS_KEYS", "library_versions", "without_wall_time"]
 

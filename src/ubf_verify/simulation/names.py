@@ -21,6 +21,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..signals import AXES
+
 __all__ = [
     "POSE_AXES",
     "BODY_AXES",
@@ -40,8 +42,8 @@ __all__ = [
     "no_bound_as_zero",
 ]
 
-#: Axes of an earth-frame vector (the pose ``eta``).
-POSE_AXES = ("x", "y", "psi")
+#: Axes of an earth-frame vector (the pose ``eta``): :data:`ubf_verify.signals.AXES`.
+POSE_AXES = AXES
 #: Axes of a body-frame vector (surge, sway, yaw; the velocities ``nu``).
 BODY_AXES = ("u", "v", "r")
 POSE_UNITS = ("m", "m", "rad")

@@ -44,6 +44,7 @@ from ..case.uncertainty import Actuator
 from ..control_law import Method, barrier_sum, control_terms
 from ..signals import VectorSignal
 from ..vessel import VesselParams, vessel_rhs
+from .kernels import observer_output
 from .names import ETA, MONITOR_OUTPUTS, NU, no_bound_as_zero, vector_names
 
 #: Inputs of the controller, observer and monitor that carry the measured state.
@@ -118,7 +119,7 @@ def observer_system(
     """
 
     def output(x, u, params):
-        return params["kappa1"] * (u[:3] - x)
+        return observer_output(params["kappa1"], u[:3], x)
 
     def updfcn(t, x, u, params):
         nu, tau = u[:3], u[3:]

@@ -17,13 +17,15 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from ..barriers import normalized_error, select_bound
 from ..case import Case
 from ..control_law import barrier_sum, control_terms
 from ..files import atomic_write
+from .kernels import observer_output
 from .layout import AXES
+from .metrics import trajectory_metrics
 from .names import (
     LOOP_INPUTS,
     UNITS,
@@ -45,7 +47,6 @@ __all__ = [
     "Trajectory",
     "assemble_trajectory",
     "build_trajectory",
-    "observer_output",
 ]
 
 #: Vector signals written to CSV, in order: (attribute, stem of the names in :mod:`.names`).
@@ -168,9 +169,6 @@ class Trajectory:
 
     def metrics(self) -> dict[str, Any]:
         """Summary numbers of the run (:func:`ubf_verify.simulation.metrics.trajectory_metrics`)."""
-        # metrics are computed from a trajectory, so that module sits above this one.
-        from .metrics import trajectory_metrics
-
         return trajectory_metrics(self)
 
     def signals(self) -> dict[str, NDArray]:
@@ -294,7 +292,7 @@ def build_trajectory(
 
     The backends that do not run the compiled loop use this; the compiled ones take the
     law's intermediates from the loop itself (:func:`assemble_trajectory` with
-    :func:`~.samples.sample_rows`).
+    :func:`~.vectorized.sample_rows`).
 
     Parameters
     ----------
@@ -352,14 +350,6 @@ def build_trajectory(
 
 #: The law's intermediates :func:`assemble_trajectory` takes, each of shape (N, 3).
 LAW_SIGNALS = ("z1", "k", "E", "z2", "alpha", "Upsilon", "n", "Hbar1")
-
-
-def observer_output(kappa1: float, nu: ArrayLike, x2_hat: ArrayLike) -> NDArray[np.float64]:
-    """The observer's estimate ``d_hat = kappa1 (nu - x2_hat)`` of Eq. (24) [N, N, N m].
-
-    Batched over any leading axes; ``nu`` is the velocity the observer sees (measured).
-    """
-    return kappa1 * (np.asarray(nu, float) - np.asarray(x2_hat, float))
 
 
 def assemble_trajectory(
