@@ -30,6 +30,7 @@ from collections.abc import Sequence
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+import scipy.integrate
 from numpy.typing import NDArray
 
 from ..case import COMPILED_SOLVER_METHODS, Case
@@ -45,13 +46,13 @@ from .compiled import (
 )
 from .compiled import run_ensemble as compiled_run_ensemble
 from .ensemble import EnsembleResult
-from .events import crossing_axis, step_limit_error
+from .events import MarginEvent, crossing_axis, step_guard, step_limit_error
 from .layout import DISTURBANCE, LOWER, REFERENCE, UPPER, initial_state, loop_parameters
 from .settings import SimulationSettings, resolve_settings
-from .trajectory import LAW_SIGNALS, Trajectory, assemble_trajectory
+from .trajectory import LAW_SIGNALS, Trajectory, assemble_trajectory, build_trajectory
 from .vectorized import StackedLoop, sample_rows
 
-__all__ = ["BACKENDS", "Backend", "uses_compiled"]
+__all__ = ["BACKENDS", "Backend", "loop_trajectory", "trajectory_from_loop", "uses_compiled"]
 
 
 @runtime_checkable
@@ -134,25 +135,22 @@ class ReferenceBackend(_Resolve):
 
 
 class FusedBackend(_Resolve):
-    """One loop as one right-hand side: compiled (:mod:`.compiled`), else on Python floats.
-
-    The compiled run's samples are one evaluation of the compiled loop per output sample
-    (:func:`~.vectorized.sample_rows`), not a second evaluation of the law.
-    """
+    """One loop as one right-hand side: compiled (:mod:`.compiled`), else on Python floats
+    under SciPy's ``solve_ivp``; the samples are one loop evaluation each
+    (:func:`loop_trajectory`), not a second evaluation of the law."""
 
     name = "fused"
 
     def run(self, case: Case, method: Method, settings: SimulationSettings) -> Trajectory:
         if not _compiled(settings):
-            return fused.run(case, settings)
+            return self._run_scipy(case, method, settings)
         module = loop_module(case, method)
         p = loop_parameters(case, method.use_hbar, settings.observer)
-        T = np.linspace(0.0, settings.t_final, int(round(settings.t_final / settings.dt)) + 1)
-        x0 = initial_state(case.eta0, case.nu0, settings.observer)
         s = settings.solver
         started = time.perf_counter()
         res = solve(
-            module.rhs, (0.0, settings.t_final), x0, p, t_eval=T, rtol=s.rtol, atol=s.atol,
+            module.rhs, (0.0, settings.t_final), initial_state(case.eta0, case.nu0,
+            settings.observer), p, t_eval=_grid(settings), rtol=s.rtol, atol=s.atol,
             max_step=s.max_step, max_steps=settings.max_steps, event=module.margin,
             direction=-1.0, terminal=settings.stop_at_crossing, max_events=1, method=s.method,
         )  # fmt: skip
@@ -165,15 +163,38 @@ class FusedBackend(_Resolve):
             axis_cross = crossing_axis(
                 res.y_events[0][:3], module.jets(t_cross), case.active_noise, t_cross
             )
-        traj = trajectory_from_loop(
-            case, settings, res.t, res.y, p, wall_time_s=wall, solver_success=res.success,
-            solver_message=res.message
-            + ("" if res.success else f" at t = {res.t_reached:.6g} s"),
-            t_violation=t_cross, axis_violation=axis_cross,
+        failed = "" if res.success else f" at t = {res.t_reached:.6g} s"
+        traj = loop_trajectory(
+            case, settings, res.t, res.y, wall_time_s=wall, solver_success=res.success,
+            solver_message=res.message + failed, t_violation=t_cross, axis_violation=axis_cross,
         )  # fmt: skip
         traj.extra.update(
             nfev=res.nfev, n_rhs=res.nfev, n_steps=res.n_accepted, n_rejected=res.n_rejected
         )
+        return traj
+
+    def _run_scipy(self, case: Case, method: Method, settings: SimulationSettings) -> Trajectory:
+        """The loop on Python floats (:class:`~.fused.FusedLoop`) under ``solve_ivp``."""
+        loop = fused.FusedLoop(case, method, settings.observer)
+        x0 = initial_state(case.eta0, case.nu0, settings.observer)
+        s = settings.solver
+        event = MarginEvent(loop.jets, settings.stop_at_crossing, case.active_noise)
+        started = time.perf_counter()
+        sol = scipy.integrate.solve_ivp(
+            loop.rhs, (0.0, settings.t_final), x0, method=s.method, t_eval=_grid(settings),
+            rtol=s.rtol, atol=s.atol, max_step=s.max_step, events=step_guard(event, settings),
+        )  # fmt: skip
+        wall = time.perf_counter() - started
+        t_cross = axis_cross = None
+        if sol.t_events[0].size:
+            t_cross = float(sol.t_events[0][0])
+            axis_cross = crossing_axis(sol.y_events[0][0], loop.jets(t_cross), case.noise, t_cross)
+        traj = loop_trajectory(
+            case, settings, sol.t, sol.y.T, wall_time_s=wall, solver_success=bool(sol.success),
+            solver_message=sol.message, t_violation=t_cross, axis_violation=axis_cross,
+        )  # fmt: skip
+        traj.extra["n_rhs"] = loop.n_rhs
+        traj.extra["nfev"] = int(sol.nfev)
         return traj
 
     def run_ensemble(self, members, method, settings, eta0, nu0, *, chunk, workers):
@@ -191,13 +212,34 @@ class BatchBackend(_Resolve):
             [case], method, settings, case.eta0[None, :], case.nu0[None, :],
             chunk=ensemble.BATCH_CHUNK, workers=None,
         )  # fmt: skip
-        return one.trajectory(0)
+        t, x, status = one.member(0)
+        return loop_trajectory(case, one.settings, t, x, **status)
 
     def run_ensemble(self, members, method, settings, eta0, nu0, *, chunk, workers):
         if _compiled(settings):
             return compiled_run_ensemble(members, settings, eta0, nu0, workers)
         loop = StackedLoop(members, method, settings.observer)
         return ensemble.run(loop, settings, eta0, nu0, chunk)
+
+
+def _grid(settings: SimulationSettings) -> NDArray[np.float64]:
+    """The output sample times [s]: ``0, dt, ..., t_final``."""
+    return np.linspace(0.0, settings.t_final, int(round(settings.t_final / settings.dt)) + 1)
+
+
+def loop_trajectory(
+    case: Case, settings: SimulationSettings, t: NDArray, x: NDArray, **status
+) -> Trajectory:
+    """A run's :class:`Trajectory` from its states: one loop evaluation per sample.
+
+    The compiled loop (:func:`trajectory_from_loop`) where numba is available, else the
+    numpy law (:func:`~.trajectory.build_trajectory`), whichever integrated the states.
+    """
+    if not numba_available():
+        x2_hat = x[:, 6:9] if settings.observer else None
+        return build_trajectory(case, settings, t, x[:, 0:3], x[:, 3:6], x2_hat, **status)
+    p = loop_parameters(case, settings.controller.use_hbar, settings.observer)
+    return trajectory_from_loop(case, settings, t, x, p, **status)
 
 
 def trajectory_from_loop(

@@ -193,15 +193,28 @@ class EnsembleResult:
         Its samples end where the member ended; ``wall_time_s`` is the batch's
         wall time divided by the number of members.
         """
+        t, x, status = self.member(i)
+        x2 = x[:, 6:9] if self.x2_hat is not None else None
+        return build_trajectory(
+            self.cases[i], self.settings, t, x[:, 0:3], x[:, 3:6], x2, **status
+        )
+
+    def member(self, i: int) -> tuple[NDArray, NDArray, dict[str, Any]]:
+        """Member ``i``'s sample times, states ``[eta, nu, x2_hat]`` (N, n) and run status.
+
+        The status holds the keywords of :func:`~.trajectory.build_trajectory`
+        (``wall_time_s`` is the batch's divided by the number of members).
+        """
         n = int(self.n_samples[i])
-        x2 = None if self.x2_hat is None else self.x2_hat[i, :n]
-        traj = build_trajectory(
-            self.cases[i], self.settings, self.t[:n], self.eta[i, :n], self.nu[i, :n], x2,
-            wall_time_s=self.wall_time_s / len(self), solver_success=self.solver_success,
-            solver_message=self.solver_message, t_violation=self.t_violation[i],
-            axis_violation=self.axis_violation[i],
-        )  # fmt: skip
-        return traj
+        parts = [self.eta[i, :n], self.nu[i, :n]]
+        if self.x2_hat is not None:
+            parts.append(self.x2_hat[i, :n])
+        status = {
+            "wall_time_s": self.wall_time_s / len(self), "solver_success": self.solver_success,
+            "solver_message": self.solver_message, "t_violation": self.t_violation[i],
+            "axis_violation": self.axis_violation[i],
+        }  # fmt: skip
+        return self.t[:n], np.hstack(parts), status
 
     def metrics(self) -> list[dict[str, Any]]:
         """:meth:`Trajectory.metrics` of every member, in order."""

@@ -1,13 +1,12 @@
-"""Fused backend: one closed loop as one right-hand side on Python floats.
+"""The closed loop on scalars: the one production definition every backend integrates.
 
-The reference backend (:mod:`~ubf_verify.simulation.reference`) integrates the
-python-control interconnection; this one integrates the same closed loop
-(vessel Eq. (1), observer Eq. (24), control law Eq. (17)/(28) or (39)-(40),
-disturbance ``d(t)``) as one function of the state ``[eta, nu, x2_hat]``
-(:mod:`~ubf_verify.simulation.layout`) with :func:`scipy.integrate.solve_ivp`,
-the same solver settings and the same crossing event
-(:class:`~ubf_verify.simulation.events.MarginEvent`), which gives the crossing
-time and axis directly.
+The loop (vessel Eq. (1), observer Eq. (24), control law Eq. (17)/(28) or (39)-(40),
+disturbance ``d(t)``) is one function of the state ``[eta, nu, x2_hat]``
+(:mod:`~ubf_verify.simulation.layout`): :func:`closed_loop_rhs`, built from
+:func:`loop_terms` and :func:`law_terms`. numba compiles these very functions
+(:mod:`.compiled`) for the fused and batch backends and the python-control controller
+block; :class:`FusedLoop` runs them on Python floats, for SciPy's integrators
+(:mod:`.backends`).
 
 numpy on 3-vectors is dominated by per-call overhead, so the right-hand side
 runs on Python floats with the scalar kernels of
@@ -20,17 +19,14 @@ control law of :func:`ubf_verify.control_law.control_terms` at one instant
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 
 import numpy as np
-import scipy.integrate
 from numpy.typing import ArrayLike, NDArray
 
 from ..case import Case
 from ..control_law import ControlTerms, Method, get_method
 from ..vessel import VesselParams
-from .events import MarginEvent, crossing_axis, step_guard
 from .kernels import (
     coriolis_damping,
     generated_axis_terms,
@@ -58,12 +54,9 @@ from .layout import (
     P_TAU_MAX,
     REFERENCE,
     UPPER,
-    initial_state,
     jet_evaluator,
     loop_parameters,
 )
-from .settings import SimulationSettings
-from .trajectory import Trajectory, build_trajectory
 
 __all__ = [
     "FusedLoop",
@@ -74,7 +67,6 @@ __all__ = [
     "law_terms",
     "loop_terms",
     "measured_state",
-    "run",
     "scalar_control_terms",
 ]
 
@@ -373,40 +365,3 @@ class FusedLoop:
         out = [0.0] * x.size
         closed_loop_rhs(self.axis_terms, self.jets(t), t, x.tolist(), self.p, out)
         return out
-
-
-def run(case: Case, settings: SimulationSettings) -> Trajectory:
-    """Integrate one case with resolved settings (see :func:`ubf_verify.simulation.simulate`).
-
-    Returns
-    -------
-    Trajectory
-        ``extra["n_rhs"]`` holds the number of right-hand-side evaluations (event
-        evaluations not included) and ``extra["nfev"]`` the solver's count.
-    """
-    loop = FusedLoop(case, settings.controller, settings.observer)
-    n_out = int(round(settings.t_final / settings.dt))
-    T = np.linspace(0.0, settings.t_final, n_out + 1)
-    x0 = initial_state(case.eta0, case.nu0, settings.observer)
-    s = settings.solver
-    event = MarginEvent(loop.jets, settings.stop_at_crossing, case.active_noise)
-    started = time.perf_counter()
-    sol = scipy.integrate.solve_ivp(
-        loop.rhs, (0.0, settings.t_final), x0, method=s.method, t_eval=T,
-        rtol=s.rtol, atol=s.atol, max_step=s.max_step, events=step_guard(event, settings),
-    )  # fmt: skip
-    wall = time.perf_counter() - started
-    t_cross = axis_cross = None
-    if sol.t_events[0].size:
-        t_cross = float(sol.t_events[0][0])
-        axis_cross = crossing_axis(sol.y_events[0][0], loop.jets(t_cross), case.noise, t_cross)
-    x = sol.y.T
-    traj = build_trajectory(
-        case, settings, sol.t, x[:, :3], x[:, 3:6],
-        x[:, 6:9] if settings.observer else None,
-        wall_time_s=wall, solver_success=bool(sol.success), solver_message=sol.message,
-        t_violation=t_cross, axis_violation=axis_cross,
-    )  # fmt: skip
-    traj.extra["n_rhs"] = loop.n_rhs
-    traj.extra["nfev"] = int(sol.nfev)
-    return traj
