@@ -8,10 +8,11 @@ import pytest
 from ubf_verify.case import case_from_toml, load_case
 from ubf_verify.errors import UserInputError
 from ubf_verify.simulation import BACKENDS, Backend, simulate
-from ubf_verify.simulation.backends import FusedBackend, trajectory_from_loop
+from ubf_verify.simulation.backends import FusedBackend
 from ubf_verify.simulation.layout import loop_parameters
 from ubf_verify.simulation.settings import BACKEND_DESCRIPTIONS
 from ubf_verify.simulation.trajectory import build_trajectory
+from ubf_verify.simulation.vectorized import trajectory_from_loop
 
 #: Signals a trajectory stores, compared between the loop's samples and the numpy law.
 SIGNALS = ("z1", "z2", "E", "k_lower", "k_upper", "eta_d", "tau", "d", "d_hat", "alpha",
@@ -76,6 +77,14 @@ def test_compiled_samples_equal_the_numpy_law(case_name, method):
     oracle = build_trajectory(traj.case, traj.settings, traj.t, traj.eta, traj.nu, traj.x2_hat)
     _assert_same_samples(traj, oracle)
     assert traj.tau_cmd is None and oracle.tau_cmd is None
+
+
+@pytest.mark.parametrize("backend,options", [("reference", {}), ("batch", {}),
+                                             ("fused", {"solver_method": "LSODA"})])  # fmt: skip
+def test_every_backends_samples_equal_the_numpy_law(backend, options):
+    traj = simulate("paper", "pbf", backend=backend, t_final=10.0, **options)
+    oracle = build_trajectory(traj.case, traj.settings, traj.t, traj.eta, traj.nu, traj.x2_hat)
+    _assert_same_samples(traj, oracle)
 
 
 def test_compiled_samples_with_mismatch_saturation_and_noise():

@@ -143,7 +143,9 @@ def test_zero_inputs_leave_the_reference_metrics_unchanged():
     plain = run(short, settings)
     zero = run(short, settings, inputs=lambda t: np.zeros(12))
     np.testing.assert_array_equal(zero.eta, plain.eta)
-    np.testing.assert_array_equal(zero.tau, plain.tau)
+    # the same states; the samples of a run with inputs come from the numpy law, those of
+    # a plain run from the compiled loop: the same formulas, equal to rounding
+    np.testing.assert_allclose(zero.tau, plain.tau, rtol=1e-12, atol=1e-12)
 
 
 def _with_input(name, value, t_final=10.0):

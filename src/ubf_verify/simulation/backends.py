@@ -47,12 +47,12 @@ from .compiled import (
 from .compiled import run_ensemble as compiled_run_ensemble
 from .ensemble import EnsembleResult
 from .events import MarginEvent, crossing_axis, step_guard, step_limit_error
-from .layout import DISTURBANCE, LOWER, REFERENCE, UPPER, initial_state, loop_parameters
+from .layout import initial_state, loop_parameters
 from .settings import SimulationSettings, resolve_settings
-from .trajectory import LAW_SIGNALS, Trajectory, assemble_trajectory, build_trajectory
-from .vectorized import StackedLoop, sample_rows
+from .trajectory import Trajectory
+from .vectorized import StackedLoop, loop_trajectory
 
-__all__ = ["BACKENDS", "Backend", "loop_trajectory", "trajectory_from_loop", "uses_compiled"]
+__all__ = ["BACKENDS", "Backend", "uses_compiled"]
 
 
 @runtime_checkable
@@ -225,44 +225,6 @@ class BatchBackend(_Resolve):
 def _grid(settings: SimulationSettings) -> NDArray[np.float64]:
     """The output sample times [s]: ``0, dt, ..., t_final``."""
     return np.linspace(0.0, settings.t_final, int(round(settings.t_final / settings.dt)) + 1)
-
-
-def loop_trajectory(
-    case: Case, settings: SimulationSettings, t: NDArray, x: NDArray, **status
-) -> Trajectory:
-    """A run's :class:`Trajectory` from its states: one loop evaluation per sample.
-
-    The compiled loop (:func:`trajectory_from_loop`) where numba is available, else the
-    numpy law (:func:`~.trajectory.build_trajectory`), whichever integrated the states.
-    """
-    if not numba_available():
-        x2_hat = x[:, 6:9] if settings.observer else None
-        return build_trajectory(case, settings, t, x[:, 0:3], x[:, 3:6], x2_hat, **status)
-    p = loop_parameters(case, settings.controller.use_hbar, settings.observer)
-    return trajectory_from_loop(case, settings, t, x, p, **status)
-
-
-def trajectory_from_loop(
-    case: Case, settings: SimulationSettings, t: NDArray, x: NDArray, p: NDArray, **status
-) -> Trajectory:
-    """A compiled run's :class:`Trajectory`: the states and one loop evaluation per sample.
-
-    ``x`` the integrated states (N, n), ``p`` the loop parameters; ``status`` the
-    keywords of :func:`~.trajectory.assemble_trajectory` (wall time, solver status,
-    crossing).
-    """
-    method = settings.controller
-    rows = sample_rows(case, method, t, x, p)
-    jet = rows["jet"]
-    s_ref, s_lo, s_up, s_d = (i // 9 for i in (REFERENCE, LOWER, UPPER, DISTURBANCE))
-    tau_cmd = rows["tau_cmd"] if case.active_actuator is not None else None
-    return assemble_trajectory(
-        case, settings, np.asarray(t, float), x[:, 0:3], x[:, 3:6],
-        x[:, 6:9] if settings.observer else None, jet[:, s_ref], jet[:, s_lo, 0, :],
-        jet[:, s_up, 0, :], case.disturbance_scale * jet[:, s_d, 0, :], rows["d_hat"],
-        {name: rows[name] for name in LAW_SIGNALS}, rows["tau"], tau_cmd,
-        measured=case.active_noise is not None, **status,
-    )  # fmt: skip
 
 
 #: Every backend by name: the one place a backend is registered.

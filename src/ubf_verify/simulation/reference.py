@@ -55,6 +55,7 @@ from .systems import (
     vessel_system,
 )
 from .trajectory import Trajectory, build_trajectory
+from .vectorized import loop_trajectory
 
 __all__ = ["build_closed_loop", "prepare", "run", "LOOP_INPUTS"]
 
@@ -267,13 +268,16 @@ def run(
             jet = jets(t_cross)
             pose = seen if margin(seen, jet) < margin(true, jet) else true
         axis_cross = crossing_axis(pose, jets(t_cross))
+    status = {"wall_time_s": wall, "solver_success": bool(sol.success),
+              "solver_message": sol.message, "t_violation": t_cross,
+              "axis_violation": axis_cross}  # fmt: skip
+    if sampled is None:  # the loop itself at the samples
+        return loop_trajectory(case, settings, t, x, **status)
+    # the loop's inputs enter the law only here: the numpy law on what it saw
+    x2_hat = x[:, 6:9] if settings.observer else None
     return build_trajectory(
-        case, settings, t, x[:, :3], x[:, 3:6],
-        x[:, 6:9] if settings.observer else None,
-        wall_time_s=wall, solver_success=bool(sol.success),
-        solver_message=sol.message, t_violation=t_cross, axis_violation=axis_cross,
-        inputs=sampled,
-    )  # fmt: skip
+        case, settings, t, x[:, :3], x[:, 3:6], x2_hat, inputs=sampled, **status
+    )
 
 
 def _loop_inputs(inputs: Callable[[float], NDArray], t: float) -> NDArray[np.float64]:

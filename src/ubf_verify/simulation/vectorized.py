@@ -5,9 +5,9 @@ Samples
 A run's stored signals (the applied ``tau``, ``d_hat``, ``alpha``, ``Upsilon``, ...) are
 what the controller computed. The compiled backends integrate the loop of
 :func:`~.fused.loop_terms`; evaluating that same function once at every output sample
-gives the samples, instead of evaluating the law a second time in numpy
-(:func:`ubf_verify.control_law.control_terms`, kept as the independent oracle the tests
-compare against).
+gives the samples (:func:`loop_trajectory`), instead of evaluating the law a second time
+in numpy (:func:`ubf_verify.control_law.control_terms`, the independent oracle the tests
+compare against, and the fallback without numba or with the reference model's inputs).
 
 :func:`loop_samples` generates, per compiled loop module (:func:`~.compiled.loop_module`),
 a module with one function ``samples(T, X, p, out)`` that writes one row of
@@ -39,9 +39,28 @@ from ..control_law import Method
 from ..ode import codegen
 from .compiled import event_margin, loop_module, numba_available
 from .fused import barrier_kernel, closed_loop_rhs
-from .layout import JET_SIZE, jet_evaluator, loop_parameters, state_size
+from .layout import (
+    DISTURBANCE,
+    JET_SIZE,
+    LOWER,
+    REFERENCE,
+    UPPER,
+    jet_evaluator,
+    loop_parameters,
+    state_size,
+)
+from .settings import SimulationSettings
+from .trajectory import LAW_SIGNALS, Trajectory, assemble_trajectory, build_trajectory
 
-__all__ = ["ROW", "ROW_SIZE", "StackedLoop", "loop_samples", "sample_rows"]
+__all__ = [
+    "ROW",
+    "ROW_SIZE",
+    "StackedLoop",
+    "loop_samples",
+    "loop_trajectory",
+    "sample_rows",
+    "trajectory_from_loop",
+]
 
 #: Columns of a sample row after the flat jet (:mod:`.layout`, :data:`JET_SIZE` floats):
 #: name -> (index into :func:`~.fused.loop_terms`'s result, index into its ``terms``
@@ -264,3 +283,40 @@ class StackedLoop:
         block = np.ones((self.nx, self.nx))
         return scipy.sparse.kron(scipy.sparse.identity(n_members), block, format="csc")
 
+
+def loop_trajectory(
+    case: Case, settings: SimulationSettings, t: NDArray, x: NDArray, **status
+) -> Trajectory:
+    """A run's :class:`Trajectory` from its states: one loop evaluation per sample.
+
+    The compiled loop (:func:`trajectory_from_loop`) where numba is available, else the
+    numpy law (:func:`~.trajectory.build_trajectory`), whichever integrated the states.
+    """
+    if not numba_available():
+        x2_hat = x[:, 6:9] if settings.observer else None
+        return build_trajectory(case, settings, t, x[:, 0:3], x[:, 3:6], x2_hat, **status)
+    p = loop_parameters(case, settings.controller.use_hbar, settings.observer)
+    return trajectory_from_loop(case, settings, t, x, p, **status)
+
+
+def trajectory_from_loop(
+    case: Case, settings: SimulationSettings, t: NDArray, x: NDArray, p: NDArray, **status
+) -> Trajectory:
+    """A compiled run's :class:`Trajectory`: the states and one loop evaluation per sample.
+
+    ``x`` the integrated states (N, n), ``p`` the loop parameters; ``status`` the
+    keywords of :func:`~.trajectory.assemble_trajectory` (wall time, solver status,
+    crossing).
+    """
+    method = settings.controller
+    rows = sample_rows(case, method, t, x, p)
+    jet = rows["jet"]
+    s_ref, s_lo, s_up, s_d = (i // 9 for i in (REFERENCE, LOWER, UPPER, DISTURBANCE))
+    tau_cmd = rows["tau_cmd"] if case.active_actuator is not None else None
+    return assemble_trajectory(
+        case, settings, np.asarray(t, float), x[:, 0:3], x[:, 3:6],
+        x[:, 6:9] if settings.observer else None, jet[:, s_ref], jet[:, s_lo, 0, :],
+        jet[:, s_up, 0, :], case.disturbance_scale * jet[:, s_d, 0, :], rows["d_hat"],
+        {name: rows[name] for name in LAW_SIGNALS}, rows["tau"], tau_cmd,
+        measured=case.active_noise is not None, **status,
+    )  # fmt: skip
