@@ -369,12 +369,9 @@ def assemble_trajectory(
     tau_cmd: NDArray | None,
     *,
     measured: bool,
-    wall_time_s: float = 0.0,
-    solver_success: bool = True,
-    solver_message: str | None = None,
     t_violation: float | None = None,
     axis_violation: int | None = None,
-    inputs: NDArray | None = None,
+    **run: Any,
 ) -> Trajectory:
     """A :class:`Trajectory` from the states and what the controller computed at the samples.
 
@@ -393,6 +390,11 @@ def assemble_trajectory(
     measured : bool
         Whether the law saw another state than the true one (noise, inputs): then
         ``z1``, ``E`` and ``z2`` are recomputed of the true state.
+    t_violation, axis_violation
+        The integrator's crossing, if it saw one (else it is sought in the samples).
+    **run
+        The other :class:`Trajectory` fields of the run: ``wall_time_s``,
+        ``solver_success``, ``solver_message``, ``inputs``.
     """
     z1, k, E, z2 = law["z1"], law["k"], law["E"], law["z2"]
     if measured:  # the constraint: true pose against the tracked eta_d
@@ -428,8 +430,6 @@ def assemble_trajectory(
         t=t, eta=eta, nu=nu, eta_d=ref[:, 0, :], z1=z1, z2=z2, E=E,
         k_lower=k_lower, k_upper=k_upper, tau=tau, d=d, d_hat=d_hat,
         alpha=law["alpha"], Upsilon=law["Upsilon"], n=law["n"], Hbar1=law["Hbar1"],
-        V1=V1, V2=V2, case=case, settings=settings, x2_hat=x2_hat,
-        wall_time_s=wall_time_s, solver_success=solver_success,
-        solver_message=solver_message, t_violation=t_violation,
-        axis_violation=axis_violation, inputs=inputs, tau_cmd=tau_cmd,
+        V1=V1, V2=V2, case=case, settings=settings, x2_hat=x2_hat, t_violation=t_violation,
+        axis_violation=axis_violation, tau_cmd=tau_cmd, **run,
     )  # fmt: skip
