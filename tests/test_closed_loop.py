@@ -169,7 +169,6 @@ def test_a_creeping_solver_ends_with_an_error_not_a_hang():
         simulate(case, "pbf", backend="fused", solver_method="LSODA", max_steps=3000)
     with pytest.raises(SolverStepLimit, match="max_steps"):
         simulate(case, "pbf", max_steps=300)
-    # The compiled integrator's step size collapses instead; it says so and where.
-    traj = simulate(case, "pbf", backend="fused", max_steps=3000)
-    assert not traj.solver_success and "step size" in traj.solver_message
-    assert np.all(np.isfinite(traj.eta))
+    # The compiled integrator ends at a run limit too; it says which and where.
+    with pytest.raises(SolverStepLimit, match=r"run limit: the step size .* at t = 0\.0006"):
+        simulate(case, "pbf", backend="fused", max_steps=3000)

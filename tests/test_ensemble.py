@@ -140,9 +140,10 @@ def test_batch_enforces_max_steps_with_one_line():
     assert "of 1 s" in message
     with pytest.raises(SolverStepLimit):
         simulate(case, "pbf", backend="batch", max_steps=300, solver_method="LSODA")
-    # The compiled members end where their step size collapses, and say so.
-    res = simulate_ensemble([case, case], "pbf", max_steps=300)
-    assert not res.solver_success and "step size" in res.solver_message
+    # The compiled members end at a run limit too, named and counted.
+    with pytest.raises(SolverStepLimit, match=r"member 0 \(.*\) of 2: run limit: the step") as e:
+        simulate_ensemble([case, case], "pbf", max_steps=300)
+    assert "2 of 2 members stopped at a run limit" in str(e.value)
 
 
 def test_backend_is_validated_and_recorded():

@@ -81,12 +81,12 @@ def test_every_scipy_backend_ends_a_creeping_run_quickly(backend):
     assert time.perf_counter() - started < 120  # 20000 steps took minutes on the reference
 
 
-def test_the_compiled_path_ends_a_creeping_run_at_its_step_size_floor():
+@pytest.mark.parametrize("solver_method", ["Adams", "RK45"])
+def test_the_compiled_path_ends_a_creeping_run_with_a_run_limit(solver_method):
     started = time.perf_counter()
-    traj = simulate(CREEP, "pbf", backend="fused")
-    metrics = traj.metrics()
-    assert not metrics["solver_success"]
-    assert "step size fell below" in metrics["solver_message"]
+    with pytest.raises(SolverStepLimit, match="run limit: the step size fell to") as e:
+        simulate(CREEP, "pbf", backend="fused", solver_method=solver_method)
+    assert "of 1 s" in str(e.value) and "\n" not in str(e.value)
     assert time.perf_counter() - started < 120
 
 

@@ -9,35 +9,197 @@ worker, on many, or on an external cluster.
 
 * ``workers = 0``: no Dask; tasks run one after the other in this process;
 * no ``scheduler``: an embedded :class:`distributed.LocalCluster` of ``workers``
-  processes (default: the number of cores), one thread each, bound to 127.0.0.1,
-  no dashboard;
-* ``scheduler = "tcp://host:port"``: a :class:`distributed.Client` of that cluster.
-  Its workers must import the same ``ubf_verify``. An address that does not answer
-  within ``connect_timeout`` seconds is an error, not a hang.
+  processes (default: the number of cores, at most :func:`max_workers`), one thread
+  each, bound to 127.0.0.1, no dashboard, and authenticated: scheduler, workers and
+  client talk TLS with mutual certificates made for this run only
+  (:meth:`distributed.security.Security.temporary`, kept in memory), so another process
+  on the machine cannot connect to the cluster and submit work (Dask's protocol
+  unpickles what it receives, so an open port would run anyone's code);
+* ``scheduler = "tcp://host:port"`` or ``"tls://host:port"``: a
+  :class:`distributed.Client` of that cluster, with the TLS credentials of
+  :class:`SchedulerSecurity` (files given, or Dask's configuration
+  ``distributed.comm.tls.*``). The cluster runs whatever its clients send, so it must
+  be one you trust, and its workers must import the same ``ubf_verify``. The address is
+  checked first (scheme, host, port) and probed with Dask's own handshake: anything
+  that is not a Dask scheduler answering within ``connect_timeout`` seconds (a web
+  server, a closed port, a TLS mismatch) is a one-line error, not a hang.
 """
 
 from __future__ import annotations
 
+import asyncio
 import functools
 import logging
 import os
+import re
+import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..case import Case, case_from_toml
 from ..errors import UserInputError
+from ..parallel import default_processes
 from .backend import run_members
 from .robustness import member_row
 from .sampling import member_case, point_values
 from .spec import Uncertainty
 
-__all__ = ["Task", "run_task", "Executor", "DEFAULT_CONNECT_TIMEOUT"]
+__all__ = [
+    "DEFAULT_CONNECT_TIMEOUT",
+    "Executor",
+    "SchedulerSecurity",
+    "Task",
+    "WORKERS_PER_CORE",
+    "max_workers",
+    "run_task",
+]
 
 #: Seconds to wait for an external scheduler before giving up.
 DEFAULT_CONNECT_TIMEOUT = 5.0
+#: Most worker processes of the embedded cluster per usable core (:func:`max_workers`).
+WORKERS_PER_CORE = 4
+#: Address schemes of an external scheduler.
+SCHEDULER_SCHEMES = ("tcp", "tls")
+_ADDRESS = re.compile(r"^(?P<scheme>[a-z][a-z0-9+.-]*)://(?P<host>\[[0-9a-fA-F:.]+\]|[A-Za-z0-9._-]+)"
+                      r":(?P<port>[0-9]{1,5})/?$")  # fmt: skip
+
+
+def max_workers() -> int:
+    """Most worker processes of the embedded cluster: :data:`WORKERS_PER_CORE` per core.
+
+    Each worker is a process with one thread; more of them than cores only add start-up
+    time and memory, and a number in the thousands would not start within any time limit.
+    """
+    return WORKERS_PER_CORE * default_processes()
+
+
+@dataclass(frozen=True)
+class SchedulerSecurity:
+    """TLS credentials of the client of an external scheduler (``tls://`` addresses).
+
+    Attributes
+    ----------
+    ca_file : Path, optional
+        Certificate of the authority that signed the cluster's certificates (PEM).
+    cert, key : Path, optional
+        This client's certificate and private key (PEM); ``key`` may be left out when
+        ``cert`` holds both.
+
+    Without any of them, Dask's configuration ``distributed.comm.tls.ca-file``,
+    ``.client.cert`` and ``.client.key`` (``~/.config/dask/*.yaml`` or the
+    ``DASK_DISTRIBUTED__COMM__TLS__...`` variables) applies.
+    """
+
+    ca_file: Path | None = None
+    cert: Path | None = None
+    key: Path | None = None
+
+    @property
+    def given(self) -> bool:
+        return any(v is not None for v in (self.ca_file, self.cert, self.key))
+
+    def security(self, scheme: str):
+        """The :class:`distributed.security.Security` of the client (one-line errors)."""
+        from distributed.security import Security
+
+        if not self.given:
+            sec = Security()
+            if scheme == "tls" and not (sec.tls_ca_file and sec.tls_client_cert):
+                raise UserInputError(
+                    "--scheduler tls://...: no TLS credentials; give --tls-ca-file and "
+                    "--tls-cert (and --tls-key), or set distributed.comm.tls.ca-file and "
+                    "distributed.comm.tls.client.cert in the Dask configuration"
+                )
+            return sec
+        if scheme != "tls":
+            raise UserInputError(
+                "--tls-ca-file, --tls-cert and --tls-key are for a tls:// scheduler address; "
+                f"this one is {scheme}://"
+            )
+        for option, path in (("--tls-ca-file", self.ca_file), ("--tls-cert", self.cert),
+                             ("--tls-key", self.key)):  # fmt: skip
+            if path is None:
+                if option == "--tls-key":
+                    continue
+                raise UserInputError(f"{option} is missing: a TLS client needs --tls-ca-file "
+                                     "and --tls-cert (and --tls-key unless the certificate "
+                                     "file holds the key)")  # fmt: skip
+            if not Path(path).is_file() or not os.access(path, os.R_OK):
+                raise UserInputError(f"{option} {path}: not a readable file")
+        kwargs = {"tls_ca_file": str(self.ca_file), "tls_client_cert": str(self.cert)}
+        if self.key is not None:
+            kwargs["tls_client_key"] = str(self.key)
+        try:
+            return Security(require_encryption=True, **kwargs)
+        except (OSError, ValueError, TypeError) as exc:
+            raise UserInputError(f"TLS credentials of --scheduler: {exc}") from None
+
+
+def check_scheduler_address(address: str) -> str:
+    """The scheme of a valid external scheduler address; a one-line error otherwise."""
+    m = _ADDRESS.match(address)
+    if m is None:
+        scheme = address.split("://", 1)[0] if "://" in address else None
+        if scheme is not None and scheme not in SCHEDULER_SCHEMES:
+            raise UserInputError(
+                f"--scheduler {address!r}: scheme {scheme}:// is not a Dask scheduler "
+                f"address; use tcp://HOST:PORT or tls://HOST:PORT"
+            )
+        raise UserInputError(
+            f"--scheduler {address!r}: expected an address like tcp://127.0.0.1:8786 or "
+            "tls://HOST:PORT (host and a port number)"
+        )
+    scheme, port = m["scheme"], int(m["port"])
+    if scheme not in SCHEDULER_SCHEMES:
+        raise UserInputError(
+            f"--scheduler {address!r}: scheme {scheme}:// is not a Dask scheduler address; "
+            "use tcp://HOST:PORT or tls://HOST:PORT"
+        )
+    if not 1 <= port <= 65535:
+        raise UserInputError(f"--scheduler {address!r}: port {port} is not in 1..65535")
+    return scheme
+
+
+async def _identity(address: str, connection_args: dict, timeout: float) -> dict:
+    from distributed.comm import connect
+
+    comm = await connect(address, timeout=timeout, **connection_args)
+    try:
+        await comm.write({"op": "identity", "reply": True})
+        return await comm.read()
+    finally:
+        comm.abort()
+
+
+def probe_scheduler(address: str, security, timeout: float) -> None:
+    """Ask ``address`` who it is, within ``timeout`` seconds; a one-line error unless a
+    Dask scheduler answers (the bound covers connecting, the TLS and Dask handshakes and
+    the answer, so a server that accepts and then stays silent cannot hold the run)."""
+    args = security.get_connection_args("client")
+
+    async def bounded() -> Any:
+        return await asyncio.wait_for(_identity(address, args, timeout), timeout)
+
+    hint = "; start one with `dask scheduler` or omit --scheduler for an embedded cluster"
+    try:
+        reply = asyncio.run(bounded())
+    except TimeoutError:
+        raise UserInputError(
+            f"--scheduler {address}: no Dask scheduler answered within {timeout:g} s{hint}"
+        ) from None
+    except Exception as exc:  # noqa: BLE001 - whatever the peer did, it is not a scheduler
+        reason = " ".join(str(exc).split())[:200] or type(exc).__name__
+        raise UserInputError(
+            f"--scheduler {address}: not a Dask scheduler ({type(exc).__name__}: {reason}){hint}"
+        ) from None
+    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+        raise UserInputError(
+            f"--scheduler {address}: the peer answered but is not a Dask scheduler{hint}"
+        )
 
 
 @dataclass(frozen=True)
@@ -62,6 +224,10 @@ class Task:
         Unit-cube points of the members.
     dt : float
         Output spacing [s].
+    deadline : float, optional
+        Wall-clock time (``time.time()``, seconds since the epoch) after which the
+        members' runs end with :class:`~ubf_verify.simulation.WallClockLimit`: the
+        campaign's ``--time-limit``, carried to the workers.
     """
 
     campaign: str
@@ -72,6 +238,7 @@ class Task:
     members: tuple[int, ...]
     points: np.ndarray
     dt: float
+    deadline: float | None = None
 
     @property
     def first(self) -> int:
@@ -97,9 +264,15 @@ def build_member(task: Task, k: int) -> Case:
 
 def run_task(task: Task) -> list[dict[str, Any]]:
     """Simulate the members of a task; one row per member (see :mod:`.storage`)."""
+    from ..simulation.events import time_limit
+
     base = _base_case(task.case_toml)
     cases = [build_member(task, k) for k in range(len(task.members))]
-    metrics, stop_at_crossing = run_members(cases, task.method, t_final=base.t_final, dt=task.dt)
+    seconds = None if task.deadline is None else max(task.deadline - time.time(), 1e-6)
+    with time_limit(seconds):
+        metrics, stop_at_crossing = run_members(
+            cases, task.method, t_final=base.t_final, dt=task.dt
+        )
     dims = task.uncertainty.dimensions()
     rows = []
     for k, member in enumerate(task.members):
@@ -144,12 +317,16 @@ class Executor:
     Parameters
     ----------
     scheduler : str, optional
-        Address of an existing Dask scheduler (``tcp://host:port``).
+        Address of an existing Dask scheduler (``tcp://host:port`` or ``tls://host:port``).
     workers : int, optional
-        Worker processes of the embedded cluster (default: the number of cores);
-        ``0`` runs the tasks in this process without Dask.
+        Worker processes of the embedded cluster (default: the number of cores, at most
+        :func:`max_workers`); ``0`` runs the tasks in this process without Dask.
     connect_timeout : float
         Seconds to wait for ``scheduler``.
+    security : SchedulerSecurity, optional
+        TLS credentials for ``scheduler``.
+
+    Every argument is checked here, before any process starts.
     """
 
     def __init__(
@@ -157,11 +334,27 @@ class Executor:
         scheduler: str | None = None,
         workers: int | None = None,
         connect_timeout: float = DEFAULT_CONNECT_TIMEOUT,
+        security: SchedulerSecurity | None = None,
     ) -> None:
         if workers is not None and workers < 0:
             raise UserInputError(f"--workers must be >= 0, got {workers}")
+        if workers is not None and workers > max_workers():
+            raise UserInputError(
+                f"--workers {workers}: at most {max_workers()} worker processes here "
+                f"({WORKERS_PER_CORE} per core, {default_processes()} core(s)); more only add "
+                "start-up time and memory"
+            )
         if scheduler is not None and workers is not None:
             raise UserInputError("give --scheduler or --workers, not both")
+        self.security_options = security or SchedulerSecurity()
+        self.scheme = None
+        if scheduler is not None:
+            self.scheme = check_scheduler_address(scheduler)
+            self.client_security = self.security_options.security(self.scheme)
+        elif self.security_options.given:
+            raise UserInputError("--tls-ca-file, --tls-cert and --tls-key need --scheduler")
+        if not (connect_timeout > 0 and np.isfinite(connect_timeout)):
+            raise UserInputError(f"connect timeout must be positive, got {connect_timeout}")
         self.scheduler = scheduler
         self.workers = workers
         self.connect_timeout = float(connect_timeout)
@@ -174,13 +367,21 @@ class Executor:
             return f"Dask cluster at {self.scheduler}"
         if self.workers == 0:
             return "in process (no Dask)"
-        return f"embedded Dask LocalCluster, {self.n_workers} worker process(es)"
+        return (f"embedded Dask LocalCluster, {self.n_workers} worker process(es), TLS with "
+                "credentials of this run")  # fmt: skip
 
     @property
     def n_workers(self) -> int:
         if self.client is not None:
             return len(self.client.scheduler_info().get("workers", {}))
-        return 1 if self.workers == 0 else (self.workers or os.cpu_count() or 1)
+        return 1 if self.workers == 0 else (self.workers or default_processes())
+
+    @property
+    def address(self) -> str | None:
+        """The scheduler's address (``tls://127.0.0.1:...`` for the embedded cluster)."""
+        if self.cluster is not None:
+            return self.cluster.scheduler_address
+        return self.scheduler
 
     def __enter__(self) -> Executor:
         if self.workers == 0 and self.scheduler is None:
@@ -189,28 +390,35 @@ class Executor:
 
         logging.getLogger("distributed").setLevel(logging.ERROR)
         if self.scheduler is not None:
-            address = self.scheduler
-            if "://" not in address:
-                raise UserInputError(
-                    f"--scheduler {address!r}: expected an address like tcp://127.0.0.1:8786"
-                )
+            probe_scheduler(self.scheduler, self.client_security, self.connect_timeout)
             try:
                 self.client = distributed.Client(
-                    address, timeout=self.connect_timeout, set_as_default=False
-                )
+                    self.scheduler, timeout=self.connect_timeout, set_as_default=False,
+                    security=self.client_security,
+                )  # fmt: skip
             except (OSError, TimeoutError, ValueError) as exc:
                 raise UserInputError(
-                    f"--scheduler {address}: no Dask scheduler answered within "
+                    f"--scheduler {self.scheduler}: no Dask scheduler answered within "
                     f"{self.connect_timeout:g} s ({type(exc).__name__}); start one with "
                     "`dask scheduler` or omit --scheduler for an embedded cluster"
                 ) from None
         else:
-            n = self.workers or os.cpu_count() or 1
-            self.cluster = distributed.LocalCluster(
-                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                host="127.0.0.1", silence_logs=logging.CRITICAL,
-            )  # fmt: skip
-            self.client = distributed.Client(self.cluster, set_as_default=False)
+            from distributed.security import Security
+
+            security = Security.temporary()
+            n = self.workers or default_processes()
+            try:
+                self.cluster = distributed.LocalCluster(
+                    n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                    host="127.0.0.1", protocol="tls://", security=security,
+                    silence_logs=logging.CRITICAL,
+                )  # fmt: skip
+                self.client = distributed.Client(
+                    self.cluster, set_as_default=False, security=security
+                )
+            except BaseException:
+                self.__exit__()
+                raise
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -220,21 +428,38 @@ class Executor:
             self.cluster.close()
         self.client = self.cluster = None
 
-    def run(self, tasks: Sequence[Task]) -> Iterator[tuple[Task, list[dict[str, Any]]]]:
-        """Yield ``(task, rows)`` for every task, in the order they finish."""
+    def run(
+        self, tasks: Sequence[Task], deadline: float | None = None
+    ) -> Iterator[tuple[Task, list[dict[str, Any]]]]:
+        """Yield ``(task, rows)`` for every task, in the order they finish.
+
+        ``deadline`` (``time.monotonic()``) bounds the wait for the workers: past it the
+        outstanding tasks are cancelled and :class:`~ubf_verify.simulation.WallClockLimit`
+        is raised (the tasks' own runs carry the limit too, :attr:`Task.deadline`).
+        """
         if self.client is None:
             for task in tasks:
                 yield task, run_task(task)
             return
         import distributed
 
+        from ..simulation.settings import WallClockLimit
+
         futures = {}
         for task in tasks:
             fut = self.client.submit(run_task, task, pure=False)
             futures[fut] = task
+        timeout = None
+        if deadline is not None:
+            timeout = max(deadline - time.monotonic(), 1e-3)
         try:
-            for fut in distributed.as_completed(futures, loop=self.client.loop):
+            for fut in distributed.as_completed(futures, loop=self.client.loop, timeout=timeout):
                 yield futures[fut], fut.result()
+        except (TimeoutError, distributed.TimeoutError):
+            raise WallClockLimit(
+                "run limit: the wall-clock limit was reached while members were still "
+                "running on the cluster; raise it with --time-limit"
+            ) from None
         finally:
             for fut in futures:
                 fut.cancel()

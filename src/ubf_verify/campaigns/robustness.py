@@ -7,9 +7,13 @@ to spare; ``rho <= 0`` means a crossing (Remark 1). The quadratic law is defined
 beyond the bounds and its runs continue, so their ``rho`` is negative after a crossing
 (the deepest excursion). The barrier laws are undefined at ``|E_i| = 1`` and their
 runs end at the crossing, so their ``rho`` is exactly ``0`` there: how far they would
-have gone does not exist. The same definition (:func:`rho_from_metrics`) is applied to
-the metrics of ``ubf-verify simulate``, so a worst case written as a case file can be
-checked by simulating it again.
+have gone does not exist. An axis without a bound has ``E_i = z1_i / k_i = 0``
+(``k_i = inf``, :func:`~ubf_verify.simulation.kernels.axis_margin`), so its margin is 1 at
+every sample: a case with no bound at all (the built-in ``unconstrained``) has
+``rho = 1``, and its worst point is the first sample on axis ``x`` (every sample and axis
+tie, and ties go to the earlier time, then the first axis). The same definition
+(:func:`rho_from_metrics`) is applied to the metrics of ``ubf-verify simulate``, so a
+worst case written as a case file can be checked by simulating it again.
 """
 
 from __future__ import annotations
@@ -29,15 +33,11 @@ TAU_CHANNELS = ("tau_u", "tau_v", "tau_r")
 def rho_from_metrics(metrics: dict[str, Any]) -> float:
     """``rho`` of a run from its :meth:`Trajectory.metrics` (see the module docstring).
 
-    Raises
-    ------
-    ValueError
-        If no axis has a bound (``rho`` is then undefined).
+    An axis without a bound contributes its margin 1 (``E_i = 0``); a case without any
+    bound has ``rho = 1``.
     """
     margins = [m for m in metrics["min_normalized_margin"] if m is not None]
-    if not margins:
-        raise ValueError("rho is undefined: the case has no bound on any axis")
-    rho = float(min(margins))
+    rho = float(min(margins, default=1.0))
     if metrics["violated"]:
         rho = min(rho, 0.0)
     return rho
@@ -48,6 +48,7 @@ def worst_point(metrics: dict[str, Any], stop_at_crossing: bool) -> tuple[float,
 
     From the metrics ``min_normalized_margin`` and ``t_min_normalized_margin`` (the first
     sample where the smallest value occurs); ties between axes go to the earlier time.
+    Without any bound every sample ties at margin 1: the first sample, axis ``x``.
     """
     if metrics["violated"] and stop_at_crossing:
         return float(metrics["t_violation"]), str(metrics["axis_violation"])
@@ -58,8 +59,8 @@ def worst_point(metrics: dict[str, Any], stop_at_crossing: bool) -> tuple[float,
         )
         if m is not None
     ]
-    if not candidates:
-        raise ValueError("the worst point is undefined: the case has no bound on any axis")
+    if not candidates:  # no bound: 1 - |E_i| = 1 everywhere, the first sample and axis
+        return 0.0, AXES[0]
     _, t, i = min(candidates)
     return float(t), AXES[i]
 

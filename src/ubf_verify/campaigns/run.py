@@ -2,23 +2,39 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..errors import UserInputError
 from ..files import atomic_write, write_json
 from .backend import method_label, resolve_method
-from .execution import DEFAULT_CONNECT_TIMEOUT, Executor, Task, _base_case, tasks_for
+from .execution import (
+    DEFAULT_CONNECT_TIMEOUT,
+    Executor,
+    SchedulerSecurity,
+    Task,
+    _base_case,
+    tasks_for,
+)
 from .falsification import add_common_target, differential_evolution_search, search_summary
+from .folder import folder_lock, staging_path, swap_in, target_path
 from .robustness import TAU_CHANNELS
 from .sampling import member_case, random_points
 from .spec import Campaign, load_campaign
 from .statistics import certificate_statement, clopper_pearson
-from .storage import check_folder, part_path, prepare_folder, read_parts, write_part, write_results
+from .storage import (
+    check_stage,
+    discard_part,
+    part_path,
+    prepare_stage,
+    read_parts,
+    write_part,
+    write_results,
+)
 
 __all__ = ["ProgressState", "run_campaign", "summarize"]
 
@@ -51,13 +67,17 @@ def _total_members(c: Campaign) -> int:
 
 class _Runner:
     def __init__(self, campaign: Campaign, out: Path, executor: Executor,
-                 on_disk: dict, progress: ProgressCallback | None) -> None:  # fmt: skip
+                 on_disk: dict, progress: ProgressCallback | None,
+                 warn: Callable[[str], None],
+                 limits: tuple[float, float] | None) -> None:  # fmt: skip
         self.c = campaign
         self.out = out
         self.executor = executor
         self.on_disk = on_disk
         self.rows: dict[tuple[str, str, int], dict[str, Any]] = {}
         self.progress = progress
+        self.warn = warn
+        self.limits = limits  # (time.monotonic() deadline, seconds) of the whole run
         self.state = ProgressState(total=_total_members(campaign))
 
     def _tick(self) -> None:
@@ -71,6 +91,10 @@ class _Runner:
         def make(idx: tuple[int, ...], pts: np.ndarray) -> Task:
             return Task(c.name, c.case_toml, c.uncertainty, method, phase, idx, pts, c.dt)
 
+        epoch_deadline = None
+        if self.limits is not None:  # the workers' clock: seconds since the epoch
+            epoch_deadline = time.time() + (self.limits[0] - time.monotonic())
+
         self.state.phase = f"{phase} {method}"
         todo = []
         for task in tasks_for(make, members, points, c.task_size):
@@ -79,18 +103,21 @@ class _Runner:
                 stored = [self.on_disk[k] for k in keys]
                 names = [f"u_{d.name}" for d in c.dimensions]
                 got = np.array([[r[n] for n in names] for r in stored])
-                if not np.array_equal(got, task.points):
-                    raise UserInputError(
-                        f"{self.out}: stored members {task.members[0]}.. of {phase}/{method} "
-                        "were drawn at other points; the folder belongs to another campaign"
-                    )
+                if got.shape != task.points.shape or not np.array_equal(got, task.points):
+                    path = discard_part(self.out, phase, method_label(method), task.first)
+                    self.warn(f"discarded part {path} (its members were drawn at other points "
+                              "than this campaign draws); its members run again")  # fmt: skip
+                    todo.append(task)
+                    continue
                 for k, r in zip(keys, stored, strict=True):
                     self.rows[k] = r
                 self.state.add(stored)
             else:
                 todo.append(task)
         self._tick()
-        for task, rows in self.executor.run(todo):
+        todo = [replace(t, deadline=epoch_deadline) for t in todo]
+        deadline = None if self.limits is None else self.limits[0]
+        for task, rows in self.executor.run(todo, deadline=deadline):
             write_part(part_path(self.out, phase, method_label(method), task.first), rows)
             for r in rows:
                 self.rows[(phase, method, r["member"])] = r
@@ -109,8 +136,14 @@ def run_campaign(
     progress: ProgressCallback | None = None,
     connect_timeout: float = DEFAULT_CONNECT_TIMEOUT,
     report: bool = True,
+    time_limit: float | None = None,
+    security: SchedulerSecurity | None = None,
+    warn: Callable[[str], None] | None = None,
 ) -> list[dict[str, Any]]:
-    """Run a campaign and write its folder (see :mod:`.storage`).
+    """Run a campaign and write its folder (see :mod:`.storage` and :mod:`.folder`).
+
+    The folder is written as ``<out>.staging`` and renamed to ``out`` once complete, under
+    the lock ``<out>.lock``: a run that stops early leaves ``out`` as it was.
 
     Parameters
     ----------
@@ -119,68 +152,108 @@ def run_campaign(
     out : path
         Campaign folder.
     scheduler : str, optional
-        Address of an existing Dask scheduler; default an embedded LocalCluster.
+        Address of an existing Dask scheduler (``tcp://`` or ``tls://``); default an
+        embedded LocalCluster, authenticated with TLS credentials of this run.
     workers : int, optional
-        Worker processes of the embedded cluster (default the number of cores; 0: in
-        this process, without Dask).
+        Worker processes of the embedded cluster (default the number of cores, at most
+        :func:`~.execution.max_workers`; 0: in this process, without Dask).
     resume : bool
-        Continue the campaign in ``out``, simulating only the members not on disk.
+        Continue the campaign: the interrupted run in ``<out>.staging``, or the finished
+        one in ``out``, simulating only the members not on disk.
     progress : callable, optional
         Called with a :class:`ProgressState` whenever members finish.
     connect_timeout : float
         Seconds to wait for ``scheduler``.
     report : bool
         Write ``report.md``, ``report.html`` and the figures.
+    time_limit : float, optional
+        Wall-clock limit of the run [s]; default the enclosing
+        :func:`~ubf_verify.simulation.time_limit`, if any. Past it the run ends with
+        :class:`~ubf_verify.simulation.WallClockLimit`, its finished members kept in the
+        staging folder for ``resume``.
+    security : SchedulerSecurity, optional
+        TLS credentials for ``scheduler``.
+    warn : callable, optional
+        Called with one line per notice (a discarded part file, a stale lock taken over).
 
     Returns
     -------
     list of dict
         The summary (also ``summary.json``): one object per method.
     """
+    from ..simulation.events import deadline as enclosing_deadline
+    from ..simulation.events import time_limit as limit_runs
+    from ..simulation.settings import WallClockLimit
+
     c = load_campaign(campaign)
-    out = Path(out)
+    target = target_path(out)
+    stage = staging_path(target)
+    note = warn if warn is not None else (lambda message: None)
     manifest = {"name": c.name, "mode": c.mode, "fingerprint": c.fingerprint(),
                 "methods": list(c.methods), "seed": c.seed}  # fmt: skip
-    check_folder(out, manifest, resume)
-    with Executor(scheduler, workers, connect_timeout) as executor:
-        prepare_folder(out, manifest, c.text, resume)
-        runner = _Runner(c, out, executor, read_parts(out) if resume else {}, progress)
-        n_dims = len(c.dimensions)
-        traces: dict[str, dict[str, list[dict]]] = {}
-        for method in c.methods:
-            if c.mode == "montecarlo":
-                members = range(c.samples)
-                rows = runner.phase(
-                    method,
-                    "montecarlo",
-                    members,
-                    random_points(c.seed, "montecarlo", members, n_dims),
-                )
-                traces[method] = {"montecarlo": rows}  # fmt: skip
-                continue
-            members = range(c.budget)
-            baseline = runner.phase(method, "random", members,
-                                    random_points(c.seed, "random", members, n_dims))  # fmt: skip
-            found: list[dict] = []
+    executor = Executor(scheduler, workers, connect_timeout, security)  # checks, starts nothing
+    with folder_lock(target) as stale, limit_runs(time_limit):
+        if stale:
+            note(f"took over the stale lock of a campaign run that ended without releasing it "
+                 f"({target.name}.lock)")  # fmt: skip
+        how = check_stage(target, stage, manifest, resume)
+        limits = enclosing_deadline()
+        runner = None
+        try:
+            with executor:
+                prepare_stage(target, stage, manifest, c.text, how)
+                methods = {m: method_label(m) for m in c.methods}
+                on_disk = read_parts(stage, methods, note) if how != "new" else {}
+                runner = _Runner(c, stage, executor, on_disk, progress, note, limits)
+                traces = _run_methods(c, runner)
+                executor_note = executor.description
+            write_results(stage, runner.rows.values())
+            summary = summarize(c, traces)
+            for method in c.methods:
+                every = [r for v in traces[method].values() for r in v]
+                _write_worst_case(c, stage, method, _worst(every))
+            write_json(stage / "summary.json", summary)
+            if report:
+                from .report import write_report
 
-            def evaluate(first: int, pts: np.ndarray, method=method, found=found) -> np.ndarray:
-                rows = runner.phase(method, "optimizer", range(first, first + len(pts)), pts)
-                found.extend(rows)
-                return np.array([r["rho"] for r in rows])
-
-            differential_evolution_search(c, method, evaluate)
-            traces[method] = {"random": baseline, "optimizer": found}
-        executor_note = executor.description
-    write_results(out, runner.rows.values())
-    summary = summarize(c, traces)
-    for method in c.methods:
-        _write_worst_case(c, out, method, _worst([r for v in traces[method].values() for r in v]))
-    write_json(out / "summary.json", summary)
-    if report:
-        from .report import write_report
-
-        write_report(c, out, summary, traces, executor_note)
+                write_report(c, stage, summary, traces, executor_note)
+            swap_in(stage, target)
+        except WallClockLimit as exc:
+            done = "" if runner is None else (
+                f" with {runner.state.done} of {runner.state.total} members done")
+            raise WallClockLimit(
+                f"campaign {c.name} stopped{done}: {exc}; the finished members are kept in "
+                f"{stage}: continue with --resume"
+            ) from None
     return summary
+
+
+def _run_methods(c: Campaign, runner: _Runner) -> dict[str, dict[str, list[dict]]]:
+    """Every phase of every method of the campaign; the rows by method and phase."""
+    n_dims = len(c.dimensions)
+    traces: dict[str, dict[str, list[dict]]] = {}
+    for method in c.methods:
+        if c.mode == "montecarlo":
+            members = range(c.samples)
+            rows = runner.phase(
+                method, "montecarlo", members,
+                random_points(c.seed, "montecarlo", members, n_dims),
+            )  # fmt: skip
+            traces[method] = {"montecarlo": rows}
+            continue
+        members = range(c.budget)
+        baseline = runner.phase(method, "random", members,
+                                random_points(c.seed, "random", members, n_dims))  # fmt: skip
+        found: list[dict] = []
+
+        def evaluate(first: int, pts: np.ndarray, method=method, found=found) -> np.ndarray:
+            rows = runner.phase(method, "optimizer", range(first, first + len(pts)), pts)
+            found.extend(rows)
+            return np.array([r["rho"] for r in rows])
+
+        differential_evolution_search(c, method, evaluate)
+        traces[method] = {"random": baseline, "optimizer": found}
+    return traces
 
 
 def _worst(rows: list[dict]) -> dict:

@@ -10,7 +10,10 @@ from typing import Annotated
 import typer
 
 from ..files import to_jsonable
-from .common import user_errors
+from .common import TimeLimitOption, user_errors
+
+#: ``--time-limit`` default of ``campaign run`` [s] (a campaign is many runs).
+CAMPAIGN_TIME_LIMIT = 3600.0
 
 app = typer.Typer(
     help="Robustness campaigns: Monte Carlo certificates and falsification (`campaign run`).",
@@ -74,7 +77,23 @@ def run(
     ] = None,
     scheduler: Annotated[
         str | None,
-        typer.Option(help="Address of an existing Dask scheduler, e.g. tcp://127.0.0.1:8786."),
+        typer.Option(
+            help="Address of an existing Dask scheduler you trust (it runs what it is sent), "
+            "tcp://HOST:PORT or tls://HOST:PORT."
+        ),
+    ] = None,
+    tls_ca_file: Annotated[
+        Path | None,
+        typer.Option(help="tls:// --scheduler: CA certificate of the cluster (PEM).",
+                     dir_okay=False),
+    ] = None,
+    tls_cert: Annotated[
+        Path | None,
+        typer.Option(help="tls:// --scheduler: this client's certificate (PEM).", dir_okay=False),
+    ] = None,
+    tls_key: Annotated[
+        Path | None,
+        typer.Option(help="tls:// --scheduler: this client's private key (PEM).", dir_okay=False),
     ] = None,
     workers: Annotated[
         int | None,
@@ -84,17 +103,29 @@ def run(
         bool, typer.Option("--resume", help="Continue the campaign in --out; rerun only missing.")
     ] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print summary.json.")] = False,
+    time_limit: TimeLimitOption = CAMPAIGN_TIME_LIMIT,
 ) -> None:
-    """Run a campaign: members on Dask, results to Parquet, summary and report."""
-    from ..campaigns import load_campaign, run_campaign
+    """Run a campaign: members on Dask, results to Parquet, summary and report.
 
-    with user_errors():
+    The folder is written as OUT.staging and renamed to OUT when complete; an interrupted
+    run leaves OUT as it was, and `--resume` continues it. OUT.lock keeps a second run
+    from writing the same folder at once.
+    """
+    from ..campaigns import load_campaign, run_campaign
+    from ..campaigns.execution import SchedulerSecurity
+
+    def warn(message: str) -> None:
+        typer.echo(f"warning: {message}", err=True)
+
+    with user_errors(time_limit):
         c = load_campaign(campaign)
         folder = out if out is not None else Path(f"campaign-{c.name}")
+        security = SchedulerSecurity(tls_ca_file, tls_cert, tls_key)
         bar, update = _progress_display(quiet=False)
         with bar:
             summary = run_campaign(c, folder, scheduler=scheduler, workers=workers,
-                                   resume=resume, progress=update)  # fmt: skip
+                                   resume=resume, progress=update, security=security,
+                                   warn=warn)  # fmt: skip
     if as_json:
         typer.echo(json.dumps(to_jsonable(summary), indent=2, allow_nan=False))
         return

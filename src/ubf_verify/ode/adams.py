@@ -32,10 +32,13 @@ import math
 import numba as nb
 import numpy as np
 
-from .dopri5 import INTEGRATE_SIGNATURE
+from ..step_budget import WINDOW
+from .dopri5 import INTEGRATE_SIGNATURE, stuck, watch
 from .roots import MAX_ITERATIONS, closed, crosses, trial, update
 from .signatures import (
+    DEADLINE,
     NOT_FINITE,
+    STEP_COLLAPSED,
     STEP_LIMIT,
     STEP_TOO_SMALL,
     SUCCESS,
@@ -354,7 +357,7 @@ def _locate(event, p, data, ta, ga, tb, gb, ytmp):
 def _integrate(
     rhs, event, metric, t0, t1, y0, p, t_eval, rtol, atol, max_step, first_step, max_steps,
     use_event, direction, terminal, use_metric, store, Y, acc, t_events, y_events, counters,
-    y_end,
+    y_end, halt, diag,
 ):  # fmt: skip
     """Integrate ``dy/dt = rhs(t, y, p)`` from ``t0`` to ``t1`` (``t1 > t0``).
 
@@ -425,9 +428,16 @@ def _integrate(
             ist[4] = 0
         hst[0] = 0.0
         g_old = event(t0, y, p) if use_event else 1.0
+        mark_now = mark = mark_before = t0  # time reached every WINDOW steps
+        n_marks = 0
+        strikes = 0
+        stalls = 0
         while t < t1:
             if n_acc >= max_steps:
                 status = STEP_LIMIT
+                break
+            if halt[0] != 0.0:  # set by the caller's watchdog at the wall-clock deadline
+                status = DEADLINE
                 break
             h = min(h, max_step)
             h_end = t1 - t
@@ -440,6 +450,7 @@ def _integrate(
             )  # fmt: skip
             if code != SUCCESS:
                 status = code
+                diag[0] = h_next
                 break
             n_acc += 1
             data = (t_new, y, ist[1], phi, psi, gi, wi, rhoi)
@@ -476,6 +487,20 @@ def _integrate(
                 break
             t = t_new
             h = h_next
+            if n_acc % WINDOW == 0:
+                mark_before = mark
+                mark = mark_now
+                mark_now = t
+                n_marks += 1
+                if n_marks >= 3:
+                    strikes, stalls, h_mean, rest = watch(
+                        n_acc, mark_now, mark, mark_before, t1, max_steps, strikes, stalls
+                    )
+                    if stuck(strikes, stalls):
+                        diag[0] = h_mean
+                        diag[1] = rest
+                        status = STEP_COLLAPSED
+                        break
     counters[0] = ist[5]
     counters[1] = n_acc
     counters[2] = ist[6]

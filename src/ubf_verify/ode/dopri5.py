@@ -17,8 +17,10 @@ overhead:
 * one event function ``g(t, y, p)``, located on the dense output by the
   Illinois variant of regula falsi to a few ulps of ``t``, with a
   ``direction`` and a terminal flag;
-* ``max_steps`` accepted steps at most, and a step-size floor of ten ulps of
-  ``t``: every run ends with a status code and the time reached.
+* ``max_steps`` accepted steps at most, the step-size collapse rule of
+  :mod:`ubf_verify.step_budget` (the same as the SciPy paths'), a wall-clock
+  deadline (a flag the caller sets) and a step-size floor of ten ulps of ``t``:
+  every run ends with a status code and the time reached.
 
 Calling convention
 ------------------
@@ -42,9 +44,12 @@ import numba as nb
 import numpy as np
 from numba import types
 
+from ..step_budget import WINDOW, collapsed, watch_window
 from .roots import MAX_ITERATIONS, closed, crosses, trial, update
 from .signatures import (
+    DEADLINE,
     NOT_FINITE,
+    STEP_COLLAPSED,
     STEP_LIMIT,
     STEP_TOO_SMALL,
     SUCCESS,
@@ -68,6 +73,9 @@ _E = E
 _P = P
 
 _jit = nb.njit(cache=True, nogil=True)
+#: The step-budget rule of :mod:`ubf_verify.step_budget`, compiled (one definition).
+watch = _jit(watch_window)
+stuck = _jit(collapsed)
 
 
 @_jit
@@ -186,7 +194,7 @@ def _locate(event, p, t_old, h, y_old, Q, ta, ga, tb, gb, ytmp):
 def _integrate(
     rhs, event, metric, t0, t1, y0, p, t_eval, rtol, atol, max_step, first_step, max_steps,
     use_event, direction, terminal, use_metric, store, Y, acc, t_events, y_events, counters,
-    y_end,
+    y_end, halt, diag,
 ):  # fmt: skip
     """Integrate ``dy/dt = rhs(t, y, p)`` from ``t0`` to ``t1`` (``t1 > t0``).
 
@@ -194,7 +202,11 @@ def _integrate(
     (when ``store``), ``metric(t_eval[k], y, p, acc)`` called at each sample
     (when ``use_metric``), the first ``len(t_events)`` events in ``t_events``
     and ``y_events``, ``counters = [nfev, n_accepted, n_rejected]`` and the
-    final state in ``y_end``.
+    final state in ``y_end``. The run stops with ``DEADLINE`` once ``halt[0]`` is
+    nonzero (the caller's watchdog sets it; it is read before every step), with
+    ``STEP_COLLAPSED`` by :func:`ubf_verify.step_budget.watch_window`; ``diag`` gets
+    the last mean step [s] and the steps the rest would need (collapse), or the step
+    tried (``STEP_TOO_SMALL``).
 
     Returns ``(status, t_reached, n_samples, n_events)``.
     """
@@ -237,12 +249,20 @@ def _integrate(
         g_old = event(t0, y, p) if use_event else 1.0
         facold = 1e-4
         rejected = False
+        mark_now = mark = mark_before = t0  # time reached every WINDOW steps
+        n_marks = 0
+        strikes = 0
+        stalls = 0
         while t < t1:
             if n_acc >= max_steps:
                 status = STEP_LIMIT
                 break
+            if halt[0] != 0.0:  # set by the caller's watchdog at the wall-clock deadline
+                status = DEADLINE
+                break
             if h < 10.0 * (np.nextafter(t, np.inf) - t):
                 status = STEP_TOO_SMALL
+                diag[0] = h
                 break
             t_new = t + h
             if t_new >= t1:
@@ -312,6 +332,20 @@ def _integrate(
             y[:] = y_new
             K[0, :] = K[6]
             h = min(h_next, max_step)
+            if n_acc % WINDOW == 0:
+                mark_before = mark
+                mark = mark_now
+                mark_now = t
+                n_marks += 1
+                if n_marks >= 3:
+                    strikes, stalls, h_mean, rest = watch(
+                        n_acc, mark_now, mark, mark_before, t1, max_steps, strikes, stalls
+                    )
+                    if stuck(strikes, stalls):
+                        diag[0] = h_mean
+                        diag[1] = rest
+                        status = STEP_COLLAPSED
+                        break
     counters[0] = nfev
     counters[1] = n_acc
     counters[2] = n_rej
@@ -326,7 +360,7 @@ INTEGRATE_SIGNATURE = types.Tuple((types.int64, types.float64, types.int64, type
     types.float64[::1], types.float64[::1], types.float64, types.float64, types.int64,
     types.boolean, types.float64, types.boolean, types.boolean, types.boolean,
     types.float64[:, ::1], types.float64[::1], types.float64[::1], types.float64[:, ::1],
-    types.int64[::1], types.float64[::1],
+    types.int64[::1], types.float64[::1], types.float64[::1], types.float64[::1],
 )  # fmt: skip
 
 #: The compiled integrator (see :func:`_integrate`), cached on disk.

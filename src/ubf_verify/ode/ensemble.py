@@ -34,6 +34,7 @@ from .single import (
     no_event,
     no_metric,
     tolerance_vector,
+    watchdog,
 )
 
 __all__ = ["EnsembleResult", "solve_ensemble"]
@@ -42,20 +43,20 @@ __all__ = ["EnsembleResult", "solve_ensemble"]
 def _ensemble(
     rhs, event, metric, t0, t1, Y0, P, t_eval, rtol, atol, max_step, first_step, max_steps,
     use_event, direction, terminal, use_metric, store, Ys, ACC, T_EV, Y_EV, STATUS, T_END,
-    N_OUT, N_EV, COUNTERS, Y_END, use_adams,
+    N_OUT, N_EV, COUNTERS, Y_END, use_adams, halt, DIAG,
 ):  # fmt: skip
     for i in nb.prange(Y0.shape[0]):
         if use_adams:
             status, t_end, k, n_ev = adams_integrate(
                 rhs, event, metric, t0, t1, Y0[i], P[i], t_eval, rtol, atol, max_step,
                 first_step, max_steps, use_event, direction, terminal, use_metric, store, Ys[i],
-                ACC[i], T_EV[i], Y_EV[i], COUNTERS[i], Y_END[i],
+                ACC[i], T_EV[i], Y_EV[i], COUNTERS[i], Y_END[i], halt, DIAG[i],
             )  # fmt: skip
         else:
             status, t_end, k, n_ev = dopri5_integrate(
                 rhs, event, metric, t0, t1, Y0[i], P[i], t_eval, rtol, atol, max_step,
                 first_step, max_steps, use_event, direction, terminal, use_metric, store, Ys[i],
-                ACC[i], T_EV[i], Y_EV[i], COUNTERS[i], Y_END[i],
+                ACC[i], T_EV[i], Y_EV[i], COUNTERS[i], Y_END[i], halt, DIAG[i],
             )  # fmt: skip
         STATUS[i] = status
         T_END[i] = t_end
@@ -70,7 +71,7 @@ _ENSEMBLE_SIGNATURE = types.void(
     RhsType, EventType, RhsType, types.float64, types.float64, _F2, _F2, _F1, _F1, _F1,
     types.float64, types.float64, types.int64, types.boolean, types.float64, types.boolean,
     types.boolean, types.boolean, _F3, _F2, _F2, _F3, types.int64[::1], _F1,
-    types.int64[::1], types.int64[::1], types.int64[:, ::1], _F2, types.boolean,
+    types.int64[::1], types.int64[::1], types.int64[:, ::1], _F2, types.boolean, _F1, _F2,
 )  # fmt: skip
 
 
@@ -102,6 +103,8 @@ class EnsembleResult:
         Events found per member.
     nfev, n_accepted, n_rejected : ndarray of int, shape (N,)
         Right-hand-side evaluations and steps per member.
+    h_last, steps_needed : ndarray, shape (N,)
+        As :class:`~ubf_verify.ode.OdeResult` per member (NaN where they do not apply).
     y : ndarray or None
         Samples, shape (N, len(t_eval), n), only when asked for.
     """
@@ -118,6 +121,8 @@ class EnsembleResult:
     n_accepted: NDArray[np.int64]
     n_rejected: NDArray[np.int64]
     y: NDArray[np.float64] | None
+    h_last: NDArray[np.float64] | None = None
+    steps_needed: NDArray[np.float64] | None = None
 
 
 def solve_ensemble(
@@ -141,6 +146,7 @@ def solve_ensemble(
     store: bool = False,
     workers: int | None = None,
     method: str = "RK45",
+    deadline: float | None = None,
 ) -> EnsembleResult:
     """Integrate ``N`` members ``dy/dt = rhs(t, y, p_i)``, each with its own steps, in parallel.
 
@@ -163,6 +169,9 @@ def solve_ensemble(
         Threads (default: numba's, all cores).
     method : {"RK45", "Adams"}
         Integrator of every member (:data:`~.single.METHODS`).
+    deadline : float, optional
+        ``time.monotonic()`` time after which every member still running stops
+        (status -6).
 
     Returns
     -------
@@ -207,13 +216,15 @@ def solve_ensemble(
     previous = nb.get_num_threads()
     if workers is not None:
         nb.set_num_threads(max(1, min(int(workers), nb.config.NUMBA_NUM_THREADS)))
+    DIAG = np.full((N, 2), np.nan)
     try:
-        with nb.parallel_chunksize(1):
+        with nb.parallel_chunksize(1), watchdog(deadline) as flag:
             _ensemble_parallel()(
                 rhs, no_event if event is None else event, metric if use_metric else no_metric,
                 t0, t1, Y0, P, te, rt, at, max_step, fs, int(max_steps), event is not None,
                 float(direction), bool(terminal), use_metric, bool(store), Ys, ACC, T_EV, Y_EV,
                 STATUS, T_END, N_OUT, N_EV, COUNTERS, Y_END, METHODS[method] is adams_integrate,
+                flag, DIAG,
             )  # fmt: skip
     finally:
         nb.set_num_threads(previous)
@@ -221,5 +232,5 @@ def solve_ensemble(
         status=STATUS, t_reached=T_END, y_end=Y_END, acc=ACC, n_samples=N_OUT, t_events=T_EV,
         y_events=Y_EV, n_events=N_EV, nfev=COUNTERS[:, 0].copy(),
         n_accepted=COUNTERS[:, 1].copy(), n_rejected=COUNTERS[:, 2].copy(),
-        y=Ys if store else None,
+        y=Ys if store else None, h_last=DIAG[:, 0].copy(), steps_needed=DIAG[:, 1].copy(),
     )  # fmt: skip

@@ -14,8 +14,11 @@ __all__ = [
     "EventType",
     "NOT_FINITE",
     "RHS_SIGNATURE",
+    "RUN_LIMITS",
     "RhsType",
     "STATUS_MESSAGES",
+    "DEADLINE",
+    "STEP_COLLAPSED",
     "STEP_LIMIT",
     "STEP_TOO_SMALL",
     "SUCCESS",
@@ -38,6 +41,11 @@ STEP_LIMIT = -1
 STEP_TOO_SMALL = -2
 NOT_FINITE = -3
 TOLERANCE_TOO_SMALL = -4
+STEP_COLLAPSED = -5
+DEADLINE = -6
+#: Statuses of a run stopped by its budget (steps, step size, wall clock) rather than
+#: ended by its problem: the callers turn them into a run-limit error.
+RUN_LIMITS = (STEP_LIMIT, STEP_TOO_SMALL, STEP_COLLAPSED, DEADLINE)
 STATUS_MESSAGES = {
     SUCCESS: "the end of the interval was reached",
     TERMINAL_EVENT: "a terminal event occurred",
@@ -45,4 +53,7 @@ STATUS_MESSAGES = {
     STEP_TOO_SMALL: "the step size fell below ten ulps of t",
     NOT_FINITE: "the right-hand side is not finite at the initial point",
     TOLERANCE_TOO_SMALL: "the tolerance is below the rounding error of the state",
+    STEP_COLLAPSED: "the step size collapsed (ubf_verify.step_budget): the rest of the "
+    "interval needs far more than max_steps steps",
+    DEADLINE: "the wall-clock deadline passed",
 }

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Callable
+import threading
+import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numba as nb
@@ -30,6 +33,7 @@ __all__ = [
     "no_metric",
     "solve",
     "tolerance_vector",
+    "watchdog",
 ]
 
 #: Accepted steps after which a run stops with ``STEP_LIMIT``.
@@ -62,6 +66,32 @@ def compile_event(func: Callable) -> Callable:
     return nb.njit(EVENT_SIGNATURE, cache=True, nogil=True)(func)
 
 
+@contextlib.contextmanager
+def watchdog(deadline: float | None) -> Iterator[NDArray[np.float64]]:
+    """The stop flag of the compiled integrators, set at the ``time.monotonic()`` ``deadline``.
+
+    The integrators read ``flag[0]`` before every step and end with status ``DEADLINE``
+    once it is nonzero; they release the GIL, so a timer thread can set it while they
+    run. ``None`` sets no deadline; one already past sets the flag at once.
+    """
+    flag = np.zeros(1)
+    if deadline is None:
+        yield flag
+        return
+    remaining = float(deadline) - time.monotonic()
+    if remaining <= 0.0:
+        flag[0] = 1.0
+        yield flag
+        return
+    timer = threading.Timer(remaining, flag.fill, (1.0,))
+    timer.daemon = True
+    timer.start()
+    try:
+        yield flag
+    finally:
+        timer.cancel()
+
+
 def _no_event(t, y, p):
     return 1.0
 
@@ -86,7 +116,8 @@ class OdeResult:
     status : int
         0 end reached, 1 terminal event, -1 ``max_steps`` hit, -2 step size
         below ten ulps of ``t``, -3 right-hand side not finite at the start, -4
-        tolerance below the rounding error of the state (Adams).
+        tolerance below the rounding error of the state (Adams), -5 step size
+        collapsed (:mod:`ubf_verify.step_budget`), -6 wall-clock deadline passed.
     message : str
         The meaning of ``status``.
     t_reached : float
@@ -100,6 +131,10 @@ class OdeResult:
     nfev, n_accepted, n_rejected : int
         Right-hand-side evaluations (events excluded), accepted steps and rejected
         step attempts.
+    h_last : float
+        Mean step of the last window [s] (status -5) or the step tried (-2); else NaN.
+    steps_needed : float
+        Steps the rest of the interval would need at ``h_last`` (status -5); else NaN.
     """
 
     t: NDArray[np.float64]
@@ -114,6 +149,8 @@ class OdeResult:
     nfev: int
     n_accepted: int
     n_rejected: int
+    h_last: float = math.nan
+    steps_needed: float = math.nan
 
     @property
     def success(self) -> bool:
@@ -165,6 +202,7 @@ def solve(
     acc: NDArray[np.float64] | None = None,
     store: bool = True,
     method: str = "RK45",
+    deadline: float | None = None,
 ) -> OdeResult:
     """Integrate ``dy/dt = rhs(t, y, p)`` over ``t_span`` with a compiled integrator.
 
@@ -204,6 +242,8 @@ def solve(
         Whether the samples are kept in the result.
     method : {"RK45", "Adams"}
         Integrator (:data:`METHODS`): Dormand-Prince 5(4), or variable-order Adams.
+    deadline : float, optional
+        ``time.monotonic()`` time after which the run stops (status -6).
 
     Returns
     -------
@@ -237,16 +277,19 @@ def solve(
     y_ev = np.empty((cap, n))
     counters = np.zeros(3, dtype=np.int64)
     y_end = np.empty(n)
-    status, t_reached, k, n_ev = integrate(
-        rhs, no_event if event is None else event, metric if use_metric else no_metric,
-        t0, t1, y0, pv, te, rt, at, max_step, fs, int(max_steps),
-        event is not None, float(direction), bool(terminal), use_metric, bool(store),
-        Y, acc_arr, t_ev, y_ev, counters, y_end,
-    )  # fmt: skip
+    diag = np.full(2, np.nan)
+    with watchdog(deadline) as flag:
+        status, t_reached, k, n_ev = integrate(
+            rhs, no_event if event is None else event, metric if use_metric else no_metric,
+            t0, t1, y0, pv, te, rt, at, max_step, fs, int(max_steps),
+            event is not None, float(direction), bool(terminal), use_metric, bool(store),
+            Y, acc_arr, t_ev, y_ev, counters, y_end, flag, diag,
+        )  # fmt: skip
     m = min(n_ev, cap)
     return OdeResult(
         t=te[:k].copy(), y=Y[:k] if store else Y, status=int(status),
         message=STATUS_MESSAGES[int(status)], t_reached=float(t_reached), y_end=y_end,
         t_events=t_ev[:m].copy(), y_events=y_ev[:m].copy(), n_events=int(n_ev),
         nfev=int(counters[0]), n_accepted=int(counters[1]), n_rejected=int(counters[2]),
+        h_last=float(diag[0]), steps_needed=float(diag[1]),
     )  # fmt: skip

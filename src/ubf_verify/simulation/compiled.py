@@ -47,7 +47,14 @@ from ..control_law import Method
 from ..expressions import TIME
 from ..kernels.scalar import axis_terms_source
 from ..vessel import coriolis_damping
-from .events import crossing_axis, step_limit_error
+from .events import (
+    collapse_error,
+    crossing_axis,
+    deadline,
+    step_floor_error,
+    step_limit_error,
+    wall_clock_error,
+)
 from .fused import (
     axis_law,
     closed_loop_rhs,
@@ -75,7 +82,7 @@ from .layout import (
     loop_parameters,
 )
 from .metrics import _finite_or_none as finite_or_none
-from .settings import SimulationSettings
+from .settings import SimulationSettings, SolverStepLimit
 from .trajectory import Trajectory, build_trajectory
 
 __all__ = [
@@ -443,6 +450,39 @@ def compiled_settings(settings: SimulationSettings) -> SimulationSettings:
     )
 
 
+def _deadline_time() -> float | None:
+    """``time.monotonic()`` deadline of the enclosing ``time_limit`` (``None``: none)."""
+    limit = deadline()
+    return None if limit is None else limit[0]
+
+
+def run_limit_error(
+    settings: SimulationSettings, status: int, t: float, steps: int, h: float, needed: float,
+    x_end: NDArray | None = None,
+) -> SolverStepLimit | None:  # fmt: skip
+    """The run-limit error of a compiled run that ended with ``status``, or ``None``.
+
+    The same messages as the SciPy paths' :class:`~.events.StepMonitor` (steps, collapse,
+    wall clock), and one for the step-size floor the compiled integrators also have.
+    """
+    from ..ode.signatures import DEADLINE, STEP_COLLAPSED, STEP_LIMIT, STEP_TOO_SMALL
+
+    speed = None
+    if x_end is not None and np.size(x_end) >= 6 and np.all(np.isfinite(x_end[3:6])):
+        speed = float(np.max(np.abs(x_end[3:6])))
+    h = None if not math.isfinite(h) else float(h)
+    if status == STEP_LIMIT:
+        return step_limit_error(settings, t, None, speed)
+    if status == STEP_COLLAPSED:
+        return collapse_error(settings, t, h, steps, needed, speed)
+    if status == STEP_TOO_SMALL:
+        return step_floor_error(settings, t, h if h is not None else 0.0, steps, speed)
+    if status == DEADLINE:
+        limit = deadline()
+        return wall_clock_error(limit[1] if limit else math.nan, t, settings.t_final, steps)
+    return None
+
+
 def run(case: Case, settings: SimulationSettings) -> Trajectory:
     """Integrate one case with the compiled loop and integrator (settings already resolved).
 
@@ -453,7 +493,9 @@ def run(case: Case, settings: SimulationSettings) -> Trajectory:
     Raises
     ------
     SolverStepLimit
-        More than ``settings.max_steps`` accepted steps.
+        A run limit: more than ``settings.max_steps`` accepted steps, a collapsed step
+        size, the step-size floor, or (:class:`~.settings.WallClockLimit`) the wall clock
+        of :func:`~.events.time_limit`, each with the message of the SciPy paths.
     """
     from ..ode import solve
 
@@ -469,10 +511,13 @@ def run(case: Case, settings: SimulationSettings) -> Trajectory:
         module.rhs, (0.0, settings.t_final), x0, p, t_eval=T, rtol=s.rtol, atol=s.atol,
         max_step=s.max_step, max_steps=settings.max_steps, event=module.margin,
         direction=-1.0, terminal=settings.stop_at_crossing, max_events=1, method=s.method,
+        deadline=_deadline_time(),
     )  # fmt: skip
     wall = time.perf_counter() - started
-    if res.status == -1:
-        raise step_limit_error(settings, res.t_reached)
+    limit = run_limit_error(settings, res.status, res.t_reached, res.n_accepted, res.h_last,
+                            res.steps_needed, res.y_end)  # fmt: skip
+    if limit is not None:
+        raise limit
     t_cross = axis_cross = None
     if res.n_events:
         t_cross = float(res.t_events[0])
@@ -522,7 +567,7 @@ def _solve_members(members, settings, eta0, nu0, *, store: bool, metric: bool, w
             atol=s.atol, max_step=s.max_step, max_steps=settings.max_steps,
             event=module.margin, direction=-1.0, terminal=settings.stop_at_crossing,
             max_events=1, metric=module.metric if metric else None, acc0=acc0, store=store,
-            workers=workers, method=s.method,
+            workers=workers, method=s.method, deadline=_deadline_time(),
         )  # fmt: skip
         yield np.asarray(idx), module, T, res
 
@@ -537,7 +582,9 @@ def run_ensemble(
     """Integrate N members, each with its own step sizes, and keep their samples.
 
     Returns an :class:`~.ensemble.EnsembleResult` like the batch backend's (after a
-    terminal crossing a member's state is held at the crossing).
+    terminal crossing a member's state is held at the crossing). A member stopped by a
+    run limit ends the ensemble with :class:`~.settings.SolverStepLimit`, as the SciPy
+    batch path does, naming the member and counting the others.
     """
     from .ensemble import EnsembleResult
 
@@ -551,6 +598,7 @@ def run_ensemble(
     axis_viol: list[int | None] = [None] * n
     stats = {"nfev": 0, "n_steps": 0, "n_rejected": 0, "n_groups": 0}
     success = True
+    stuck: list[tuple[int, SolverStepLimit]] = []
     for idx, module, T, res in _solve_members(
         members, settings, eta0, nu0, store=True, metric=False, workers=workers
     ):
@@ -562,8 +610,9 @@ def run_ensemble(
             k = int(res.n_samples[j])
             n_samples[i] = k
             states[i, k:, :] = res.y_end[j]
-            if res.status[j] == -1:
-                raise step_limit_error(settings, float(res.t_reached[j]))
+            limit = _member_limit(settings, res, j)
+            if limit is not None:
+                stuck.append((i, limit))
             if res.status[j] < 0:
                 success = False
             if res.n_events[j]:
@@ -575,6 +624,8 @@ def run_ensemble(
         stats["nfev"] += int(res.nfev.sum())
         stats["n_steps"] += int(res.n_accepted.sum())
         stats["n_rejected"] += int(res.n_rejected.sum())
+    if stuck:
+        raise _named(stuck, members)
     wall = time.perf_counter() - started
     assert states is not None
     return EnsembleResult(
@@ -583,7 +634,7 @@ def run_ensemble(
         t_violation=t_viol, axis_violation=axis_viol, cases=tuple(members), settings=settings,
         wall_time_s=wall, solver_success=success,
         solver_message="compiled: every member reached its end" if success else
-        "compiled: a member's step size fell below its floor",
+        "compiled: a member's solver failed",
         stats=stats,
     )  # fmt: skip
 
@@ -598,7 +649,12 @@ def ensemble_metrics(
     """Metrics of N members streamed from the samples, without keeping any trajectory.
 
     The same keys and values (to rounding) as :meth:`Trajectory.metrics` of each member;
-    memory grows with N times a row of :data:`A_SIZE` floats, not with the horizon.
+    memory grows with N times a row of :data:`A_SIZE` floats, not with the horizon. A
+    member stopped by its run limits (steps, collapsed step size, step-size floor) is
+    counted, not fatal: its metrics say ``solver_success: false`` and its
+    ``solver_message`` is the run-limit message; the wall-clock limit of
+    :func:`~.events.time_limit` ends the whole ensemble with
+    :class:`~.settings.WallClockLimit`, naming the member.
     """
     from ..ode import STATUS_MESSAGES
 
@@ -609,10 +665,13 @@ def ensemble_metrics(
         _solve_members(members, settings, eta0, nu0, store=False, metric=True, workers=workers)
     )
     wall = (time.perf_counter() - started) / max(len(members), 1)
+    from .settings import WallClockLimit
+
     for idx, module, T, res in results:
         for j, i in enumerate(idx):
-            if res.status[j] == -1:
-                raise step_limit_error(settings, float(res.t_reached[j]))
+            limit = _member_limit(settings, res, j)
+            if isinstance(limit, WallClockLimit):  # the command's budget, not the member's
+                raise _named([(i, limit)], members)
             t_c = axis = None
             if res.n_events[j]:
                 t_c = float(res.t_events[j, 0])
@@ -620,11 +679,28 @@ def ensemble_metrics(
                     res.y_events[j, 0, :3], module.jets(t_c), members[i].active_noise, t_c
                 )
             k = int(res.n_samples[j])
+            message = STATUS_MESSAGES[int(res.status[j])] if limit is None else str(limit)
             out[i] = _metrics(
-                members[i], settings, res.acc[j], T[k - 1], k, t_c, axis, wall,
-                bool(res.status[j] >= 0), STATUS_MESSAGES[int(res.status[j])],
+                members[i], settings, res.acc[j], T[max(k, 1) - 1], k, t_c, axis, wall,
+                bool(res.status[j] >= 0), message,
             )  # fmt: skip
     return out  # type: ignore[return-value]
+
+
+def _member_limit(settings: SimulationSettings, res, j: int) -> SolverStepLimit | None:
+    """:func:`run_limit_error` of member ``j`` of an ensemble result."""
+    return run_limit_error(
+        settings, int(res.status[j]), float(res.t_reached[j]), int(res.n_accepted[j]),
+        float(res.h_last[j]), float(res.steps_needed[j]), res.y_end[j],
+    )  # fmt: skip
+
+
+def _named(stuck: list[tuple[int, SolverStepLimit]], members: Sequence[Case]) -> SolverStepLimit:
+    """One error for the members stopped at a run limit: the first named, all counted."""
+    i, first = stuck[0]
+    more = f"; {len(stuck)} of {len(members)} members stopped at a run limit" if len(
+        stuck) > 1 else ""  # fmt: skip
+    return type(first)(f"member {i} ({members[i].name}) of {len(members)}: {first}{more}")
 
 
 def _metrics(case, settings, acc, t_end, n, t_violation, axis, wall, success, message) -> dict:

@@ -31,6 +31,14 @@ import scipy.optimize
 from numpy.typing import NDArray
 
 from ..case.uncertainty import MeasurementNoise
+from ..step_budget import (
+    COLLAPSE_FACTOR,
+    COLLAPSE_MIN_STEPS,
+    STALL_FACTOR,
+    collapsed,
+    watch_window,
+)
+from ..step_budget import WINDOW as _WINDOW
 from .kernels import axis_margin
 from .layout import LOWER, REFERENCE, UPPER
 from .settings import DEFAULT_TIME_LIMIT, SimulationSettings, SolverStepLimit, WallClockLimit
@@ -42,6 +50,10 @@ __all__ = [
     "DEFAULT_TIME_LIMIT",
     "MarginEvent",
     "StepMonitor",
+    "collapse_error",
+    "deadline",
+    "step_floor_error",
+    "wall_clock_error",
     "ROOT_TOL",
     "crossing_axis",
     "locate_crossing",
@@ -50,18 +62,6 @@ __all__ = [
     "step_limit_error",
     "time_limit",
 ]
-
-#: Steps after which the step size is watched (in windows of 100 steps): a run whose recent
-#: steps project more than ``COLLAPSE_FACTOR * max_steps`` steps for the rest of the horizon,
-#: five windows in a row without the steps growing again, is ended. A step size so small
-#: that the projection exceeds ``STALL_FACTOR * max_steps`` (the solver is stuck, not stiff)
-#: ends it after two windows, from the 300th step on.
-COLLAPSE_MIN_STEPS = 1000
-#: See :data:`COLLAPSE_MIN_STEPS`.
-COLLAPSE_FACTOR = 50
-#: See :data:`COLLAPSE_MIN_STEPS`.
-STALL_FACTOR = 1e6
-_WINDOW = 100
 
 _DEADLINE: contextvars.ContextVar[tuple[float, float] | None] = contextvars.ContextVar(
     "ubf_verify_deadline", default=None
@@ -215,11 +215,7 @@ class StepMonitor:
             h = self._recent_step(t)
             raise step_limit_error(s, t, h, self._speed(x))
         if self._deadline is not None and time.monotonic() > self._deadline[0]:
-            raise WallClockLimit(
-                f"run limit: the wall-clock limit of {self._deadline[1]:g} s was reached at "
-                f"t = {t:.6g} s of {s.t_final:g} s simulated ({self.steps} steps); raise it "
-                "with --time-limit"
-            )
+            raise wall_clock_error(self._deadline[1], t, s.t_final, self.steps)
         if self.steps % _WINDOW == 0:
             self._marks.append(float(t))
             if len(self._marks) >= 3:
@@ -233,25 +229,49 @@ class StepMonitor:
 
     def _watch_collapse(self, t: float, x: NDArray[np.float64] | None) -> None:
         s = self.settings
-        h = (self._marks[-1] - self._marks[-2]) / _WINDOW
-        h_before = (self._marks[-2] - self._marks[-3]) / _WINDOW
-        remaining = (s.t_final - t) / max(h, 1e-300)
-        projected = self.steps + remaining
-        if h > 1.5 * h_before:  # the steps grow again: a stiff stretch, not a collapse
-            self._strikes = self._stalls = 0
-            return
-        self._stalls = self._stalls + 1 if projected > STALL_FACTOR * s.max_steps else 0
-        collapsing = self.steps >= COLLAPSE_MIN_STEPS and projected > COLLAPSE_FACTOR * s.max_steps
-        self._strikes = self._strikes + 1 if collapsing else 0
-        if self._stalls >= 2 or self._strikes >= 5:
-            speed = self._speed(x)
-            state = f"; largest body speed |nu_i| = {speed:.3g}" if speed is not None else ""
-            raise SolverStepLimit(
-                f"run limit: the step size collapsed to {h:.3g} s at t = {t:.6g} s of "
-                f"{s.t_final:g} s after {self.steps} steps; at that rate the rest of the "
-                f"horizon needs about {remaining:.2g} steps, beyond max_steps = "
-                f"{s.max_steps}{state}; raise max_steps (simulate --max-steps) to try anyway"
-            )
+        self._strikes, self._stalls, h, remaining = watch_window(
+            self.steps, t, self._marks[-2], self._marks[-3], s.t_final, s.max_steps,
+            self._strikes, self._stalls,
+        )  # fmt: skip
+        if collapsed(self._strikes, self._stalls):
+            raise collapse_error(s, t, h, self.steps, remaining, self._speed(x))
+
+
+def collapse_error(settings: SimulationSettings, t: float, h: float, steps: int,
+                   remaining: float, speed: float | None = None) -> SolverStepLimit:  # fmt: skip
+    """The one-line error of a run whose step size collapsed (:mod:`ubf_verify.step_budget`)."""
+    state = f"; largest body speed |nu_i| = {speed:.3g}" if speed is not None else ""
+    return SolverStepLimit(
+        f"run limit: the step size collapsed to {h:.3g} s at t = {t:.6g} s of "
+        f"{settings.t_final:g} s after {steps} steps; at that rate the rest of the "
+        f"horizon needs about {remaining:.2g} steps, beyond max_steps = "
+        f"{settings.max_steps}{state}; raise max_steps (simulate --max-steps) to try anyway"
+    )
+
+
+def wall_clock_error(seconds: float, t: float, t_final: float, steps: int) -> WallClockLimit:
+    """The one-line error of a run still going when the limit of :func:`time_limit` passed."""
+    return WallClockLimit(
+        f"run limit: the wall-clock limit of {seconds:g} s was reached at "
+        f"t = {t:.6g} s of {t_final:g} s simulated ({steps} steps); raise it "
+        "with --time-limit"
+    )
+
+
+def step_floor_error(settings: SimulationSettings, t: float, h: float, steps: int,
+                     speed: float | None = None) -> SolverStepLimit:  # fmt: skip
+    """The one-line error of a run whose step fell below ten ulps of ``t`` (compiled paths)."""
+    state = f"; largest body speed |nu_i| = {speed:.3g}" if speed is not None else ""
+    return SolverStepLimit(
+        f"run limit: the step size fell to {h:.3g} s, below ten ulps of t, at t = {t:.6g} s "
+        f"of {settings.t_final:g} s after {steps} steps{state}; the solver cannot go on "
+        "(a state far outside the range the model was tuned for, or a law undefined there)"
+    )
+
+
+def deadline() -> tuple[float, float] | None:
+    """``(time.monotonic() deadline, seconds)`` of the enclosing :func:`time_limit`, or ``None``."""
+    return _DEADLINE.get()
 
 
 def step_guard(event, settings: SimulationSettings):
