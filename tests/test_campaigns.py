@@ -280,20 +280,22 @@ def test_sigkill_midway_then_resume_gives_the_same_results(tmp_path):
     cmd = [sys.executable, "-m", "ubf_verify", "campaign", "run", str(path), "--out", str(out),
            "--workers", "0"]  # fmt: skip
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    stage = tmp_path / "killed.staging"  # the run writes here until it is complete
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and len(list((out / "parts").glob("*.parquet"))) < 2:
+    while time.monotonic() < deadline and len(list((stage / "parts").glob("*.parquet"))) < 2:
         time.sleep(0.005)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    parts = list((out / "parts").glob("*.parquet"))
+    parts = list((stage / "parts").glob("*.parquet"))
     assert 2 <= len(parts) < 24, "the kill must come midway"
-    assert not (out / "results.parquet").exists()
+    assert not out.exists()  # the output folder is as before the run: absent
     before = {p.name: p.stat().st_mtime_ns for p in parts}
     resumed = run_campaign(load_campaign(path), out, workers=0, resume=True, report=False)
     assert resumed == full
     assert _rows(out) == _rows(tmp_path / "full")
     for name, mtime in before.items():  # finished tasks are not recomputed
         assert (out / "parts" / name).stat().st_mtime_ns == mtime
+    assert not stage.exists() and not (tmp_path / "killed.lock").exists()
 
 
 def test_montecarlo_mismatch_varies_the_plant_only():

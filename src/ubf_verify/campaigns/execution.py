@@ -33,6 +33,7 @@ import logging
 import os
 import re
 import time
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -187,7 +188,7 @@ def probe_scheduler(address: str, security, timeout: float) -> None:
     hint = "; start one with `dask scheduler` or omit --scheduler for an embedded cluster"
     try:
         reply = asyncio.run(bounded())
-    except TimeoutError:
+    except (TimeoutError, OSError):  # nothing listening, or a listener that stays silent
         raise UserInputError(
             f"--scheduler {address}: no Dask scheduler answered within {timeout:g} s{hint}"
         ) from None
@@ -228,6 +229,8 @@ class Task:
         Wall-clock time (``time.time()``, seconds since the epoch) after which the
         members' runs end with :class:`~ubf_verify.simulation.WallClockLimit`: the
         campaign's ``--time-limit``, carried to the workers.
+    time_limit : float
+        That limit in seconds (for the message).
     """
 
     campaign: str
@@ -239,6 +242,7 @@ class Task:
     points: np.ndarray
     dt: float
     deadline: float | None = None
+    time_limit: float = 0.0
 
     @property
     def first(self) -> int:
@@ -264,12 +268,16 @@ def build_member(task: Task, k: int) -> Case:
 
 def run_task(task: Task) -> list[dict[str, Any]]:
     """Simulate the members of a task; one row per member (see :mod:`.storage`)."""
-    from ..simulation.events import time_limit
+    import contextlib
+
+    from ..simulation.events import deadline, deadline_at
 
     base = _base_case(task.case_toml)
     cases = [build_member(task, k) for k in range(len(task.members))]
-    seconds = None if task.deadline is None else max(task.deadline - time.time(), 1e-6)
-    with time_limit(seconds):
+    limit = contextlib.nullcontext()
+    if task.deadline is not None and deadline() is None:  # on a worker: carry the limit over
+        limit = deadline_at(time.monotonic() + (task.deadline - time.time()), task.time_limit)
+    with limit:
         metrics, stop_at_crossing = run_members(
             cases, task.method, t_final=base.t_final, dt=task.dt
         )
@@ -360,6 +368,7 @@ class Executor:
         self.connect_timeout = float(connect_timeout)
         self.client = None
         self.cluster = None
+        self.cluster_security = None  # the embedded cluster's credentials, once it runs
 
     @property
     def description(self) -> str:
@@ -405,14 +414,18 @@ class Executor:
         else:
             from distributed.security import Security
 
-            security = Security.temporary()
+            security = self.cluster_security = Security.temporary()
             n = self.workers or default_processes()
             try:
-                self.cluster = distributed.LocalCluster(
-                    n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                    host="127.0.0.1", protocol="tls://", security=security,
-                    silence_logs=logging.CRITICAL,
-                )  # fmt: skip
+                with warnings.catch_warnings():
+                    # the scheduler's HTTP routes (health, metrics; no dashboard) listen on
+                    # 127.0.0.1 too, and say so when their default port is taken
+                    warnings.filterwarnings("ignore", message="Port .* is already in use")
+                    self.cluster = distributed.LocalCluster(
+                        n_workers=n, threads_per_worker=1, processes=True,
+                        dashboard_address=None, host="127.0.0.1", protocol="tls://",
+                        security=security, silence_logs=logging.CRITICAL,
+                    )  # fmt: skip
                 self.client = distributed.Client(
                     self.cluster, set_as_default=False, security=security
                 )

@@ -115,7 +115,8 @@ class _Runner:
             else:
                 todo.append(task)
         self._tick()
-        todo = [replace(t, deadline=epoch_deadline) for t in todo]
+        seconds = 0.0 if self.limits is None else self.limits[1]
+        todo = [replace(t, deadline=epoch_deadline, time_limit=seconds) for t in todo]
         deadline = None if self.limits is None else self.limits[0]
         for task, rows in self.executor.run(todo, deadline=deadline):
             write_part(part_path(self.out, phase, method_label(method), task.first), rows)

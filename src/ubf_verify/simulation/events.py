@@ -52,6 +52,7 @@ __all__ = [
     "StepMonitor",
     "collapse_error",
     "deadline",
+    "deadline_at",
     "step_floor_error",
     "wall_clock_error",
     "ROOT_TOL",
@@ -86,6 +87,17 @@ def time_limit(seconds: float | None) -> Iterator[None]:
         yield
     finally:
         _DEADLINE.reset(token)
+
+@contextlib.contextmanager
+def deadline_at(when: float, seconds: float) -> Iterator[None]:
+    """As :func:`time_limit`, for a limit of ``seconds`` that started elsewhere and ends at
+    ``when`` (``time.monotonic()``): a campaign's limit carried to its worker processes."""
+    token = _DEADLINE.set((float(when), float(seconds)))
+    try:
+        yield
+    finally:
+        _DEADLINE.reset(token)
+
 
 #: Absolute and relative tolerance of a crossing time [s, -]: ``solve_ivp``'s own for events.
 ROOT_TOL = 4 * np.finfo(float).eps
