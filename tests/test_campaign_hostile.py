@@ -368,3 +368,18 @@ def test_a_stuck_member_of_a_streamed_ensemble_is_counted_and_named(tmp_path):
         from ubf_verify.simulation import simulate_ensemble
 
         simulate_ensemble(["paper", str(creep)], "pbf", t_final=1.0)
+
+
+def test_a_campaign_counts_and_names_members_stopped_at_a_run_limit(tmp_path):
+    _write(tmp_path, CREEP_TOML.replace('name = "paper"', 'name = "creep"'), "creep.toml")
+    text = SMALL.replace('case = "paper"', 'case = "creep.toml"').replace("samples = 6",
+                                                                          "samples = 2")
+    path = _write(tmp_path, text.replace("t_final = 2.0", "t_final = 1.0"))
+    result, _ = _cli("campaign", "run", str(path), "--out", str(tmp_path / "o"), "--workers", "0",
+                     "--json")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    (s,) = json.loads(result.stdout)
+    assert s["solver_failures"] == 2 and s.get("certificate") is None
+    named = s["solver_failed_members"]
+    assert [(m["phase"], m["member"]) for m in named] == [("montecarlo", 0), ("montecarlo", 1)]
+    assert all(m["message"].startswith("run limit: the step size") for m in named)

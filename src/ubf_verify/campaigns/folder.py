@@ -100,6 +100,10 @@ def folder_lock(out: Path) -> Iterator[bool]:
     """
     path = lock_path(out)
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserInputError(f"output folder {out} cannot be created: {exc.strerror}") from None
+    try:
         import fcntl
     except ImportError:  # pragma: no cover - not POSIX
         fcntl = None

@@ -82,6 +82,8 @@ def member_row(metrics: dict[str, Any], stop_at_crossing: bool) -> dict[str, Any
         "axis_violation": metrics["axis_violation"],
         "t_end": metrics["t_end"],
         "solver_success": bool(metrics["solver_success"]),
+        # why a run stopped early (a run limit, a solver failure); None for a run that ended
+        "solver_message": None if metrics["solver_success"] else str(metrics["solver_message"]),
     }
     for key in ROW_METRICS:
         for axis, value in zip(AXES, metrics[key], strict=True):

@@ -279,6 +279,19 @@ def saturation_summary(rows: list[dict[str, Any]]) -> dict[str, Any] | None:
     }
 
 
+#: Failed members named in the summary (all are counted in ``solver_failures``).
+NAMED_FAILURES = 20
+
+
+def failed_members(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The members whose run stopped early (a run limit, a solver failure), at most
+    :data:`NAMED_FAILURES` of them: ``phase``, ``member`` and the one-line reason."""
+    failed = sorted((r for r in rows if not r["solver_success"]),
+                    key=lambda r: (r["phase"], r["member"]))  # fmt: skip
+    return [{"phase": r["phase"], "member": int(r["member"]), "message": r.get("solver_message")}
+            for r in failed[:NAMED_FAILURES]]  # fmt: skip
+
+
 def summarize(c: Campaign, traces: dict[str, dict[str, list[dict]]]) -> list[dict[str, Any]]:
     """The summary objects, one per method (the content of ``summary.json``)."""
     out = []
@@ -323,6 +336,7 @@ def summarize(c: Campaign, traces: dict[str, dict[str, list[dict]]]) -> list[dic
                 f"--dt {c.dt!r} --json"
             ),
         }
+        entry["solver_failed_members"] = failed_members(every)
         entry["saturation"] = saturation_summary(stats_rows)
         if c.mode == "montecarlo":
             entry["statistics_of"] = "independent uniform draws of the uncertainty set"

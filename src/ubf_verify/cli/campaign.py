@@ -145,6 +145,11 @@ def run(
                 f"(both reached): optimiser {o['evaluations_to_common']}, random "
                 f"{b['evaluations_to_common']}"
             )
+        if s.get("solver_failed_members"):
+            first = s["solver_failed_members"][0]
+            typer.echo(f"  solver failures: {s['solver_failures']} of the counted runs; first "
+                       f"stopped early: {first['phase']} member {first['member']}: "
+                       f"{first['message']}")  # fmt: skip
         if s.get("saturation"):
             sat = s["saturation"]
             typer.echo(f"  actuator saturation seen at the samples in {sat['runs_saturated']} of "
