@@ -383,3 +383,24 @@ def test_a_campaign_counts_and_names_members_stopped_at_a_run_limit(tmp_path):
     named = s["solver_failed_members"]
     assert [(m["phase"], m["member"]) for m in named] == [("montecarlo", 0), ("montecarlo", 1)]
     assert all(m["message"].startswith("run limit: the step size") for m in named)
+
+
+def _decay(t, y, p, out):
+    out[0] = -p[0] * y[0]
+
+
+@pytest.mark.parametrize("method", ["Adams", "RK45"])
+def test_the_compiled_integrators_stop_at_the_deadline_while_running(method):
+    from ubf_verify import ode
+
+    rhs = ode.compile_rhs(_decay)
+    args = dict(rtol=1e-6, atol=1e-9, max_step=1e-3, max_steps=10**9, method=method)
+    past = ode.solve(rhs, (0.0, 1e6), [1.0], [1.0], deadline=time.monotonic() - 1.0, **args)
+    assert past.status == -6 and past.n_accepted == 0 and not past.success
+    started = time.perf_counter()  # a billion steps ahead: only the timer can stop it
+    r = ode.solve(rhs, (0.0, 1e6), [1.0], [1.0], deadline=time.monotonic() + 0.3, **args)
+    assert r.status == -6 and 0 < r.n_accepted and 0.0 < r.t_reached < 1e6
+    assert time.perf_counter() - started < 5.0
+    e = ode.solve_ensemble(rhs, (0.0, 1e6), [1.0], [[1.0], [2.0]],
+                           deadline=time.monotonic() + 0.3, **args)  # fmt: skip
+    assert list(e.status) == [-6, -6]

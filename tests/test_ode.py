@@ -179,7 +179,7 @@ def test_max_steps_guard_returns_status_and_time(method):
 def test_blow_up_ends_at_the_singularity_with_a_failure_status(method):
     te = np.linspace(0.0, 2.0, 21)
     r = ode.solve(blowup, (0.0, 2.0), [1.0], t_eval=te, rtol=1e-8, atol=1e-10, method=method)
-    assert r.status in (-1, -2)
+    assert r.status in (-1, -2, -5)  # steps, the step floor, or the step size collapsing
     assert abs(r.t_reached - 1.0) < 1e-6
     assert np.all(np.isfinite(r.y)) and np.all(np.isfinite(r.y_end))
     assert np.all(r.t <= r.t_reached)

@@ -442,13 +442,14 @@ class Executor:
         self.client = self.cluster = None
 
     def run(
-        self, tasks: Sequence[Task], deadline: float | None = None
+        self, tasks: Sequence[Task], deadline: tuple[float, float] | None = None
     ) -> Iterator[tuple[Task, list[dict[str, Any]]]]:
         """Yield ``(task, rows)`` for every task, in the order they finish.
 
-        ``deadline`` (``time.monotonic()``) bounds the wait for the workers: past it the
-        outstanding tasks are cancelled and :class:`~ubf_verify.simulation.WallClockLimit`
-        is raised (the tasks' own runs carry the limit too, :attr:`Task.deadline`).
+        ``deadline``, ``(time.monotonic() deadline, seconds of the limit)``, bounds the wait
+        for the workers: past it the outstanding tasks are cancelled and
+        :class:`~ubf_verify.simulation.WallClockLimit` is raised (the tasks' own runs carry
+        the limit too, :attr:`Task.deadline`).
         """
         if self.client is None:
             for task in tasks:
@@ -464,14 +465,14 @@ class Executor:
             futures[fut] = task
         timeout = None
         if deadline is not None:
-            timeout = max(deadline - time.monotonic(), 1e-3)
+            timeout = max(deadline[0] - time.monotonic(), 1e-3)
         try:
             for fut in distributed.as_completed(futures, loop=self.client.loop, timeout=timeout):
                 yield futures[fut], fut.result()
         except (TimeoutError, distributed.TimeoutError):
             raise WallClockLimit(
-                "run limit: the wall-clock limit was reached while members were still "
-                "running on the cluster; raise it with --time-limit"
+                f"run limit: the wall-clock limit of {deadline[1]:g} s was reached while "
+                "members were still running on the cluster; raise it with --time-limit"
             ) from None
         finally:
             for fut in futures:

@@ -117,8 +117,7 @@ class _Runner:
         self._tick()
         seconds = 0.0 if self.limits is None else self.limits[1]
         todo = [replace(t, deadline=epoch_deadline, time_limit=seconds) for t in todo]
-        deadline = None if self.limits is None else self.limits[0]
-        for task, rows in self.executor.run(todo, deadline=deadline):
+        for task, rows in self.executor.run(todo, deadline=self.limits):
             write_part(part_path(self.out, phase, method_label(method), task.first), rows)
             for r in rows:
                 self.rows[(phase, method, r["member"])] = r

@@ -3,8 +3,10 @@
 :func:`solve` integrates one initial-value problem and :func:`solve_ensemble`
 many members, each with its own step sizes, in parallel, streaming a
 per-member metric. Two integrators (:data:`METHODS`) share one calling
-convention, status codes, ``max_steps`` guard, dense output for ``t_eval``
-and event location (:mod:`.roots`):
+convention, status codes, run budget (``max_steps``, the step-size collapse rule
+of :mod:`ubf_verify.step_budget` that the SciPy paths apply too, and a wall-clock
+``deadline``: a flag that :func:`~.single.watchdog`'s timer sets, read before every
+step), dense output for ``t_eval`` and event location (:mod:`.roots`):
 
 * ``"Adams"`` (:mod:`.adams`): variable-step, variable-order (1-12)
   Adams-Bashforth-Moulton PECE in Shampine and Gordon's divided-difference form
