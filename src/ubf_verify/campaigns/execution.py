@@ -385,6 +385,11 @@ class Executor:
             return len(self.client.scheduler_info().get("workers", {}))
         return 1 if self.workers == 0 else (self.workers or default_processes())
 
+    def probe(self) -> None:
+        """Ask an external scheduler who it is (:func:`probe_scheduler`); starts nothing."""
+        if self.scheduler is not None:
+            probe_scheduler(self.scheduler, self.client_security, self.connect_timeout)
+
     @property
     def address(self) -> str | None:
         """The scheduler's address (``tls://127.0.0.1:...`` for the embedded cluster)."""
@@ -399,7 +404,7 @@ class Executor:
 
         logging.getLogger("distributed").setLevel(logging.ERROR)
         if self.scheduler is not None:
-            probe_scheduler(self.scheduler, self.client_security, self.connect_timeout)
+            self.probe()
             try:
                 self.client = distributed.Client(
                     self.scheduler, timeout=self.connect_timeout, set_as_default=False,

@@ -112,15 +112,18 @@ def run(
     from writing the same folder at once.
     """
     from ..campaigns import load_campaign, run_campaign
-    from ..campaigns.execution import SchedulerSecurity
+    from ..campaigns.execution import Executor, SchedulerSecurity
 
     def warn(message: str) -> None:
         typer.echo(f"warning: {message}", err=True)
 
     with user_errors(time_limit):
+        security = SchedulerSecurity(tls_ca_file, tls_cert, tls_key)
+        # the options first: a bad --workers or --scheduler is refused before the campaign
+        # (and its barriers) is loaded
+        Executor(scheduler, workers, security=security).probe()
         c = load_campaign(campaign)
         folder = out if out is not None else Path(f"campaign-{c.name}")
-        security = SchedulerSecurity(tls_ca_file, tls_cert, tls_key)
         bar, update = _progress_display(quiet=False)
         with bar:
             summary = run_campaign(c, folder, scheduler=scheduler, workers=workers,
