@@ -16,20 +16,42 @@ questions:
 Modules: :mod:`.spec` (file format and validation, built-ins in ``builtin/``),
 :mod:`.statistics`, :mod:`.sampling`, :mod:`.robustness`, :mod:`.falsification`,
 :mod:`.backend` (the one call into the simulators), :mod:`.execution` (Dask),
-:mod:`.storage` (Parquet, resume), :mod:`.report`, :mod:`.run` (the driver).
+:mod:`.cluster` (checks of ``--workers`` and ``--scheduler``), :mod:`.storage` (Parquet,
+resume), :mod:`.folder` (staging, the lock), :mod:`.report`, :mod:`.run` (the driver).
 """
 
-from .run import ProgressState, run_campaign
-from .spec import (
-    BUILTIN_CAMPAIGNS,
-    Campaign,
-    CampaignError,
-    campaign_from_toml,
-    campaign_text,
-    list_campaigns,
-    load_campaign,
-)
-from .statistics import clopper_pearson, sample_size
+from typing import TYPE_CHECKING
+
+from .._lazy import lazy_attributes
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers only
+    from .run import ProgressState, run_campaign
+    from .spec import (
+        BUILTIN_CAMPAIGNS,
+        Campaign,
+        CampaignError,
+        campaign_from_toml,
+        campaign_text,
+        list_campaigns,
+        load_campaign,
+    )
+    from .statistics import clopper_pearson, sample_size
+
+#: Where each public name lives; loaded on first access, so that the light
+#: :mod:`.cluster` checks of ``campaign run`` do not import the simulators.
+_LAZY = {
+    "ProgressState": ".run",
+    "run_campaign": ".run",
+    "BUILTIN_CAMPAIGNS": ".spec",
+    "Campaign": ".spec",
+    "CampaignError": ".spec",
+    "campaign_from_toml": ".spec",
+    "campaign_text": ".spec",
+    "list_campaigns": ".spec",
+    "load_campaign": ".spec",
+    "clopper_pearson": ".statistics",
+    "sample_size": ".statistics",
+}
 
 __all__ = [
     "BUILTIN_CAMPAIGNS",
@@ -44,3 +66,5 @@ __all__ = [
     "run_campaign",
     "sample_size",
 ]
+
+__getattr__, __dir__ = lazy_attributes(__name__, _LAZY)

@@ -27,16 +27,12 @@ worker, on many, or on an external cluster.
 
 from __future__ import annotations
 
-import asyncio
 import functools
 import logging
-import os
-import re
 import time
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -45,6 +41,14 @@ from ..case import Case, case_from_toml
 from ..errors import UserInputError
 from ..parallel import default_processes
 from .backend import run_members
+from .cluster import (
+    DEFAULT_CONNECT_TIMEOUT,
+    WORKERS_PER_CORE,
+    SchedulerSecurity,
+    check_execution,
+    max_workers,
+    probe_scheduler,
+)
 from .robustness import member_row
 from .sampling import member_case, point_values
 from .spec import Uncertainty
@@ -56,151 +60,10 @@ __all__ = [
     "Task",
     "WORKERS_PER_CORE",
     "max_workers",
+    "probe_scheduler",
     "run_task",
 ]
 
-#: Seconds to wait for an external scheduler before giving up.
-DEFAULT_CONNECT_TIMEOUT = 5.0
-#: Most worker processes of the embedded cluster per usable core (:func:`max_workers`).
-WORKERS_PER_CORE = 4
-#: Address schemes of an external scheduler.
-SCHEDULER_SCHEMES = ("tcp", "tls")
-_ADDRESS = re.compile(r"^(?P<scheme>[a-z][a-z0-9+.-]*)://(?P<host>\[[0-9a-fA-F:.]+\]|[A-Za-z0-9._-]+)"
-                      r":(?P<port>[0-9]{1,5})/?$")  # fmt: skip
-
-
-def max_workers() -> int:
-    """Most worker processes of the embedded cluster: :data:`WORKERS_PER_CORE` per core.
-
-    Each worker is a process with one thread; more of them than cores only add start-up
-    time and memory, and a number in the thousands would not start within any time limit.
-    """
-    return WORKERS_PER_CORE * default_processes()
-
-
-@dataclass(frozen=True)
-class SchedulerSecurity:
-    """TLS credentials of the client of an external scheduler (``tls://`` addresses).
-
-    Attributes
-    ----------
-    ca_file : Path, optional
-        Certificate of the authority that signed the cluster's certificates (PEM).
-    cert, key : Path, optional
-        This client's certificate and private key (PEM); ``key`` may be left out when
-        ``cert`` holds both.
-
-    Without any of them, Dask's configuration ``distributed.comm.tls.ca-file``,
-    ``.client.cert`` and ``.client.key`` (``~/.config/dask/*.yaml`` or the
-    ``DASK_DISTRIBUTED__COMM__TLS__...`` variables) applies.
-    """
-
-    ca_file: Path | None = None
-    cert: Path | None = None
-    key: Path | None = None
-
-    @property
-    def given(self) -> bool:
-        return any(v is not None for v in (self.ca_file, self.cert, self.key))
-
-    def security(self, scheme: str):
-        """The :class:`distributed.security.Security` of the client (one-line errors)."""
-        from distributed.security import Security
-
-        if not self.given:
-            sec = Security()
-            if scheme == "tls" and not (sec.tls_ca_file and sec.tls_client_cert):
-                raise UserInputError(
-                    "--scheduler tls://...: no TLS credentials; give --tls-ca-file and "
-                    "--tls-cert (and --tls-key), or set distributed.comm.tls.ca-file and "
-                    "distributed.comm.tls.client.cert in the Dask configuration"
-                )
-            return sec
-        if scheme != "tls":
-            raise UserInputError(
-                "--tls-ca-file, --tls-cert and --tls-key are for a tls:// scheduler address; "
-                f"this one is {scheme}://"
-            )
-        for option, path in (("--tls-ca-file", self.ca_file), ("--tls-cert", self.cert),
-                             ("--tls-key", self.key)):  # fmt: skip
-            if path is None:
-                if option == "--tls-key":
-                    continue
-                raise UserInputError(f"{option} is missing: a TLS client needs --tls-ca-file "
-                                     "and --tls-cert (and --tls-key unless the certificate "
-                                     "file holds the key)")  # fmt: skip
-            if not Path(path).is_file() or not os.access(path, os.R_OK):
-                raise UserInputError(f"{option} {path}: not a readable file")
-        kwargs = {"tls_ca_file": str(self.ca_file), "tls_client_cert": str(self.cert)}
-        if self.key is not None:
-            kwargs["tls_client_key"] = str(self.key)
-        try:
-            return Security(require_encryption=True, **kwargs)
-        except (OSError, ValueError, TypeError) as exc:
-            raise UserInputError(f"TLS credentials of --scheduler: {exc}") from None
-
-
-def check_scheduler_address(address: str) -> str:
-    """The scheme of a valid external scheduler address; a one-line error otherwise."""
-    m = _ADDRESS.match(address)
-    if m is None:
-        scheme = address.split("://", 1)[0] if "://" in address else None
-        if scheme is not None and scheme not in SCHEDULER_SCHEMES:
-            raise UserInputError(
-                f"--scheduler {address!r}: scheme {scheme}:// is not a Dask scheduler "
-                f"address; use tcp://HOST:PORT or tls://HOST:PORT"
-            )
-        raise UserInputError(
-            f"--scheduler {address!r}: expected an address like tcp://127.0.0.1:8786 or "
-            "tls://HOST:PORT (host and a port number)"
-        )
-    scheme, port = m["scheme"], int(m["port"])
-    if scheme not in SCHEDULER_SCHEMES:
-        raise UserInputError(
-            f"--scheduler {address!r}: scheme {scheme}:// is not a Dask scheduler address; "
-            "use tcp://HOST:PORT or tls://HOST:PORT"
-        )
-    if not 1 <= port <= 65535:
-        raise UserInputError(f"--scheduler {address!r}: port {port} is not in 1..65535")
-    return scheme
-
-
-async def _identity(address: str, connection_args: dict, timeout: float) -> dict:
-    from distributed.comm import connect
-
-    comm = await connect(address, timeout=timeout, **connection_args)
-    try:
-        await comm.write({"op": "identity", "reply": True})
-        return await comm.read()
-    finally:
-        comm.abort()
-
-
-def probe_scheduler(address: str, security, timeout: float) -> None:
-    """Ask ``address`` who it is, within ``timeout`` seconds; a one-line error unless a
-    Dask scheduler answers (the bound covers connecting, the TLS and Dask handshakes and
-    the answer, so a server that accepts and then stays silent cannot hold the run)."""
-    args = security.get_connection_args("client")
-
-    async def bounded() -> Any:
-        return await asyncio.wait_for(_identity(address, args, timeout), timeout)
-
-    hint = "; start one with `dask scheduler` or omit --scheduler for an embedded cluster"
-    try:
-        reply = asyncio.run(bounded())
-    except (TimeoutError, OSError):  # nothing listening, or a listener that stays silent
-        raise UserInputError(
-            f"--scheduler {address}: no Dask scheduler answered within {timeout:g} s{hint}"
-        ) from None
-    except Exception as exc:  # noqa: BLE001 - whatever the peer did, it is not a scheduler
-        reason = " ".join(str(exc).split())[:200] or type(exc).__name__
-        raise UserInputError(
-            f"--scheduler {address}: not a Dask scheduler ({type(exc).__name__}: {reason}){hint}"
-        ) from None
-    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
-        raise UserInputError(
-            f"--scheduler {address}: the peer answered but is not a Dask scheduler{hint}"
-        )
 
 
 @dataclass(frozen=True)
@@ -344,23 +207,7 @@ class Executor:
         connect_timeout: float = DEFAULT_CONNECT_TIMEOUT,
         security: SchedulerSecurity | None = None,
     ) -> None:
-        if workers is not None and workers < 0:
-            raise UserInputError(f"--workers must be >= 0, got {workers}")
-        if workers is not None and workers > max_workers():
-            raise UserInputError(
-                f"--workers {workers}: at most {max_workers()} worker processes here "
-                f"({WORKERS_PER_CORE} per core, {default_processes()} core(s)); more only add "
-                "start-up time and memory"
-            )
-        if scheduler is not None and workers is not None:
-            raise UserInputError("give --scheduler or --workers, not both")
-        self.security_options = security or SchedulerSecurity()
-        self.scheme = None
-        if scheduler is not None:
-            self.scheme = check_scheduler_address(scheduler)
-            self.client_security = self.security_options.security(self.scheme)
-        elif self.security_options.given:
-            raise UserInputError("--tls-ca-file, --tls-cert and --tls-key need --scheduler")
+        self.client_security = check_execution(scheduler, workers, security)
         if not (connect_timeout > 0 and np.isfinite(connect_timeout)):
             raise UserInputError(f"connect timeout must be positive, got {connect_timeout}")
         self.scheduler = scheduler

@@ -111,8 +111,12 @@ def run(
     run leaves OUT as it was, and `--resume` continues it. OUT.lock keeps a second run
     from writing the same folder at once.
     """
-    from ..campaigns import load_campaign, run_campaign
-    from ..campaigns.execution import Executor, SchedulerSecurity
+    from ..campaigns.cluster import (
+        DEFAULT_CONNECT_TIMEOUT,
+        SchedulerSecurity,
+        check_execution,
+        probe_scheduler,
+    )
 
     def warn(message: str) -> None:
         typer.echo(f"warning: {message}", err=True)
@@ -121,7 +125,11 @@ def run(
         security = SchedulerSecurity(tls_ca_file, tls_cert, tls_key)
         # the options first: a bad --workers or --scheduler is refused before the campaign
         # (and its barriers) is loaded
-        Executor(scheduler, workers, security=security).probe()
+        client_security = check_execution(scheduler, workers, security)
+        if scheduler is not None:
+            probe_scheduler(scheduler, client_security, DEFAULT_CONNECT_TIMEOUT)
+        from ..campaigns import load_campaign, run_campaign
+
         c = load_campaign(campaign)
         folder = out if out is not None else Path(f"campaign-{c.name}")
         bar, update = _progress_display(quiet=False)
