@@ -30,7 +30,13 @@ from ubf_verify.campaigns.folder import folder_lock, lock_path, staging_path
 from ubf_verify.case import case_text
 from ubf_verify.cli import app
 from ubf_verify.errors import UserInputError
-from ubf_verify.simulation import SolverStepLimit, WallClockLimit, ensemble_metrics, time_limit
+from ubf_verify.simulation import (
+    SolverStepLimit,
+    WallClockLimit,
+    ensemble_metrics,
+    simulate,
+    time_limit,
+)
 
 UNCONSTRAINED = """
 name = "unc"
@@ -364,10 +370,15 @@ def test_a_stuck_member_of_a_streamed_ensemble_is_counted_and_named(tmp_path):
     stuck = metrics[1]
     assert not stuck["solver_success"] and stuck["case"] == "creep"
     assert stuck["solver_message"].startswith("run limit: the step size")
-    with pytest.raises(SolverStepLimit, match=r"member 1 \(creep\) of 2: run limit"):
-        from ubf_verify.simulation import simulate_ensemble
+    # the same with trajectories kept: the member is named, the others are unaffected
+    from ubf_verify.simulation import simulate_ensemble
 
-        simulate_ensemble(["paper", str(creep)], "pbf", t_final=1.0)
+    res = simulate_ensemble(["paper", str(creep)], "pbf", t_final=1.0)
+    assert res.solver_message.startswith("member 1 (creep) of 2: run limit: the step size")
+    assert res.trajectory(0).solver_success and res.trajectory(0).t[-1] == 1.0
+    assert not res.trajectory(1).solver_success
+    with pytest.raises(SolverStepLimit, match="run limit: the step size"):  # a single run
+        simulate(str(creep), "pbf", backend="batch", t_final=1.0)
 
 
 def test_a_campaign_counts_and_names_members_stopped_at_a_run_limit(tmp_path):

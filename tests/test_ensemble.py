@@ -141,9 +141,12 @@ def test_batch_enforces_max_steps_with_one_line():
     with pytest.raises(SolverStepLimit):
         simulate(case, "pbf", backend="batch", max_steps=300, solver_method="LSODA")
     # The compiled members end at a run limit too, named and counted.
-    with pytest.raises(SolverStepLimit, match=r"member 0 \(.*\) of 2: run limit: the step") as e:
-        simulate_ensemble([case, case], "pbf", max_steps=300)
-    assert "2 of 2 members stopped at a run limit" in str(e.value)
+    res = simulate_ensemble([case, case], "pbf", max_steps=300)
+    assert not res.solver_success
+    assert res.solver_message.startswith("member 0 (paper) of 2: run limit: the step size")
+    assert "2 of 2 members stopped at a run limit" in res.solver_message
+    assert not res.trajectory(1).solver_success
+    assert res.trajectory(1).solver_message.startswith("run limit: the step size")
 
 
 def test_backend_is_validated_and_recorded():

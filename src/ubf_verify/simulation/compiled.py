@@ -82,7 +82,7 @@ from .layout import (
     loop_parameters,
 )
 from .metrics import _finite_or_none as finite_or_none
-from .settings import SimulationSettings, SolverStepLimit
+from .settings import SimulationSettings, SolverStepLimit, WallClockLimit
 from .trajectory import Trajectory, build_trajectory
 
 __all__ = [
@@ -583,8 +583,11 @@ def run_ensemble(
 
     Returns an :class:`~.ensemble.EnsembleResult` like the batch backend's (after a
     terminal crossing a member's state is held at the crossing). A member stopped by a
-    run limit ends the ensemble with :class:`~.settings.SolverStepLimit`, as the SciPy
-    batch path does, naming the member and counting the others.
+    run limit (steps, collapsed step size, step floor) is counted and named, not fatal:
+    ``member_messages`` holds its run-limit line, its trajectory says
+    ``solver_success: false``, and the result's ``solver_message`` names the first such
+    member and counts them. The wall-clock limit of :func:`~.events.time_limit` ends the
+    whole ensemble with :class:`~.settings.WallClockLimit`.
     """
     from .ensemble import EnsembleResult
 
@@ -599,6 +602,7 @@ def run_ensemble(
     stats = {"nfev": 0, "n_steps": 0, "n_rejected": 0, "n_groups": 0}
     success = True
     stuck: list[tuple[int, SolverStepLimit]] = []
+    messages: list[str | None] = [None] * n
     for idx, module, T, res in _solve_members(
         members, settings, eta0, nu0, store=True, metric=False, workers=workers
     ):
@@ -611,8 +615,11 @@ def run_ensemble(
             n_samples[i] = k
             states[i, k:, :] = res.y_end[j]
             limit = _member_limit(settings, res, j)
+            if isinstance(limit, WallClockLimit):  # the command's budget, not the member's
+                raise _named([(i, limit)], members)
             if limit is not None:
                 stuck.append((i, limit))
+                messages[i] = str(limit)
             if res.status[j] < 0:
                 success = False
             if res.n_events[j]:
@@ -624,8 +631,6 @@ def run_ensemble(
         stats["nfev"] += int(res.nfev.sum())
         stats["n_steps"] += int(res.n_accepted.sum())
         stats["n_rejected"] += int(res.n_rejected.sum())
-    if stuck:
-        raise _named(stuck, members)
     wall = time.perf_counter() - started
     assert states is not None
     return EnsembleResult(
@@ -634,8 +639,8 @@ def run_ensemble(
         t_violation=t_viol, axis_violation=axis_viol, cases=tuple(members), settings=settings,
         wall_time_s=wall, solver_success=success,
         solver_message="compiled: every member reached its end" if success else
-        "compiled: a member's solver failed",
-        stats=stats,
+        str(_named(stuck, members)) if stuck else "compiled: a member's solver failed",
+        stats=stats, member_messages=tuple(messages),
     )  # fmt: skip
 
 
@@ -665,8 +670,6 @@ def ensemble_metrics(
         _solve_members(members, settings, eta0, nu0, store=False, metric=True, workers=workers)
     )
     wall = (time.perf_counter() - started) / max(len(members), 1)
-    from .settings import WallClockLimit
-
     for idx, module, T, res in results:
         for j, i in enumerate(idx):
             limit = _member_limit(settings, res, j)
@@ -696,7 +699,7 @@ def _member_limit(settings: SimulationSettings, res, j: int) -> SolverStepLimit 
 
 
 def _named(stuck: list[tuple[int, SolverStepLimit]], members: Sequence[Case]) -> SolverStepLimit:
-    """One error for the members stopped at a run limit: the first named, all counted."""
+    """One line for the members stopped at a run limit: the first named, all counted."""
     i, first = stuck[0]
     more = f"; {len(stuck)} of {len(members)} members stopped at a run limit" if len(
         stuck) > 1 else ""  # fmt: skip

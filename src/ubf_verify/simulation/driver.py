@@ -38,7 +38,7 @@ from .ensemble import BATCH_CHUNK, EnsembleResult, member_cases
 from .ensemble import run as run_ensemble
 from .fused import run as run_fused
 from .reference import run as run_reference
-from .settings import check_backend, resolve_settings
+from .settings import SolverStepLimit, check_backend, resolve_settings
 from .trajectory import Trajectory
 
 __all__ = ["ensemble_metrics", "simulate", "simulate_ensemble", "uses_compiled"]
@@ -96,7 +96,11 @@ def simulate(
     # The horizon is a case property: overriding it here also moves a default tail window.
     case = load_case(case, t_final=t_final)
     if backend == "batch":
-        return simulate_ensemble(case, method, observer, dt=dt, **solver_options).trajectory(0)
+        result = simulate_ensemble(case, method, observer, dt=dt, **solver_options)
+        stopped = None if result.member_messages is None else result.member_messages[0]
+        if stopped is not None:  # a single run: its run limit is the command's error
+            raise SolverStepLimit(stopped)
+        return result.trajectory(0)
     settings = resolve_settings(case, method, observer, backend=backend, dt=dt, **solver_options)
     if backend == "fused":
         if uses_compiled(solver_options):

@@ -445,6 +445,11 @@ class EnsembleResult:
     stats : dict
         ``n_rhs``, ``nfev``, ``njev``, ``nlu``, ``n_steps``, ``n_restarts``, ``n_groups``,
         ``jac_sparsity``.
+    member_messages : tuple of (str or None), optional
+        Per member, the run-limit line of a member stopped by its run limits (steps,
+        collapsed step size, step floor) and ``None`` for one that ended normally (the
+        compiled path, whose members each have their own steps); a member's trajectory
+        then reports its own ``solver_success`` and ``solver_message``.
     """
 
     t: NDArray
@@ -460,6 +465,7 @@ class EnsembleResult:
     solver_success: bool = True
     solver_message: str | None = None
     stats: dict[str, Any] = field(default_factory=dict)
+    member_messages: tuple[str | None, ...] | None = None
 
     def __len__(self) -> int:
         return int(self.eta.shape[0])
@@ -472,10 +478,14 @@ class EnsembleResult:
         """
         n = int(self.n_samples[i])
         x2 = None if self.x2_hat is None else self.x2_hat[i, :n]
+        success, message = self.solver_success, self.solver_message
+        if self.member_messages is not None:
+            stopped = self.member_messages[i]
+            success, message = stopped is None, stopped or "the end of the interval was reached"
         traj = build_trajectory(
             self.cases[i], self.settings, self.t[:n], self.eta[i, :n], self.nu[i, :n], x2,
-            wall_time_s=self.wall_time_s / len(self), solver_success=self.solver_success,
-            solver_message=self.solver_message, t_violation=self.t_violation[i],
+            wall_time_s=self.wall_time_s / len(self), solver_success=success,
+            solver_message=message, t_violation=self.t_violation[i],
             axis_violation=self.axis_violation[i],
         )  # fmt: skip
         return traj
