@@ -9,18 +9,28 @@ worker, on many, or on an external cluster.
 
 * ``workers = 0``: no Dask; tasks run one after the other in this process;
 * no ``scheduler``: an embedded :class:`distributed.LocalCluster` of ``workers``
-  processes (default: the number of cores), one thread each, bound to 127.0.0.1,
-  no dashboard;
-* ``scheduler = "tcp://host:port"``: a :class:`distributed.Client` of that cluster.
-  Its workers must import the same ``ubf_verify``. An address that does not answer
-  within ``connect_timeout`` seconds is an error, not a hang.
+  processes (default: the number of cores, at most :func:`max_workers`), one thread
+  each, bound to 127.0.0.1, no dashboard, and authenticated: scheduler, workers and
+  client talk TLS with mutual certificates made for this run only
+  (:meth:`distributed.security.Security.temporary`, kept in memory), so another process
+  on the machine cannot connect to the cluster and submit work (Dask's protocol
+  unpickles what it receives, so an open port would run anyone's code);
+* ``scheduler = "tcp://host:port"`` or ``"tls://host:port"``: a
+  :class:`distributed.Client` of that cluster, with the TLS credentials of
+  :class:`SchedulerSecurity` (files given, or Dask's configuration
+  ``distributed.comm.tls.*``). The cluster runs whatever its clients send, so it must
+  be one you trust, and its workers must import the same ``ubf_verify``. The address is
+  checked first (scheme, host, port) and probed with Dask's own handshake: anything
+  that is not a Dask scheduler answering within ``connect_timeout`` seconds (a web
+  server, a closed port, a TLS mismatch) is a one-line error, not a hang.
 """
 
 from __future__ import annotations
 
 import functools
 import logging
-import os
+import time
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -29,15 +39,31 @@ import numpy as np
 
 from ..case import Case, case_from_toml
 from ..errors import UserInputError
+from ..parallel import default_processes
 from .backend import run_members
+from .cluster import (
+    DEFAULT_CONNECT_TIMEOUT,
+    WORKERS_PER_CORE,
+    SchedulerSecurity,
+    check_execution,
+    max_workers,
+    probe_scheduler,
+)
 from .robustness import member_row
 from .sampling import member_case, point_values
 from .spec import Uncertainty
 
-__all__ = ["Task", "run_task", "Executor", "DEFAULT_CONNECT_TIMEOUT"]
+__all__ = [
+    "DEFAULT_CONNECT_TIMEOUT",
+    "Executor",
+    "SchedulerSecurity",
+    "Task",
+    "WORKERS_PER_CORE",
+    "max_workers",
+    "probe_scheduler",
+    "run_task",
+]
 
-#: Seconds to wait for an external scheduler before giving up.
-DEFAULT_CONNECT_TIMEOUT = 5.0
 
 
 @dataclass(frozen=True)
@@ -62,6 +88,12 @@ class Task:
         Unit-cube points of the members.
     dt : float
         Output spacing [s].
+    deadline : float, optional
+        Wall-clock time (``time.time()``, seconds since the epoch) after which the
+        members' runs end with :class:`~ubf_verify.simulation.WallClockLimit`: the
+        campaign's ``--time-limit``, carried to the workers.
+    time_limit : float
+        That limit in seconds (for the message).
     """
 
     campaign: str
@@ -72,6 +104,8 @@ class Task:
     members: tuple[int, ...]
     points: np.ndarray
     dt: float
+    deadline: float | None = None
+    time_limit: float = 0.0
 
     @property
     def first(self) -> int:
@@ -97,9 +131,19 @@ def build_member(task: Task, k: int) -> Case:
 
 def run_task(task: Task) -> list[dict[str, Any]]:
     """Simulate the members of a task; one row per member (see :mod:`.storage`)."""
+    import contextlib
+
+    from ..simulation.events import deadline, deadline_at
+
     base = _base_case(task.case_toml)
     cases = [build_member(task, k) for k in range(len(task.members))]
-    metrics, stop_at_crossing = run_members(cases, task.method, t_final=base.t_final, dt=task.dt)
+    limit = contextlib.nullcontext()
+    if task.deadline is not None and deadline() is None:  # on a worker: carry the limit over
+        limit = deadline_at(time.monotonic() + (task.deadline - time.time()), task.time_limit)
+    with limit:
+        metrics, stop_at_crossing = run_members(
+            cases, task.method, t_final=base.t_final, dt=task.dt
+        )
     dims = task.uncertainty.dimensions()
     rows = []
     for k, member in enumerate(task.members):
@@ -144,12 +188,16 @@ class Executor:
     Parameters
     ----------
     scheduler : str, optional
-        Address of an existing Dask scheduler (``tcp://host:port``).
+        Address of an existing Dask scheduler (``tcp://host:port`` or ``tls://host:port``).
     workers : int, optional
-        Worker processes of the embedded cluster (default: the number of cores);
-        ``0`` runs the tasks in this process without Dask.
+        Worker processes of the embedded cluster (default: the number of cores, at most
+        :func:`max_workers`); ``0`` runs the tasks in this process without Dask.
     connect_timeout : float
         Seconds to wait for ``scheduler``.
+    security : SchedulerSecurity, optional
+        TLS credentials for ``scheduler``.
+
+    Every argument is checked here, before any process starts.
     """
 
     def __init__(
@@ -157,16 +205,17 @@ class Executor:
         scheduler: str | None = None,
         workers: int | None = None,
         connect_timeout: float = DEFAULT_CONNECT_TIMEOUT,
+        security: SchedulerSecurity | None = None,
     ) -> None:
-        if workers is not None and workers < 0:
-            raise UserInputError(f"--workers must be >= 0, got {workers}")
-        if scheduler is not None and workers is not None:
-            raise UserInputError("give --scheduler or --workers, not both")
+        self.client_security = check_execution(scheduler, workers, security)
+        if not (connect_timeout > 0 and np.isfinite(connect_timeout)):
+            raise UserInputError(f"connect timeout must be positive, got {connect_timeout}")
         self.scheduler = scheduler
         self.workers = workers
         self.connect_timeout = float(connect_timeout)
         self.client = None
         self.cluster = None
+        self.cluster_security = None  # the embedded cluster's credentials, once it runs
 
     @property
     def description(self) -> str:
@@ -174,13 +223,26 @@ class Executor:
             return f"Dask cluster at {self.scheduler}"
         if self.workers == 0:
             return "in process (no Dask)"
-        return f"embedded Dask LocalCluster, {self.n_workers} worker process(es)"
+        return (f"embedded Dask LocalCluster, {self.n_workers} worker process(es), TLS with "
+                "credentials of this run")  # fmt: skip
 
     @property
     def n_workers(self) -> int:
         if self.client is not None:
             return len(self.client.scheduler_info().get("workers", {}))
-        return 1 if self.workers == 0 else (self.workers or os.cpu_count() or 1)
+        return 1 if self.workers == 0 else (self.workers or default_processes())
+
+    def probe(self) -> None:
+        """Ask an external scheduler who it is (:func:`probe_scheduler`); starts nothing."""
+        if self.scheduler is not None:
+            probe_scheduler(self.scheduler, self.client_security, self.connect_timeout)
+
+    @property
+    def address(self) -> str | None:
+        """The scheduler's address (``tls://127.0.0.1:...`` for the embedded cluster)."""
+        if self.cluster is not None:
+            return self.cluster.scheduler_address
+        return self.scheduler
 
     def __enter__(self) -> Executor:
         if self.workers == 0 and self.scheduler is None:
@@ -189,28 +251,39 @@ class Executor:
 
         logging.getLogger("distributed").setLevel(logging.ERROR)
         if self.scheduler is not None:
-            address = self.scheduler
-            if "://" not in address:
-                raise UserInputError(
-                    f"--scheduler {address!r}: expected an address like tcp://127.0.0.1:8786"
-                )
+            self.probe()
             try:
                 self.client = distributed.Client(
-                    address, timeout=self.connect_timeout, set_as_default=False
-                )
+                    self.scheduler, timeout=self.connect_timeout, set_as_default=False,
+                    security=self.client_security,
+                )  # fmt: skip
             except (OSError, TimeoutError, ValueError) as exc:
                 raise UserInputError(
-                    f"--scheduler {address}: no Dask scheduler answered within "
+                    f"--scheduler {self.scheduler}: no Dask scheduler answered within "
                     f"{self.connect_timeout:g} s ({type(exc).__name__}); start one with "
                     "`dask scheduler` or omit --scheduler for an embedded cluster"
                 ) from None
         else:
-            n = self.workers or os.cpu_count() or 1
-            self.cluster = distributed.LocalCluster(
-                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                host="127.0.0.1", silence_logs=logging.CRITICAL,
-            )  # fmt: skip
-            self.client = distributed.Client(self.cluster, set_as_default=False)
+            from distributed.security import Security
+
+            security = self.cluster_security = Security.temporary()
+            n = self.workers or default_processes()
+            try:
+                with warnings.catch_warnings():
+                    # the scheduler's HTTP routes (health, metrics; no dashboard) listen on
+                    # 127.0.0.1 too, and say so when their default port is taken
+                    warnings.filterwarnings("ignore", message="Port .* is already in use")
+                    self.cluster = distributed.LocalCluster(
+                        n_workers=n, threads_per_worker=1, processes=True,
+                        dashboard_address=None, host="127.0.0.1", protocol="tls://",
+                        security=security, silence_logs=logging.CRITICAL,
+                    )  # fmt: skip
+                self.client = distributed.Client(
+                    self.cluster, set_as_default=False, security=security
+                )
+            except BaseException:
+                self.__exit__()
+                raise
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -220,21 +293,39 @@ class Executor:
             self.cluster.close()
         self.client = self.cluster = None
 
-    def run(self, tasks: Sequence[Task]) -> Iterator[tuple[Task, list[dict[str, Any]]]]:
-        """Yield ``(task, rows)`` for every task, in the order they finish."""
+    def run(
+        self, tasks: Sequence[Task], deadline: tuple[float, float] | None = None
+    ) -> Iterator[tuple[Task, list[dict[str, Any]]]]:
+        """Yield ``(task, rows)`` for every task, in the order they finish.
+
+        ``deadline``, ``(time.monotonic() deadline, seconds of the limit)``, bounds the wait
+        for the workers: past it the outstanding tasks are cancelled and
+        :class:`~ubf_verify.simulation.WallClockLimit` is raised (the tasks' own runs carry
+        the limit too, :attr:`Task.deadline`).
+        """
         if self.client is None:
             for task in tasks:
                 yield task, run_task(task)
             return
         import distributed
 
+        from ..simulation.settings import WallClockLimit
+
         futures = {}
         for task in tasks:
             fut = self.client.submit(run_task, task, pure=False)
             futures[fut] = task
+        timeout = None
+        if deadline is not None:
+            timeout = max(deadline[0] - time.monotonic(), 1e-3)
         try:
-            for fut in distributed.as_completed(futures, loop=self.client.loop):
+            for fut in distributed.as_completed(futures, loop=self.client.loop, timeout=timeout):
                 yield futures[fut], fut.result()
+        except (TimeoutError, distributed.TimeoutError):
+            raise WallClockLimit(
+                f"run limit: the wall-clock limit of {deadline[1]:g} s was reached while "
+                "members were still running on the cluster; raise it with --time-limit"
+            ) from None
         finally:
             for fut in futures:
                 fut.cancel()

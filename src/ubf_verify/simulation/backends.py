@@ -41,14 +41,16 @@ from . import ensemble, fused, reference
 from .compiled import (
     COMPILED_METHODS,
     compiled_settings,
+    deadline_time,
     loop_module,
     numba_available,
+    run_limit_error,
 )
 from .compiled import run_ensemble as compiled_run_ensemble
 from .ensemble import EnsembleResult
-from .events import MarginEvent, crossing_axis, step_guard, step_limit_error
+from .events import MarginEvent, crossing_axis, step_guard
 from .layout import initial_state, loop_parameters
-from .settings import SimulationSettings, resolve_settings
+from .settings import SimulationSettings, SolverStepLimit, resolve_settings
 from .trajectory import Trajectory
 from .vectorized import StackedLoop, loop_trajectory
 
@@ -153,10 +155,13 @@ class FusedBackend(_Resolve):
             settings.observer), p, t_eval=_grid(settings), rtol=s.rtol, atol=s.atol,
             max_step=s.max_step, max_steps=settings.max_steps, event=module.margin,
             direction=-1.0, terminal=settings.stop_at_crossing, max_events=1, method=s.method,
+            deadline=deadline_time(),
         )  # fmt: skip
         wall = time.perf_counter() - started
-        if res.status == -1:
-            raise step_limit_error(settings, res.t_reached)
+        limit = run_limit_error(settings, res.status, res.t_reached, res.n_accepted, res.h_last,
+                                res.steps_needed, res.y_end)  # fmt: skip
+        if limit is not None:
+            raise limit
         t_cross = axis_cross = None
         if res.n_events:
             t_cross = float(res.t_events[0])
@@ -212,6 +217,9 @@ class BatchBackend(_Resolve):
             [case], method, settings, case.eta0[None, :], case.nu0[None, :],
             chunk=ensemble.BATCH_CHUNK, workers=None,
         )  # fmt: skip
+        stopped = None if one.member_messages is None else one.member_messages[0]
+        if stopped is not None:  # a single run: its run limit is the command's error
+            raise SolverStepLimit(stopped)
         t, x, status = one.member(0)
         return loop_trajectory(case, one.settings, t, x, **status)
 
