@@ -34,7 +34,10 @@ from .robustness import member_row
 from .sampling import member_case, point_values
 from .spec import Uncertainty
 
-__all__ = ["Task", "run_task", "Executor", "DEFAULT_CONNECT_TIMEOUT"]
+__all__ = [
+    "Task", "run_task", "Executor", "DEFAULT_CONNECT_TIMEOUT", "CLUSTER_PAYS_FROM",
+    "choose_workers",
+]  # fmt: skip
 
 #: Seconds to wait for an external scheduler before giving up.
 DEFAULT_CONNECT_TIMEOUT = 5.0
@@ -238,3 +241,44 @@ class Executor:
         finally:
             for fut in futures:
                 fut.cancel()
+
+
+#: Size of a campaign (members times horizon [s]: simulated seconds) from which the embedded
+#: cluster beats running in this process when ``--workers`` is not given. Below it, starting
+#: the cluster and shipping tasks costs more than it saves. Measured on the reference machine
+#: (2 cores; README, "Campaigns"): the paper case at 300 s, 2 worker processes against in
+#: process, break-even between 40 and 80 members.
+CLUSTER_PAYS_FROM = 60 * 300.0
+
+
+def choose_workers(
+    members: int, t_final: float, scheduler: str | None, workers: int | None
+) -> tuple[int | None, str]:
+    """Worker count to use and why: in process below :data:`CLUSTER_PAYS_FROM`.
+
+    Parameters
+    ----------
+    members : int
+        Simulations the campaign runs (all methods and phases).
+    t_final : float
+        Horizon of each [s].
+    scheduler, workers : optional
+        As given by the user; a scheduler or an explicit worker count is kept.
+
+    Returns
+    -------
+    workers : int or None
+        ``0`` for in process; otherwise ``workers`` unchanged.
+    reason : str
+        Empty when the user chose; otherwise one sentence for the output.
+    """
+    if scheduler is not None or workers is not None:
+        return workers, ""
+    size = members * float(t_final)
+    if size < CLUSTER_PAYS_FROM:
+        return 0, (f"{members} runs of {t_final:g} s are below the size where the "
+                   f"embedded Dask cluster pays ({CLUSTER_PAYS_FROM:g} simulated seconds; "
+                   "--workers N to use it anyway)")
+    return None, (f"{members} runs of {t_final:g} s are above "
+                  f"the size where it pays ({CLUSTER_PAYS_FROM:g} simulated seconds; "
+                  "--workers 0 to run in process)")

@@ -29,6 +29,7 @@ __all__ = [
     "first_reaching",
     "search_summary",
     "add_common_target",
+    "search_comment",
 ]
 
 
@@ -144,3 +145,53 @@ def add_common_target(
     for summary, values in ((optimizer, rho_opt), (baseline, rho_base)):
         summary["common_rho"] = float(target)
         summary["evaluations_to_common"] = first_reaching(values, target)
+
+
+def search_comment(
+    optimizer: dict[str, Any], baseline: dict[str, Any], population: int,
+    rho_opt: list[float], rho_base: list[float],
+) -> str:
+    """One sentence on what the optimiser's search did, for the summary and the report.
+
+    Parameters
+    ----------
+    optimizer, baseline : dict
+        :func:`search_summary` of the optimiser and of the random baseline (with
+        :func:`add_common_target`).
+    population : int
+        Size of the optimiser's initial population (its first ``population`` runs are a
+        Latin hypercube, i.e. not yet optimised).
+    rho_opt, rho_base : list of float
+        ``rho`` of every run of each search, in order.
+
+    Returns
+    -------
+    str
+        Whether the optimiser's best came from its initial population or from its
+        generations, and how it compares with random sampling of the same budget.
+    """
+    values = list(rho_opt) + list(rho_base)
+    if not rho_opt or not rho_base:
+        return "no search ran"
+    if max(values) - min(values) <= 1e-12 * max(1.0, abs(min(values))):
+        return (f"every run of both searches has rho = {values[0]:.6g}: the searched set does "
+                "not change the outcome, so neither search tells anything about it")
+    k = optimizer["evaluations_to_best"]
+    if k is not None and k <= population:
+        first = (f"the optimiser's best (rho {optimizer['best_rho']:.6g}) came at run {k}, in its "
+                 f"initial population of {population} (Latin-hypercube points, not yet "
+                 "optimised); its generations did not improve on it")
+    else:
+        first = (f"the optimiser improved on its initial population of {population} runs and "
+                 f"reached its best (rho {optimizer['best_rho']:.6g}) at run {k}")
+    bo, bb = optimizer["best_rho"], baseline["best_rho"]
+    if bo < bb:
+        second = (f"it found a lower rho than random sampling ({bo:.6g} against {bb:.6g}); to "
+                  f"rho <= {bb:.6g} it needed {optimizer['evaluations_to_common']} runs, random "
+                  f"sampling {baseline['evaluations_to_common']}")
+    elif bo == bb:
+        second = f"random sampling reached the same best rho ({bb:.6g})"
+    else:
+        second = (f"random sampling found a lower rho ({bb:.6g} against {bo:.6g}), so the "
+                  "optimiser added nothing on this set at this budget")
+    return f"{first}; {second}"

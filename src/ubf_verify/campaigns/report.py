@@ -1,25 +1,34 @@
-"""``report.md`` and ``report.html`` of a campaign, with figures; reads the stored rows only."""
+"""``report.md`` and a self-contained ``report.html`` of a campaign; reads the stored rows only.
+
+Both are rendered by :mod:`ubf_verify.report.document` (the renderer of ``compare``), so
+the HTML embeds its figures and shows ``code`` in backticks as code.
+"""
 
 from __future__ import annotations
 
-import html
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..files import atomic_write
-from ..simulation.trajectory import AXES
-from .robustness import TAU_CHANNELS
+from ..report.document import Heading, Image, Para, Table, to_html, to_markdown
+from ..simulation.layout import AXES
+from .robustness import TAU_CHANNELS, metric_columns
 from .spec import Campaign
 
 __all__ = ["write_report"]
 
+#: The distribution figure's rows: metric, what it is, and the unit of each of its columns.
 _METRIC_PANELS = (
-    ("min_normalized_margin", "smallest 1 - |E_i| [-]"),
-    ("rms_tail", "tail RMS of z1_i [m, m, rad]"),
-    ("max_abs_tau", "peak |tau_i| [N, N, N m]"),
+    ("min_normalized_margin", "smallest 1 - |E_i|", ("-", "-", "-")),
+    ("rms_tail", "tail RMS of z1", ("m", "m", "rad")),
+    ("max_abs_tau", "peak |tau|", ("N", "N", "N m")),
 )
+#: A value is marked as an outlier beyond this many interquartile ranges from the quartiles.
+OUTLIER_IQR = 3.0
+#: Bins are logarithmic when the positive values span more than this ratio (two decades).
+LOG_BINS_FROM = 100.0
 
 
 def _fmt(x: Any) -> str:
@@ -30,7 +39,80 @@ def _fmt(x: Any) -> str:
     return str(x)
 
 
-def _figures(c: Campaign, out: Path, traces: dict[str, dict[str, list[dict]]]) -> list[str]:
+def _outliers(values: np.ndarray) -> np.ndarray:
+    """Values farther than :data:`OUTLIER_IQR` interquartile ranges outside the quartiles."""
+    q1, q3 = np.percentile(values, [25.0, 75.0])
+    spread = OUTLIER_IQR * (q3 - q1)
+    return values[(values > q3 + spread) | (values < q1 - spread)]
+
+
+def _bins(values: list[np.ndarray]) -> tuple[np.ndarray, bool]:
+    """Common bin edges of the methods' values; log-spaced when they span decades."""
+    every = np.concatenate(values)
+    lo, hi = float(every.min()), float(every.max())
+    if lo > 0.0 and hi / lo > LOG_BINS_FROM:
+        return np.geomspace(lo, hi, 31), True
+    if hi == lo:
+        lo, hi = lo - 0.5 * max(abs(lo), 1e-12), hi + 0.5 * max(abs(hi), 1e-12)
+    return np.linspace(lo, hi, 31), False
+
+
+def _distributions(c: Campaign, traces: dict[str, dict[str, list[dict]]]):
+    """Histograms of the per-member metrics: one row per metric, one column per axis or
+    channel of tau; returns the matplotlib figure."""
+    import matplotlib.pyplot as plt
+    from matplotlib.transforms import blended_transform_factory
+
+    fig, axes = plt.subplots(3, 3, figsize=(11, 8.5), constrained_layout=True)
+    for row, (key, what, units) in enumerate(_METRIC_PANELS):
+        columns = metric_columns(key)
+        for col, (column, unit) in enumerate(zip(columns, units, strict=True)):
+            ax = axes[row, col]
+            name = column.removeprefix("max_abs_") if key == "max_abs_tau" else AXES[col]
+            per_method = {}
+            for method, phases in traces.items():
+                vals = [r.get(column) for r in phases["montecarlo"]]
+                vals = np.array([v for v in vals if v is not None], float)
+                if vals.size:
+                    per_method[method] = vals
+            ax.set_title(f"{what}, {name}", fontsize=9)
+            ax.set_xlabel(f"{what} [{unit}]", fontsize=8)
+            ax.set_ylabel("members", fontsize=8)
+            ax.tick_params(labelsize=8)
+            if not per_method:
+                ax.text(0.5, 0.5, "no bound on this axis" if key == "min_normalized_margin"
+                        else "no values", ha="center", va="center", transform=ax.transAxes,
+                        fontsize=8)  # fmt: skip
+                continue
+            edges, log = _bins(list(per_method.values()))
+            marked = 0
+            mark = blended_transform_factory(ax.transData, ax.transAxes)
+            for i, (method, vals) in enumerate(per_method.items()):
+                colour = f"C{i}"
+                ax.hist(vals, bins=edges, alpha=0.5, label=method, color=colour)
+                out = _outliers(vals)
+                if out.size:
+                    marked += out.size
+                    ax.plot(out, np.full(out.size, 0.97), "v", color=colour, ms=6, mec="k",
+                            mew=0.5, transform=mark, clip_on=False)  # fmt: skip
+            if log:
+                ax.set_xscale("log")
+            if marked:
+                every = np.concatenate(list(per_method.values()))
+                ax.set_title(f"{what}, {name} ({marked} outlier(s) marked v, max "
+                             f"{every.max():.4g} {unit})", fontsize=9)  # fmt: skip
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    for ax in axes.flat:
+        if not labels:
+            handles, labels = ax.get_legend_handles_labels()
+    if labels:
+        fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), fontsize=8)
+    fig.suptitle(f"{c.name}: distributions over {c.samples} members per method "
+                 f"(outliers: beyond {OUTLIER_IQR:g} IQR of the quartiles)")  # fmt: skip
+    return fig
+
+
+def _figures(c: Campaign, out: Path, traces: dict[str, dict[str, list[dict]]]) -> list[Image]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -38,42 +120,32 @@ def _figures(c: Campaign, out: Path, traces: dict[str, dict[str, list[dict]]]) -
 
     folder = out / "figures"
     folder.mkdir(exist_ok=True)
-    names = []
     if c.mode == "montecarlo":
-        fig, axes = plt.subplots(3, 3, figsize=(11, 8), constrained_layout=True)
-        for row, (key, label) in enumerate(_METRIC_PANELS):
-            for col, axis in enumerate(AXES):
-                ax = axes[row, col]
-                for method, phases in traces.items():
-                    vals = [r[f"{key}_{axis}"] for r in phases["montecarlo"]]
-                    vals = np.array([v for v in vals if v is not None], float)
-                    if vals.size:
-                        ax.hist(vals, bins=30, alpha=0.5, label=method)
-                ax.set_title(f"{label.split(' [')[0]}, {axis}", fontsize=9)
-                ax.tick_params(labelsize=8)
-        axes[0, 0].legend(fontsize=8)
-        fig.suptitle(f"{c.name}: distributions over {c.samples} members")
+        fig = _distributions(c, traces)
         fig.savefig(folder / "distributions.png", dpi=110)
         plt.close(fig)
-        names.append("figures/distributions.png")
-    else:
-        fig, axes = plt.subplots(1, len(traces), figsize=(5.5 * len(traces), 4), squeeze=False,
-                                 constrained_layout=True)  # fmt: skip
-        for ax, (method, phases) in zip(axes[0], traces.items(), strict=True):
-            for phase, style in (("optimizer", "-"), ("random", "--")):
-                rho = np.array([r["rho"] for r in phases[phase]], float)
-                if rho.size:
-                    ax.step(np.arange(1, rho.size + 1), np.minimum.accumulate(rho), style,
-                            where="post", label=f"{phase} (best {rho.min():.4g})")  # fmt: skip
-            ax.axhline(0.0, color="k", lw=0.8)
-            ax.set_xlabel("simulations")
-            ax.set_ylabel("best rho so far")
-            ax.set_title(method)
-            ax.legend(fontsize=8)
-        fig.savefig(folder / "search.png", dpi=110)
-        plt.close(fig)
-        names.append("figures/search.png")
-    return names
+        return [Image("figures/distributions.png",
+                      "Distributions of the per-member metrics, every method on the same bins "
+                      "(logarithmic where the values span more than two decades); markers at "
+                      "the top are outliers.")]  # fmt: skip
+    fig, axes = plt.subplots(1, len(traces), figsize=(5.5 * len(traces), 4), squeeze=False,
+                             constrained_layout=True)  # fmt: skip
+    for ax, (method, phases) in zip(axes[0], traces.items(), strict=True):
+        for phase, style in (("optimizer", "-"), ("random", "--")):
+            rho = np.array([r["rho"] for r in phases[phase]], float)
+            if rho.size:
+                ax.step(np.arange(1, rho.size + 1), np.minimum.accumulate(rho), style,
+                        where="post", label=f"{phase} (best {rho.min():.4g})")  # fmt: skip
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set_xlabel("simulations")
+        ax.set_ylabel("best rho so far [-]")
+        ax.set_title(method)
+        ax.legend(fontsize=8)
+    fig.savefig(folder / "search.png", dpi=110)
+    plt.close(fig)
+    return [Image("figures/search.png",
+                  "Best rho so far against simulations spent, optimiser and random sampling "
+                  "of the same budget.")]  # fmt: skip
 
 
 def _blocks(c: Campaign, summary: list[dict], executor: str) -> list[tuple[str, Any]]:
@@ -83,7 +155,7 @@ def _blocks(c: Campaign, summary: list[dict], executor: str) -> list[tuple[str, 
         (
             "p",
             f"Mode {c.mode}; case {c.case.name} (t_final {c.case.t_final:g} s, dt {c.dt:g} s); "
-            f"seed {c.seed}; ran on {executor}.",
+            f"seed {c.seed}; execution: {executor}.",
         ),  # fmt: skip
         (
             "p",
@@ -96,6 +168,10 @@ def _blocks(c: Campaign, summary: list[dict], executor: str) -> list[tuple[str, 
             "(exactly 0 for barrier laws, whose runs end there).",
         ),  # fmt: skip
     ]
+    if c.sizing:
+        sized = ", ".join(f"`{k} {v:g}`" for k, v in c.sizing.items())
+        blocks.insert(3, ("p", f"Sized on the command line: {sized} (in place of the campaign "
+                               "file's values)."))  # fmt: skip
     head = ["method", "runs", "violations", "rate", "95 % interval", "worst rho", "at t [s]",
             "axis"]  # fmt: skip
     rows = [[s["method"], s["runs"], s["violations"], _fmt(s["violation_rate"]),
@@ -139,6 +215,8 @@ def _blocks(c: Campaign, summary: list[dict], executor: str) -> list[tuple[str, 
                   _fmt(b["evaluations_to_best"]), _fmt(b.get("evaluations_to_common")),
                   _fmt(b["evaluations_to_violation"])]],
             )))  # fmt: skip
+        for note in s.get("notes", []):
+            blocks.append(("p", f"Note: {note}."))
         point = ", ".join(f"{k} = {v:.6g}" for k, v in s["worst_point"].items())
         blocks.append(("p", f"Worst member ({s['worst_phase']} {s['worst_member']}): {point}; "
                             f"written to {s['worst_case_file']}; reproduce with "
@@ -146,48 +224,27 @@ def _blocks(c: Campaign, summary: list[dict], executor: str) -> list[tuple[str, 
     return blocks
 
 
-def _markdown(blocks, figures) -> str:
-    out = []
+def _document(blocks: list[tuple[str, Any]], figures: list[Image]) -> list:
+    """The report as :mod:`ubf_verify.report.document` blocks (one renderer for every report)."""
+    doc: list = []
     for kind, value in blocks:
         if kind == "h1":
-            out.append(f"# {value}\n")
+            doc.append(Heading(1, value))
         elif kind == "h2":
-            out.append(f"## {value}\n")
+            doc.append(Heading(2, value))
         elif kind == "p":
-            out.append(f"{value}\n")
-        elif kind == "table":
-            head, rows = value
-            out.append("| " + " | ".join(head) + " |")
-            out.append("|" + "---|" * len(head))
-            out += ["| " + " | ".join(str(x).replace("|", "\\|") for x in r) + " |" for r in rows]
-            out.append("")
-    out += [f"![{f}]({f})\n" for f in figures]
-    return "\n".join(out)
-
-
-def _html(blocks, figures, title: str) -> str:
-    e = html.escape
-    out = [f"<!doctype html><html><head><meta charset='utf-8'><title>{e(title)}</title>"
-           "<style>body{font-family:sans-serif;max-width:70em;margin:auto}"
-           "td,th{border:1px solid #ccc;padding:2px 6px}table{border-collapse:collapse}"
-           "</style></head><body>"]  # fmt: skip
-    for kind, value in blocks:
-        if kind in ("h1", "h2", "p"):
-            out.append(f"<{kind}>{e(value)}</{kind}>")
+            doc.append(Para(value))
         else:
             head, rows = value
-            out.append("<table><tr>" + "".join(f"<th>{e(h)}</th>" for h in head) + "</tr>")
-            out += ["<tr>" + "".join(f"<td>{e(str(x))}</td>" for x in r) + "</tr>" for r in rows]
-            out.append("</table>")
-    out += [f"<p><img src='{e(f)}' alt='{e(f)}' style='max-width:100%'></p>" for f in figures]
-    out.append("</body></html>")
-    return "\n".join(out)
+            doc.append(Table([str(h) for h in head], [[str(x) for x in r] for r in rows]))
+    return doc + list(figures)
 
 
 def write_report(c: Campaign, out: Path, summary: list[dict], traces, executor: str) -> None:
     """Write ``report.md``, ``report.html`` and ``figures/`` into the campaign folder."""
     figures = _figures(c, out, traces)
-    blocks = _blocks(c, summary, executor)
-    md, page = _markdown(blocks, figures), _html(blocks, figures, f"Campaign {c.name}")
+    doc = _document(_blocks(c, summary, executor), figures)
+    # the HTML embeds the figures (data URIs), so the page alone is the whole report
+    md, page = to_markdown(doc), to_html(doc, out, f"Campaign {c.name}")
     atomic_write(out / "report.md", lambda fh: fh.write(md))
     atomic_write(out / "report.html", lambda fh: fh.write(page))

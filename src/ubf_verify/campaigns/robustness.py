@@ -18,12 +18,24 @@ from typing import Any
 
 from ..simulation.layout import AXES
 
-__all__ = ["ROW_METRICS", "rho_from_metrics", "worst_point", "member_row"]
+__all__ = ["ROW_METRICS", "metric_columns", "rho_from_metrics", "worst_point", "member_row"]
 
 #: Per-axis metrics stored with every member, as ``<name>_<axis>`` columns.
 ROW_METRICS = ("min_normalized_margin", "rms_tail", "max_abs_tau")
-#: Control channels of the ``saturated_fraction_*`` columns (cases with ``[actuator]``).
+#: Control channels of the ``max_abs_tau_*`` and ``saturated_fraction_*`` columns.
 TAU_CHANNELS = ("tau_u", "tau_v", "tau_r")
+
+
+def metric_columns(key: str) -> tuple[str, str, str]:
+    """Column names of the per-axis metric ``key`` of :data:`ROW_METRICS`.
+
+    The error metrics are per pose axis (``rms_tail_x``, ``_y``, ``_psi``); the control
+    effort is per channel of tau, named as everywhere else (``max_abs_tau_u``, ``_v``,
+    ``_r``).
+    """
+    if key == "max_abs_tau":
+        return tuple(f"max_abs_{ch}" for ch in TAU_CHANNELS)  # type: ignore[return-value]
+    return tuple(f"{key}_{axis}" for axis in AXES)  # type: ignore[return-value]
 
 
 def rho_from_metrics(metrics: dict[str, Any]) -> float:
@@ -83,8 +95,8 @@ def member_row(metrics: dict[str, Any], stop_at_crossing: bool) -> dict[str, Any
         "solver_success": bool(metrics["solver_success"]),
     }
     for key in ROW_METRICS:
-        for axis, value in zip(AXES, metrics[key], strict=True):
-            row[f"{key}_{axis}"] = value
+        for column, value in zip(metric_columns(key), metrics[key], strict=True):
+            row[column] = value
     saturated = metrics.get("saturated_fraction")
     if saturated is not None:  # a case with actuator limits: one column per channel
         for channel, value in zip(TAU_CHANNELS, saturated, strict=True):

@@ -12,11 +12,23 @@ import numpy as np
 from ..errors import UserInputError
 from ..files import atomic_write, write_json
 from .backend import method_label, resolve_method
-from .execution import DEFAULT_CONNECT_TIMEOUT, Executor, Task, _base_case, tasks_for
-from .falsification import add_common_target, differential_evolution_search, search_summary
+from .execution import (
+    DEFAULT_CONNECT_TIMEOUT,
+    Executor,
+    Task,
+    _base_case,
+    choose_workers,
+    tasks_for,
+)
+from .falsification import (
+    add_common_target,
+    differential_evolution_search,
+    search_comment,
+    search_summary,
+)
 from .robustness import TAU_CHANNELS
 from .sampling import member_case, random_points
-from .spec import Campaign, load_campaign
+from .spec import Campaign, load_campaign, population_size
 from .statistics import certificate_statement, clopper_pearson
 from .storage import check_folder, part_path, prepare_folder, read_parts, write_part, write_results
 
@@ -141,7 +153,10 @@ def run_campaign(
     out = Path(out)
     manifest = {"name": c.name, "mode": c.mode, "fingerprint": c.fingerprint(),
                 "methods": list(c.methods), "seed": c.seed}  # fmt: skip
+    if c.sizing:
+        manifest["sizing"] = dict(c.sizing)
     check_folder(out, manifest, resume)
+    workers, why = choose_workers(_total_members(c), c.case.t_final, scheduler, workers)
     with Executor(scheduler, workers, connect_timeout) as executor:
         prepare_folder(out, manifest, c.text, resume)
         runner = _Runner(c, out, executor, read_parts(out) if resume else {}, progress)
@@ -170,9 +185,12 @@ def run_campaign(
 
             differential_evolution_search(c, method, evaluate)
             traces[method] = {"random": baseline, "optimizer": found}
-        executor_note = executor.description
+        executor_note = executor.description + (f"; {why}" if why else "")
     write_results(out, runner.rows.values())
     summary = summarize(c, traces)
+    for entry in summary:
+        entry["execution"] = executor_note
+        entry["sizing"] = dict(c.sizing)
     for method in c.methods:
         _write_worst_case(c, out, method, _worst([r for v in traces[method].values() for r in v]))
     write_json(out / "summary.json", summary)
@@ -203,6 +221,26 @@ def saturation_summary(rows: list[dict[str, Any]]) -> dict[str, Any] | None:
         "runs_saturated": sum(any(r[k] > 0.0 for k in keys) for r in rows),
         "max_fraction": [max(r[k] for r in rows) for k in keys],
     }
+
+
+def worst_at_start(t_worst: float, dt: float) -> bool:
+    """Whether the worst sample is the first one (``t = 0``): the initial state decided it."""
+    return float(t_worst) < 0.5 * float(dt)
+
+
+def _notes(entry: dict[str, Any]) -> list[str]:
+    """Plain-language cautions on a summary entry (printed and in the report)."""
+    notes = []
+    if entry["worst_at_start"]:
+        notes.append(
+            "the worst rho sits at t = 0: it is the margin of the initial state, which no "
+            "disturbance or gain in the set can change, so this campaign does not test the "
+            "closed loop; draw the initial states inside the set (initial = \"inside\") or "
+            "start from a state with more margin"
+        )
+    if entry.get("search_comment"):
+        notes.append(entry["search_comment"])
+    return notes
 
 
 def summarize(c: Campaign, traces: dict[str, dict[str, list[dict]]]) -> list[dict[str, Any]]:
@@ -273,6 +311,12 @@ def summarize(c: Campaign, traces: dict[str, dict[str, list[dict]]]) -> list[dic
             add_common_target(entry["optimizer"], entry["baseline"],
                               [r["rho"] for r in opt], [r["rho"] for r in base])  # fmt: skip
             entry["budget"] = c.budget
+            entry["search_comment"] = search_comment(
+                entry["optimizer"], entry["baseline"], population_size(c.popsize, len(names)),
+                [r["rho"] for r in opt], [r["rho"] for r in base],
+            )
+        entry["worst_at_start"] = worst_at_start(worst["worst_time"], c.dt)
+        entry["notes"] = _notes(entry)
         out.append(entry)
     return out
 

@@ -99,6 +99,7 @@ __all__ = [
     "list_campaigns",
     "min_budget",
     "population_size",
+    "SIZING_OPTIONS",
 ]
 
 #: Names of the built-in campaigns, in presentation order.
@@ -122,6 +123,16 @@ _TOP_OPTIONAL = (
     "certificate", "execution",
 )  # fmt: skip
 _GAIN_KEYS = ("H1", "H2", "kappa1")
+
+#: Sizing a campaign from the command line: argument of :func:`load_campaign` -> (option of
+#: ``campaign run``, the file key it replaces).
+SIZING_OPTIONS: dict[str, tuple[str, str]] = {
+    "budget": ("--budget", "falsify.budget"),
+    "samples": ("--samples", "montecarlo.samples"),
+    "t_final": ("--t-final", "t_final"),
+    "epsilon": ("--epsilon", "certificate.epsilon"),
+    "delta": ("--delta", "certificate.delta"),
+}
 
 
 class CampaignError(UserInputError):
@@ -285,6 +296,9 @@ class Campaign:
         Where the campaign came from.
     text : str
         The file text.
+    sizing : dict
+        Sizes given on the command line in place of the file's (``{"--budget": 50}``);
+        empty when the file's own sizes hold.
     """
 
     name: str
@@ -306,6 +320,7 @@ class Campaign:
     task_size: int = 8
     source: str = "<campaign>"
     text: str = ""
+    sizing: dict[str, Any] = field(default_factory=dict)
 
     @property
     def dimensions(self) -> tuple[Dimension, ...]:
@@ -339,10 +354,14 @@ def min_budget(popsize: int, n_dims: int) -> int:
 
 
 class _Reader:
-    def __init__(self, source: str) -> None:
+    def __init__(self, source: str, options: Mapping[str, str] | None = None) -> None:
         self.source = source
+        # file key -> command-line option that set it: errors name what the user typed
+        self.options = dict(options or {})
 
     def error(self, key: str, reason: str) -> CampaignError:
+        if key in self.options:
+            return CampaignError("", self.options[key], f"{reason} (campaign {self.source})")
         return CampaignError(self.source, key, reason)
 
     def keys(self, table: Mapping, prefix: str, required: tuple, optional: tuple = ()) -> None:
@@ -566,8 +585,68 @@ def _resolve_case(r: _Reader, value: Any, base: Path | None, t_final: float | No
     return load_case(path, t_final=t_final)
 
 
-def _campaign_from_dict(data: Mapping, source: str, text: str, base: Path | None) -> Campaign:
-    r = _Reader(source)
+def _apply_sizing(data: Mapping, source: str, sizing: Mapping[str, Any]) -> tuple[dict, dict]:
+    """The campaign table with the command line's sizing in place of the file's values.
+
+    Returns the new table and ``{file key: option}`` for the keys replaced. Values are
+    checked by the same reader as the file's (so the limits are the same), and a size that
+    does not fit the campaign's mode is refused here, naming the option.
+    """
+    sizing = {k: v for k, v in sizing.items() if v is not None}
+    unknown = set(sizing) - set(SIZING_OPTIONS)
+    if unknown:
+        raise TypeError(f"unknown sizing argument(s): {', '.join(sorted(unknown))}")
+    data = {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in data.items()}
+    options: dict[str, str] = {}
+    mode = data.get("mode")
+
+    def refuse(name: str, reason: str) -> CampaignError:
+        return CampaignError("", SIZING_OPTIONS[name][0], f"{reason} (campaign {source})")
+
+    if mode == "falsify":
+        for name in ("samples", "epsilon", "delta"):
+            if name in sizing:
+                raise refuse(name, "only for a montecarlo campaign; this one is a falsify "
+                             "campaign, sized with --budget")  # fmt: skip
+    elif mode == "montecarlo":
+        if "budget" in sizing:
+            raise refuse("budget", "only for a falsify campaign; this one is a montecarlo "
+                         "campaign, sized with --samples or --epsilon and --delta")  # fmt: skip
+        if "samples" in sizing and ("epsilon" in sizing or "delta" in sizing):
+            raise refuse("samples", "give --samples or --epsilon and --delta, not both")
+        cert = data.get("certificate") if isinstance(data.get("certificate"), Mapping) else {}
+        if ("epsilon" in sizing or "delta" in sizing) and not cert:
+            for name, other in (("epsilon", "delta"), ("delta", "epsilon")):
+                if name in sizing and other not in sizing:
+                    raise refuse(name, f"needs --{other} too: the campaign file has no "
+                                 "[certificate] to take it from")  # fmt: skip
+    for name, value in sizing.items():
+        option, key = SIZING_OPTIONS[name]
+        options[key] = option
+        if "." not in key:
+            data[key] = value
+            continue
+        table, leaf = key.split(".")
+        section = dict(data.get(table) or {}) if isinstance(data.get(table), Mapping) else {}
+        section[leaf] = value
+        data[table] = section
+        if name == "samples":  # the command line's N replaces a certificate's
+            data.pop("certificate", None)
+        if name in ("epsilon", "delta"):
+            mc = data.get("montecarlo")
+            if isinstance(mc, Mapping):
+                data["montecarlo"] = {k: v for k, v in mc.items() if k != "samples"}
+    return data, options
+
+
+def _campaign_from_dict(
+    data: Mapping, source: str, text: str, base: Path | None,
+    sizing: Mapping[str, Any] | None = None,
+) -> Campaign:
+    options: dict[str, str] = {}
+    if sizing:
+        data, options = _apply_sizing(data, source, sizing)
+    r = _Reader(source, options)
     r.keys(data, "", _TOP_REQUIRED, _TOP_OPTIONAL)
     name = r.string(data["name"], "name")
     mode = r.string(data["mode"], "mode", MODES)
@@ -662,12 +741,15 @@ def _campaign_from_dict(data: Mapping, source: str, text: str, base: Path | None
         uncertainty=uncertainty,
         source=source,
         text=text,
+        sizing={o: v for o, v in ((SIZING_OPTIONS[k][0], v) for k, v in (sizing or {}).items()
+                                  if v is not None)},
         **kwargs,
     )
 
 
 def campaign_from_toml(
-    text: str, *, source: str = "<string>", base: Path | None = None
+    text: str, *, source: str = "<string>", base: Path | None = None,
+    sizing: Mapping[str, Any] | None = None,
 ) -> Campaign:
     """Build and validate a campaign from TOML text.
 
@@ -679,6 +761,9 @@ def campaign_from_toml(
         Origin label for messages.
     base : Path, optional
         Folder that relative case paths are resolved against.
+    sizing : mapping, optional
+        ``budget``, ``samples``, ``t_final`` [s], ``epsilon``, ``delta`` in place of the
+        file's values (``None`` entries are ignored); see :func:`load_campaign`.
 
     Raises
     ------
@@ -689,7 +774,7 @@ def campaign_from_toml(
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise CampaignError(source, "", f"invalid TOML: {exc}") from None
-    return _campaign_from_dict(data, source, text, base)
+    return _campaign_from_dict(data, source, text, base, sizing)
 
 
 def campaign_text(name: str) -> str:
@@ -714,12 +799,47 @@ def list_campaigns() -> list[tuple[str, str]]:
     return out
 
 
-def load_campaign(campaign: str | os.PathLike[str] | Campaign) -> Campaign:
-    """Load and validate a campaign: a :class:`Campaign`, a built-in name or a TOML file."""
+def load_campaign(
+    campaign: str | os.PathLike[str] | Campaign,
+    *,
+    budget: int | None = None,
+    samples: int | None = None,
+    t_final: float | None = None,
+    epsilon: float | None = None,
+    delta: float | None = None,
+) -> Campaign:
+    """Load and validate a campaign: a :class:`Campaign`, a built-in name or a TOML file.
+
+    Parameters
+    ----------
+    campaign : str, path or Campaign
+        Built-in name, campaign file, or a campaign already loaded (returned as it is when
+        no size is given).
+    budget : int, optional
+        Simulations per method of a falsify campaign (replaces ``falsify.budget``).
+    samples : int, optional
+        Members of a montecarlo campaign (replaces ``montecarlo.samples`` and any
+        ``[certificate]``).
+    t_final : float, optional
+        Horizon [s] (replaces ``t_final``).
+    epsilon, delta : float, optional
+        Certificate of a montecarlo campaign (replace ``[certificate]`` and any
+        ``montecarlo.samples``; the one not given comes from the file's certificate).
+
+    The sizes replacing the file's are recorded in :attr:`Campaign.sizing` (and by
+    ``run_campaign`` in the manifest, the summary and the report); they are checked like
+    the file's keys, and an error names the option (``--budget: ...``).
+    """
+    sizing = {"budget": budget, "samples": samples, "t_final": t_final, "epsilon": epsilon,
+              "delta": delta}  # fmt: skip
+    sizing = {k: v for k, v in sizing.items() if v is not None}
     if isinstance(campaign, Campaign):
-        return campaign
+        if not sizing:
+            return campaign
+        return campaign_from_toml(campaign.text, source=campaign.source, sizing=sizing)
     if isinstance(campaign, str) and campaign in BUILTIN_CAMPAIGNS:
-        return campaign_from_toml(campaign_text(campaign), source=f"built-in:{campaign}")
+        return campaign_from_toml(campaign_text(campaign), source=f"built-in:{campaign}",
+                                  sizing=sizing)  # fmt: skip
     path = Path(campaign)
     source = os.fspath(campaign)
     if not path.is_file():
@@ -733,4 +853,4 @@ def load_campaign(campaign: str | os.PathLike[str] | Campaign) -> Campaign:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise CampaignError(source, "", f"cannot read the campaign file: {exc}") from None
-    return campaign_from_toml(text, source=source, base=path.parent)
+    return campaign_from_toml(text, source=source, base=path.parent, sizing=sizing)

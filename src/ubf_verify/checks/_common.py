@@ -69,9 +69,9 @@ BARRIER_NAMES: tuple[str, ...] = BARRIERS
 Progress = Callable[[str], None]
 
 
-def _short(value: Any, width: int) -> str:
+def _short(value: Any, width: int | None) -> str:
     text = value if isinstance(value, str) else json.dumps(value, default=str)
-    return text if len(text) <= width else text[: width - 3] + "..."
+    return text if width is None or len(text) <= width else text[: width - 3] + "..."
 
 
 @dataclass
@@ -116,8 +116,14 @@ class CheckResult:
         """Whether the claim was refuted."""
         return self.verdict == "failed"
 
-    def evidence_summary(self, width: int = 160) -> str:
-        """One line of evidence for tables: the finding, or the budget that was tried."""
+    def evidence_summary(self, width: int | None = 160) -> str:
+        """One line of evidence for tables: the finding, or the budget that was tried.
+
+        ``width=None`` keeps the whole text. The finding of an ``inconclusive`` verdict (why
+        it is not decided) is never shortened, whatever ``width``.
+        """
+        if self.verdict == "inconclusive":
+            width = None
         e = self.evidence
         if "finding" in e:
             return _short(e["finding"], width)

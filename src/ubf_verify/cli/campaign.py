@@ -84,12 +84,43 @@ def run(
         bool, typer.Option("--resume", help="Continue the campaign in --out; rerun only missing.")
     ] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print summary.json.")] = False,
+    budget: Annotated[
+        int | None,
+        typer.Option(help="Simulations per method of a falsify campaign (replaces "
+                     "falsify.budget).", rich_help_panel="Size"),
+    ] = None,
+    samples: Annotated[
+        int | None,
+        typer.Option(help="Members of a montecarlo campaign (replaces montecarlo.samples "
+                     "and [certificate]).", rich_help_panel="Size"),
+    ] = None,
+    t_final: Annotated[
+        float | None,
+        typer.Option("--t-final", help="Horizon \\[s] (replaces t_final).",
+                     rich_help_panel="Size"),
+    ] = None,
+    epsilon: Annotated[
+        float | None,
+        typer.Option(help="Certificate: violation rate bound, in (0, 1) (montecarlo).",
+                     rich_help_panel="Size"),
+    ] = None,
+    delta: Annotated[
+        float | None,
+        typer.Option(help="Certificate: confidence parameter, in (0, 1) (montecarlo).",
+                     rich_help_panel="Size"),
+    ] = None,
 ) -> None:
-    """Run a campaign: members on Dask, results to Parquet, summary and report."""
+    """Run a campaign: members on Dask, results to Parquet, summary and report.
+
+    `--budget`, `--samples`, `--t-final`, `--epsilon` and `--delta` size a built-in or
+    file campaign without editing it; the sizes used are printed and recorded in
+    manifest.json, summary.json and the report.
+    """
     from ..campaigns import load_campaign, run_campaign
 
     with user_errors():
-        c = load_campaign(campaign)
+        c = load_campaign(campaign, budget=budget, samples=samples, t_final=t_final,
+                          epsilon=epsilon, delta=delta)  # fmt: skip
         folder = out if out is not None else Path(f"campaign-{c.name}")
         bar, update = _progress_display(quiet=False)
         with bar:
@@ -98,6 +129,11 @@ def run(
     if as_json:
         typer.echo(json.dumps(to_jsonable(summary), indent=2, allow_nan=False))
         return
+    if c.sizing:
+        typer.echo("sized on the command line: "
+                   + ", ".join(f"{k} {v:g}" for k, v in c.sizing.items()))  # fmt: skip
+    if summary and summary[0].get("execution"):
+        typer.echo(f"ran {summary[0]['execution']}")
     for s in summary:
         lo, hi = s["interval"]
         typer.echo(
@@ -114,6 +150,8 @@ def run(
                 f"(both reached): optimiser {o['evaluations_to_common']}, random "
                 f"{b['evaluations_to_common']}"
             )
+        for note in s.get("notes", []):
+            typer.echo(f"  note: {note}")
         if s.get("saturation"):
             sat = s["saturation"]
             typer.echo(f"  actuator saturation seen at the samples in {sat['runs_saturated']} of "

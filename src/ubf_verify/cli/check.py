@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import io
 import json
+import sys
 from pathlib import Path
 from typing import Annotated
 
@@ -12,7 +14,47 @@ from ..checks import CLAIMS, run_checks
 from ..simulation.settings import DEFAULT_TIME_LIMIT
 from .common import TimeLimitOption, user_errors
 
-__all__ = ["check"]
+__all__ = ["check", "terminal_width", "verdict_table"]
+
+#: Width of the table when standard output is not a terminal and COLUMNS is unset.
+PIPE_WIDTH = 160
+
+
+def terminal_width() -> int:
+    """Columns of the terminal (``COLUMNS`` first), :data:`PIPE_WIDTH` for a pipe or file."""
+    import shutil
+
+    return max(40, shutil.get_terminal_size((PIPE_WIDTH, 24)).columns)
+
+
+def verdict_table(results, title: str, width: int, colour: bool = False) -> str:
+    """The verdicts as a table of at most ``width`` columns, every cell wrapped, none cut.
+
+    The evidence is printed whole (an inconclusive verdict's reason is never shortened);
+    the worst case is a short summary of the counterexample (the whole one is in ``--json``).
+    ``colour``: ANSI colours for the failed and inconclusive verdicts (a terminal).
+    """
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=title, expand=True, show_lines=True)
+    table.add_column("claim", overflow="fold", ratio=2, min_width=12)
+    table.add_column("reference", overflow="fold", width=14)
+    table.add_column("verdict", no_wrap=True, width=12)
+    table.add_column("evidence", overflow="fold", ratio=4, min_width=16)
+    table.add_column("worst case", overflow="fold", ratio=3, min_width=12)
+    colours = {"failed": "red", "inconclusive": "yellow"}
+    for r in results:
+        verdict = r.verdict
+        if verdict in colours:
+            verdict = f"[{colours[verdict]}]{verdict}[/]"
+        table.add_row(f"{r.claim_id}:\n{r.claim}", r.reference, verdict,
+                      r.evidence_summary(width=None), r.worst_summary())  # fmt: skip
+    buffer = io.StringIO()
+    console = Console(width=width, file=buffer, force_terminal=colour, highlight=False,
+                      color_system="standard" if colour else None)  # fmt: skip
+    console.print(table)
+    return buffer.getvalue()
 
 
 def check(
@@ -97,21 +139,10 @@ def check(
                 row["as_expected"] = row["id"] not in bad
         typer.echo(json.dumps(rows, indent=2, allow_nan=False))
     else:
-        from rich.console import Console
-        from rich.table import Table
-
-        table = Table(title=f"ubf-verify check: {subject.name} barrier ({subject.method_id}), "
-                      f"case {case}, seed {seed}")  # fmt: skip
-        for col in ("claim", "reference", "verdict", "evidence", "worst case"):
-            table.add_column(col, overflow="fold")
-        colours = {"failed": "red", "inconclusive": "yellow"}
-        for r in results:
-            verdict = r.verdict
-            if verdict in colours:
-                verdict = f"[{colours[verdict]}]{verdict}[/]"
-            table.add_row(f"{r.claim_id}: {r.claim}", r.reference, verdict,
-                          r.evidence_summary(), r.worst_summary())  # fmt: skip
-        Console(width=200).print(table)
+        title = f"ubf-verify check: {subject.name} barrier ({subject.method_id}), case {case}, " \
+                f"seed {seed}"  # fmt: skip
+        colour = sys.stdout.isatty()
+        typer.echo(verdict_table(results, title, terminal_width(), colour), nl=False)
     if write_expect is not None:
         typer.echo(f"wrote the verdicts to {write_expect}", err=as_json)
     if mismatches is None:
