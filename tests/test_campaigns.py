@@ -124,8 +124,12 @@ def test_builtin_campaigns_load():
     for name in BUILTIN_CAMPAIGNS[:2]:
         c = load_campaign(name)
         assert c.mode == "falsify" and c.budget == 200
-        assert [d.name for d in c.dimensions] == ["disturbance_scale"]
+        assert c.dimensions[0].name == "disturbance_scale"
         assert (c.dimensions[0].lo, c.dimensions[0].hi) == (0.0, 3.0)
+    assert [d.name for d in load_campaign("falsify-quadratic").dimensions] == ["disturbance_scale"]
+    # falsify-pbf draws its initial state too (from the paper's, rho is decided at t = 0)
+    assert [d.name for d in load_campaign("falsify-pbf").dimensions] == [
+        "disturbance_scale", "E0_x", "E0_y", "E0_psi"]  # fmt: skip
     assert load_campaign("falsify-quadratic").methods == ("quadratic-noobs",)
     assert load_campaign("falsify-pbf").methods == ("pbf",)
 

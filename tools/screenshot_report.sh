@@ -3,11 +3,12 @@
 #
 #   tools/screenshot_report.sh [REPORT_HTML] [OUT_PNG]
 #
-# Defaults: reports/report.html -> report-first-screen.png. Needs a headless Chromium
+# Defaults: reports/report.html -> ${TMPDIR:-/tmp}/ubf-verify-report-first-screen.png, outside
+# the checkout, so a screenshot never shows up in git status. Needs a headless Chromium
 # (Debian/Ubuntu: apt-get update && apt-get install -y chromium). The picture is not committed.
 set -eu
 report=${1:-reports/report.html}
-out=${2:-report-first-screen.png}
+out=${2:-${TMPDIR:-/tmp}/ubf-verify-report-first-screen.png}
 [ -f "$report" ] || { echo "error: no report at $report (run: ubf-verify compare)" >&2; exit 2; }
 browser=$(command -v chromium || command -v chromium-browser || command -v google-chrome || true)
 [ -n "$browser" ] || { echo "error: no chromium on PATH (apt-get install -y chromium)" >&2; exit 2; }

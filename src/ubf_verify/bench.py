@@ -69,6 +69,9 @@ class BenchOptions:
         Run the claim checks within the compare run.
     seed : int
         Seed of the initial states.
+    quick : bool
+        A smoke run (``bench --quick``): the rows say where their targets, set for a full
+        run, cannot be met.
     """
 
     case: str = "paper"
@@ -80,6 +83,7 @@ class BenchOptions:
     compare_t_final: float | None = None
     compare_checks: bool = True
     seed: int = 0
+    quick: bool = False
 
 
 # --------------------------------------------------------------------------------------
@@ -631,8 +635,11 @@ def _campaign_row(opts: BenchOptions, tick: Progress) -> BenchRow:
         name="campaign", numerator=f"campaign, {n} members in process",
         denominator="ensemble_metrics on the same groups", ratio=ratio,
         times={"campaign": campaign, "direct": direct},
-        note=(f"overhead {100 * (ratio - 1):.1f} % (target < 15 %): member cases built and "
-              "validated, metrics, Parquet; throughput "
+        note=(f"overhead {100 * (ratio - 1):.1f} % (target < 15 %"
+              + (f" for a full run; a quick run of {n} members of {opts.t_final:g} s cannot meet "
+                 "it: the fixed costs, files and validation, are then most of the time)"
+                 if opts.quick else ")")
+              + ": member cases built and validated, metrics, Parquet; throughput "
               f"{n / campaign:.2f} vs {n / direct:.2f} members/s"),
     )  # fmt: skip
 

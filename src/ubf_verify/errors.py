@@ -6,7 +6,41 @@ anything else is a bug and keeps its traceback.
 
 from __future__ import annotations
 
-__all__ = ["UserInputError", "SettingsError"]
+import difflib
+from collections.abc import Iterable
+
+__all__ = ["UserInputError", "SettingsError", "suggest", "shown_source"]
+
+
+def shown_source(source: str, what: str) -> str:
+    """An origin label as a message shows it: ``built-in:paper`` -> ``built-in case paper``.
+
+    ``what`` names the kind of file (``case``, ``campaign``); a path or any other label is
+    returned unchanged. The labels themselves (``Case.source``, recorded in outputs) keep
+    the ``built-in:`` form.
+    """
+    if source.startswith("built-in:"):
+        return f"built-in {what} {source.removeprefix('built-in:')}"
+    return source
+
+
+def suggest(key: object, valid: Iterable[object]) -> str:
+    """``" (did you mean 'x'?)"`` for the closest of ``valid`` to ``key``, else ``""``.
+
+    A key that differs only in case (``v`` for ``V``) is matched first; otherwise the
+    closest spelling (:func:`difflib.get_close_matches`, cutoff 0.6, case-insensitive).
+    The one helper behind every "did you mean" of cases, methods, campaigns and options.
+    """
+    text = str(key)
+    names = [str(v) for v in valid]
+    if text in names:
+        return ""
+    for name in names:
+        if name.lower() == text.lower():
+            return f" (did you mean {name!r}?)"
+    lowered = {name.lower(): name for name in names}
+    match = difflib.get_close_matches(text.lower(), list(lowered), n=1, cutoff=0.6)
+    return f" (did you mean {lowered[match[0]]!r}?)" if match else ""
 
 
 class UserInputError(ValueError):

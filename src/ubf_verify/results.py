@@ -348,6 +348,10 @@ class CheckReport:
     def as_dict(self) -> dict[str, Any]:
         return {"status": self.status, "results": self.results, "note": self.note}
 
+    def __repr__(self) -> str:
+        verdicts = ", ".join(f"{r.get('claim')}: {r.get('verdict')}" for r in self.results)
+        return f"<CheckReport {self.status}: {verdicts or self.note or 'no results'}>"
+
 
 @dataclass
 class CompareResult:
@@ -392,6 +396,14 @@ class CompareResult:
     settings: CompareSettings = field(default_factory=CompareSettings)
     files: list[Path] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        """One line: cases, methods, runs, output folder (the data: ``runs``, ``analyses``)."""
+        cases = ", ".join(c.name for c in self.cases)
+        methods = ", ".join(str(getattr(m, "id", m)) for m in self.methods)
+        return (f"<CompareResult {len(self.cases)} case(s) ({cases}) x {len(self.methods)} "
+                f"method(s) ({methods}): {len(self.runs)} runs, {len(self.files)} files in "
+                f"{self.out_dir}>")  # fmt: skip
 
     def findings_dict(self) -> dict[str, Any]:
         """The content of ``findings.json``."""

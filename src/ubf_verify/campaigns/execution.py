@@ -244,11 +244,12 @@ class Executor:
 
 
 #: Size of a campaign (members times horizon [s]: simulated seconds) from which the embedded
-#: cluster beats running in this process when ``--workers`` is not given. Below it, starting
-#: the cluster and shipping tasks costs more than it saves. Measured on the reference machine
-#: (2 cores; README, "Campaigns"): the paper case at 300 s, 2 worker processes against in
-#: process, break-even between 40 and 80 members.
-CLUSTER_PAYS_FROM = 60 * 300.0
+#: cluster is used when ``--workers`` is not given; below it the campaign runs in process.
+#: Measured on the reference machine (2 cores, shared; README, "Campaigns"): the cluster of
+#: 2 worker processes costs about 38 s before and after its work (start 26-28 s, first task
+#: 6-8 s of warm-up, close 4.4 s), a member of the paper case at 300 s about 0.094 s in
+#: process; two workers can at best halve that, so they pay from about 800 such members.
+CLUSTER_PAYS_FROM = 800 * 300.0
 
 
 def choose_workers(

@@ -32,7 +32,7 @@ from .spec import Campaign, load_campaign, population_size
 from .statistics import certificate_statement, clopper_pearson
 from .storage import check_folder, part_path, prepare_folder, read_parts, write_part, write_results
 
-__all__ = ["ProgressState", "run_campaign", "summarize"]
+__all__ = ["ProgressState", "run_campaign", "summarize", "total_members"]
 
 
 @dataclass
@@ -56,7 +56,9 @@ class ProgressState:
 ProgressCallback = Callable[[ProgressState], None]
 
 
-def _total_members(c: Campaign) -> int:
+def total_members(c: Campaign) -> int:
+    """Simulations a campaign runs: samples, or twice the budget (optimiser and baseline),
+    per method."""
     per_method = c.samples if c.mode == "montecarlo" else 2 * c.budget
     return per_method * len(c.methods)
 
@@ -70,7 +72,7 @@ class _Runner:
         self.on_disk = on_disk
         self.rows: dict[tuple[str, str, int], dict[str, Any]] = {}
         self.progress = progress
-        self.state = ProgressState(total=_total_members(campaign))
+        self.state = ProgressState(total=total_members(campaign))
 
     def _tick(self) -> None:
         if self.progress is not None:
@@ -156,7 +158,7 @@ def run_campaign(
     if c.sizing:
         manifest["sizing"] = dict(c.sizing)
     check_folder(out, manifest, resume)
-    workers, why = choose_workers(_total_members(c), c.case.t_final, scheduler, workers)
+    workers, why = choose_workers(total_members(c), c.case.t_final, scheduler, workers)
     with Executor(scheduler, workers, connect_timeout) as executor:
         prepare_folder(out, manifest, c.text, resume)
         runner = _Runner(c, out, executor, read_parts(out) if resume else {}, progress)
@@ -188,8 +190,7 @@ def run_campaign(
         executor_note = executor.description + (f"; {why}" if why else "")
     write_results(out, runner.rows.values())
     summary = summarize(c, traces)
-    for entry in summary:
-        entry["execution"] = executor_note
+    for entry in summary:  # (how it ran is in the report: results do not depend on it)
         entry["sizing"] = dict(c.sizing)
     for method in c.methods:
         _write_worst_case(c, out, method, _worst([r for v in traces[method].values() for r in v]))

@@ -68,7 +68,6 @@ show NAME``)::
 
 from __future__ import annotations
 
-import difflib
 import hashlib
 import importlib.resources
 import math
@@ -81,7 +80,7 @@ from typing import Any
 
 from ..case import BUILTIN_CASES, Case, load_case
 from ..case.uncertainty import MAX_NOISE_BANDWIDTH, MAX_NOISE_COMPONENTS
-from ..errors import UserInputError
+from ..errors import UserInputError, shown_source, suggest
 from .backend import builtin_method_ids, resolve_method
 from .statistics import sample_size
 
@@ -140,12 +139,8 @@ class CampaignError(UserInputError):
 
     def __init__(self, source: str, key: str, reason: str) -> None:
         self.source, self.key, self.reason = source, key, reason
-        super().__init__(": ".join(part for part in (source, key, reason) if part))
-
-
-def _suggest(key: str, valid: Any) -> str:
-    match = difflib.get_close_matches(str(key), list(valid), n=1, cutoff=0.6)
-    return f" (did you mean {match[0]!r}?)" if match else ""
+        shown = shown_source(source, "campaign")
+        super().__init__(": ".join(part for part in (shown, key, reason) if part))
 
 
 @dataclass(frozen=True)
@@ -361,7 +356,8 @@ class _Reader:
 
     def error(self, key: str, reason: str) -> CampaignError:
         if key in self.options:
-            return CampaignError("", self.options[key], f"{reason} (campaign {self.source})")
+            where = shown_source(self.source, "campaign")
+            return CampaignError("", self.options[key], f"{reason} ({where})")
         return CampaignError(self.source, key, reason)
 
     def keys(self, table: Mapping, prefix: str, required: tuple, optional: tuple = ()) -> None:
@@ -370,7 +366,7 @@ class _Reader:
             if key not in valid:
                 raise self.error(
                     prefix + key,
-                    f"unknown key {key!r}{_suggest(key, valid)}; valid keys here: "
+                    f"unknown key {key!r}{suggest(key, valid)}; valid keys here: "
                     f"{', '.join(valid)}",
                 )
         for key in required:
@@ -389,7 +385,7 @@ class _Reader:
         if choices is not None and value not in choices:
             raise self.error(
                 key,
-                f"unknown value {value!r}{_suggest(value, choices)}; choose one of "
+                f"unknown value {value!r}{suggest(value, choices)}; choose one of "
                 f"{', '.join(choices)}",
             )
         return value
@@ -458,7 +454,7 @@ def _plant_ranges(r: _Reader, plant: Mapping, case: Case) -> dict[str, tuple[flo
     for name, rng in relative.items():
         if name not in values:
             raise r.error(
-                f"{key}.{name}", f"unknown vessel coefficient {name!r}{_suggest(name, values)}; "
+                f"{key}.{name}", f"unknown vessel coefficient {name!r}{suggest(name, values)}; "
                 f"coefficients: {', '.join(values)}",
             )  # fmt: skip
         if values[name] == 0.0:
@@ -579,7 +575,7 @@ def _resolve_case(r: _Reader, value: Any, base: Path | None, t_final: float | No
     if not path.is_file():
         raise r.error(
             "case",
-            f"no built-in case or case file {name!r}{_suggest(name, BUILTIN_CASES)}; "
+            f"no built-in case or case file {name!r}{suggest(name, BUILTIN_CASES)}; "
             f"built-in cases: {', '.join(BUILTIN_CASES)}",
         )
     return load_case(path, t_final=t_final)
@@ -601,7 +597,8 @@ def _apply_sizing(data: Mapping, source: str, sizing: Mapping[str, Any]) -> tupl
     mode = data.get("mode")
 
     def refuse(name: str, reason: str) -> CampaignError:
-        return CampaignError("", SIZING_OPTIONS[name][0], f"{reason} (campaign {source})")
+        where = shown_source(source, "campaign")
+        return CampaignError("", SIZING_OPTIONS[name][0], f"{reason} ({where})")
 
     if mode == "falsify":
         for name in ("samples", "epsilon", "delta"):
@@ -663,7 +660,7 @@ def _campaign_from_dict(
         except UserInputError as exc:
             ids = builtin_method_ids()
             raise r.error(
-                f"methods[{i}]", f"{exc}{_suggest(mid, ids) if mid not in ids else ''}"
+                f"methods[{i}]", f"{exc}{suggest(mid, ids) if mid not in ids else ''}"
             ) from None
         if mid in methods:
             raise r.error(f"methods[{i}]", f"method {mid!r} is listed twice")
@@ -781,9 +778,9 @@ def campaign_text(name: str) -> str:
     """Raw TOML text of a built-in campaign."""
     if name not in BUILTIN_CAMPAIGNS:
         raise CampaignError(
-            f"built-in:{name}",
             "",
-            f"no built-in campaign named {name!r}{_suggest(name, BUILTIN_CAMPAIGNS)}; "
+            "",
+            f"no built-in campaign named {name!r}{suggest(name, BUILTIN_CAMPAIGNS)}; "
             f"built-in campaigns: {', '.join(BUILTIN_CAMPAIGNS)}",
         )
     resource = importlib.resources.files("ubf_verify.campaigns.builtin").joinpath(f"{name}.toml")
@@ -846,7 +843,7 @@ def load_campaign(
         raise CampaignError(
             source,
             "",
-            f"no such campaign file{_suggest(source, BUILTIN_CAMPAIGNS)}; built-in campaigns: "
+            f"no such campaign file{suggest(source, BUILTIN_CAMPAIGNS)}; built-in campaigns: "
             f"{', '.join(BUILTIN_CAMPAIGNS)}",
         )
     try:

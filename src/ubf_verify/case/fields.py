@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import difflib
 import math
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
@@ -11,7 +10,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import UserInputError
+from ..errors import UserInputError, shown_source, suggest
 
 __all__ = ["CaseError", "source_context", "real", "vector", "kind", "suggest", "shown"]
 
@@ -36,7 +35,8 @@ class CaseError(UserInputError):
         self.source = source
         self.key = key
         self.reason = reason
-        super().__init__(": ".join(part for part in (source, key, reason) if part))
+        shown = shown_source(source, "case")
+        super().__init__(": ".join(part for part in (shown, key, reason) if part))
 
 
 @contextmanager
@@ -95,12 +95,6 @@ def kind(value: Any) -> str:
     if isinstance(value, (int, float)):
         return "number"
     return type(value).__name__
-
-
-def suggest(key: str, valid: Any) -> str:
-    """``" (did you mean 'x'?)"`` for a close match of ``key`` in ``valid``, else ``""``."""
-    match = difflib.get_close_matches(key, list(valid), n=1, cutoff=0.6)
-    return f" (did you mean {match[0]!r}?)" if match else ""
 
 
 def shown(value: Any) -> str:

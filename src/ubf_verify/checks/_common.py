@@ -116,6 +116,11 @@ class CheckResult:
         """Whether the claim was refuted."""
         return self.verdict == "failed"
 
+    def __repr__(self) -> str:
+        """One line: claim, reference, barrier, verdict and the evidence in short."""
+        return (f"<CheckResult {self.claim_id or '?'} ({self.reference}), {self.barrier}: "
+                f"{self.verdict}; {self.evidence_summary(width=100)}>")  # fmt: skip
+
     def evidence_summary(self, width: int | None = 160) -> str:
         """One line of evidence for tables: the finding, or the budget that was tried.
 

@@ -25,7 +25,7 @@ from typing import Any
 import sympy
 
 from ..barriers import BARRIERS, Barrier, builtin_barrier
-from ..errors import UserInputError
+from ..errors import UserInputError, suggest
 from ..methods.definition import BarrierDefinition
 from ..methods.files import BUILTIN_METHODS, builtin_specification
 from ..methods.registry import Method, MethodChoice, method_ids, resolve_method
@@ -124,8 +124,8 @@ def _from_text(text: str) -> Subject:
     except UserInputError as exc:
         if str(exc).startswith("unknown method"):
             raise UserInputError(
-                f"unknown barrier {text!r}; allowed: {', '.join(barrier_choices())}, or a "
-                "method file (.toml)"
+                f"unknown barrier {text!r}{suggest(text, barrier_choices())}; allowed: "
+                f"{', '.join(barrier_choices())}, or a method file (.toml)"
             ) from None
         raise
 

@@ -16,6 +16,9 @@ import typer
 from typer.core import TyperGroup
 
 from .errors import OneLineErrors
+from .help import install as _install_help_layout
+
+_install_help_layout()
 
 __all__ = ["COMMANDS", "MARKUP", "app", "main"]
 
@@ -97,7 +100,7 @@ app = typer.Typer(
         "vessels (Zhang, Zhang, Zhang 2024, J. Mar. Sci. Eng. 12:1545)."
     ),
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,  # --install-completion / --show-completion (bash, zsh, fish, pwsh)
     pretty_exceptions_enable=False,
     rich_markup_mode=MARKUP,
     context_settings={"help_option_names": ["-h", "--help"]},
@@ -124,5 +127,10 @@ def _root(
 
 
 def main() -> None:
-    """Console-script entry point."""
-    app()
+    """Console-script entry point (also ``python -m ubf_verify``).
+
+    The program is named ``ubf-verify`` whichever way it was started, so usage lines and the
+    shell completion (``--install-completion``, ``--show-completion``; variable
+    ``_UBF_VERIFY_COMPLETE``) name the installed command.
+    """
+    app(prog_name="ubf-verify")

@@ -62,7 +62,8 @@ def bench(
     """Time the interconnected, fast and batched simulators against a SciPy baseline."""
     if quick:
         opts = BenchOptions(case=case, repeats=1, t_final=2.0, n_batch=4, n_serial=2,
-                            n_memory=8, compare_t_final=1.0, compare_checks=False)  # fmt: skip
+                            n_memory=8, compare_t_final=1.0, compare_checks=False,
+                            quick=True)  # fmt: skip
     else:
         opts = BenchOptions(case=case, repeats=repeats, t_final=t_final, n_batch=n_batch,
                             n_serial=n_serial, n_memory=n_memory)  # fmt: skip

@@ -117,11 +117,14 @@ def run(
     manifest.json, summary.json and the report.
     """
     from ..campaigns import load_campaign, run_campaign
+    from ..campaigns.execution import choose_workers
+    from ..campaigns.run import total_members
 
     with user_errors():
         c = load_campaign(campaign, budget=budget, samples=samples, t_final=t_final,
                           epsilon=epsilon, delta=delta)  # fmt: skip
         folder = out if out is not None else Path(f"campaign-{c.name}")
+        chosen, why = choose_workers(total_members(c), c.case.t_final, scheduler, workers)
         bar, update = _progress_display(quiet=False)
         with bar:
             summary = run_campaign(c, folder, scheduler=scheduler, workers=workers,
@@ -132,8 +135,8 @@ def run(
     if c.sizing:
         typer.echo("sized on the command line: "
                    + ", ".join(f"{k} {v:g}" for k, v in c.sizing.items()))  # fmt: skip
-    if summary and summary[0].get("execution"):
-        typer.echo(f"ran {summary[0]['execution']}")
+    if why:
+        typer.echo(f"ran {'in process' if chosen == 0 else 'on the embedded Dask cluster'}: {why}")
     for s in summary:
         lo, hi = s["interval"]
         typer.echo(

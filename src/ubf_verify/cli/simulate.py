@@ -4,12 +4,17 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from ..simulation.settings import DEFAULT_MAX_STEPS, DEFAULT_TIME_LIMIT
 from .common import BackendName, TimeLimitOption, fail, user_errors
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..case import Case
+
+__all__ = ["simulate", "tail_note"]
 
 
 def simulate(
@@ -83,6 +88,7 @@ def simulate(
         loaded = load_case(case, t_final=t_final)
         for note in loaded.warnings:
             typer.echo(f"warning: {note}", err=True)
+        moved = tail_note(load_case(case), loaded) if t_final is not None else None
         traj = run_simulation(
             loaded, choice.method, observer, backend=backend.value, dt=dt, **options
         )
@@ -93,14 +99,33 @@ def simulate(
                 write_json(stage / "metrics.json", metrics)
     if as_json:
         typer.echo(json.dumps(to_jsonable(metrics), indent=2, allow_nan=False))
+        if moved:
+            typer.echo(f"note: {moved}", err=True)  # stdout stays JSON
     else:
         _print_summary(metrics, out)
+        if moved:
+            typer.echo(f"note: {moved}")
     if fail_on_violation and metrics["violated"]:
         raise fail(
             f"bound crossed on axis {metrics['axis_violation']} at "
             f"t = {metrics['t_violation']:.6g} s (--fail-on-violation)",
             code=1,
         )
+
+
+def tail_note(case: Case, shortened: Case) -> str | None:
+    """What a changed horizon did to the metrics window (the tail), or ``None``.
+
+    The tail of a case that keeps the default start (100 s, or ``t_final / 3`` if shorter;
+    :func:`ubf_verify.case.default_tail_start`) follows ``--t-final``, so the tail metrics
+    (``rms_tail``, ``max_abs_z1_tail``, ...) of a shorter run cover another window.
+    """
+    if shortened.tail_start == case.tail_start:
+        return None
+    return (f"--t-final {shortened.t_final:g} moves the tail (the window of rms_tail, "
+            f"max_abs_z1_tail, ...) to t >= {shortened.tail_start:g} s, from the case's "
+            f"{case.tail_start:g} s (t_final {case.t_final:g} s); the tail starts at 100 s, or "
+            "at t_final / 3 when that is shorter")
 
 
 def _print_summary(metrics: dict, out: Path | None) -> None:

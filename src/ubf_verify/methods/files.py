@@ -18,7 +18,6 @@ kind, shipped in ``ubf_verify/methods/builtin`` and read by the same code.
 
 from __future__ import annotations
 
-import difflib
 import importlib.resources
 import os
 import re
@@ -27,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..errors import UserInputError
+from ..errors import UserInputError, suggest
 
 __all__ = [
     "BUILTIN_METHODS",
@@ -95,17 +94,12 @@ class MethodSpecification:
     source: str
 
 
-def _suggest(key: str, valid: Any) -> str:
-    close = difflib.get_close_matches(key, list(valid), n=1)
-    return f" (did you mean {close[0]!r}?)" if close else ""
-
-
 def _check_table(table: dict, allowed: dict, source: str, prefix: str) -> None:
     for key, value in table.items():
         full = f"{prefix}{key}"
         if key not in allowed:
             raise MethodFileError(
-                source, full, f"unknown key{_suggest(key, allowed)}; allowed: {', '.join(allowed)}"
+                source, full, f"unknown key{suggest(key, allowed)}; allowed: {', '.join(allowed)}"
             )
         kind = allowed[key]
         if not isinstance(value, kind) or (kind is not bool and isinstance(value, bool)):
@@ -188,7 +182,7 @@ def method_file_text(name: str) -> str:
     """The text of the built-in method file ``name`` (to copy and edit)."""
     if name not in BUILTIN_METHODS:
         raise UserInputError(
-            f"unknown built-in method {name!r}{_suggest(name, BUILTIN_METHODS)}; "
+            f"unknown built-in method {name!r}{suggest(name, BUILTIN_METHODS)}; "
             f"built-in: {', '.join(BUILTIN_METHODS)}"
         )
     return _builtin_resource(name).read_text(encoding="utf-8")

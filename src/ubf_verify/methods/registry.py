@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..barriers import Barrier
-from ..errors import UserInputError
+from ..errors import UserInputError, suggest
 from .definition import BarrierDefinitionError, define_barrier
 from .files import (
     BUILTIN_METHODS,
@@ -240,7 +240,8 @@ def load_method(method: str | os.PathLike[str] | Method) -> Method:
             raise MethodFileError(name, "", "no such file") from None
         return _from_file(str(p), mtime)
     raise UserInputError(
-        f"unknown method {name!r}; allowed: {', '.join(method_ids())} or a method file (.toml)"
+        f"unknown method {name!r}{suggest(name, method_ids())}; allowed: "
+        f"{', '.join(method_ids())} or a method file (.toml)"
     )
 
 

@@ -140,11 +140,40 @@ def build_closed_loop(
         syslist.append(monitor_system(m, case.reference, case.lower, case.upper))
     connections, inplist, outlist = _wiring(observer, monitor, saturated)
     outputs = loop_outputs(observer)
-    return ct.interconnect(
+    loop = ct.interconnect(
         syslist, connections=connections, inplist=inplist, outlist=outlist,
         inputs=list(LOOP_INPUTS), outputs=outputs[: len(outlist)],
         states=loop_states(observer), name=f"closed_loop_{m.name}",
     )  # fmt: skip
+    loop.__class__ = ClosedLoop  # the same object; only its printing differs
+    return loop
+
+
+class ClosedLoop(ct.InterconnectedSystem):
+    """The closed loop of :func:`build_closed_loop`: python-control's interconnected system
+    with a ``str()`` that works.
+
+    python-control 0.10.2's ``InterconnectedSystem.__str__`` raises ``IndexError`` when an
+    output of the interconnection is a subsystem's *input* (here ``d_*``, the disturbance
+    the vessel receives, ``d(t) + d_extra``): it indexes the subsystems' outputs with the
+    position of an input. Reproduced without this project by
+    ``print(ct.interconnect([a], inplist=["a.u"], outlist=["a.y", "a.u"], inputs=["w"],
+    outputs=["y", "u_seen"]))`` for any one-input ``nlsys`` ``a``. Where the library's text
+    fails, this one names the system, its signals and its subsystems instead of listing the
+    connection matrix.
+    """
+
+    def __str__(self) -> str:
+        try:
+            return super().__str__()
+        except IndexError:
+            lines = ct.NonlinearIOSystem.__str__(self).splitlines()
+            keep = [ln for ln in lines if not ln.startswith(("Update:", "Output:"))]
+            while keep and not keep[-1].strip():
+                keep.pop()
+            names = ", ".join(sys.name for sys in self.syslist)
+            keep.append(f"Subsystems ({len(self.syslist)}): {names}")
+            return "\n".join(keep)
 
 
 def _wiring(observer: bool, monitor: bool, saturated: bool) -> tuple[list, list, list]:

@@ -149,6 +149,21 @@ class Trajectory:
         """Whether ``|E_i| >= 1`` was reached on some axis."""
         return self.t_violation is not None
 
+    def __repr__(self) -> str:
+        """One line: case, controller, observer, backend, samples, horizon and outcome."""
+        t = self.t
+        span = f"t = {t[0]:g}..{t[-1]:g} s" if len(t) else "no samples"
+        if self.violated:
+            outcome = (f"bound crossed on {AXES[self.axis_violation]} at "
+                       f"t = {self.t_violation:.4g} s")  # fmt: skip
+        else:
+            outcome = "constraints kept"
+        solver = "" if self.solver_success else f", solver failed: {self.solver_message}"
+        return (f"<Trajectory {self.case.name} / {self.method} "
+                f"({'with' if self.observer else 'without'} observer), backend "
+                f"{self.settings.backend}: {len(t)} samples, {span}; {outcome}; "
+                f"wall {self.wall_time_s:.3g} s{solver}>")  # fmt: skip
+
     @property
     def observer(self) -> bool:
         return self.settings.observer
