@@ -258,7 +258,7 @@ def test_unknown_keys(tmp_path, data, key, fragment):
         "gains__kappa1",
         "gains__H1",
         "disturbance",
-        "disturbance__x",
+        "disturbance__u",
         "vessel",
     ],
 )
@@ -397,9 +397,9 @@ def test_bound_late_failure_on_long_horizon(tmp_path):
         (paper(reference__y="__import__('os')"), "reference.y", "unknown function"),
         (paper(reference__psi="log(t - 10)"), "reference.psi", "not finite at t = 0 s"),
         (paper(reference__psi="sqrt(t)"), "reference.psi", "first derivative is not finite"),
-        (paper(disturbance__y="1/(t - 100)**2"), "disturbance.y", "exceeds 1e+09 in magnitude"),
-        (paper(disturbance__x="t^2"), "disturbance.x", "'**'"),
-        (paper(disturbance__x=math.inf), "disturbance.x", "finite"),
+        (paper(disturbance__v="1/(t - 100)**2"), "disturbance.v", "exceeds 1e+09 in magnitude"),
+        (paper(disturbance__u="t^2"), "disturbance.u", "'**'"),
+        (paper(disturbance__u=math.inf), "disturbance.u", "finite"),
     ],
 )
 def test_bad_signals(tmp_path, data, key, fragment):

@@ -237,3 +237,33 @@ def test_screenshot_tool_writes_outside_the_checkout():
     text = (ROOT / "tools" / "screenshot_report.sh").read_text()
     default = re.search(r"^out=\$\{2:-(.*)\}$", text, flags=re.M).group(1)
     assert default.startswith("${TMPDIR:-/tmp}/")
+
+
+# --------------------------------------------------------------------------- names
+
+
+def test_disturbance_components_are_named_for_the_body_frame(tmp_path):
+    from ubf_verify.case import CaseError, case_text, load_case
+
+    text = case_text("paper")
+    assert '\nu = "1.3' in text and "\nx = " not in text.split("[disturbance]")[1].split("[")[0]
+    case = load_case("paper")
+    assert 'u = "1.3 + 2*sin(0.02*t)' in case.to_toml()
+    old = tmp_path / "old.toml"  # a file in the older spelling still reads, to the same case
+    old.write_text(text.replace('\nu = "1.3', '\nx = "1.3').replace('\nv = "-0.9', '\ny = "-0.9')
+                   .replace('\nr = "-sin', '\npsi = "-sin'), encoding="utf-8")  # fmt: skip
+    assert load_case(old) == case
+    mixed = tmp_path / "mixed.toml"
+    mixed.write_text(text.replace('\nu = "1.3', '\nx = "1.3'), encoding="utf-8")
+    with pytest.raises(CaseError, match="disturbance.x: mixes the keys x, v, r"):
+        load_case(mixed)
+
+
+def test_metrics_name_the_method_id():
+    import json
+
+    args = ["simulate", "--case", "paper", "--method", "pbf-noobs", "--t-final", "2",
+            "--backend", "fused", "--json"]  # fmt: skip
+    result = CliRunner().invoke(app, args)
+    m = json.loads(result.output)
+    assert (m["method"], m["observer"]) == ("pbf-noobs", False)

@@ -10,7 +10,8 @@ worker, on many, or on an external cluster.
 * ``workers = 0``: no Dask; tasks run one after the other in this process;
 * no ``scheduler``: an embedded :class:`distributed.LocalCluster` of ``workers``
   processes (default: the number of cores), one thread each, bound to 127.0.0.1,
-  no dashboard;
+  no dashboard (``run_campaign`` without ``workers`` picks ``0`` for a campaign below
+  :data:`CLUSTER_PAYS_FROM`, see :func:`choose_workers`);
 * ``scheduler = "tcp://host:port"``: a :class:`distributed.Client` of that cluster.
   Its workers must import the same ``ubf_verify``. An address that does not answer
   within ``connect_timeout`` seconds is an error, not a hang.
@@ -245,10 +246,11 @@ class Executor:
 
 #: Size of a campaign (members times horizon [s]: simulated seconds) from which the embedded
 #: cluster is used when ``--workers`` is not given; below it the campaign runs in process.
-#: Measured on the reference machine (2 cores, shared; README, "Campaigns"): the cluster of
-#: 2 worker processes costs about 38 s before and after its work (start 26-28 s, first task
-#: 6-8 s of warm-up, close 4.4 s), a member of the paper case at 300 s about 0.094 s in
-#: process; two workers can at best halve that, so they pay from about 800 such members.
+#: Measured on the reference machine (2 cores, shared; README, "Robustness campaigns"): the
+#: cluster of 2 worker processes costs about 38 s around its work (start 26-28 s, first
+#: task 6-8 s of warm-up, close 4.4 s), a run of the paper case at 300 s about 0.094 s in
+#: process; two workers can at best halve that, so they cannot pay below about 800 such runs
+#: (and on the shared machine they lost at every size measured, 16 to 800 runs).
 CLUSTER_PAYS_FROM = 800 * 300.0
 
 

@@ -135,8 +135,10 @@ def run_campaign(
     scheduler : str, optional
         Address of an existing Dask scheduler; default an embedded LocalCluster.
     workers : int, optional
-        Worker processes of the embedded cluster (default the number of cores; 0: in
-        this process, without Dask).
+        Worker processes of the embedded cluster (0: in this process, without Dask).
+        Default: in process for a campaign smaller than
+        :data:`~.execution.CLUSTER_PAYS_FROM` simulated seconds, else one per core
+        (:func:`~.execution.choose_workers`; the report says which and why).
     resume : bool
         Continue the campaign in ``out``, simulating only the members not on disk.
     progress : callable, optional

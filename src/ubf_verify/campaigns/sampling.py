@@ -50,6 +50,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..case import Case, Gains
+from ..case.fields import DISTURBANCE_AXES
 from ..case.uncertainty import Actuator, MeasurementNoise, relative_vessel
 from ..signals import ScalarSignal, VectorSignal
 from .spec import NOISE_SEEDS, Dimension, Uncertainty
@@ -84,7 +85,7 @@ def _num(x: float) -> str:
 def _sinusoid_texts(unc: Uncertainty, values: dict[str, float]) -> list[str]:
     m = unc.components
     texts = []
-    for i, axis in enumerate(("x", "y", "psi")):
+    for i, axis in enumerate(DISTURBANCE_AXES):  # d_u, d_v, d_r: the body frame
         U, U_dot = unc.U[i], unc.U_dot[i]
         share = U / (m + 1)
         terms = [_num(share * values[f"d_{axis}_offset"])]

@@ -79,6 +79,7 @@ from pathlib import Path
 from typing import Any
 
 from ..case import BUILTIN_CASES, Case, load_case
+from ..case.fields import DISTURBANCE_AXES
 from ..case.uncertainty import MAX_NOISE_BANDWIDTH, MAX_NOISE_COMPONENTS
 from ..errors import UserInputError, shown_source, suggest
 from .backend import builtin_method_ids, resolve_method
@@ -150,7 +151,7 @@ class Dimension:
     Attributes
     ----------
     name : str
-        ``disturbance_scale``, ``E0_x``, ``gain_H1``, ``d_x_amp1``, ...
+        ``disturbance_scale``, ``E0_x``, ``gain_H1``, ``d_u_amp1``, ...
     lo, hi : float
         Range of the value (units of the quantity it sets).
     """
@@ -230,7 +231,7 @@ class Uncertainty:
         if self.family == "scale":
             dims.append(Dimension("disturbance_scale", *self.scale))
         elif self.family == "sinusoids":
-            for axis in ("x", "y", "psi"):
+            for axis in DISTURBANCE_AXES:  # d_u, d_v, d_r: the body frame
                 dims.append(Dimension(f"d_{axis}_offset", -1.0, 1.0))
                 for j in range(1, self.components + 1):
                     dims.append(Dimension(f"d_{axis}_amp{j}", 0.0, 1.0))
@@ -428,9 +429,13 @@ class _Reader:
             raise self.error(key, f"lo must be >= {lo_min:g}, got {lo:g}")
         return lo, hi
 
-    def vector(self, value: Any, key: str, positive: bool = True) -> tuple[float, float, float]:
+    def vector(
+        self, value: Any, key: str, positive: bool = True,
+        axes: tuple[str, ...] = ("x", "y", "psi"),
+    ) -> tuple[float, float, float]:  # fmt: skip
         if not isinstance(value, list) or len(value) != 3:
-            raise self.error(key, f"expected a list of 3 numbers (x, y, psi), got {value!r}")
+            raise self.error(key, f"expected a list of 3 numbers ({', '.join(axes)}), got "
+                             f"{value!r}")  # fmt: skip
         out = tuple(self.real(v, f"{key}[{i}]") for i, v in enumerate(value))
         if positive and any(v <= 0 for v in out):
             raise self.error(key, f"entries must be positive, got {list(out)}")
@@ -474,7 +479,8 @@ def _noise(r: _Reader, noise: Mapping) -> dict[str, Any]:
     r.keys(noise, p, ("eta", "nu"), ("level", "bandwidth", "components"))
     out: dict[str, Any] = {}
     for key in ("eta", "nu"):
-        values = r.vector(noise[key], p + key, positive=False)
+        values = r.vector(noise[key], p + key, positive=False,
+                          axes=("x", "y", "psi") if key == "eta" else ("u", "v", "r"))
         if any(v < 0 for v in values):
             raise r.error(p + key, f"RMS values must be >= 0, got {list(values)}")
         out[f"noise_{key}"] = values
@@ -550,8 +556,8 @@ def _uncertainty(r: _Reader, data: Mapping, case: Case) -> Uncertainty:
             kwargs["scale"] = r.range(dist["scale"], p + "scale", lo_min=0.0)
         else:
             r.keys(dist, p, ("family", "U", "U_dot"), ("components",))
-            kwargs["U"] = r.vector(dist["U"], p + "U")
-            kwargs["U_dot"] = r.vector(dist["U_dot"], p + "U_dot")
+            kwargs["U"] = r.vector(dist["U"], p + "U", axes=DISTURBANCE_AXES)
+            kwargs["U_dot"] = r.vector(dist["U_dot"], p + "U_dot", axes=DISTURBANCE_AXES)
             kwargs["components"] = r.integer(dist.get("components", 2), p + "components", 1, 8)
     if "gains" in table:
         gains = r.table(table, "gains", "uncertainty.")

@@ -12,9 +12,18 @@ from numpy.typing import NDArray
 
 from ..errors import UserInputError, shown_source, suggest
 
-__all__ = ["CaseError", "source_context", "real", "vector", "kind", "suggest", "shown"]
+__all__ = [
+    "CaseError", "DISTURBANCE_AXES", "OLD_DISTURBANCE_AXES", "source_context", "real", "vector",
+    "kind", "suggest", "shown",
+]  # fmt: skip
 
 _SHOWN_CHARS = 60
+
+#: Keys of the ``[disturbance]`` components: body-frame surge, sway, yaw [N, N, N m] (the
+#: ``d_u``, ``d_v``, ``d_r`` of the signals).
+DISTURBANCE_AXES: tuple[str, ...] = ("u", "v", "r")
+#: The older spelling of those keys, still read (``x, y, psi``).
+OLD_DISTURBANCE_AXES: tuple[str, ...] = ("x", "y", "psi")
 
 
 class CaseError(UserInputError):

@@ -27,7 +27,8 @@ File format (all keys documented in the built-in ``paper`` case)::
     H2 = [2.0, 2.0, 2.0]
     kappa1 = 40.0
     beta = 0.0                     # optional
-    [disturbance]                  # d(t) [N, N, N m]
+    [disturbance]                  # d(t) [N, N, N m], body frame (surge, sway, yaw)
+    u = "1.3 + 2*sin(0.02*t)"      # d_u; also v (d_v), r (d_r); older files: x, y, psi
     ...
     [vessel]                       # the controller's model
     preset = "cybership2"          # or every coefficient of VesselParams
@@ -65,7 +66,17 @@ from numpy.typing import ArrayLike
 from ..expressions import ExpressionError
 from ..signals import AXES, ScalarSignal, VectorSignal
 from ..vessel import VESSEL_PRESETS, VesselParams
-from .fields import CaseError, kind, real, shown, source_context, suggest, vector
+from .fields import (
+    DISTURBANCE_AXES,
+    OLD_DISTURBANCE_AXES,
+    CaseError,
+    kind,
+    real,
+    shown,
+    source_context,
+    suggest,
+    vector,
+)
 from .model import Case, Gains, SolverOptions, default_tail_start
 from .uncertainty import Actuator, MeasurementNoise, relative_vessel
 
@@ -101,7 +112,8 @@ SCHEMA: dict[str, tuple[tuple[str, bool], ...]] = {
     "constraints": (("lower", True), ("upper", True)),
     "initial": (("eta", True), ("nu", False)),
     "gains": (("H1", True), ("H2", True), ("kappa1", True), ("beta", False)),
-    "disturbance": (*((axis, True) for axis in AXES), ("scale", False)),
+    # d acts in the body frame: surge u, sway v, yaw r, as d_u, d_v, d_r everywhere else
+    "disturbance": (*((axis, True) for axis in DISTURBANCE_AXES), ("scale", False)),
     "vessel": (("preset", False), *((k, False) for k in VesselParams.field_names())),
     "plant": (("preset", False), ("relative", False),
               *((k, False) for k in VesselParams.field_names())),
@@ -164,6 +176,9 @@ def _signal(text: str, source: str, key: str, allow_inf: bool) -> ScalarSignal:
 
 def _axes_signal(data: Mapping[str, Any], section: str, source: str) -> VectorSignal:
     table = _table(data, section, source)
+    axes = AXES
+    if section == "disturbance":
+        table, axes = _disturbance_keys(table, source), DISTURBANCE_AXES
     _check_keys(table, section, source)
     return VectorSignal(
         [
@@ -173,9 +188,29 @@ def _axes_signal(data: Mapping[str, Any], section: str, source: str) -> VectorSi
                 f"{section}.{axis}",
                 False,
             )
-            for axis in AXES
+            for axis in axes
         ]
     )
+
+
+def _disturbance_keys(table: Mapping[str, Any], source: str) -> Mapping[str, Any]:
+    """``[disturbance]`` with the older pose-axis keys ``x, y, psi`` read as ``u, v, r``.
+
+    Files written before the keys were named for the body frame keep working; a table that
+    mixes both spellings is refused (which one was meant is not known).
+    """
+    old = [key for key in OLD_DISTURBANCE_AXES if key in table]
+    if not old:
+        return table
+    new = [key for key in DISTURBANCE_AXES if key in table]
+    if new:
+        raise CaseError(
+            source, f"disturbance.{old[0]}",
+            f"mixes the keys {', '.join(old + new)}; name the components u, v, r (surge, "
+            "sway, yaw: the body frame d acts in; x, y, psi is the older spelling)",
+        )  # fmt: skip
+    rename = dict(zip(OLD_DISTURBANCE_AXES, DISTURBANCE_AXES, strict=True))
+    return {rename.get(key, key): value for key, value in table.items()}
 
 
 def _bound_signal(table: Mapping[str, Any], name: str, source: str) -> VectorSignal:
@@ -503,8 +538,8 @@ def _toml_string_list(texts: tuple[str, ...]) -> str:
     return "[" + ", ".join(_toml_string(t) for t in texts) + "]"
 
 
-def _toml_axes(signal: VectorSignal) -> dict[str, str]:
-    return {axis: _toml_string(text) for axis, text in zip(AXES, signal.texts, strict=True)}
+def _toml_axes(signal: VectorSignal, axes: tuple[str, ...] = AXES) -> dict[str, str]:
+    return {axis: _toml_string(text) for axis, text in zip(axes, signal.texts, strict=True)}
 
 
 def case_to_toml(case: Case) -> str:
@@ -537,7 +572,7 @@ def case_to_toml(case: Case) -> str:
             "beta": _toml_float(case.gains.beta),
         },
         "disturbance": {
-            **_toml_axes(case.disturbance),
+            **_toml_axes(case.disturbance, DISTURBANCE_AXES),
             **({} if case.disturbance_scale == 1.0 else
                {"scale": f"{_toml_float(case.disturbance_scale)}  # the vessel gets scale * d"}),
         },

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..interval import Certificate, certify
 from ..signals import AXES, ScalarSignal, VectorSignal
-from .fields import CaseError
+from .fields import DISTURBANCE_AXES, CaseError
 
 
 class Case(Protocol):
@@ -72,9 +72,12 @@ _TEXT_CHARS = 60
 
 
 def signal_key(section: str, axis: int) -> str:
-    """Dotted key of one component: ``reference.x`` or ``constraints.lower[0]``."""
+    """Dotted key of one component: ``reference.x``, ``disturbance.u`` or
+    ``constraints.lower[0]``."""
     if section.startswith("constraints."):
         return f"{section}[{axis}]"
+    if section == "disturbance":
+        return f"{section}.{DISTURBANCE_AXES[axis]}"
     return f"{section}.{AXES[axis]}"
 
 

@@ -98,9 +98,8 @@ def simulate(
                 traj.to_csv(stage / "trajectory.csv")
                 write_json(stage / "metrics.json", metrics)
     if as_json:
+        # (the JSON carries tail_start itself; nothing else is printed, so it parses)
         typer.echo(json.dumps(to_jsonable(metrics), indent=2, allow_nan=False))
-        if moved:
-            typer.echo(f"note: {moved}", err=True)  # stdout stays JSON
     else:
         _print_summary(metrics, out)
         if moved:

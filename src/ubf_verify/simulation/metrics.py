@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from ..methods.registry import choice_id
 from .layout import AXES
 from .trajectory import Trajectory
 
@@ -61,7 +62,9 @@ def trajectory_metrics(traj: Trajectory) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``case``, ``method``, ``observer``, ``t_final`` [s] (requested), ``t_end`` [s]
+        ``case``, ``method`` (the method id, as ``--method`` takes it: ``pbf-noobs`` for
+        the universal controller without observer), ``observer``, ``t_final`` [s]
+        (requested), ``t_end`` [s]
         (reached), ``tail_start`` [s], ``max_abs_E`` [3] (largest ``|E_i|``; 1.0 on
         the axis that crossed), ``min_margin`` [3] (smallest distance of ``z1_i``
         to the nearer bound [m, m, rad]), ``min_normalized_margin`` [3] (smallest
@@ -119,7 +122,8 @@ def trajectory_metrics(traj: Trajectory) -> dict[str, Any]:
 
     return {
         "case": traj.case.name,
-        "method": s.controller.name,
+        # the id the user passes to --method (pbf-noobs, not the controller's name pbf)
+        "method": choice_id(s.controller, s.observer),
         "observer": bool(s.observer),
         "t_final": float(s.t_final),
         "t_end": float(t[-1]),
