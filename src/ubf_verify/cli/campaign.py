@@ -78,7 +78,9 @@ def run(
     ] = None,
     workers: Annotated[
         int | None,
-        typer.Option(help="Worker processes of the embedded cluster (default: cores; 0: no Dask)."),
+        typer.Option(help="Worker processes of the embedded cluster (0: in process, no Dask; "
+                     "default: in process below the size where the cluster pays, else one "
+                     "per core)."),
     ] = None,
     resume: Annotated[
         bool, typer.Option("--resume", help="Continue the campaign in --out; rerun only missing.")
@@ -110,7 +112,7 @@ def run(
                      rich_help_panel="Size"),
     ] = None,
 ) -> None:
-    """Run a campaign: members on Dask, results to Parquet, summary and report.
+    """Run a campaign: members in process or on Dask, results to Parquet, summary and report.
 
     `--budget`, `--samples`, `--t-final`, `--epsilon` and `--delta` size a built-in or
     file campaign without editing it; the sizes used are printed and recorded in
