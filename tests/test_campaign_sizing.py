@@ -240,6 +240,7 @@ def test_distribution_figure_has_units_labels_channels_log_bins_and_outliers():
         assert all(ax.get_ylabel() == "members" for ax in axes.flat)
         assert axes[2, 0].get_xscale() == "log" and axes[2, 1].get_xscale() == "linear"
         assert "1 outlier(s) marked" in axes[2, 0].get_title()
+        assert axes[2, 0].get_title().startswith("peak |tau|, tau_u\n")
         assert "outlier" not in axes[2, 1].get_title()
     finally:
         plt.close(fig)

@@ -93,14 +93,16 @@ def _distributions(c: Campaign, traces: dict[str, dict[str, list[dict]]]):
                 out = _outliers(vals)
                 if out.size:
                     marked += out.size
-                    ax.plot(out, np.full(out.size, 0.97), "v", color=colour, ms=6, mec="k",
+                    ax.plot(out, np.full(out.size, 0.95), "v", color=colour, ms=6, mec="k",
                             mew=0.5, transform=mark, clip_on=False)  # fmt: skip
             if log:
                 ax.set_xscale("log")
             if marked:
                 every = np.concatenate(list(per_method.values()))
-                ax.set_title(f"{what}, {name} ({marked} outlier(s) marked v, max "
-                             f"{every.max():.4g} {unit})", fontsize=9)  # fmt: skip
+                ax.set_title(f"{what}, {name}\n{marked} outlier(s) marked v, max "
+                             f"{every.max():.4g} {unit}", fontsize=9)  # fmt: skip
+                # headroom, so the markers at the top sit above the bars
+                ax.set_ylim(top=ax.get_ylim()[1] * 1.15)
     handles, labels = axes[0, 0].get_legend_handles_labels()
     for ax in axes.flat:
         if not labels:
