@@ -95,7 +95,7 @@ def test_universal_controller_at_infinite_bounds_is_quadratic_backstepping():
 
 def _crossing_case():
     text = case_text("paper").replace(
-        'x = "1.3 + 2*sin(0.02*t) + 1.5*sin(0.1*t)"', 'x = "300"'
+        'u = "1.3 + 2*sin(0.02*t) + 1.5*sin(0.1*t)"', 'u = "300"'
     )
     return case_from_toml(text, source="test:crossing", t_final=10)
 

@@ -28,7 +28,7 @@ T_SHORT = 20.0  # [s]
 def crossing_case(t_final: float = 10.0):
     """The paper's case with a surge disturbance of 400 N, far beyond what the bound allows."""
     text = case_text("paper").replace('name = "paper"', 'name = "crossing"')
-    text = text.replace('x = "1.3 + 2*sin(0.02*t) + 1.5*sin(0.1*t)"', 'x = "400*sin(0.5*t)"')
+    text = text.replace('u = "1.3 + 2*sin(0.02*t) + 1.5*sin(0.1*t)"', 'u = "400*sin(0.5*t)"')
     return case_from_toml(text, t_final=t_final)
 
 

@@ -40,7 +40,7 @@ expressions = st.recursive(
 # where the text goes: a reference, a disturbance or a bound (quoted into the TOML)
 targets = st.sampled_from([
     ('x = "1.2 + 60*sin(0.02*t)"', 'x = "{}"'),
-    ('y = "-0.9 + 2*sin(0.02*t - pi/6) + 1.5*sin(0.3*t)"', 'y = "{}"'),
+    ('v = "-0.9 + 2*sin(0.02*t - pi/6) + 1.5*sin(0.3*t)"', 'v = "{}"'),
     ('"0.85 + 0.6*sin(0.05*t)"', '"{}"'),
 ])  # fmt: skip
 options = st.fixed_dictionaries({
