@@ -267,3 +267,21 @@ def test_metrics_name_the_method_id():
     result = CliRunner().invoke(app, args)
     m = json.loads(result.output)
     assert (m["method"], m["observer"]) == ("pbf-noobs", False)
+
+
+def test_readme_linearises_at_the_state_s_own_time():
+    import control as ct
+    import numpy as np
+
+    import ubf_verify as uv
+
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert "ct.linearize(clsys, x0, np.zeros(12), t=traj.t[-1])" in readme
+    # why it matters: the loop is time-varying (reference, bounds, disturbance), so the same
+    # state linearised at t = 0 and at its own time gives another model
+    case = uv.load_case("paper")
+    loop = uv.build_closed_loop(case, "pbf", compiled_law=False, monitor=False)
+    x0 = [*case.eta0, *case.nu0, 0.0, 0.0, 0.0]
+    at_own = ct.linearize(loop, x0, np.zeros(12), t=20.0)
+    at_zero = ct.linearize(loop, x0, np.zeros(12), t=0.0)
+    assert not np.allclose(at_own.A, at_zero.A, rtol=1e-3, atol=1e-6)
