@@ -138,7 +138,9 @@ def test_trajectory_and_results_print_in_one_line():
     traj = uv.simulate("paper", "pbf", False, t_final=2.0, backend="fused")
     text = repr(traj)
     assert "\n" not in text and len(text) < 200
-    assert text.startswith("<Trajectory paper / pbf (without observer), backend fused: 41 samples")
+    assert text.startswith(
+        "<Trajectory paper / pbf-noobs (without observer), backend fused: 41 samples")
+    assert traj.method_id == "pbf-noobs" and traj.method == "pbf"
     assert "constraints kept" in text and str(traj) == text
     (r, _) = _results()
     assert "\n" not in repr(r) and repr(r).startswith("<CheckResult thm1-certified (Theorem")

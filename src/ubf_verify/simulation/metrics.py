@@ -12,7 +12,6 @@ from typing import Any
 
 import numpy as np
 
-from ..methods.registry import choice_id
 from .layout import AXES
 from .trajectory import Trajectory
 
@@ -123,7 +122,7 @@ def trajectory_metrics(traj: Trajectory) -> dict[str, Any]:
     return {
         "case": traj.case.name,
         # the id the user passes to --method (pbf-noobs, not the controller's name pbf)
-        "method": choice_id(s.controller, s.observer),
+        "method": traj.method_id,
         "observer": bool(s.observer),
         "t_final": float(s.t_final),
         "t_end": float(t[-1]),

@@ -159,7 +159,7 @@ class Trajectory:
         else:
             outcome = "constraints kept"
         solver = "" if self.solver_success else f", solver failed: {self.solver_message}"
-        return (f"<Trajectory {self.case.name} / {self.method} "
+        return (f"<Trajectory {self.case.name} / {self.method_id} "
                 f"({'with' if self.observer else 'without'} observer), backend "
                 f"{self.settings.backend}: {len(t)} samples, {span}; {outcome}; "
                 f"wall {self.wall_time_s:.3g} s{solver}>")  # fmt: skip
@@ -172,6 +172,14 @@ class Trajectory:
     def method(self) -> str:
         """Id of the controller (``settings.controller.name``)."""
         return self.settings.controller.name
+
+    @property
+    def method_id(self) -> str:
+        """The method id of the run, as ``--method`` takes it (``pbf-noobs``): the controller
+        with this run's observer setting (the ``method`` of :meth:`metrics`)."""
+        from ..methods.registry import choice_id
+
+        return choice_id(self.settings.controller, self.settings.observer)
 
     def metrics(self) -> dict[str, Any]:
         """Summary numbers of the run (:func:`ubf_verify.simulation.metrics.trajectory_metrics`)."""
