@@ -9,7 +9,9 @@ worker, on many, or on an external cluster.
 
 * ``workers = 0``: no Dask; tasks run one after the other in this process;
 * no ``scheduler``: an embedded :class:`distributed.LocalCluster` of ``workers``
-  processes (default: the number of cores, at most :func:`max_workers`), one thread
+  processes (default: the number of cores, at most :func:`max_workers`; ``run_campaign``
+  without ``workers`` picks ``0`` for a campaign below :data:`CLUSTER_PAYS_FROM`, see
+  :func:`choose_workers`), one thread
   each, bound to 127.0.0.1, no dashboard, and authenticated: scheduler, workers and
   client talk TLS with mutual certificates made for this run only
   (:meth:`distributed.security.Security.temporary`, kept in memory), so another process
@@ -54,16 +56,17 @@ from .sampling import member_case, point_values
 from .spec import Uncertainty
 
 __all__ = [
+    "CLUSTER_PAYS_FROM",
     "DEFAULT_CONNECT_TIMEOUT",
     "Executor",
     "SchedulerSecurity",
     "Task",
     "WORKERS_PER_CORE",
+    "choose_workers",
     "max_workers",
     "probe_scheduler",
     "run_task",
 ]
-
 
 
 @dataclass(frozen=True)
@@ -329,3 +332,46 @@ class Executor:
         finally:
             for fut in futures:
                 fut.cancel()
+
+
+#: Size of a campaign (members times horizon [s]: simulated seconds) from which the embedded
+#: cluster is used when ``--workers`` is not given; below it the campaign runs in process.
+#: Measured on the reference machine (2 cores, shared; README, "Robustness campaigns"): the
+#: cluster of 2 worker processes costs about 38 s around its work (start 26-28 s, first
+#: task 6-8 s of warm-up, close 4.4 s), a run of the paper case at 300 s about 0.094 s in
+#: process; two workers can at best halve that, so they cannot pay below about 800 such runs
+#: (and on the shared machine they lost at every size measured, 16 to 800 runs).
+CLUSTER_PAYS_FROM = 800 * 300.0
+
+
+def choose_workers(
+    members: int, t_final: float, scheduler: str | None, workers: int | None
+) -> tuple[int | None, str]:
+    """Worker count to use and why: in process below :data:`CLUSTER_PAYS_FROM`.
+
+    Parameters
+    ----------
+    members : int
+        Simulations the campaign runs (all methods and phases).
+    t_final : float
+        Horizon of each [s].
+    scheduler, workers : optional
+        As given by the user; a scheduler or an explicit worker count is kept.
+
+    Returns
+    -------
+    workers : int or None
+        ``0`` for in process; otherwise ``workers`` unchanged.
+    reason : str
+        Empty when the user chose; otherwise one sentence for the output.
+    """
+    if scheduler is not None or workers is not None:
+        return workers, ""
+    size = members * float(t_final)
+    if size < CLUSTER_PAYS_FROM:
+        return 0, (f"{members} runs of {t_final:g} s are below the size where the "
+                   f"embedded Dask cluster pays ({CLUSTER_PAYS_FROM:g} simulated seconds; "
+                   "--workers N to use it anyway)")
+    return None, (f"{members} runs of {t_final:g} s are above "
+                  f"the size where it pays ({CLUSTER_PAYS_FROM:g} simulated seconds; "
+                  "--workers 0 to run in process)")

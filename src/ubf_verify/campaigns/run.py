@@ -18,13 +18,19 @@ from .execution import (
     SchedulerSecurity,
     Task,
     _base_case,
+    choose_workers,
     tasks_for,
 )
-from .falsification import add_common_target, differential_evolution_search, search_summary
+from .falsification import (
+    add_common_target,
+    differential_evolution_search,
+    search_comment,
+    search_summary,
+)
 from .folder import folder_lock, staging_path, swap_in, target_path
 from .robustness import TAU_CHANNELS
 from .sampling import member_case, random_points
-from .spec import Campaign, load_campaign
+from .spec import Campaign, load_campaign, population_size
 from .statistics import certificate_statement, clopper_pearson
 from .storage import (
     check_stage,
@@ -36,7 +42,7 @@ from .storage import (
     write_results,
 )
 
-__all__ = ["ProgressState", "run_campaign", "summarize"]
+__all__ = ["ProgressState", "run_campaign", "summarize", "total_members"]
 
 
 @dataclass
@@ -60,7 +66,9 @@ class ProgressState:
 ProgressCallback = Callable[[ProgressState], None]
 
 
-def _total_members(c: Campaign) -> int:
+def total_members(c: Campaign) -> int:
+    """Simulations a campaign runs: samples, or twice the budget (optimiser and baseline),
+    per method."""
     per_method = c.samples if c.mode == "montecarlo" else 2 * c.budget
     return per_method * len(c.methods)
 
@@ -78,7 +86,7 @@ class _Runner:
         self.progress = progress
         self.warn = warn
         self.limits = limits  # (time.monotonic() deadline, seconds) of the whole run
-        self.state = ProgressState(total=_total_members(campaign))
+        self.state = ProgressState(total=total_members(campaign))
 
     def _tick(self) -> None:
         if self.progress is not None:
@@ -155,8 +163,10 @@ def run_campaign(
         Address of an existing Dask scheduler (``tcp://`` or ``tls://``); default an
         embedded LocalCluster, authenticated with TLS credentials of this run.
     workers : int, optional
-        Worker processes of the embedded cluster (default the number of cores, at most
-        :func:`~.execution.max_workers`; 0: in this process, without Dask).
+        Worker processes of the embedded cluster (at most :func:`~.execution.max_workers`;
+        0: in this process, without Dask). Default: in process for a campaign smaller than
+        :data:`~.execution.CLUSTER_PAYS_FROM` simulated seconds, else one per core
+        (:func:`~.execution.choose_workers`; the report says which and why).
     resume : bool
         Continue the campaign: the interrupted run in ``<out>.staging``, or the finished
         one in ``out``, simulating only the members not on disk.
@@ -191,6 +201,9 @@ def run_campaign(
     note = warn if warn is not None else (lambda message: None)
     manifest = {"name": c.name, "mode": c.mode, "fingerprint": c.fingerprint(),
                 "methods": list(c.methods), "seed": c.seed}  # fmt: skip
+    if c.sizing:
+        manifest["sizing"] = dict(c.sizing)
+    workers, why = choose_workers(total_members(c), c.case.t_final, scheduler, workers)
     executor = Executor(scheduler, workers, connect_timeout, security)  # checks, starts nothing
     with folder_lock(target) as stale, limit_runs(time_limit):
         if stale:
@@ -206,9 +219,11 @@ def run_campaign(
                 on_disk = read_parts(stage, methods, note) if how != "new" else {}
                 runner = _Runner(c, stage, executor, on_disk, progress, note, limits)
                 traces = _run_methods(c, runner)
-                executor_note = executor.description
+                executor_note = executor.description + (f"; {why}" if why else "")
             write_results(stage, runner.rows.values())
             summary = summarize(c, traces)
+            for entry in summary:  # (how it ran is in the report: results do not depend on it)
+                entry["sizing"] = dict(c.sizing)
             for method in c.methods:
                 every = [r for v in traces[method].values() for r in v]
                 _write_worst_case(c, stage, method, _worst(every))
@@ -291,6 +306,26 @@ def failed_members(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             for r in failed[:NAMED_FAILURES]]  # fmt: skip
 
 
+def worst_at_start(t_worst: float, dt: float) -> bool:
+    """Whether the worst sample is the first one (``t = 0``): the initial state decided it."""
+    return float(t_worst) < 0.5 * float(dt)
+
+
+def _notes(entry: dict[str, Any]) -> list[str]:
+    """Plain-language cautions on a summary entry (printed and in the report)."""
+    notes = []
+    if entry["worst_at_start"]:
+        notes.append(
+            "the worst rho sits at t = 0: it is the margin of the initial state, which no "
+            "disturbance or gain in the set can change, so this campaign does not test the "
+            "closed loop; draw the initial states inside the set (initial = \"inside\") or "
+            "start from a state with more margin"
+        )
+    if entry.get("search_comment"):
+        notes.append(entry["search_comment"])
+    return notes
+
+
 def summarize(c: Campaign, traces: dict[str, dict[str, list[dict]]]) -> list[dict[str, Any]]:
     """The summary objects, one per method (the content of ``summary.json``)."""
     out = []
@@ -360,6 +395,12 @@ def summarize(c: Campaign, traces: dict[str, dict[str, list[dict]]]) -> list[dic
             add_common_target(entry["optimizer"], entry["baseline"],
                               [r["rho"] for r in opt], [r["rho"] for r in base])  # fmt: skip
             entry["budget"] = c.budget
+            entry["search_comment"] = search_comment(
+                entry["optimizer"], entry["baseline"], population_size(c.popsize, len(names)),
+                [r["rho"] for r in opt], [r["rho"] for r in base],
+            )
+        entry["worst_at_start"] = worst_at_start(worst["worst_time"], c.dt)
+        entry["notes"] = _notes(entry)
         out.append(entry)
     return out
 

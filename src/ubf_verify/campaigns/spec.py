@@ -68,7 +68,6 @@ show NAME``)::
 
 from __future__ import annotations
 
-import difflib
 import hashlib
 import importlib.resources
 import math
@@ -80,8 +79,9 @@ from pathlib import Path
 from typing import Any
 
 from ..case import BUILTIN_CASES, Case, load_case
+from ..case.fields import DISTURBANCE_AXES
 from ..case.uncertainty import MAX_NOISE_BANDWIDTH, MAX_NOISE_COMPONENTS
-from ..errors import UserInputError
+from ..errors import UserInputError, shown_source, suggest
 from .backend import builtin_method_ids, resolve_method
 from .statistics import sample_size
 
@@ -99,6 +99,7 @@ __all__ = [
     "list_campaigns",
     "min_budget",
     "population_size",
+    "SIZING_OPTIONS",
 ]
 
 #: Names of the built-in campaigns, in presentation order.
@@ -123,18 +124,24 @@ _TOP_OPTIONAL = (
 )  # fmt: skip
 _GAIN_KEYS = ("H1", "H2", "kappa1")
 
+#: Sizing a campaign from the command line: argument of :func:`load_campaign` -> (option of
+#: ``campaign run``, the file key it replaces).
+SIZING_OPTIONS: dict[str, tuple[str, str]] = {
+    "budget": ("--budget", "falsify.budget"),
+    "samples": ("--samples", "montecarlo.samples"),
+    "t_final": ("--t-final", "t_final"),
+    "epsilon": ("--epsilon", "certificate.epsilon"),
+    "delta": ("--delta", "certificate.delta"),
+}
+
 
 class CampaignError(UserInputError):
     """A campaign file is invalid: ``source: key: reason``."""
 
     def __init__(self, source: str, key: str, reason: str) -> None:
         self.source, self.key, self.reason = source, key, reason
-        super().__init__(": ".join(part for part in (source, key, reason) if part))
-
-
-def _suggest(key: str, valid: Any) -> str:
-    match = difflib.get_close_matches(str(key), list(valid), n=1, cutoff=0.6)
-    return f" (did you mean {match[0]!r}?)" if match else ""
+        shown = shown_source(source, "campaign")
+        super().__init__(": ".join(part for part in (shown, key, reason) if part))
 
 
 @dataclass(frozen=True)
@@ -144,7 +151,7 @@ class Dimension:
     Attributes
     ----------
     name : str
-        ``disturbance_scale``, ``E0_x``, ``gain_H1``, ``d_x_amp1``, ...
+        ``disturbance_scale``, ``E0_x``, ``gain_H1``, ``d_u_amp1``, ...
     lo, hi : float
         Range of the value (units of the quantity it sets).
     """
@@ -224,7 +231,7 @@ class Uncertainty:
         if self.family == "scale":
             dims.append(Dimension("disturbance_scale", *self.scale))
         elif self.family == "sinusoids":
-            for axis in ("x", "y", "psi"):
+            for axis in DISTURBANCE_AXES:  # d_u, d_v, d_r: the body frame
                 dims.append(Dimension(f"d_{axis}_offset", -1.0, 1.0))
                 for j in range(1, self.components + 1):
                     dims.append(Dimension(f"d_{axis}_amp{j}", 0.0, 1.0))
@@ -285,6 +292,9 @@ class Campaign:
         Where the campaign came from.
     text : str
         The file text.
+    sizing : dict
+        Sizes given on the command line in place of the file's (``{"--budget": 50}``);
+        empty when the file's own sizes hold.
     """
 
     name: str
@@ -306,6 +316,7 @@ class Campaign:
     task_size: int = 8
     source: str = "<campaign>"
     text: str = ""
+    sizing: dict[str, Any] = field(default_factory=dict)
 
     @property
     def dimensions(self) -> tuple[Dimension, ...]:
@@ -339,10 +350,15 @@ def min_budget(popsize: int, n_dims: int) -> int:
 
 
 class _Reader:
-    def __init__(self, source: str) -> None:
+    def __init__(self, source: str, options: Mapping[str, str] | None = None) -> None:
         self.source = source
+        # file key -> command-line option that set it: errors name what the user typed
+        self.options = dict(options or {})
 
     def error(self, key: str, reason: str) -> CampaignError:
+        if key in self.options:
+            where = shown_source(self.source, "campaign")
+            return CampaignError("", self.options[key], f"{reason} ({where})")
         return CampaignError(self.source, key, reason)
 
     def keys(self, table: Mapping, prefix: str, required: tuple, optional: tuple = ()) -> None:
@@ -351,7 +367,7 @@ class _Reader:
             if key not in valid:
                 raise self.error(
                     prefix + key,
-                    f"unknown key {key!r}{_suggest(key, valid)}; valid keys here: "
+                    f"unknown key {key!r}{suggest(key, valid)}; valid keys here: "
                     f"{', '.join(valid)}",
                 )
         for key in required:
@@ -370,7 +386,7 @@ class _Reader:
         if choices is not None and value not in choices:
             raise self.error(
                 key,
-                f"unknown value {value!r}{_suggest(value, choices)}; choose one of "
+                f"unknown value {value!r}{suggest(value, choices)}; choose one of "
                 f"{', '.join(choices)}",
             )
         return value
@@ -413,9 +429,13 @@ class _Reader:
             raise self.error(key, f"lo must be >= {lo_min:g}, got {lo:g}")
         return lo, hi
 
-    def vector(self, value: Any, key: str, positive: bool = True) -> tuple[float, float, float]:
+    def vector(
+        self, value: Any, key: str, positive: bool = True,
+        axes: tuple[str, ...] = ("x", "y", "psi"),
+    ) -> tuple[float, float, float]:  # fmt: skip
         if not isinstance(value, list) or len(value) != 3:
-            raise self.error(key, f"expected a list of 3 numbers (x, y, psi), got {value!r}")
+            raise self.error(key, f"expected a list of 3 numbers ({', '.join(axes)}), got "
+                             f"{value!r}")  # fmt: skip
         out = tuple(self.real(v, f"{key}[{i}]") for i, v in enumerate(value))
         if positive and any(v <= 0 for v in out):
             raise self.error(key, f"entries must be positive, got {list(out)}")
@@ -439,7 +459,7 @@ def _plant_ranges(r: _Reader, plant: Mapping, case: Case) -> dict[str, tuple[flo
     for name, rng in relative.items():
         if name not in values:
             raise r.error(
-                f"{key}.{name}", f"unknown vessel coefficient {name!r}{_suggest(name, values)}; "
+                f"{key}.{name}", f"unknown vessel coefficient {name!r}{suggest(name, values)}; "
                 f"coefficients: {', '.join(values)}",
             )  # fmt: skip
         if values[name] == 0.0:
@@ -459,7 +479,8 @@ def _noise(r: _Reader, noise: Mapping) -> dict[str, Any]:
     r.keys(noise, p, ("eta", "nu"), ("level", "bandwidth", "components"))
     out: dict[str, Any] = {}
     for key in ("eta", "nu"):
-        values = r.vector(noise[key], p + key, positive=False)
+        values = r.vector(noise[key], p + key, positive=False,
+                          axes=("x", "y", "psi") if key == "eta" else ("u", "v", "r"))
         if any(v < 0 for v in values):
             raise r.error(p + key, f"RMS values must be >= 0, got {list(values)}")
         out[f"noise_{key}"] = values
@@ -535,8 +556,8 @@ def _uncertainty(r: _Reader, data: Mapping, case: Case) -> Uncertainty:
             kwargs["scale"] = r.range(dist["scale"], p + "scale", lo_min=0.0)
         else:
             r.keys(dist, p, ("family", "U", "U_dot"), ("components",))
-            kwargs["U"] = r.vector(dist["U"], p + "U")
-            kwargs["U_dot"] = r.vector(dist["U_dot"], p + "U_dot")
+            kwargs["U"] = r.vector(dist["U"], p + "U", axes=DISTURBANCE_AXES)
+            kwargs["U_dot"] = r.vector(dist["U_dot"], p + "U_dot", axes=DISTURBANCE_AXES)
             kwargs["components"] = r.integer(dist.get("components", 2), p + "components", 1, 8)
     if "gains" in table:
         gains = r.table(table, "gains", "uncertainty.")
@@ -560,14 +581,75 @@ def _resolve_case(r: _Reader, value: Any, base: Path | None, t_final: float | No
     if not path.is_file():
         raise r.error(
             "case",
-            f"no built-in case or case file {name!r}{_suggest(name, BUILTIN_CASES)}; "
+            f"no built-in case or case file {name!r}{suggest(name, BUILTIN_CASES)}; "
             f"built-in cases: {', '.join(BUILTIN_CASES)}",
         )
     return load_case(path, t_final=t_final)
 
 
-def _campaign_from_dict(data: Mapping, source: str, text: str, base: Path | None) -> Campaign:
-    r = _Reader(source)
+def _apply_sizing(data: Mapping, source: str, sizing: Mapping[str, Any]) -> tuple[dict, dict]:
+    """The campaign table with the command line's sizing in place of the file's values.
+
+    Returns the new table and ``{file key: option}`` for the keys replaced. Values are
+    checked by the same reader as the file's (so the limits are the same), and a size that
+    does not fit the campaign's mode is refused here, naming the option.
+    """
+    sizing = {k: v for k, v in sizing.items() if v is not None}
+    unknown = set(sizing) - set(SIZING_OPTIONS)
+    if unknown:
+        raise TypeError(f"unknown sizing argument(s): {', '.join(sorted(unknown))}")
+    data = {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in data.items()}
+    options: dict[str, str] = {}
+    mode = data.get("mode")
+
+    def refuse(name: str, reason: str) -> CampaignError:
+        where = shown_source(source, "campaign")
+        return CampaignError("", SIZING_OPTIONS[name][0], f"{reason} ({where})")
+
+    if mode == "falsify":
+        for name in ("samples", "epsilon", "delta"):
+            if name in sizing:
+                raise refuse(name, "only for a montecarlo campaign; this one is a falsify "
+                             "campaign, sized with --budget")  # fmt: skip
+    elif mode == "montecarlo":
+        if "budget" in sizing:
+            raise refuse("budget", "only for a falsify campaign; this one is a montecarlo "
+                         "campaign, sized with --samples or --epsilon and --delta")  # fmt: skip
+        if "samples" in sizing and ("epsilon" in sizing or "delta" in sizing):
+            raise refuse("samples", "give --samples or --epsilon and --delta, not both")
+        cert = data.get("certificate") if isinstance(data.get("certificate"), Mapping) else {}
+        if ("epsilon" in sizing or "delta" in sizing) and not cert:
+            for name, other in (("epsilon", "delta"), ("delta", "epsilon")):
+                if name in sizing and other not in sizing:
+                    raise refuse(name, f"needs --{other} too: the campaign file has no "
+                                 "[certificate] to take it from")  # fmt: skip
+    for name, value in sizing.items():
+        option, key = SIZING_OPTIONS[name]
+        options[key] = option
+        if "." not in key:
+            data[key] = value
+            continue
+        table, leaf = key.split(".")
+        section = dict(data.get(table) or {}) if isinstance(data.get(table), Mapping) else {}
+        section[leaf] = value
+        data[table] = section
+        if name == "samples":  # the command line's N replaces a certificate's
+            data.pop("certificate", None)
+        if name in ("epsilon", "delta"):
+            mc = data.get("montecarlo")
+            if isinstance(mc, Mapping):
+                data["montecarlo"] = {k: v for k, v in mc.items() if k != "samples"}
+    return data, options
+
+
+def _campaign_from_dict(
+    data: Mapping, source: str, text: str, base: Path | None,
+    sizing: Mapping[str, Any] | None = None,
+) -> Campaign:
+    options: dict[str, str] = {}
+    if sizing:
+        data, options = _apply_sizing(data, source, sizing)
+    r = _Reader(source, options)
     r.keys(data, "", _TOP_REQUIRED, _TOP_OPTIONAL)
     name = r.string(data["name"], "name")
     mode = r.string(data["mode"], "mode", MODES)
@@ -584,7 +666,7 @@ def _campaign_from_dict(data: Mapping, source: str, text: str, base: Path | None
         except UserInputError as exc:
             ids = builtin_method_ids()
             raise r.error(
-                f"methods[{i}]", f"{exc}{_suggest(mid, ids) if mid not in ids else ''}"
+                f"methods[{i}]", f"{exc}{suggest(mid, ids) if mid not in ids else ''}"
             ) from None
         if mid in methods:
             raise r.error(f"methods[{i}]", f"method {mid!r} is listed twice")
@@ -662,12 +744,15 @@ def _campaign_from_dict(data: Mapping, source: str, text: str, base: Path | None
         uncertainty=uncertainty,
         source=source,
         text=text,
+        sizing={o: v for o, v in ((SIZING_OPTIONS[k][0], v) for k, v in (sizing or {}).items()
+                                  if v is not None)},
         **kwargs,
     )
 
 
 def campaign_from_toml(
-    text: str, *, source: str = "<string>", base: Path | None = None
+    text: str, *, source: str = "<string>", base: Path | None = None,
+    sizing: Mapping[str, Any] | None = None,
 ) -> Campaign:
     """Build and validate a campaign from TOML text.
 
@@ -679,6 +764,9 @@ def campaign_from_toml(
         Origin label for messages.
     base : Path, optional
         Folder that relative case paths are resolved against.
+    sizing : mapping, optional
+        ``budget``, ``samples``, ``t_final`` [s], ``epsilon``, ``delta`` in place of the
+        file's values (``None`` entries are ignored); see :func:`load_campaign`.
 
     Raises
     ------
@@ -689,16 +777,16 @@ def campaign_from_toml(
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise CampaignError(source, "", f"invalid TOML: {exc}") from None
-    return _campaign_from_dict(data, source, text, base)
+    return _campaign_from_dict(data, source, text, base, sizing)
 
 
 def campaign_text(name: str) -> str:
     """Raw TOML text of a built-in campaign."""
     if name not in BUILTIN_CAMPAIGNS:
         raise CampaignError(
-            f"built-in:{name}",
             "",
-            f"no built-in campaign named {name!r}{_suggest(name, BUILTIN_CAMPAIGNS)}; "
+            "",
+            f"no built-in campaign named {name!r}{suggest(name, BUILTIN_CAMPAIGNS)}; "
             f"built-in campaigns: {', '.join(BUILTIN_CAMPAIGNS)}",
         )
     resource = importlib.resources.files("ubf_verify.campaigns.builtin").joinpath(f"{name}.toml")
@@ -714,23 +802,58 @@ def list_campaigns() -> list[tuple[str, str]]:
     return out
 
 
-def load_campaign(campaign: str | os.PathLike[str] | Campaign) -> Campaign:
-    """Load and validate a campaign: a :class:`Campaign`, a built-in name or a TOML file."""
+def load_campaign(
+    campaign: str | os.PathLike[str] | Campaign,
+    *,
+    budget: int | None = None,
+    samples: int | None = None,
+    t_final: float | None = None,
+    epsilon: float | None = None,
+    delta: float | None = None,
+) -> Campaign:
+    """Load and validate a campaign: a :class:`Campaign`, a built-in name or a TOML file.
+
+    Parameters
+    ----------
+    campaign : str, path or Campaign
+        Built-in name, campaign file, or a campaign already loaded (returned as it is when
+        no size is given).
+    budget : int, optional
+        Simulations per method of a falsify campaign (replaces ``falsify.budget``).
+    samples : int, optional
+        Members of a montecarlo campaign (replaces ``montecarlo.samples`` and any
+        ``[certificate]``).
+    t_final : float, optional
+        Horizon [s] (replaces ``t_final``).
+    epsilon, delta : float, optional
+        Certificate of a montecarlo campaign (replace ``[certificate]`` and any
+        ``montecarlo.samples``; the one not given comes from the file's certificate).
+
+    The sizes replacing the file's are recorded in :attr:`Campaign.sizing` (and by
+    ``run_campaign`` in the manifest, the summary and the report); they are checked like
+    the file's keys, and an error names the option (``--budget: ...``).
+    """
+    sizing = {"budget": budget, "samples": samples, "t_final": t_final, "epsilon": epsilon,
+              "delta": delta}  # fmt: skip
+    sizing = {k: v for k, v in sizing.items() if v is not None}
     if isinstance(campaign, Campaign):
-        return campaign
+        if not sizing:
+            return campaign
+        return campaign_from_toml(campaign.text, source=campaign.source, sizing=sizing)
     if isinstance(campaign, str) and campaign in BUILTIN_CAMPAIGNS:
-        return campaign_from_toml(campaign_text(campaign), source=f"built-in:{campaign}")
+        return campaign_from_toml(campaign_text(campaign), source=f"built-in:{campaign}",
+                                  sizing=sizing)  # fmt: skip
     path = Path(campaign)
     source = os.fspath(campaign)
     if not path.is_file():
         raise CampaignError(
             source,
             "",
-            f"no such campaign file{_suggest(source, BUILTIN_CAMPAIGNS)}; built-in campaigns: "
+            f"no such campaign file{suggest(source, BUILTIN_CAMPAIGNS)}; built-in campaigns: "
             f"{', '.join(BUILTIN_CAMPAIGNS)}",
         )
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise CampaignError(source, "", f"cannot read the campaign file: {exc}") from None
-    return campaign_from_toml(text, source=source, base=path.parent)
+    return campaign_from_toml(text, source=source, base=path.parent, sizing=sizing)

@@ -74,9 +74,9 @@ BARRIER_NAMES: tuple[str, ...] = BARRIERS
 Progress = Callable[[str], None]
 
 
-def _short(value: Any, width: int) -> str:
+def _short(value: Any, width: int | None) -> str:
     text = value if isinstance(value, str) else json.dumps(value, default=str)
-    return text if len(text) <= width else text[: width - 3] + "..."
+    return text if width is None or len(text) <= width else text[: width - 3] + "..."
 
 
 @dataclass
@@ -121,8 +121,19 @@ class CheckResult:
         """Whether the claim was refuted."""
         return self.verdict == "failed"
 
-    def evidence_summary(self, width: int = 160) -> str:
-        """One line of evidence for tables: the finding, or the budget that was tried."""
+    def __repr__(self) -> str:
+        """One line: claim, reference, barrier, verdict and the evidence in short."""
+        return (f"<CheckResult {self.claim_id or '?'} ({self.reference}), {self.barrier}: "
+                f"{self.verdict}; {self.evidence_summary(width=100)}>")  # fmt: skip
+
+    def evidence_summary(self, width: int | None = 160) -> str:
+        """One line of evidence for tables: the finding, or the budget that was tried.
+
+        ``width=None`` keeps the whole text. The finding of an ``inconclusive`` verdict (why
+        it is not decided) is never shortened, whatever ``width``.
+        """
+        if self.verdict == "inconclusive":
+            width = None
         e = self.evidence
         if "finding" in e:
             return _short(e["finding"], width)

@@ -97,19 +97,48 @@ def run(
     ] = None,
     workers: Annotated[
         int | None,
-        typer.Option(help="Worker processes of the embedded cluster (default: cores; 0: no Dask)."),
+        typer.Option(help="Worker processes of the embedded cluster (0: in process, no Dask; "
+                     "default: in process below the size where the cluster pays, else one "
+                     "per core)."),
     ] = None,
     resume: Annotated[
         bool, typer.Option("--resume", help="Continue the campaign in --out; rerun only missing.")
     ] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print summary.json.")] = False,
     time_limit: TimeLimitOption = CAMPAIGN_TIME_LIMIT,
+    budget: Annotated[
+        int | None,
+        typer.Option(help="Simulations per method of a falsify campaign (replaces "
+                     "falsify.budget).", rich_help_panel="Size"),
+    ] = None,
+    samples: Annotated[
+        int | None,
+        typer.Option(help="Members of a montecarlo campaign (replaces montecarlo.samples "
+                     "and [certificate]).", rich_help_panel="Size"),
+    ] = None,
+    t_final: Annotated[
+        float | None,
+        typer.Option("--t-final", help="Horizon \\[s] (replaces t_final).",
+                     rich_help_panel="Size"),
+    ] = None,
+    epsilon: Annotated[
+        float | None,
+        typer.Option(help="Certificate: violation rate bound, in (0, 1) (montecarlo).",
+                     rich_help_panel="Size"),
+    ] = None,
+    delta: Annotated[
+        float | None,
+        typer.Option(help="Certificate: confidence parameter, in (0, 1) (montecarlo).",
+                     rich_help_panel="Size"),
+    ] = None,
 ) -> None:
-    """Run a campaign: members on Dask, results to Parquet, summary and report.
+    """Run a campaign: members in process or on Dask, results to Parquet, summary and report.
 
-    The folder is written as OUT.staging and renamed to OUT when complete; an interrupted
-    run leaves OUT as it was, and `--resume` continues it. OUT.lock keeps a second run
-    from writing the same folder at once.
+    `--budget`, `--samples`, `--t-final`, `--epsilon` and `--delta` size a built-in or
+    file campaign without editing it; the sizes used are printed and recorded in
+    manifest.json, summary.json and the report. The folder is written as OUT.staging and
+    renamed to OUT when complete; an interrupted run leaves OUT as it was, and `--resume`
+    continues it. OUT.lock keeps a second run from writing the same folder at once.
     """
     from ..campaigns.cluster import (
         DEFAULT_CONNECT_TIMEOUT,
@@ -129,9 +158,13 @@ def run(
         if scheduler is not None:
             probe_scheduler(scheduler, client_security, DEFAULT_CONNECT_TIMEOUT)
         from ..campaigns import load_campaign, run_campaign
+        from ..campaigns.execution import choose_workers
+        from ..campaigns.run import total_members
 
-        c = load_campaign(campaign)
+        c = load_campaign(campaign, budget=budget, samples=samples, t_final=t_final,
+                          epsilon=epsilon, delta=delta)  # fmt: skip
         folder = out if out is not None else Path(f"campaign-{c.name}")
+        chosen, why = choose_workers(total_members(c), c.case.t_final, scheduler, workers)
         bar, update = _progress_display(quiet=False)
         with bar:
             summary = run_campaign(c, folder, scheduler=scheduler, workers=workers,
@@ -140,6 +173,11 @@ def run(
     if as_json:
         typer.echo(json.dumps(to_jsonable(summary), indent=2, allow_nan=False))
         return
+    if c.sizing:
+        typer.echo("sized on the command line: "
+                   + ", ".join(f"{k} {v:g}" for k, v in c.sizing.items()))  # fmt: skip
+    if why:
+        typer.echo(f"ran {'in process' if chosen == 0 else 'on the embedded Dask cluster'}: {why}")
     for s in summary:
         lo, hi = s["interval"]
         typer.echo(
@@ -161,6 +199,8 @@ def run(
             typer.echo(f"  solver failures: {s['solver_failures']} of the counted runs; first "
                        f"stopped early: {first['phase']} member {first['member']}: "
                        f"{first['message']}")  # fmt: skip
+        for note in s.get("notes", []):
+            typer.echo(f"  note: {note}")
         if s.get("saturation"):
             sat = s["saturation"]
             typer.echo(f"  actuator saturation seen at the samples in {sat['runs_saturated']} of "
