@@ -64,8 +64,10 @@ __all__ = [
     "Z",
     "AxisLoop",
     "ClosedLoop",
+    "ErrorLoop",
     "axis_loop",
     "closed_loop",
+    "error_loop",
     "hbar1_expr",
 ]
 
@@ -276,3 +278,209 @@ def closed_loop(method: Any) -> ClosedLoop:
     axes = {s: _axis(choice.method, choice.id, bool(choice.observer), s) for s in REGIONS}
     return ClosedLoop(method_id=choice.id, method=choice.method, observer=bool(choice.observer),
                       axes=axes)  # fmt: skip
+
+
+# ----------------------------------------------------------------------------------------------
+# The whole loop in error coordinates (t, z1, z2, d_tilde), three axes, and V2_dot
+# ----------------------------------------------------------------------------------------------
+
+#: Axis suffixes of the three-axis symbols.
+_AX = ("x", "y", "psi")
+
+
+def _sym_vec(name: str, **assumptions: Any) -> sympy.Matrix:
+    return sympy.Matrix([sympy.Symbol(f"{name}_{a}", **assumptions) for a in _AX])
+
+
+def _sym_sym(name: str) -> sympy.Matrix:
+    """A symmetric 3x3 matrix of symbols ``name_ij`` (``i <= j``)."""
+    entries = {}
+    for i in range(3):
+        for j in range(i, 3):
+            entries[i, j] = entries[j, i] = sympy.Symbol(f"{name}_{i + 1}{j + 1}", real=True)
+    return sympy.Matrix(3, 3, lambda i, j: entries[i, j])
+
+
+@dataclass(frozen=True, eq=False)
+class ErrorLoop:
+    """The closed loop of one method in error coordinates, all three axes, with ``V2``.
+
+    States ``z1`` (3), ``z2 = nu - alpha`` (3) and, with the observer, ``d_tilde = d - d_hat``
+    (3); inputs ``d_dot`` (with the observer) or ``d`` (without: then ``d_tilde = d`` is an
+    input bounded by Assumption 1, not a state) and the time functions ``k``, ``k_dot``,
+    ``Hbar1`` of each axis (on the sign region chosen per axis). Derived from the law as the
+    simulator implements it, with ``C(nu) nu``, ``D(nu) nu`` and ``M alpha_dot`` kept as
+    opaque symbols, so their cancellation in ``M z2_dot`` is symbolic, not assumed:
+
+        tau          = M alpha_dot + C nu + D nu - d_hat - H2 z2 - R^T(psi) Upsilon      (28)
+        M nu_dot     = tau + d - C nu - D nu                                           (1)
+        M z2_dot     = M nu_dot - M alpha_dot = d_tilde - H2 z2 - R^T Upsilon
+        d_hat        = kappa1 (nu - x2_hat),  x2_hat_dot = M^-1 (tau + d_hat - C nu - D nu)  (24)
+        d_tilde_dot  = d_dot - d_hat_dot = d_dot - kappa1 M^-1 d_tilde                  (30)
+
+    and ``z1_dot_i`` is :attr:`AxisLoop.z1_dot` with ``w = (R(psi) z2)_i``.
+
+    Attributes
+    ----------
+    method_id : str
+    observer : bool
+    sides : tuple of str
+        Sign region of each axis (``"u"`` or ``"l"``).
+    z1, z2, d_tilde, d_dot : sympy.Matrix, shape (3, 1)
+        State and input symbols (``d_tilde`` stands for ``d`` without the observer).
+    psi : sympy.Symbol
+        Heading ``psi`` [rad] (``R(psi)``).
+    M_inv : sympy.Matrix
+        Symmetric symbols of ``M^-1``; ``M`` symbols are :attr:`M`.
+    M, P : sympy.Matrix
+        Symmetric symbols of the inertia and of the observer weight ``P``.
+    H2 : sympy.Matrix
+        Diagonal gain symbols.
+    kappa1 : sympy.Symbol
+    axis_symbols : tuple of dict
+        Per axis, the map from the one-axis symbols of :class:`AxisLoop` (``z``, ``H1``,
+        ``k_*``, ``Hbar1``, ...) to this axis's symbols.
+    axes : tuple of AxisLoop
+    Upsilon : sympy.Matrix
+        Barrier gradient per axis, Eq. (25).
+    z1_dot, z2_dot, d_tilde_dot : sympy.Matrix
+        The vector field (``d_tilde_dot`` zeros without the observer).
+    M_z2_dot : sympy.Matrix
+        ``M z2_dot`` as derived from (28) and (1) (before ``M^-1`` is applied).
+    V2 : sympy.Expr
+        ``sum_i V_i + z2^T M z2 / 2 + d_tilde^T P d_tilde / 2`` (without the observer the
+        last term is absent).
+    V2_dot : sympy.Expr
+        Its derivative along the loop, as derived (the cross terms present).
+    barrier_part : tuple of sympy.Expr
+        ``B_i = V_dot_i`` at ``w = 0``: the barrier part per axis.
+    quadratic_part : sympy.Expr
+        ``Q = - z2^T H2 z2 + z2^T d_tilde + d_tilde^T P d_dot - kappa1 d_tilde^T P M^-1
+        d_tilde`` (without the observer ``- z2^T H2 z2 + z2^T d``).
+    """
+
+    method_id: str
+    observer: bool
+    sides: tuple[str, str, str]
+    z1: sympy.Matrix
+    z2: sympy.Matrix
+    d_tilde: sympy.Matrix
+    d_dot: sympy.Matrix
+    psi: sympy.Symbol
+    M: sympy.Matrix
+    M_inv: sympy.Matrix
+    P: sympy.Matrix
+    H2: sympy.Matrix
+    kappa1: sympy.Symbol
+    axis_symbols: tuple[dict[sympy.Symbol, sympy.Symbol], ...]
+    axes: tuple[AxisLoop, AxisLoop, AxisLoop]
+    Upsilon: sympy.Matrix
+    z1_dot: sympy.Matrix
+    z2_dot: sympy.Matrix
+    M_z2_dot: sympy.Matrix
+    d_tilde_dot: sympy.Matrix
+    V2: sympy.Expr
+    V2_dot: sympy.Expr
+    barrier_part: tuple[sympy.Expr, sympy.Expr, sympy.Expr]
+    quadratic_part: sympy.Expr
+
+    def split_residual(self) -> sympy.Expr:
+        """``V2_dot - sum_i B_i - Q``: 0 when the cross terms ``Upsilon^T R z2`` of ``V1_dot``
+        and ``- z2^T R^T Upsilon`` of ``z2^T M z2_dot`` cancel (expanded; simplified only if
+        the expansion alone does not close)."""
+        rest = sympy.expand(self.V2_dot - sum(self.barrier_part) - self.quadratic_part)
+        return rest if rest == 0 else sympy.simplify(rest)
+
+
+def _rotation(psi: sympy.Symbol) -> sympy.Matrix:
+    """``R(psi)`` of Eq. (2)."""
+    c, s = sympy.cos(psi), sympy.sin(psi)
+    return sympy.Matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+@functools.lru_cache(maxsize=64)
+def _error_loop(method: Method, method_id: str, observer: bool,
+                sides: tuple[str, str, str]) -> ErrorLoop:  # fmt: skip
+    z1 = _sym_vec("z1", real=True)
+    z2 = _sym_vec("z2", real=True)
+    dt = _sym_vec("d_tilde" if observer else "d", real=True)
+    dd = _sym_vec("d_dot", real=True)
+    psi = sympy.Symbol("psi", real=True)
+    M, M_inv, P = _sym_sym("M"), _sym_sym("Minv"), _sym_sym("P")
+    H2 = sympy.diag(*[sympy.Symbol(f"H2_{a}", positive=True) for a in _AX])
+    kappa1 = sympy.Symbol("kappa1", positive=True)
+    R = _rotation(psi)
+    w = R * z2
+    axes = []
+    maps = []
+    for i, (a, side) in enumerate(zip(_AX, sides, strict=True)):
+        ax = _axis(method, method_id, observer, side)
+        m = {Z: z1[i], W: w[i], H1: sympy.Symbol(f"H1_{a}", positive=True),
+             KL: sympy.Symbol(f"k_l_{a}", positive=True),
+             KU: sympy.Symbol(f"k_u_{a}", positive=True),
+             KLD: sympy.Symbol(f"k_l_dot_{a}", real=True),
+             KUD: sympy.Symbol(f"k_u_dot_{a}", real=True),
+             HBAR: sympy.Symbol(f"Hbar1_{a}", nonnegative=True),
+             BETA: BETA}  # fmt: skip
+        axes.append(ax)
+        maps.append(m)
+    Ups = sympy.Matrix([ax.Upsilon.xreplace(m) for ax, m in zip(axes, maps, strict=True)])
+    z1_dot = sympy.Matrix([ax.z1_dot.xreplace(m) for ax, m in zip(axes, maps, strict=True)])
+    # the law (28) and the plant (1) with opaque model terms
+    Ma, Cn, Dn = _sym_vec("M_alpha_dot"), _sym_vec("C_nu"), _sym_vec("D_nu")
+    d_hat = _sym_vec("d_hat", real=True)
+    d = _sym_vec("d", real=True)
+    tau = Ma + Cn + Dn - (d_hat if observer else sympy.zeros(3, 1)) - H2 * z2 - R.T * Ups
+    M_nu_dot = tau + d - Cn - Dn
+    M_z2_dot = sympy.expand(M_nu_dot - Ma)
+    if observer:
+        M_z2_dot = M_z2_dot.xreplace({d_hat[i]: d[i] - dt[i] for i in range(3)})
+        # d_hat = kappa1 (nu - x2_hat): d_hat_dot = kappa1 (nu_dot - x2_hat_dot), with
+        # M x2_hat_dot = tau + d_hat - C nu - D nu (24)
+        M_x2hat_dot = tau + d_hat - Cn - Dn
+        d_hat_dot = kappa1 * M_inv * sympy.expand(M_nu_dot - M_x2hat_dot)
+        d_hat_dot = d_hat_dot.xreplace({d_hat[i]: d[i] - dt[i] for i in range(3)})
+        dt_dot = sympy.expand(dd - d_hat_dot)
+    else:
+        M_z2_dot = M_z2_dot.xreplace({d[i]: dt[i] for i in range(3)})
+        dt_dot = sympy.zeros(3, 1)
+    z2_dot = M_inv * M_z2_dot
+    V1 = sum(ax.V.xreplace(m) for ax, m in zip(axes, maps, strict=True))
+    V2 = V1 + (z2.T * M * z2)[0] / 2 + ((dt.T * P * dt)[0] / 2 if observer else 0)
+    # time derivative along the loop: per axis Upsilon z1_dot + (dV/dk) k_dot (AxisLoop.V_dot),
+    # z2^T M z2_dot (M symmetric, constant), d_tilde^T P d_tilde_dot (P symmetric, constant)
+    V1_dot = sum(ax.V_dot.xreplace(m) for ax, m in zip(axes, maps, strict=True))
+    V2_dot = V1_dot + (z2.T * M_z2_dot)[0] + ((dt.T * P * dt_dot)[0] if observer else 0)
+    zero_w = [{**m, W: 0} for m in maps]
+    barrier = tuple(ax.V_dot.xreplace(m) for ax, m in zip(axes, zero_w, strict=True))
+    Q = -(z2.T * H2 * z2)[0] + (z2.T * dt)[0]
+    if observer:
+        Q += (dt.T * P * dd)[0] - kappa1 * (dt.T * P * M_inv * dt)[0]
+    return ErrorLoop(
+        method_id=method_id, observer=observer, sides=sides, z1=z1, z2=z2, d_tilde=dt,
+        d_dot=dd, psi=psi, M=M, M_inv=M_inv, P=P, H2=H2, kappa1=kappa1,
+        axis_symbols=tuple(maps), axes=tuple(axes), Upsilon=Ups, z1_dot=z1_dot,
+        z2_dot=z2_dot, M_z2_dot=M_z2_dot, d_tilde_dot=dt_dot, V2=V2, V2_dot=V2_dot,
+        barrier_part=barrier, quadratic_part=Q,
+    )  # fmt: skip
+
+
+def error_loop(method: Any, sides: tuple[str, str, str] = ("u", "u", "u")) -> ErrorLoop:
+    """The closed loop of ``method`` in error coordinates with ``V2`` and ``V2_dot``.
+
+    Parameters
+    ----------
+    method : str, os.PathLike, Method or MethodChoice
+        As for :func:`axis_loop`; its observer setting decides whether ``d_tilde`` is a state.
+    sides : tuple of str
+        Sign region of each axis (``"u"``: ``z1_i > 0``, ``"l"``: ``z1_i < 0``).
+
+    Returns
+    -------
+    ErrorLoop
+    """
+    choice = _choice(method)
+    sides = tuple(sides)  # type: ignore[assignment]
+    if len(sides) != 3 or any(s not in REGIONS for s in sides):
+        raise ValueError(f"sides must be three of {sorted(REGIONS)}, got {sides!r}")
+    return _error_loop(choice.method, choice.id, bool(choice.observer), sides)
