@@ -101,7 +101,7 @@ def certify(
     barrier: BarrierSettings | None = None,
     simulate_tail: bool = True,
     falsify: bool = True,
-    falsify_runs: int = 8,
+    falsify_runs: int = 4,
     seed: int = 0,
     progress: Progress | None = None,
 ) -> CertifyResult:

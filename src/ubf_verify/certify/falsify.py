@@ -1,0 +1,98 @@
+"""Tightness from the other side: runs just outside a certified region under saturation.
+
+Beside the certified ``c*`` (:mod:`.saturation`) two families of runs of the saturated loop
+(the case with ``[actuator] tau_max``, integrated by the simulator itself):
+
+- initial states on ``{V2 = (1 + margin) c*}``, just outside the region: ``z1(0)`` drawn with
+  ``|E_i(0)|`` up to ``e_max``, ``d_tilde(0) = d(0)`` (the simulator starts from
+  ``d_hat(0) = 0``), and ``z2(0)`` along a drawn direction scaled to reach the level;
+- the case's own initial state with ``tau_max`` slightly below the smallest certified
+  ``tau_max`` along its ray (``(1 - margin)`` times).
+
+For each run: the largest ``|tau_cmd_i| / tau_max_i`` (saturation reached when ``>= 1``), the
+smallest distance to the constraint ``1 - max_i |E_i|`` and whether the constraint was
+crossed. The closest approach is the smallest distance over the runs (negative: crossed).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+__all__ = ["falsify_outside"]
+
+
+def _run(case: Any, choice: Any, tau_max: np.ndarray, t_final: float) -> dict[str, Any]:
+    from ..case.uncertainty import Actuator
+    from ..simulation import simulate
+
+    sat_case = case.replace(actuator=Actuator(np.asarray(tau_max, float)))
+    try:
+        traj = simulate(sat_case, choice.method, choice.observer, backend="fused",
+                        t_final=t_final)  # fmt: skip
+    except Exception as exc:  # noqa: BLE001 - a run that cannot finish is reported, not raised
+        return {"error": f"{type(exc).__name__}: {exc}"[:200]}
+    cmd = traj.tau_cmd if traj.tau_cmd is not None else traj.tau
+    ratio = float(np.max(np.abs(cmd) / tau_max))
+    with np.errstate(invalid="ignore"):
+        Emax = float(np.nanmax(np.abs(traj.E)))
+    return {"max_tau_ratio": ratio, "saturated": bool(ratio >= 1.0),
+            "margin_to_constraint": 1.0 - Emax, "crossed": traj.t_violation is not None,
+            "t_violation": traj.t_violation}  # fmt: skip
+
+
+def falsify_outside(
+    case: Any, choice: Any, saturation: dict[str, Any], P: np.ndarray, *, runs: int = 4,
+    seed: int = 0, margin: float = 0.05, e_max: float = 0.5, t_final: float = 30.0,
+) -> dict[str, Any]:  # fmt: skip
+    """Runs just outside the certified region (see the module notes)."""
+    from ..control_law import barrier_sum, control_terms
+
+    rng = np.random.default_rng(seed)
+    tau_max = np.asarray(saturation["tau_max"], float)
+    out: dict[str, Any] = {"seed": seed, "margin": margin, "t_final": t_final, "runs": runs}
+    m = choice.method
+    c_star = saturation.get("c_star")
+    ref = case.reference.jet(0.0)
+    lo, up = case.lower.jet(0.0), case.upper.jet(0.0)
+    d0 = case.disturbance_scale * case.disturbance.value(0.0)
+    V_d = 0.5 * float(d0 @ P @ d0) if choice.observer else 0.0
+    outside = []
+    if c_star is not None:
+        level = (1 + margin) * c_star
+        for _ in range(runs):
+            E0 = rng.uniform(0, e_max, 3) * np.where(rng.random(3) < 0.5, -1.0, 1.0)
+            kk = np.where(E0 < 0, lo[0], up[0])
+            z1 = np.where(np.isfinite(kk), E0 * kk, E0)
+            eta0 = ref[0] + z1
+            ct = control_terms(m, case.vessel, eta0, np.zeros(3), np.zeros(3), ref, lo, up,
+                               case.gains.H1, case.gains.H2, case.gains.beta)  # fmt: skip
+            V1 = float(barrier_sum(m.barrier, ct.z1, ct.k))
+            room = level - V1 - V_d
+            if room <= 0:
+                continue
+            u = rng.normal(size=3)
+            s = math.sqrt(2 * room / float(u @ case.vessel.M @ u))
+            nu0 = ct.alpha + s * u
+            try:
+                start = case.replace(eta0=eta0, nu0=nu0)
+            except Exception:  # noqa: BLE001 - a drawn state the case refuses is skipped
+                continue
+            outside.append({"V2_0": level, "eta0": eta0.tolist(), "nu0": nu0.tolist(),
+                            **_run(start, choice, tau_max, t_final)})  # fmt: skip
+    out["outside_level"] = outside
+    below = None
+    tmin = saturation.get("tau_max_min_for_initial")
+    if tmin is not None and all(math.isfinite(x) for x in tmin):
+        t_below = (1 - margin) * np.asarray(tmin)
+        below = {"tau_max": t_below.tolist(), **_run(case, choice, t_below, t_final)}
+    out["below_tau_min"] = below
+    margins = [r["margin_to_constraint"] for r in outside if "margin_to_constraint" in r]
+    if below is not None and "margin_to_constraint" in below:
+        margins.append(below["margin_to_constraint"])
+    out["closest_approach"] = min(margins) if margins else None
+    out["saturated_runs"] = sum(bool(r.get("saturated")) for r in outside)
+    out["crossed_runs"] = sum(bool(r.get("crossed")) for r in outside)
+    return out
