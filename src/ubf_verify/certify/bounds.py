@@ -25,7 +25,10 @@ from ..interval import workprec
 from ..methods.definition import E
 from .horizon import Horizon, inf_bound
 
-__all__ = ["ellipsoid_box", "invert_barrier", "z1_bound"]
+__all__ = ["MONOTONE_DELTA", "ellipsoid_box", "invert_barrier", "z1_bound"]
+
+#: ``dV/dk <= 0`` is certified on ``|E| <= 1 - MONOTONE_DELTA``.
+MONOTONE_DELTA = 1e-6
 
 
 def ellipsoid_box(c: float, W: np.ndarray) -> list[float]:
@@ -64,6 +67,18 @@ def _f_np(defn: Any) -> Any:
 
 
 @functools.lru_cache(maxsize=32)
+def _decreasing_in_k(defn: Any, side: int) -> dict[str, Any]:
+    """Whether ``h = p f - E f' <= 0`` on the side (certified): then ``dV/dk <= 0``."""
+    from ..checks._sign import certify_sign
+
+    if defn.h.is_zero:
+        return {"certified": True, "h": "0"}
+    res = certify_sign(-defn.h.expr, strict=False, sides=(side,), delta=MONOTONE_DELTA)
+    return {"certified": res.status in ("certified", "identically zero"), "status": res.status,
+            "domain": f"0 < |E| <= 1 - {MONOTONE_DELTA:g}"}
+
+
+@functools.lru_cache(maxsize=32)
 def _f_mp(defn: Any) -> Any:
     return sympy.lambdify(E, defn.f.expr, "mpmath")
 
@@ -94,9 +109,28 @@ def z1_bound(
     k_hi_neg, _ = inf_bound(-k_expr, horizon, 64, 40)
     k_hi = -k_hi_neg
     k_lo = max(k_lo, 1e-300)
+    mono = _decreasing_in_k(defn, side)
+    if mono["certified"]:
+        # V(z, k) decreasing in k at fixed z: z_c(k) increasing, the bound is z_c(max k)
+        cand = k_hi * invert_barrier(defn, c, k_hi, side) * (1 + 1e-9)
+        # h <= 0 is certified on |E| <= 1 - delta: a k with cand/k beyond that has
+        # |z| < k < cand / (1 - delta), so the bound carries that factor
+        if cand / (1 - MONOTONE_DELTA) < k_hi:
+            with workprec(96):
+                try:
+                    v = _V_interval(defn, cand, k_hi, k_hi)
+                    ok = mpf(v.a) >= c
+                except (ValueError, ZeroDivisionError, OverflowError, TypeError):
+                    ok = False
+            if ok:
+                return {"bound": math.nextafter(cand / (1 - MONOTONE_DELTA), math.inf),
+                        "certified": True,
+                        "k_range": [k_lo, k_hi], "boxes": 1,
+                        "argument": "dV/dk = k^(p-1) h(E) <= 0 (certified): the bound is "
+                                    "z_c at the largest k"}  # fmt: skip
     # the target: the largest z_c(k) on a grid (not a proof; the boxes below prove a bound)
     grid = np.linspace(k_lo, k_hi, 257)
-    z_star = max(float(k) * invert_barrier(defn, c, float(k), side) for k in grid)
+    z_star = max(float(k) * invert_barrier(defn, c, float(k), side) for k in grid) * (1 + 1e-6)
     stack = [(k_lo, k_hi)]
     best = 0.0
     boxes = 0
@@ -112,7 +146,7 @@ def z1_bound(
                         "boxes": boxes, "note": "budget: the constraint's largest k is used"}
             cand = max(ka * invert_barrier(defn, c, ka, side), kb * invert_barrier(defn, c, kb,
                                                                                       side))
-            cand = max(cand, z_star) * (1 + 1e-9)
+            cand = max(cand, z_star) * (1 + 1e-6)  # slack so boxes near the maximum close
             if cand >= ka:
                 # k in [ka, cand']: |z| < k <= cand' (the constraint); the rest needs V
                 edge = cand * (1 + 1e-9)

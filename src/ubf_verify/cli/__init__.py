@@ -41,6 +41,8 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
               "Time the interconnected, fast and batched simulators against a SciPy baseline."),
     "campaign": ("campaign", "app", "Robustness campaigns: Monte Carlo certificates and "
                  "falsification (`campaign run`)."),
+    "certify": ("certify", "certify",
+                "Certify Theorem 2 (32) for the implemented loop, with optimised constants."),
 }  # fmt: skip
 
 
