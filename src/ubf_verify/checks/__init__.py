@@ -28,6 +28,9 @@ eq22               (22)                          :mod:`.eq22`
 eq22-traj          (22) along trajectories       :mod:`.eq22_traj`
 invariance         Theorem 2 invariance          :mod:`.invariance`
 exp-bound          Theorem 2 (35)                :mod:`.exp_bound`
+thm2-certified     Theorem 2 (32) certified      :mod:`.thm2_certified`
+ultimate-bound     Theorem 2 ultimate bound      :mod:`.ultimate_bound`
+saturation-region  Theorem 2, actuator limits    :mod:`.saturation_region`
 =================  ============================  ==========================================
 """
 
@@ -47,9 +50,12 @@ from . import (
     invariance,
     remark2,
     remark3,
+    saturation_region,
     thm1_9,
     thm1_10,
     thm1_certified,
+    thm2_certified,
+    ultimate_bound,
     upsilon,
 )
 from ._common import (
@@ -96,10 +102,14 @@ CLAIMS: dict[str, Callable[..., CheckResult]] = {
     "eq22-traj": eq22_traj.check,
     "invariance": invariance.check,
     "exp-bound": exp_bound.check,
+    "thm2-certified": thm2_certified.check,
+    "ultimate-bound": ultimate_bound.check,
+    "saturation-region": saturation_region.check,
 }
 
 #: Claims that simulate the closed loop (slow).
-SLOW_CLAIMS: tuple[str, ...] = ("eq22-traj", "invariance", "exp-bound")
+SLOW_CLAIMS: tuple[str, ...] = ("eq22-traj", "invariance", "exp-bound", "thm2-certified",
+                                 "ultimate-bound", "saturation-region")
 
 
 def parse_claims(claims: str | Iterable[str] | None) -> list[str]:

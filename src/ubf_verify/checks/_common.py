@@ -60,6 +60,9 @@ REFERENCES: tuple[str, ...] = (
     "Theorem 2 invariance",
     "Theorem 2 (35)",
     "barrier property (8)",
+    "Theorem 2 (32) certified",
+    "Theorem 2 ultimate bound certified",
+    "Theorem 2 under actuator limits",
 )
 
 #: Built-in barrier names a check can be run for (besides method ids and method files).

@@ -1,0 +1,28 @@
+"""Claim ``saturation-region``: a region certified under the case's actuator limits.
+
+The largest ``c*`` such that the law (28) stays within ``[actuator] tau_max`` on
+``{V2 <= c*}`` at every ``t`` and ``c = beta2/beta1 < c*``: from every initial state in it the
+actuator never saturates, so (32) and the constraint hold under saturation
+(:mod:`ubf_verify.certify.saturation`). A case without limits is ``inconclusive``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ..case import Case
+from ._common import CheckResult, Progress
+from ._thm2_certificate import claim_result
+
+__all__ = ["check"]
+
+
+def check(*, case: str | Case = "paper", barrier: Any = "universal",
+          progress: Progress | None = None, **_: object) -> CheckResult:  # fmt: skip
+    """The region certified under the case's actuator limits (see the module notes)."""
+    return claim_result(
+        "saturation-region",
+        "|tau_i| <= tau_max_i at every t along every run from {V2 <= c*}, c* > beta2/beta1.",
+        "Theorem 2 under actuator limits", case, barrier, progress,
+        ("c", "c_star", "V2_initial", "initial_inside", "tau_max", "tau_max_min_for_initial",
+         "falsified"))

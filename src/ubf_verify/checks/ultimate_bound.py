@@ -1,0 +1,29 @@
+"""Claim ``ultimate-bound``: the certified ultimate bound on each ``|z1_i|`` from (32).
+
+From (32), ``V2(t) <= V2(0) exp(-beta1 t) + c``; on ``{V2 <= c}`` each barrier term is at
+most ``c``, and inverting the barrier exactly on every ``k_i(t)`` gives
+``limsup |z1_i| <= ultimate_bound_z1[i]``, reported beside the paper's radius
+``sqrt(2 beta2/beta1)`` with (33)-(34) and the simulated tail maximum.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ..case import Case
+from ._common import CheckResult, Progress
+from ._thm2_certificate import claim_result
+
+__all__ = ["check"]
+
+
+def check(*, case: str | Case = "paper", barrier: Any = "universal",
+          progress: Progress | None = None, **_: object) -> CheckResult:  # fmt: skip
+    """The certified ultimate bounds (see the module notes)."""
+    return claim_result(
+        "ultimate-bound",
+        "limsup_t |z1_i(t)| <= the certified bound on every axis, from (32) and the exact "
+        "inverse of the barrier.",
+        "Theorem 2 ultimate bound certified", case, barrier, progress,
+        ("c", "ultimate_bound_z1", "ultimate_bound_z1_sqrt2c", "ultimate_bound_z2",
+         "ultimate_bound_d_tilde", "paper_radius", "tail_max_abs_z1"))
