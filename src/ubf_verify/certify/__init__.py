@@ -22,7 +22,6 @@ import sys
 import types
 from typing import Any
 
-
 __all__ = ["CertifyResult", "certify"]
 
 

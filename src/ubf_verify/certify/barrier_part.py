@@ -214,7 +214,8 @@ def _rate_lower_bound(defn: Any, side: int, settings: BarrierSettings) -> dict[s
             part for part, good in (
                 (f"f > 0: {pos.status}", pos.status == "certified"),
                 (f"E f' >= r f: {ineq.status}", ineq.status in ("certified", "identically zero")),
-                ("near |E| = 1: " + out["boundary"].get("reason", ""), out["boundary"]["certified"]),
+                ("near |E| = 1: " + out["boundary"].get("reason", ""),
+                 out["boundary"]["certified"]),
             ) if not good)  # fmt: skip
     return out
 

@@ -4,8 +4,8 @@ Beside the certified ``c*`` (:mod:`.saturation`) two families of runs of the sat
 (the case with ``[actuator] tau_max``, integrated by the simulator itself):
 
 - initial states on ``{V2 = (1 + margin) c*}``, just outside the region: ``z1(0)`` drawn with
-  ``|E_i(0)|`` up to ``e_max``, ``d_tilde(0) = d(0)`` (the simulator starts from
-  ``d_hat(0) = 0``), and ``z2(0)`` along a drawn direction scaled to reach the level;
+  ``|E_i(0)|`` up to ``e_max`` and ``z2(0)`` along a drawn direction scaled to reach the level
+  (``d_tilde(0) = d(0) - kappa1 nu(0)``: the simulator starts from ``x2_hat(0) = 0``);
 - the case's own initial state with ``tau_max`` slightly below the smallest certified
   ``tau_max`` along its ray (``(1 - margin)`` times).
 
@@ -48,7 +48,8 @@ def falsify_outside(
     seed: int = 0, margin: float = 0.05, e_max: float = 0.5, t_final: float = 30.0,
 ) -> dict[str, Any]:  # fmt: skip
     """Runs just outside the certified region (see the module notes)."""
-    from ..control_law import barrier_sum, control_terms
+    from ..control_law import control_terms
+    from .run import initial_V2
 
     rng = np.random.default_rng(seed)
     tau_max = np.asarray(saturation["tau_max"], float)
@@ -57,8 +58,6 @@ def falsify_outside(
     c_star = saturation.get("c_star")
     ref = case.reference.jet(0.0)
     lo, up = case.lower.jet(0.0), case.upper.jet(0.0)
-    d0 = case.disturbance_scale * case.disturbance.value(0.0)
-    V_d = 0.5 * float(d0 @ P @ d0) if choice.observer else 0.0
     outside = []
     if c_star is not None:
         level = (1 + margin) * c_star
@@ -69,13 +68,23 @@ def falsify_outside(
             eta0 = ref[0] + z1
             ct = control_terms(m, case.vessel, eta0, np.zeros(3), np.zeros(3), ref, lo, up,
                                case.gains.H1, case.gains.H2, case.gains.beta)  # fmt: skip
-            V1 = float(barrier_sum(m.barrier, ct.z1, ct.k))
-            room = level - V1 - V_d
-            if room <= 0:
-                continue
             u = rng.normal(size=3)
-            s = math.sqrt(2 * room / float(u @ case.vessel.M @ u))
-            nu0 = ct.alpha + s * u
+            u /= np.linalg.norm(u)
+
+            def V2_at(s: float, eta0: Any = eta0, u: Any = u, alpha: Any = ct.alpha) -> float:
+                return initial_V2(case.replace(eta0=eta0, nu0=alpha + s * u), m,
+                                  choice.observer, P)["V2"]  # fmt: skip
+
+            if V2_at(0.0) >= level:
+                continue
+            hi = 1.0
+            while V2_at(hi) < level and hi < 1e6:
+                hi *= 2
+            lo_s = 0.0
+            for _ in range(40):
+                mid = (lo_s + hi) / 2
+                lo_s, hi = (mid, hi) if V2_at(mid) < level else (lo_s, mid)
+            nu0 = ct.alpha + hi * u
             try:
                 start = case.replace(eta0=eta0, nu0=nu0)
             except Exception:  # noqa: BLE001 - a drawn state the case refuses is skipped

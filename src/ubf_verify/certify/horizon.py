@@ -57,7 +57,8 @@ class Horizon:
 
     def describe(self) -> str:
         if self.periodic:
-            return f"every t >= 0 (signals periodic with T = {self.period:.6g} s, bounded on [0, T])"
+            return (f"every t >= 0 (signals periodic with T = {self.period:.6g} s, bounded on "
+                    "[0, T])")
         return f"t in [{self.t0:g}, {self.t1:g}] s (the case's horizon; signals not periodic)"
 
     def as_dict(self) -> dict[str, Any]:

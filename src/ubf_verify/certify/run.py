@@ -59,7 +59,8 @@ def parse_tau_max(text: str | None) -> np.ndarray | None:
 
 def initial_V2(case: Case, method: Any, observer: bool, P: np.ndarray) -> dict[str, Any]:
     """``V2(0)`` of the case's initial state: ``z1(0)``, ``z2(0) = nu(0) - alpha(0)``,
-    ``d_tilde(0) = d(0) - d_hat(0)`` with ``d_hat(0) = 0`` (the simulator's start)."""
+    ``d_tilde(0) = d(0) - d_hat(0)`` with ``d_hat(0) = kappa1 (nu(0) - x2_hat(0))`` and
+    ``x2_hat(0) = 0`` (the simulator's start, Eq. (24))."""
     from ..control_law import barrier_sum, control_terms
 
     ref = case.reference.jet(0.0)
@@ -69,11 +70,12 @@ def initial_V2(case: Case, method: Any, observer: bool, P: np.ndarray) -> dict[s
     V1 = float(barrier_sum(method.barrier, ct.z1, ct.k))
     z2 = np.asarray(ct.z2, float)
     d0 = case.disturbance_scale * case.disturbance.value(0.0)
+    dt0 = d0 - case.gains.kappa1 * np.asarray(case.nu0, float)
     V2 = V1 + 0.5 * float(z2 @ case.vessel.M @ z2)
     if observer:
-        V2 += 0.5 * float(d0 @ P @ d0)
+        V2 += 0.5 * float(dt0 @ P @ dt0)
     return {"V2": V2, "V1": V1, "z1": ct.z1.tolist(), "z2": z2.tolist(),
-            "d_tilde": d0.tolist() if observer else None}  # fmt: skip
+            "d_tilde": dt0.tolist() if observer else None}  # fmt: skip
 
 
 def _paper_constants(case: Case, horizon_t1: float) -> dict[str, Any]:

@@ -74,7 +74,8 @@ def _hull(a: Any, b: Any) -> Any:
 def _law_functions(defn: Any) -> dict[str, Any]:
     """Interval evaluators of ``f'``, ``g``, ``g'`` and of the Cauchy quotients near 0."""
     fp, h = defn.fp.expr, defn.h.expr
-    out: dict[str, Any] = {"fp": ctx_function((E,), fp, iv), "f": ctx_function((E,), defn.f.expr, iv)}
+    out: dict[str, Any] = {"fp": ctx_function((E,), fp, iv),
+                           "f": ctx_function((E,), defn.f.expr, iv)}
     if defn.g.is_zero:
         out["g"] = out["gp"] = None
         return out
@@ -346,8 +347,10 @@ def saturation_region(
     return out, PartVerdict("certified", covers + f"; c_star = {c_star:.6g} > c = {c:.6g}")
 
 
-def _min_along_ray(case: Any, choice: Any, level: float, P: np.ndarray, table: Any,
-                   settings: SaturationSettings, tau_max: np.ndarray) -> list[float] | None:  # fmt: skip
+def _min_along_ray(
+    case: Any, choice: Any, level: float, P: np.ndarray, table: Any,
+    settings: SaturationSettings, tau_max: np.ndarray,
+) -> list[float] | None:  # fmt: skip
     """Smallest ``s tau_max`` (``s > 0``) whose certified region contains ``{V2 <= level}``."""
     sup, _ = tau_enclosure(case, choice, level, P, table, settings)
     if not all(math.isfinite(x) for x in sup):
