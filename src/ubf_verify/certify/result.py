@@ -52,8 +52,10 @@ class CertifyResult:
         Ultimate level ``beta2 / beta1``.
     ultimate_bound_z1 : list of float
         ``limsup |z1_i|`` certified from ``{V2 <= c}`` by inverting the barrier [m, m, rad].
-    ultimate_bound_z1_sqrt2c : float
-        ``sqrt(2 c)`` (Theorem 1's lower bound ``V >= z^2/2`` instead of the exact inverse).
+    ultimate_bound_z1_sqrt2c : float or None
+        ``sqrt(2 c)``, the paper's route (Theorem 1's ``V >= z^2/2`` instead of the exact
+        inverse), given for barriers ``V = k^2 f(E)`` only (for others, such as the
+        traditional barrier, ``V >= z^2/2`` is false); for information, not a claim.
     ultimate_bound_z2, ultimate_bound_d_tilde : list of float
         Per-component bounds on ``{V2 <= c}``.
     paper : dict
@@ -78,7 +80,7 @@ class CertifyResult:
     P: list[list[float]]
     c: float
     ultimate_bound_z1: list[float]
-    ultimate_bound_z1_sqrt2c: float
+    ultimate_bound_z1_sqrt2c: float | None
     ultimate_bound_z2: list[float]
     ultimate_bound_d_tilde: list[float]
     paper: dict[str, Any]

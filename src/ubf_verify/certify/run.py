@@ -337,7 +337,8 @@ def certify(
     return CertifyResult(
         case=the_case.name, method=choice.id, observer=observer, beta1=beta1,
         beta2=beta2, P=P.tolist(), c=c, ultimate_bound_z1=zb,
-        ultimate_bound_z1_sqrt2c=math.sqrt(2 * c) if math.isfinite(c) else math.inf,
+        ultimate_bound_z1_sqrt2c=(math.sqrt(2 * c) if math.isfinite(c) and defn.p == 2
+                                  else None),
         ultimate_bound_z2=z2b, ultimate_bound_d_tilde=dtb, paper=paper,
         tail_max_abs_z1=tail, verdicts=verdicts, saturation=saturation, evidence=evidence,
     )  # fmt: skip

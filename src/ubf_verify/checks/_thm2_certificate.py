@@ -28,7 +28,8 @@ def certificate(case: str | Case, barrier: Any, progress: Progress | None = None
     key = (the_case, sub.method, sub.observer)
     if key not in _CACHE:
         choice = MethodChoice(sub.method_id, sub.method, sub.observer)
-        _CACHE[key] = certify(the_case, choice, progress=progress)
+        # the claims report the constants and bounds; the runs column is `certify`'s
+        _CACHE[key] = certify(the_case, choice, simulate_tail=False, progress=progress)
     return _CACHE[key]
 
 
