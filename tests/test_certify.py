@@ -187,3 +187,85 @@ def test_runs_from_inside_stay_below_the_certified_bound(pbf_paper):
         assert math.isclose(V2[0], initial_V2(case, m, True, P)["V2"], rel_tol=1e-9)
         bound = V2[0] * np.exp(-r.beta1 * traj.t) + r.c
         assert np.all(V2 <= bound * (1 + 1e-6))
+
+
+USER_METHOD = """name = "rational"
+label = "rational barrier"
+[barrier]
+name = "rational"
+V = "k**2*E**2/(2*(1 - E**2))"
+[law]
+n = "derived"
+hbar1 = true
+observer = true
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["tangent", "tbf-obs", "FILE"])
+def test_other_methods_certify_on_the_paper_case(method, tmp_path):
+    if method == "FILE":
+        path = tmp_path / "rational.toml"
+        path.write_text(USER_METHOD)
+        method = str(path)
+    r = certify("paper", method, simulate_tail=False)
+    assert r.certified and r.verdicts["ultimate-bound"].verdict == "certified"
+    assert all(b < r.paper["paper_radius"] / 10 for b in r.ultimate_bound_z1)
+
+
+@pytest.mark.slow
+def test_quadratic_law_is_not_given_an_ultimate_bound_from_the_constraint():
+    r = certify("paper", "quadratic", simulate_tail=False)
+    assert r.verdicts["ultimate-bound"].verdict == "inconclusive"
+
+
+@pytest.mark.slow
+def test_weak_gains_certify_and_runs_agree():
+    """H2 = 0.3 I and kappa1 = 0.5 violate (33)'s preconditions; (32) is certified anyway, and
+    runs (an independent check) stay below the certified bound."""
+    from ubf_verify.case import Gains
+    from ubf_verify.simulation import simulate
+
+    weak = PAPER.replace(gains=Gains(H1=np.array([4.0, 4, 4]), H2=np.array([0.3, 0.3, 0.3]),
+                                     kappa1=0.5), t_final=80.0, tail_start=20.0)  # fmt: skip
+    r = certify(weak, "pbf", simulate_tail=False)
+    assert r.certified and r.paper.get("c") is None  # (33) gives no beta1 > 0 here
+    m = resolve_method("pbf").method
+    traj = simulate(weak, m, True, backend="fused")
+    V2 = _V2_of_run(traj, m, np.array(r.P))
+    assert np.all(V2 <= (V2[0] * np.exp(-r.beta1 * traj.t) + r.c) * (1 + 1e-6))
+
+
+@pytest.mark.slow
+def test_region_under_limits_and_runs_inside_never_saturate():
+    """A region is certified where one exists (no bounds, a reference at rest, so the
+    simulator's start x2_hat(0) = 0 can lie inside it); runs from inside never saturate and
+    the falsifier's runs just outside are reported."""
+    from ubf_verify.case.uncertainty import Actuator
+    from ubf_verify.signals import VectorSignal
+    from ubf_verify.simulation import simulate
+
+    rest = VectorSignal.from_texts(["0", "0", "0"], where="reference", allow_inf=False)
+    base = load_case("unconstrained").replace(reference=rest, t_final=40.0, tail_start=10.0)
+    tau_max = np.array([1e5, 1e5, 1e5])  # the enclosure of tau is loose (README)
+    r = certify(base, "pbf", tau_max=tau_max, simulate_tail=False, falsify_runs=2)
+    sat = r.saturation
+    assert r.verdicts["saturation-region"].verdict == "certified"
+    assert sat["c_star"] > r.c
+    assert sat["falsified"]["outside_level"], sat["falsified"]
+    m = resolve_method("pbf").method
+    P = np.array(r.P)
+    rng = np.random.default_rng(2)
+    ran = 0
+    for _ in range(6):
+        start = base.replace(eta0=rng.uniform(-0.05, 0.05, 3), nu0=np.zeros(3),
+                             actuator=Actuator(tau_max))  # fmt: skip
+        if initial_V2(start, m, True, P)["V2"] > sat["c_star"]:
+            continue
+        traj = simulate(start, m, True, backend="fused")
+        cmd = traj.tau_cmd if traj.tau_cmd is not None else traj.tau
+        assert np.max(np.abs(cmd) / tau_max) < 1
+        V2 = _V2_of_run(traj, m, P)
+        assert np.all(V2 <= sat["c_star"] * (1 + 1e-6))
+        ran += 1
+    assert ran > 0

@@ -9,6 +9,11 @@ Beside the certified ``c*`` (:mod:`.saturation`) two families of runs of the sat
 - the case's own initial state with ``tau_max`` slightly below the smallest certified
   ``tau_max`` along its ray (``(1 - margin)`` times).
 
+Where no region is certified (``c*`` does not exist), the drawn states are on
+``{V2 = (1 + margin) c}`` (just outside the ultimate set) and the case's own initial state
+runs with the given ``tau_max``: the falsifier then looks for a crossing under saturation
+that the certificate could not exclude.
+
 For each run: the largest ``|tau_cmd_i| / tau_max_i`` (saturation reached when ``>= 1``), the
 smallest distance to the constraint ``1 - max_i |E_i|`` and whether the constraint was
 crossed. The closest approach is the smallest distance over the runs (negative: crossed).
@@ -44,7 +49,8 @@ def _run(case: Any, choice: Any, tau_max: np.ndarray, t_final: float) -> dict[st
 
 
 def falsify_outside(
-    case: Any, choice: Any, saturation: dict[str, Any], P: np.ndarray, *, runs: int = 4,
+    case: Any, choice: Any, saturation: dict[str, Any], P: np.ndarray, *, c: float,
+    runs: int = 4,
     seed: int = 0, margin: float = 0.05, e_max: float = 0.5, t_final: float = 30.0,
 ) -> dict[str, Any]:  # fmt: skip
     """Runs just outside the certified region (see the module notes)."""
@@ -59,23 +65,41 @@ def falsify_outside(
     ref = case.reference.jet(0.0)
     lo, up = case.lower.jet(0.0), case.upper.jet(0.0)
     outside = []
-    if c_star is not None:
-        level = (1 + margin) * c_star
+    skipped = 0
+    d0 = case.disturbance_scale * case.disturbance.value(0.0)
+    level = (1 + margin) * (c_star if c_star is not None else c)
+    out["level"] = level
+    out["outside"] = "c_star" if c_star is not None else "c (no region certified)"
+    if math.isfinite(level):
         for _ in range(runs):
-            E0 = rng.uniform(0, e_max, 3) * np.where(rng.random(3) < 0.5, -1.0, 1.0)
-            kk = np.where(E0 < 0, lo[0], up[0])
-            z1 = np.where(np.isfinite(kk), E0 * kk, E0)
-            eta0 = ref[0] + z1
-            ct = control_terms(m, case.vessel, eta0, np.zeros(3), np.zeros(3), ref, lo, up,
-                               case.gains.H1, case.gains.H2, case.gains.beta)  # fmt: skip
+            E_draw = rng.uniform(0, e_max, 3) * np.where(rng.random(3) < 0.5, -1.0, 1.0)
             u = rng.normal(size=3)
             u /= np.linalg.norm(u)
+            # z1(0) is halved until the least V2 over nu(0) is below the level
+            for _halving in range(30):
+                kk = np.where(E_draw < 0, lo[0], up[0])
+                z1 = np.where(np.isfinite(kk), E_draw * kk, E_draw)
+                eta0 = ref[0] + z1
+                ct = control_terms(m, case.vessel, eta0, np.zeros(3), np.zeros(3), ref, lo, up,
+                                   case.gains.H1, case.gains.H2, case.gains.beta)  # fmt: skip
+                # the nu(0) of least V2 for this z1(0): z2 = nu - alpha and, with the
+                # observer, d_tilde = d(0) - kappa1 nu (x2_hat(0) = 0) both enter V2
+                Mv = case.vessel.M
+                if choice.observer:
+                    k1 = case.gains.kappa1
+                    base = np.linalg.solve(Mv + k1**2 * P, Mv @ ct.alpha + k1 * P @ d0)
+                else:
+                    base = np.asarray(ct.alpha, float)
 
-            def V2_at(s: float, eta0: Any = eta0, u: Any = u, alpha: Any = ct.alpha) -> float:
-                return initial_V2(case.replace(eta0=eta0, nu0=alpha + s * u), m,
-                                  choice.observer, P)["V2"]  # fmt: skip
+                def V2_at(s: float, eta0: Any = eta0, u: Any = u, base: Any = base) -> float:
+                    return initial_V2(case.replace(eta0=eta0, nu0=base + s * u), m,
+                                      choice.observer, P)["V2"]  # fmt: skip
 
-            if V2_at(0.0) >= level:
+                if V2_at(0.0) < level:
+                    break
+                E_draw = E_draw / 2
+            else:
+                skipped += 1
                 continue
             hi = 1.0
             while V2_at(hi) < level and hi < 1e6:
@@ -84,7 +108,7 @@ def falsify_outside(
             for _ in range(40):
                 mid = (lo_s + hi) / 2
                 lo_s, hi = (mid, hi) if V2_at(mid) < level else (lo_s, mid)
-            nu0 = ct.alpha + hi * u
+            nu0 = base + hi * u
             try:
                 start = case.replace(eta0=eta0, nu0=nu0)
             except Exception:  # noqa: BLE001 - a drawn state the case refuses is skipped
@@ -92,15 +116,20 @@ def falsify_outside(
             outside.append({"V2_0": level, "eta0": eta0.tolist(), "nu0": nu0.tolist(),
                             **_run(start, choice, tau_max, t_final)})  # fmt: skip
     out["outside_level"] = outside
+    out["drawn_states_below_level_unreachable"] = skipped
     below = None
     tmin = saturation.get("tau_max_min_for_initial")
     if tmin is not None and all(math.isfinite(x) for x in tmin):
         t_below = (1 - margin) * np.asarray(tmin)
         below = {"tau_max": t_below.tolist(), **_run(case, choice, t_below, t_final)}
     out["below_tau_min"] = below
+    if c_star is None:
+        out["case_initial_state"] = {"tau_max": tau_max.tolist(),
+                                     **_run(case, choice, tau_max, t_final)}  # fmt: skip
     margins = [r["margin_to_constraint"] for r in outside if "margin_to_constraint" in r]
-    if below is not None and "margin_to_constraint" in below:
-        margins.append(below["margin_to_constraint"])
+    for extra in (below, out.get("case_initial_state")):
+        if extra is not None and "margin_to_constraint" in extra:
+            margins.append(extra["margin_to_constraint"])
     out["closest_approach"] = min(margins) if margins else None
     out["saturated_runs"] = sum(bool(r.get("saturated")) for r in outside)
     out["crossed_runs"] = sum(bool(r.get("crossed")) for r in outside)

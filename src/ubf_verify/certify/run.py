@@ -298,6 +298,13 @@ def certify(
         f"limsup_t |z1_i(t)| <= ultimate_bound_z1[i] for every solution of the {choice.id} loop "
         f"from |E_i(0)| < 1 (from (32): V2(t) <= V2(0) exp(-beta1 t) + c, and V_i <= V2)",
         "" if v32.verdict == "certified" else "(32) not certified: " + v32.reason)  # fmt: skip
+    if v_ult.verdict == "certified" and not defn.singular:
+        # a law defined beyond the constraint (the quadratic): runs may leave |E_i| < 1,
+        # where neither (32) nor |z1_i| < k_i was shown
+        v_ult = PartVerdict("inconclusive", v_ult.covers,
+                            "the barrier is not singular at |E| = 1, so the constraint set is "
+                            "not invariant and (32) is certified on it only")  # fmt: skip
+        zb = [math.inf] * 3
     evidence["ultimate_bounds"] = {"z1_per_side": z1_detail,
                                    "method": "exact inverse of the barrier on every k(t)"}
     timings["bounds"] = time.perf_counter() - t0
@@ -322,12 +329,12 @@ def certify(
             P=P, axes_detail=z1_detail, horizon_k=hz_k, horizon_d=hz_d, observer=observer,
             progress=say)  # fmt: skip
         timings["saturation"] = time.perf_counter() - t0
-        if falsify and v_sat.verdict == "certified":
+        if falsify and v32.verdict == "certified":
             from .falsify import falsify_outside
 
             say("certify: falsifier just outside the certified region")
             t0 = time.perf_counter()
-            saturation["falsified"] = falsify_outside(the_case, choice, saturation, P,
+            saturation["falsified"] = falsify_outside(the_case, choice, saturation, P, c=c,
                                                       runs=falsify_runs, seed=seed)
             timings["falsifier"] = time.perf_counter() - t0
         verdicts["saturation-region"] = v_sat
