@@ -68,8 +68,8 @@ class BarrierSettings:
     rate_shrink: float = 1e-6
     boundary_levels: int = 64
     max_boxes: int = 20000
-    time_boxes: int = 128
-    time_refine: int = 120
+    time_boxes: int = 48
+    time_refine: int = 48
 
     def as_dict(self) -> dict[str, Any]:
         return {"delta": self.delta, "rate_shrink": self.rate_shrink,
