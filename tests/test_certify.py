@@ -269,3 +269,15 @@ def test_region_under_limits_and_runs_inside_never_saturate():
         assert np.all(V2 <= sat["c_star"] * (1 + 1e-6))
         ran += 1
     assert ran > 0
+
+
+def test_barrier_form_of_the_certificate_is_the_loops():
+    """The form barrier_part bounds is the loop's barrier part; a wrong law choice is not."""
+    from ubf_verify.certify.run import _barrier_form_matches
+
+    for mid, derive_n in (("pbf", True), ("tbf", False)):
+        ch = resolve_method(mid)
+        el = error_loop(ch, ("l", "l", "l"))
+        defn = ch.method.barrier.definition
+        assert _barrier_form_matches(el, defn, derive_n)
+        assert not _barrier_form_matches(el, defn, not derive_n)

@@ -173,15 +173,20 @@ def certify(
     say("certify: V2_dot from the error-coordinate loop")
     t0 = time.perf_counter()
     split = {}
+    forms: dict[str, bool] = {}
     for sides in (("u", "u", "u"), ("l", "l", "l")):
         el = error_loop(choice, sides)
         split["".join(sides)] = str(el.split_residual())
-    split_ok = all(v == "0" for v in split.values())
+        # the barrier part the certificate bounds (module barrier_part), against the loop's
+        forms[el.sides[0]] = _barrier_form_matches(el, defn, m.barrier.derive_n)
+    split_ok = all(v == "0" for v in split.values()) and all(forms.values())
     evidence["symbolic_split"] = {
         "V2": "sum_i V_i + z2^T M z2/2" + (" + d_tilde^T P d_tilde/2" if observer else ""),
         "residual_V2dot_minus_barrier_minus_quadratic": split,
         "quadratic_part": str(el.quadratic_part), "barrier_part_axis_x": str(el.barrier_part[0]),
-        "cross_terms_cancel": split_ok}  # fmt: skip
+        "cross_terms_cancel": split_ok,
+        "barrier_part_is_-(H1+Hbar1) k^p E f'(E) + [n = 0] k_dot k^(p-1) h(E)": forms,
+    }  # fmt: skip
     timings["symbolic"] = time.perf_counter() - t0
 
     # 2. barrier part
@@ -349,6 +354,37 @@ def certify(
         ultimate_bound_z2=z2b, ultimate_bound_d_tilde=dtb, paper=paper,
         tail_max_abs_z1=tail, verdicts=verdicts, saturation=saturation, evidence=evidence,
     )  # fmt: skip
+
+
+def _barrier_form_matches(el: Any, defn: Any, derive_n: bool) -> bool:
+    """Whether the loop's barrier part of axis x is the form :mod:`.barrier_part` bounds.
+
+    Two identities: the loop's ``B`` equals ``-gain k^p E f' + k_dot k^(p-1) (h - [n derived]
+    f' g)`` (the same pieces, an algebraic identity), and, with ``n`` derived, ``f' g = h`` in
+    ``E`` alone (the bracket cancels).
+    """
+    import sympy
+
+    from ..checks._symbolic import is_zero
+    from ..loop_symbolic import H1, HBAR, KL, KLD, KU, KUD, Z
+    from ..methods.definition import E as E_sym
+
+    ax = el.axes[0]
+    mp = el.axis_symbols[0]
+    k, kd = (mp[KU], mp[KUD]) if ax.side == "u" else (mp[KL], mp[KLD])
+    z = mp[Z]
+    gain = mp[H1] + (mp[HBAR] if ax.use_hbar else 0)
+    at = {E_sym: z / k}
+    fp, h = defn.fp.expr.xreplace(at), defn.h.expr.xreplace(at)
+    g = defn.g.expr.xreplace(at) if derive_n and not defn.g.is_zero else 0
+    form = -gain * k**defn.p * (z / k) * fp + kd * k ** (defn.p - 1) * (h - fp * g)
+    structural = bool(is_zero(sympy.sympify(el.barrier_part[0]) - form))
+    bracket = True
+    if derive_n and not defn.g.is_zero:
+        bracket = bool(sympy.simplify(defn.fp.expr * defn.g.expr - defn.h.expr) == 0)
+    elif derive_n:
+        bracket = bool(defn.h.is_zero)
+    return structural and bracket
 
 
 def _tail_max(case: Case, choice: Any) -> list[float] | None:
