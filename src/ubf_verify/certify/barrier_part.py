@@ -338,13 +338,20 @@ def _witness_n_zero(defn: Any, apb: sympy.Expr, b: sympy.Expr, p: Any, side: int
     t = float(ts[j])
     f = sympy.lambdify(E, defn.f.expr, "mpmath")
     fp = sympy.lambdify(E, defn.fp.expr, "mpmath")
-    with mpmath.workdps(40):
-        for jj in range(1, 40):
+    k = float(fk(mpf(t)))
+    found = None
+    with mpmath.workdps(60):
+        for jj in range(1, 50):
             e = side * (1 - mpf(10) ** -jj)
             # -B / k^p = (a + b) E f' - p b f ; B > 0 means this is negative
             val = vals[j] * e * fp(e) - p * fb(mpf(t)) * f(e)
-            if val < 0:
-                k = float(fk(mpf(t)))
-                return {"t": t, "E": float(e), "z1": float(e) * k, "k": k,
-                        "B_over_k^p_plus_beta1_f_at_beta1_0": float(-val)}  # fmt: skip
-    return None
+            B = -val * mpf(k) ** p
+            if B > 0:
+                found = {"t": t, "E": float(e), "one_minus_abs_E": 10.0**-jj,
+                         "z1": float(e) * k, "k": k, "B": float(B),
+                         "B_over_k^p_plus_beta1_f_at_beta1_0": float(-val)}  # fmt: skip
+                if B > 1e6:
+                    found["note"] = ("B > 1e6 here and grows without bound as |E| -> 1 at this "
+                                     "t (a + b < 0), so no beta1 >= 0, beta2 satisfy (32)")
+                    return found
+    return found
