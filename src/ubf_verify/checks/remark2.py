@@ -37,6 +37,7 @@ import sympy
 from mpmath import mp, mpf
 
 from ..barriers import get_barrier
+from ..kernels.vector import BarrierDomainError
 from ..methods.definition import E
 from ._common import CheckResult, workprec
 from ._models import BarrierModel, get_model
@@ -263,11 +264,20 @@ def check(
                 rate_ok = False
             per_z.append(entry)
     zf = np.array([-3.0, -0.5, 0.25, 2.0])
-    V_inf = np.asarray(sub.barrier.V(zf, np.inf), float)
     lim_f = sympy.lambdify(zs_, limit, "numpy") if limit.is_finite else None
     want = np.broadcast_to(np.asarray(lim_f(zf), float), zf.shape) if lim_f else None
-    impl_ok = want is not None and bool(np.all(np.abs(V_inf - want) <= 4e-16 * np.abs(want)))
-    float_limit = {"z": zf.tolist(), "V(z, inf)": V_inf.tolist(), "equals_limit": impl_ok}
+    try:
+        V_inf: list[float] | None = np.asarray(sub.barrier.V(zf, np.inf), float).tolist()
+        refused = None
+    except BarrierDomainError as exc:  # V grows without bound as k -> inf (p > order of f)
+        V_inf, refused = None, str(exc)
+    if V_inf is None:  # the kernel refuses k = inf: right exactly when there is no limit
+        impl_ok = want is None
+    else:
+        impl_ok = want is not None and bool(np.all(np.abs(np.asarray(V_inf) - want)
+                                                   <= 4e-16 * np.abs(want)))  # fmt: skip
+    float_limit = {"z": zf.tolist(), "V(z, inf)": V_inf, "equals_limit": impl_ok,
+                   **({"refused": refused} if refused else {})}  # fmt: skip
     rates = [e.get("fitted_exponent") for e in per_z]
     evidence: dict[str, Any] = {
         "barrier": sub.describe(), "exact_limit_k_to_inf": str(limit),
@@ -311,7 +321,8 @@ def check(
         if exact_ok and not rate_ok:
             why.append(f"the measured rate disagrees with {lead_text}")
         if not impl_ok:
-            why.append(f"the float kernel gives V(z, inf) = {V_inf.tolist()}")
+            why.append(f"the float kernel gives V(z, inf) = {V_inf}" if refused is None else
+                       f"the float kernel refuses k = inf: {refused}")  # fmt: skip
         prefix = "not universal: " if expected_limit == "quadratic" else ""
         evidence["finding"] = prefix + "; ".join(why)
         counterexample = {"exact_limit": str(limit), "expected": target_text,
