@@ -16,6 +16,12 @@ for every ``z``: it is not universal and loses positive definiteness, as Remark 
 check fails it with that limit as the counterexample (``expected_limit="zero"`` checks
 Remark 2's statement about it instead).
 
+The evidence names three parts with their own verdicts (``parts``): the ``exact limit``
+(``proven``: for every fixed ``z``, from the Taylor coefficients, since ``V = k^p f(z/k)`` and
+``f`` is analytic at 0), the ``measured rate`` and the ``float kernel at k = inf`` (tests at the
+listed ``z`` and ``k``, ``passed``). The verdict is ``proven`` when the exact limit is the
+stated one and neither test fails.
+
 A model function ``V(E, k, ctx)`` (no definition) is checked numerically only, against the
 paper's rate ``k^-2`` and the universal barrier's remainder bound
 ``0 <= r <= (2/3) E^2/(1 - E^2)`` from the series lemma of :mod:`.thm1_certified`.
@@ -31,6 +37,7 @@ import sympy
 from mpmath import mp, mpf
 
 from ..barriers import get_barrier
+from ..kernels.vector import BarrierDomainError
 from ..methods.definition import E
 from ._common import CheckResult, workprec
 from ._models import BarrierModel, get_model
@@ -257,11 +264,20 @@ def check(
                 rate_ok = False
             per_z.append(entry)
     zf = np.array([-3.0, -0.5, 0.25, 2.0])
-    V_inf = np.asarray(sub.barrier.V(zf, np.inf), float)
     lim_f = sympy.lambdify(zs_, limit, "numpy") if limit.is_finite else None
     want = np.broadcast_to(np.asarray(lim_f(zf), float), zf.shape) if lim_f else None
-    impl_ok = want is not None and bool(np.all(np.abs(V_inf - want) <= 4e-16 * np.abs(want)))
-    float_limit = {"z": zf.tolist(), "V(z, inf)": V_inf.tolist(), "equals_limit": impl_ok}
+    try:
+        V_inf: list[float] | None = np.asarray(sub.barrier.V(zf, np.inf), float).tolist()
+        refused = None
+    except BarrierDomainError as exc:  # V grows without bound as k -> inf (p > order of f)
+        V_inf, refused = None, str(exc)
+    if V_inf is None:  # the kernel refuses k = inf: right exactly when there is no limit
+        impl_ok = want is None
+    else:
+        impl_ok = want is not None and bool(np.all(np.abs(np.asarray(V_inf) - want)
+                                                   <= 4e-16 * np.abs(want)))  # fmt: skip
+    float_limit = {"z": zf.tolist(), "V(z, inf)": V_inf, "equals_limit": impl_ok,
+                   **({"refused": refused} if refused else {})}  # fmt: skip
     rates = [e.get("fitted_exponent") for e in per_z]
     evidence: dict[str, Any] = {
         "barrier": sub.describe(), "exact_limit_k_to_inf": str(limit),
@@ -275,6 +291,18 @@ def check(
                   "256-bit arithmetic",
     }  # fmt: skip
     target_text = "z^2/2" if expected_limit == "quadratic" else "0"
+    evidence["parts"] = {
+        "exact limit": {"verdict": "proven" if exact_ok else "failed",
+                        "limit": str(limit), "expected": target_text,
+                        "covered": "every fixed z, k -> inf (exact, sympy)"},
+        "measured rate": {"verdict": "passed" if rate_ok else "failed",
+                          "covered": f"z in {list(Z_VALUES)}, k = 10^{K_EXPONENTS[0]}.."
+                                     f"10^{K_EXPONENTS[-1]} (a test)"},
+        "float kernel at k = inf": {"verdict": "passed" if impl_ok else "failed",
+                                    "covered": f"z in {zf.tolist()} (a test)"},
+    }  # fmt: skip
+    evidence["covered"] = ("proven: every fixed z as k -> inf (the exact limit); tested: the "
+                           "rate and the float kernel at the listed z and k")  # fmt: skip
     counterexample = None
     if exact_ok and rate_ok and impl_ok:
         verdict = "proven"
@@ -293,7 +321,8 @@ def check(
         if exact_ok and not rate_ok:
             why.append(f"the measured rate disagrees with {lead_text}")
         if not impl_ok:
-            why.append(f"the float kernel gives V(z, inf) = {V_inf.tolist()}")
+            why.append(f"the float kernel gives V(z, inf) = {V_inf}" if refused is None else
+                       f"the float kernel refuses k = inf: {refused}")  # fmt: skip
         prefix = "not universal: " if expected_limit == "quadratic" else ""
         evidence["finding"] = prefix + "; ".join(why)
         counterexample = {"exact_limit": str(limit), "expected": target_text,
