@@ -21,7 +21,7 @@ import sympy
 from mpmath import iv, mpf
 
 from ..expressions import TIME
-from ..interval import UnsupportedExpression, interval_function, sup_norm, workprec
+from ..interval import interval_function, sup_norm, workprec
 
 __all__ = [
     "Horizon",
@@ -86,8 +86,8 @@ def common_period(exprs: list[sympy.Expr]) -> float | None:
     """The common period ``2 pi / gcd(a)`` of expressions built from ``sin``/``cos(a t + b)``.
 
     Returns ``None`` when some expression depends on ``t`` otherwise (``t`` outside a
-    sinusoid, a non-affine argument) or when nothing depends on ``t`` at all is *not* an
-    obstacle (then any period works and ``2 pi`` is returned).
+    sinusoid, a non-affine argument). Expressions free of ``t`` are no obstacle; when none
+    depends on ``t``, any period works and ``2 pi`` is returned.
     """
     freqs: list[Fraction] = []
     for expr in exprs:
@@ -163,11 +163,9 @@ def inf_bound(
     if not expr.has(TIME):
         v = float(expr)
         return math.nextafter(v, -math.inf), horizon.t0
-    try:
-        f = interval_function(expr)
-    except UnsupportedExpression:
-        raise
     import heapq
+
+    f = interval_function(expr)  # UnsupportedExpression propagates to the caller
 
     with workprec(precision):
         heap: list[tuple[float, float, float]] = []
