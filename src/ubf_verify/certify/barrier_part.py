@@ -103,7 +103,7 @@ class AxisBarrierResult:
 
 def _boundary_lemma(u: sympy.Expr, side: int, settings: BarrierSettings) -> dict[str, Any]:
     """Certify ``d/dd u(side (1 - d)) <= 0`` for ``0 < d <= delta`` (so ``u`` grows to the
-    boundary from its value at ``|E| = 1 - delta``)."""
+    boundary from its value at ``|E| = 1 - delta``, where the caller has certified its sign)."""
     up = sympy.factor(sympy.simplify(sympy.diff(u, E)))  # a form without cancelling poles
     G = _boundary_form(side * up, side)  # = -du/dd, cancellation-free in d
     try:
@@ -186,38 +186,67 @@ def _rate_lower_bound(defn: Any, side: int, settings: BarrierSettings) -> dict[s
         return out
     rq = sympy.nsimplify(r, rational=True, tolerance=1e-15)
     out["r"] = float(rq)
-    pos = certify_sign(f, strict=True, sides=(side,), delta=settings.delta,
-                       max_boxes=settings.max_boxes)  # fmt: skip
     u = sympy.expand(E * fp - rq * f)
-    ineq = certify_sign(u, strict=False, sides=(side,), delta=settings.delta,
-                        max_boxes=settings.max_boxes)  # fmt: skip
-    out["f_positive"] = {"status": pos.status, **pos.evidence}
-    out["E_fp_minus_r_f"] = {"status": ineq.status, "u": str(u), **ineq.evidence}
-    if ineq.status == "failed" or pos.status == "failed":
+    pos = sign_on_open_set(f, side, strict=True, settings=settings)
+    ineq = sign_on_open_set(u, side, strict=False, settings=settings)
+    out["f_positive"] = pos
+    out["E_fp_minus_r_f"] = {"u": str(u), **ineq}
+    if ineq["status"] == "failed" or pos["status"] == "failed":
         out.update(certified=False, failed=True,
-                   witness=ineq.witness or pos.witness, reason="E f' >= r f or f > 0 fails")
+                   witness=ineq.get("witness") or pos.get("witness"),
+                   reason="E f' >= r f or f > 0 fails")  # fmt: skip
         return out
-    boundary: dict[str, Any] = {"certified": True}
-    if defn.singular:
-        boundary = _boundary_lemma(u, side, settings)
-    out["boundary"] = boundary
-    ok = (pos.status == "certified" and ineq.status in ("certified", "identically zero")
-          and boundary["certified"])
-    if not defn.singular:
-        # a law defined everywhere: the bisection up to 1 - delta, and the lemma for the rest
-        b2 = _boundary_lemma(u, side, settings)
-        out["boundary"] = b2
-        ok = ok and b2["certified"]
+    ok = pos["status"] == "certified" and ineq["status"] == "certified"
     out["certified"] = bool(ok)
     if not ok:
         out["reason"] = "; ".join(
-            part for part, good in (
-                (f"f > 0: {pos.status}", pos.status == "certified"),
-                (f"E f' >= r f: {ineq.status}", ineq.status in ("certified", "identically zero")),
-                ("near |E| = 1: " + out["boundary"].get("reason", ""),
-                 out["boundary"]["certified"]),
-            ) if not good)  # fmt: skip
+            f"{name}: {part['status']}" + (f" ({part['reason']})" if part.get("reason") else "")
+            for name, part in (("f > 0", pos), ("E f' >= r f", ineq))
+            if part["status"] != "certified")  # fmt: skip
     return out
+
+
+def sign_on_open_set(u: sympy.Expr, side: int, *, strict: bool,
+                     settings: BarrierSettings) -> dict[str, Any]:  # fmt: skip
+    """``u >= 0`` (``> 0`` if ``strict``) on ``0 < side E < 1``: :func:`certify_sign` with its
+    boundary part, or, where that part does not close, :func:`certify_sign` up to
+    ``|E| = 1 - delta`` and the monotonicity lemma of this module for the rest.
+
+    Returns
+    -------
+    dict
+        ``status`` (``certified``, ``failed`` with ``witness``, or ``undecided`` with
+        ``reason``) and the evidence of each part.
+    """
+    full = certify_sign(u, strict=strict, sides=(side,), delta=settings.delta,
+                        max_boxes=settings.max_boxes)  # fmt: skip
+    if full.status in ("certified", "identically zero"):
+        return {"status": "certified", "by": "certify_sign on 0 < |E| < 1", **full.evidence}
+    if full.status == "failed":
+        return {"status": "failed", "witness": full.witness, **full.evidence}
+    inner = certify_sign(u, strict=strict, sides=(side,), delta=settings.delta,
+                         max_boxes=settings.max_boxes, boundary=False)  # fmt: skip
+    taylor_ok = bool(inner.evidence.get("taylor_part", {}).get("rigorous")) or sympy.simplify(
+        u) == 0
+    bis = inner.evidence.get("bisection", {})
+    bis_ok = all(v.get("undecided_boxes", 1) == 0 and v.get("failed_boxes", 1) == 0
+                 for v in bis.values()) and bool(bis)  # fmt: skip
+    if inner.status == "failed":
+        return {"status": "failed", "witness": inner.witness, **inner.evidence}
+    lemma = _boundary_lemma(u, side, settings)
+    out = {"inner": {"status": inner.status, **inner.evidence}, "boundary_lemma": lemma,
+           "certify_sign_boundary_part": full.evidence.get("uncovered")}  # fmt: skip
+    if taylor_ok and bis_ok and lemma["certified"]:
+        return {"status": "certified", "by": "certify_sign on 0 < |E| <= 1 - delta and the "
+                "monotonicity lemma on 1 - delta <= |E| < 1", **out}  # fmt: skip
+    why = []
+    if not taylor_ok:
+        why.append("Taylor part not rigorous")
+    if not bis_ok:
+        why.append("bisection undecided")
+    if not lemma["certified"]:
+        why.append("near |E| = 1: " + lemma.get("reason", ""))
+    return {"status": "undecided", "reason": "; ".join(why), **out}
 
 
 def _rate_expr(k_sig: Any) -> sympy.Expr:

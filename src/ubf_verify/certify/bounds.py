@@ -27,7 +27,9 @@ from .horizon import Horizon, inf_bound
 
 __all__ = ["MONOTONE_DELTA", "ellipsoid_box", "invert_barrier", "z1_bound"]
 
-#: ``dV/dk <= 0`` is certified on ``|E| <= 1 - MONOTONE_DELTA``.
+#: The bisection of the certificate of ``dV/dk <= 0`` ends at ``|E| = 1 - MONOTONE_DELTA``
+#: (its boundary part or the lemma of :mod:`.barrier_part` covers the rest); the bound also
+#: carries the factor ``1 / (1 - MONOTONE_DELTA)`` as a margin.
 MONOTONE_DELTA = 1e-6
 
 
@@ -69,13 +71,14 @@ def _f_np(defn: Any) -> Any:
 @functools.lru_cache(maxsize=32)
 def _decreasing_in_k(defn: Any, side: int) -> dict[str, Any]:
     """Whether ``h = p f - E f' <= 0`` on the side (certified): then ``dV/dk <= 0``."""
-    from ..checks._sign import certify_sign
+    from .barrier_part import BarrierSettings, sign_on_open_set
 
     if defn.h.is_zero:
         return {"certified": True, "h": "0"}
-    res = certify_sign(-defn.h.expr, strict=False, sides=(side,), delta=MONOTONE_DELTA)
-    return {"certified": res.status in ("certified", "identically zero"), "status": res.status,
-            "domain": f"0 < |E| <= 1 - {MONOTONE_DELTA:g}"}
+    res = sign_on_open_set(-defn.h.expr, side, strict=False,
+                           settings=BarrierSettings(delta=MONOTONE_DELTA))  # fmt: skip
+    return {"certified": res["status"] == "certified", "status": res["status"],
+            "domain": "0 < |E| < 1"}
 
 
 @functools.lru_cache(maxsize=32)
@@ -113,8 +116,7 @@ def z1_bound(
     if mono["certified"]:
         # V(z, k) decreasing in k at fixed z: z_c(k) increasing, the bound is z_c(max k)
         cand = k_hi * invert_barrier(defn, c, k_hi, side) * (1 + 1e-9)
-        # h <= 0 is certified on |E| <= 1 - delta: a k with cand/k beyond that has
-        # |z| < k < cand / (1 - delta), so the bound carries that factor
+        # a margin of 1 / (1 - delta) on the candidate (see MONOTONE_DELTA)
         if cand / (1 - MONOTONE_DELTA) < k_hi:
             with workprec(96):
                 try:
