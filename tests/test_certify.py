@@ -281,3 +281,32 @@ def test_barrier_form_of_the_certificate_is_the_loops():
         defn = ch.method.barrier.definition
         assert _barrier_form_matches(el, defn, derive_n)
         assert not _barrier_form_matches(el, defn, not derive_n)
+
+
+@pytest.mark.parametrize("observer", [True, False])
+def test_lmi_is_the_quadratic_part_of_the_loop(observer):
+    """x^T L x equals the loop's Q + beta1 (z2'Mz2 + d_tilde'P d_tilde)/2 - sum lambda d_dot^2."""
+    from ubf_verify.certify.sprocedure import lmi_matrix
+
+    el = error_loop("pbf" if observer else "pbf-noobs")
+    rng = np.random.default_rng(7)
+    A = rng.normal(size=(3, 3))
+    P = A @ A.T + np.eye(3)
+    H2 = rng.uniform(0.5, 3, 3)
+    kappa1, beta1 = 7.0, 0.3
+    lam = rng.uniform(0.1, 1, 3)
+    Mi = np.linalg.inv(M)
+    L = lmi_matrix((M, Mi), H2, kappa1, beta1, P, lam, observer)
+    for _ in range(3):
+        z2, dt, dd = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
+        subs = {el.kappa1: kappa1}
+        for i in range(3):
+            subs.update({el.z2[i]: z2[i], el.d_tilde[i]: dt[i], el.d_dot[i]: dd[i],
+                         el.H2[i, i]: H2[i]})  # fmt: skip
+            for j in range(3):
+                subs.update({el.P[i, j]: P[i, j], el.M_inv[i, j]: Mi[i, j]})
+        Q = float(sympy.sympify(el.quadratic_part).xreplace(subs))
+        x = np.concatenate([z2, dt, dd]) if observer else np.concatenate([z2, dt])
+        rhs = Q + beta1 * (z2 @ M @ z2) / 2
+        rhs += (beta1 * (dt @ P @ dt) / 2 - lam @ dd**2) if observer else -lam @ dt**2
+        assert math.isclose(float(x @ L @ x), rhs, rel_tol=1e-10, abs_tol=1e-10)
