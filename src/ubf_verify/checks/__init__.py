@@ -32,6 +32,9 @@ exp-stability      Theorem 2 exp. stability      :mod:`.exp_stability`
 bound-35-tightness Theorem 2 (35) tightness      :mod:`.bound35_tightness`
 tbf-symmetric      Section 4.2 symmetric         :mod:`.tbf_claims`
 tbf-unconstrained  Section 4.2 no constraint     :mod:`.tbf_claims`
+thm2-certified     Theorem 2 (32) certified      :mod:`.thm2_certified`
+ultimate-bound     Theorem 2 ultimate bound      :mod:`.ultimate_bound`
+saturation-region  Theorem 2, actuator limits    :mod:`.saturation_region`
 =================  ============================  ==========================================
 """
 
@@ -53,10 +56,13 @@ from . import (
     invariance,
     remark2,
     remark3,
+    saturation_region,
     tbf_claims,
     thm1_9,
     thm1_10,
     thm1_certified,
+    thm2_certified,
+    ultimate_bound,
     upsilon,
 )
 from ._common import (
@@ -109,11 +115,17 @@ CLAIMS: dict[str, Callable[..., CheckResult]] = {
     "bound-35-tightness": bound35_tightness.check,
     "tbf-symmetric": tbf_claims.check_symmetric,
     "tbf-unconstrained": tbf_claims.check_unconstrained,
+    "thm2-certified": thm2_certified.check,
+    "ultimate-bound": ultimate_bound.check,
+    "saturation-region": saturation_region.check,
 }
 
-#: Claims that simulate the closed loop (slow).
-SLOW_CLAIMS: tuple[str, ...] = ("eq22-traj", "invariance", "exp-bound", "exp-stability",
-                                "bound-35-tightness", "tbf-symmetric", "tbf-unconstrained")
+#: Claims that simulate the closed loop or solve the certificate (slow).
+SLOW_CLAIMS: tuple[str, ...] = (
+    "eq22-traj", "invariance", "exp-bound", "exp-stability", "bound-35-tightness",
+    "tbf-symmetric", "tbf-unconstrained", "thm2-certified", "ultimate-bound",
+    "saturation-region",
+)  # fmt: skip
 
 
 def parse_claims(claims: str | Iterable[str] | None) -> list[str]:

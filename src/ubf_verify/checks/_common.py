@@ -65,6 +65,9 @@ REFERENCES: tuple[str, ...] = (
     "Theorem 2 (35) tightness",
     "Section 4.2 symmetric constraints",
     "Section 4.2 no constraint",
+    "Theorem 2 (32) certified",
+    "Theorem 2 ultimate bound certified",
+    "Theorem 2 under actuator limits",
 )
 
 #: Built-in barrier names a check can be run for (besides method ids and method files).
