@@ -1,4 +1,16 @@
-"""Outputs that appear whole or not at all: single files and whole output folders.
+"""Files in and out: one bounded reader for every input file, and outputs that appear whole.
+
+:func:`read_text` is the one reader of every file the toolkit takes from a user (case,
+method, campaign, expectation and worst-case files, a campaign's parts): only a regular file
+is opened (a FIFO, device, folder or socket is refused by its type before it is opened for
+reading, so ``/dev/zero`` or a pipe cannot stall or exhaust the process), at most a stated
+number of bytes is read, and the text must be UTF-8. :func:`parse_toml` and
+:func:`parse_json` check nesting depth and the length of number literals *before* the parser
+runs (so no input reaches its recursion or Python's 4300-digit integer limit), and every
+failure is one line naming the file, the key and the reason (:class:`FileReadError`, or the
+caller's own error class).
+
+Outputs that appear whole or not at all: single files and whole output folders.
 
 :func:`atomic_write` writes one file through a temporary file and a rename.
 :func:`staged_output` is the one mechanism every command that writes a folder uses: the run
@@ -13,13 +25,300 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import shutil
+import stat
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["atomic_write", "write_json", "to_jsonable", "check_output_dir", "staged_output"]
+from .errors import UserInputError
+
+__all__ = [
+    "FileReadError",
+    "MAX_INPUT_BYTES",
+    "MAX_INPUT_NESTING",
+    "MAX_NUMBER_DIGITS",
+    "atomic_write",
+    "check_output_dir",
+    "parse_json",
+    "parse_toml",
+    "read_bytes",
+    "read_json",
+    "read_text",
+    "read_toml",
+    "staged_output",
+    "to_jsonable",
+    "write_json",
+]
+
+#: Default size cap of an input file [bytes].
+MAX_INPUT_BYTES = 1_000_000
+#: Deepest nesting of arrays and tables (TOML) or arrays and objects (JSON) accepted.
+MAX_INPUT_NESTING = 32
+#: Longest run of digits in a number literal accepted (Python refuses 4300 and more;
+#: the schemas name a number beyond double range with its key).
+MAX_NUMBER_DIGITS = 4000
+
+ErrorFactory = Callable[[str, str, str], Exception]
+
+
+class FileReadError(UserInputError):
+    """An input file that cannot be read; the message names the file, the key and the reason."""
+
+    def __init__(self, source: str, key: str, reason: str) -> None:
+        self.source, self.key, self.reason = source, key, reason
+        where = f"{source}: {key}" if key else source
+        super().__init__(f"{where}: {reason}")
+
+
+_KINDS = (
+    (stat.S_ISDIR, "a folder"),
+    (stat.S_ISFIFO, "a FIFO (named pipe)"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def _kind(mode: int) -> str:
+    for test, name in _KINDS:
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def read_bytes(
+    path: str | os.PathLike[str],
+    *,
+    max_bytes: int = MAX_INPUT_BYTES,
+    what: str = "file",
+    source: str | None = None,
+    error: ErrorFactory = FileReadError,
+) -> bytes:
+    """The bytes of a regular file of at most ``max_bytes``, read with a bounded read.
+
+    The path is examined with ``stat`` before anything is opened: a folder, FIFO, device or
+    socket is refused by its type. The file is then opened non-blocking (a FIFO swapped in
+    between cannot block the open) and examined again through the open descriptor.
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    max_bytes : int
+        Size cap [bytes]; a longer file (or one that grows while read) is refused.
+    what : str
+        What the file is, for messages (``"method file"``).
+    source : str, optional
+        How the file is named in messages (default: the path).
+    error : callable
+        ``error(source, key, reason)`` builds the exception raised (default
+        :class:`FileReadError`).
+
+    Raises
+    ------
+    Exception
+        Built by ``error`` for a missing, special, oversized or unreadable file.
+    """
+    source = os.fspath(path) if source is None else source
+    try:
+        info = os.stat(path)
+    except FileNotFoundError:
+        raise error(source, "", f"no such {what}") from None
+    except (OSError, ValueError) as exc:  # ValueError: a NUL in the path
+        reason = getattr(exc, "strerror", None) or str(exc)
+        raise error(source, "", f"cannot read the {what}: {reason}") from None
+    if not stat.S_ISREG(info.st_mode):
+        raise error(source, "", f"is {_kind(info.st_mode)}, not a {what} (a regular file)")
+    if info.st_size > max_bytes:
+        raise error(source, "", f"{what} larger than {max_bytes} bytes ({info.st_size})")
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError as exc:
+        raise error(source, "", f"cannot read the {what}: {exc.strerror or exc}") from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise error(source, "", f"is {_kind(info.st_mode)}, not a {what} (a regular file)")
+        chunks: list[bytes] = []
+        size = 0
+        while True:
+            chunk = os.read(fd, min(65536, max_bytes + 1 - size))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+            if size > max_bytes:
+                raise error(source, "", f"{what} larger than {max_bytes} bytes")
+    except OSError as exc:
+        raise error(source, "", f"cannot read the {what}: {exc.strerror or exc}") from None
+    finally:
+        os.close(fd)
+    return b"".join(chunks)
+
+
+def read_text(
+    path: str | os.PathLike[str],
+    *,
+    max_bytes: int = MAX_INPUT_BYTES,
+    what: str = "file",
+    source: str | None = None,
+    error: ErrorFactory = FileReadError,
+) -> str:
+    """The UTF-8 text of a regular file (see :func:`read_bytes`); a leading BOM is dropped."""
+    source = os.fspath(path) if source is None else source
+    raw = read_bytes(path, max_bytes=max_bytes, what=what, source=source, error=error)
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[: exc.start].count(b"\n") + 1
+        raise error(
+            source, "", f"not UTF-8 text (byte 0x{raw[exc.start]:02x} on line {line})"
+        ) from None
+    return text.removeprefix("\ufeff")
+
+
+# Strings and comments are blanked out before brackets are counted: what is quoted does not
+# nest. The alternatives are tried in order, so a triple quote wins over a single one.
+_TOML_SKIP = re.compile(
+    r'"""(?:[^"\\]|\\.|"(?!""))*"""|\'\'\'.*?\'\'\'|"(?:[^"\\\n]|\\.)*"|\'[^\'\n]*\'|#[^\n]*',
+    re.DOTALL,
+)
+_JSON_SKIP = re.compile(r'"(?:[^"\\]|\\.)*"', re.DOTALL)
+_BRACKETS = re.compile(r"[\[\]{}]")
+_DIGITS = re.compile(r"[0-9][0-9_]{" + str(MAX_NUMBER_DIGITS) + ",}")
+
+
+def _precheck(text: str, skip: re.Pattern[str], source: str, kind: str, max_depth: int,
+              error: ErrorFactory) -> None:  # fmt: skip
+    """Refuse text nested deeper than ``max_depth`` or with an over-long number, unparsed."""
+    bare = skip.sub(" ", text)
+    depth = 0
+    for match in _BRACKETS.finditer(bare):
+        if match.group() in "[{":
+            depth += 1
+            if depth > max_depth:
+                line = bare.count("\n", 0, match.start()) + 1
+                raise error(
+                    source, "", f"invalid {kind}: nested deeper than {max_depth} levels "
+                    f"(line {line})",
+                )  # fmt: skip
+        else:
+            depth = max(depth - 1, 0)
+    # a dotted key nests one level per dot without a bracket (and tomllib builds it in
+    # quadratic time): a chain of max_depth dots is refused as nesting too
+    if kind == "TOML":
+        chain = re.search(r"(?:[\w-]*[ \t]*\.[ \t]*){" + str(max_depth) + r"}[\w-]", bare)
+        if chain:
+            line = bare.count("\n", 0, chain.start()) + 1
+            raise error(
+                source, "", f"invalid {kind}: a dotted key nested deeper than {max_depth} "
+                f"levels (line {line})",
+            )  # fmt: skip
+    long = _DIGITS.search(bare)
+    if long:
+        line = bare.count("\n", 0, long.start()) + 1
+        raise error(
+            source, "", f"invalid {kind} value: a number of more than {MAX_NUMBER_DIGITS} digits "
+            f"(line {line})",
+        )  # fmt: skip
+
+
+def _depth_check(data: Any, source: str, max_depth: int, error: ErrorFactory) -> None:
+    """Refuse parsed data nested deeper than ``max_depth`` (dotted keys nest without brackets);
+    iterative, so it cannot recurse itself."""
+    stack: list[tuple[Any, int, str]] = [(data, 0, "")]
+    while stack:
+        value, depth, key = stack.pop()
+        if isinstance(value, Mapping):
+            items = [(f"{key}.{k}" if key else str(k), v) for k, v in value.items()]
+        elif isinstance(value, list):
+            items = [(f"{key}[{i}]", v) for i, v in enumerate(value)]
+        else:
+            continue
+        if depth + 1 > max_depth:
+            raise error(source, key, f"nested deeper than {max_depth} levels")
+        stack.extend((v, depth + 1, k) for k, v in items)
+
+
+def parse_toml(
+    text: str,
+    *,
+    source: str = "<string>",
+    max_depth: int = MAX_INPUT_NESTING,
+    error: ErrorFactory = FileReadError,
+) -> dict[str, Any]:
+    """TOML text as data; nesting and number length are checked before the parser runs."""
+    import tomllib
+
+    text = text.removeprefix("\ufeff")
+    _precheck(text, _TOML_SKIP, source, "TOML", max_depth, error)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(source, "", f"invalid TOML: {exc}") from None
+    except (RecursionError, ValueError, MemoryError) as exc:
+        raise error(source, "", f"invalid TOML: {type(exc).__name__}") from None
+    _depth_check(data, source, max_depth, error)
+    return data
+
+
+def _json_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def parse_json(
+    text: str,
+    *,
+    source: str = "<string>",
+    max_depth: int = MAX_INPUT_NESTING,
+    error: ErrorFactory = FileReadError,
+) -> Any:
+    """JSON text as data; nesting and number length are checked before the parser runs, and
+    ``NaN``/``Infinity`` are refused."""
+    text = text.removeprefix("\ufeff")
+    _precheck(text, _JSON_SKIP, source, "JSON", max_depth, error)
+    try:
+        data = json.loads(text, parse_constant=_json_constant)
+    except json.JSONDecodeError as exc:
+        raise error(source, "", f"invalid JSON: {exc}") from None
+    except (RecursionError, ValueError, MemoryError) as exc:
+        raise error(source, "", f"invalid JSON: {str(exc)[:120] or type(exc).__name__}") from None
+    _depth_check(data, source, max_depth, error)
+    return data
+
+
+def read_toml(
+    path: str | os.PathLike[str],
+    *,
+    max_bytes: int = MAX_INPUT_BYTES,
+    max_depth: int = MAX_INPUT_NESTING,
+    what: str = "file",
+    source: str | None = None,
+    error: ErrorFactory = FileReadError,
+) -> dict[str, Any]:
+    """A TOML file through :func:`read_text` and :func:`parse_toml`."""
+    source = os.fspath(path) if source is None else source
+    text = read_text(path, max_bytes=max_bytes, what=what, source=source, error=error)
+    return parse_toml(text, source=source, max_depth=max_depth, error=error)
+
+
+def read_json(
+    path: str | os.PathLike[str],
+    *,
+    max_bytes: int = MAX_INPUT_BYTES,
+    max_depth: int = MAX_INPUT_NESTING,
+    what: str = "file",
+    source: str | None = None,
+    error: ErrorFactory = FileReadError,
+) -> Any:
+    """A JSON file through :func:`read_text` and :func:`parse_json`."""
+    source = os.fspath(path) if source is None else source
+    text = read_text(path, max_bytes=max_bytes, what=what, source=source, error=error)
+    return parse_json(text, source=source, max_depth=max_depth, error=error)
 
 
 def atomic_write(path: str | Path, writer: Callable[[IO], None], *, binary: bool = False) -> Path:
@@ -65,8 +364,6 @@ def check_output_dir(path: str | Path) -> Path:
     UserInputError
         Naming the folder and why it cannot be used.
     """
-    from .errors import UserInputError
-
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise UserInputError(f"output folder {path} exists and is not a folder")

@@ -12,6 +12,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from ..files import read_text
 from .fields import CaseError, suggest
 from .model import Case, default_tail_start
 from .toml_io import MAX_FILE_BYTES, case_from_toml, check_overrides, is_default_tail
@@ -102,18 +103,15 @@ def load_case(case: str | os.PathLike[str] | Case, **overrides: Any) -> Case:
         raise CaseError("<case>", "", f"expected a case name, path or Case, got {case!r}")
     path = Path(case)
     source = os.fspath(case)
-    if not path.is_file():
+    if not path.exists() or path.is_dir():
         what = "is a directory, not a case file" if path.is_dir() else "no such case file"
         raise CaseError(
             source,
             "",
             f"{what}{suggest(source, BUILTIN_CASES)}; built-in cases: {', '.join(BUILTIN_CASES)}",
         )
-    try:
-        if path.stat().st_size > MAX_FILE_BYTES:
-            raise CaseError(source, "", f"file larger than {MAX_FILE_BYTES} bytes")
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CaseError(source, "", f"cannot read the case file: {exc}") from None
+    text = read_text(
+        path, max_bytes=MAX_FILE_BYTES, what="case file", source=source, error=CaseError
+    )
     return case_from_toml(text, source=source, **overrides)
 

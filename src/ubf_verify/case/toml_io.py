@@ -55,7 +55,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from collections.abc import Mapping
 from typing import Any
 
@@ -63,6 +62,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..expressions import ExpressionError
+from ..files import parse_toml
 from ..signals import AXES, ScalarSignal, VectorSignal
 from ..vessel import VESSEL_PRESETS, VesselParams
 from .fields import CaseError, kind, real, shown, source_context, suggest, vector
@@ -425,16 +425,9 @@ def _parse(text: str, source: str) -> dict[str, Any]:
         raise CaseError(source, "", f"file larger than {MAX_FILE_BYTES} bytes")
     if text.startswith(_BOM):
         text = text[1:]  # a UTF-8 byte-order mark, as some editors write it
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseError(source, "", f"invalid TOML: {exc}") from None
-    except RecursionError:
-        raise CaseError(
-            source, "", f"invalid case file: nested deeper than {MAX_NESTING} levels"
-        ) from None
-    except ValueError as exc:  # e.g. an integer literal of more than 4300 digits
-        raise CaseError(source, "", f"invalid TOML value: {str(exc)[:120]}") from None
+    # the one TOML reader: nesting (32 levels) and number length checked before tomllib runs;
+    # the case's own, tighter limit below names the deepest key
+    data = parse_toml(text, source=source, error=CaseError)
     depth, where = _depth(data)
     if depth > MAX_NESTING:
         raise CaseError(

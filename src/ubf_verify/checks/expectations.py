@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import UserInputError
-from ..files import atomic_write
+from ..files import atomic_write, read_json, read_toml
 from . import CLAIMS, VERDICTS
 from ._common import CheckResult
 
@@ -62,6 +62,8 @@ NOT_FAILED: tuple[str, ...] = tuple(v for v in VERDICTS if v != "failed")
 Expectation = dict[str, tuple[str, ...]]
 
 _FORMATS = (".toml", ".json")
+#: Largest accepted expectation file [bytes].
+MAX_EXPECTATION_BYTES = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -183,18 +185,17 @@ def load_expectation(spec: str | os.PathLike[str], barrier: str = "universal") -
             )
         raise UserInputError(f"expectation file {path}: use a .toml or .json file")
     source = f"expectation file {path}"
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise UserInputError(f"{source} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserInputError(f"{source} cannot be read: {exc}") from None
-    try:
-        data = tomllib.loads(text) if path.suffix.lower() == ".toml" else json.loads(text)
-    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
-        kind = "TOML" if path.suffix.lower() == ".toml" else "JSON"
-        raise UserInputError(f"{source}: invalid {kind}: {exc}") from None
+    if path.suffix.lower() == ".toml":
+        data = read_toml(path, max_bytes=MAX_EXPECTATION_BYTES, what="expectation file",
+                         source=source, error=_file_error)  # fmt: skip
+    else:
+        data = read_json(path, max_bytes=MAX_EXPECTATION_BYTES, what="expectation file",
+                         source=source, error=_file_error)  # fmt: skip
     return _parse(data, source, barrier)
+
+
+def _file_error(source: str, key: str, reason: str) -> UserInputError:
+    return UserInputError(f"{source}: {key}: {reason}" if key else f"{source}: {reason}")
 
 
 def compare_verdicts(

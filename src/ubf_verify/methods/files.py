@@ -22,12 +22,11 @@ import difflib
 import importlib.resources
 import os
 import re
-import tomllib
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from ..errors import UserInputError
+from ..files import parse_toml, read_text
 
 __all__ = [
     "BUILTIN_METHODS",
@@ -49,6 +48,8 @@ _N_MODES = ("derived", "zero")
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.]{0,39}$")
 #: Largest accepted method file [bytes].
 MAX_FILE_BYTES = 64 * 1024
+#: Deepest accepted nesting of a method file's tables (it needs 2).
+MAX_NESTING = 8
 
 
 class MethodFileError(UserInputError):
@@ -116,14 +117,7 @@ def _check_table(table: dict, allowed: dict, source: str, prefix: str) -> None:
 
 def specification_from_toml(text: str, *, source: str = "<string>") -> MethodSpecification:
     """Read a method file's text (see the module notes); nothing is evaluated."""
-    if text.startswith("\ufeff"):
-        text = text[1:]
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise MethodFileError(source, "", f"not valid TOML: {exc}") from None
-    except RecursionError:
-        raise MethodFileError(source, "", "not valid TOML: nested too deeply") from None
+    data = parse_toml(text, source=source, max_depth=MAX_NESTING, error=MethodFileError)
     _check_table(data, _KEYS, source, "")
     for key in ("name", "barrier"):
         if key not in data:
@@ -138,6 +132,17 @@ def specification_from_toml(text: str, *, source: str = "<string>") -> MethodSpe
         raise MethodFileError(source, "name", "must not end in -obs or -noobs (those are ids)")
     barrier = data["barrier"]
     _check_table(barrier, _BARRIER_KEYS, source, "barrier.")
+    if "name" in barrier and not _NAME.match(barrier["name"]):
+        raise MethodFileError(
+            source, "barrier.name", f"{barrier['name']!r} is not a barrier name (a letter, "
+            "then up to 39 letters, digits, '_' or '.')",
+        )  # fmt: skip
+    label = data.get("label", name)
+    if any(ord(ch) < 32 or ord(ch) == 127 for ch in label) or len(label) > 200:
+        raise MethodFileError(
+            source, "label", "must be one line of at most 200 characters without control "
+            "characters",
+        )  # fmt: skip
     if "V" not in barrier:
         raise MethodFileError(source, "barrier.V", "missing (required)")
     law = data.get("law", {})
@@ -160,23 +165,12 @@ def specification_from_toml(text: str, *, source: str = "<string>") -> MethodSpe
 
 
 def read_method_file(path: str | os.PathLike[str]) -> MethodSpecification:
-    """Read a method file from disk (at most :data:`MAX_FILE_BYTES`)."""
-    p = Path(path)
-    source = str(path)
-    try:
-        if p.stat().st_size > MAX_FILE_BYTES:
-            raise MethodFileError(source, "", f"larger than {MAX_FILE_BYTES} bytes")
-        raw = p.read_bytes()
-    except FileNotFoundError:
-        raise MethodFileError(source, "", "no such file") from None
-    except IsADirectoryError:
-        raise MethodFileError(source, "", "is a directory, not a method file") from None
-    except OSError as exc:
-        raise MethodFileError(source, "", f"cannot be read: {exc.strerror}") from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise MethodFileError(source, "", "not UTF-8 text") from None
+    """Read a method file from disk (a regular file of at most :data:`MAX_FILE_BYTES`, UTF-8;
+    see :func:`ubf_verify.files.read_text`)."""
+    source = os.fspath(path)
+    text = read_text(
+        path, max_bytes=MAX_FILE_BYTES, what="method file", source=source, error=MethodFileError
+    )
     return specification_from_toml(text, source=source)
 
 
