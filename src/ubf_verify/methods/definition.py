@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import math
 import os
 import pickle
 from collections.abc import Callable
@@ -39,6 +40,8 @@ import sympy
 
 from ..errors import UserInputError
 from ..expressions import ALLOWED_FUNCTIONS, ExpressionError, parse_expression
+from . import budget
+from .budget import MAX_DERIVED_NODES, MAX_INPUT_NODES, Budget, check_size
 
 __all__ = [
     "E",
@@ -65,8 +68,16 @@ D = sympy.Symbol("d", positive=True)
 SERIES_ORDER = 120
 #: Decimal digits of the series coefficients before rounding to double.
 _COEFF_DPS = 40
-#: Largest accepted size (operation count) of a derived expression.
-MAX_DERIVED_OPS = 4000
+#: Accepted powers ``p`` of ``V = k^p f(E)``: integers in this closed range (the barriers of
+#: the literature have 0 or 2; the kernels evaluate ``k^(p-1)`` in double precision).
+P_RANGE: tuple[int, int] = (-4, 4)
+#: Largest magnitude of ``V``, ``dV/dz``, ``dV/dk``, ``n / k_dot`` and its derivative on
+#: ``|E| <= 0.9`` for ``k = 1`` accepted (the generated kernels multiply them by bounds, rates
+#: and gains in double precision, whose range ends near 1.8e308).
+MAX_KERNEL_MAGNITUDE = 1e100
+#: Smallest nonzero magnitude of ``dV/dz`` at ``|E| = 0.5``, ``k = 1`` accepted (below it the
+#: barrier's terms underflow in the products of the law).
+MIN_KERNEL_MAGNITUDE = 1e-100
 
 
 class BarrierDefinitionError(UserInputError):
@@ -156,12 +167,9 @@ def _ops(expr: sympy.Expr) -> int:
     return int(sympy.count_ops(expr, visual=False))
 
 
-def _guard(expr: sympy.Expr, where: str, what: str) -> sympy.Expr:
-    if _ops(expr) > MAX_DERIVED_OPS:
-        raise BarrierDefinitionError(
-            f"{where}: {what} has more than {MAX_DERIVED_OPS} operations; simplify V"
-        )
-    return expr
+def _guard(expr: sympy.Expr, where: str, what: str, limit: int = MAX_DERIVED_NODES) -> sympy.Expr:
+    """``expr`` if it has at most ``limit`` nodes (checked before the next step uses it)."""
+    return check_size(expr, what, limit)
 
 
 def _boundary_form(u: sympy.Expr, sign: int) -> sympy.Expr:
@@ -191,6 +199,9 @@ def _tidy(x: sympy.Expr) -> sympy.Expr:
     def rational(e: sympy.Expr) -> bool:
         return bool(e.free_symbols) and e.is_rational_function(D)
 
+    check_size(x, "a closed form in d = 1 - |E|")
+    budget.check()
+
     x = x.replace(lambda e: (e.is_Add or e.is_Mul or e.is_Pow) and rational(e), sympy.factor)
     atoms = list(x.atoms(sympy.Function))
     outer = [a for a in atoms if not any(a != b and b.has(a) for b in atoms)]
@@ -218,10 +229,16 @@ def _boundary_forms(
     """
     out: dict[str, list[sympy.Expr]] = {key: [] for key in ("f", "fp", "h", "g", "gp")}
     for s in (1, -1):
+        side = "E = 1 - d" if s == 1 else "E = -(1 - d)"
+        budget.step(f"closed form of f in d ({side})")
         fb = _boundary_form(f, s)
+        budget.step(f"closed form of f' in d ({side})")
         fpb = _tidy(-s * sympy.diff(fb, D))
+        budget.step(f"closed form of h in d ({side})")
         hb = _tidy(p * fb - s * (1 - D) * fpb)
+        budget.step(f"closed form of n / k_dot in d ({side})")
         gb = _tidy(hb / fpb) if derive_n else sympy.Integer(0)
+        budget.step(f"closed form of its derivative in d ({side})")
         gpb = _tidy(-s * sympy.diff(gb, D)) if derive_n else sympy.Integer(0)
         for key, form in zip(("f", "fp", "h", "g", "gp"), (fb, fpb, hb, gb, gpb), strict=True):
             out[key].append(form)
@@ -272,6 +289,7 @@ def _divide(num: list[Any], den: list[Any], terms: int) -> tuple[int, list[Any]]
     out: list[Any] = []
     with mpmath.workdps(_COEFF_DPS + 10):
         for j in range(terms):
+            budget.check()
             acc = a[j] if j < len(a) else mpmath.mpf(0)
             for i in range(1, min(j, len(b) - 1) + 1):
                 acc -= b[i] * out[j - i]
@@ -446,18 +464,44 @@ def _separate(V: sympy.Expr, where: str) -> tuple[sympy.Rational, sympy.Expr]:
     """``V(E, k) = k^p f(E)``: the power ``p`` and ``f``, or a refusal naming why not."""
     if not V.has(K):
         return sympy.Integer(0), V
-    ratio = sympy.simplify(K * sympy.diff(V, K) / V)
+    budget.step("separating V = k**p f(E)")
+    ratio = sympy.simplify(_guard(K * sympy.diff(V, K) / V, where, "k dV/dk / V"))
     if ratio.free_symbols or not ratio.is_number:
         raise BarrierDefinitionError(
             f"{where}: V must be k**p times a function of E alone (as every barrier of the "
             f"literature is, e.g. (k**2/2)*log(1/(1-E**2)) or log(1/(1-E**2))/2); here "
-            f"k*dV/dk / V = {ratio} depends on E or k"
+            f"k*dV/dk / V = {_shown(ratio)} depends on E or k"
         )
-    p = sympy.nsimplify(ratio)
-    f = sympy.simplify(V / K**p)
+    lo, hi = P_RANGE
+    allowed = f"an integer from {lo} to {hi}"
+    try:
+        value = complex(sympy.N(ratio, 30))
+    except (TypeError, ValueError, OverflowError):
+        value = complex(math.nan)
+    if value.imag != 0 or not math.isfinite(value.real):
+        raise BarrierDefinitionError(
+            f"{where}: the power p of k in V = k**p f(E) must be {allowed}; here p = "
+            f"{_shown(ratio)}"
+        )
+    p_int = round(value.real)
+    inexact = ratio.is_Float and ratio != p_int  # k**1e-300: not an integer power at all
+    if inexact or abs(value.real - p_int) > 1e-12 or not lo <= p_int <= hi:
+        raise BarrierDefinitionError(
+            f"{where}: the power p of k in V = k**p f(E) must be {allowed}; here p = "
+            f"{_shown(ratio)}"
+        )
+    p = sympy.Integer(p_int)
+    f = sympy.simplify(_guard(sympy.powsimp(V / K**p), where, "V / k**p"))
     if f.has(K):
-        raise BarrierDefinitionError(f"{where}: V / k**{p} still depends on k")
+        raise BarrierDefinitionError(
+            f"{where}: V / k**{p} still depends on k (the power p of k must be {allowed})"
+        )
     return p, f
+
+
+def _shown(expr: sympy.Expr) -> str:
+    text = str(expr)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _finite_on_open_set(
@@ -481,10 +525,12 @@ def _finite_on_open_set(
             parts.append((sympy.lambdify(D, form, modules=names), ((1e-9, 0.1),), sign))
     for fn, ranges, sign in parts:
         boxes = [(mpmath.mpf(lo), mpmath.mpf(hi)) for lo, hi in ranges]
-        budget = 2000
-        while boxes and budget:
+        boxes_left = 2000
+        while boxes and boxes_left:
             lo, hi = boxes.pop()
-            budget -= 1
+            boxes_left -= 1
+            if boxes_left % 64 == 0:
+                budget.check()
             try:
                 value = fn(iv.mpf([lo, hi]))
                 ends = (value.a, value.b) if hasattr(value, "a") else (mpmath.mpf(value),)
@@ -502,6 +548,68 @@ def _finite_on_open_set(
                 )
             mid = (lo + hi) / 2
             boxes += [(lo, mid), (mid, hi)]
+
+
+_TERM_NAMES = {"f": "f", "fp": "f'", "h": "h", "g": "n / k_dot", "gp": "its derivative"}
+
+
+def _in_double_range(u: sympy.Expr, where: str, what: str, *, upper_only: bool = False) -> None:
+    """Refuse ``u`` (at ``k = 1``) whose size puts the generated kernels out of double range.
+
+    On ``0.01 <= |E| <= 0.9`` an interval bisection (:mod:`mpmath.iv`) proves
+    ``|u| <= MAX_KERNEL_MAGNITUDE`` box by box; a box of width below ``1e-3`` whose enclosure
+    is not within the bound is decided at its midpoint, which refuses ``u`` if it exceeds
+    the bound there (a constant factor such as ``1e300`` or ``exp(1000)``). Unless
+    ``upper_only``, ``u`` must also reach :data:`MIN_KERNEL_MAGNITUDE` at ``|E|`` in
+    ``{0.25, 0.5, 0.75}`` (a factor such as ``1e-300`` underflows the law's products).
+    """
+    iv = mpmath.iv
+    fn_iv = sympy.lambdify(E, u, modules=[_ctx_namespace(iv), "mpmath"])
+    fn_mp = sympy.lambdify(E, u, modules="mpmath")
+    bound = mpmath.mpf(MAX_KERNEL_MAGNITUDE)
+    limits = f"{MIN_KERNEL_MAGNITUDE:g} to {MAX_KERNEL_MAGNITUDE:g}"
+    boxes = [(mpmath.mpf(-0.9), mpmath.mpf(-0.01)), (mpmath.mpf(0.01), mpmath.mpf(0.9))]
+    left = 400
+    while boxes and left:
+        lo, hi = boxes.pop()
+        left -= 1
+        try:
+            value = fn_iv(iv.mpf([lo, hi]))
+            ends = (value.a, value.b) if hasattr(value, "a") else (mpmath.mpf(value),)
+            ok = all(mpmath.isfinite(x) and abs(x) <= bound for x in ends)
+        except (ZeroDivisionError, ValueError, OverflowError, TypeError, AttributeError):
+            ok = False
+        if ok:
+            continue
+        if hi - lo < 1e-3:
+            mid = (lo + hi) / 2
+            try:
+                at = abs(mpmath.mpf(fn_mp(mid)))
+            except (ZeroDivisionError, ValueError, OverflowError, TypeError):
+                continue  # a pole is for _finite_on_open_set to name
+            if at > bound:
+                raise BarrierDefinitionError(
+                    f"{where}: {what} reaches {mpmath.nstr(at, 3)} at E = {float(mid):.3g} "
+                    f"(k = 1); the constant factors of V must keep every generated kernel "
+                    f"within {MAX_KERNEL_MAGNITUDE:g} on |E| <= 0.9 (double precision)"
+                )
+            continue
+        mid = (lo + hi) / 2
+        boxes += [(lo, mid), (mid, hi)]
+    if upper_only:
+        return
+    sizes = []
+    for point in (0.25, 0.5, 0.75, -0.25, -0.5, -0.75):
+        try:
+            sizes.append(abs(mpmath.mpf(fn_mp(mpmath.mpf(point)))))
+        except (ZeroDivisionError, ValueError, OverflowError, TypeError):
+            sizes.append(mpmath.inf)
+    if max(sizes) < MIN_KERNEL_MAGNITUDE:
+        raise BarrierDefinitionError(
+            f"{where}: {what} is at most {mpmath.nstr(max(sizes), 3)} at |E| = 0.25, 0.5, "
+            f"0.75 (k = 1); the constant factors of V must keep every generated kernel within "
+            f"{limits} in magnitude (double precision)"
+        )
 
 
 def _limit_at_boundary(f: sympy.Expr) -> bool:
@@ -548,6 +656,14 @@ def define_barrier(
         ``k^p f(E)``, is not defined (has no Taylor series) near ``E = 0``, is not finite on
         ``|E| < 1``, or whose ``n`` has no finite limit at ``E = 0``.
     """
+    if not isinstance(name, str) or not name or len(name) > 80 or not name.isprintable():
+        raise BarrierDefinitionError(
+            f"barrier name {name!r}: must be 1 to 80 printable characters (no NUL or other "
+            f"control characters)"
+        )
+    if not isinstance(text, str) or "\0" in text:
+        raise BarrierDefinitionError(f"{where or name}: the barrier text must be a string "
+                                     "without NUL characters")  # fmt: skip
     return _define(text, name, where or f"barrier {name!r}: V", derive_n)
 
 
@@ -581,7 +697,9 @@ def _define(text: str, name: str, where: str, derive_n: bool) -> BarrierDefiniti
                 return cached
         except (OSError, pickle.UnpicklingError, EOFError, AttributeError, TypeError):
             pass
-    defn = _derive(text, name, where, derive_n)
+    label = where if where.startswith(f"barrier {name!r}") else f"barrier {name!r} ({where})"
+    with Budget(label):
+        defn = _derive(text, name, where, derive_n)
     if path is not None:
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -607,19 +725,28 @@ def _derive(text: str, name: str, where: str, derive_n: bool) -> BarrierDefiniti
         ) from None
     if V_in.has(E) and V_in.has(Z):
         raise BarrierDefinitionError(f"{where}: write V in E and k, or in z and k, not both")
+    _guard(V_in, where, "V", MAX_INPUT_NODES)
+    budget.step("simplifying V")
     V = sympy.simplify(V_in.subs(Z, E * K)) if V_in.has(Z) else V_in
     if not V.has(E):
         raise BarrierDefinitionError(f"{where}: V does not depend on the error (E or z)")
     p, f = _separate(V, where)
-    _guard(f, where, "f(E) = V / k**p")
+    _guard(f, where, "f(E) = V / k**p", MAX_INPUT_NODES)
+    budget.step("dV/dz and dV/dk")
     fp_expr = _guard(sympy.diff(f, E), where, "dV/dz")
     h_expr = _guard(p * f - E * fp_expr, where, "dV/dk")
     if fp_expr == 0:
         raise BarrierDefinitionError(f"{where}: dV/dz vanishes identically")
+    budget.step("range of V and dV/dz in double precision")
+    _in_double_range(f, where, "V", upper_only=True)
+    _in_double_range(fp_expr, where, "dV/dz (Upsilon, Eq. (25))")
+    _in_double_range(h_expr, where, "dV/dk", upper_only=True)
     forms = _boundary_forms(f, p, derive_n)
+    budget.step("interval check that V and dV/dz are finite on |E| < 1")
     _finite_on_open_set(f, where, "V", forms["f"])
     _finite_on_open_set(fp_expr, where, "dV/dz (Upsilon, Eq. (25))", forms["fp"])
 
+    budget.step(f"power series of f ({SERIES_ORDER} terms)")
     try:
         cf = _series_coefficients(f, SERIES_ORDER)
     except (ValueError, NotImplementedError, TypeError, sympy.PoleError) as exc:
@@ -635,9 +762,11 @@ def _derive(text: str, name: str, where: str, derive_n: bool) -> BarrierDefiniti
     if not cfp_trim:
         raise BarrierDefinitionError(f"{where}: dV/dz vanishes near E = 0")
 
+    budget.step("n / k_dot = (dV/dk) / (dV/dz)")
     g_expr = sympy.simplify(h_expr / fp_expr) if derive_n else sympy.Integer(0)
     if derive_n:
         _guard(g_expr, where, "n")
+        budget.step("power series of n / k_dot")
         vg, cg = _divide(ch, cfp, terms)
         if cg and vg < 0:
             raise BarrierDefinitionError(
@@ -648,11 +777,15 @@ def _derive(text: str, name: str, where: str, derive_n: bool) -> BarrierDefiniti
         _, cgp = _derivative(cg_full, 0) if cg_full else (0, [])
         vg2, cg_trim = _trim(cg_full)
         vgp, cgp_trim = _trim(cgp)
+        budget.step("interval check that n / k_dot is finite on |E| < 1")
         _finite_on_open_set(g_expr, where, "n / k_dot (Remark 3)", forms["g"])
+        _in_double_range(g_expr, where, "n / k_dot (Remark 3)", upper_only=True)
     else:
         vg2, cg_trim, vgp, cgp_trim = 0, [], 0, []
+    budget.step("n_dot")
     gp_expr = _guard(sympy.diff(g_expr, E), where, "n_dot") if derive_n else sympy.Integer(0)
 
+    budget.step("limits at the boundary and as k -> inf")
     singular = _limit_at_boundary(f)
     V_inf = Ups_inf = None
     reason = ""
@@ -668,17 +801,21 @@ def _derive(text: str, name: str, where: str, derive_n: bool) -> BarrierDefiniti
     else:
         V_inf = Ups_inf = 0.0
 
+    budget.step("V in z and k")
+    V_z = sympy.simplify(V.subs(E, Z / K))
+    parts = {}
+    for key, expr, val, coeffs in (("f", f, vf, cf_trim), ("fp", fp_expr, vfp, cfp_trim),
+                                   ("h", h_expr, vh, ch_trim), ("g", g_expr, vg2, cg_trim),
+                                   ("gp", gp_expr, vgp, cgp_trim)):  # fmt: skip
+        budget.step(f"simplifying {_TERM_NAMES[key]} and its parity")
+        parts[key] = _univariate(key, expr, val, coeffs, forms[key])
     return BarrierDefinition(
         name=name,
         text=text,
         V=V,
-        V_z=sympy.simplify(V.subs(E, Z / K)),
+        V_z=V_z,
         p=p,
-        f=_univariate("f", f, vf, cf_trim, forms["f"]),
-        fp=_univariate("fp", fp_expr, vfp, cfp_trim, forms["fp"]),
-        h=_univariate("h", h_expr, vh, ch_trim, forms["h"]),
-        g=_univariate("g", g_expr, vg2, cg_trim, forms["g"]),
-        gp=_univariate("gp", gp_expr, vgp, cgp_trim, forms["gp"]),
+        **parts,
         singular=singular,
         V_inf_coeff=V_inf,
         Upsilon_inf_coeff=Ups_inf,
