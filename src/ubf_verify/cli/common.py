@@ -39,16 +39,27 @@ def fail(message: str, code: int = 2) -> typer.Exit:
 def user_errors(time_limit: float | None = None) -> Iterator[None]:
     """Turn a user's mistake into one line on stderr and exit code 2 (no traceback).
 
-    A run limit (steps, step size, ``time_limit`` seconds of wall clock for every run inside
-    the block) is reported the same way; a refused write ends with exit code 1.
+    A run limit (steps, step size, ``time_limit`` seconds of wall clock for every run and
+    every barrier derivation inside the block) is reported the same way; a refused write ends
+    with exit code 1. A kernel that numba cannot compile is reported in one line too (the
+    barrier checks before code generation are meant to make that unreachable).
     """
+    from ..methods.budget import command_deadline
     from ..simulation.events import time_limit as deadline
 
     try:
-        with deadline(time_limit):
+        with deadline(time_limit), command_deadline(time_limit):
             yield
     except UserInputError as exc:
         raise fail(str(exc)) from None
+    except Exception as exc:
+        if type(exc).__module__.startswith("numba"):
+            first = (str(exc).strip().splitlines() or [type(exc).__name__])[-1][:200]
+            raise fail(
+                f"the compiled backend could not compile this barrier's kernels ({first}); "
+                f"use --backend reference"
+            ) from None
+        raise
     except FileNotFoundError as exc:
         raise fail(f"no such file or folder: {exc.filename}") from None
     except OSError as exc:

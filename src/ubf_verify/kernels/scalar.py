@@ -28,6 +28,25 @@ if TYPE_CHECKING:
 
 __all__ = ["FAST_SWITCH", "axis_terms_function", "axis_terms_source"]
 
+class KernelPrinter(PythonCodePrinter):
+    """sympy's Python printer, with every integer or rational beyond ``2**53`` printed as the
+    nearest double: numba types an integer literal as int64 and refuses a larger one (a
+    barrier ``1e-300*...`` carries ``10**300`` in its closed forms)."""
+
+    def __init__(self) -> None:
+        super().__init__({"fully_qualified_modules": True})
+
+    def _print_Integer(self, expr: sympy.Integer) -> str:
+        if abs(int(expr)) > 2**53:
+            return repr(float(expr))
+        return super()._print_Integer(expr)
+
+    def _print_Rational(self, expr: sympy.Rational) -> str:
+        if abs(expr.p) > 2**53 or expr.q > 2**53:
+            return repr(float(expr))
+        return super()._print_Rational(expr)
+
+
 #: ``|E|`` below which the generated scalar kernel sums the power series.
 FAST_SWITCH: float = 0.15
 
@@ -99,7 +118,7 @@ def k_power_times_fp(p: int, k: str) -> str:
 
 
 def _branch(forms: list[sympy.Expr], names: list[str], indent: str) -> list[str]:
-    printer = PythonCodePrinter({"fully_qualified_modules": True})
+    printer = KernelPrinter()
     replacements, reduced = sympy.cse(forms, symbols=sympy.numbered_symbols("c_"))
     lines = [f"{indent}{sym} = {printer.doprint(expr)}" for sym, expr in replacements]
     for name, expr in zip(names, reduced, strict=True):
@@ -140,7 +159,7 @@ def axis_terms_source(
         lines.append("        x = E * E")
     if 4 in steps:
         lines.append("        x4 = x * x")
-    printer = PythonCodePrinter({"fully_qualified_modules": True})
+    printer = KernelPrinter()
     for name, u in (("fp", fp), ("g", g), ("gp", gp)):
         if name != "fp" and not use_n:
             continue

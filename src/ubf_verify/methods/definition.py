@@ -28,7 +28,6 @@ from __future__ import annotations
 import functools
 import hashlib
 import math
-import os
 import pickle
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -38,6 +37,7 @@ from typing import Any
 import mpmath
 import sympy
 
+from .. import cache
 from ..errors import UserInputError
 from ..expressions import ALLOWED_FUNCTIONS, ExpressionError, parse_expression
 from . import budget
@@ -667,48 +667,48 @@ def define_barrier(
     return _define(text, name, where or f"barrier {name!r}: V", derive_n)
 
 
-def _cache_file(text: str, name: str, derive_n: bool) -> Path | None:
-    """Where the derivation of this text is kept between processes (``None``: no cache).
+def _cache_name(text: str, name: str, derive_n: bool) -> str:
+    """The derivation cache entry of this text (:mod:`ubf_verify.cache`, folder ``barriers``).
 
-    The key covers the text, the options, this module's source and sympy's version, so a
-    change to any of them derives anew. ``UBF_VERIFY_CACHE`` names the folder (default
-    ``~/.cache/ubf-verify``); ``UBF_VERIFY_CACHE=off`` disables it.
+    The key covers the text, the options, this module's source and sympy's and mpmath's
+    versions, so a change to any of them derives anew.
     """
-    root = os.environ.get("UBF_VERIFY_CACHE", "")
-    if root.lower() in ("off", "0", "none"):
-        return None
-    folder = Path(root) if root else Path.home() / ".cache" / "ubf-verify"
     key = hashlib.sha256()
     for part in (text, name, str(derive_n), sympy.__version__, mpmath.__version__,
-                 Path(__file__).read_text(encoding="utf-8")):  # fmt: skip
+                 _module_source()):  # fmt: skip
         key.update(part.encode("utf-8"))
         key.update(b"\0")
-    return folder / "barriers" / f"{key.hexdigest()[:32]}.pickle"
+    return f"{key.hexdigest()[:32]}.pickle"
+
+
+@functools.cache
+def _module_source() -> str:
+    return Path(__file__).read_text(encoding="utf-8") + Path(budget.__file__).read_text(
+        encoding="utf-8"
+    )
 
 
 @functools.lru_cache(maxsize=64)
 def _define(text: str, name: str, where: str, derive_n: bool) -> BarrierDefinition:
-    path = _cache_file(text, name, derive_n)
-    if path is not None:
+    entry = _cache_name(text, name, derive_n)
+    payload = cache.read_entry("barriers", entry)
+    if payload is not None:
+        # authenticated: written by this user's own process under its cache key (see
+        # ubf_verify.cache), so unpickling it runs nothing that process did not write
         try:
-            with path.open("rb") as fh:
-                cached = pickle.load(fh)  # noqa: S301 - the user's own cache folder
+            cached = pickle.loads(payload)  # noqa: S301
             if isinstance(cached, BarrierDefinition) and cached.text == text:
                 return cached
-        except (OSError, pickle.UnpicklingError, EOFError, AttributeError, TypeError):
+        except Exception:  # noqa: BLE001 - a stale entry (another sympy): derive anew
             pass
     label = where if where.startswith(f"barrier {name!r}") else f"barrier {name!r} ({where})"
     with Budget(label):
         defn = _derive(text, name, where, derive_n)
-    if path is not None:
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(f".{os.getpid()}.tmp")
-            with tmp.open("wb") as fh:
-                pickle.dump(defn, fh, protocol=pickle.HIGHEST_PROTOCOL)
-            os.replace(tmp, path)
-        except (OSError, pickle.PicklingError, TypeError, AttributeError):
-            pass  # a read-only home or an unpicklable expression: derive next time again
+    try:
+        data = pickle.dumps(defn, protocol=pickle.HIGHEST_PROTOCOL)
+    except (pickle.PicklingError, TypeError, AttributeError, RecursionError):
+        return defn  # an unpicklable expression: derive next time again
+    cache.write_entry("barriers", entry, data)
     return defn
 
 
