@@ -40,7 +40,7 @@ import sympy
 from .. import cache
 from ..errors import UserInputError
 from ..expressions import ALLOWED_FUNCTIONS, ExpressionError, parse_expression
-from . import budget
+from . import budget, taylor
 from .budget import MAX_DERIVED_NODES, MAX_INPUT_NODES, Budget, check_size
 
 __all__ = [
@@ -253,7 +253,19 @@ def _mp(c: sympy.Expr) -> Any:
 
 
 def _series_coefficients(f: sympy.Expr, order: int) -> list[Any]:
-    """Taylor coefficients ``c_0 .. c_{order-1}`` of ``f(E)`` at 0, as mpmath numbers."""
+    """Taylor coefficients ``c_0 .. c_{order-1}`` of ``f(E)`` at 0, as mpmath numbers.
+
+    By truncated series arithmetic (:mod:`ubf_verify.methods.taylor`); sympy's ``series``
+    only for a function that module does not expand.
+    """
+    try:
+        coeffs = taylor.taylor_coefficients(f, E, order)
+    except taylor.NoTaylorSeries as exc:
+        raise ValueError(f"no Taylor series ({exc})") from None
+    except taylor.Unsupported:
+        pass
+    else:
+        return [mpmath.mpf(mpmath.nstr(c, _COEFF_DPS)) if c else mpmath.mpf(0) for c in coeffs]
     s = sympy.series(f, E, 0, order)
     if s.has(sympy.Order):
         s = s.removeO()
