@@ -211,7 +211,9 @@ def _precheck(text: str, skip: re.Pattern[str], source: str, kind: str, max_dept
     # a dotted key nests one level per dot without a bracket (and tomllib builds it in
     # quadratic time): a chain of max_depth dots is refused as nesting too
     if kind == "TOML":
-        chain = re.search(r"(?:[\w-]*[ \t]*\.[ \t]*){" + str(max_depth) + r"}[\w-]", bare)
+        chain = re.search(
+            r"(?<![\w-])(?:[\w-]*+[ \t]*+\.[ \t]*+){" + str(max_depth) + r"}[\w-]", bare
+        )
         if chain:
             line = bare.count("\n", 0, chain.start()) + 1
             raise error(
