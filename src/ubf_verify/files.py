@@ -89,6 +89,10 @@ def _kind(mode: int) -> str:
     return "not a regular file"
 
 
+def _not_regular(mode: int, what: str) -> str:
+    return f"is {_kind(mode)}, not a regular file (the {what} must be one)"
+
+
 def read_bytes(
     path: str | os.PathLike[str],
     *,
@@ -131,7 +135,7 @@ def read_bytes(
         reason = getattr(exc, "strerror", None) or str(exc)
         raise error(source, "", f"cannot read the {what}: {reason}") from None
     if not stat.S_ISREG(info.st_mode):
-        raise error(source, "", f"is {_kind(info.st_mode)}, not a {what} (a regular file)")
+        raise error(source, "", _not_regular(info.st_mode, what))
     if info.st_size > max_bytes:
         raise error(source, "", f"{what} larger than {max_bytes} bytes ({info.st_size})")
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
@@ -142,7 +146,7 @@ def read_bytes(
     try:
         info = os.fstat(fd)
         if not stat.S_ISREG(info.st_mode):
-            raise error(source, "", f"is {_kind(info.st_mode)}, not a {what} (a regular file)")
+            raise error(source, "", _not_regular(info.st_mode, what))
         chunks: list[bytes] = []
         size = 0
         while True:
