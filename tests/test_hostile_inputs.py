@@ -141,13 +141,19 @@ def _expressions():
     )
 
 
+@pytest.fixture(scope="module")
+def warm():
+    """One run first, so the bound below measures the barrier, not the first imports."""
+    runner.invoke(app, ["simulate", "--case", "paper", "--t-final", "0.1"])
+
+
 @settings(
     max_examples=max(3, settings.default.max_examples // 20),
     deadline=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )
 @given(V=_expressions())
-def test_drawn_barriers_end_in_exit_0_or_2(tmp_path, V):
+def test_drawn_barriers_end_in_exit_0_or_2(tmp_path, warm, V):
     path = _method(tmp_path, "drawn", V)
     start = time.monotonic()
     result = runner.invoke(

@@ -27,7 +27,7 @@ import math
 import signal
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import sympy
@@ -53,6 +53,12 @@ MAX_INPUT_NODES = 500
 #: Largest accepted tree of any derived expression (``f'``, ``h``, ``g``, ``g'``, the closed
 #: forms in ``d``) [nodes], checked before it is differentiated or simplified.
 MAX_DERIVED_NODES = 5_000
+
+#: Largest expression an optional ``simplify`` is applied to [nodes]; a larger one is used
+#: as it is (the built-in barriers' largest is about 150).
+SIMPLIFY_NODES = 300
+#: Largest closed form in ``d`` rewritten against cancellation [nodes] (built-ins: about 280).
+TIDY_NODES = 1_000
 
 _COMMAND: contextvars.ContextVar[float | None] = contextvars.ContextVar(
     "ubf_verify_symbolic_deadline", default=None
@@ -188,6 +194,19 @@ def step(name: str) -> None:
     budget = _CURRENT.get()
     if budget is not None:
         budget.enter(name)
+
+
+def if_small(fn: Callable[[], Any], expr: sympy.Basic, fallback: Any = None,
+             limit: int = SIMPLIFY_NODES) -> Any:  # fmt: skip
+    """``fn()`` (an optional simplification of ``expr``) when ``expr`` has at most ``limit``
+    nodes, else ``fallback`` (default ``expr`` itself, unsimplified).
+
+    The choice depends on size alone, never on time, so a derivation gives the same
+    expressions on a busy machine as on an idle one.
+    """
+    if count_nodes(expr, limit) <= limit:
+        return fn()
+    return expr if fallback is None else fallback
 
 
 def check() -> None:

@@ -124,9 +124,19 @@ class Univariate:
     def __post_init__(self) -> None:
         if self.expr == 0 and not any(self.coeffs_mp):
             parity = 1
-        elif sympy.simplify(self.minus - self.plus) == 0:
+        elif budget.if_small(
+            lambda: sympy.simplify(self.minus - self.plus) == 0,
+            self.minus - self.plus,
+            False,
+            limit=2 * budget.TIDY_NODES,
+        ):
             parity = 1
-        elif sympy.simplify(self.minus + self.plus) == 0:
+        elif budget.if_small(
+            lambda: sympy.simplify(self.minus + self.plus) == 0,
+            self.minus + self.plus,
+            False,
+            limit=2 * budget.TIDY_NODES,
+        ):
             parity = -1
         else:
             parity = 0
@@ -188,6 +198,14 @@ def _boundary_form(u: sympy.Expr, sign: int) -> sympy.Expr:
 
 
 def _tidy(x: sympy.Expr) -> sympy.Expr:
+    """:func:`_tidy_form` of ``x``, or ``x`` itself when it is larger than
+    :data:`~ubf_verify.methods.budget.TIDY_NODES` (the rewriting only improves accuracy near
+    ``d = 0``; ``x`` is the same function)."""
+    check_size(x, "a closed form in d = 1 - |E|")
+    return budget.if_small(lambda: _tidy_form(x), x, limit=budget.TIDY_NODES)
+
+
+def _tidy_form(x: sympy.Expr) -> sympy.Expr:
     """Rewrite a form in ``d`` so that terms growing like ``1/d`` cancel symbolically.
 
     The outermost transcendental subexpressions (``log(...)``, ``cot(...)``) are held as
@@ -331,7 +349,9 @@ def _univariate(
         kept = kept[:-1]
     if not kept:
         valuation, kept = 0, []
-    expr = sympy.simplify(expr) if _ops(expr) < 200 else expr
+    if _ops(expr) < 200:
+        raw = expr
+        expr = budget.if_small(lambda: sympy.simplify(raw), raw)
     return Univariate(
         name=name,
         expr=expr,
@@ -477,7 +497,11 @@ def _separate(V: sympy.Expr, where: str) -> tuple[sympy.Rational, sympy.Expr]:
     if not V.has(K):
         return sympy.Integer(0), V
     budget.step("separating V = k**p f(E)")
-    ratio = sympy.simplify(_guard(K * sympy.diff(V, K) / V, where, "k dV/dk / V"))
+    raw = _guard(K * sympy.diff(V, K) / V, where, "k dV/dk / V")
+    quick = _separate_numerically(V, raw)
+    if quick is not None:
+        return quick
+    ratio = sympy.simplify(raw)
     if ratio.free_symbols or not ratio.is_number:
         raise BarrierDefinitionError(
             f"{where}: V must be k**p times a function of E alone (as every barrier of the "
@@ -509,6 +533,33 @@ def _separate(V: sympy.Expr, where: str) -> tuple[sympy.Rational, sympy.Expr]:
             f"{where}: V / k**{p} still depends on k (the power p of k must be {allowed})"
         )
     return p, f
+
+
+def _separate_numerically(
+    V: sympy.Expr, raw: sympy.Expr
+) -> tuple[sympy.Integer, sympy.Expr] | None:
+    """``(p, f)`` without simplifying ``k dV/dk / V`` when it is evidently an integer in
+    :data:`P_RANGE` (equal at three points to 30 digits) and ``V / k**p`` cancels ``k`` by
+    plain power arithmetic; ``None`` leaves the decision to the symbolic path."""
+    fn = sympy.lambdify((E, K), raw, modules="mpmath")
+    values = []
+    with mpmath.workdps(40):
+        for e_value, k_value in (("0.3", "0.7"), ("-0.55", "1.9"), ("0.45", "3.1")):
+            try:
+                values.append(mpmath.mpmathify(fn(mpmath.mpf(e_value), mpmath.mpf(k_value))))
+            except (ZeroDivisionError, ValueError, OverflowError, TypeError):
+                return None
+        if any(not isinstance(v, mpmath.mpf) or not mpmath.isfinite(v) for v in values):
+            return None
+        p_int = int(mpmath.nint(values[0]))
+        if any(abs(v - p_int) > mpmath.mpf(10) ** -30 for v in values):
+            return None
+    if not P_RANGE[0] <= p_int <= P_RANGE[1]:
+        return None
+    f0 = sympy.powsimp(sympy.expand_power_base(V / K**p_int, force=True))
+    if f0.has(K):
+        return None
+    return sympy.Integer(p_int), budget.if_small(lambda: sympy.simplify(f0), f0)
 
 
 def _shown(expr: sympy.Expr) -> str:
@@ -739,7 +790,8 @@ def _derive(text: str, name: str, where: str, derive_n: bool) -> BarrierDefiniti
         raise BarrierDefinitionError(f"{where}: write V in E and k, or in z and k, not both")
     _guard(V_in, where, "V", MAX_INPUT_NODES)
     budget.step("simplifying V")
-    V = sympy.simplify(V_in.subs(Z, E * K)) if V_in.has(Z) else V_in
+    V_sub = V_in.subs(Z, E * K)
+    V = budget.if_small(lambda: sympy.simplify(V_sub), V_sub) if V_in.has(Z) else V_in
     if not V.has(E):
         raise BarrierDefinitionError(f"{where}: V does not depend on the error (E or z)")
     p, f = _separate(V, where)
@@ -775,7 +827,8 @@ def _derive(text: str, name: str, where: str, derive_n: bool) -> BarrierDefiniti
         raise BarrierDefinitionError(f"{where}: dV/dz vanishes near E = 0")
 
     budget.step("n / k_dot = (dV/dk) / (dV/dz)")
-    g_expr = sympy.simplify(h_expr / fp_expr) if derive_n else sympy.Integer(0)
+    g_raw = h_expr / fp_expr
+    g_expr = budget.if_small(lambda: sympy.simplify(g_raw), g_raw) if derive_n else sympy.Integer(0)
     if derive_n:
         _guard(g_expr, where, "n")
         budget.step("power series of n / k_dot")
@@ -814,7 +867,8 @@ def _derive(text: str, name: str, where: str, derive_n: bool) -> BarrierDefiniti
         V_inf = Ups_inf = 0.0
 
     budget.step("V in z and k")
-    V_z = sympy.simplify(V.subs(E, Z / K))
+    V_z_raw = V.subs(E, Z / K)
+    V_z = budget.if_small(lambda: sympy.simplify(V_z_raw), V_z_raw)
     parts = {}
     for key, expr, val, coeffs in (("f", f, vf, cf_trim), ("fp", fp_expr, vfp, cfp_trim),
                                    ("h", h_expr, vh, ch_trim), ("g", g_expr, vg2, cg_trim),
