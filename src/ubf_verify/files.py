@@ -42,6 +42,7 @@ __all__ = [
     "MAX_NUMBER_DIGITS",
     "atomic_write",
     "check_output_dir",
+    "check_regular_file",
     "parse_json",
     "parse_toml",
     "read_bytes",
@@ -93,6 +94,34 @@ def _not_regular(mode: int, what: str) -> str:
     return f"is {_kind(mode)}, not a regular file (the {what} must be one)"
 
 
+def check_regular_file(
+    path: str | os.PathLike[str],
+    *,
+    max_bytes: int = MAX_INPUT_BYTES,
+    what: str = "file",
+    source: str | None = None,
+    error: ErrorFactory = FileReadError,
+) -> os.stat_result:
+    """Refuse ``path`` unless it is a regular file of at most ``max_bytes``; nothing is opened.
+
+    For a reader that opens the file itself (pyarrow reading a campaign's Parquet part):
+    call this first, so a FIFO or device never reaches that reader.
+    """
+    source = os.fspath(path) if source is None else source
+    try:
+        info = os.stat(path)
+    except FileNotFoundError:
+        raise error(source, "", f"no such {what}") from None
+    except (OSError, ValueError) as exc:  # ValueError: a NUL in the path
+        reason = getattr(exc, "strerror", None) or str(exc)
+        raise error(source, "", f"cannot read the {what}: {reason}") from None
+    if not stat.S_ISREG(info.st_mode):
+        raise error(source, "", _not_regular(info.st_mode, what))
+    if info.st_size > max_bytes:
+        raise error(source, "", f"{what} larger than {max_bytes} bytes ({info.st_size})")
+    return info
+
+
 def read_bytes(
     path: str | os.PathLike[str],
     *,
@@ -127,17 +156,7 @@ def read_bytes(
         Built by ``error`` for a missing, special, oversized or unreadable file.
     """
     source = os.fspath(path) if source is None else source
-    try:
-        info = os.stat(path)
-    except FileNotFoundError:
-        raise error(source, "", f"no such {what}") from None
-    except (OSError, ValueError) as exc:  # ValueError: a NUL in the path
-        reason = getattr(exc, "strerror", None) or str(exc)
-        raise error(source, "", f"cannot read the {what}: {reason}") from None
-    if not stat.S_ISREG(info.st_mode):
-        raise error(source, "", _not_regular(info.st_mode, what))
-    if info.st_size > max_bytes:
-        raise error(source, "", f"{what} larger than {max_bytes} bytes ({info.st_size})")
+    check_regular_file(path, max_bytes=max_bytes, what=what, source=source, error=error)
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
     try:
         fd = os.open(path, flags)
