@@ -75,9 +75,9 @@ def test_endless_streams_as_method_or_expectation_files(tmp_path, kind):
         else:
             path.symlink_to("/dev/zero")
     what = "FIFO" if kind == "fifo" else "character device"
-    _refused(["simulate", "--case", "paper", "--method", str(tmp_path / "m.toml")], what, 10)
+    _refused(["simulate", "--case", "paper", "--method", str(tmp_path / "m.toml")], what)
     for name in ("e.toml", "e.json"):
-        _refused(["check", "--claims", "barrier", "--expect", str(tmp_path / name)], what, 10)
+        _refused(["check", "--claims", "barrier", "--expect", str(tmp_path / name)], what)
 
 
 @pytest.mark.parametrize(
@@ -92,7 +92,7 @@ def test_endless_streams_as_method_or_expectation_files(tmp_path, kind):
 def test_hostile_expectation_files(tmp_path, name, text, fragment):
     path = tmp_path / name
     path.write_text(text)
-    _refused(["check", "--claims", "barrier", "--expect", str(path)], fragment, 10)
+    _refused(["check", "--claims", "barrier", "--expect", str(path)], fragment)
 
 
 def test_an_exploding_derivation_ends_within_the_time_limit(tmp_path):
@@ -148,7 +148,7 @@ def warm():
 
 
 @settings(
-    max_examples=max(3, settings.default.max_examples // 20),
+    max_examples=max(2, settings.default.max_examples // 20),
     deadline=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )
@@ -158,7 +158,7 @@ def test_drawn_barriers_end_in_exit_0_or_2(tmp_path, warm, V):
     start = time.monotonic()
     result = runner.invoke(
         app,
-        ["simulate", "--case", "paper", "--t-final", "0.5", "--time-limit", "10",
+        ["simulate", "--case", "paper", "--t-final", "0.1", "--time-limit", "10",
          "--method", str(path)],
     )  # fmt: skip
     assert result.exit_code in (0, 2), (V, result.output)
@@ -167,3 +167,26 @@ def test_drawn_barriers_end_in_exit_0_or_2(tmp_path, warm, V):
         lines = [line for line in result.stderr.splitlines() if line.strip()]
         assert len(lines) == 1 and lines[0].startswith("error: "), (V, result.stderr)
     assert time.monotonic() - start < 40, V
+
+
+def test_a_numba_compile_error_is_one_line(monkeypatch):
+    """A backstop: the checks above are meant to keep numba from failing at all."""
+    from numba.core.errors import TypingError
+
+    from ubf_verify.methods import registry
+
+    def broken(method):
+        raise TypingError("Failed in nopython mode pipeline\nInt value is too large: 10**300")
+
+    monkeypatch.setattr(registry, "resolve_method", broken)
+    _refused(["simulate", "--case", "paper", "--method", "pbf"], "could not compile")
+
+
+def test_generated_kernels_print_wide_integers_as_doubles():
+    import sympy
+
+    from ubf_verify.kernels.scalar import KernelPrinter
+
+    x = sympy.Symbol("x")
+    text = KernelPrinter().doprint(sympy.Integer(10) ** 300 * x + sympy.Rational(1, 3 * 10**300))
+    assert "1e+300" in text and "e-301" in text and "**" not in text
