@@ -152,3 +152,19 @@ def test_cache_off_writes_nothing(cache_dirs, monkeypatch):
     monkeypatch.setenv("UBF_VERIFY_CACHE", "off")
     _define()
     assert not (cache_dirs / "cache").exists()
+
+
+def test_read_private_file_refuses_what_another_could_have_planted(tmp_path):
+    path = tmp_path / "module.py"
+    path.write_bytes(b"x = 1\n")
+    path.chmod(0o600)
+    assert cache.read_private_file(path) == b"x = 1\n"
+    path.chmod(0o644)
+    assert cache.read_private_file(path) is None
+    link = tmp_path / "link.py"
+    link.symlink_to(path)
+    path.chmod(0o600)
+    assert cache.read_private_file(link) is None
+    fifo = tmp_path / "fifo.py"
+    os.mkfifo(fifo, 0o600)
+    assert cache.read_private_file(fifo) is None

@@ -41,6 +41,7 @@ __all__ = [
     "cache_root",
     "private_dir",
     "read_entry",
+    "read_private_file",
     "write_entry",
 ]
 
@@ -193,6 +194,18 @@ def _read_private(path: Path, max_bytes: int) -> bytes | None:
         return None
     finally:
         os.close(fd)
+
+
+def read_private_file(
+    path: str | os.PathLike[str], max_bytes: int = MAX_ENTRY_BYTES
+) -> bytes | None:
+    """The bytes of ``path`` if it is a regular file owned by this user, not open to group or
+    others, and at most ``max_bytes`` (no-follow, non-blocking open), else ``None``.
+
+    For a cache that checks its content otherwise (a generated module compared with the text
+    it should hold): a FIFO, a link or a file planted by another user is never read.
+    """
+    return _read_private(Path(path), max_bytes)
 
 
 def _write_private(path: Path, data: bytes) -> bool:
