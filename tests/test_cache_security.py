@@ -168,3 +168,19 @@ def test_read_private_file_refuses_what_another_could_have_planted(tmp_path):
     fifo = tmp_path / "fifo.py"
     os.mkfifo(fifo, 0o600)
     assert cache.read_private_file(fifo) is None
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full")
+def test_a_full_disk_degrades_with_one_warning(cache_dirs, monkeypatch, capsys):
+    real_fdopen = os.fdopen
+
+    def full(fd, *args, **kwargs):  # every write of an entry hits ENOSPC
+        os.dup2(os.open("/dev/full", os.O_WRONLY), fd)
+        return real_fdopen(fd, *args, **kwargs)
+
+    monkeypatch.setattr(cache.os, "fdopen", full)
+    assert not cache.write_entry("barriers", "a", b"x")
+    assert not cache.write_entry("barriers", "b", b"y")
+    err = capsys.readouterr().err
+    assert err.count("warning:") == 1 and "No space left" in err
+    assert not [p for p in (cache_dirs / "cache" / "barriers").iterdir()]

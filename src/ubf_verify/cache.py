@@ -213,6 +213,7 @@ def _write_private(path: Path, data: bytes) -> bool:
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     except OSError as exc:
+        _disabled.add(str(path.parent))
         _warn(f"cache folder {path.parent} cannot be written ({exc.strerror}); "
               "working without a cache")  # fmt: skip
         return False
@@ -226,7 +227,9 @@ def _write_private(path: Path, data: bytes) -> bool:
             os.unlink(tmp)
         except OSError:
             pass
-        _warn(f"cache entry {path} cannot be written ({exc.strerror}); working without it")
+        _disabled.add(str(path.parent))
+        _warn(f"cache folder {path.parent} cannot be written ({exc.strerror}); "
+              "working without a cache")  # fmt: skip
         return False
     return True
 
