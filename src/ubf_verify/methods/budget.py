@@ -57,6 +57,9 @@ MAX_DERIVED_NODES = 5_000
 #: Largest expression an optional ``simplify`` is applied to [nodes]; a larger one is used
 #: as it is (the built-in barriers' largest is about 150).
 SIMPLIFY_NODES = 300
+#: Most function calls in an expression an optional ``simplify`` or rewrite is applied to
+#: (the built-in barriers' forms have at most 13; their parity differences 26).
+SIMPLIFY_CALLS = 30
 #: Largest closed form in ``d`` rewritten against cancellation [nodes] (built-ins: about 280).
 TIDY_NODES = 1_000
 
@@ -197,16 +200,29 @@ def step(name: str) -> None:
 
 
 def if_small(fn: Callable[[], Any], expr: sympy.Basic, fallback: Any = None,
-             limit: int = SIMPLIFY_NODES) -> Any:  # fmt: skip
+             limit: int = SIMPLIFY_NODES, max_calls: int = SIMPLIFY_CALLS) -> Any:  # fmt: skip
     """``fn()`` (an optional simplification of ``expr``) when ``expr`` has at most ``limit``
-    nodes, else ``fallback`` (default ``expr`` itself, unsimplified).
+    nodes and ``max_calls`` function calls, else ``fallback`` (default ``expr`` itself,
+    unsimplified): sympy's ``simplify`` of a product of 20 sines or of a call nested 40 deep
+    runs for minutes on a tree of fifty nodes.
 
     The choice depends on size alone, never on time, so a derivation gives the same
     expressions on a busy machine as on an idle one.
     """
-    if count_nodes(expr, limit) <= limit:
+    if count_nodes(expr, limit) <= limit and _count_calls(expr, max_calls) <= max_calls:
         return fn()
     return expr if fallback is None else fallback
+
+
+def _count_calls(expr: sympy.Basic, limit: int) -> int:
+    """Function calls (``sin``, ``log``, ...) in ``expr``, counted up to ``limit + 1``."""
+    calls = 0
+    for node in sympy.preorder_traversal(expr):
+        if isinstance(node, sympy.Function):
+            calls += 1
+            if calls > limit:
+                break
+    return calls
 
 
 def check() -> None:

@@ -129,6 +129,7 @@ class Univariate:
             self.minus - self.plus,
             False,
             limit=2 * budget.TIDY_NODES,
+            max_calls=2 * budget.SIMPLIFY_CALLS,
         ):
             parity = 1
         elif budget.if_small(
@@ -136,6 +137,7 @@ class Univariate:
             self.minus + self.plus,
             False,
             limit=2 * budget.TIDY_NODES,
+            max_calls=2 * budget.SIMPLIFY_CALLS,
         ):
             parity = -1
         else:
