@@ -2,15 +2,20 @@
 
 The five default methods (:data:`DEFAULT_METHODS`) add to the paper's PBF and TBF the two
 missing barrier/observer combinations, so that each effect is measured at equal
-setting of the other. :func:`analyse_case` compares the trajectories of one case
-sample by sample; :func:`effects` splits the log tail-RMS ratio of PBF/TBF into
-an observer part and a barrier part along either path; :func:`findings` turns the
-metrics into the statements of the report. Nothing here simulates or writes files.
+setting of the other. For any set of methods, :func:`pairings` derives the pairs that
+isolate one effect from the methods' controllers and observer settings (a barrier pair:
+same observer setting, another controller; an observer pair: same controller, with
+against without observer; and the paper's own PBF/TBF pair when both are present).
+:func:`analyse_case` compares the trajectories of one case sample by sample;
+:func:`effects` splits the log tail-RMS ratio of PBF/TBF into an observer part and a
+barrier part along either path; :func:`findings` turns the metrics into the statements of
+the report. Nothing here simulates or writes files.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,6 +26,7 @@ from .results import (
     CaseFindings,
     Claim,
     CompareSettings,
+    Contrast,
     ControllerTerms,
     Degeneracy,
     EffectRatio,
@@ -32,9 +38,16 @@ from .results import (
 from .simulation.layout import AXES
 from .simulation.trajectory import Trajectory
 
+if TYPE_CHECKING:  # pragma: no cover
+    from .methods.registry import MethodChoice
+
 __all__ = [
     "DEFAULT_METHODS",
     "PAIRS",
+    "PAPER_PAIR",
+    "bound_kind",
+    "contrasts",
+    "pairings",
     "CompareSettings",
     "WINNER_METRICS",
     "analyse_case",
@@ -48,8 +61,11 @@ __all__ = [
 #: Ids of the comparison's default columns (:data:`ubf_verify.methods.registry.DEFAULT_MATRIX`).
 DEFAULT_METHODS: tuple[str, ...] = DEFAULT_MATRIX
 
-#: Pairs whose control inputs and trajectories are compared sample by sample:
-#: (a, b, what the pair isolates).
+#: The paper's own comparison (Section 4.1): its PBF against its TBF, method ids of the
+#: registry. The Section 4.2 claims are about this pair; it changes barrier and observer.
+PAPER_PAIR: tuple[str, str] = ("pbf", "tbf")
+
+#: The pairs :func:`pairings` gives for the default matrix: (a, b, what the pair isolates).
 PAIRS: tuple[tuple[str, str, str], ...] = (
     ("pbf", "tbf", "the paper's comparison (barrier and observer together)"),
     ("pbf", "tbf-obs", "barrier, with observer"),
@@ -59,6 +75,65 @@ PAIRS: tuple[tuple[str, str, str], ...] = (
     ("pbf", "quadratic", "universal barrier against quadratic, with observer"),
     ("tbf-obs", "quadratic", "traditional barrier against quadratic, with observer"),
 )
+
+
+def pairings(specs: Sequence[MethodChoice]) -> list[tuple[str, str, str, str]]:
+    """The pairs of the methods compared that isolate one effect: ``(a, b, kind, isolates)``.
+
+    - ``"paper"``: the paper's PBF against its TBF (:data:`PAPER_PAIR`), when both are there;
+    - ``"barrier"``: two different controllers with the same observer setting, in the order
+      given (``a`` the earlier);
+    - ``"observer"``: one controller with against without observer.
+
+    Parameters
+    ----------
+    specs : sequence of MethodChoice
+        The columns of the comparison, in report order.
+    """
+    ids = [s.id for s in specs]
+    out: list[tuple[str, str, str, str]] = []
+    if all(p in ids for p in PAPER_PAIR):
+        out.append((*PAPER_PAIR, "paper", "the paper's comparison (barrier and observer together)"))
+    for observer in (True, False):
+        group = [s for s in specs if s.observer == observer]
+        for i, a in enumerate(group):
+            for b in group[i + 1 :]:
+                if a.method != b.method:
+                    out.append((a.id, b.id, "barrier",
+                                f"barrier ({a.barrier} against {b.barrier}), observer "
+                                f"{'on' if observer else 'off'}"))  # fmt: skip
+    for i, a in enumerate(specs):
+        for b in specs[i + 1 :]:
+            if a.method == b.method and a.observer != b.observer:
+                on, off = (a, b) if a.observer else (b, a)
+                out.append((on.id, off.id, "observer", f"observer, {a.barrier} barrier"))
+    return out
+
+
+def bound_kind(case: Case) -> str:
+    """What the case's bounds are, over its bounded axes.
+
+    Returns
+    -------
+    str
+        ``"none"`` (no finite bound), else ``"symmetric"`` or ``"asymmetric"`` (``k_l = k_u``
+        on every bounded axis at 64 times over the horizon, or not) joined with
+        ``"time-varying"`` or ``"constant"``.
+    """
+    t = np.linspace(0.0, float(case.t_final), 64)
+    lo = case.lower.jet(t)[:, 0, :]
+    up = case.upper.jet(t)[:, 0, :]
+    finite = np.isfinite(lo) | np.isfinite(up)
+    if not finite.any():
+        return "none"
+    cols = finite.all(axis=0)
+    lo, up = lo[:, cols], up[:, cols]
+    symmetric = bool(np.array_equal(lo, up))
+    varying = bool(np.any(np.ptp(np.where(np.isfinite(lo), lo, 0.0), axis=0) > 0)
+                   or np.any(np.ptp(np.where(np.isfinite(up), up, 0.0), axis=0) > 0))  # fmt: skip
+    return f"{'symmetric' if symmetric else 'asymmetric'}, " + (
+        "time-varying" if varying else "constant"
+    )
 
 
 def _max_abs(a: np.ndarray) -> list[float]:
@@ -100,7 +175,12 @@ def controller_terms(traj: Trajectory) -> ControllerTerms:
 
 
 def compare_pair(
-    a: Trajectory, b: Trajectory, window: float, ids: tuple[str, str] = ("a", "b"), isolates=""
+    a: Trajectory,
+    b: Trajectory,
+    window: float,
+    ids: tuple[str, str] = ("a", "b"),
+    isolates: str = "",
+    kind: str = "",
 ) -> PairComparison:
     """Sample-by-sample comparison of two runs of one case on their common samples.
 
@@ -115,6 +195,8 @@ def compare_pair(
         Method ids of ``a`` and ``b``, for the result.
     isolates : str
         What the pair isolates, for the result.
+    kind : str
+        ``"barrier"``, ``"observer"`` or ``"paper"`` (see :func:`pairings`).
 
     Returns
     -------
@@ -139,6 +221,7 @@ def compare_pair(
             [float(v) for v in _rms(b.z1[:n][early])] if early.any() else None,
         ],
         t_common=float(t[-1]),
+        kind=kind,
     )
 
 
@@ -166,14 +249,24 @@ def _bounded(case: Case) -> bool:
 
 
 def analyse_case(
-    case: Case, trajs: dict[str, Trajectory], settings: CompareSettings
+    case: Case,
+    trajs: dict[str, Trajectory],
+    settings: CompareSettings,
+    pairs: Sequence[tuple[str, str, str, str]] | None = None,
 ) -> CaseAnalysis:
-    """Controller terms of every run and the comparisons of :data:`PAIRS` present in ``trajs``."""
+    """Controller terms of every run and the sample-by-sample comparison of each pair.
+
+    ``pairs`` are those of :func:`pairings` (``(a, b, kind, isolates)``); default the
+    :data:`PAIRS` of the default matrix present in ``trajs``.
+    """
     t_final = next(iter(trajs.values())).settings.t_final
     window = settings.window(t_final)
-    pairs = [
-        compare_pair(trajs[a], trajs[b], window, (a, b), what)
-        for a, b, what in PAIRS
+    if pairs is None:
+        kinds = ("paper", "barrier", "barrier", "observer", "observer", "barrier", "barrier")
+        pairs = [(a, b, k, what) for (a, b, what), k in zip(PAIRS, kinds, strict=True)]
+    compared = [
+        compare_pair(trajs[a], trajs[b], window, (a, b), what, kind)
+        for a, b, kind, what in pairs
         if a in trajs and b in trajs
     ]
     return CaseAnalysis(
@@ -181,7 +274,8 @@ def analyse_case(
         bounded=_bounded(case),
         initial_window=window,
         terms={mid: controller_terms(tr) for mid, tr in trajs.items()},
-        pairs=pairs,
+        pairs=compared,
+        bounds=bound_kind(case),
     )
 
 
@@ -294,27 +388,34 @@ WINNER_METRICS: tuple[tuple[str, str, Callable[[dict], float | None], bool], ...
 def _claims(
     case_runs: dict[str, dict], analysis: CaseAnalysis, settings: CompareSettings
 ) -> dict[str, Claim]:
-    """Verdicts on the three claims of the paper's Section 4.2 for one case."""
-    pbf, tbf = case_runs.get("pbf"), case_runs.get("tbf")
-    if pbf is None or tbf is None:
+    """Verdicts on the three claims of the paper's Section 4.2 for one case.
+
+    The claims compare the paper's PBF with its TBF (the ``"paper"`` pair of the analysis);
+    without that pair there is nothing to judge and the result is empty. An axis counts for
+    "more precise" only when its ratio is below ``1 - settings.tie`` (a tie is no gain).
+    """
+    pair = next((p for p in analysis.pairs if p.kind == "paper"), None)
+    if pair is None or pair.a not in case_runs or pair.b not in case_runs:
         return {}
+    a_id, b_id = pair.a, pair.b
+    pa, pb = case_runs[a_id], case_runs[b_id]
     out: dict[str, Claim] = {}
     if not analysis.bounded:
         out["inside_bounds"] = Claim("not applicable", {"detail": "the case has no bounds"})
     else:
-        crossed = [mid for mid, m in (("pbf", pbf), ("tbf", tbf)) if m["violated"]]
+        crossed = [mid for mid, m in ((a_id, pa), (b_id, pb)) if m["violated"]]
         out["inside_bounds"] = Claim(
             "reproduces" if not crossed else "does not reproduce",
             {
                 "crossed": crossed,
-                "max_abs_E": {"pbf": max(pbf["max_abs_E"]), "tbf": max(tbf["max_abs_E"])},
+                "max_abs_E": {a_id: max(pa["max_abs_E"]), b_id: max(pb["max_abs_E"])},
             },
         )
-    ratio = _ratio(pbf, tbf)
+    ratio = _ratio(pa, pb)
     if ratio is None or any(r is None for r in ratio):
         out["pbf_more_precise"] = Claim("undetermined", {"ratio": ratio})
     else:
-        better = [AXES[i] for i, r in enumerate(ratio) if r < 1.0]
+        better = [AXES[i] for i, r in enumerate(ratio) if r < 1.0 - settings.tie]
         verdict = (
             "reproduces"
             if len(better) == 3
@@ -322,53 +423,74 @@ def _claims(
             if not better
             else "partly reproduces"
         )
-        out["pbf_more_precise"] = Claim(verdict, {"ratio": ratio, "better_axes": better})
-    pair = analysis.pair("pbf", "tbf")
-    if pair is not None:
-        after, initial = pair.rel_rms_tau_after, pair.rel_rms_tau_initial
-        if any(v is None for v in after):
-            verdict = "undetermined"
-        else:
-            equal_after = all(v <= settings.almost_equal for v in after)
-            larger_early = all(i is not None and i > a for i, a in zip(initial, after, strict=True))
-            verdict = (
-                "reproduces"
-                if equal_after and larger_early
-                else "partly reproduces"
-                if equal_after
-                else "does not reproduce"
-            )
-        out["inputs_almost_equal"] = Claim(
-            verdict,
-            {
-                "rel_rms_after": after,
-                "rel_rms_initial": initial,
-                "threshold": settings.almost_equal,
-                "window": analysis.initial_window,
-            },
+        out["pbf_more_precise"] = Claim(
+            verdict, {"ratio": ratio, "better_axes": better, "tie": settings.tie}
         )
+    after, initial = pair.rel_rms_tau_after, pair.rel_rms_tau_initial
+    if any(v is None for v in after):
+        verdict = "undetermined"
+    else:
+        equal = [AXES[i] for i, v in enumerate(after) if v <= settings.almost_equal]
+        larger_early = all(i is not None and i > a for i, a in zip(initial, after, strict=True))
+        verdict = (
+            "reproduces"
+            if len(equal) == 3 and larger_early
+            else "partly reproduces"
+            if equal
+            else "does not reproduce"
+        )
+    out["inputs_almost_equal"] = Claim(
+        verdict,
+        {
+            "rel_rms_after": after,
+            "rel_rms_initial": initial,
+            "threshold": settings.almost_equal,
+            "window": analysis.initial_window,
+        },
+    )
     return out
 
 
+#: Largest barrier-term deviation still read as "equal" in :func:`_degeneracy` [-].
+_TERMS_EQUAL = 1e-9
+
+
 def _degeneracy(analysis: CaseAnalysis) -> Degeneracy | None:
-    """For a case without bounds: what each barrier's controller became."""
+    """For a case without bounds: what each method's controller became, from its terms."""
     if analysis.bounded:
         return None
-    uq = analysis.pair("pbf", "quadratic")
-    tq = analysis.pair("tbf-obs", "quadratic")
-    return Degeneracy(
-        terms=analysis.terms,
-        universal_vs_quadratic=None
-        if uq is None
-        else {"max_abs_tau_diff": uq.max_abs_tau_diff, "max_abs_eta_diff": uq.max_abs_eta_diff},
-        traditional_vs_quadratic=None
-        if tq is None
-        else {
-            "max_abs_tau_diff": tq.max_abs_tau_diff,
-            "max_abs_eta_diff": tq.max_abs_eta_diff,
-            "rms_z1_initial": tq.rms_z1_initial,
-        },
-    )
+    became = {}
+    for mid, t in analysis.terms.items():
+        scale = max(1.0, max(t.max_abs_z1))
+        if (max(t.max_abs_Upsilon_minus_z1) <= _TERMS_EQUAL * scale
+                and t.max_abs_V1_minus_quadratic <= _TERMS_EQUAL * scale**2):  # fmt: skip
+            became[mid] = "quadratic backstepping"
+        elif t.max_abs_V1 == 0.0 and max(t.max_abs_Upsilon) == 0.0:
+            became[mid] = "no barrier and no cross term"
+        else:
+            became[mid] = "other"
+    return Degeneracy(terms=analysis.terms, became=became)
+
+
+def contrasts(
+    case_runs: dict[str, dict], analysis: CaseAnalysis, settings: CompareSettings
+) -> list[Contrast]:
+    """Tail-RMS ratio of every pair of the analysis and the better method beyond the tie."""
+    out = []
+    tie = settings.tie
+    for p in analysis.pairs:
+        r = _ratio(case_runs.get(p.a), case_runs.get(p.b))
+        g = None if r is None else _gmean(r)
+        if r is None or g is None or any(v is None for v in r):
+            better = None
+        elif any(v < 1.0 - tie for v in r) and any(v > 1.0 + tie for v in r):
+            better = "mixed"
+        elif abs(g - 1.0) <= tie:
+            better = "tie"
+        else:
+            better = p.a if g < 1.0 else p.b
+        out.append(Contrast(p.kind, p.a, p.b, p.isolates, r, g, better, tie))
+    return out
 
 
 def findings(
@@ -415,5 +537,6 @@ def findings(
                 if m["violated"]
             ],
             degeneracy=_degeneracy(analysis),
+            contrasts=contrasts(by_id, analysis, settings),
         )
     return out

@@ -24,8 +24,10 @@ Every finding is computed from the runs in :mod:`ubf_verify.analysis`
 from __future__ import annotations
 
 import csv
+import os
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -36,12 +38,13 @@ from .analysis import (
     analyse_case,
     effects,
     findings,
+    pairings,
     tail_margin,
 )
 from .case import BUILTIN_CASES, Case, load_case
 from .errors import UserInputError
 from .files import atomic_write, write_json
-from .methods.registry import MethodChoice, resolve_method
+from .methods.registry import Method, MethodChoice, resolve_method
 from .results import CheckReport, CompareResult
 from .simulation import simulate
 from .simulation.layout import AXES
@@ -59,11 +62,13 @@ __all__ = [
     "analyse_case",
     "effects",
     "findings",
+    "pairings",
     "tidy_rows",
     "run_compare",
     "simulate_matrix",
     "tail_margin",
     "count_steps",
+    "check_subjects",
     "COMPARE_BACKEND",
 ]
 
@@ -72,18 +77,22 @@ __all__ = [
 # Selection
 
 
-def resolve_methods(methods: Sequence[str] | None) -> list[MethodChoice]:
-    """The columns for the given method ids (``None`` or ``["all"]``: the default five).
+def resolve_methods(
+    methods: Sequence[str | os.PathLike[str] | Method | MethodChoice] | None,
+) -> list[MethodChoice]:
+    """The columns for the given methods (``None`` or ``["all"]``: the default five).
 
-    An id is a built-in controller with its default observer setting (``pbf``), with the
-    other (``pbf-noobs``, ``tbf-obs``, ``quadratic-noobs``, ...), or a method file.
+    A method is an id: a built-in controller with its default observer setting (``pbf``),
+    with the other (``pbf-noobs``, ``tbf-obs``, ``quadratic-noobs``, ...); a method file
+    (a path, ``.toml``); a :class:`~ubf_verify.methods.registry.Method`; or an already
+    resolved :class:`~ubf_verify.methods.registry.MethodChoice`. Repeats are dropped.
 
     Raises
     ------
     UserInputError
         On an unknown id or a bad method file; the message names the allowed ids.
     """
-    if not methods or list(methods) == ["all"]:
+    if not methods or (len(methods) == 1 and isinstance(methods[0], str) and methods[0] == "all"):
         return [resolve_method(m) for m in DEFAULT_METHODS]
     out: list[MethodChoice] = []
     for name in methods:
@@ -139,8 +148,26 @@ def _simulator(
     return sim, f"ubf_verify.simulate(backend={backend!r})"
 
 
-def _run_checks(case: Case, options: dict[str, Any]) -> CheckReport:
-    """Verdicts of :func:`ubf_verify.checks.run_checks` for both barriers, where available."""
+def check_subjects(specs: Sequence[MethodChoice]) -> list[tuple[str, Any]]:
+    """The barriers of the methods compared, once each: ``(barrier name, run_checks subject)``.
+
+    A built-in controller is checked by its barrier's name (the checks use its built-in law);
+    a method file's by its :class:`~ubf_verify.methods.registry.MethodChoice` (its law and
+    observer setting).
+    """
+    out: list[tuple[str, Any]] = []
+    for spec in specs:
+        builtin = spec.method.specification.source.startswith("builtin:")
+        subject = spec.barrier if builtin else spec
+        if all(name != spec.barrier for name, _ in out):
+            out.append((spec.barrier, subject))
+    return out
+
+
+def _run_checks(
+    case: Case, options: dict[str, Any], specs: Sequence[MethodChoice]
+) -> CheckReport:
+    """Verdicts of :func:`ubf_verify.checks.run_checks` for each barrier of the methods."""
     try:
         from .checks import run_checks
     except ImportError:
@@ -152,22 +179,26 @@ def _run_checks(case: Case, options: dict[str, Any]) -> CheckReport:
     results = []
     whole = 10**6  # the report wraps long cells; nothing is cut
     try:
-        for barrier in ("universal", "traditional"):
+        for name, subject in check_subjects(specs):
             # the paper's verdicts: a failure listed there is a known result, marked as such
-            expected = load_expectation("paper", barrier)
-            for r in run_checks(case, barrier=barrier, **options):
+            try:
+                expected = load_expectation("paper", name)
+            except UserInputError:  # a barrier of one's own: the paper says nothing about it
+                expected = {}
+            for r in run_checks(case, barrier=subject, **options):
                 results.append(
                     {
                         "id": r.claim_id,
                         "claim": str(r.claim),
                         "reference": str(r.reference),
-                        "barrier": str(r.barrier),
+                        "barrier": name,
                         "verdict": str(r.verdict),
                         "expected": r.verdict in expected.get(r.claim_id, ()),
                         "evidence": r.evidence_summary(width=whole),
                         "counterexample": None
                         if r.counterexample is None
                         else r.worst_summary(width=whole),
+                        "counterexample_data": r.counterexample,
                     }
                 )
     except Exception as exc:  # noqa: BLE001 - reported in the report, not hidden
@@ -242,7 +273,7 @@ def _tick(progress, message: str) -> None:
 
 def run_compare(
     cases: Sequence[str | Path | Case] = ("all",),
-    methods: Sequence[str] | None = None,
+    methods: Sequence[str | os.PathLike[str] | Method | MethodChoice] | None = None,
     out_dir: str | Path = "reports",
     *,
     t_final: float | None = None,
@@ -253,6 +284,7 @@ def run_compare(
     progress: Callable[[str], None] | None = None,
     backend: str = COMPARE_BACKEND,
     simulator: Callable[..., Trajectory] | None = None,
+    figure_options: Any = None,
     **solver_options: Any,
 ) -> CompareResult:
     """Run the case x method matrix and write the comparison report.
@@ -261,8 +293,9 @@ def run_compare(
     ----------
     cases : sequence of str, path or Case
         ``"all"`` (the built-in cases), built-in names, TOML case files or Cases.
-    methods : sequence of str, optional
-        Method ids or files (see :func:`resolve_methods`); default the five of
+    methods : sequence of str, path, Method or MethodChoice, optional
+        Method ids, method files, methods or resolved choices (see
+        :func:`resolve_methods`); default the five of
         :data:`~ubf_verify.analysis.DEFAULT_METHODS`.
     out_dir : path
         Output folder (created); files are replaced atomically, one by one, after
@@ -286,6 +319,11 @@ def run_compare(
     simulator : callable, optional
         A simulation function with the signature of :func:`ubf_verify.simulate`
         to use instead (tests).
+    figure_options : FigureOptions, optional
+        Formats, resolution and titles of the figures
+        (:class:`ubf_verify.report.figures.FigureOptions`; default PNG at 130 dpi with
+        titles). The HTML report embeds PNG (else SVG): when neither is asked for, PNG files
+        are written as well.
     **solver_options
         ``solver_method``, ``rtol``, ``atol``, ``max_step`` overrides.
 
@@ -296,10 +334,13 @@ def run_compare(
     """
     # The report layer loads matplotlib: imported when a report is written, not with the CLI.
     from .report.document import write_report
-    from .report.figures import save_paper_figures
+    from .report.figures import FigureOptions, save_paper_figures
     from .report.summary import save_summary_figures
 
     started = time.perf_counter()
+    options = figure_options or FigureOptions()
+    if not {"png", "svg"} & set(options.formats):  # the page embeds PNG or SVG
+        options = replace(options, formats=(*options.formats, "png"))
     settings = settings or CompareSettings()
     specs = resolve_methods(methods)
     loaded = resolve_cases(cases, t_final=t_final)
@@ -311,7 +352,8 @@ def run_compare(
     runs, all_trajs = simulate_matrix(
         loaded, specs, dt=dt, simulator=sim, progress=progress, **solver_options
     )
-    analyses = {c.name: analyse_case(c, all_trajs[c.name], settings) for c in loaded}
+    pairs = pairings(specs)
+    analyses = {c.name: analyse_case(c, all_trajs[c.name], settings, pairs) for c in loaded}
     found = findings(runs, analyses, settings)
     timings["simulation"] = time.perf_counter() - t0
 
@@ -319,7 +361,7 @@ def run_compare(
     check_results: dict[str, CheckReport] = {}
     for case in loaded:
         if checks:
-            check_results[case.name] = _run_checks(case, dict(check_options or {}))
+            check_results[case.name] = _run_checks(case, dict(check_options or {}), specs)
             _tick(progress, f"checked {case.name}")
         else:
             check_results[case.name] = CheckReport(
@@ -332,11 +374,13 @@ def run_compare(
     figures: dict[str, list[Path]] = {}
     for case in loaded:
         trajs = list(all_trajs[case.name].values())
-        figures[case.name] = save_paper_figures(trajs, out_dir / "figures" / case.name)
+        figures[case.name] = save_paper_figures(
+            trajs, out_dir / "figures" / case.name, options=options
+        )
         files.extend(figures[case.name])
         _tick(progress, f"figures of {case.name}")
     summary_files = save_summary_figures(
-        runs, all_trajs, analyses, found, specs, out_dir / "figures"
+        runs, all_trajs, analyses, found, specs, out_dir / "figures", options
     )
     files.extend(summary_files)
     _tick(progress, "summary figures")

@@ -26,6 +26,7 @@ __all__ = [
     "CompareSettings",
     "ControllerTerms",
     "Degeneracy",
+    "Contrast",
     "EffectRatio",
     "Effects",
     "PairComparison",
@@ -49,12 +50,14 @@ class CompareSettings:
         Largest relative RMS difference of ``tau`` (after the initial window, on
         every axis) for two runs' inputs to count as "almost equal" [-].
     tie : float
-        Relative difference below which two metric values are a tie [-].
+        Relative difference within which two values are a tie [-]: a metric's winner, the
+        better method of a pair and an axis on which a claim "reproduces" are named only
+        beyond it (two runs of methods that differ by less are reported as a tie).
     """
 
     initial_window: float | None = None
     almost_equal: float = 0.10
-    tie: float = 1e-9
+    tie: float = 0.02
 
     def window(self, t_final: float) -> float:
         """Initial window for a horizon ``t_final`` [s]."""
@@ -117,6 +120,10 @@ class PairComparison:
         RMS of ``z1`` over the initial window for a and b (each per axis or ``None``).
     t_common : float
         End of the common samples [s].
+    kind : str
+        ``"barrier"`` (same observer setting, another controller), ``"observer"`` (same
+        controller, with against without observer) or ``"paper"`` (the paper's PBF against
+        its TBF: both change); see :func:`ubf_verify.analysis.pairings`.
     """
 
     a: str
@@ -128,11 +135,13 @@ class PairComparison:
     max_abs_eta_diff: list[float]
     rms_z1_initial: list[list[float] | None]
     t_common: float
+    kind: str = ""
 
     def as_dict(self) -> dict[str, Any]:
         return {
             "a": self.a,
             "b": self.b,
+            "kind": self.kind,
             "isolates": self.isolates,
             "rel_rms_tau_initial": self.rel_rms_tau_initial,
             "rel_rms_tau_after": self.rel_rms_tau_after,
@@ -153,6 +162,10 @@ class CaseAnalysis:
         Case name.
     bounded : bool
         Whether the case has a finite bound on some axis.
+    bounds : str
+        What the bounds are: ``"none"``, ``"symmetric, time-varying"``, ``"symmetric,
+        constant"``, ``"asymmetric, time-varying"``, ``"asymmetric, constant"`` (over the
+        bounded axes; see :func:`ubf_verify.analysis.bound_kind`).
     initial_window : float
         Initial phase excluded from the input comparison [s].
     terms : dict
@@ -166,6 +179,7 @@ class CaseAnalysis:
     initial_window: float
     terms: dict[str, ControllerTerms]
     pairs: list[PairComparison]
+    bounds: str = ""
 
     def pair(self, a: str, b: str) -> PairComparison | None:
         """The comparison of ``a`` against ``b``, if both ran."""
@@ -175,6 +189,7 @@ class CaseAnalysis:
         return {
             "case": self.case,
             "bounded": self.bounded,
+            "bounds": self.bounds,
             "initial_window": self.initial_window,
             "terms": {mid: t.as_dict() for mid, t in self.terms.items()},
             "pairs": [p.as_dict() for p in self.pairs],
@@ -196,6 +211,45 @@ class EffectRatio:
 
     def as_dict(self) -> dict[str, Any]:
         return {"a": self.a, "b": self.b, "per_axis": self.per_axis, "gmean": self.gmean}
+
+
+@dataclass(frozen=True)
+class Contrast:
+    """Tail-RMS ratio of one pair of methods and which of the two tracks better.
+
+    Attributes
+    ----------
+    kind : str
+        ``"barrier"``, ``"observer"`` or ``"paper"`` (as :attr:`PairComparison.kind`).
+    a, b : str
+        Method ids; the ratio is ``a / b`` (< 1: ``a`` has the smaller tail error).
+    isolates : str
+        What the pair isolates, in words.
+    per_axis : list or None
+        ``rms_tail(a) / rms_tail(b)`` per axis x, y, psi [-].
+    gmean : float or None
+        Geometric mean of ``per_axis`` over the axes [-].
+    better : str or None
+        ``"mixed"`` when one axis favours ``a`` and another ``b``, each beyond the tie
+        tolerance; else ``"tie"`` when the geometric mean is within the tolerance of 1, else
+        ``a`` or ``b``, whichever has the smaller error; ``None`` when a ratio does not exist.
+    tie : float
+        The tolerance used [-] (:attr:`CompareSettings.tie`).
+    """
+
+    kind: str
+    a: str
+    b: str
+    isolates: str
+    per_axis: PerAxis | None
+    gmean: float | None
+    better: str | None
+    tie: float
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, "a": self.a, "b": self.b, "isolates": self.isolates,
+                "per_axis": self.per_axis, "gmean": self.gmean, "better": self.better,
+                "tie": self.tie}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -273,24 +327,20 @@ class Violation:
 
 @dataclass(frozen=True)
 class Degeneracy:
-    """For a case without bounds: what each barrier's controller became.
+    """For a case without bounds: what each method's controller became.
 
-    ``universal_vs_quadratic`` holds ``max_abs_tau_diff`` and ``max_abs_eta_diff`` of
-    pbf against quadratic; ``traditional_vs_quadratic`` those and ``rms_z1_initial`` of
-    tbf-obs against quadratic (each ``None`` when the pair did not run).
+    ``terms`` are the largest barrier terms along each run; ``became`` says, per method id,
+    what they show: ``"quadratic backstepping"`` (``Upsilon = z1`` and ``V1 = sum z1^2/2``
+    along the run, to ``1e-9``), ``"no barrier and no cross term"`` (``V1 = 0`` and
+    ``Upsilon = 0``: the law lost its z1 part) or ``"other"``.
     """
 
     terms: dict[str, ControllerTerms]
-    universal_vs_quadratic: dict[str, Any] | None = None
-    traditional_vs_quadratic: dict[str, Any] | None = None
+    became: dict[str, str] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"terms": {mid: t.as_dict() for mid, t in self.terms.items()}}
-        if self.universal_vs_quadratic is not None:
-            out["universal_vs_quadratic"] = self.universal_vs_quadratic
-        if self.traditional_vs_quadratic is not None:
-            out["traditional_vs_quadratic"] = self.traditional_vs_quadratic
-        return out
+        return {"terms": {mid: t.as_dict() for mid, t in self.terms.items()},
+                "became": dict(self.became)}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -307,7 +357,10 @@ class CaseFindings:
         ``inside_bounds``, ``pbf_more_precise``, ``inputs_almost_equal`` -> :class:`Claim`
         (those that apply).
     effects : Effects
-        Separated barrier and observer effects.
+        The paper's PBF/TBF ratio split into barrier and observer effects (ratios that do
+        not exist for the methods compared are ``None``).
+    contrasts : list of Contrast
+        Every barrier, observer and paper pair of the methods compared, with the better one.
     violations : list of Violation
         Runs that crossed.
     degeneracy : Degeneracy or None
@@ -320,6 +373,7 @@ class CaseFindings:
     effects: Effects
     violations: list[Violation]
     degeneracy: Degeneracy | None
+    contrasts: list[Contrast] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -327,6 +381,7 @@ class CaseFindings:
             "closest_approach": self.closest_approach.as_dict(),
             "claims": {k: c.as_dict() for k, c in self.claims.items()},
             "effects": self.effects.as_dict(),
+            "contrasts": [c.as_dict() for c in self.contrasts],
             "violations": [v.as_dict() for v in self.violations],
             "degeneracy": None if self.degeneracy is None else self.degeneracy.as_dict(),
         }

@@ -13,6 +13,7 @@ from ..compare import count_steps, resolve_cases, resolve_methods, run_compare
 from ..files import check_output_dir, staged_output
 from ..simulation.settings import DEFAULT_TIME_LIMIT
 from .common import TimeLimitOption, fail, user_errors
+from .figures import DpiOption, FormatOption, TitlesOption, figure_options
 
 
 def compare(
@@ -42,8 +43,11 @@ def compare(
         bool, typer.Option("--checks/--no-checks", help="Include `ubf-verify check` verdicts.")
     ] = True,
     time_limit: TimeLimitOption = DEFAULT_TIME_LIMIT,
+    formats: FormatOption = "png",
+    dpi: DpiOption = 130,
+    titles: TitlesOption = True,
 ) -> None:
-    """Compare universal and traditional barriers, with and without observer, across cases."""
+    """Compare methods (barrier x observer) across cases: metrics, figures and a report."""
 
     def split(values: list[str] | None) -> list[str]:
         return [v.strip() for item in values or [] for v in item.split(",") if v.strip()]
@@ -54,6 +58,7 @@ def compare(
         raise fail("--cases and --methods need at least one name when given")
     console = Console(stderr=True)
     with user_errors(time_limit):
+        options = figure_options(formats, dpi, titles)
         check_output_dir(out)
         specs = resolve_methods(method_args)
         loaded = resolve_cases(case_args, t_final=t_final)
@@ -77,12 +82,13 @@ def compare(
             with staged_output(out) as stage:
                 result = run_compare(
                     case_args,
-                    [s.id for s in specs],
+                    specs,  # resolved once: a method file's id is not a built-in name
                     stage,
                     t_final=t_final,
                     dt=dt,
                     checks=checks,
                     progress=step,
+                    figure_options=options,
                 )
     for m in result.runs:
         rms = ", ".join("-" if v is None else f"{v:.3g}" for v in m["rms_tail"])

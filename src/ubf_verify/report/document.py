@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import base64
 import html
+import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -26,7 +27,7 @@ from typing import Any
 
 from ..analysis import WINNER_METRICS
 from ..files import atomic_write
-from ..results import CheckReport, Claim, CompareResult, Effects
+from ..results import CheckReport, CompareResult, Contrast, Winner
 from ..simulation.metrics import library_versions
 from .figures import FIGURES
 from .tables import METRIC_ROWS, fmt
@@ -37,7 +38,10 @@ __all__ = [
     "Bullets",
     "Table",
     "Image",
+    "Side",
     "Details",
+    "counterexample_table",
+    "case_independent_claims",
     "build_report",
     "to_markdown",
     "to_html",
@@ -75,6 +79,14 @@ class Image:
 
 
 @dataclass
+class Side:
+    """Blocks beside a figure (HTML: text left, figure right; Markdown: one after the other)."""
+
+    blocks: list  #: of Block
+    image: Image
+
+
+@dataclass
 class Details:
     """A collapsible section: ``summary`` always shown, ``blocks`` on request."""
 
@@ -82,7 +94,22 @@ class Details:
     blocks: list  #: of Block
 
 
-Block = Heading | Para | Bullets | Table | Image | Details
+Block = Heading | Para | Bullets | Table | Image | Side | Details
+
+#: Figure formats the HTML page can embed, in order of preference.
+_EMBEDDABLE = (".png", ".svg")
+_MIME = {".png": "image/png", ".svg": "image/svg+xml"}
+
+
+def _embeddable(paths: Sequence[Path]) -> list[Path]:
+    """One file per figure stem that the page can embed (PNG preferred, else SVG)."""
+    best: dict[str, Path] = {}
+    for p in paths:
+        if p.suffix in _EMBEDDABLE:
+            old = best.get(p.stem)
+            if old is None or _EMBEDDABLE.index(p.suffix) < _EMBEDDABLE.index(old.suffix):
+                best[p.stem] = p
+    return list(best.values())
 
 
 # ---------------------------------------------------------------------------------------
@@ -112,6 +139,8 @@ def to_markdown(blocks: Sequence[Block]) -> str:
             out.append("\n".join(lines))
         elif isinstance(b, Image):
             out.append(f"![{b.caption}]({b.path})\n\n*{b.caption}*")
+        elif isinstance(b, Side):
+            out.append(to_markdown([*b.blocks, b.image]).rstrip("\n"))
         elif isinstance(b, Details):
             inner = to_markdown(b.blocks).rstrip("\n")
             out.append(f"<details>\n<summary>{html.escape(b.summary)}</summary>\n\n"
@@ -144,7 +173,7 @@ def _slug(text: str) -> str:
 
 _CSS = """
 body { font-family: system-ui, -apple-system, 'Segoe UI', sans-serif; max-width: 1100px;
-       margin: 2em auto; padding: 0 1em; line-height: 1.45; color: #1b1b1b; }
+       margin: 1em auto; padding: 0 1em; line-height: 1.45; color: #1b1b1b; }
 h1 { border-bottom: 2px solid #333; padding-bottom: .2em; }
 h2 { border-bottom: 1px solid #bbb; margin-top: 2em; }
 table { border-collapse: collapse; margin: 1em 0; font-size: 0.85em; }
@@ -159,6 +188,12 @@ code { background: #f2f2f2; padding: 0 3px; border-radius: 3px; font-size: 0.92e
 figure { margin: 1em 0; }
 figure img { max-width: 100%; border: 1px solid #ddd; }
 figcaption { font-size: 0.85em; color: #444; }
+.side { display: flex; gap: 1.2em; align-items: flex-start; }
+.side .text { flex: 1 1 52%; min-width: 0; font-size: 0.95em; }
+.side .text ul { padding-left: 1.1em; margin-top: 0; }
+.side .fig { flex: 1 1 48%; min-width: 0; }
+.side .fig figure { margin: 0; }
+h1 { font-size: 1.6em; margin: .3em 0; }
 nav { font-size: 0.9em; background: #f7f7f7; padding: .5em 1em; border: 1px solid #ddd; }
 """
 
@@ -184,11 +219,17 @@ def _html_blocks(blocks: Sequence[Block], base: Path, toc: Sequence[Heading]) ->
         elif isinstance(b, Image):
             data = base64.b64encode((base / b.path).read_bytes()).decode("ascii")
             css = ' class="small"' if b.small else ""
+            mime = _MIME.get(Path(b.path).suffix, "image/png")
             body.append(
                 f'<figure{css}><img alt="{html.escape(b.caption)}" '
-                f'src="data:image/png;base64,{data}"><figcaption>{_inline(b.caption)}'
+                f'src="data:{mime};base64,{data}"><figcaption>{_inline(b.caption)}'
                 "</figcaption></figure>"
             )
+        elif isinstance(b, Side):
+            left = "\n".join(_html_blocks(b.blocks, base, ()))
+            right = "\n".join(_html_blocks([b.image], base, ()))
+            body.append(f'<div class="side"><div class="text">{left}</div>'
+                        f'<div class="fig">{right}</div></div>')  # fmt: skip
         elif isinstance(b, Details):
             inner = "\n".join(_html_blocks(b.blocks, base, ()))
             body.append(f"<details><summary>{_inline(b.summary)}</summary>\n{inner}\n</details>")
@@ -256,30 +297,62 @@ def _pct(v: float | None) -> str:
 # Sections
 
 
+def _ids(ids: Sequence[str]) -> str:
+    return ", ".join(f"`{i}`" for i in ids)
+
+
+def _paper_pair(result: CompareResult) -> tuple[str, str] | None:
+    """Ids of the paper's own pair (its PBF and TBF) when both are in the matrix."""
+    for a in result.analyses.values():
+        for p in a.pairs:
+            if p.kind == "paper":
+                return p.a, p.b
+    return None
+
+
+def _title(result: CompareResult) -> str:
+    ids = [s.id for s in result.methods]
+    what = ", ".join(ids) if len(ids) <= 5 else f"{len(ids)} methods"
+    return f"Which method tracks better: {what}"
+
+
 def _intro(result: CompareResult) -> list[Block]:
-    names = ", ".join(f"`{c.name}`" for c in result.cases)
+    names = _ids([c.name for c in result.cases])
     horizons = sorted({m["t_final"] for m in result.runs})
+    kinds = {c.kind for f in result.findings.values() for c in f.contrasts}
+    paper = _paper_pair(result)
+    text = [
+        f"Cases: {names}. Methods: {_ids([s.id for s in result.methods])}. "
+        f"Horizon {', '.join(f'{h:g}' for h in horizons)} s. Each method is a controller (a "
+        "barrier and the law (17)/(28) built on it) with or without the disturbance observer "
+        "(24). Two methods with the same observer setting and different controllers measure "
+        "the barrier effect; one controller with and without observer measures the observer "
+        "effect."
+    ]
+    if paper is not None:
+        text.append(
+            f"The paper (Zhang, Zhang, Zhang 2024, Section 4) compares `{paper[0]}` with "
+            f"`{paper[1]}`, which changes barrier and observer at once; the pairs above "
+            "separate the two."
+        )
+    for kind in ("barrier", "observer"):
+        if kind not in kinds:
+            text.append(f"No pair of these methods isolates the {kind} effect, so it is not "
+                        "measured here.")  # fmt: skip
+    text.append("Every number and every finding below is computed from the runs in "
+                "`metrics.json` and `findings.json` beside this file.")  # fmt: skip
     return [
-        Heading(1, "Universal against traditional barrier, with and without observer"),
-        Para(
-            f"Cases: {names}. Methods: {', '.join(f'`{s.id}`' for s in result.methods)}. "
-            f"Horizon {', '.join(f'{h:g}' for h in horizons)} s. The paper (Zhang, Zhang, "
-            "Zhang 2024, Section 4) compares the universal barrier with observer (PBF) to the "
-            "traditional barrier without observer (TBF), which changes two things at once; "
-            "this matrix adds the two missing corners so that the effect of the barrier and the "
-            "effect of the observer are measured separately, and adds plain quadratic "
-            "backstepping with observer as the unconstrained baseline. Every number and "
-            "every finding below is computed from the runs in `metrics.json` and "
-            "`findings.json` beside this file."
-        ),
+        Heading(1, _title(result)),
+        Para(" ".join(text)),
         Heading(2, "Methods"),
         Table(
-            ["id", "controller", "barrier", "observer", "description"],
+            ["id", "controller", "barrier", "V", "observer", "description"],
             [
-                [f"`{s.id}`", s.method, s.barrier, "yes" if s.observer else "no", s.description]
+                [f"`{s.id}`", s.method.name, s.barrier, f"`{s.method.specification.V}`",
+                 "yes" if s.observer else "no", s.description]
                 for s in result.methods
             ],
-        ),
+        ),  # fmt: skip
     ]
 
 
@@ -300,7 +373,7 @@ def _headline(result: CompareResult) -> list[Block]:
         )
     tails = sorted({m["tail_start"] for m in result.runs})
     return [
-        Heading(2, "Headline: tail tracking error and smallest margin"),
+        Heading(2, "Tail tracking error and smallest margin, every run"),
         Para(
             f"Tail RMS of z1 over t >= {', '.join(f'{t:g}' for t in tails)} s; smallest "
             "normalised margin = min over axes and time of 1 - |E_i| (1: far from the bounds, "
@@ -324,21 +397,32 @@ def _headline(result: CompareResult) -> list[Block]:
     ]
 
 
+def _metric_value(result: CompareResult, case: str, mid: str, key: str) -> float | None:
+    m = _runs_by(result).get((case, mid))
+    fn = next(fn for k, _, fn, _ in WINNER_METRICS if k == key)
+    return None if m is None else fn(m)
+
+
+def _winner_cell(result: CompareResult, case: str, key: str, w: Winner) -> str:
+    """The winner(s) of one metric, each with its own value; ties named."""
+    if w.best is None:
+        return "—"
+    parts = [f"`{mid}` {_f(_metric_value(result, case, mid, key), 3)}" for mid in w.methods]
+    return " = ".join(parts) + (" (tie)" if len(parts) > 1 else "")
+
+
 def _winners(result: CompareResult) -> list[Block]:
     header = ["case", *(label for _, label, _, _ in WINNER_METRICS)]
     rows = []
     for case, f in result.findings.items():
-        cells = [f"`{case}`"]
-        for key, *_ in WINNER_METRICS:
-            w = f.winners[key]
-            cells.append("—" if w.best is None else f"{' = '.join(w.methods)} ({_f(w.best, 3)})")
-        rows.append(cells)
+        rows.append([f"`{case}`", *(_winner_cell(result, case, key, f.winners[key])
+                                     for key, *_ in WINNER_METRICS)])  # fmt: skip
     return [
         Heading(3, "Which method wins which metric"),
         Para(
             "Best value per case (lowest error and energy, largest margin; a run that crossed "
-            "a bound has no margin). Methods joined by `=` tie within a relative "
-            f"{result.settings.tie:g}."
+            "a bound has no margin), each next to its method. Methods joined by `=` tie: "
+            f"their values differ by at most {100 * result.settings.tie:g} % of the best."
         ),
         Table(header, rows),
         *_closest(result),
@@ -352,12 +436,18 @@ def _closest(result: CompareResult) -> list[Block]:
         if c.best is not None:
             items.append(
                 f"`{case}`: closest approach to a bound in the tail: "
-                f"{' = '.join(c.methods)} (smallest 1 - |E_i| = {_f(c.best)})."
+                f"{' = '.join(f'`{m}`' for m in c.methods)} (smallest 1 - |E_i| = {_f(c.best)})."
             )
     return [Bullets(items)] if items else []
 
 
-def _claim_items(case: str, claims: dict[str, Claim], effects: Effects) -> list[str]:
+def _claim_items(result: CompareResult, case: str) -> list[str]:
+    f = result.findings[case]
+    claims, effects = f.claims, f.effects
+    pair = _paper_pair(result)
+    if pair is None or not claims:
+        return []
+    a, b = pair
     items = []
     c = claims.get("inside_bounds")
     if c:
@@ -366,19 +456,19 @@ def _claim_items(case: str, claims: dict[str, Claim], effects: Effects) -> list[
             items.append(f"`{case}`, both keep z1 inside the bounds: not applicable (no bounds).")
         else:
             detail = (
-                "neither crossed" if not e["crossed"] else f"crossed: {', '.join(e['crossed'])}"
+                "neither crossed" if not e["crossed"] else f"crossed: {_ids(e['crossed'])}"
             )
             items.append(
                 f"`{case}`, both keep z1 inside the bounds: **{c.verdict}** ({detail}; "
-                f"largest |E_i| PBF {_f(e['max_abs_E']['pbf'])}, TBF {_f(e['max_abs_E']['tbf'])})."
+                f"largest |E_i| `{a}` {_f(e['max_abs_E'][a])}, `{b}` {_f(e['max_abs_E'][b])})."
             )
     c = claims.get("pbf_more_precise")
     if c:
         ratio = c.evidence.get("ratio")
-        inv = None if ratio is None else [None if r is None else 1.0 / r for r in ratio]
         items.append(
-            f"`{case}`, PBF tracks more precisely: **{c.verdict}** (tail RMS TBF / PBF per "
-            f"axis x, y, psi: {_axes3(inv)}; > 1 means PBF is more precise)."
+            f"`{case}`, `{a}` tracks more precisely than `{b}`: **{c.verdict}** (tail RMS "
+            f"`{a}` / `{b}` per axis x, y, psi: {_axes3(ratio)}; an axis counts below "
+            f"{1 - result.settings.tie:g})."
         )
         share = effects.observer_share
         if share["observer_first"] is not None and share["barrier_first"] is not None:
@@ -394,93 +484,106 @@ def _claim_items(case: str, claims: dict[str, Claim], effects: Effects) -> list[
             elif max(both) < 0.0:
                 rest = "the observer on its own makes the tail error larger"
             else:
-                rest = "the rest of log(PBF/TBF) is due to the barrier"
+                rest = f"the rest of log(`{a}`/`{b}`) is due to the barrier"
+            r = effects.ratios
+            mid_o, mid_b = r["observer_traditional"].a, r["barrier_without_observer"].a
             items.append(
                 f"`{case}`, the paper attributes the gain to the observer: **{verdict}** — the "
-                f"observer's share of log(PBF/TBF) (geometric mean over the axes) is "
-                f"{_pct(both[0])} when it is added first (TBF -> traditional + observer -> PBF) "
-                f"and {_pct(both[1])} when the barrier is changed first (TBF -> universal "
-                f"without observer -> PBF); {rest}."
+                f"observer's share of log(`{a}`/`{b}`) (geometric mean over the axes) is "
+                f"{_pct(both[0])} when it is added first (`{b}` -> `{mid_o}` -> `{a}`) "
+                f"and {_pct(both[1])} when the barrier is changed first (`{b}` -> `{mid_b}` -> "
+                f"`{a}`); {rest}."
             )
         else:
             items.append(
-                f"`{case}`, attribution to the observer: undetermined (PBF and TBF "
-                "tail errors within 1 % or not all four corners run)."
+                f"`{case}`, attribution to the observer: undetermined (`{a}` and `{b}` "
+                "tail errors within 1 % or not all four barrier/observer corners run)."
             )
     c = claims.get("inputs_almost_equal")
     if c:
         e = c.evidence
         items.append(
             f"`{case}`, control inputs almost equal except in the initial phase: "
-            f"**{c.verdict}** — relative RMS difference of tau between PBF and TBF after "
+            f"**{c.verdict}** — relative RMS difference of tau between `{a}` and `{b}` after "
             f"t = {_f(e['window'])} s: {_axes3(e['rel_rms_after'])} (threshold "
-            f"{_f(e['threshold'])}), in the first {_f(e['window'])} s: "
-            f"{_axes3(e['rel_rms_initial'])} (u, v, r)."
+            f"{_f(e['threshold'])}; *partly*: under it on some axes), in the first "
+            f"{_f(e['window'])} s: {_axes3(e['rel_rms_initial'])} (u, v, r)."
         )
     return items
 
 
+def _not_the_paper(result: CompareResult) -> str:
+    return ("The paper's Section 4.2 claims compare its PBF with its TBF (`pbf` against `tbf`); "
+            f"this matrix ({_ids([s.id for s in result.methods])}) does not hold both, so "
+            "they are left out.")  # fmt: skip
+
+
 def _claims(result: CompareResult) -> list[Block]:
     items = []
-    for case, f in result.findings.items():
-        items += _claim_items(case, f.claims, f.effects)
+    for case in result.findings:
+        items += _claim_items(result, case)
     s = result.settings
-    blocks: list[Block] = [
-        Heading(3, "The paper's claims (Section 4.2), case by case"),
+    heading = Heading(3, "The paper's claims (Section 4.2), case by case")
+    if not items:
+        return [heading, Para(_not_the_paper(result))]
+    return [
+        heading,
         Para(
             "Verdicts: *reproduces* (on every axis), *partly reproduces* (on some axes, or "
             "inputs equal after the initial phase but not more different during it), *does not "
             'reproduce*. "Almost equal" inputs: the relative RMS difference '
-            "RMS(tau_PBF - tau_TBF) / sqrt((RMS(tau_PBF)^2 + RMS(tau_TBF)^2) / 2) after the "
+            "RMS(tau_a - tau_b) / sqrt((RMS(tau_a)^2 + RMS(tau_b)^2) / 2) after the "
             f"initial window is at most {s.almost_equal:g} on every axis, and larger during "
             "the window than after it."
         ),
+        Bullets(items),
     ]
-    blocks.append(Bullets(items) if items else Para("PBF and TBF are not both in this matrix."))
-    return blocks
 
 
-_EFFECT_COLS = (
-    ("paper", "PBF / TBF"),
-    ("observer_traditional", "observer at traditional: tbf-obs / tbf"),
-    ("barrier_with_observer", "barrier with observer: pbf / tbf-obs"),
-    ("barrier_without_observer", "barrier without observer: pbf-noobs / tbf"),
-    ("observer_universal", "observer at universal: pbf / pbf-noobs"),
-)
+def _better_text(c: Contrast) -> str:
+    if c.better is None:
+        return "undetermined"
+    if c.better == "tie":
+        return f"tie (within {100 * c.tie:g} %)"
+    if c.better == "mixed":
+        return "mixed (axes disagree)"
+    return f"`{c.better}`"
 
 
 def _effects(result: CompareResult) -> list[Block]:
-    rows, items = [], []
+    rows = []
+    for case, f in result.findings.items():
+        for c in f.contrasts:
+            rows.append([f"`{case}`", c.kind, f"`{c.a}` / `{c.b}`", c.isolates, _f(c.gmean),
+                         _axes3(c.per_axis), _better_text(c)])  # fmt: skip
+    heading = Heading(3, "Barrier effect and observer effect, separated")
+    if not rows:
+        return [heading, Para("No two of these methods differ only in the barrier or only in "
+                              "the observer: no effect can be separated.")]  # fmt: skip
+    items = []
     for case, f in result.findings.items():
         e = f.effects
         r = e.ratios
-        rows.append(
-            [
-                f"`{case}`",
-                *(f"{_f(r[k].gmean)} ({_axes3(r[k].per_axis)})" for k, _ in _EFFECT_COLS),
-            ]
-        )
-        mag = e.magnitude
         if e.dominant is not None:
             items.append(
                 f"`{case}`: the {e.dominant} dominates (mean |log ratio| observer "
-                f"{_f(mag['observer'])}, barrier {_f(mag['barrier'])}); barrier effect "
-                f"{_f(r['barrier_with_observer'].gmean)} with observer, "
-                f"{_f(r['barrier_without_observer'].gmean)} without; observer effect "
-                f"{_f(r['observer_universal'].gmean)} at the universal barrier, "
-                f"{_f(r['observer_traditional'].gmean)} at the traditional one."
+                f"{_f(e.magnitude['observer'])}, barrier {_f(e.magnitude['barrier'])}); "
+                + "; ".join(f"`{x.a}` / `{x.b}` {_f(x.gmean)}" for x in r.values())
+                + "."
             )
     return [
-        Heading(3, "Barrier effect and observer effect, separated"),
+        heading,
         Para(
-            "Ratios of tail RMS error (first / second method): geometric mean over x, y, psi, "
-            "per-axis values in brackets; < 1 means the first method is more precise. "
-            "PBF / TBF = (observer at traditional) x (barrier with observer) = (barrier "
-            "without observer) x (observer at universal), exactly."
+            "Ratios of tail RMS error (first / second method): geometric mean over x, y, psi "
+            "and per axis; < 1 means the first method is more precise. The better method is "
+            f"named only beyond a tie tolerance of {100 * result.settings.tie:g} %."
         ),
-        Table(["case", *(label for _, label in _EFFECT_COLS)], rows),
-        Bullets(items) if items else Para("Not all four barrier/observer corners were run."),
-    ]
+        Table(["case", "kind", "ratio", "isolates", "geometric mean", "x, y, psi", "better"],
+              rows),  # fmt: skip
+        *([Para("With all four barrier/observer corners of the paper's pair the paper's ratio "
+                "factors exactly into a barrier and an observer ratio, along either path:"),
+           Bullets(items)] if items else []),
+    ]  # fmt: skip
 
 
 def _inputs(result: CompareResult) -> list[Block]:
@@ -552,137 +655,118 @@ def _terms_table(result: CompareResult, cases: Sequence[str]) -> Table:
     )
 
 
+_BECAME = {
+    "quadratic backstepping": "the law is quadratic backstepping, and V1 stays positive "
+    "definite, so Theorem 2's bound on |z1| still holds",
+    "no barrier and no cross term": "the controller has become backstepping without the cross "
+    "term and without a barrier; its V2 no longer contains z1, so the Theorem 2 argument gives "
+    "no bound on z1",
+    "other": "neither quadratic backstepping nor without a barrier",
+}
+
+
 def _remark6(result: CompareResult, figures: dict[str, list[Path]], base: Path) -> list[Block]:
-    names = [c.name for c in result.cases]
-    sym = [n for n in names if n == "symmetric-tv"]
+    sym = [n for n, a in result.analyses.items() if a.bounds == "symmetric, time-varying"]
     free = [n for n, a in result.analyses.items() if not a.bounded]
-    blocks: list[Block] = [
-        Heading(2, "Remark 6: symmetric time-varying bounds and no bounds"),
-        Para(
-            "The universal barrier V = (k^2/2) log(k^2/(k^2 - z^2)) has one form for "
-            "asymmetric, symmetric and infinite bounds and tends to z^2/2 as k -> inf "
-            "(Remark 2), so the same control law (28) applies everywhere. The traditional "
-            "barrier (1/2) log(k^2/(k^2 - z^2)) tends to 0: at k = inf its V_T and Upsilon_T "
-            "are identically 0, so its law (40) loses the cross term R^T Upsilon and its "
-            "Lyapunov function loses the z1 part. The table shows what each controller "
-            "actually computed along its run (largest absolute values)."
-        ),
-    ]
+    heading = Heading(2, "Remark 6: symmetric time-varying bounds and no bounds")
     if not sym and not free:
-        blocks.append(
-            Para("Neither the `symmetric-tv` case nor a case without bounds is in this matrix.")
-        )
-        return blocks
-    blocks.append(_terms_table(result, sym + free))
+        return [heading, Para("No case of this matrix has symmetric time-varying bounds or no "
+                              "bounds, so Remark 6 is not examined.")]  # fmt: skip
+    blocks: list[Block] = [
+        heading,
+        Para(
+            "A universal barrier has one form for asymmetric, symmetric and infinite bounds and "
+            "tends to z^2/2 as k -> inf (Remark 2), so the same control law (28) applies "
+            "everywhere; the traditional barrier (1/2) log(k^2/(k^2 - z^2)) tends to 0 and its "
+            "law loses the cross term. The table shows what each controller actually computed "
+            "along its run (largest absolute values)."
+        ),
+        _terms_table(result, sym + free),
+    ]
     look = _runs_by(result)
     items = []
     for case in sym:
         f = result.findings[case]
         kept = [mid for (c, mid), m in look.items() if c == case and not m["violated"]]
         crossed = [mid for (c, mid), m in look.items() if c == case and m["violated"]]
+        barrier = [x for x in f.contrasts if x.kind == "barrier"]
         items.append(
-            f"`{case}`: bounds kept by {', '.join(kept) or 'none'}"
-            + (f"; crossed by {', '.join(crossed)}" if crossed else "")
+            f"`{case}` (symmetric, time-varying bounds): bounds kept by {_ids(kept) or 'none'}"
+            + (f"; crossed by {_ids(crossed)}" if crossed else "")
             + ". Smallest normalised margin in the tail: "
             + ", ".join(
-                f"{mid} {_f(_smallest(m.get('min_normalized_margin_tail') or []))}"
+                f"`{mid}` {_f(_smallest(m.get('min_normalized_margin_tail') or []))}"
                 for (c, mid), m in look.items()
                 if c == case
             )
-            + f". Universal vs traditional with observer, tail RMS ratio "
-            f"{_f(f.effects.ratios['barrier_with_observer'].gmean)}. The universal law is the "
-            "same code path as for asymmetric bounds (k_l = k_u selects the same k either side)."
+            + "."
+            + ("".join(f" Tail RMS `{x.a}` / `{x.b}` {_f(x.gmean)}." for x in barrier))
         )
     for case in free:
         d = result.findings[case].degeneracy
-        terms = d.terms
-        if "pbf" in terms:
-            t = terms["pbf"]
+        for mid, t in d.terms.items():
             items.append(
-                f"`{case}`, universal barrier at k = inf: max |Upsilon - z1| = "
-                f"{_axes3(t.max_abs_Upsilon_minus_z1)}, max |n| = {_axes3(t.max_abs_n)}, "
-                f"max |V1 - sum z1^2/2| = {_f(t.max_abs_V1_minus_quadratic)}: the law is "
-                "quadratic backstepping, and V1 stays positive definite, so Theorem 2's bound "
-                "on |z1| still holds."
+                f"`{case}`, `{mid}` at k = inf: max |Upsilon - z1| = "
+                f"{_axes3(t.max_abs_Upsilon_minus_z1)}, max |V1 - sum z1^2/2| = "
+                f"{_f(t.max_abs_V1_minus_quadratic)}, max |V1| = {_f(t.max_abs_V1)}: "
+                f"{_BECAME[d.became.get(mid, 'other')]}."
             )
-        uq = d.universal_vs_quadratic
-        if uq:
-            items.append(
-                f"`{case}`, `pbf` against `quadratic`: max |tau difference| = "
-                f"{_axes3(uq['max_abs_tau_diff'])} [N, N, N m], max |eta difference| = "
-                f"{_axes3(uq['max_abs_eta_diff'])} [m, m, rad] over the run."
-            )
-        for mid in ("tbf", "tbf-obs"):
-            if mid in terms:
-                t = terms[mid]
+        for p in result.analyses[case].pairs:
+            if p.kind == "barrier":
                 items.append(
-                    f"`{case}`, `{mid}` at k = inf: max |V1| = {_f(t.max_abs_V1)}, max "
-                    f"|Upsilon| = {_axes3(t.max_abs_Upsilon)}: the traditional controller "
-                    "has become backstepping without the cross term and without a barrier; its "
-                    "V2 no longer contains z1, so the Theorem 2 argument gives no bound on z1."
+                    f"`{case}`, `{p.a}` against `{p.b}` ({p.isolates}): max |tau difference| = "
+                    f"{_axes3(p.max_abs_tau_diff)} [N, N, N m], max |eta difference| = "
+                    f"{_axes3(p.max_abs_eta_diff)} [m, m, rad] over the run."
                 )
-        tq = d.traditional_vs_quadratic
-        if tq:
-            z_t, z_q = tq["rms_z1_initial"]
-            m_t, m_q = look.get((case, "tbf-obs")), look.get((case, "quadratic"))
-            items.append(
-                f"`{case}`, `tbf-obs` against `quadratic` (both with observer, so the only "
-                f"difference is the missing cross term): max |tau difference| = "
-                f"{_axes3(tq['max_abs_tau_diff'])}, RMS z1 in the initial window "
-                f"{_axes3(z_t)} against {_axes3(z_q)}, tail RMS "
-                f"{_axes3(m_t['rms_tail'] if m_t else None)} against "
-                f"{_axes3(m_q['rms_tail'] if m_q else None)}."
-            )
     blocks.append(Bullets(items))
     for case in sym + free:
-        stem = "fig2_errors"
-        path = next((p for p in figures.get(case, []) if p.stem == stem), None)
+        path = next((p for p in figures.get(case, []) if p.stem == "fig2_errors"), None)
         if path is not None:
-            blocks.append(
-                Image(
-                    path.relative_to(base).as_posix(),
-                    f"Position errors and bounds, case {case}, all methods",
-                )
-            )
+            blocks.append(Image(path.relative_to(base).as_posix(),
+                                f"Position errors and bounds, case {case}, all methods"))
     for case in free:
-        p = base / "figures" / f"degenerate_{case}.png"
-        if p.exists():
-            blocks.append(
-                Image(
-                    p.relative_to(base).as_posix(),
-                    f"Case {case}: initial transient of every method and its control "
-                    "input minus the quadratic controller's",
-                )
-            )
+        for p in sorted((base / "figures").glob(f"degenerate_{case}.*")):
+            if p.suffix in _EMBEDDABLE:
+                blocks.append(Image(p.relative_to(base).as_posix(),
+                                    f"Case {case}: initial transient of every method and its "
+                                    "control input minus the quadratic controller's"))
+                break
     return blocks
+
+
+_SUMMARY_CAPTIONS = {
+    "summary_tail_rms": "Tail RMS tracking error per axis, case and method",
+    "summary_margin": "Smallest normalised margin to the bounds",
+    "summary_effort": "Control energy and peak control inputs",
+    "summary_effects": "Separated barrier and observer effects on the tail error",
+}
 
 
 def _summary(summary_files: Sequence[Path], base: Path) -> list[Block]:
-    captions = {
-        "summary_tail_rms": "Tail RMS tracking error per axis, case and method",
-        "summary_margin": "Smallest normalised margin to the bounds",
-        "summary_effort": "Control energy and peak control inputs",
-        "summary_effects": "Separated barrier and observer effects on the tail error",
-    }
     blocks: list[Block] = [Heading(2, "Summary figures")]
-    for p in summary_files:
-        if p.stem in captions:
-            blocks.append(Image(p.relative_to(base).as_posix(), captions[p.stem]))
+    shown = _embeddable(summary_files)
+    for p in shown:
+        if p.stem in _SUMMARY_CAPTIONS:
+            blocks.append(Image(p.relative_to(base).as_posix(), _SUMMARY_CAPTIONS[p.stem]))
+    if not any(p.stem == "summary_effects" for p in shown):
+        blocks.append(Para("No effects figure: no two of these methods differ only in the "
+                           "barrier or only in the observer."))  # fmt: skip
     return blocks
 
 
-#: Claims of ``ubf-verify check`` whose verdict does not depend on the case (the barrier alone,
-#: or the law symbolically): reported once, not per case.
-CASE_INDEPENDENT: tuple[str, ...] = (
-    "barrier", "thm1-9", "thm1-10", "thm1-certified", "remark2", "remark3", "upsilon", "eq15",
-    "eq22",
-)  # fmt: skip
+def case_independent_claims() -> tuple[str, ...]:
+    """Claims of ``ubf-verify check`` whose verdict does not depend on the case: every
+    registered claim that does not simulate the loop (not in ``SLOW_CLAIMS``); reported
+    once, not per case."""
+    from ..checks import CLAIMS, SLOW_CLAIMS
+
+    return tuple(c for c in CLAIMS if c not in SLOW_CLAIMS)
+
 
 _EXPECTED_NOTE = (
     "A verdict marked *(expected)* is the one the built-in expectation `ubf-verify check "
-    "--expect paper` records: Theorem 1 and Remark 2's limit z^2/2 are stated for the universal "
-    "barrier, so the traditional barrier fails them by design; (15) as printed in the paper is "
-    "refuted by this project's symbolic check (a finding, not a defect of the run)."
+    "--expect paper` records for that barrier (for instance, Theorem 1 is stated for the "
+    "universal barrier, so the traditional barrier fails it by design)."
 )
 
 
@@ -699,11 +783,18 @@ def _check_rows(rows: Sequence[dict]) -> Table:
     )  # fmt: skip
 
 
+def _checks_run(result: CompareResult) -> bool:
+    return any(c.status == "run" for c in result.checks.values())
+
+
 def _case_independent_rows(result: CompareResult) -> list[dict]:
+    if not _checks_run(result):
+        return []
+    independent = case_independent_claims()
     for case in result.cases:
         c = result.checks.get(case.name)
         if c is not None and c.status == "run" and c.results:
-            return [r for r in c.results if r.get("id") in CASE_INDEPENDENT]
+            return [r for r in c.results if r.get("id") in independent]
     return []
 
 
@@ -711,10 +802,12 @@ def _case_independent(result: CompareResult) -> list[Block]:
     rows = _case_independent_rows(result)
     if not rows:
         return []
+    refs = ", ".join(dict.fromkeys(r["reference"] for r in rows))
+    note = _EXPECTED_NOTE if any(r.get("expected") for r in rows) else ""
     return [
         Heading(2, "Checks that do not depend on the case"),
-        Para("Theorem 1, Remarks 2 and 3, and the symbolic checks of (15), (22) and (25): the "
-             "barrier and the law alone, the same for every case. " + _EXPECTED_NOTE),
+        Para(f"The claims checked on the barrier and the law alone ({refs}): the same for every "
+             "case. " + note),
         _check_rows(rows),
     ]  # fmt: skip
 
@@ -724,7 +817,8 @@ def _checks(result: CompareResult, case: str) -> list[Block]:
     if c.status != "run" or not c.results:
         note = c.note or "no results"
         return [Para(f"Checks of `ubf-verify check`: {c.status} ({note}).")]
-    rows = [r for r in c.results if r.get("id") not in CASE_INDEPENDENT]
+    independent = case_independent_claims()
+    rows = [r for r in c.results if r.get("id") not in independent]
     return [
         Para("Verdicts of `ubf-verify check` along this case's trajectories (the checks that do "
              "not depend on the case are listed once, above):"),
@@ -732,48 +826,164 @@ def _checks(result: CompareResult, case: str) -> list[Block]:
     ]  # fmt: skip
 
 
+def _value_text(v: Any) -> str:
+    if isinstance(v, float):
+        return _f(v, 4)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_value_text(x) for x in v) + "]"
+    if isinstance(v, str) and re.search(r"[*/()]", v):
+        return f"`{v}`"
+    return str(v)
+
+
+def _leaves(d: dict, prefix: str = "") -> list[tuple[str, Any]]:
+    out = []
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out += _leaves(v, "" if k == "witness" else f"{prefix}{k}.")
+        else:
+            out.append((f"{prefix}{k}", v))
+    return out
+
+
+def counterexample_table(data: Any) -> Table:
+    """A counterexample as a short table: one row per sub-case (``where``), its values as
+    ``name = value`` with numbers to 4 significant digits (not the raw JSON)."""
+    if not isinstance(data, dict):
+        return Table(["where", "values"], [["—", _value_text(data)]])
+    rows = []
+    flat = [(k, v) for k, v in data.items() if not isinstance(v, dict)]
+    if flat:
+        rows.append(["—", ", ".join(f"{k} = {_value_text(v)}" for k, v in flat)])
+    for k, v in data.items():
+        if isinstance(v, dict):
+            rows.append([str(k), ", ".join(f"{n} = {_value_text(x)}" for n, x in _leaves(v))])
+    return Table(["where", "values"], rows)
+
+
 _CLAIM_COLUMNS = (
     ("inside_bounds", "both keep z1 inside the bounds"),
-    ("pbf_more_precise", "PBF tracks more precisely"),
+    ("pbf_more_precise", "the first tracks more precisely"),
     ("inputs_almost_equal", "inputs almost equal after the initial phase"),
 )
 
 
+def _gmean_rms(m: dict) -> float | None:
+    vals = m["rms_tail"]
+    if any(v is None or v <= 0 for v in vals):
+        return None
+    return float(math.exp(sum(math.log(v) for v in vals) / len(vals)))
+
+
+def _ranking(result: CompareResult, case: str) -> str | None:
+    """One line: the methods of a case from the smallest tail error up, with factors."""
+    tie = result.settings.tie
+    vals = [(s.id, _runs_by(result).get((case, s.id))) for s in result.methods]
+    vals = [(mid, _gmean_rms(m)) for mid, m in vals if m is not None]
+    vals = sorted([(mid, v) for mid, v in vals if v is not None], key=lambda x: x[1])
+    if not vals:
+        return None
+    best = vals[0][1]
+    tied = [mid for mid, v in vals if v <= best * (1 + tie)]
+    rest = [(mid, v / best) for mid, v in vals if mid not in tied]
+    head = " = ".join(f"`{mid}`" for mid in tied) + (" (tie)" if len(tied) > 1 else "")
+    tail = ", ".join(f"`{mid}` x{r:.3g}" for mid, r in rest)
+    return f"`{case}`: best {head}" + (f"; then {tail}" if tail else "")
+
+
+def _effect_lines(result: CompareResult, kind: str) -> list[str]:
+    """One line per pair of this kind across the cases: its ratio and who is better."""
+    by_pair: dict[tuple[str, str], list[tuple[str, Contrast]]] = {}
+    for case, f in result.findings.items():
+        for c in f.contrasts:
+            if c.kind == kind:
+                by_pair.setdefault((c.a, c.b), []).append((case, c))
+    lines = []
+    for (a, b), rows in by_pair.items():
+        if len(rows) <= 2:
+            cells = []
+            for case, c in rows:
+                who = {None: "undetermined", "tie": "tie", "mixed": "mixed"}.get(
+                    c.better, f"`{c.better}` better")
+                where = f" in `{case}`" if len(result.findings) > 1 else ""
+                cells.append(f"{_f(c.gmean)}{where} ({who})")
+            lines.append(f"`{a}` / `{b}` = " + "; ".join(cells))
+            continue
+        g = [c.gmean for _, c in rows if c.gmean is not None]
+        who = [c.better for _, c in rows]
+        counts = ", ".join(
+            f"{'`' + w + '` better' if w not in (None, 'tie', 'mixed') else w or 'undetermined'}"
+            f" in {who.count(w)}" for w in dict.fromkeys(who))
+        first_case, first = rows[0]
+        span = f", {_f(min(g))} to {_f(max(g))} over {len(rows)} cases" if g else ""
+        lines.append(f"`{a}` / `{b}` = {_f(first.gmean)} in `{first_case}`{span} ({counts})")
+    return lines
+
+
 def _glance(result: CompareResult, summary_files: Sequence[Path], base: Path) -> list[Block]:
-    """One screen: the paper's claims, who wins what and why, what is false, one figure."""
+    """One screen: which method is better, by how much, was the paper right; one figure."""
+    tie = result.settings.tie
+    answer: list[str] = []
+    ranks = [r for r in (_ranking(result, case) for case in result.findings) if r]
+    if ranks:
+        answer.append("**Smallest tail error** (RMS of z1, geometric mean over x, y, psi; "
+                      "x = times the best's): " + "; ".join(ranks) + ".")  # fmt: skip
+    for kind, what in (("barrier", "same observer setting, another controller"),
+                       ("observer", "same controller, with / without observer")):  # fmt: skip
+        lines = _effect_lines(result, kind)
+        if lines:
+            answer.append(f"**{kind.capitalize()} effect** ({what}; tail RMS ratio, < 1: the "
+                          "first is better): " + ". ".join(lines) + ".")  # fmt: skip
+        else:
+            answer.append(f"**{kind.capitalize()} effect**: not measured (no pair of these "
+                          f"methods isolates it).")  # fmt: skip
+    paper = _paper_pair(result)
+    if paper is not None:
+        a, b = paper
+        verdicts = [f.claims["pbf_more_precise"].verdict for f in result.findings.values()
+                    if "pbf_more_precise" in f.claims]  # fmt: skip
+        counts = ", ".join(f"{v} in {verdicts.count(v)}" for v in dict.fromkeys(verdicts))
+        lines = _effect_lines(result, "paper")
+        answer.append(f"**Was the paper right?** `{a}` tracks more precisely than `{b}`: "
+                      f"{counts} of {len(verdicts)} case(s) ({'; '.join(lines)}). The paper's "
+                      "pair changes barrier and observer together; the two effects above say "
+                      "which of them does the work.")  # fmt: skip
+    else:
+        answer.append("**Was the paper right?** " + _not_the_paper(result))
+    answer.append(f"Ties: values within {100 * tie:g} % of each other.")
+    figure = next((p for p in _embeddable(summary_files) if p.stem == "summary_tail_rms"), None)
     blocks: list[Block] = [Heading(2, "At a glance")]
+    if figure is not None:
+        blocks.append(Side([Bullets(answer)], Image(figure.relative_to(base).as_posix(),
+                                                    _SUMMARY_CAPTIONS["summary_tail_rms"])))
+    else:
+        blocks.append(Bullets(answer))
     rows = []
     for case, f in result.findings.items():
-        cells = [f"`{case}`"]
-        for key, _ in _CLAIM_COLUMNS:
-            c = f.claims.get(key)
-            cells.append("—" if c is None else c.verdict)
-        rows.append(cells)
-    if rows:
-        blocks.append(Table(["case (Section 4.2)", *(label for _, label in _CLAIM_COLUMNS)], rows))
-    items = []
-    n_cases = len(result.findings)
-    for key, label, _, lower in WINNER_METRICS:
-        wins: dict[str, int] = {}
-        for f in result.findings.values():
-            for m in f.winners[key].methods if f.winners[key].best is not None else []:
-                wins[m] = wins.get(m, 0) + 1
-        if not wins:
-            continue
-        top = max(wins.values())
-        best = [m for m, n in wins.items() if n == top]
-        why = "lowest" if lower else "largest"
-        paper = result.findings.get("paper")
-        detail = ""
-        if paper is not None and paper.winners[key].best is not None:
-            detail = f"; paper case: {_f(paper.winners[key].best)}"
-        items.append(f"{label}: **{' = '.join(best)}** ({why} value in {top} "
-                     f"of {n_cases} case(s){detail})")  # fmt: skip
-    if items:
-        blocks += [Para("Winning method per metric, counted over the cases:"), Bullets(items)]
+        if f.claims:
+            rows.append([f"`{case}`", *("—" if f.claims.get(k) is None else f.claims[k].verdict
+                                        for k, _ in _CLAIM_COLUMNS)])  # fmt: skip
+    if rows and paper is not None:
+        header = ["case (Section 4.2)", "both keep z1 inside the bounds",
+                  f"`{paper[0]}` tracks more precisely than `{paper[1]}`",
+                  "inputs almost equal after the initial phase"]  # fmt: skip
+        blocks.append(Table(header, rows))
+    blocks += _false_claims(result)
+    winners = _winners(result)
+    blocks += winners[1:3]
+    return blocks
+
+
+def _false_claims(result: CompareResult) -> list[Block]:
+    if not _checks_run(result):
+        notes = sorted({c.note for c in result.checks.values() if c.note})
+        return [Para("Claim checks of `ubf-verify check` were not run"
+                     + (f": {'; '.join(notes)}" if notes else "")
+                     + ". Nothing is said here about which claims hold.")]  # fmt: skip
     independent = _case_independent_rows(result)
-    # The paper's claims are about the universal barrier; the traditional barrier's failures of
-    # Theorem 1 and Remark 2's limit are expected (it is not universal) and listed in one line.
+    ids = case_independent_claims()
+    # A failure the built-in expectation records for a barrier the paper does not claim it for
+    # (Theorem 1 for the traditional barrier) is listed in one line; every other one in full.
     failed = [r for r in independent if r["verdict"] == "failed" and
               (r["barrier"] == "universal" or not r.get("expected"))]  # fmt: skip
     by_design = [r for r in independent if r["verdict"] == "failed" and r not in failed]
@@ -783,26 +993,31 @@ def _glance(result: CompareResult, summary_files: Sequence[Path], base: Path) ->
             failed += [
                 {**r, "claim": f"{r['claim']} (case `{case.name}`)"}
                 for r in c.results
-                if r.get("id") not in CASE_INDEPENDENT and r["verdict"] == "failed"
+                if r.get("id") not in ids and r["verdict"] == "failed"
             ]
+    blocks: list[Block] = []
     if failed:
         blocks += [
-            Para("Claims found false by `ubf-verify check`, with their counterexample "
-                 "(*expected*: recorded in `ubf-verify check --expect paper`):"),
-            Table(["claim", "barrier", "verdict", "counterexample"],
-                  [[f"{r['id']}: {r['claim']}", r["barrier"], _verdict_cell(r),
-                    r["counterexample"] or r["evidence"]] for r in failed]),
+            Para("Claims found false by `ubf-verify check` (*expected*: recorded in "
+                 "`ubf-verify check --expect paper`), each with its counterexample below:"),
+            Table(["claim", "barrier", "verdict"],
+                  [[f"{r['id']}: {r['claim']}", r["barrier"], _verdict_cell(r)]
+                   for r in failed]),
         ]  # fmt: skip
-    elif result.checks:
-        blocks.append(Para("No claim of the paper checked by `ubf-verify check` was found false."))
+        for r in failed:
+            data = r.get("counterexample_data")
+            if data is None:
+                data = r["counterexample"] or r["evidence"]
+            blocks += [Para(f"Counterexample of `{r['id']}` ({r['barrier']}):"),
+                       counterexample_table(data)]  # fmt: skip
+    else:
+        blocks.append(Para("No claim checked by `ubf-verify check` was found false for the "
+                           "barriers compared."))  # fmt: skip
     if by_design:
-        ids = ", ".join(f"`{r['id']}`" for r in by_design)
-        blocks.append(Para(f"As expected, the traditional barrier fails {ids}: Theorem 1 is "
-                           "stated for the universal barrier (counterexamples below)."))
-    for p in summary_files:
-        if p.stem == "summary_tail_rms":
-            blocks.append(Image(p.relative_to(base).as_posix(),
-                                "Tail RMS tracking error per axis, case and method", small=True))
+        blocks.append(Para(f"As expected, the traditional barrier fails "
+                           f"{_ids([r['id'] for r in by_design])}: Theorem 1 is stated for the "
+                           "universal barrier (counterexamples under the case-independent "
+                           "checks)."))  # fmt: skip
     return blocks
 
 
@@ -829,7 +1044,7 @@ def _per_case(result: CompareResult, figures: dict[str, list[Path]], base: Path)
             *_checks(result, case.name),
         ]
         stems = dict(FIGURES)
-        for p in figures.get(case.name, []):
+        for p in _embeddable(figures.get(case.name, [])):
             label = stems.get(p.stem).__doc__.splitlines()[0] if p.stem in stems else p.stem
             blocks.append(Image(p.relative_to(base).as_posix(), f"{case.name}: {label}"))
     return blocks
@@ -911,7 +1126,7 @@ def write_report(
     """Write ``report.md`` and ``report.html`` into ``result.out_dir``, atomically."""
     blocks = build_report(result, figures, summary_files)
     md = to_markdown(blocks)
-    page = to_html(blocks, result.out_dir, "ubf-verify comparison report")
+    page = to_html(blocks, result.out_dir, _title(result))
     return [
         atomic_write(result.out_dir / "report.md", lambda fh: fh.write(md)),
         atomic_write(result.out_dir / "report.html", lambda fh: fh.write(page)),

@@ -8,7 +8,9 @@
 
 Every function takes a list of :class:`~ubf_verify.simulation.trajectory.Trajectory` of the
 same case and returns a :class:`matplotlib.figure.Figure`; :func:`save_paper_figures`
-writes all five as PNG files atomically.
+writes all five atomically, in the formats and at the resolution of a
+:class:`FigureOptions` (PNG at 130 dpi by default; PDF and SVG are vector: lines and text,
+no raster). Legends sit outside the axes and notes above them, so neither covers data.
 """
 
 from __future__ import annotations
@@ -27,8 +29,12 @@ from ..files import atomic_write  # noqa: E402
 from ..methods.registry import presentation  # noqa: E402
 from ..parallel import fork_map  # noqa: E402
 from ..simulation.trajectory import Trajectory  # noqa: E402
+from .options import FIGURE_FORMATS, FigureOptions, parse_formats  # noqa: E402
 
 __all__ = [
+    "FIGURE_FORMATS",
+    "FigureOptions",
+    "parse_formats",
     "method_style",
     "run_label",
     "fig_tracking",
@@ -37,6 +43,7 @@ __all__ = [
     "fig_disturbance",
     "fig_inputs",
     "save_figure",
+    "save_figure_as",
     "save_paper_figures",
     "FIGURES",
 ]
@@ -46,6 +53,7 @@ _POS_LABELS = (r"$x$ [m]", r"$y$ [m]", r"$\psi$ [rad]")
 _ERR_LABELS = (r"$z_{1,x}$ [m]", r"$z_{1,y}$ [m]", r"$z_{1,\psi}$ [rad]")
 _FORCE_LABELS = (r"$\tau_u$ [N]", r"$\tau_v$ [N]", r"$\tau_r$ [N m]")
 _DIST_LABELS = (r"$d_u$ [N]", r"$d_v$ [N]", r"$d_r$ [N m]")
+_FORCE_NAMES = ("tau_u", "tau_v", "tau_r")
 
 def run_label(traj: Trajectory) -> str:
     """Legend label of a run (the paper's names for its two configurations), from the method
@@ -87,14 +95,22 @@ def _legend_outside(fig: Figure, axes) -> None:
                    ncol=min(len(seen), 5), fontsize=7, frameon=False)  # fmt: skip
 
 
-def _title(fig: Figure, trajs: Sequence[Trajectory], what: str) -> None:
+def _title(fig: Figure, trajs: Sequence[Trajectory], what: str, titles: bool = True) -> None:
+    if not titles:
+        return
     case = trajs[0].case
     fig.suptitle(f"{what}\ncase '{case.name}': {case.title}", fontsize=9)
 
 
-def fig_tracking(trajs: Sequence[Trajectory]) -> Figure:
-    """Figure 1: the vessel's path in the x-y plane against the desired path."""
-    fig, ax = plt.subplots(figsize=(6.4, 5.6), layout="constrained")
+def fig_tracking(trajs: Sequence[Trajectory], titles: bool = True) -> Figure:
+    """Figure 1: the vessel's path in the x-y plane against the desired path.
+
+    Beside the plane, the position error in the plane over the last 10 s of the runs, where
+    a 120 m plot cannot separate errors of centimetres; every run is drawn there, the later
+    ones thinner, so that runs that coincide still show.
+    """
+    fig, (ax, zoom) = plt.subplots(1, 2, figsize=(9.6, 5.2), layout="constrained",
+                                   gridspec_kw={"width_ratios": [1.6, 1.0]})  # fmt: skip
     ref = trajs[0]
     t_dense = np.linspace(0.0, ref.settings.t_final, 4001)
     eta_d = ref.case.reference.jet(t_dense)[:, 0, :]
@@ -104,60 +120,54 @@ def fig_tracking(trajs: Sequence[Trajectory]) -> Figure:
         end = "x" if tr.violated else "s"
         ax.plot(tr.eta[-1, 1], tr.eta[-1, 0], end, color=_style(tr)["color"], ms=6, mfc="none")
     ax.plot(ref.eta[0, 1], ref.eta[0, 0], "ko", ms=4, label="start")
-    ax.plot([], [], "ks", ms=6, mfc="none", label="end (x: stopped at a crossing)")
+    ax.plot([], [], "ks", ms=6, mfc="none", ls="none", label="end of a run")
+    if any(tr.violated for tr in trajs):
+        ax.plot([], [], "kx", ms=6, ls="none", label="run stopped at a crossing")
     ax.set_xlabel(r"$y$ (east) [m]")
     ax.set_ylabel(r"$x$ (north) [m]")
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(alpha=0.3)
-    _inset_end(ax, trajs, t_dense, eta_d)
-    ax.legend(fontsize=8, loc="upper left")
-    _title(fig, trajs, "Fig. 1 tracking in the plane")
+    _end_errors(zoom, trajs)
+    _legend_outside(fig, [ax])
+    _title(fig, trajs, "Fig. 1 tracking in the plane", titles)
     return fig
 
 
-def _inset_end(ax, trajs: Sequence[Trajectory], t_dense: np.ndarray, eta_d: np.ndarray) -> None:
-    """Zoom on the end of the runs, where a 120 m plot cannot separate errors of centimetres.
-
-    The inset sits in the middle of the axes (inside the paper's circular path) and shows the
-    last 10 s around the desired end point, at a scale set by the largest end error.
-    """
+def _end_errors(ax, trajs: Sequence[Trajectory]) -> None:
+    """Position error ``(y - y_d, x - x_d)`` over the last 10 s common to the runs [m]."""
     t_end = min(float(tr.t[-1]) for tr in trajs)
     t0 = max(0.0, t_end - 10.0)
-    win = (t_dense >= t0) & (t_dense <= t_end)
-    if win.sum() < 2:
-        return
-    goal = eta_d[win][-1]
-    errors = [float(np.hypot(*(tr.eta[np.searchsorted(tr.t, t_end) - 1, :2] - goal[:2])))
-              for tr in trajs]  # fmt: skip
-    half = max(0.25, 2.0 * max(errors))
-    inset = ax.inset_axes([0.32, 0.3, 0.36, 0.36])
-    inset.plot(eta_d[win, 1], eta_d[win, 0], color="k", lw=2.0, alpha=0.35)
-    for tr in trajs:
+    n = len(trajs)
+    for i, tr in enumerate(trajs):
         sel = (tr.t >= t0) & (tr.t <= t_end)
-        inset.plot(tr.eta[sel, 1], tr.eta[sel, 0], **_style(tr))
-        inset.plot(tr.eta[sel, 1][-1:], tr.eta[sel, 0][-1:], "s", color=_style(tr)["color"],
-                   ms=5, mfc="none")  # fmt: skip
-    inset.set_xlim(goal[1] - half, goal[1] + half)
-    inset.set_ylim(goal[0] - half, goal[0] + half)
-    inset.set_aspect("equal")
-    inset.tick_params(labelsize=6)
-    inset.set_title(f"t = {t0:.4g} to {t_end:.4g} s, [m]", fontsize=7)
-    inset.grid(alpha=0.3)
-    ax.indicate_inset_zoom(inset, edgecolor="0.4")
+        if sel.sum() < 1:
+            continue
+        err = tr.eta[sel, :2] - tr.eta_d[sel, :2]
+        style = dict(_style(tr), lw=1.0 + 1.2 * (n - 1 - i) / max(n - 1, 1))
+        ax.plot(err[:, 1], err[:, 0], **style)
+        ax.plot(err[-1:, 1], err[-1:, 0], "x" if tr.violated else "s",
+                color=style["color"], ms=5, mfc="none")  # fmt: skip
+    ax.plot(0.0, 0.0, "k+", ms=8)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel(r"$y - y_d$ [m]", fontsize=8)
+    ax.set_ylabel(r"$x - x_d$ [m]", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.set_title(f"position error, t = {t0:.4g} to {t_end:.4g} s", fontsize=8)
+    ax.grid(alpha=0.3)
 
 
-def _three_axes(title_fig: str, trajs: Sequence[Trajectory]):
+def _three_axes(title_fig: str, trajs: Sequence[Trajectory], titles: bool = True):
     fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.5), sharex=True, layout="constrained")
-    _title(fig, trajs, title_fig)
+    _title(fig, trajs, title_fig, titles)
     axes[-1].set_xlabel("t [s]")
     for ax in axes:
         ax.grid(alpha=0.3)
     return fig, axes
 
 
-def fig_errors(trajs: Sequence[Trajectory]) -> Figure:
+def fig_errors(trajs: Sequence[Trajectory], titles: bool = True) -> Figure:
     """Figure 2: each position error with its lower and upper bound (Eq. (6))."""
-    fig, axes = _three_axes("Fig. 2 position errors and their bounds", trajs)
+    fig, axes = _three_axes("Fig. 2 position errors and their bounds", trajs, titles)
     ref = trajs[0]
     t_dense = np.linspace(0.0, ref.settings.t_final, 4001)
     lo = ref.case.lower.jet(t_dense)[:, 0, :]
@@ -171,30 +181,28 @@ def fig_errors(trajs: Sequence[Trajectory]) -> Figure:
         if np.all(np.isfinite(lo[:, i])):
             ax.plot(t_dense, -lo[:, i], "k:", lw=1.0, label=r"$-k_l$")
         if not (np.all(np.isfinite(up[:, i])) and np.all(np.isfinite(lo[:, i]))):
-            ax.text(0.99, 0.95, "no bound drawn: bound is infinite", transform=ax.transAxes,
-                    ha="right", va="top", fontsize=7,
-                    bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8})  # fmt: skip
+            ax.set_title("no bound drawn: bound is infinite", loc="right", fontsize=7)
         ax.set_ylabel(_ERR_LABELS[i])
     _legend_outside(fig, axes)
     return fig
 
 
-def fig_pose(trajs: Sequence[Trajectory]) -> Figure:
+def fig_pose(trajs: Sequence[Trajectory], titles: bool = True) -> Figure:
     """Figure 3: each component of ``eta`` against ``eta_d``."""
-    fig, axes = _three_axes(r"Fig. 3 pose $\eta$ against $\eta_d$", trajs)
+    fig, axes = _three_axes(r"Fig. 3 pose $\eta$ against $\eta_d$", trajs, titles)
     ref = trajs[0]
     for i, ax in enumerate(axes):
         ax.plot(ref.t, ref.eta_d[:, i], color="k", lw=2.0, alpha=0.35, label=r"$\eta_d$")
         for tr in trajs:
             ax.plot(tr.t, tr.eta[:, i], label=run_label(tr), **_style(tr))
         ax.set_ylabel(_POS_LABELS[i])
-    axes[0].legend(fontsize=7, loc="best")
+    _legend_outside(fig, axes)
     return fig
 
 
-def fig_disturbance(trajs: Sequence[Trajectory]) -> Figure:
+def fig_disturbance(trajs: Sequence[Trajectory], titles: bool = True) -> Figure:
     """Figure 4: each disturbance component and the observer's estimates (Eq. (24))."""
-    fig, axes = _three_axes(r"Fig. 4 disturbance $d$ and estimate $\hat d$", trajs)
+    fig, axes = _three_axes(r"Fig. 4 disturbance $d$ and estimate $\hat d$", trajs, titles)
     ref = trajs[0]
     for i, ax in enumerate(axes):
         ax.plot(ref.t, ref.d[:, i], color="k", lw=2.0, alpha=0.35, label=r"$d$")
@@ -203,14 +211,14 @@ def fig_disturbance(trajs: Sequence[Trajectory]) -> Figure:
                 ax.plot(tr.t, tr.d_hat[:, i], label=r"$\hat d$, " + run_label(tr), **_style(tr))
         ax.set_ylabel(_DIST_LABELS[i])
     if not any(tr.observer for tr in trajs):
-        axes[0].text(0.5, 0.9, "no run with observer", transform=axes[0].transAxes, ha="center")
-    axes[0].legend(fontsize=7, loc="best")
+        axes[0].set_title("no run with observer: no estimate drawn", loc="right", fontsize=7)
+    _legend_outside(fig, axes)
     return fig
 
 
-def fig_inputs(trajs: Sequence[Trajectory]) -> Figure:
+def fig_inputs(trajs: Sequence[Trajectory], titles: bool = True) -> Figure:
     """Figure 5: each control input (Eq. (28) / Eq. (40))."""
-    fig, axes = _three_axes(r"Fig. 5 control inputs $\tau$", trajs)
+    fig, axes = _three_axes(r"Fig. 5 control inputs $\tau$", trajs, titles)
     for i, ax in enumerate(axes):
         for tr in trajs:
             ax.plot(tr.t, tr.tau[:, i], label=run_label(tr), **_style(tr))
@@ -225,9 +233,10 @@ def fig_inputs(trajs: Sequence[Trajectory]) -> Figure:
             pad = 0.15 * (hi - lo + 1e-9)
             if peak > 3 * max(abs(lo), abs(hi)):
                 ax.set_ylim(lo - pad, hi + pad)
-                ax.text(0.01, 0.95, f"initial peak |tau| = {peak:.3g} (clipped)",
-                        transform=ax.transAxes, va="top", fontsize=7)  # fmt: skip
-    axes[0].legend(fontsize=7, loc="best")
+                # above the axes, where no trace can be
+                ax.set_title(f"initial peak |{_FORCE_NAMES[i]}| = {peak:.3g}, off the scale",
+                             loc="right", fontsize=7)  # fmt: skip
+    _legend_outside(fig, axes)
     return fig
 
 
@@ -241,12 +250,11 @@ FIGURES = (
 )
 
 
-def save_figure(fig: Figure, path: str | Path, dpi: int = 130) -> Path:
-    """Save a figure as PNG atomically and close it.
+def _prepare(fig: Figure, dpi: int) -> None:
+    """Lay a figure out at ``dpi`` once and drop its layout engine.
 
-    A figure with a layout engine is laid out here, at the dpi it is saved at, and saved
-    without one: ``savefig`` would otherwise draw the whole figure once more (without
-    rendering) only to lay it out. The file is the same, for about a tenth less time.
+    ``savefig`` would otherwise draw the whole figure once more (without rendering) only to
+    lay it out, for every file. The files are the same, for about a tenth less time.
     """
     engine = fig.get_layout_engine()
     if engine is not None:
@@ -257,25 +265,69 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = 130) -> Path:
             {"figure.autolayout": False, "figure.constrained_layout.use": False}
         ):
             fig.set_layout_engine(None)
+
+
+#: Metadata of vector files: no creation date or tool version, so a rerun writes the same bytes.
+_METADATA = {"pdf": {"CreationDate": None, "Producer": None, "Creator": "ubf-verify"},
+             "svg": {"Date": None, "Creator": "ubf-verify"}, "png": {}}  # fmt: skip
+
+
+def save_figure(fig: Figure, path: str | Path, dpi: int = 130) -> Path:
+    """Save a figure atomically in the format its suffix names (``.png``, ``.pdf``, ``.svg``)
+    and close it."""
     try:
-        return atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=dpi), binary=True)
+        _prepare(fig, dpi)
+        return _write(fig, Path(path), dpi)
+    finally:
+        plt.close(fig)
+
+
+def _write(fig: Figure, path: Path, dpi: int) -> Path:
+    fmt = path.suffix.lstrip(".")
+    if fmt not in FIGURE_FORMATS:
+        raise ValueError(f"unknown figure format {path.suffix!r}")
+    with matplotlib.rc_context({"svg.hashsalt": "ubf-verify", "pdf.fonttype": 42}):
+        return atomic_write(
+            path, lambda fh: fig.savefig(fh, format=fmt, dpi=dpi, metadata=_METADATA[fmt]),
+            binary=True,
+        )
+
+
+def save_figure_as(fig: Figure, stem: str | Path, options: FigureOptions | None = None
+                   ) -> list[Path]:  # fmt: skip
+    """Save a figure as ``stem.<format>`` for each format of ``options``, atomically; close it.
+
+    Returns
+    -------
+    list of Path
+        The files, in the order of ``options.formats``.
+    """
+    options = options or FigureOptions()
+    stem = Path(stem)
+    try:
+        _prepare(fig, options.dpi)
+        return [_write(fig, stem.with_name(f"{stem.name}.{f}"), options.dpi)
+                for f in options.formats]  # fmt: skip
     finally:
         plt.close(fig)
 
 
 def save_paper_figures(
     trajs: Sequence[Trajectory], out_dir: str | Path, prefix: str = "",
-    processes: int | None = 1,
+    processes: int | None = 1, options: FigureOptions | None = None,
 ) -> list[Path]:
     """Write the five figures for runs of one case into ``out_dir``; returns the paths.
 
-    ``processes > 1`` (or ``None``: the usable cores) draws them in that many forked
+    Each figure is written once per format of ``options`` (default PNG at 130 dpi, with
+    titles). ``processes > 1`` (or ``None``: the usable cores) draws them in that many forked
     processes (:func:`~ubf_verify.parallel.fork_map`); the files are the same.
     """
     out_dir = Path(out_dir)
+    options = options or FigureOptions()
 
-    def draw(i: int) -> Path:
+    def draw(i: int) -> list[Path]:
         stem, build = FIGURES[i]
-        return save_figure(build(trajs), out_dir / f"{prefix}{stem}.png")
+        return save_figure_as(build(trajs, titles=options.titles), out_dir / f"{prefix}{stem}",
+                              options)  # fmt: skip
 
-    return fork_map(draw, len(FIGURES), processes)
+    return [p for paths in fork_map(draw, len(FIGURES), processes) for p in paths]

@@ -3,9 +3,12 @@
 - ``summary_tail_rms.png``: tail RMS position error per axis, case and method;
 - ``summary_margin.png``: smallest normalised margin ``min_i min_t (1 - |E_i|)``;
 - ``summary_effort.png``: control energy and peak control inputs;
-- ``summary_effects.png``: the separated barrier and observer effects on the tail error;
+- ``summary_effects.png``: the tail-RMS ratio of every barrier, observer and paper pair of
+  the methods compared (not written when no pair isolates an effect);
 - ``degenerate_<case>.png``, for a case without bounds: the initial transient of every
-  method and its control input minus the quadratic controller's.
+  method and, when a quadratic-barrier method is compared, its control input minus that one's.
+
+Each is written in the formats of a :class:`~ubf_verify.report.figures.FigureOptions`.
 
 Colours and line styles are those of the paper figures (:mod:`ubf_verify.report.figures`).
 """
@@ -24,7 +27,7 @@ from matplotlib.ticker import FuncFormatter, LogLocator
 from ..results import CaseAnalysis, CaseFindings
 from ..simulation.layout import AXES
 from ..simulation.trajectory import Trajectory
-from .figures import save_figure
+from .figures import FigureOptions, save_figure_as
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..methods.registry import MethodChoice
@@ -145,10 +148,11 @@ def _positive_or_none(v: Any) -> float | None:
     return float(v) if v is not None and v > 0 else None
 
 
-def fig_tail_rms(runs: Sequence[dict], specs: Sequence[MethodChoice]) -> Figure:
+def fig_tail_rms(runs: Sequence[dict], specs: Sequence[MethodChoice], titles: bool = True
+                 ) -> Figure:  # fmt: skip
     """Tail RMS of ``z1_i`` per axis, case and method (log scale)."""
     cases, look = _case_names(runs), _lookup(runs)
-    fig, axes = plt.subplots(3, 1, figsize=(8.5, 8.0), layout="constrained", sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(8.5, 7.0), layout="constrained", sharex=True)
     for i, ax in enumerate(axes):
 
         def value(case, mid, i=i):
@@ -162,17 +166,15 @@ def fig_tail_rms(runs: Sequence[dict], specs: Sequence[MethodChoice]) -> Figure:
         _scale(ax, _grouped(ax, cases, specs, value, note))
         ax.set_ylabel(f"RMS $z_{{1,{AXES[i]}}}$ [{_UNITS[i]}]")
     tail = {m["tail_start"] for m in runs}
-    fig.suptitle(
-        "Tail RMS tracking error, t >= "
-        + ", ".join(f"{t:g}" for t in sorted(tail))
-        + " s (lower is better)",
-        fontsize=10,
-    )
+    if titles:
+        fig.suptitle("Tail RMS tracking error, t >= " + ", ".join(f"{t:g}" for t in sorted(tail))
+                     + " s (lower is better)", fontsize=10)  # fmt: skip
     _legend(fig, specs)
     return fig
 
 
-def fig_margin(runs: Sequence[dict], specs: Sequence[MethodChoice]) -> Figure:
+def fig_margin(runs: Sequence[dict], specs: Sequence[MethodChoice], titles: bool = True
+               ) -> Figure:  # fmt: skip
     """Smallest normalised margin ``min_i min_t (1 - |E_i|)``, whole run and tail."""
     cases, look = _case_names(runs), _lookup(runs)
     fig, axes = plt.subplots(2, 1, figsize=(8.5, 6.4), layout="constrained", sharex=True)
@@ -203,15 +205,15 @@ def fig_margin(runs: Sequence[dict], specs: Sequence[MethodChoice]) -> Figure:
         ax.set_ylim(0.0, 1.0)
         ax.set_ylabel(r"$\min_i \min_t (1 - |E_i|)$ [-]", fontsize=8)
         ax.set_title(what, fontsize=9)
-    fig.suptitle(
-        "Smallest normalised margin to the bounds (higher is safer; 0 = on the bound)",
-        fontsize=10,
-    )
+    if titles:
+        fig.suptitle("Smallest normalised margin to the bounds (higher is safer; 0 = on the "
+                     "bound)", fontsize=10)  # fmt: skip
     _legend(fig, specs)
     return fig
 
 
-def fig_effort(runs: Sequence[dict], specs: Sequence[MethodChoice]) -> Figure:
+def fig_effort(runs: Sequence[dict], specs: Sequence[MethodChoice], titles: bool = True
+               ) -> Figure:  # fmt: skip
     """Control energy ``int |tau|^2 dt`` and peak ``|tau_i|`` per case and method."""
     cases, look = _case_names(runs), _lookup(runs)
     fig, axes = plt.subplots(2, 2, figsize=(10.0, 6.8), layout="constrained")
@@ -230,78 +232,83 @@ def fig_effort(runs: Sequence[dict], specs: Sequence[MethodChoice]) -> Figure:
         _scale(ax, _grouped(ax, cases, specs, value))
         ax.set_ylabel(label, fontsize=8)
         ax.tick_params(axis="x", labelsize=7)
-    fig.suptitle(
-        "Control effort over the whole run (peaks are set by the initial transient)", fontsize=10
-    )
+    if titles:
+        fig.suptitle("Control effort over the whole run (peaks are set by the initial "
+                     "transient)", fontsize=10)  # fmt: skip
     _legend(fig, specs)
     return fig
 
 
-#: Effects drawn in :func:`fig_effects`: (key of :func:`ubf_verify.analysis.effects`, label).
-_EFFECTS = (
-    ("paper", "paper: PBF / TBF"),
-    ("barrier_with_observer", "barrier, observer on: pbf / tbf-obs"),
-    ("barrier_without_observer", "barrier, observer off: pbf-noobs / tbf"),
-    ("observer_universal", "observer, universal: pbf / pbf-noobs"),
-    ("observer_traditional", "observer, traditional: tbf-obs / tbf"),
-)
-_EFFECT_COLORS = ("0.3", "tab:purple", "plum", "tab:red", "tab:blue")
+#: Colours of the pair kinds in :func:`fig_effects` (shades cycle within a kind).
+_KIND_COLORS = {
+    "paper": ("0.3", "0.55"),
+    "barrier": ("tab:purple", "plum", "tab:brown", "rosybrown", "darkmagenta", "thistle"),
+    "observer": ("tab:red", "tab:blue", "tab:orange", "tab:cyan", "tab:olive", "tab:pink"),
+}
 
 
-def fig_effects(found: dict[str, CaseFindings]) -> Figure:
-    """Geometric mean over the axes of the tail-RMS ratios that separate the two effects."""
+def fig_effects(found: dict[str, CaseFindings], titles: bool = True) -> Figure | None:
+    """Geometric mean over the axes of the tail-RMS ratio of every pair (``None``: no pair).
+
+    One bar per pair of :func:`ubf_verify.analysis.pairings` and case, from ratio 1: below
+    the line the first method of the ratio tracks better.
+    """
     cases = list(found)
+    pairs = list(dict.fromkeys((c.kind, c.a, c.b) for f in found.values() for c in f.contrasts))
+    if not pairs:
+        return None
     fig, ax = plt.subplots(figsize=(8.5, 4.6), layout="constrained")
-    width = 0.8 / len(_EFFECTS)
+    width = 0.8 / len(pairs)
     x = np.arange(len(cases))
-    for j, ((key, label), color) in enumerate(zip(_EFFECTS, _EFFECT_COLORS, strict=True)):
-        vals = [found[c].effects.ratios[key].gmean for c in cases]
+    shade: dict[str, int] = {}
+    for j, (kind, a, b) in enumerate(pairs):
+        colors = _KIND_COLORS.get(kind, ("0.5",))
+        color = colors[shade.get(kind, 0) % len(colors)]
+        shade[kind] = shade.get(kind, 0) + 1
         pos = x - 0.4 + width * (j + 0.5)
-        for xi, v in zip(pos, vals, strict=True):
-            if v is None:
-                ax.text(
-                    xi,
-                    0.5,
-                    "n/a",
-                    transform=ax.get_xaxis_transform(),
-                    rotation=90,
-                    ha="center",
-                    fontsize=6,
-                )
+        label = f"{kind}: {a} / {b}"
+        for xi, case in zip(pos, cases, strict=True):
+            c = next((c for c in found[case].contrasts if (c.kind, c.a, c.b) == (kind, a, b)),
+                     None)  # fmt: skip
+            if c is None or c.gmean is None:
+                ax.plot([xi], [1.0], marker="x", color=color, ms=5, ls="none")
                 continue
-            # Bars start at ratio 1: below the line the first method tracks better.
-            ax.bar(
-                xi,
-                v - 1.0,
-                bottom=1.0,
-                width=width * 0.95,
-                color=color,
-                edgecolor="k",
-                lw=0.3,
-                label=label if xi == pos[0] else None,
-            )
+            ax.bar(xi, c.gmean - 1.0, bottom=1.0, width=width * 0.95, color=color,
+                   edgecolor="k", lw=0.3, label=label)  # fmt: skip
+            label = None
+        if label is not None:  # no bar anywhere: the legend still names the pair
+            ax.bar([], [], color=color, label=f"{label} (no ratio)")
     ax.axhline(1.0, color="k", lw=0.8)
     _plain_log(ax)
     ax.set_xticks(x, cases, fontsize=8)
+    ax.set_xlim(-0.5, len(cases) - 0.5)
     ax.set_ylabel("tail RMS ratio, geometric mean over x, y, psi [-]")
     ax.grid(axis="y", alpha=0.3, which="both")
     ax.set_axisbelow(True)
-    ax.set_title(
-        "Separated effects on the tail error (< 1: the first method of the ratio is more precise)",
-        fontsize=9,
-    )
+    if titles:
+        ax.set_title("Separated effects on the tail error (< 1: the first method of the ratio "
+                     "is more precise)", fontsize=9)  # fmt: skip
     fig.legend(loc="outside lower center", ncol=2, fontsize=7, frameon=False)
     return fig
 
 
+def _quadratic_reference(specs: Sequence[MethodChoice]) -> str | None:
+    """Id of the plain-backstepping column (barrier ``quadratic``, observer preferred)."""
+    quad = [s for s in specs if s.barrier == "quadratic"]
+    quad.sort(key=lambda s: not s.observer)
+    return quad[0].id if quad else None
+
+
 def fig_degenerate(
-    trajs: dict[str, Trajectory], specs: Sequence[MethodChoice], window: float
+    trajs: dict[str, Trajectory], specs: Sequence[MethodChoice], window: float,
+    titles: bool = True,
 ) -> Figure:
     """A case without bounds: initial transient of ``z1`` and ``tau - tau_quadratic``."""
     from .figures import run_label
 
     horizon = min(3.0 * window, next(iter(trajs.values())).settings.t_final)
-    ref = trajs.get("quadratic")
+    ref_id = _quadratic_reference(specs)
+    ref = None if ref_id is None else trajs.get(ref_id)
     ncol = 2 if ref is not None else 1
     fig, axes = plt.subplots(
         3,
@@ -318,13 +325,13 @@ def fig_degenerate(
         keep = tr.t <= horizon
         for i in range(3):
             axes[i, 0].plot(tr.t[keep], tr.z1[keep, i], label=f"{mid}: {run_label(tr)}", **style)
-            if ref is not None and mid != "quadratic":
+            if ref is not None and mid != ref_id:
                 n = min(tr.t.size, ref.t.size)
                 k = keep[:n]
                 axes[i, 1].plot(
                     tr.t[:n][k],
                     (tr.tau[:n] - ref.tau[:n])[k, i],
-                    label=f"{mid} - quadratic",
+                    label=f"{mid} - {ref_id}",
                     **style,
                 )
     for i in range(3):
@@ -335,27 +342,15 @@ def fig_degenerate(
             ax.grid(alpha=0.3)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
-    if ref is not None and "pbf" in trajs:
-        n = min(trajs["pbf"].t.size, ref.t.size)
-        diff = float(np.max(np.abs(trajs["pbf"].tau[:n] - ref.tau[:n])))
-        axes[0, 1].text(
-            0.98,
-            0.5,
-            f"max |tau_pbf - tau_quadratic| = {diff:.3g}",
-            transform=axes[0, 1].transAxes,
-            ha="right",
-            fontsize=7,
-            color="tab:red",
-        )
     axes[0, 0].set_title("position error, initial transient", fontsize=9)
     axes[0, 0].legend(fontsize=6, loc="best")
     if ncol == 2:
-        axes[0, 1].set_title("control input minus the quadratic controller's", fontsize=9)
+        axes[0, 1].set_title(f"control input minus {ref_id}'s", fontsize=9)
         axes[0, 1].legend(fontsize=6, loc="best")
     case = next(iter(trajs.values())).case
-    fig.suptitle(
-        f"No bounds (case '{case.name}'): what each barrier's controller becomes", fontsize=10
-    )
+    if titles:
+        fig.suptitle(f"No bounds (case '{case.name}'): what each barrier's controller becomes",
+                     fontsize=10)  # fmt: skip
     return fig
 
 
@@ -366,23 +361,30 @@ def save_summary_figures(
     found: dict[str, CaseFindings],
     specs: Sequence[MethodChoice],
     out_dir: str | Path,
+    options: FigureOptions | None = None,
 ) -> list[Path]:
     """Write the summary figures (and one degeneracy figure per unbounded case).
 
     Returns
     -------
     list of Path
-        The files, in the order of the module notes.
+        The files, in the order of the module notes, each in every format of ``options``.
     """
     out_dir = Path(out_dir)
-    files = [
-        save_figure(fig_tail_rms(runs, specs), out_dir / "summary_tail_rms.png"),
-        save_figure(fig_margin(runs, specs), out_dir / "summary_margin.png"),
-        save_figure(fig_effort(runs, specs), out_dir / "summary_effort.png"),
-        save_figure(fig_effects(found), out_dir / "summary_effects.png"),
+    options = options or FigureOptions()
+    titles = options.titles
+    figures = [
+        ("summary_tail_rms", fig_tail_rms(runs, specs, titles)),
+        ("summary_margin", fig_margin(runs, specs, titles)),
+        ("summary_effort", fig_effort(runs, specs, titles)),
+        ("summary_effects", fig_effects(found, titles)),
     ]
     for name, analysis in analyses.items():
         if not analysis.bounded:
-            fig = fig_degenerate(trajs[name], specs, analysis.initial_window)
-            files.append(save_figure(fig, out_dir / f"degenerate_{name}.png"))
+            fig = fig_degenerate(trajs[name], specs, analysis.initial_window, titles)
+            figures.append((f"degenerate_{name}", fig))
+    files: list[Path] = []
+    for stem, fig in figures:
+        if fig is not None:
+            files += save_figure_as(fig, out_dir / stem, options)
     return files
