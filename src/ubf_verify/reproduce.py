@@ -4,19 +4,26 @@
 the traditional barrier without observer ("TBF") on the ``paper`` case, and
 writes the five figures, ``metrics.json`` and a ``README.md`` that records the
 settings that produced them.
+
+The folder's ``metrics.json``, when there is one, is the record. A run whose numbers
+agree with it within :data:`RECORD_RTOL` relative or :data:`RECORD_ATOL` absolute (the
+spread of one computation across CPUs) leaves the record's files byte for byte as they
+are; only a run that moved beyond that, or ``force=True``, rewrites them, and the result
+says which numbers moved (:func:`record_differences`).
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from .case import Case, load_case
-from .files import atomic_write, write_json
+from .files import atomic_write, to_jsonable, write_json
 from .parallel import fork_map
-from .report.figures import FIGURES, run_label, save_paper_figures
+from .report.figures import FIGURES, FigureOptions, run_label, save_paper_figures
 from .report.tables import fmt, metrics_table
 from .simulation.metrics import library_versions, without_wall_time
 from .simulation.reference import prepare as prepare_reference
@@ -24,7 +31,21 @@ from .simulation.reference import run as run_reference
 from .simulation.settings import resolve_settings
 from .simulation.trajectory import Trajectory
 
-__all__ = ["reproduce_paper", "PAPER_RUNS", "REPRODUCE_STEPS"]
+__all__ = [
+    "reproduce_paper",
+    "record_differences",
+    "PAPER_RUNS",
+    "REPRODUCE_STEPS",
+    "RECORD_RTOL",
+    "RECORD_ATOL",
+]
+
+#: Agreement with the committed record that keeps its files: relative, and absolute in the
+#: metric's unit, whichever is larger. Runs of the same code and libraries on CPUs with other
+#: vector instructions differ by up to about 1.2e-6 relative on millimetre-sized values and
+#: 1e-7 elsewhere (README, "Reproducibility across CPUs").
+RECORD_RTOL = 1e-6
+RECORD_ATOL = 1e-7
 
 #: The paper's two configurations: (method, observer).
 PAPER_RUNS = (("pbf", True), ("tbf", False))
@@ -145,6 +166,50 @@ def _simulate_runs(
     return [replace(tr, case=case, settings=s) for tr, s in zip(trajs, settings, strict=True)]
 
 
+def record_differences(
+    new: Any, old: Any, rtol: float = RECORD_RTOL, atol: float = RECORD_ATOL, where: str = ""
+) -> list[str]:
+    """Where two ``metrics.json`` contents differ beyond ``max(rtol * |old|, atol)``.
+
+    Numbers are compared with that tolerance, everything else (keys, strings, booleans,
+    ``None``, list lengths) exactly; ``versions`` (the libraries of the recording run) is
+    not compared. Returns one line per difference (``runs[0].rms_tail[1]: 0.0064 -> 0.0065``).
+    """
+    def num(v: Any) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+    if num(new) and num(old):
+        if abs(new - old) <= max(rtol * abs(old), atol):
+            return []
+        return [f"{where}: {old!r} -> {new!r}"]
+    if isinstance(new, dict) and isinstance(old, dict):
+        out = []
+        for key in dict.fromkeys([*old, *new]):
+            if key == "versions" and not where:
+                continue
+            path = f"{where}.{key}" if where else str(key)
+            if key not in new or key not in old:
+                out.append(f"{path}: only in the {'record' if key in old else 'new run'}")
+            else:
+                out += record_differences(new[key], old[key], rtol, atol, path)
+        return out
+    if isinstance(new, list) and isinstance(old, list):
+        if len(new) != len(old):
+            return [f"{where}: {len(old)} entries -> {len(new)}"]
+        out = []
+        for i, (a, b) in enumerate(zip(new, old, strict=True)):
+            out += record_differences(a, b, rtol, atol, f"{where}[{i}]")
+        return out
+    return [] if new == old else [f"{where}: {old!r} -> {new!r}"]
+
+
+def _read_record(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
 def reproduce_paper(
     out_dir: str | Path = "reports/paper",
     *,
@@ -153,6 +218,9 @@ def reproduce_paper(
     dt: float = 0.05,
     progress: Callable[[str], None] | None = None,
     processes: int | None = None,
+    figure_options: FigureOptions | None = None,
+    record_dir: str | Path | None = None,
+    force: bool = False,
     **solver_options,
 ) -> dict[str, Any]:
     """Run PBF and TBF on the paper's case and write figures, metrics and a README.
@@ -173,21 +241,29 @@ def reproduce_paper(
         The two runs, then the five figures, go to this many forked processes
         (:func:`~ubf_verify.parallel.fork_map`; default the usable cores, 1 runs everything
         here). The files are the same either way.
+    figure_options : FigureOptions, optional
+        Formats, dpi and titles of the figures (default PNG, 130 dpi, titles).
+    record_dir : path, optional
+        Folder of the record to compare with (default ``out_dir``; the command line writes
+        into a staging folder and names the real one here).
+    force : bool
+        Rewrite every file even when the run agrees with the record.
     **solver_options
         Overrides of the case's solver settings (see :func:`ubf_verify.simulate`).
 
     Returns
     -------
     dict
-        ``{"runs": [metrics, ...], "files": [paths], "trajectories": [...]}``.
+        ``{"runs": [metrics, ...], "files": [paths written], "kept": [names of the record's
+        files left as they are], "moved": [differences beyond the tolerance],
+        "record": one line on the record, "trajectories": [...]}``.
     """
     out_dir = Path(out_dir)
+    record_dir = out_dir if record_dir is None else Path(record_dir)
+    options = figure_options or FigureOptions()
     case = load_case(case)
     trajs = _simulate_runs(case, t_final, dt, solver_options, processes, progress)
     runs = [tr.metrics() for tr in trajs]
-    if progress:
-        progress("writing figures")
-    files = save_paper_figures(trajs, out_dir, processes=processes)
     # Wall times are printed, not written: rerunning the reproduction leaves its files as they
     # were, so a committed reports/paper stays clean.
     payload = {
@@ -199,9 +275,43 @@ def reproduce_paper(
                   "beta": case.gains.beta},
         "versions": library_versions(),
     }  # fmt: skip
-    files.append(write_json(out_dir / "metrics.json", payload))
+    record = _read_record(record_dir / "metrics.json")
+    moved: list[str] = []
+    if record is None:
+        note = f"no record in {record_dir}: wrote a new one"
+        agrees = False
+    else:
+        moved = record_differences(json.loads(json.dumps(to_jsonable(payload))), record)
+        agrees = not moved
+        tol = f"{RECORD_RTOL:g} relative or {RECORD_ATOL:g} absolute"
+        if agrees and not force:
+            note = f"agrees with the record {record_dir / 'metrics.json'} within {tol}"
+        elif agrees:
+            note = f"agrees with the record within {tol}; rewrote it anyway (--force)"
+        else:
+            shown = "; ".join(moved[:3]) + (f"; and {len(moved) - 3} more" if len(moved) > 3
+                                            else "")  # fmt: skip
+            note = f"moved beyond {tol} from the record ({len(moved)} values: {shown})"
+    keep = agrees and not force
+    names = ["metrics.json", "README.md"] + [f"{stem}.{f}" for stem, _ in FIGURES
+                                             for f in options.formats]  # fmt: skip
+    kept = [n for n in names if keep and (record_dir / n).is_file()]
+    files: list[Path] = []
+    if progress:
+        progress("writing figures")
+    if not all(f"{stem}.{f}" in kept for stem, _ in FIGURES for f in options.formats):
+        drawn = save_paper_figures(trajs, out_dir, processes=processes, options=options)
+        for p in drawn:  # the record's own bytes stay where the numbers agree
+            if p.name in kept:
+                p.unlink()
+            else:
+                files.append(p)
+    if "metrics.json" not in kept:
+        files.append(write_json(out_dir / "metrics.json", payload))
     labels = [run_label(tr) for tr in trajs]
-    figs = "\n".join(f"![{stem}]({stem}.png)" for stem, _ in FIGURES)
+    first = options.formats[0]
+    figs = "\n\n".join(f"![{stem}]({stem}.{first})\n\n*{_CAPTIONS[stem]}*"
+                        for stem, _ in FIGURES)  # fmt: skip
     text = "\n\n".join(
         [
             f"# Reproduction of the paper's simulation: case `{case.name}`",
@@ -214,5 +324,18 @@ def reproduce_paper(
             "## Figures\n\n" + figs,
         ]
     )
-    files.append(atomic_write(out_dir / "README.md", lambda fh: fh.write(text + "\n")))
-    return {"runs": runs, "files": files, "trajectories": trajs}
+    if "README.md" not in kept:
+        files.append(atomic_write(out_dir / "README.md", lambda fh: fh.write(text + "\n")))
+    return {"runs": runs, "files": files, "kept": kept, "moved": moved, "record": note,
+            "trajectories": trajs}  # fmt: skip
+
+
+#: Captions of the five figures in the README (they say what a figure without title shows).
+_CAPTIONS = {
+    "fig1_tracking": "Fig. 1: tracking in the x-y plane against the desired path; beside it, "
+    "the position error over the last 10 s",
+    "fig2_errors": "Fig. 2: position errors z1 and their bounds -k_l, k_u",
+    "fig3_pose": "Fig. 3: pose eta against the desired eta_d",
+    "fig4_disturbance": "Fig. 4: disturbance d and the observer's estimate d_hat",
+    "fig5_inputs": "Fig. 5: control inputs tau",
+}

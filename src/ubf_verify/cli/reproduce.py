@@ -9,6 +9,7 @@ import typer
 
 from ..simulation.settings import DEFAULT_TIME_LIMIT
 from .common import TimeLimitOption, user_errors
+from .figures import DpiOption, FormatOption, TitlesOption, figure_options
 
 
 def reproduce(
@@ -18,11 +19,19 @@ def reproduce(
     t_final: Annotated[float | None, typer.Option(help="Horizon [s]; default 300.")] = None,
     dt: Annotated[float, typer.Option(help="Output sample spacing [s].")] = 0.05,
     time_limit: TimeLimitOption = DEFAULT_TIME_LIMIT,
+    formats: FormatOption = "png",
+    dpi: DpiOption = 130,
+    titles: TitlesOption = True,
+    force: Annotated[
+        bool, typer.Option("--force", help="Rewrite the files even when the run agrees with them.")
+    ] = False,
 ) -> None:
     """Reproduce the paper's simulation (PBF vs TBF) with its five figures.
 
-    Progress (step, elapsed time) goes to stderr; the files hold no wall times, so a rerun
-    leaves them unchanged.
+    The folder's metrics.json is the record: a run that agrees with it within 1e-6 relative
+    or 1e-7 absolute (how far one computation moves across CPUs) keeps the record's files byte
+    for byte and says so; a run that moved beyond that rewrites them and says which numbers
+    moved. Progress (step, elapsed time) goes to stderr; the files hold no wall times.
     """
     from rich.console import Console
     from rich.progress import (
@@ -38,6 +47,7 @@ def reproduce(
     from ..reproduce import REPRODUCE_STEPS, reproduce_paper
 
     with user_errors(time_limit):
+        options = figure_options(formats, dpi, titles)
         check_output_dir(out)
         with Progress(
             SpinnerColumn(), TextColumn("{task.description:<36}"), BarColumn(),
@@ -55,7 +65,9 @@ def reproduce(
                     bar.console.print(f"[{steps}/{REPRODUCE_STEPS}] {message}", markup=False)
 
             with staged_output(out) as stage:
-                result = reproduce_paper(stage, t_final=t_final, dt=dt, progress=step)
+                result = reproduce_paper(stage, t_final=t_final, dt=dt, progress=step,
+                                         figure_options=options, record_dir=out,
+                                         force=force)  # fmt: skip
             bar.update(task, completed=REPRODUCE_STEPS, description="done")
     for m in result["runs"]:
         rms = ", ".join("-" if v is None else f"{v:.3g}" for v in m["rms_tail"])
@@ -64,4 +76,9 @@ def reproduce(
             f"{m['method']:<9} observer={str(m['observer']):<5} constraints {state}; "
             f"tail RMS z1 = [{rms}]; {m['wall_time_s']:.2f} s"
         )
-    typer.echo(f"wrote {len(result['files'])} files to {out}")
+    typer.echo(f"record: {result['record']}")
+    if result["kept"]:
+        typer.echo(f"kept {len(result['kept'])} files of the record as they are "
+                   f"({', '.join(result['kept'])}); --force rewrites them")  # fmt: skip
+    typer.echo(f"wrote {len(result['files'])} files to {out}"
+               + (f" ({', '.join(p.name for p in result['files'])})" if result["files"] else ""))
