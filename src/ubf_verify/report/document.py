@@ -407,7 +407,10 @@ def _winner_cell(result: CompareResult, case: str, key: str, w: Winner) -> str:
     """The winner(s) of one metric, each with its own value; ties named."""
     if w.best is None:
         return "—"
-    parts = [f"`{mid}` {_f(_metric_value(result, case, mid, key), 3)}" for mid in w.methods]
+    lower = next(low for k, _, _, low in WINNER_METRICS if k == key)
+    vals = sorted(((mid, _metric_value(result, case, mid, key)) for mid in w.methods),
+                  key=lambda x: x[1] if lower else -x[1])  # fmt: skip
+    parts = [f"`{mid}` {_f(v, 3)}" for mid, v in vals]
     return " = ".join(parts) + (" (tie)" if len(parts) > 1 else "")
 
 
@@ -420,7 +423,8 @@ def _winners(result: CompareResult) -> list[Block]:
     return [
         Heading(3, "Which method wins which metric"),
         Para(
-            "Best value per case (lowest error and energy, largest margin; a run that crossed "
+            "Winning method per metric: the best value per case (lowest error and energy, "
+            "largest margin; a run that crossed "
             "a bound has no margin), each next to its method. Methods joined by `=` tie: "
             f"their values differ by at most {100 * result.settings.tie:g} % of the best."
         ),
@@ -513,7 +517,8 @@ def _claim_items(result: CompareResult, case: str) -> list[str]:
 
 
 def _not_the_paper(result: CompareResult) -> str:
-    return ("The paper's Section 4.2 claims compare its PBF with its TBF (`pbf` against `tbf`); "
+    return ("The paper's Section 4.2 claims compare its PBF (universal barrier with observer) "
+            "with its TBF (traditional barrier without observer); "
             f"this matrix ({_ids([s.id for s in result.methods])}) does not hold both, so "
             "they are left out.")  # fmt: skip
 
@@ -779,7 +784,7 @@ def _check_rows(rows: Sequence[dict]) -> Table:
     return Table(
         ["claim", "reference", "barrier", "verdict", "evidence", "counterexample"],
         [[r["claim"], r["reference"], r["barrier"], _verdict_cell(r), r["evidence"],
-          r["counterexample"] or "—"] for r in rows],
+          _counterexample_line(r)] for r in rows],
     )  # fmt: skip
 
 
@@ -859,6 +864,14 @@ def counterexample_table(data: Any) -> Table:
         if isinstance(v, dict):
             rows.append([str(k), ", ".join(f"{n} = {_value_text(x)}" for n, x in _leaves(v))])
     return Table(["where", "values"], rows)
+
+
+def _counterexample_line(r: dict) -> str:
+    """A check's counterexample in one cell: ``where: name = value, ...`` per sub-case."""
+    data = r.get("counterexample_data")
+    if data is None:
+        return r.get("counterexample") or "—"
+    return "; ".join(v if w == "—" else f"{w}: {v}" for w, v in counterexample_table(data).rows)
 
 
 _CLAIM_COLUMNS = (
