@@ -106,5 +106,6 @@ def test_counterexamples_are_tables_not_json(page):
     md = (page / "report.md").read_text()
     glance = md[md.index("## At a glance"):md.index("## Details")]
     assert "Counterexample of `eq15` (universal):" in glance
-    assert "| z1 > 0 (k = k_u) | residual = `k_u*k_u_dot*z**2`, k_u = 0.8824, z = 0.6396 |" in glance
+    row = "| z1 > 0 (k = k_u) | residual = `k_u*k_u_dot*z**2`, k_u = 0.8824, z = 0.6396 |"
+    assert row in glance
     assert '{"' not in glance  # no raw JSON on the first screen
