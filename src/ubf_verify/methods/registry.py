@@ -141,7 +141,8 @@ def presentation(method_name: str, observer: bool) -> tuple[str, str, dict]:
     obs = "+ observer" if observer else "no observer"
     cid = f"{method_name} ({obs})"
     color = _PALETTE[sum(map(ord, cid)) % len(_PALETTE)]
-    return (f"{method_name}, {obs}", cid, {"color": color, "ls": "-" if observer else "--"})
+    desc = f"{method_name}, {'with' if observer else 'without'} observer"
+    return (desc, cid, {"color": color, "ls": "-" if observer else "--"})
 
 
 @dataclass(frozen=True)

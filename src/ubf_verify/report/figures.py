@@ -71,17 +71,16 @@ def _style(traj: Trajectory) -> dict:
 
 
 def _mark_violation(ax, traj: Trajectory, axis: int | None = None) -> None:
-    """A vertical line at a run's crossing; on the crossing's own axis, labelled."""
+    """A vertical line at a run's crossing; on the crossing's own axis, named above the axes
+    (where it cannot cover a trace)."""
     if not traj.violated:
         return
     colour = _style(traj).get("color", "k")
     ax.axvline(traj.t_violation, color=colour, lw=0.8, alpha=0.6, ls="-.")
     if axis is None or axis == (traj.axis_violation or 0):
-        ax.annotate(f"{run_label(traj)} crosses\nt = {traj.t_violation:.4g} s",
-                    xy=(traj.t_violation, 1.0), xycoords=("data", "axes fraction"),
-                    xytext=(3, -3), textcoords="offset points", ha="left", va="top",
-                    fontsize=7, color=colour,
-                    bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8})  # fmt: skip
+        note = f"{run_label(traj)} crosses at t = {traj.t_violation:.4g} s (dash-dot)"
+        old = ax.get_title(loc="left")
+        ax.set_title(f"{old}; {note}" if old else note, loc="left", fontsize=7)
 
 
 def _legend_outside(fig: Figure, axes) -> None:
