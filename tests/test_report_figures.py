@@ -12,17 +12,20 @@ import pytest
 from typer.testing import CliRunner
 
 from ubf_verify.cli import app
-from ubf_verify.report.figures import FIGURES, FigureOptions, fig_inputs, fig_tracking
-from ubf_verify.reproduce import reproduce_paper
+from ubf_verify.report.figures import FIGURES, fig_inputs, fig_tracking
+from ubf_verify.reproduce import PAPER_RUNS
+from ubf_verify.simulation import simulate
 
 PDFTOPPM = shutil.which("pdftoppm")
 
 
 @pytest.fixture(scope="module")
 def pdf_run(tmp_path_factory):
+    """One short ``reproduce`` in every format, PNG at 60 dpi, without titles."""
     out = tmp_path_factory.mktemp("pdf")
-    res = CliRunner().invoke(app, ["reproduce", "--out", str(out), "--t-final", "4",
-                                   "--format", "pdf", "--no-titles"])  # fmt: skip
+    res = CliRunner().invoke(app, ["reproduce", "--out", str(out), "--t-final", "3",
+                                   "--format", "pdf,svg,png", "--dpi", "60",
+                                   "--no-titles"])  # fmt: skip
     assert res.exit_code == 0, res.output
     return out
 
@@ -30,7 +33,6 @@ def pdf_run(tmp_path_factory):
 def test_reproduce_writes_five_vector_pdfs_that_render(pdf_run, tmp_path):
     pdfs = sorted(pdf_run.glob("*.pdf"))
     assert [p.stem for p in pdfs] == sorted(stem for stem, _ in FIGURES)
-    assert not list(pdf_run.glob("*.png"))
     for p in pdfs:
         data = p.read_bytes()
         assert data.startswith(b"%PDF")
@@ -48,6 +50,8 @@ def test_reproduce_writes_five_vector_pdfs_that_render(pdf_run, tmp_path):
 def test_readme_captions_say_what_untitled_figures_show(pdf_run):
     text = (pdf_run / "README.md").read_text()
     assert "![fig5_inputs](fig5_inputs.pdf)" in text and "*Fig. 5: control inputs tau*" in text
+    # every figure in every format asked for, and nothing else beside metrics and README
+    assert len(list(pdf_run.iterdir())) == 3 * len(FIGURES) + 2
 
 
 def _png_size(path) -> tuple[int, int]:
@@ -55,22 +59,18 @@ def _png_size(path) -> tuple[int, int]:
 
 
 @pytest.fixture(scope="module")
-def trajs(tmp_path_factory):
-    out = tmp_path_factory.mktemp("dpi")
-    res = reproduce_paper(out, t_final=4.0, processes=1,
-                          figure_options=FigureOptions(("png", "svg"), dpi=60, titles=True))
-    return out, res["trajectories"]
+def trajs():
+    return [simulate("paper", m, o, t_final=3.0, backend="fused") for m, o in PAPER_RUNS]
 
 
-def test_dpi_sets_the_png_resolution_and_svg_is_written(trajs):
-    out, _ = trajs
-    width, _ = _png_size(out / "fig5_inputs.png")
+def test_dpi_sets_the_png_resolution_and_svg_is_written(pdf_run):
+    width, _ = _png_size(pdf_run / "fig5_inputs.png")
     assert width == round(7.5 * 60)  # 7.5 in wide at 60 dpi
-    assert (out / "fig5_inputs.svg").read_text().lstrip().startswith("<?xml")
+    assert (pdf_run / "fig5_inputs.svg").read_text().lstrip().startswith("<?xml")
 
 
 def test_titles_are_optional(trajs):
-    _, tr = trajs
+    tr = trajs
     for stem, build in FIGURES:
         fig = build(tr, titles=False)
         assert fig._suptitle is None, stem
@@ -78,7 +78,7 @@ def test_titles_are_optional(trajs):
 
 
 def test_notes_and_legends_stay_off_the_data(trajs):
-    _, tr = trajs
+    tr = trajs
     fig = fig_inputs(tr)
     assert all(not ax.texts for ax in fig.axes)  # the clipped-peak note is above the axes
     assert any("off the scale" in ax.get_title(loc="right") for ax in fig.axes)
@@ -100,3 +100,17 @@ def test_a_bad_format_is_one_line_exit_2(tmp_path):
     assert not (tmp_path / "x").exists()
     res = CliRunner().invoke(app, ["compare", "--out", str(tmp_path / "y"), "--dpi", "5"])
     assert res.exit_code == 2 and "--dpi" in res.output
+
+
+@pytest.mark.slow
+def test_compare_pdf_figures_and_a_page_that_still_shows_them(tmp_path):
+    res = CliRunner().invoke(app, ["compare", "--cases", "unconstrained", "--methods",
+                                   "pbf,quadratic", "--out", str(tmp_path), "--t-final", "2",
+                                   "--no-checks", "--format", "pdf"])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert len(list((tmp_path / "figures" / "unconstrained").glob("*.pdf"))) == 5
+    md = (tmp_path / "report.md").read_text()
+    links = [line for line in md.splitlines() if line.startswith("![")]
+    assert links and all(line.endswith(".png)") for line in links), links
+    page = (tmp_path / "report.html").read_text()
+    assert "data:application/pdf" not in page and page.count("data:image/png;base64,") == len(links)

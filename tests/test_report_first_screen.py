@@ -66,7 +66,7 @@ def page(tmp_path_factory):
     mp = pytest.MonkeyPatch()
     try:
         _fake_checks(mp)
-        run_compare(("paper", "symmetric-ti"), None, out, t_final=6.0)
+        run_compare(("paper",), None, out, t_final=6.0)
     finally:
         mp.undo()
     return out

@@ -19,7 +19,7 @@ from typer.testing import CliRunner
 from ubf_verify.cli import app
 from ubf_verify.reproduce import RECORD_ATOL, RECORD_RTOL, record_differences
 
-T_FINAL = "4"  # [s] a short horizon: the record logic does not depend on it
+T_FINAL = "2"  # [s] a short horizon: the record logic does not depend on it
 GIT = shutil.which("git")
 
 

@@ -47,7 +47,11 @@ def compare(
     dpi: DpiOption = 130,
     titles: TitlesOption = True,
 ) -> None:
-    """Compare methods (barrier x observer) across cases: metrics, figures and a report."""
+    """Compare universal and traditional barriers, with and without observer, across cases.
+
+    Any set of methods works, method files included; the report is written for the methods
+    compared.
+    """
 
     def split(values: list[str] | None) -> list[str]:
         return [v.strip() for item in values or [] for v in item.split(",") if v.strip()]

@@ -725,7 +725,8 @@ def _remark6(result: CompareResult, figures: dict[str, list[Path]], base: Path) 
                 )
     blocks.append(Bullets(items))
     for case in sym + free:
-        path = next((p for p in figures.get(case, []) if p.stem == "fig2_errors"), None)
+        path = next((p for p in _embeddable(figures.get(case, [])) if p.stem == "fig2_errors"),
+                    None)  # fmt: skip
         if path is not None:
             blocks.append(Image(path.relative_to(base).as_posix(),
                                 f"Position errors and bounds, case {case}, all methods"))
