@@ -889,8 +889,9 @@ def _gmean_rms(m: dict) -> float | None:
     return float(math.exp(sum(math.log(v) for v in vals) / len(vals)))
 
 
-def _ranking(result: CompareResult, case: str) -> str | None:
-    """One line: the methods of a case from the smallest tail error up, with factors."""
+def _ranking(result: CompareResult, case: str, best_only: bool = False) -> str | None:
+    """One line: the methods of a case from the smallest tail error up, with factors (or,
+    ``best_only``, the best method(s) alone)."""
     tie = result.settings.tie
     vals = [(s.id, _runs_by(result).get((case, s.id))) for s in result.methods]
     vals = [(mid, _gmean_rms(m)) for mid, m in vals if m is not None]
@@ -901,6 +902,8 @@ def _ranking(result: CompareResult, case: str) -> str | None:
     tied = [mid for mid, v in vals if v <= best * (1 + tie)]
     rest = [(mid, v / best) for mid, v in vals if mid not in tied]
     head = " = ".join(f"`{mid}`" for mid in tied) + (" (tie)" if len(tied) > 1 else "")
+    if best_only:
+        return head
     tail = ", ".join(f"`{mid}` x{r:.3g}" for mid, r in rest)
     return f"`{case}`: best {head}" + (f"; then {tail}" if tail else "")
 
@@ -938,10 +941,17 @@ def _glance(result: CompareResult, summary_files: Sequence[Path], base: Path) ->
     """One screen: which method is better, by how much, was the paper right; one figure."""
     tie = result.settings.tie
     answer: list[str] = []
-    ranks = [r for r in (_ranking(result, case) for case in result.findings) if r]
+    cases = list(result.findings)
+    ranks = [r for r in (_ranking(result, case) for case in cases[:2]) if r]
     if ranks:
+        more = ""
+        if len(cases) > 2:
+            best = [_ranking(result, c, best_only=True) for c in cases]
+            best = [b for b in best if b]
+            more = "; the best in each of the " + f"{len(cases)} cases: " + ", ".join(
+                f"{b} in {best.count(b)}" for b in dict.fromkeys(best))
         answer.append("**Smallest tail error** (RMS of z1, geometric mean over x, y, psi; "
-                      "x = times the best's): " + "; ".join(ranks) + ".")  # fmt: skip
+                      "x = times the best's): " + "; ".join(ranks) + more + ".")  # fmt: skip
     for kind, what in (("barrier", "same observer setting, another controller"),
                        ("observer", "same controller, with / without observer")):  # fmt: skip
         lines = _effect_lines(result, kind)
@@ -958,13 +968,27 @@ def _glance(result: CompareResult, summary_files: Sequence[Path], base: Path) ->
                     if "pbf_more_precise" in f.claims]  # fmt: skip
         counts = ", ".join(f"{v} in {verdicts.count(v)}" for v in dict.fromkeys(verdicts))
         lines = _effect_lines(result, "paper")
+        dominant = [f.effects.dominant for f in result.findings.values()
+                    if f.effects.dominant is not None]  # fmt: skip
+        work = ("The paper's pair changes barrier and observer together; the two effects "
+                "above say which of them does the work.")
+        if dominant:
+            name, first = next((c, f) for c, f in result.findings.items()
+                               if f.effects.dominant is not None)  # fmt: skip
+            r = first.effects.ratios
+            obs, bar = r["observer_universal"], r["barrier_with_observer"]
+            shares = ", the ".join(f"{d} does most of the work in {dominant.count(d)}"
+                                   for d in dict.fromkeys(dominant))  # fmt: skip
+            work = (f"It changes barrier and observer together: the {shares} of "
+                    f"{len(dominant)} case(s) (in `{name}`: observer `{obs.a}` / `{obs.b}` = "
+                    f"{_f(obs.gmean)}, barrier `{bar.a}` / `{bar.b}` = {_f(bar.gmean)}).")
         answer.append(f"**Was the paper right?** `{a}` tracks more precisely than `{b}`: "
-                      f"{counts} of {len(verdicts)} case(s) ({'; '.join(lines)}). The paper's "
-                      "pair changes barrier and observer together; the two effects above say "
-                      "which of them does the work.")  # fmt: skip
+                      f"{counts} of {len(verdicts)} case(s) ({'; '.join(lines)}). "
+                      + work)  # fmt: skip
     else:
         answer.append("**Was the paper right?** " + _not_the_paper(result))
-    answer.append(f"Ties: values within {100 * tie:g} % of each other.")
+    answer.append(f"Tie: values within {100 * tie:g} % of each other; mixed: one axis favours "
+                  "each method by more than that.")
     figure = next((p for p in _embeddable(summary_files) if p.stem == "summary_tail_rms"), None)
     blocks: list[Block] = [Heading(2, "At a glance")]
     if figure is not None:
