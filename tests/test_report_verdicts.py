@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from ubf_verify.analysis import contrasts, findings
-from ubf_verify.report.document import _winner_cell, counterexample_table
+from ubf_verify.report.document import _verdict_cell, _winner_cell, counterexample_table
 from ubf_verify.results import CaseAnalysis, CompareResult, CompareSettings, PairComparison
 
 
@@ -61,3 +61,12 @@ def test_counterexample_table_rounds_and_flattens():
     t = counterexample_table({"lower": {"E": 0.5, "k": 10.0, "slack": "-12.3562"},
                               "note": "x"})  # fmt: skip
     assert t.rows == [["—", "note = x"], ["lower", "E = 0.5, k = 10, slack = -12.3562"]]
+
+
+def test_a_failure_of_a_barrier_the_paper_says_nothing_about_is_marked():
+    assert _verdict_cell({"verdict": "failed", "claimed_by_paper": False}) == (
+        "**failed** (no claim of the paper)")
+    assert _verdict_cell({"verdict": "failed", "expected": True}) == "**failed** (expected)"
+    assert _verdict_cell({"verdict": "failed", "claimed_by_paper": True}) == "**failed**"
+    long = counterexample_table({"v": {f"k{i}": float(i) for i in range(12)}})
+    assert long.rows[0][1].endswith(", and 4 more (`findings.json`)")

@@ -182,9 +182,9 @@ def _run_checks(
         for name, subject in check_subjects(specs):
             # the paper's verdicts: a failure listed there is a known result, marked as such
             try:
-                expected = load_expectation("paper", name)
-            except UserInputError:  # a barrier of one's own: the paper says nothing about it
-                expected = {}
+                expected, claimed = load_expectation("paper", name), True
+            except UserInputError:  # a barrier the paper says nothing about
+                expected, claimed = {}, False
             for r in run_checks(case, barrier=subject, **options):
                 results.append(
                     {
@@ -194,6 +194,7 @@ def _run_checks(
                         "barrier": name,
                         "verdict": str(r.verdict),
                         "expected": r.verdict in expected.get(r.claim_id, ()),
+                        "claimed_by_paper": claimed,
                         "evidence": r.evidence_summary(width=whole),
                         "counterexample": None
                         if r.counterexample is None

@@ -392,8 +392,11 @@ class CheckReport:
     """Claim-check verdicts of one case in a comparison.
 
     ``status`` is ``run``, ``not run`` or ``failed``; ``results`` holds one row per claim
-    and barrier (``claim``, ``reference``, ``barrier``, ``verdict``, ``evidence``,
-    ``counterexample``); ``note`` says why nothing ran, or what failed.
+    and barrier of the methods compared (``id``, ``claim``, ``reference``, ``barrier``,
+    ``verdict``, ``expected``: the verdict the built-in expectation ``paper`` records,
+    ``claimed_by_paper``: whether that expectation covers the barrier at all, ``evidence``,
+    ``counterexample``: one line, ``counterexample_data``: the counterexample itself);
+    ``note`` says why nothing ran, or what failed.
     """
 
     status: str

@@ -777,7 +777,12 @@ _EXPECTED_NOTE = (
 
 
 def _verdict_cell(r: dict) -> str:
-    mark = " (expected)" if r.get("expected") and r["verdict"] == "failed" else ""
+    mark = ""
+    if r["verdict"] == "failed":
+        if r.get("expected"):
+            mark = " (expected)"
+        elif r.get("claimed_by_paper") is False:
+            mark = " (no claim of the paper)"
     return f"**{r['verdict']}**{mark}"
 
 
@@ -857,14 +862,23 @@ def counterexample_table(data: Any) -> Table:
     ``name = value`` with numbers to 4 significant digits (not the raw JSON)."""
     if not isinstance(data, dict):
         return Table(["where", "values"], [["—", _value_text(data)]])
+    def values(pairs: list[tuple[str, Any]]) -> str:
+        text = ", ".join(f"{n} = {_value_text(x)}" for n, x in pairs[:_CX_VALUES])
+        more = len(pairs) - _CX_VALUES
+        return text + (f", and {more} more (`findings.json`)" if more > 0 else "")
+
     rows = []
     flat = [(k, v) for k, v in data.items() if not isinstance(v, dict)]
     if flat:
-        rows.append(["—", ", ".join(f"{k} = {_value_text(v)}" for k, v in flat)])
+        rows.append(["—", values(flat)])
     for k, v in data.items():
         if isinstance(v, dict):
-            rows.append([str(k), ", ".join(f"{n} = {_value_text(x)}" for n, x in _leaves(v))])
+            rows.append([str(k), values(_leaves(v))])
     return Table(["where", "values"], rows)
+
+
+#: Values per row of a counterexample table; the rest are in ``findings.json``.
+_CX_VALUES = 8
 
 
 def _counterexample_line(r: dict) -> str:
@@ -1037,7 +1051,8 @@ def _false_claims(result: CompareResult) -> list[Block]:
     if failed:
         blocks += [
             Para("Claims found false by `ubf-verify check` (*expected*: recorded in "
-                 "`ubf-verify check --expect paper`), each with its counterexample below:"),
+                 "`ubf-verify check --expect paper`; *no claim of the paper*: a barrier the "
+                 "paper says nothing about), each with its counterexample below:"),
             Table(["claim", "barrier", "verdict"],
                   [[f"{r['id']}: {r['claim']}", r["barrier"], _verdict_cell(r)]
                    for r in failed]),
