@@ -1098,7 +1098,8 @@ def _per_case(result: CompareResult, figures: dict[str, list[Path]], base: Path)
         ]
         stems = dict(FIGURES)
         for p in _embeddable(figures.get(case.name, [])):
-            label = stems.get(p.stem).__doc__.splitlines()[0] if p.stem in stems else p.stem
+            doc = stems[p.stem].__doc__ if p.stem in stems else None
+            label = doc.splitlines()[0].replace("``", "`") if doc else p.stem
             blocks.append(Image(p.relative_to(base).as_posix(), f"{case.name}: {label}"))
     return blocks
 
