@@ -79,6 +79,7 @@ from ._subject import Subject, barrier_choices, resolve_subject
 __all__ = [
     "BARRIER_NAMES",
     "CLAIMS",
+    "FIXED_CASE_CLAIMS",
     "REFERENCES",
     "SLOW_CLAIMS",
     "VERDICTS",
@@ -126,6 +127,10 @@ SLOW_CLAIMS: tuple[str, ...] = (
     "tbf-symmetric", "tbf-unconstrained", "thm2-certified", "ultimate-bound",
     "saturation-region",
 )  # fmt: skip
+
+#: Slow claims that simulate fixed cases of their own, whatever the case asked for (the
+#: traditional barrier on ``symmetric-tv``/``symmetric-ti`` and on ``unconstrained``).
+FIXED_CASE_CLAIMS: tuple[str, ...] = ("tbf-symmetric", "tbf-unconstrained")
 
 
 def parse_claims(claims: str | Iterable[str] | None) -> list[str]:
