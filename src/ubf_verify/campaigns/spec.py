@@ -82,6 +82,7 @@ from ..case import BUILTIN_CASES, Case, load_case
 from ..case.fields import DISTURBANCE_AXES
 from ..case.uncertainty import MAX_NOISE_BANDWIDTH, MAX_NOISE_COMPONENTS
 from ..errors import UserInputError, shown_source, suggest
+from ..files import parse_toml, read_text
 from .backend import builtin_method_ids, resolve_method
 from .statistics import sample_size
 
@@ -773,10 +774,7 @@ def campaign_from_toml(
     CampaignError, CaseError
         If the text is not a valid campaign (or its case is invalid).
     """
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CampaignError(source, "", f"invalid TOML: {exc}") from None
+    data = parse_toml(text, source=source, error=CampaignError)
     return _campaign_from_dict(data, source, text, base, sizing)
 
 
@@ -845,15 +843,14 @@ def load_campaign(
                                   sizing=sizing)  # fmt: skip
     path = Path(campaign)
     source = os.fspath(campaign)
-    if not path.is_file():
+    if not os.path.lexists(path):
         raise CampaignError(
             source,
             "",
             f"no such campaign file{suggest(source, BUILTIN_CAMPAIGNS)}; built-in campaigns: "
             f"{', '.join(BUILTIN_CAMPAIGNS)}",
         )
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CampaignError(source, "", f"cannot read the campaign file: {exc}") from None
+    # a regular file of bounded size only: a FIFO, device or folder is refused before it is
+    # opened, and the TOML's nesting and numbers are checked before the parser runs
+    text = read_text(path, what="campaign file", source=source, error=CampaignError)
     return campaign_from_toml(text, source=source, base=path.parent, sizing=sizing)

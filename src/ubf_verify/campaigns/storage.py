@@ -25,7 +25,6 @@ and its members are simulated again.
 from __future__ import annotations
 
 import contextlib
-import json
 import math
 import os
 import re
@@ -40,7 +39,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..errors import UserInputError
-from ..files import write_json
+from ..files import read_json, write_json
 
 __all__ = [
     "PARTS",
@@ -196,19 +195,17 @@ def write_results(out: Path, rows: Iterable[dict[str, Any]]) -> Path:
 
 
 def read_manifest(path: Path) -> dict[str, Any]:
-    """The manifest of a campaign folder (a regular file of at most 1 MiB, a JSON object)."""
-    why = _regular(path, MAX_MANIFEST_BYTES)
-    if why is not None:
-        raise UserInputError(f"{path}: unreadable manifest: the file {why}")
-    try:
-        with open(path, "rb") as fh:
-            old = json.loads(fh.read(MAX_MANIFEST_BYTES + 1).decode("utf-8"))
-    except (OSError, ValueError, RecursionError) as exc:
-        reason = " ".join(str(exc).split())[:200]
-        raise UserInputError(f"{path}: unreadable manifest ({reason})") from None
+    """The manifest of a campaign folder (a regular file of at most 1 MiB, a JSON object),
+    through the one bounded reader (:func:`ubf_verify.files.read_json`)."""
+    old = read_json(path, max_bytes=MAX_MANIFEST_BYTES, what="manifest",
+                    error=_manifest_error)  # fmt: skip
     if not isinstance(old, dict):
         raise UserInputError(f"{path}: unreadable manifest (not a JSON object)")
     return old
+
+
+def _manifest_error(source: str, key: str, reason: str) -> UserInputError:
+    return UserInputError(f"{source}: unreadable manifest: {reason}")
 
 
 def check_folder(out: Path, manifest: dict[str, Any], resume: bool) -> None:
