@@ -13,7 +13,7 @@ t = sympy.Symbol("t", real=True)
 
 
 def test_generated_expressions_compile_and_match_lambdify(tmp_path, monkeypatch):
-    monkeypatch.setenv("UBF_VERIFY_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("UBF_VERIFY_CACHE", str(tmp_path))
     exprs = [
         sympy.sin(t / 50) * 60 + sympy.Rational(6, 5),
         sympy.diff(sympy.sqrt(1 + t**2) * sympy.exp(-t / 10), t, 2),
@@ -39,7 +39,7 @@ def test_generated_expressions_compile_and_match_lambdify(tmp_path, monkeypatch)
 
 
 def test_dependencies_change_the_module(tmp_path, monkeypatch):
-    monkeypatch.setenv("UBF_VERIFY_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("UBF_VERIFY_CACHE", str(tmp_path))
     src = "VALUE = 1\n"
     a = codegen.load_generated(src, "dep", depends=["one"])
     b = codegen.load_generated(src, "dep", depends=["two"])
@@ -50,6 +50,6 @@ def test_dependencies_change_the_module(tmp_path, monkeypatch):
 def test_unwritable_cache_falls_back_to_a_temporary_folder(tmp_path, monkeypatch):
     blocked = tmp_path / "file"
     blocked.write_text("")
-    monkeypatch.setenv("UBF_VERIFY_CACHE_DIR", str(blocked))
-    path = codegen.cache_dir()
+    monkeypatch.setenv("UBF_VERIFY_CACHE", str(blocked))
+    path = codegen.kernels_dir()
     assert path.is_dir() and blocked not in path.parents

@@ -462,8 +462,9 @@ def memory_probe(case: str, n: int, t_final: float, seed: int) -> dict[str, floa
 def cold_start_probe(case: str, t_final: float) -> dict[str, float]:
     """Seconds to import and run the first compiled single run in this process.
 
-    Run it in a fresh process; with empty ``NUMBA_CACHE_DIR`` and ``UBF_VERIFY_CACHE_DIR``
-    it includes compiling the integrator and the case's loop.
+    Run it in a fresh process; with an empty ``NUMBA_CACHE_DIR`` and ``UBF_VERIFY_CACHE``
+    (the kernel and derivation caches) it includes compiling the integrator and the case's
+    loop.
     """
     started = time.perf_counter()
     from .simulation import simulate
@@ -499,7 +500,7 @@ def _cold_start_row(opts: BenchOptions, tick: Progress) -> BenchRow:
         f"print(json.dumps(cold_start_probe({opts.case!r}, {opts.t_final})))"
     )
     with tempfile.TemporaryDirectory(prefix="ubf-cold-") as tmp:
-        env = {"NUMBA_CACHE_DIR": f"{tmp}/numba", "UBF_VERIFY_CACHE_DIR": f"{tmp}/kernels"}
+        env = {"NUMBA_CACHE_DIR": f"{tmp}/numba", "UBF_VERIFY_CACHE": f"{tmp}/cache"}
         cold, err = _child(code, env)
         tick("cold start")
         warm, err2 = _child(code, env) if cold else (None, err)

@@ -43,6 +43,7 @@ __all__ = [
     "read_entry",
     "read_private_file",
     "write_entry",
+    "write_private_file",
 ]
 
 #: Largest cache entry read back [bytes].
@@ -232,6 +233,16 @@ def _write_private(path: Path, data: bytes) -> bool:
               "working without a cache")  # fmt: skip
         return False
     return True
+
+
+def write_private_file(path: str | os.PathLike[str], data: bytes) -> bool:
+    """Write ``data`` to ``path`` ``0600`` through a temporary name in its folder and a rename
+    (a concurrent reader sees the old file or the whole new one, never half of it).
+
+    Returns whether it was written (``False`` with one warning: the folder is then treated as
+    having no cache for the rest of the process).
+    """
+    return _write_private(Path(path), data)
 
 
 def _mac(key: bytes, kind: str, name: str, payload: bytes) -> bytes:

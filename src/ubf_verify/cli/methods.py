@@ -33,10 +33,45 @@ def methods(ctx: typer.Context) -> None:
 
 @app.command("show")
 def show(
-    name: Annotated[str, typer.Argument(help="Built-in controller (see `ubf-verify methods`).")],
+    name: Annotated[
+        str,
+        typer.Argument(
+            help="Built-in controller (see `ubf-verify methods`); with --generated also a "
+            "method id or a method file (.toml)."
+        ),
+    ],
+    generated: Annotated[
+        bool,
+        typer.Option(
+            "--generated",
+            help="Print the generated Python/numba module that runs this controller's closed "
+            "loop (the case's signal jets, the barrier's terms, the loop's rhs, events and "
+            "metrics), as the compiled backends import it; the file it lives in on stderr.",
+        ),
+    ] = False,
+    case: Annotated[
+        str | None,
+        typer.Option(help="With --generated: built-in case name or case TOML file [paper]."),
+    ] = None,
 ) -> None:
-    """Print a built-in controller as a method file, ready to copy and edit."""
+    """Print a built-in controller as a method file, ready to copy and edit; or, with
+    --generated, the source that runs it."""
     with user_errors():
-        from ..methods.files import method_file_text
+        if not generated:
+            if case is not None:
+                from ..errors import UserInputError
 
-        typer.echo(method_file_text(name), nl=False)
+                raise UserInputError("--case: only with --generated (the case whose loop to print)")
+            from ..methods.files import method_file_text
+
+            typer.echo(method_file_text(name), nl=False)
+            return
+        from ..case import load_case
+        from ..methods.registry import resolve_method
+        from ..simulation.compiled import loop_module_source
+
+        choice = resolve_method(name)
+        loaded = load_case(case if case is not None else "paper")
+        source, path = loop_module_source(loaded, choice.method)
+        typer.echo(f"# {path}", err=True)
+        typer.echo(source, nl=False)

@@ -21,12 +21,17 @@ import sympy
 from numpy.typing import NDArray
 from sympy.printing.numpy import NumPyPrinter
 
+from .generated import label, load_generated
 from .scalar import FAST_SWITCH, k_power_times_fp, small_form, upsilon_at_infinity
 
 if TYPE_CHECKING:
     from ..methods.definition import BarrierDefinition
 
-__all__ = ["law_terms_array_function", "law_terms_array_source"]
+__all__ = [
+    "law_terms_array_function",
+    "law_terms_array_module_source",
+    "law_terms_array_source",
+]
 
 ArrayTerms = Callable[..., tuple[NDArray, NDArray, NDArray]]
 
@@ -99,6 +104,18 @@ def law_terms_array_source(
     return "\n".join(L) + "\n"
 
 
+def law_terms_array_module_source(
+    definition: BarrierDefinition, derive_n: bool = True, switch: float = FAST_SWITCH
+) -> str:
+    """The module :func:`law_terms_array_function` imports: :func:`law_terms_array_source`
+    after a header naming the barrier and ``import numpy``."""
+    return (
+        f'"""Array law terms of the barrier {label(definition.name)}."""\n'
+        "# Generated; do not edit.\n\n"
+        "import numpy\n\n\n" + law_terms_array_source(definition, derive_n, switch)
+    )
+
+
 @functools.lru_cache(maxsize=64)
 def law_terms_array_function(
     definition: BarrierDefinition, derive_n: bool = True, switch: float = FAST_SWITCH
@@ -108,11 +125,8 @@ def law_terms_array_function(
     Raises ``ValueError`` at evaluation where a bound is infinite for a barrier without a
     finite limit at ``k = inf`` (a NaN never leaves it).
     """
-    source = law_terms_array_source(definition, derive_n, switch)
-    namespace: dict[str, object] = {"numpy": np}
-    code = compile(source, f"<law_terms {definition.name}>", "exec")
-    exec(code, namespace)  # noqa: S102 - sympy-printed source of a whitelisted expression tree
-    inner = namespace["law_terms"]
+    source = law_terms_array_module_source(definition, derive_n, switch)
+    inner = load_generated(source, "law_terms").law_terms
     no_limit = definition.Upsilon_inf_coeff is None
 
     def law_terms(z, k, kd, kdd, zd):

@@ -9,7 +9,8 @@ code printer after common-subexpression elimination. The source uses only float 
 ``if``/``else`` and the :mod:`math` module, so the same text compiles with numba.
 
 The text is produced by sympy's printer from the parsed expression tree, never from the
-user's text, and is compiled with :func:`compile` into a namespace holding only ``math``.
+user's text, and is imported from its own file in the kernel cache
+(:func:`ubf_verify.kernels.generated.load_generated`), so a traceback shows its lines.
 """
 
 from __future__ import annotations
@@ -23,10 +24,17 @@ import mpmath
 import sympy
 from sympy.printing.pycode import PythonCodePrinter
 
+from .generated import label, load_generated
+
 if TYPE_CHECKING:
     from ..methods.definition import BarrierDefinition, Univariate
 
-__all__ = ["FAST_SWITCH", "axis_terms_function", "axis_terms_source"]
+__all__ = [
+    "FAST_SWITCH",
+    "axis_terms_function",
+    "axis_terms_module_source",
+    "axis_terms_source",
+]
 
 class KernelPrinter(PythonCodePrinter):
     """sympy's Python printer, with every integer or rational beyond ``2**53`` printed as the
@@ -186,10 +194,19 @@ def axis_terms_function(
     definition: BarrierDefinition, derive_n: bool = True, switch: float = FAST_SWITCH
 ) -> AxisTerms:
     """The compiled :func:`axis_terms_source` (a plain Python function)."""
-    source = axis_terms_source(definition, derive_n, switch)
-    namespace: dict[str, object] = {"math": math}
-    code = compile(source, f"<axis_terms {definition.name}>", "exec")
-    exec(code, namespace)  # noqa: S102 - sympy-printed source of a whitelisted expression tree
-    fn = namespace["axis_terms"]
+    source = axis_terms_module_source(definition, derive_n, switch)
+    fn = load_generated(source, "axis_terms").axis_terms
     fn.source = source  # type: ignore[attr-defined]
     return fn  # type: ignore[return-value]
+
+
+def axis_terms_module_source(
+    definition: BarrierDefinition, derive_n: bool = True, switch: float = FAST_SWITCH
+) -> str:
+    """The module :func:`axis_terms_function` imports: :func:`axis_terms_source` after a
+    header naming the barrier and ``import math``."""
+    return (
+        f'"""Scalar law terms of the barrier {label(definition.name)}."""\n'
+        "# Generated; do not edit.\n\n"
+        "import math\n\n\n" + axis_terms_source(definition, derive_n, switch)
+    )

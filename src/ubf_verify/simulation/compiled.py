@@ -17,7 +17,9 @@ and barrier:
 
 The module lives in the kernel cache (:func:`ubf_verify.ode.codegen.load_generated`)
 under a hash of its text and of the source of every function it compiles, so numba's
-disk cache is reused by later processes and never stale. :func:`run` integrates one
+disk cache is reused by later processes and never stale; numba's cache files are sealed
+after compiling (:func:`~ubf_verify.kernels.generated.seal_numba_cache`) and checked
+before the next process's numba reads them. :func:`run` integrates one
 case with :func:`ubf_verify.ode.solve` (:data:`COMPILED_METHOD` unless the settings name
 another compiled integrator, :data:`COMPILED_METHODS`; the method used is recorded);
 :func:`run_ensemble` integrates N members, each with its own step sizes, in
@@ -92,6 +94,7 @@ __all__ = [
     "ensemble_metrics",
     "loop_margin",
     "loop_module",
+    "loop_module_source",
     "numba_available",
     "run",
     "run_ensemble",
@@ -356,11 +359,8 @@ def _leaves_source() -> tuple[str, ...]:
     return tuple(inspect.getsource(f) for f in _LEAVES)
 
 
-@functools.lru_cache(maxsize=64)
-def _module(signals: tuple, method: Method) -> ModuleType:
-    from ..ode import codegen
-
-    _register()
+def _loop_source(signals: tuple, method: Method) -> tuple[str, str, tuple[str, ...]]:
+    """``(source, stem, depends)`` of the generated loop module (see :func:`_module`)."""
     imports, included = _included_source()
     source = _TEMPLATE.format(
         imports=imports,
@@ -368,9 +368,29 @@ def _module(signals: tuple, method: Method) -> ModuleType:
         axis_terms=_axis_terms_source(method).rstrip(),
         included=included.rstrip(),
     )
-    depends = _leaves_source()
     stem = "loop_" + re.sub(r"\W", "_", method.barrier.name)[:40]
-    return codegen.load_generated(source, stem, depends)
+    return source, stem, _leaves_source()
+
+
+def loop_module_source(case: Case, method: Method) -> tuple[str, str]:
+    """The text of the compiled loop module of ``case``'s signals and ``method``'s barrier,
+    and the file it is imported from (:func:`loop_module` builds it from this same text).
+
+    Nothing is compiled or written; what ``ubf-verify methods show NAME --generated`` prints.
+    """
+    from ..ode import codegen
+
+    source, stem, depends = _loop_source(_signals(case), method)
+    path = codegen.kernels_dir() / f"{codegen.module_name(source, stem, depends)}.py"
+    return source, str(path)
+
+
+@functools.lru_cache(maxsize=64)
+def _module(signals: tuple, method: Method) -> ModuleType:
+    from ..ode import codegen
+
+    _register()
+    return codegen.load_generated(*_loop_source(signals, method))
 
 
 def loop_module(case: Case, method: Method, metric: bool = False) -> ModuleType:
@@ -386,9 +406,15 @@ def loop_module(case: Case, method: Method, metric: bool = False) -> ModuleType:
     wanted = [(module.rhs, RHS_SIGNATURE), (module.margin, EVENT_SIGNATURE)]
     if metric:
         wanted.append((module.metric, RHS_SIGNATURE))
+    compiled = False
     for fn, sig in wanted:
         if sig.args not in fn.overloads:
             fn.compile(sig)
+            compiled = True
+    if compiled:
+        from ..ode import codegen
+
+        codegen.seal_numba_cache(module)  # numba's new cache files: this user's, from now on
     return module
 
 
