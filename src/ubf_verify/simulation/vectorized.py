@@ -157,7 +157,11 @@ def sample_rows(
     t = np.ascontiguousarray(t, dtype=np.float64)
     x = np.ascontiguousarray(x, dtype=np.float64)
     out = np.empty((t.size, ROW_SIZE))
-    loop_samples(case, method)(t, x, p, out)
+    module = _samples_module(loop_module(case, method))
+    known = len(module.samples.overloads)
+    module.samples(t, x, p, out)
+    if len(module.samples.overloads) != known:
+        codegen.seal_numba_cache(module)  # numba's new cache files: this user's, from now on
     rows = {"jet": out[:, :JET_SIZE].reshape(t.size, 4, 3, 3)}
     for name in ROW:
         c = _column(name)
