@@ -51,17 +51,26 @@ def _planted_text(marker) -> str:
     return f"import pathlib\npathlib.Path({str(marker)!r}).touch()\nVALUE = 0\n"
 
 
-@pytest.mark.parametrize("how", ["other text", "other text, mode 0644", "right text, mode 0644"])
+@pytest.mark.parametrize(
+    "how",
+    ["other text", "other text, mode 0644", "right text, mode 0644", "right text, other owner"],
+)
 def test_a_planted_module_is_not_imported_and_is_rebuilt(private_cache, how):
     marker = private_cache / "planted-module-ran"
     path = kernels_dir() / f"{module_name(SOURCE, 'planted')}.py"
     assert stat.S_IMODE(os.stat(path.parent).st_mode) == 0o700
     path.write_text(SOURCE if how.startswith("right") else _planted_text(marker))
     os.chmod(path, 0o644 if "0644" in how else 0o600)
+    if "owner" in how:
+        if os.getuid() != 0:
+            pytest.skip("giving a file to another user needs root")
+        os.chown(path, 4242, 4242)
     module = load_generated(SOURCE, "planted")
     assert not marker.exists()
     assert module.value() == 42
-    assert path.read_text() == SOURCE and stat.S_IMODE(os.stat(path).st_mode) == 0o600
+    info = os.stat(path)
+    assert path.read_text() == SOURCE and stat.S_IMODE(info.st_mode) == 0o600
+    assert info.st_uid == os.getuid()
     assert module.__file__ == str(path)
 
 
