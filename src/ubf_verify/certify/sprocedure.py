@@ -27,6 +27,7 @@ box as the exact binary fractions the case holds) and proves it positive definit
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any
@@ -202,7 +203,12 @@ def solve_fixed_beta1(
     cons.append(Ls << -settings.margin * np.eye(n))
     prob = cp.Problem(cp.Minimize(cp.sum(cp.multiply(lam, np.asarray(box, float) ** 2))), cons)
     try:
-        prob.solve(solver=settings.solver)
+        # cvxpy warns "Solution may be inaccurate" for an *_inaccurate status; that status
+        # is handled below and any point used is checked in exact arithmetic, so the warning
+        # is not passed on to the user's output
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+            prob.solve(solver=settings.solver)
     except (cp.error.SolverError, ValueError, ArithmeticError) as exc:
         return QuadraticCertificate("inconclusive", beta1, reason=f"solver error: {exc}")
     if prob.status in ("infeasible", "infeasible_inaccurate"):
