@@ -46,8 +46,9 @@ __all__ = [
     "step",
 ]
 
-#: Wall-clock budget of one barrier's derivation [s] (within the command's ``--time-limit``).
-DERIVATION_TIME_LIMIT = 30.0
+#: Wall-clock budget of one barrier's derivation [s] (within the command's ``--time-limit``): 25 s,
+#: so that a refused derivation ends the whole command, start-up included, within 30 s.
+DERIVATION_TIME_LIMIT = 25.0
 #: Largest accepted tree of ``V`` and of ``f = V / k^p`` [nodes].
 MAX_INPUT_NODES = 500
 #: Largest accepted tree of any derived expression (``f'``, ``h``, ``g``, ``g'``, the closed
