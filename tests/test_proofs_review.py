@@ -8,8 +8,12 @@ verdict is not ``proven``/``certified``, with no exception escaping the check.
 from __future__ import annotations
 
 import pytest
+import sympy
 
+from ubf_verify.checks import barrier as barrier_claim
 from ubf_verify.checks import remark2
+from ubf_verify.checks._sign import certify_sign
+from ubf_verify.methods.definition import E
 
 CANDIDATE = """name = "{name}"
 [barrier]
@@ -42,3 +46,26 @@ def test_remark2_fails_a_barrier_that_grows_with_k_instead_of_raising(design):
     kernel = r.evidence["float_implementation_at_k_inf"]
     assert kernel["V(z, inf)"] is None and "grows without bound" in kernel["refused"]
     assert "k -> inf is oo" in r.evidence["finding"]
+
+
+#: Negative only for 0.0099995 < |E| < 0.0100005 (|E^2 - 1e-4| < 1e-8), and -> inf at |E| = 1.
+DIP_NEAR_0 = "k**2*log(1/(1 - E**2))*((E**2 - 10**(-4))**2 - 10**(-16))"
+
+
+def test_a_dip_close_to_zero_is_found_not_left_behind_the_taylor_radius(design):
+    # the leading coefficient 1e-8 - 1e-16 is small: the Taylor part closes only at a radius
+    # below the dip, and the bisection must begin there (it began at 1/64, past the dip)
+    r = barrier_claim.check(barrier=design("dip0", DIP_NEAR_0))
+    assert r.verdict == "failed"
+    box = r.counterexample["V > 0"]["box"]["E"]
+    assert 0.0099 < box[0] <= box[1] < 0.0101
+    positive = r.evidence["parts"]["V > 0 on 0 < |E| < 1"]
+    assert positive["taylor_part"]["rigorous"] and positive["taylor_radius"] < 0.01
+
+
+def test_a_dip_at_1e_minus_5_fails_the_sign_certificate():
+    L = sympy.log(1 / (1 - E**2))
+    u = L * ((E**2 - sympy.Rational(1, 10**10)) ** 2 - sympy.Rational(1, 10**30))
+    res = certify_sign(u, strict=True)
+    assert res.status == "failed"
+    assert 9.9e-6 < res.witness["box"]["E"][0] < 1.01e-5

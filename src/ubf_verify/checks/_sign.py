@@ -11,8 +11,8 @@ certificate therefore has two parts:
    (sympy) and the Lagrange remainder ``|u^(N)(xi)| / N!`` bounded by interval arithmetic on
    ``[-s, s]``, ``u(E) = E^m (c_m + sum_i c_i E^(i-m) + theta R E^(N-m))`` with
    ``|theta| <= 1``, so ``u`` has the sign of ``c_m E^m`` on ``0 < |E| <= s`` when
-   ``|c_m| > sum_i |c_i| s^(i-m) + R s^(N-m)``. ``s`` is halved until this holds (or the
-   part is reported as resting on the leading term alone, not rigorous).
+   ``|c_m| > sum_i |c_i| s^(i-m) + R s^(N-m)``. ``s`` is halved (down to ``2^-40``) until
+   this holds (or the part is reported as resting on the leading term alone, not rigorous).
 2. **Bisection**, ``s <= |E| <= 1 - delta``: boxes evaluated with :mod:`mpmath.iv`; a box
    whose enclosure has the required sign is proven, a box whose enclosure has the opposite
    sign is a certified counterexample, any other box is split.
@@ -59,8 +59,10 @@ MAX_DERIVATIVE_OPS: int = 6000
 SERIES_ORDERS: tuple[int, ...] = (8, 16, 32)
 #: Extra Taylor terms beyond the leading one.
 EXTRA_TERMS: int = 4
-#: Radii ``s`` tried for the Taylor part.
-RADII: tuple[float, ...] = (0.5, 0.25, 0.125, 1 / 16, 1 / 32, 1 / 64)
+#: Radii ``s`` tried for the Taylor part, halved from 1/2 to 2^-40: a small leading
+#: coefficient (a candidate that dips below 0 at ``E = 0.01``) needs a small radius, and the
+#: radius is where the bisection begins, so stopping early would leave ``(0, s]`` unexamined.
+RADII: tuple[float, ...] = tuple(2.0**-j for j in range(1, 41))
 #: Working precision of the interval evaluations [bits].
 PRECISION: int = 96
 #: Smallest box before an undecided box is given up.
