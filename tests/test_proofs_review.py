@@ -69,3 +69,16 @@ def test_a_dip_at_1e_minus_5_fails_the_sign_certificate():
     res = certify_sign(u, strict=True)
     assert res.status == "failed"
     assert 9.9e-6 < res.witness["box"]["E"][0] < 1.01e-5
+
+
+def test_no_sliver_between_the_bisection_and_the_boundary_part():
+    # 1 - 1e-6 rounds below 1 - 1e-6: the bisection in E ended there and the boundary part
+    # began at d = 1e-6, leaving d in (1e-6, 1 - fl(1 - 1e-6)) to neither; a candidate
+    # negative only in that sliver was certified
+    delta = 1e-6
+    lo, hi = sympy.Rational(delta), 1 - sympy.Rational(1 - delta)
+    assert hi > lo
+    c, r = (lo + hi) / 2, (hi - lo) / 4
+    u = ((1 - E) - c) ** 2 - r**2
+    res = certify_sign(u, strict=True, sides=(1,), delta=delta)
+    assert res.status != "certified"

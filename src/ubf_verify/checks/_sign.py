@@ -485,7 +485,9 @@ def certify_sign(
         parts = {}
         for s in sides:
             name = "E > 0" if s > 0 else "E < 0"
-            part = certify_boundary(u, s, strict=strict, delta=delta)
+            # the boundary part begins exactly where the bisection ended: ``1 - (1 - delta)``
+            # is exact in binary, while ``1 - delta`` was rounded (a sliver of one ulp)
+            part = certify_boundary(u, s, strict=strict, delta=1.0 - (1.0 - delta))
             parts[name] = {k: v for k, v in part.items() if k != "witness"}
             if part["status"] == "failed":
                 evidence["boundary_part"] = parts

@@ -433,7 +433,10 @@ def check(
                 undecided = True
         if res.n_undecided:
             undecided = True
-        near = certify_boundary(boundary_slacks[name], 1, strict=False, delta=delta)
+        # from exactly where the bisection ended (``1 - delta`` is rounded, ``1 - (1 - delta)``
+        # is exact): no sliver between the two parts
+        near = certify_boundary(boundary_slacks[name], 1, strict=False,
+                                delta=1.0 - (1.0 - delta))  # fmt: skip
         entry["boundary_part"] = {k: v for k, v in near.items() if k != "witness"}
         if near["status"] == "failed":
             counterexample.setdefault(name, {})["near_boundary"] = near["witness"]
