@@ -13,6 +13,7 @@ import sympy
 from ubf_verify.checks import barrier as barrier_claim
 from ubf_verify.checks import remark2
 from ubf_verify.checks._sign import certify_sign
+from ubf_verify.interval import workprec
 from ubf_verify.methods.definition import E
 
 CANDIDATE = """name = "{name}"
@@ -82,3 +83,31 @@ def test_no_sliver_between_the_bisection_and_the_boundary_part():
     u = ((1 - E) - c) ** 2 - r**2
     res = certify_sign(u, strict=True, sides=(1,), delta=delta)
     assert res.status != "certified"
+
+
+@pytest.mark.parametrize("fn", [sympy.atan, sympy.sinh, sympy.cosh, sympy.tanh])
+def test_interval_evaluation_never_falls_back_to_a_rounded_point_value(fn):
+    # mpmath.iv has no atan, sinh, cosh, tanh: a lambdified expression fell back to mpmath's
+    # point function, which for a point interval (u(b) in the boundary part) returned a
+    # rounded number, then taken for an exact enclosure
+    from mpmath import iv, mp, mpf
+
+    from ubf_verify.methods.definition import ctx_function
+
+    g = ctx_function((E,), fn(E), iv)
+    with workprec(96):
+        for x in (iv.mpf("0.3"), iv.mpf([-0.2, 0.5])):
+            value = g(x)
+            assert hasattr(value, "a")  # an interval, not a number
+            with mp.workprec(200):
+                for end in (x.a, x.b):
+                    exact = getattr(mp, fn.__name__)(mpf(end))
+                    assert value.a <= exact <= value.b
+
+
+def test_a_tanh_candidate_negative_for_e_below_minus_0_14_fails_the_sign_certificate():
+    # z3 cannot take tanh, and interval boxes of it raised: the certificate was undecided
+    u = sympy.log(1 / (1 - E**2)) * (sympy.tanh(4 * E) + sympy.Rational(1, 2))
+    res = certify_sign(u, strict=True)
+    assert res.status == "failed"
+    assert res.witness["box"]["E"][1] < -0.13

@@ -421,12 +421,37 @@ _CTX_FUNCS = ("log", "exp", "sqrt", "sin", "cos", "tan", "atan", "sinh", "cosh",
               "sec", "csc", "log1p", "expm1", "asin", "acos")  # fmt: skip
 
 
+def _interval_extensions() -> dict[str, Callable[[Any], Any]]:
+    """Rigorous :mod:`mpmath.iv` versions of the functions ``iv`` lacks (``atan``, ``sinh``,
+    ``cosh``, ``tanh``, ``sign``), from :mod:`ubf_verify.interval`; without them a lambdified
+    expression falls back to mpmath's point function, which for a point interval returns a
+    rounded number that would be taken for an exact enclosure."""
+    from ..interval import _FUNCS
+
+    def lift(fn: Callable[[Any], Any]) -> Callable[[Any], Any]:
+        return lambda x: fn(x if hasattr(x, "a") else mpmath.iv.mpf(x))
+
+    def none(name: str) -> Callable[[Any], Any]:
+        def refuse(x: Any) -> Any:
+            raise ValueError(f"no interval extension of {name}")
+
+        return refuse
+
+    out = {f.__name__: lift(fn) for f, fn in _FUNCS.items()
+           if f in (sympy.atan, sympy.sinh, sympy.cosh, sympy.tanh, sympy.sign)}  # fmt: skip
+    return out | {name: none(name) for name in _CTX_FUNCS
+                  if name not in out and not hasattr(mpmath.iv, name)}  # fmt: skip
+
+
 def _ctx_namespace(ctx: Any) -> dict[str, Any]:
-    """Names a lambdified expression uses, bound to the mpmath context ``ctx``."""
+    """Names a lambdified expression uses, bound to the mpmath context ``ctx`` (for
+    :data:`mpmath.iv`, every function is a rigorous interval extension or refuses)."""
     namespace: dict[str, Any] = {"pi": ctx.pi, "Abs": abs, "abs": abs, "mpf": ctx.mpf}
     for fn in _CTX_FUNCS:
         if hasattr(ctx, fn):
             namespace[fn] = getattr(ctx, fn)
+    if ctx is mpmath.iv:
+        namespace |= _interval_extensions()
     return namespace
 
 
