@@ -111,3 +111,15 @@ def test_a_tanh_candidate_negative_for_e_below_minus_0_14_fails_the_sign_certifi
     res = certify_sign(u, strict=True)
     assert res.status == "failed"
     assert res.witness["box"]["E"][1] < -0.13
+
+
+def test_a_failed_eq22_names_no_covered_set(tmp_path):
+    # the set (22) is claimed on is not 'covered' by a refutation
+    from ubf_verify.checks import eq22
+
+    path = tmp_path / "tbf_nohbar.toml"
+    path.write_text(CANDIDATE.format(name="tbf_nohbar", V="log(1/(1 - E**2))/2", n="zero")
+                    .replace("hbar1 = true", "hbar1 = false"))  # fmt: skip
+    r = eq22.check(barrier=str(path))
+    assert r.verdict == "failed"
+    assert r.evidence["covered"] is None and "0 < |z| < k" in r.evidence["claimed_on"]

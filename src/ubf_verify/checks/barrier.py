@@ -139,7 +139,8 @@ def check(*, barrier: Any = "universal", **_: object) -> CheckResult:
     evidence: dict[str, Any] = {"barrier": sub.describe(), "delta": DELTA, "parts": parts,
                                 "covered": {"V(0) = 0": "E = 0, every k > 0",
                                             "V > 0": pos.evidence.get("covered"),
-                                            "V -> inf": "d -> 0+ on both sides"},
+                                            "V -> inf": "d -> 0+ on both sides (sympy limit)"
+                                            if bound["verdict"] == "proven" else None},
                                 "uncovered": pos.evidence.get("uncovered")}  # fmt: skip
     if counterexample:
         evidence["finding"] = "not a barrier: " + "; ".join(

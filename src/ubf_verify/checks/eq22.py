@@ -257,6 +257,9 @@ def check(*, barrier: Any = "universal", seed: int = 0, h1_factor: float = 1.0,
         evidence["finding"] = "; ".join(f"{r}: V_dot - rhs = {e['V_dot_minus_rhs']}"
                                         for r, e in regions.items())  # fmt: skip
     verdict = _cross_check(sub, verdict, h1_factor, evidence, refuted, diffs)
+    if verdict not in ("proven", "certified"):  # the set is named only where it is proven
+        evidence["covered"] = None
+        evidence["claimed_on"] = COVERED
     return CheckResult(
         claim=f"Along the closed loop, V1_dot <= {rhs_text} on both sign regions.",
         reference="(22)", barrier=sub.name, verdict=verdict, evidence=evidence,
