@@ -123,3 +123,14 @@ def test_a_failed_eq22_names_no_covered_set(tmp_path):
     r = eq22.check(barrier=str(path))
     assert r.verdict == "failed"
     assert r.evidence["covered"] is None and "0 < |z| < k" in r.evidence["claimed_on"]
+
+
+def test_a_candidate_negative_only_for_e_below_0_fails_though_z3_proves_e_above_0(design):
+    # z3 proves f > 0 on E > 0 and refutes it on E < 0; the interval failure is on E < 0, so
+    # the proof on the other side is no disagreement (the verdict was 'inconclusive', exit 0)
+    r = barrier_claim.check(barrier=design("asym", "(k**2/2)*log(1/(1 - E**2)) + 2*k**2*E**3"))
+    assert r.verdict == "failed"
+    positive = r.evidence["parts"]["V > 0 on 0 < |E| < 1"]
+    assert "disagreement" not in positive
+    assert positive["cross_check"]["E > 0"]["status"] == "proven"
+    assert r.counterexample["V > 0"]["box"]["E"][1] < 0

@@ -91,6 +91,21 @@ def _boundary(sub: Any) -> dict[str, Any]:
     return out
 
 
+def _witness_side(witness: dict[str, Any] | None) -> str | None:
+    """The side of ``E`` (``"E > 0"`` or ``"E < 0"``) a sign witness lies on, if it says."""
+    if not witness:
+        return None
+    if "near_E_0" in witness:
+        return "E > 0" if "for E > 0" in witness["near_E_0"] else "E < 0"
+    where = witness.get("box", witness.get("point", {}))
+    e = where.get("E") if isinstance(where, dict) else None
+    if isinstance(e, (list, tuple)):
+        e = e[0] if e[0] != 0 else e[-1]
+    if not isinstance(e, (int, float)) or e == 0:
+        return None
+    return "E > 0" if e > 0 else "E < 0"
+
+
 def check(*, barrier: Any = "universal", **_: object) -> CheckResult:
     """Check that ``V`` is a barrier: ``V(0) = 0``, ``V > 0`` elsewhere, ``V -> inf`` at the
     bound (see the module notes).
@@ -131,8 +146,14 @@ def check(*, barrier: Any = "universal", **_: object) -> CheckResult:
 
     cross = {("E > 0" if s > 0 else "E < 0"): smt.barrier_condition(sub, s) for s in (1, -1)}
     positive["cross_check"] = {k: r.as_dict() for k, r in cross.items()}
+    # a failure is on one side: only z3 on that side can contradict it (both when unknown)
+    failed_on = _witness_side(pos.witness) if positive["verdict"] == "failed" else None
     disagree = [f"{k}: intervals say {positive['verdict']}, z3 says {r.status}"
-                for k, r in cross.items() if smt.contradicts(positive["verdict"], r)]
+                for k, r in cross.items() if smt.contradicts(positive["verdict"], r)
+                and (failed_on is None or k == failed_on)]  # fmt: skip
+    if positive["verdict"] == "failed" and failed_on is None and not all(
+            r.status == "proven" for r in cross.values()):  # fmt: skip
+        disagree = []  # a failure on an unknown side: contradicted only by proofs of both
     if disagree:
         positive["disagreement"] = "; ".join(disagree)
         verdict = "inconclusive"

@@ -173,7 +173,8 @@ def _cross_check(sub: Any, verdict: str, h1_factor: float, evidence: dict[str, A
         m, D = diffs[region]
         res = smt.eq22_condition(sub, side, h1_factor=h1_factor, model=m, difference=D)
         cross[region] = res.as_dict()
-        if smt.contradicts(verdict, res):
+        # a refutation is per region: z3 on another region cannot contradict it
+        if smt.contradicts(verdict, res) and (verdict != "failed" or region in refuted):
             disagree.append(f"{region}: sympy/intervals say {verdict}, z3 says {res.status}")
         if res.status == "refuted" and region in refuted:
             refuted[region]["z3_witness"] = {"point": res.model, "value": res.value_at_model}
