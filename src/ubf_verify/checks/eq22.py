@@ -173,7 +173,8 @@ def _cross_check(sub: Any, verdict: str, h1_factor: float, evidence: dict[str, A
         m, D = diffs[region]
         res = smt.eq22_condition(sub, side, h1_factor=h1_factor, model=m, difference=D)
         cross[region] = res.as_dict()
-        if smt.contradicts(verdict, res):
+        # a refutation is per region: z3 on another region cannot contradict it
+        if smt.contradicts(verdict, res) and (verdict != "failed" or region in refuted):
             disagree.append(f"{region}: sympy/intervals say {verdict}, z3 says {res.status}")
         if res.status == "refuted" and region in refuted:
             refuted[region]["z3_witness"] = {"point": res.model, "value": res.value_at_model}
@@ -257,6 +258,9 @@ def check(*, barrier: Any = "universal", seed: int = 0, h1_factor: float = 1.0,
         evidence["finding"] = "; ".join(f"{r}: V_dot - rhs = {e['V_dot_minus_rhs']}"
                                         for r, e in regions.items())  # fmt: skip
     verdict = _cross_check(sub, verdict, h1_factor, evidence, refuted, diffs)
+    if verdict not in ("proven", "certified"):  # the set is named only where it is proven
+        evidence["covered"] = None
+        evidence["claimed_on"] = COVERED
     return CheckResult(
         claim=f"Along the closed loop, V1_dot <= {rhs_text} on both sign regions.",
         reference="(22)", barrier=sub.name, verdict=verdict, evidence=evidence,
