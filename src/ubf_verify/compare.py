@@ -295,7 +295,6 @@ def run_compare(
         Runs, analyses, findings, check verdicts, files and the timing split.
     """
     # The report layer loads matplotlib: imported when a report is written, not with the CLI.
-    from .report.document import write_report
     from .report.figures import save_paper_figures
     from .report.summary import save_summary_figures
 
@@ -342,6 +341,16 @@ def run_compare(
     _tick(progress, "summary figures")
     timings["figures"] = time.perf_counter() - t0
 
+    # Theorem 2 certified for one column per case: a section and two figures in the report
+    from .report.certificate import certificate_sections
+    from .report.certificate import write_report as write_certified
+
+    t0 = time.perf_counter()
+    certificates = certificate_sections(loaded, all_trajs, [s.id for s in specs],
+                                        out_dir / "figures", checks=checks, progress=progress)
+    files.extend(p for c in certificates for p in c.figures)
+    timings["certificate"] = time.perf_counter() - t0
+
     result = CompareResult(
         runs=runs,
         analyses=analyses,
@@ -362,7 +371,7 @@ def run_compare(
     files.append(_write_csv(out_dir / "metrics.csv", stored))
     files.append(write_json(out_dir / "metrics.json", stored))
     files.append(write_json(out_dir / "findings.json", result.findings_dict()))
-    files.extend(write_report(result, figures, summary_files))
+    files.extend(write_certified(result, figures, summary_files, certificates))
     _tick(progress, "report")
     timings["report"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - started
@@ -412,4 +421,4 @@ def simulate_matrix(
 
 def count_steps(n_cases: int, n_methods: int, checks: bool = True) -> int:
     """Number of ``progress`` calls of :func:`run_compare` for a matrix of that size."""
-    return n_cases * n_methods + (n_cases if checks else 0) + n_cases + 2
+    return n_cases * n_methods + 2 * (n_cases if checks else 0) + n_cases + 2

@@ -96,6 +96,7 @@ def compare(
     t = result.timings
     typer.echo(
         f"time: simulation {t['simulation']:.1f} s, checks {t['checks']:.1f} s, "
-        f"figures {t['figures']:.1f} s, report {t['report']:.1f} s, total {t['total']:.1f} s"
+        f"figures {t['figures']:.1f} s, certificate {t.get('certificate', 0.0):.1f} s, "
+        f"report {t['report']:.1f} s, total {t['total']:.1f} s"
     )
     typer.echo(f"wrote {len(result.files)} files to {out} (open {out / 'report.html'})")
