@@ -18,6 +18,7 @@ recomputed here except the barrier on a grid for the contour.
 from __future__ import annotations
 
 import math
+import textwrap
 from typing import Any
 
 import matplotlib
@@ -173,8 +174,8 @@ def fig_certified_region(traj: Trajectory, cert: dict[str, Any]) -> Figure:
     ref0 = np.asarray(case.reference.jet(0.0)[0], float)
     fals = cert.get("falsified") or {}
     pts = [r for r in fals.get("outside_level", []) if "eta0" in r]
-    for crossed, marker, colour, what in ((False, "o", "tab:red", "kept"),
-                                          (True, "x", "k", "crossed")):  # fmt: skip
+    for crossed, marker, colour, what in ((False, "o", "k", "kept"),
+                                          (True, "x", "tab:red", "crossed")):  # fmt: skip
         sel = [np.asarray(r["eta0"], float) - ref0 for r in pts if bool(r.get("crossed"))
                == crossed]  # fmt: skip
         if sel:
@@ -183,23 +184,30 @@ def fig_certified_region(traj: Trajectory, cert: dict[str, Any]) -> Figure:
                     mfc="none" if marker == "o" else colour,
                     label=f"falsifier z1(0), V2(0) = {fals.get('level', float('nan')):.3g}: "
                           f"{what}")  # fmt: skip
+    if pts:
+        notes.append("falsifier points: z1(0) of states with V2(0) at the level just outside; "
+                     "z2(0) and d_tilde(0) carry the rest of V2, so a point's projection can "
+                     "lie inside a set")  # fmt: skip
     if fals and not pts:
         notes.append("falsifier: no drawn state reached the level outside")
     own = fals.get("case_initial_state")
     if own and "margin_to_constraint" in own:
-        notes.append(f"falsifier, the run's z1(0) with tau_max {own['tau_max']}: "
+        limits = ", ".join(f"{v:g}" for v in own["tau_max"])
+        notes.append(f"falsifier, the run's z1(0) with tau_max [{limits}]: "
                      f"{'crossed' if own.get('crossed') else 'kept'} the constraint, "
                      f"{'saturated' if own.get('saturated') else 'not saturated'}, closest "
                      f"approach 1 - max|E| = {own['margin_to_constraint']:.3g}")  # fmt: skip
     if notes:
-        ax.text(0.01, 0.99, "\n".join(notes), transform=ax.transAxes, ha="left", va="top",
-                fontsize=7, bbox={"facecolor": "white", "edgecolor": "0.7", "alpha": 0.9})
+        # above the axes (laid out with them), so that no note hides a point or a set
+        wrapped = [textwrap.fill(n, 95) for n in notes]
+        ax.set_title("\n".join(wrapped), fontsize=7, loc="left")
     ax.set_xlabel(r"$z_{1,x}$ [m]")
     ax.set_ylabel(r"$z_{1,y}$ [m]")
     ax.grid(alpha=0.3)
     if box:
         pad = 0.05
         ax.set_xlim(-k_lo[0] * (1 + pad), k_up[0] * (1 + pad))
-        ax.set_ylim(-k_lo[1] * (1 + pad), k_up[1] * (1 + pad) + 0.25 * (k_lo[1] + k_up[1]))
-    _legend_outside(fig, [ax])
+        ax.set_ylim(-k_lo[1] * (1 + pad), k_up[1] * (1 + pad))
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=2, fontsize=7, frameon=False)
     return fig

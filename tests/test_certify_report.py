@@ -1,0 +1,146 @@
+"""The certificate section and figures of the comparison report (report.certificate)."""
+
+from __future__ import annotations
+
+import copy
+import re
+import warnings
+
+import numpy as np
+import pytest
+
+from ubf_verify import compare as compare_mod
+from ubf_verify.case import load_case
+from ubf_verify.certify import run as certify_run
+from ubf_verify.interval import UnsupportedExpression
+from ubf_verify.results import CheckReport
+
+T_FINAL = 20.0
+
+
+@pytest.fixture(scope="module")
+def paper_case():
+    return load_case("paper", t_final=T_FINAL)
+
+
+@pytest.fixture(scope="module")
+def cert(paper_case):
+    """One certificate of the short paper case with the limits of the issue (cached)."""
+    return certify_run.certify(paper_case, "pbf", tau_max=[60.0, 60.0, 8.0], falsify_runs=2)
+
+
+@pytest.fixture(scope="module")
+def traj(paper_case):
+    from ubf_verify.simulation import simulate
+
+    return simulate(paper_case, "pbf", True, backend="fused", dt=0.05)
+
+
+def _no_claim_checks(monkeypatch):
+    # the claim checks are covered elsewhere and cost most of a compare run
+    monkeypatch.setattr(compare_mod, "_run_checks",
+                        lambda case, options: CheckReport("not run", note="not in this test"))
+
+
+def _section(md: str) -> str:
+    start = md.index("<summary>Theorem 2 certified")
+    return md[start: md.index("</details>", start)]
+
+
+def test_section_has_the_three_claims_numbers(tmp_path, monkeypatch, cert):
+    _no_claim_checks(monkeypatch)
+    calls = []
+
+    def cached(case, method, **kwargs):
+        calls.append((case.name, method))
+        return cert
+
+    monkeypatch.setattr(certify_run, "certify", cached)
+    out = tmp_path / "rep"
+    res = compare_mod.run_compare(["paper"], ["pbf", "tbf"], out, t_final=T_FINAL)
+    assert calls == [("paper", "pbf")]
+    sec = _section((out / "report.md").read_text())
+    d = cert.as_dict()
+    assert d["thm2-certified"] == "certified"
+    row = {m.group(1): m.group(0) for m in re.finditer(r"^\| ([a-z0-9-]+) \|.*$", sec, re.M)}
+    assert "**certified**" in row["thm2-certified"]
+    for v in (d["beta1"], d["beta2"], d["c"], d["paper"]["beta1"], d["paper"]["c"]):
+        assert f"{v:.4g}" in row["thm2-certified"]
+    for v in (*d["ultimate_bound_z1"], d["paper_radius"], *d["tail_max_abs_z1"]):
+        assert f"{v:.4g}" in row["ultimate-bound"]
+    # the paper case has no region for any finite limits: the verdict and its numbers
+    assert f"**{d['saturation-region']}**" in row["saturation-region"]
+    assert "tau_max [60, 60, 8]" in row["saturation-region"]
+    assert f"V2(0) {d['V2_initial']:.4g}" in row["saturation-region"]
+    # the certified / simulated ratios are the two numbers' quotient
+    for i, axis in enumerate(("x [m]", "y [m]", "psi [rad]")):
+        ratio = d["ultimate_bound_z1"][i] / d["tail_max_abs_z1"][i]
+        assert re.search(rf"^\| {re.escape(axis)} \|.*\| {ratio:.3g} \|", sec, re.M)
+    for name in ("certificate_bound.png", "certificate_region.png"):
+        path = out / "figures" / "paper" / name
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert path in res.files
+        assert f"figures/paper/{name}" in sec
+    assert "certificate" in res.timings
+    assert "Theorem 2 certified" in (out / "report.html").read_text()
+
+
+def test_skip_line_without_checks(tmp_path):
+    out = tmp_path / "rep"
+    compare_mod.run_compare(["paper"], ["pbf"], out, t_final=2.0, checks=False)
+    sec = _section((out / "report.md").read_text())
+    assert "Not certified: checks were switched off (--no-checks)" in sec
+    assert "| thm2-certified |" not in sec
+    assert not list((out / "figures").rglob("certificate_*.png"))
+
+
+def test_skip_line_when_the_certificate_cannot_handle_the_method(tmp_path, monkeypatch):
+    _no_claim_checks(monkeypatch)
+
+    def refuse(case, method, **kwargs):
+        raise UnsupportedExpression("Abs of a signal with no interval bound")
+
+    monkeypatch.setattr(certify_run, "certify", refuse)
+    out = tmp_path / "rep"
+    compare_mod.run_compare(["paper"], ["pbf"], out, t_final=2.0)
+    sec = _section((out / "report.md").read_text())
+    assert "Not certified: the certificate cannot handle 'pbf' on this case: Abs of a signal" in sec
+    assert not list((out / "figures").rglob("certificate_*.png"))
+
+
+def test_figures_render_without_warnings(tmp_path, cert, traj):
+    from ubf_verify.report.certificate_figures import fig_certified_bound, fig_certified_region
+    from ubf_verify.report.figures import save_figure
+
+    d = cert.as_dict()
+    # a falsifier that reached the level outside: one kept, one crossed (drawn points)
+    with_points = copy.deepcopy(d)
+    ref0 = traj.case.reference.jet(0.0)[0]
+    with_points["falsified"]["level"] = 0.87
+    with_points["falsified"]["outside_level"] = [
+        {"eta0": (ref0 + [0.5, -0.5, 0.0]).tolist(), "crossed": False},
+        {"eta0": (ref0 + [-0.3, 1.0, 0.0]).tolist(), "crossed": True},
+    ]
+    with_points["c_star"] = 0.5
+    for name, data in (("plain", d), ("points", with_points)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            for stem, build in (("bound", fig_certified_bound), ("region", fig_certified_region)):
+                fig = build(traj, data)
+                labels = {t.get_text() for leg in fig.legends for t in leg.get_texts()}
+                # units on every axis: y in m or rad, x in s (time) or m (the plane)
+                assert all(re.search(r"\[(m|rad)\]", ax.get_ylabel()) for ax in fig.axes)
+                xlabels = [ax.get_xlabel() for ax in fig.axes if ax.get_xlabel()]
+                assert xlabels and all(re.search(r"\[(s|m)\]", x) for x in xlabels)
+                if stem == "region" and name == "points":
+                    assert any("crossed" in s for s in labels)
+                    assert any("c* = 0.5" in s for s in labels)
+                path = save_figure(fig, tmp_path / f"{name}_{stem}.png")
+                assert path.stat().st_size > 10_000
+    # the band is the certificate's own number, not redrawn from anything else
+    fig = fig_certified_bound(traj, d)
+    lines = [ln for ln in fig.axes[3].get_lines() if ln.get_label() == "certified bound $b$"]
+    assert np.allclose(lines[0].get_ydata(), d["ultimate_bound_z1"][0])
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
