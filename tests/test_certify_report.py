@@ -12,6 +12,7 @@ import pytest
 from ubf_verify import compare as compare_mod
 from ubf_verify.case import load_case
 from ubf_verify.certify import run as certify_run
+from ubf_verify.checks import _thm2_certificate as thm2_certificate
 from ubf_verify.interval import UnsupportedExpression
 from ubf_verify.results import CheckReport
 
@@ -36,6 +37,20 @@ def traj(paper_case):
     return simulate(paper_case, "pbf", True, backend="fused", dt=0.05)
 
 
+def _thm2_row_only(monkeypatch):
+    """Claim checks that give only a ``thm2-certified`` verdict (the certificate is the
+    test's); the real checks are covered elsewhere and cost most of a compare run."""
+    import ubf_verify.checks as checks_pkg
+
+    def fake_run_checks(case, barrier="universal", **kwargs):
+        return [checks_pkg.CheckResult(claim="(32) certified", reference="Theorem 2 (32) certified",
+                                       barrier=barrier, verdict="certified",
+                                       evidence={"case": case.name},
+                                       claim_id="thm2-certified")]  # fmt: skip
+
+    monkeypatch.setattr(checks_pkg, "run_checks", fake_run_checks, raising=False)
+
+
 def _no_claim_checks(monkeypatch):
     # the claim checks are covered elsewhere and cost most of a compare run
     monkeypatch.setattr(compare_mod, "_run_checks",
@@ -48,19 +63,21 @@ def _section(md: str) -> str:
 
 
 def test_section_has_the_three_claims_numbers(tmp_path, monkeypatch, cert):
-    _no_claim_checks(monkeypatch)
+    _thm2_row_only(monkeypatch)
     calls = []
 
-    def cached(case, method, **kwargs):
-        calls.append((case.name, method))
+    def cached(case, subject, progress=None):
+        calls.append((case.name, subject.method_id))
         return cert
 
-    monkeypatch.setattr(certify_run, "certify", cached)
+    monkeypatch.setattr(thm2_certificate, "certificate", cached)
     out = tmp_path / "rep"
     res = compare_mod.run_compare(["paper"], ["pbf", "tbf"], out, t_final=T_FINAL)
-    assert calls == [("paper", "pbf")]
+    assert calls == [("paper", "pbf")]  # the checks' certificate, of the universal barrier
     sec = _section((out / "report.md").read_text())
     d = cert.as_dict()
+    # the runs beside the bound are the report's own run of pbf
+    d["tail_max_abs_z1"] = next(m for m in res.runs if m["method_id"] == "pbf")["max_abs_z1_tail"]
     assert d["thm2-certified"] == "certified"
     row = {m.group(1): m.group(0) for m in re.finditer(r"^\| ([a-z0-9-]+) \|.*$", sec, re.M)}
     assert "**certified**" in row["thm2-certified"]
@@ -94,18 +111,33 @@ def test_skip_line_without_checks(tmp_path):
     assert not list((out / "figures").rglob("certificate_*.png"))
 
 
-def test_skip_line_when_the_certificate_cannot_handle_the_method(tmp_path, monkeypatch):
-    _no_claim_checks(monkeypatch)
+def test_skip_lines_when_there_is_no_certificate(tmp_path, monkeypatch, paper_case, traj):
+    from ubf_verify.report.certificate import certificate_sections, section_blocks
+    from ubf_verify.report.document import to_markdown
 
-    def refuse(case, method, **kwargs):
+    runs = [{"case": "paper", "method_id": "pbf", "max_abs_z1_tail": [0.1, 0.1, 0.1]}]
+    trajs = {"paper": {"pbf": traj}}
+    row = {"id": "thm2-certified", "barrier": "universal", "verdict": "certified"}
+
+    def sections(report):
+        got = certificate_sections([paper_case], trajs, runs, {"paper": report}, tmp_path)
+        return to_markdown(section_blocks(got, tmp_path))
+
+    # the checks ran, but without the claim
+    md = sections(CheckReport("run", [{**row, "id": "invariance"}]))
+    assert "Not certified: the claim checks gave no `thm2-certified` verdict for pbf." in md
+
+    # the certificate cannot take the case or the method
+    def refuse(case, subject, progress=None):
         raise UnsupportedExpression("Abs of a signal with no interval bound")
 
-    monkeypatch.setattr(certify_run, "certify", refuse)
-    out = tmp_path / "rep"
-    compare_mod.run_compare(["paper"], ["pbf"], out, t_final=2.0)
-    sec = _section((out / "report.md").read_text())
-    assert "Not certified: the certificate cannot handle 'pbf' on this case: Abs of a signal" in sec
-    assert not list((out / "figures").rglob("certificate_*.png"))
+    monkeypatch.setattr(thm2_certificate, "certificate", refuse)
+    md = sections(CheckReport("run", [row]))
+    assert "Not certified: the certificate cannot handle 'pbf' on this case: Abs of a signal" in md
+    # the claim checks failed as a whole: their note is the reason
+    md = sections(CheckReport("failed", [], "run_checks raised ValueError: x"))
+    assert "Not certified: run_checks raised ValueError: x, so Theorem 2 was not certified." in md
+    assert "| thm2-certified |" not in md and not list(tmp_path.rglob("*.png"))
 
 
 def test_figures_render_without_warnings(tmp_path, cert, traj):

@@ -341,13 +341,13 @@ def run_compare(
     _tick(progress, "summary figures")
     timings["figures"] = time.perf_counter() - t0
 
-    # Theorem 2 certified for one column per case: a section and two figures in the report
+    # Theorem 2 certified by the checks: a section and two figures per case in the report
     from .report.certificate import certificate_sections
     from .report.certificate import write_report as write_certified
 
     t0 = time.perf_counter()
-    certificates = certificate_sections(loaded, all_trajs, [s.id for s in specs],
-                                        out_dir / "figures", checks=checks, progress=progress)
+    certificates = certificate_sections(loaded, all_trajs, runs, check_results,
+                                        out_dir / "figures")
     files.extend(p for c in certificates for p in c.figures)
     timings["certificate"] = time.perf_counter() - t0
 
@@ -421,4 +421,4 @@ def simulate_matrix(
 
 def count_steps(n_cases: int, n_methods: int, checks: bool = True) -> int:
     """Number of ``progress`` calls of :func:`run_compare` for a matrix of that size."""
-    return n_cases * n_methods + 2 * (n_cases if checks else 0) + n_cases + 2
+    return n_cases * n_methods + (n_cases if checks else 0) + n_cases + 2

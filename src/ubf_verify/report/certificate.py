@@ -1,21 +1,22 @@
 """The certificate section of the comparison report: Theorem 2 certified beside the runs.
 
-For every case of the matrix, :func:`certificate_sections` runs :func:`ubf_verify.certify`
-for one column of the matrix (:func:`certified_method`: ``pbf`` when it is a column, else the
-first), with the case's own ``[actuator]`` limits when it has them, and draws the two figures
-of :mod:`.certificate_figures` from the same run the report shows. :func:`section_blocks`
+For every case of the matrix, :func:`certificate_sections` takes the certificate that the
+claim checks ``thm2-certified``, ``ultimate-bound`` and ``saturation-region`` made for the
+universal barrier's controller (``pbf``; :func:`ubf_verify.certify` with the case's own
+``[actuator]`` limits when it has them, once per process), and draws the two figures of
+:mod:`.certificate_figures` from the same run the report shows. :func:`section_blocks`
 words the three claims (``thm2-certified``, ``ultimate-bound``, ``saturation-region``) with
 their numbers beside the paper's (33)-(35) and the simulated tail maximum. Where the
-certificate is not run (``--no-checks``) or cannot handle the method (an expression outside
-the interval arithmetic, a method the symbolic loop cannot take), the section is one line
-saying why. :func:`write_report` writes the report with the section inserted before its
-settings.
+checks did not run (``--no-checks``) or the certificate cannot handle the method (an
+expression outside the interval arithmetic, a method the symbolic loop cannot take), the
+section is one line saying why. :func:`write_report` writes the report with the section
+inserted before its settings.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -35,7 +36,6 @@ from .document import (
 
 __all__ = [
     "CertificateSection",
-    "certified_method",
     "certificate_sections",
     "section_blocks",
     "write_report",
@@ -73,24 +73,16 @@ class CertificateSection:
     tail_start: float = math.nan
 
 
-def certified_method(method_ids: Sequence[str]) -> str | None:
-    """The column certified in the report: ``pbf`` (the paper's design) if present, else the
-    first (``None`` for no columns)."""
-    ids = list(method_ids)
-    return "pbf" if "pbf" in ids else (ids[0] if ids else None)
-
-
 def certificate_sections(
     cases: Sequence[Any],
     trajectories: dict[str, dict[str, Any]],
-    method_ids: Sequence[str],
+    runs: Sequence[dict[str, Any]],
+    check_reports: dict[str, Any],
     figure_dir: str | Path,
     *,
-    checks: bool = True,
-    progress: Callable[[str], None] | None = None,
-    certify_options: dict[str, Any] | None = None,
+    barrier: str = "universal",
 ) -> list[CertificateSection]:
-    """Certify one column per case and draw its figures (see the module notes).
+    """The certificate of each case, taken from its claim checks, and its two figures.
 
     Parameters
     ----------
@@ -98,51 +90,56 @@ def certificate_sections(
         The matrix's cases.
     trajectories : dict
         ``{case name: {method id: Trajectory}}`` of the matrix.
-    method_ids : sequence of str
-        The matrix's columns.
+    runs : sequence of dict
+        The matrix's metrics (``max_abs_z1_tail`` gives the simulated tail maximum).
+    check_reports : dict
+        ``{case name: CheckReport}`` of the matrix.
     figure_dir : path
         Folder of the report's figures (the files go to ``<case>/certificate_*.png``).
-    checks : bool
-        ``False`` (``--no-checks``): no certificate, one skip line per case.
-    progress : callable, optional
-        Called once per case when ``checks`` (before its certificate).
-    certify_options : dict, optional
-        Extra keyword arguments of :func:`ubf_verify.certify` (``falsify_runs``, ``seed``).
+    barrier : str
+        The checks' subject whose certificate is shown (``"universal"``: ``pbf``).
 
     Returns
     -------
     list of CertificateSection
     """
+    from ..checks._subject import resolve_subject
+    from ..checks._thm2_certificate import certificate
     from ..errors import UserInputError
     from ..interval import UnsupportedExpression
     from .certificate_figures import fig_certified_bound, fig_certified_region
     from .figures import save_figure
 
-    method = certified_method(method_ids)
+    sub = resolve_subject(barrier)
+    method = sub.method_id
     out: list[CertificateSection] = []
     for case in cases:
-        if not checks:
-            out.append(CertificateSection(case.name, method, "checks were switched off "
-                                          "(--no-checks), so Theorem 2 was not certified"))
+        report = check_reports.get(case.name)
+        if report is None or report.status != "run":
+            why = (report.note if report is not None and report.note else "the claim checks "
+                   "did not run")  # fmt: skip
+            out.append(CertificateSection(case.name, method, f"{why}, so Theorem 2 was not "
+                                          "certified"))  # fmt: skip
             continue
-        if method is None:
-            out.append(CertificateSection(case.name, None, "no method in the matrix"))
+        if not any(r["id"] == "thm2-certified" and r["barrier"] == sub.name
+                   for r in report.results):  # fmt: skip
+            out.append(CertificateSection(case.name, method, "the claim checks gave no "
+                                          f"`thm2-certified` verdict for {method}"))
             continue
-        from ..certify.run import certify
-
-        if progress is not None:
-            progress(f"certifying {case.name} / {method}")
         try:
-            result = certify(case, method, **dict(certify_options or {})).as_dict()
+            # the checks' own certificate (made once per process): nothing is certified twice
+            result = certificate(case, sub).as_dict()
         except (UnsupportedExpression, UserInputError, NotImplementedError) as exc:
             out.append(CertificateSection(case.name, method, f"the certificate cannot handle "
                                           f"{method!r} on this case: {exc}"))  # fmt: skip
             continue
-        except Exception as exc:  # noqa: BLE001 - reported in the report, not hidden
-            out.append(CertificateSection(case.name, method, f"certify raised "
-                                          f"{type(exc).__name__}: {exc}"))  # fmt: skip
+        traj = trajectories.get(case.name, {}).get(method)
+        if traj is None:
+            out.append(CertificateSection(case.name, method, f"{method}, the certified "
+                                          "controller, is not a column of this matrix"))
             continue
-        traj = trajectories[case.name][method]
+        run = next(m for m in runs if m["case"] == case.name and m["method_id"] == method)
+        result["tail_max_abs_z1"] = run["max_abs_z1_tail"]  # the run shown beside it
         where = Path(figure_dir) / case.name
         files = [save_figure(fig_certified_bound(traj, result), where / "certificate_bound.png"),
                  save_figure(fig_certified_region(traj, result),
@@ -185,7 +182,7 @@ def section_blocks(sections: Sequence[CertificateSection], base: Path) -> list[B
     if sections and len(skipped) == len(sections) and len({s.skipped for s in skipped}) == 1:
         return [head, Para(f"Not certified: {skipped[0].skipped}.")]
     blocks: list[Block] = [head, Para(
-        "For one column of the matrix per case, (32) `V2_dot <= -beta1 V2 + beta2` is proven "
+        "For the universal barrier's controller, (32) `V2_dot <= -beta1 V2 + beta2` is proven "
         "for the loop the simulator integrates over the whole constraint set, every `z2`, "
         "`d_tilde` and every `d_dot` in the box of Assumption 1, with `beta1`, `beta2` and the "
         "weight `P` optimised for the smallest ultimate level `c = beta2/beta1`; the barrier "
