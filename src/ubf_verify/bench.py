@@ -22,6 +22,9 @@ Rows of :func:`run_bench`:
 ``compare``       ``ubf-verify compare`` on the built-in matrix, split by stage
 ``campaign``      a Monte Carlo campaign in process (members built, simulated, stored) /
                   the same member groups given to :func:`ubf_verify.simulation.ensemble_metrics`
+``certify``       :func:`ubf_verify.certify` of the case with ``pbf`` in process / the 60 s
+                  target, with a hand-fused baseline run after each to record the machine's speed
+``certify_tau``   the same with ``tau_max = (60, 60, 8)`` / the 120 s target
 """
 
 from __future__ import annotations
@@ -43,7 +46,8 @@ import scipy.integrate
 
 from .case import Case, load_case
 
-__all__ = ["BenchOptions", "BaselineLoop", "run_baseline", "run_bench", "state_difference"]
+__all__ = ["ROW_GROUPS", "BenchOptions", "BaselineLoop", "run_baseline", "run_bench",
+           "state_difference"]
 
 Progress = Callable[[str], None]
 
@@ -616,6 +620,62 @@ def _compare_row(opts: BenchOptions, tick: Progress) -> BenchRow:
     )  # fmt: skip
 
 
+#: ``ubf-verify certify`` rows: name, actuator limits [N, N, N m], target wall time [s].
+CERTIFY_ROWS = (("certify", None, 60.0), ("certify_tau", (60.0, 60.0, 8.0), 120.0))
+
+
+def _certify_rows(opts: BenchOptions, tick: Progress) -> list[BenchRow]:
+    """``certify --case CASE --method pbf`` without and with ``--tau-max 60,60,8``, in this
+    process: a warm-up (compile and derivation caches), then ``min(repeats, 3)`` runs of each,
+    alternating, each followed by a hand-fused baseline run that records how fast the machine
+    was meanwhile (the machine is shared: the load average is recorded too)."""
+    import os
+
+    from .certify.run import certify
+
+    case = load_case(opts.case)
+    n = max(1, min(opts.repeats, 3))
+    walls: dict[str, list[float]] = {name: [] for name, _, _ in CERTIFY_ROWS}
+    cpus: dict[str, list[float]] = {name: [] for name, _, _ in CERTIFY_ROWS}
+    baseline: list[float] = []
+    verdicts: dict[str, dict[str, str]] = {}
+    load = [os.getloadavg()[0]]
+    for rep in range(n + 1):
+        rows = CERTIFY_ROWS if rep % 2 == 0 else CERTIFY_ROWS[::-1]
+        for name, tau_max, _target in rows:
+            started, cpu0 = time.perf_counter(), time.process_time()
+            res = certify(opts.case, "pbf", tau_max=tau_max)
+            wall, cpu = time.perf_counter() - started, time.process_time() - cpu0
+            tick(f"{name} warm-up" if rep == 0 else f"{name} run {rep}/{n}")
+            verdicts[name] = {k: v.verdict for k, v in res.verdicts.items()}
+            if rep > 0:
+                walls[name].append(wall)
+                cpus[name].append(cpu)
+        if rep > 0:
+            baseline.append(run_baseline(case, "pbf", True, opts.t_final)[3])
+        load.append(os.getloadavg()[0])
+    base = _median(baseline)
+    out = []
+    for name, tau_max, target in CERTIFY_ROWS:
+        med, cpu = _median(walls[name]), _median(cpus[name])
+        flag = "" if tau_max is None else " --tau-max " + ",".join(f"{v:g}" for v in tau_max)
+        out.append(BenchRow(
+            name=name, numerator=f"certify --case {opts.case} --method pbf{flag} (in process)",
+            denominator=f"{target:g} s target", ratio=med / target,
+            times={name: med, "cpu": cpu, "min": min(walls[name]), "max": max(walls[name]),
+                   "baseline": base},
+            note=(f"median of {n} runs after a warm-up, {cpu:.1f} s CPU; range "
+                  f"{min(walls[name]):.1f}-{max(walls[name]):.1f} s; the hand-fused baseline "
+                  f"run between them took {base:.3f} s (median), {med / base:.0f}x of it; load "
+                  f"average {min(load):.1f}-{max(load):.1f} on {os.cpu_count()} cores; "
+                  + ", ".join(f"{k} {v}" for k, v in verdicts[name].items())),
+            extra={"walls_s": walls[name], "cpu_s": cpus[name], "baseline_s": baseline,
+                   "per_baseline": med / base, "load_average": load, "tau_max": tau_max,
+                   "verdicts": verdicts[name]},
+        ))  # fmt: skip
+    return out
+
+
 def _campaign_row(opts: BenchOptions, tick: Progress) -> BenchRow:
     """Campaign throughput against the batched backend called directly on the same groups."""
     from .campaigns import campaign_from_toml, run_campaign
@@ -665,6 +725,10 @@ def _campaign_row(opts: BenchOptions, tick: Progress) -> BenchRow:
     )  # fmt: skip
 
 
+#: The groups of rows of :func:`run_bench`, in order.
+ROW_GROUPS = ("single", "batch", "memory", "cold", "reproduce", "compare", "campaign", "certify")
+
+
 def run_bench(
     opts: BenchOptions, progress: Progress | None = None, rows: tuple[str, ...] | None = None
 ) -> list[BenchRow]:
@@ -677,10 +741,11 @@ def run_bench(
     progress : callable, optional
         Called with a short message after each run.
     rows : tuple of str, optional
-        Subset of ``("single", "batch", "memory", "cold", "reproduce", "compare", "campaign")``.
+        Subset of ``("single", "batch", "memory", "cold", "reproduce", "compare", "campaign",
+        "certify")``.
     """
     tick = progress or (lambda message: None)
-    rows = rows or ("single", "batch", "memory", "cold", "reproduce", "compare", "campaign")
+    rows = rows or ROW_GROUPS
     case = load_case(opts.case)
     out: list[BenchRow] = []
     if "single" in rows:
@@ -697,10 +762,14 @@ def run_bench(
         out.append(_compare_row(opts, tick))
     if "campaign" in rows:
         out.append(_campaign_row(opts, tick))
+    if "certify" in rows:
+        out += _certify_rows(opts, tick)
     return out
 
 
 def count_ticks(opts: BenchOptions) -> int:
     """Progress calls of :func:`run_bench` without the compare row's own steps."""
     reproduce = opts.repeats + 1  # a warm-up, then the counted runs
-    return 4 * opts.repeats + 3 * opts.repeats + 1 + 2 + reproduce + 2 * min(opts.repeats, 3)
+    certify = len(CERTIFY_ROWS) * (max(1, min(opts.repeats, 3)) + 1)
+    return (4 * opts.repeats + 3 * opts.repeats + 1 + 2 + reproduce + 2 * min(opts.repeats, 3)
+            + certify)

@@ -11,9 +11,9 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from ..bench import BenchOptions, BenchRow, count_ticks, run_bench
+from ..bench import ROW_GROUPS, BenchOptions, BenchRow, count_ticks, run_bench
 from ..files import to_jsonable
-from .common import user_errors
+from .common import fail, user_errors
 
 
 def _table(rows: list[BenchRow], opts: BenchOptions) -> Table:
@@ -58,6 +58,12 @@ def bench(
         ),
     ] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the rows as JSON.")] = False,
+    only: Annotated[
+        str | None,
+        typer.Option(
+            "--rows", help="Only these groups of rows, comma-separated: " + ", ".join(ROW_GROUPS)
+            + " (default all; with --quick the smoke set)."),
+    ] = None,
 ) -> None:
     """Time the interconnected, fast and batched simulators against a SciPy baseline."""
     if quick:
@@ -67,6 +73,13 @@ def bench(
     else:
         opts = BenchOptions(case=case, repeats=repeats, t_final=t_final, n_batch=n_batch,
                             n_serial=n_serial, n_memory=n_memory)  # fmt: skip
+    chosen = None
+    if only is not None:
+        chosen = tuple(dict.fromkeys(v.strip() for v in only.split(",") if v.strip()))
+        bad = [v for v in chosen if v not in ROW_GROUPS]
+        if bad or not chosen:
+            raise fail(f"--rows: unknown group {', '.join(map(repr, bad)) or 'none given'}; "
+                       f"allowed: {', '.join(ROW_GROUPS)}")  # fmt: skip
     console = Console(stderr=True)
     with user_errors():
         with Progress(
@@ -79,9 +92,9 @@ def bench(
                 progress.update(task, advance=1, description=message)
 
             # The smoke run leaves out the two child-process rows (a cold compile, a full
-            # reproduction), which take minutes.
+            # reproduction) and the certify rows, which take minutes.
             smoke = ("single", "batch", "memory", "compare", "campaign")
-            rows = run_bench(opts, tick, smoke if quick else None)
+            rows = run_bench(opts, tick, chosen or (smoke if quick else None))
     if as_json:
         typer.echo(json.dumps(to_jsonable([r.as_dict() for r in rows]), indent=2))
         return
