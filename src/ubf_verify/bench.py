@@ -22,7 +22,7 @@ Rows of :func:`run_bench`:
 ``compare``       ``ubf-verify compare`` on the built-in matrix, split by stage
 ``campaign``      a Monte Carlo campaign in process (members built, simulated, stored) /
                   the same member groups given to :func:`ubf_verify.simulation.ensemble_metrics`
-``certify``       :func:`ubf_verify.certify` of the case with ``pbf`` in process / the 60 s
+``certify``       ``ubf-verify certify --case CASE --method pbf`` (child process) / the 60 s
                   target, with a hand-fused baseline run after each to record the machine's speed
 ``certify_tau``   the same with ``tau_max = (60, 60, 8)`` / the 120 s target
 """
@@ -624,30 +624,51 @@ def _compare_row(opts: BenchOptions, tick: Progress) -> BenchRow:
 CERTIFY_ROWS = (("certify", None, 60.0), ("certify_tau", (60.0, 60.0, 8.0), 120.0))
 
 
-def _certify_rows(opts: BenchOptions, tick: Progress) -> list[BenchRow]:
-    """``certify --case CASE --method pbf`` without and with ``--tau-max 60,60,8``, in this
-    process: a warm-up (compile and derivation caches), then ``min(repeats, 3)`` runs of each,
-    alternating, each followed by a hand-fused baseline run that records how fast the machine
-    was meanwhile (the machine is shared: the load average is recorded too)."""
-    import os
+def _certify_once(case: str, tau_max: tuple[float, ...] | None) -> tuple[float, float, Any]:
+    """Wall and CPU seconds [s] of one ``ubf-verify certify ... --json`` in a child process,
+    and the child's JSON (``None`` when it failed; then the third item is its stderr)."""
+    cmd = [sys.executable, "-m", "ubf_verify", "certify", "--case", case, "--method", "pbf",
+           "--json"]  # fmt: skip
+    if tau_max is not None:
+        cmd += ["--tau-max", ",".join(f"{v:g}" for v in tau_max)]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    started = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    wall = time.perf_counter() - started
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    if proc.returncode != 0:
+        return wall, cpu, proc.stderr.strip()[-300:]
+    return wall, cpu, json.loads(proc.stdout)
 
-    from .certify.run import certify
+
+def _certify_rows(opts: BenchOptions, tick: Progress) -> list[BenchRow]:
+    """``ubf-verify certify --case CASE --method pbf`` without and with ``--tau-max 60,60,8``,
+    each a whole command in a child process (imports, symbolic loop, certificate, the run for
+    the tail maximum, the falsifier): a warm-up of each (compile and derivation caches on
+    disk), then ``min(repeats, 3)`` runs of each, alternating, each round followed by a
+    hand-fused baseline run in this process that records how fast the machine was meanwhile
+    (the machine is shared: the load average is recorded too)."""
+    import os
 
     case = load_case(opts.case)
     n = max(1, min(opts.repeats, 3))
     walls: dict[str, list[float]] = {name: [] for name, _, _ in CERTIFY_ROWS}
     cpus: dict[str, list[float]] = {name: [] for name, _, _ in CERTIFY_ROWS}
     baseline: list[float] = []
-    verdicts: dict[str, dict[str, str]] = {}
+    verdicts: dict[str, dict[str, Any]] = {}
     load = [os.getloadavg()[0]]
     for rep in range(n + 1):
         rows = CERTIFY_ROWS if rep % 2 == 0 else CERTIFY_ROWS[::-1]
         for name, tau_max, _target in rows:
-            started, cpu0 = time.perf_counter(), time.process_time()
-            res = certify(opts.case, "pbf", tau_max=tau_max)
-            wall, cpu = time.perf_counter() - started, time.process_time() - cpu0
+            wall, cpu, data = _certify_once(opts.case, tau_max)
             tick(f"{name} warm-up" if rep == 0 else f"{name} run {rep}/{n}")
-            verdicts[name] = {k: v.verdict for k, v in res.verdicts.items()}
+            if not isinstance(data, dict):
+                return [BenchRow(name, "certify", "-", None, {},
+                                 note=f"certify failed: {data}")]  # fmt: skip
+            verdicts[name] = {k: data.get(k) for k in
+                              ("thm2-certified", "ultimate-bound", "saturation-region")
+                              if k in data}  # fmt: skip
             if rep > 0:
                 walls[name].append(wall)
                 cpus[name].append(cpu)
@@ -660,11 +681,11 @@ def _certify_rows(opts: BenchOptions, tick: Progress) -> list[BenchRow]:
         med, cpu = _median(walls[name]), _median(cpus[name])
         flag = "" if tau_max is None else " --tau-max " + ",".join(f"{v:g}" for v in tau_max)
         out.append(BenchRow(
-            name=name, numerator=f"certify --case {opts.case} --method pbf{flag} (in process)",
+            name=name, numerator=f"ubf-verify certify --case {opts.case} --method pbf{flag}",
             denominator=f"{target:g} s target", ratio=med / target,
             times={name: med, "cpu": cpu, "min": min(walls[name]), "max": max(walls[name]),
                    "baseline": base},
-            note=(f"median of {n} runs after a warm-up, {cpu:.1f} s CPU; range "
+            note=(f"median of {n} child-process runs after a warm-up, {cpu:.1f} s CPU; range "
                   f"{min(walls[name]):.1f}-{max(walls[name]):.1f} s; the hand-fused baseline "
                   f"run between them took {base:.3f} s (median), {med / base:.0f}x of it; load "
                   f"average {min(load):.1f}-{max(load):.1f} on {os.cpu_count()} cores; "
