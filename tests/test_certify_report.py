@@ -154,7 +154,10 @@ def test_figures_render_without_warnings(tmp_path, cert, traj):
         {"eta0": (ref0 + [-0.3, 1.0, 0.0]).tolist(), "crossed": True},
     ]
     with_points["c_star"] = 0.5
-    for name, data in (("plain", d), ("points", with_points)):
+    # a design that does not certify: no level, no bound (the JSON's None for inf)
+    failed = copy.deepcopy(d)
+    failed.update(c=None, ultimate_bound_z1=[None] * 3, falsified=None, c_star=None)
+    for name, data in (("plain", d), ("points", with_points), ("failed", failed)):
         with warnings.catch_warnings():
             warnings.simplefilter("error")
             for stem, build in (("bound", fig_certified_bound), ("region", fig_certified_region)):

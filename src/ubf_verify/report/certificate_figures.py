@@ -61,7 +61,9 @@ def fig_certified_bound(traj: Trajectory, cert: dict[str, Any]) -> Figure:
     fig, axes = plt.subplots(2, 3, figsize=(10.5, 6.2), sharex=True, layout="constrained")
     fig.suptitle(f"Certified ultimate bound (Theorem 2, (32)) against the constraint and the "
                  f"run\ncase '{cert['case']}', {run_label(traj)} ({cert['method']}): "
-                 f"c = beta2/beta1 = {cert['c']:.4g}", fontsize=9)  # fmt: skip
+                 "c = beta2/beta1 = "
+                 + (f"{cert['c']:.4g}" if _finite(cert.get("c")) else "not certified"),
+                 fontsize=9)  # fmt: skip
     bound = cert["ultimate_bound_z1"]
     tail = cert.get("tail_max_abs_z1") or [None] * 3
     t = traj.t
