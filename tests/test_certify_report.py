@@ -104,7 +104,7 @@ def test_section_has_the_three_claims_numbers(tmp_path, monkeypatch, cert):
 
 def test_skip_line_without_checks(tmp_path):
     out = tmp_path / "rep"
-    compare_mod.run_compare(["paper"], ["pbf"], out, t_final=2.0, checks=False)
+    compare_mod.run_compare(["paper"], ["pbf", "tbf"], out, t_final=2.0, checks=False)
     sec = _section((out / "report.md").read_text())
     assert "Not certified: checks were switched off (--no-checks)" in sec
     assert "| thm2-certified |" not in sec
