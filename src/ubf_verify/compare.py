@@ -387,6 +387,15 @@ def run_compare(
     _tick(progress, "summary figures")
     timings["figures"] = time.perf_counter() - t0
 
+    # Theorem 2 certified by the checks: a section and two figures per case in the report
+    from .report.certificate import certificate_sections, section_blocks
+
+    t0 = time.perf_counter()
+    certificates = certificate_sections(loaded, all_trajs, runs, check_results,
+                                        out_dir / "figures")
+    files.extend(p for c in certificates for p in c.figures)
+    timings["certificate"] = time.perf_counter() - t0
+
     result = CompareResult(
         runs=runs,
         analyses=analyses,
@@ -407,7 +416,8 @@ def run_compare(
     files.append(_write_csv(out_dir / "metrics.csv", stored))
     files.append(write_json(out_dir / "metrics.json", stored))
     files.append(write_json(out_dir / "findings.json", result.findings_dict()))
-    files.extend(write_report(result, figures, summary_files))
+    files.extend(write_report(result, figures, summary_files,
+                              section_blocks(certificates, out_dir)))  # fmt: skip
     _tick(progress, "report")
     timings["report"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - started

@@ -1138,9 +1138,14 @@ def _collapsed(summary: str, blocks: list[Block]) -> list[Block]:
 
 
 def build_report(
-    result: CompareResult, figures: dict[str, list[Path]], summary_files: Sequence[Path]
-) -> list[Block]:
-    """The report as blocks: summary first, details collapsed (see the module notes)."""
+    result: CompareResult, figures: dict[str, list[Path]], summary_files: Sequence[Path],
+    extra: Sequence[Block] = (),
+) -> list[Block]:  # fmt: skip
+    """The report as blocks: summary first, details collapsed (see the module notes).
+
+    ``extra`` is a further section (its first block a heading), collapsed and placed before
+    the settings: the certificate of Theorem 2 (:mod:`.certificate`).
+    """
     base = result.out_dir
     intro = _intro(result)
     per_case = _per_case(result, figures, base)
@@ -1171,15 +1176,18 @@ def build_report(
         *_collapsed("", _remark6(result, figures, base)),
         *_collapsed("", _summary(summary_files, base)),
         *cases,
+        *([Details(extra[0].text, list(extra[1:]))] if extra else []),
         *_collapsed("", _settings(result)),
     ]
 
 
 def write_report(
-    result: CompareResult, figures: dict[str, list[Path]], summary_files: Sequence[Path]
-) -> list[Path]:
-    """Write ``report.md`` and ``report.html`` into ``result.out_dir``, atomically."""
-    blocks = build_report(result, figures, summary_files)
+    result: CompareResult, figures: dict[str, list[Path]], summary_files: Sequence[Path],
+    extra: Sequence[Block] = (),
+) -> list[Path]:  # fmt: skip
+    """Write ``report.md`` and ``report.html`` into ``result.out_dir``, atomically
+    (``extra``: see :func:`build_report`)."""
+    blocks = build_report(result, figures, summary_files, extra)
     md = to_markdown(blocks)
     page = to_html(blocks, result.out_dir, _title(result))
     return [
