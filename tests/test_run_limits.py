@@ -92,12 +92,15 @@ def test_the_compiled_path_ends_a_creeping_run_with_a_run_limit(solver_method):
 
 @pytest.mark.parametrize("backend", ["fused", "reference", "batch"])
 def test_wall_clock_limit_in_every_scipy_backend(backend):
+    # a 3000 s horizon: the stacked SciPy ensemble of two 300 s members takes only about
+    # 0.07 s on an idle machine, too close to the 0.05 s limit to be sure it is reached
+    case = load_case("paper", t_final=3000.0)
     with time_limit(0.05):
         with pytest.raises(WallClockLimit, match="wall-clock limit of 0.05 s was reached at t ="):
             if backend == "batch":
-                simulate_ensemble([load_case("paper")] * 2, "pbf", **SCIPY)
+                simulate_ensemble([case] * 2, "pbf", **SCIPY)
             else:
-                simulate("paper", "pbf", backend=backend, **SCIPY)
+                simulate(case, "pbf", backend=backend, **SCIPY)
 
 
 def test_time_limit_must_be_positive():
