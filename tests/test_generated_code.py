@@ -34,10 +34,21 @@ def private_cache(tmp_path, monkeypatch):
     """A cache folder and key folder of this test only."""
     monkeypatch.setenv("UBF_VERIFY_CACHE", str(tmp_path / "cache"))
     monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))
-    yield tmp_path
-    for name in [n for n in sys.modules if n.startswith(generated.PACKAGE + ".")]:
+    # the test starts as a new process would, without generated modules; afterwards the
+    # modules other tests of this process built come back (their caches still hold them, and
+    # numba's disk cache needs them in sys.modules)
+    ours = generated.PACKAGE + "."
+    held = {n: m for n, m in sys.modules.items() if n.startswith(ours)}
+    loaded = dict(generated._loaded)
+    for name in held:
         sys.modules.pop(name, None)
-        generated._loaded.pop(name, None)
+    generated._loaded.clear()
+    yield tmp_path
+    for name in [n for n in sys.modules if n.startswith(ours)]:
+        sys.modules.pop(name, None)
+    sys.modules.update(held)
+    generated._loaded.clear()
+    generated._loaded.update(loaded)
 
 
 def _forget(source: str, stem: str) -> None:
