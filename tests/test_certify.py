@@ -130,6 +130,22 @@ def test_traditional_barrier_without_hbar1_fails_where_the_bound_moves_faster_th
     assert strong.status == "certified" and 0 < strong.beta1_max < 8.0
 
 
+def test_cli_exit_1_when_a_claim_fails(tmp_path):
+    """The law without Hbar1 and a weak H1 = 0.02: (32) fails, and the command says so with
+    exit 1 after printing the result (as `check` does)."""
+    from ubf_verify.case import case_text
+    from ubf_verify.cli import app
+
+    method = tmp_path / "tbf_nohbar.toml"
+    method.write_text(NO_HBAR_TBF)
+    case = tmp_path / "weak.toml"
+    case.write_text(case_text("paper").replace("H1 = [4.0, 4.0, 4.0]", "H1 = [0.02, 0.02, 0.02]"))
+    res = CliRunner().invoke(app, ["certify", "--case", str(case), "--method", str(method),
+                                   "--json", "--no-falsify"])  # fmt: skip
+    assert res.exit_code == 1, res.output
+    assert "failed: thm2-certified" in res.output
+
+
 def test_common_period_of_sinusoids():
     t = sympy.Symbol("t", real=True)
     assert math.isclose(common_period([sympy.sin(t / 50) + sympy.cos(t / 10 - 1)]),

@@ -72,6 +72,10 @@ def certify(
     else:
         _print_summary(data, out)
     sys.stdout.flush()
+    failed = [c for c, v in data["verdicts"].items() if v["verdict"] == "failed"]
+    if failed:  # as `check`: a claim found false is exit 1, after printing and writing
+        typer.echo(f"failed: {', '.join(failed)}", err=True)
+        raise typer.Exit(1)
 
 
 def _fmt(values: object) -> str:
