@@ -176,9 +176,11 @@ class Budget:
             if self.limited_by_command
             else f"its budget of {self.seconds:g} s"
         )
+        # raising --time-limit helps only when it, not the derivation's own budget, ended it
+        advice = "simplify V, or raise --time-limit" if self.limited_by_command else "simplify V"
         return DerivationLimit(
             f"{self.barrier}: symbolic derivation did not finish within {which} (at step "
-            f"'{self.step}'); simplify V, or raise --time-limit"
+            f"'{self.step}'); {advice}"
         )
 
     def check(self) -> None:
