@@ -56,7 +56,14 @@ from collections.abc import Sequence
 from pathlib import Path
 from types import ModuleType
 
-from .. import cache
+from ..cache import (
+    cache_key,
+    private_dir,
+    read_entry,
+    read_private_file,
+    write_entry,
+    write_private_file,
+)
 
 __all__ = ["kernels_dir", "load_generated", "seal_numba_cache"]
 
@@ -75,7 +82,7 @@ def _temporary_dir() -> Path:
 
 def kernels_dir() -> Path:
     """Folder of generated modules: ``private_dir("kernels")``, else a private temporary one."""
-    folder = cache.private_dir("kernels")
+    folder = private_dir("kernels")
     return folder if folder is not None else _temporary_dir()
 
 
@@ -109,11 +116,11 @@ def module_name(source: str, stem: str, depends: Sequence[str] = ()) -> str:
 
 def _place(path: Path, data: bytes) -> bool:
     """Whether ``path`` holds exactly ``data`` as a private file of this user (written if not)."""
-    if cache.read_private_file(path, len(data)) == data:
+    if read_private_file(path, len(data)) == data:
         return True
-    if not cache.write_private_file(path, data):
+    if not write_private_file(path, data):
         return False
-    return cache.read_private_file(path, len(data)) == data
+    return read_private_file(path, len(data)) == data
 
 
 def load_generated(source: str, stem: str, depends: Sequence[str] = ()) -> ModuleType:
@@ -208,10 +215,10 @@ def _check_numba_cache(module: ModuleType) -> None:
     dispatchers, files = _numba_files(module)
     if not dispatchers:
         return
-    if cache.cache_key() is None:
+    if cache_key() is None:
         _disable_disk_cache(dispatchers)
         return
-    raw = cache.read_entry("kernels", _seal_name(module))
+    raw = read_entry("kernels", _seal_name(module))
     try:
         sealed = json.loads(raw) if raw is not None else {}
     except ValueError:
@@ -219,7 +226,7 @@ def _check_numba_cache(module: ModuleType) -> None:
     if not isinstance(sealed, dict):
         sealed = {}
     for path in files:
-        data = cache.read_private_file(path)
+        data = read_private_file(path)
         if data is not None and sealed.get(str(path)) == hashlib.sha256(data).hexdigest():
             continue
         try:
@@ -235,7 +242,7 @@ def seal_numba_cache(module: ModuleType) -> None:
     """Record the numba cache files of a generated ``module`` as this user's (see the module
     docstring); called after compiling and, for every generated module, at exit."""
     dispatchers, files = _numba_files(module)
-    if not dispatchers or cache.read_entry("kernels", _seal_name(module)) is None and not files:
+    if not dispatchers or read_entry("kernels", _seal_name(module)) is None and not files:
         return
     uid = os.getuid()
     sealed: dict[str, str] = {}
@@ -248,10 +255,10 @@ def seal_numba_cache(module: ModuleType) -> None:
                 os.chmod(path, 0o600)
         except OSError:
             continue
-        data = cache.read_private_file(path)
+        data = read_private_file(path)
         if data is not None:
             sealed[str(path)] = hashlib.sha256(data).hexdigest()
-    cache.write_entry("kernels", _seal_name(module), json.dumps(sealed, sort_keys=True).encode())
+    write_entry("kernels", _seal_name(module), json.dumps(sealed, sort_keys=True).encode())
 
 
 @atexit.register

@@ -37,7 +37,7 @@ from typing import Any
 import mpmath
 import sympy
 
-from .. import cache
+from ..cache import read_entry, write_entry
 from ..errors import UserInputError
 from ..expressions import ALLOWED_FUNCTIONS, ExpressionError, parse_expression
 from . import budget, taylor
@@ -781,7 +781,7 @@ def _module_source() -> str:
 @functools.lru_cache(maxsize=64)
 def _define(text: str, name: str, where: str, derive_n: bool) -> BarrierDefinition:
     entry = _cache_name(text, name, derive_n)
-    payload = cache.read_entry("barriers", entry)
+    payload = read_entry("barriers", entry)
     if payload is not None:
         # authenticated: written by this user's own process under its cache key (see
         # ubf_verify.cache), so unpickling it runs nothing that process did not write
@@ -798,7 +798,7 @@ def _define(text: str, name: str, where: str, derive_n: bool) -> BarrierDefiniti
         data = pickle.dumps(defn, protocol=pickle.HIGHEST_PROTOCOL)
     except (pickle.PicklingError, TypeError, AttributeError, RecursionError):
         return defn  # an unpicklable expression: derive next time again
-    cache.write_entry("barriers", entry, data)
+    write_entry("barriers", entry, data)
     return defn
 
 

@@ -37,7 +37,6 @@ from ..case import COMPILED_SOLVER_METHODS, Case
 from ..control_law import Method
 from ..errors import SettingsError
 from ..ode import solve
-from . import ensemble, fused, reference
 from .compiled import (
     COMPILED_METHODS,
     compiled_settings,
@@ -47,9 +46,12 @@ from .compiled import (
     run_limit_error,
 )
 from .compiled import run_ensemble as compiled_run_ensemble
-from .ensemble import EnsembleResult
+from .ensemble import BATCH_CHUNK, EnsembleResult
+from .ensemble import run as run_stacked
 from .events import MarginEvent, crossing_axis, step_guard
+from .fused import FusedLoop
 from .layout import initial_state, loop_parameters
+from .reference import run as run_reference
 from .settings import SimulationSettings, SolverStepLimit, resolve_settings
 from .trajectory import Trajectory
 from .vectorized import StackedLoop, loop_trajectory
@@ -130,7 +132,7 @@ class ReferenceBackend(_Resolve):
     name = "reference"
 
     def run(self, case: Case, method: Method, settings: SimulationSettings) -> Trajectory:
-        return reference.run(case, settings)
+        return run_reference(case, settings)
 
     def run_ensemble(self, members, method, settings, eta0, nu0, *, chunk, workers):
         raise _no_ensemble(self.name)
@@ -180,7 +182,7 @@ class FusedBackend(_Resolve):
 
     def _run_scipy(self, case: Case, method: Method, settings: SimulationSettings) -> Trajectory:
         """The loop on Python floats (:class:`~.fused.FusedLoop`) under ``solve_ivp``."""
-        loop = fused.FusedLoop(case, method, settings.observer)
+        loop = FusedLoop(case, method, settings.observer)
         x0 = initial_state(case.eta0, case.nu0, settings.observer)
         s = settings.solver
         event = MarginEvent(loop.jets, settings.stop_at_crossing, case.active_noise)
@@ -215,7 +217,7 @@ class BatchBackend(_Resolve):
     def run(self, case: Case, method: Method, settings: SimulationSettings) -> Trajectory:
         one = self.run_ensemble(
             [case], method, settings, case.eta0[None, :], case.nu0[None, :],
-            chunk=ensemble.BATCH_CHUNK, workers=None,
+            chunk=BATCH_CHUNK, workers=None,
         )  # fmt: skip
         stopped = None if one.member_messages is None else one.member_messages[0]
         if stopped is not None:  # a single run: its run limit is the command's error
@@ -227,7 +229,7 @@ class BatchBackend(_Resolve):
         if _compiled(settings):
             return compiled_run_ensemble(members, settings, eta0, nu0, workers)
         loop = StackedLoop(members, method, settings.observer)
-        return ensemble.run(loop, settings, eta0, nu0, chunk)
+        return run_stacked(loop, settings, eta0, nu0, chunk)
 
 
 def _grid(settings: SimulationSettings) -> NDArray[np.float64]:

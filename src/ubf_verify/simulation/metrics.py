@@ -8,14 +8,11 @@ estimation error of a run without observer) is ``None``, never NaN or inf.
 from __future__ import annotations
 
 import platform
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from .layout import AXES
-
-if TYPE_CHECKING:  # the trajectory holds its metrics' function, not the other way round
-    from .trajectory import Trajectory
 
 __all__ = ["trajectory_metrics", "PER_AXIS_KEYS", "library_versions", "without_wall_time"]
 
@@ -57,8 +54,9 @@ def library_versions() -> dict[str, str]:
     }
 
 
-def trajectory_metrics(traj: Trajectory) -> dict[str, Any]:
-    """Metrics of a run.
+def trajectory_metrics(traj: Any) -> dict[str, Any]:
+    """Metrics of a run (``traj``: a :class:`~.trajectory.Trajectory`; not imported here, since
+    the trajectory module imports this one).
 
     Returns
     -------
