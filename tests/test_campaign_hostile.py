@@ -359,8 +359,10 @@ def test_a_stuck_compiled_run_ends_with_the_run_limit_line_and_exit_2(tmp_path, 
 def test_the_compiled_runs_keep_the_wall_clock_limit():
     result, _ = _cli("simulate", "--case", "paper", "--backend", "fused", "--time-limit", "0.001")
     assert "raise it with --time-limit" in _one_line_error(result)
+    # a 3000 s horizon: two members of 1 s finish in about a millisecond once compiled,
+    # which races the 1 ms timer; 3000 s takes about 0.1 s, far beyond the limit
     with time_limit(0.001), pytest.raises(WallClockLimit, match=r"member 0 \(paper\) of 2"):
-        ensemble_metrics(["paper", "paper"], "pbf", t_final=1.0)
+        ensemble_metrics(["paper", "paper"], "pbf", t_final=3000.0)
 
 
 def test_a_stuck_member_of_a_streamed_ensemble_is_counted_and_named(tmp_path):
