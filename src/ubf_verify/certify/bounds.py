@@ -120,7 +120,7 @@ def z1_bound(
         if cand / (1 - MONOTONE_DELTA) < k_hi:
             with workprec(96):
                 try:
-                    v = _V_interval(defn, cand, k_hi, k_hi)
+                    v = _V_interval(defn, side * cand, k_hi, k_hi)
                     ok = mpf(v.a) >= c
                 except (ValueError, ZeroDivisionError, OverflowError, TypeError):
                     ok = False
@@ -157,7 +157,7 @@ def z1_bound(
                     stack.append((edge, kb))
                 continue
             try:
-                v = _V_interval(defn, cand, ka, kb)
+                v = _V_interval(defn, side * cand, ka, kb)
                 ok = mpf(v.a) >= c
             except (ValueError, ZeroDivisionError, OverflowError, TypeError):
                 ok = False

@@ -60,6 +60,8 @@ def falsify_outside(
     rng = np.random.default_rng(seed)
     tau_max = np.asarray(saturation["tau_max"], float)
     out: dict[str, Any] = {"seed": seed, "margin": margin, "t_final": t_final, "runs": runs}
+    if saturation.get("region_kind") == "box":
+        return out | _outside_box(case, choice, saturation, tau_max, rng, runs, margin, t_final)
     m = choice.method
     c_star = saturation.get("c_star")
     ref = case.reference.jet(0.0)
@@ -134,3 +136,57 @@ def falsify_outside(
     out["saturated_runs"] = sum(bool(r.get("saturated")) for r in outside)
     out["crossed_runs"] = sum(bool(r.get("crossed")) for r in outside)
     return out
+
+
+def _outside_box(case: Any, choice: Any, saturation: dict[str, Any], tau_max: np.ndarray,
+                 rng: Any, runs: int, margin: float, t_final: float) -> dict[str, Any]:  # fmt: skip
+    """Runs from just outside a per-axis box (:mod:`.box_region`).
+
+    ``z1(0)`` is drawn on one drawn axis at ``(1 + margin)`` times the box's face radius, the
+    others inside at a drawn fraction of theirs; ``nu(0) = alpha(0)`` (``z2(0) = 0``). The
+    simulator starts its observer from ``x2_hat(0) = 0``, so ``d_tilde(0) = d(0) - kappa1
+    nu(0)``; how far outside the box each start lies is its ``outside_by`` (the largest of
+    ``V_i / a_i``, ``W_z`` and ``|d_tilde_i| / delta_i``).
+    """
+    from ..control_law import control_terms
+    from .box_region import W_z_of
+
+    reg = saturation["box_region"]["region"]
+    a = np.asarray(reg["a"], float)
+    rho = np.asarray(reg["face_radius"], float)
+    delta = reg.get("d_tilde_box")
+    m = choice.method
+    ref = case.reference.jet(0.0)
+    lo, up = case.lower.jet(0.0), case.upper.jet(0.0)
+    d0 = case.disturbance_scale * case.disturbance.value(0.0)
+    rows = []
+    for _ in range(runs):
+        axis = int(rng.integers(3))
+        frac = rng.uniform(0.0, 1.0, 3)
+        frac[axis] = 1.0 + margin
+        z1 = frac * rho * np.where(rng.random(3) < 0.5, -1.0, 1.0)
+        eta0 = ref[0] + z1
+        ct = control_terms(m, case.vessel, eta0, np.zeros(3), np.zeros(3), ref, lo, up,
+                           case.gains.H1, case.gains.H2, case.gains.beta)  # fmt: skip
+        nu0 = np.asarray(ct.alpha, float)
+        try:
+            start = case.replace(eta0=eta0, nu0=nu0)
+        except Exception:  # noqa: BLE001 - a drawn state the case refuses is skipped
+            continue
+        defn = m.barrier.definition
+        V = [float(defn.mp_V(float(e), float(k))) if math.isfinite(k) else
+             (defn.V_inf_coeff or math.inf) * float(z) ** 2
+             for e, k, z in zip(ct.E, ct.k, ct.z1, strict=True)]  # fmt: skip
+        ratios = [W_z_of(reg["Q"], np.zeros(3))] + list(np.asarray(V) / a)
+        if delta is not None:
+            dt0 = d0 - case.gains.kappa1 * nu0
+            ratios += list(np.abs(dt0) / np.asarray(delta, float))
+        rows.append({"axis": axis, "eta0": eta0.tolist(), "nu0": nu0.tolist(),
+                     "outside_by": float(max(ratios)), **_run(start, choice, tau_max, t_final)})
+    own = {"tau_max": tau_max.tolist(), **_run(case, choice, tau_max, t_final)}
+    margins = [r["margin_to_constraint"] for r in rows + [own] if "margin_to_constraint" in r]
+    return {"outside": "per-axis box (face radius x (1 + margin) on one axis)",
+            "outside_level": rows, "case_initial_state": own, "below_tau_min": None,
+            "closest_approach": min(margins) if margins else None,
+            "saturated_runs": sum(bool(r.get("saturated")) for r in rows),
+            "crossed_runs": sum(bool(r.get("crossed")) for r in rows)}

@@ -66,7 +66,10 @@ class CertifyResult:
         ``thm2-certified``, ``ultimate-bound`` and (with limits) ``saturation-region``.
     saturation : dict or None
         ``c_star``, ``V2_initial``, ``initial_inside``, ``tau_max``,
-        ``tau_max_min_for_initial`` and ``falsified`` (with limits).
+        ``tau_max_min_for_initial``, ``region_kind`` (``"V2"``: a sublevel set of ``V2``,
+        ``"box"``: a level per axis, :mod:`.box_region`), ``tau_max_min_for_region`` (the
+        smallest limits along the ray of ``tau_max`` for which a box is certified, when the
+        given ones certify none) and ``falsified`` (with limits).
     evidence : dict
         Everything else: the symbolic split, per-axis barrier certificates, the box, the
         horizon, the SDP trace and settings, timings.
@@ -113,7 +116,7 @@ class CertifyResult:
         if self.saturation is not None:
             out.update({k: self.saturation.get(k) for k in (
                 "c_star", "V2_initial", "initial_inside", "tau_max", "tau_max_min_for_initial",
-                "falsified")})  # fmt: skip
+                "region_kind", "tau_max_min_for_region", "falsified")})  # fmt: skip
             out["saturation"] = self.saturation
         out["evidence"] = self.evidence
         return to_jsonable(out)

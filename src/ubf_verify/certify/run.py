@@ -301,7 +301,9 @@ def certify(
         "certified" if v32.verdict == "certified" else v32.verdict if v32.verdict == "failed"
         else "inconclusive",
         f"limsup_t |z1_i(t)| <= ultimate_bound_z1[i] for every solution of the {choice.id} loop "
-        f"from |E_i(0)| < 1 (from (32): V2(t) <= V2(0) exp(-beta1 t) + c, and V_i <= V2)",
+        f"from |E_i(0)| < 1 (from (32): V2(t) <= V2(0) exp(-beta1 t) + c, and V_i <= V2; where "
+        f"tighter, the per-axis cascade: limsup |(R z2)_i| <= Z_i(c), then V_i_dot < 0 outside "
+        f"|z1_i| <= Z_i / q_i)",
         "" if v32.verdict == "certified" else "(32) not certified: " + v32.reason)  # fmt: skip
     if v_ult.verdict == "certified" and not defn.singular:
         # a law defined beyond the constraint (the quadratic): runs may leave |E_i| < 1,
@@ -310,8 +312,17 @@ def certify(
                             "the barrier is not singular at |E| = 1, so the constraint set is "
                             "not invariant and (32) is certified on it only")  # fmt: skip
         zb = [math.inf] * 3
+    cascade = None
+    if v_ult.verdict == "certified":
+        from .box_region import cascade_bound
+
+        cascade = cascade_bound(the_case, defn, m.barrier.derive_n, axes, c,
+                                np.asarray(the_case.vessel.M, float), hz_k)  # fmt: skip
+        zb = [min(a, b) for a, b in zip(zb, cascade["bound"], strict=True)]
     evidence["ultimate_bounds"] = {"z1_per_side": z1_detail,
-                                   "method": "exact inverse of the barrier on every k(t)"}
+                                   "method": "exact inverse of the barrier on every k(t); then "
+                                             "the per-axis cascade where it is tighter",
+                                   "cascade": cascade}  # fmt: skip
     timings["bounds"] = time.perf_counter() - t0
 
     # the runs
@@ -333,6 +344,13 @@ def certify(
             the_case, choice, tau_max, certified=v32.verdict == "certified", beta1=beta1, c=c,
             P=P, axes_detail=z1_detail, horizon_k=hz_k, horizon_d=hz_d, observer=observer,
             progress=say)  # fmt: skip
+        if v_sat.verdict != "certified" and v32.verdict == "certified" and box is not None:
+            from .box_region import box_region
+
+            say("certify: region with a level per axis (a box of barrier levels)")
+            boxr = box_region(the_case, choice, tau_max, axes=axes, horizon_k=hz_k, box=box,
+                              P32=P, progress=say)  # fmt: skip
+            saturation, v_sat = _with_box(saturation, v_sat, boxr, choice.id, tau_max)
         timings["saturation"] = time.perf_counter() - t0
         if falsify and v32.verdict == "certified":
             from .falsify import falsify_outside
@@ -354,6 +372,35 @@ def certify(
         ultimate_bound_z2=z2b, ultimate_bound_d_tilde=dtb, paper=paper,
         tail_max_abs_z1=tail, verdicts=verdicts, saturation=saturation, evidence=evidence,
     )  # fmt: skip
+
+
+def _with_box(saturation: dict[str, Any], v_sat: PartVerdict, boxr: dict[str, Any],
+              method_id: str, tau_max: np.ndarray) -> tuple[dict[str, Any], PartVerdict]:
+    """The saturation result with the per-axis region of :mod:`.box_region` folded in."""
+    saturation = {**saturation, "box_region": boxr,
+                  "tau_max_min_for_region": boxr.get("tau_max_min_for_region")}
+    if boxr["status"] != "certified":
+        return saturation, PartVerdict(
+            v_sat.verdict, v_sat.covers,
+            f"{v_sat.reason}; with a level per axis: {boxr['reason']}")  # fmt: skip
+    reg = boxr["region"]
+    saturation.update(
+        region_kind="box", c_star=boxr["c_star"], tau_max_min_for_region=None,
+        initial_inside=boxr["initial"]["inside"],
+        tau_max_min_for_initial=boxr["tau_max_min_for_initial"],
+        tau_sup_on_region=reg["tau_sup"], where={"region": "per-axis box"},
+    )  # fmt: skip
+    covers = (f"|tau_i(t)| <= tau_max_i = {tau_max.tolist()} for every t >= 0 along every "
+              f"solution of the {method_id} loop starting in the box S = {{V_i <= a_i = "
+              f"{[float(f'{a:.6g}') for a in reg['a']]}, z2^T Q z2/2 <= 1, |d_tilde_i| <= "
+              f"{reg.get('d_tilde_box')}}} (Q in the evidence), which is certified forward "
+              f"invariant "
+              f"(per-axis cascade: barrier faces by q_i |z1_i| > |(R z2)_i|, the z2 face by an "
+              f"S-procedure over |Upsilon_i| <= "
+              f"{[float(f'{u:.4g}') for u in reg['upsilon_sup']]} and the box of d_tilde, "
+              f"itself invariant under the d_dot box), so the actuator never saturates and (32) "
+              f"holds; {{V2 <= c_star}} lies inside S")  # fmt: skip
+    return saturation, PartVerdict("certified", covers)
 
 
 def _barrier_form_matches(el: Any, defn: Any, derive_n: bool) -> bool:

@@ -48,7 +48,15 @@ from .bounds import invert_barrier
 from .horizon import Horizon, horizon_for
 from .result import PartVerdict
 
-__all__ = ["SaturationSettings", "saturation_region", "tau_enclosure"]
+__all__ = [
+    "SaturationSettings",
+    "axis_E_boxes",
+    "horizon_of_law",
+    "k_power",
+    "law_functions",
+    "saturation_region",
+    "tau_enclosure",
+]
 
 
 class SaturationSettings:
@@ -71,7 +79,7 @@ def _hull(a: Any, b: Any) -> Any:
 
 
 @functools.lru_cache(maxsize=16)
-def _law_functions(defn: Any) -> dict[str, Any]:
+def law_functions(defn: Any) -> dict[str, Any]:
     """Interval evaluators of ``f'``, ``g``, ``g'`` and of the Cauchy quotients near 0."""
     fp, h = defn.fp.expr, defn.h.expr
     out: dict[str, Any] = {"fp": ctx_function((E,), fp, iv),
@@ -125,7 +133,7 @@ def _g_enclosure(F: dict[str, Any], key: str, lo: Any, hi: Any) -> Any:
     return out
 
 
-def _k_power(k: Any, p: Any) -> Any:
+def k_power(k: Any, p: Any) -> Any:
     """``k^p`` for the barrier's rational power ``p`` (an interval ``k > 0``)."""
     if sympy.Integer(p) == p:
         return k ** int(p)
@@ -137,10 +145,38 @@ def _E_max(defn: Any, level: float, k_lo: float, side: int) -> float:
     cand = min(1.0, invert_barrier(defn, level, k_lo, side) * (1 + 1e-9) + 1e-15)
     if cand >= 1.0:
         return 1.0
-    F = _law_functions(defn)
+    F = law_functions(defn)
     v = F["f"](iv.mpf(side * cand))
-    target = mpf(level) / _k_power(iv.mpf(k_lo), defn.p).a
+    target = mpf(level) / k_power(iv.mpf(k_lo), defn.p).a
     return cand if mpf(v.a) >= target else 1.0
+
+
+def axis_E_boxes(defn: Any, level: float, k: Any, side: int, pieces: int) -> list[Any] | None:
+    """Boxes of ``E`` (sign ``side``) covering ``{k^p f(E) <= level}`` for the ``k`` box.
+
+    ``None`` when ``|E|`` is not bounded away from 1 there.
+    """
+    Emax = _E_max(defn, level, float(mpf(k.a)), side)
+    if Emax >= 1.0:
+        return None
+    out = []
+    for jj in range(pieces):
+        e0, e1 = mpf(Emax) * jj / pieces, mpf(Emax) * (jj + 1) / pieces
+        lo, hi = (e0, e1) if side > 0 else (-e1, -e0)
+        out.append(iv.mpf([lo, hi]))
+    return out
+
+
+def horizon_of_law(case: Any) -> Horizon:
+    """The time set over which the law's signals repeat (reference rates, bounds, disturbance)."""
+    exprs = []
+    for vs in (case.reference, case.lower, case.upper):
+        for comp in vs.components:
+            if not comp.is_infinite:
+                exprs += [comp.derivatives[1], comp.derivatives[2]] if vs is case.reference else [
+                    comp.expr]
+    exprs += [comp.expr for comp in case.disturbance.components]
+    return horizon_for(exprs, case.t_final)
 
 
 def _time_table(case: Any, use_hbar: bool, horizon: Horizon, boxes: int) -> list[dict[str, Any]]:
@@ -177,9 +213,15 @@ def _time_table(case: Any, use_hbar: bool, horizon: Horizon, boxes: int) -> list
 
 def tau_enclosure(
     case: Any, choice: Any, level: float, P: np.ndarray, table: list[dict[str, Any]],
-    settings: SaturationSettings,
+    settings: SaturationSettings, *, barrier_levels: Any = None, Q: Any = None,
+    d_tilde_box: Any = None,
 ) -> tuple[list[float], dict[str, Any]]:  # fmt: skip
     """Upper bounds of ``sup |tau_i|`` over ``{V2 <= level}`` and every time box.
+
+    With ``barrier_levels`` (per axis) and ``Q`` the set is instead the box
+    ``{V_i <= barrier_levels[i], z2^T Q z2 / 2 + d_tilde^T P d_tilde / 2 <= level}`` of
+    :mod:`.box_region` (``Q = M`` and every barrier level ``level`` is ``{V2 <= level}``'s
+    enclosure); ``d_tilde_box`` replaces the ellipsoid of ``P`` by ``|d_tilde_i| <= box_i``.
 
     Returns
     -------
@@ -190,14 +232,24 @@ def tau_enclosure(
     """
     m = choice.method
     defn = m.barrier.definition
-    F = _law_functions(defn)
+    F = law_functions(defn)
     g = case.gains
     M = case.vessel.M
-    Minv = np.linalg.inv(M)
-    z2b = [math.sqrt(2 * level * Minv[i, i]) for i in range(3)]
+    Qinv = np.linalg.inv(M if Q is None else np.asarray(Q, float))
+    a = [level] * 3 if barrier_levels is None else [float(x) for x in barrier_levels]
+    z2b = [math.nextafter(math.sqrt(2 * level * Qinv[i, i]) * (1 + 1e-12), math.inf)
+           for i in range(3)]  # fmt: skip
+    # |(R z2)_1|, |(R z2)_2| <= |(z2_1, z2_2)|, largest on the ellipsoid
+    z2_xy = math.nextafter(math.sqrt(2 * level * float(np.max(np.linalg.eigvalsh(
+        Qinv[:2, :2])))) * (1 + 1e-12), math.inf)  # fmt: skip
     observer = bool(choice.observer)
-    dtb = ([math.sqrt(2 * level * v) for v in np.diag(np.linalg.inv(P))] if observer
-           else [0.0] * 3)  # fmt: skip
+    if not observer:
+        dtb = [0.0] * 3
+    elif d_tilde_box is not None:
+        dtb = [float(x) for x in d_tilde_box]
+    else:
+        dtb = [math.nextafter(math.sqrt(2 * level * v) * (1 + 1e-12), math.inf)
+               for v in np.diag(np.linalg.inv(P))]  # fmt: skip
     cd = case.vessel.cd_coefficients
     sup = [mpf(0)] * 3
     worst_t = [None, None, None]
@@ -205,7 +257,8 @@ def tau_enclosure(
         Z2 = [iv.mpf([-b, b]) for b in z2b]
         cs = iv.mpf([-1, 1])
         # R z2 with psi free: |(R z2)_1|, |(R z2)_2| <= |z2_1| + |z2_2|
-        Rz2 = [iv.mpf([-(z2b[0] + z2b[1]), z2b[0] + z2b[1]])] * 2 + [Z2[2]]
+        xy = min(z2b[0] + z2b[1], z2_xy)
+        Rz2 = [iv.mpf([-xy, xy])] * 2 + [Z2[2]]
         for row in table:
             W, Wd, U = [], [], []
             for i in range(3):
@@ -215,29 +268,26 @@ def tau_enclosure(
                 for key, side in (("ku", 1), ("kl", -1)):
                     if f"{key}0_{i}" not in row:  # no bound: quadratic limit
                         c0 = defn.Upsilon_inf_coeff or 0.0
-                        zmax = math.sqrt(level / (defn.V_inf_coeff or math.inf)) if (
+                        zmax = math.sqrt(a[i] / (defn.V_inf_coeff or math.inf)) if (
                             defn.V_inf_coeff) else math.inf
                         z = iv.mpf([-zmax, zmax])
                         zd = Rz2[i] - H * z
                         pieces = [(z, zd, iv.mpf(c0) * z, iv.mpf(0), iv.mpf(0))]
                     else:
                         k, kd, kdd = row[f"{key}0_{i}"], row[f"{key}1_{i}"], row[f"{key}2_{i}"]
-                        Emax = _E_max(defn, level, float(mpf(k.a)), side)
-                        if Emax >= 1.0:
+                        E_boxes = axis_E_boxes(defn, a[i], k, side, settings.E_pieces)
+                        if E_boxes is None:
                             return [math.inf] * 3, {
                                 "reason": f"on {{V2 <= {level:.4g}}} |E_{i}| is not bounded "
-                                          f"away from 1 (k^p f(E) <= {level:.4g} allows "
+                                          f"away from 1 (k^p f(E) <= {a[i]:.4g} allows "
                                           f"|E| -> 1 at k = {float(mpf(k.a)):.4g}), where "
                                           f"Upsilon and tau are unbounded",
                                 "t": [float(x) for x in row["t"]], "axis": i}
                         pieces = []
-                        for jj in range(settings.E_pieces):
-                            e0 = mpf(Emax) * jj / settings.E_pieces
-                            e1 = mpf(Emax) * (jj + 1) / settings.E_pieces
-                            lo, hi = (e0, e1) if side > 0 else (-e1, -e0)
-                            Eb = iv.mpf([lo, hi])
+                        for Eb in E_boxes:
+                            lo, hi = mpf(Eb.a), mpf(Eb.b)
                             z = Eb * k
-                            Ups = _k_power(k, defn.p - 1) * F["fp"](Eb)
+                            Ups = k_power(k, defn.p - 1) * F["fp"](Eb)
                             if F["g"] is not None and m.barrier.derive_n:
                                 gE = _g_enclosure(F, "g", lo, hi)
                                 n = kd * gE
@@ -299,14 +349,7 @@ def saturation_region(
     if not certified:
         return out | {"c_star": None}, PartVerdict("inconclusive", covers,
                                                    "(32) is not certified")
-    exprs = []
-    for vs in (case.reference, case.lower, case.upper):
-        for comp in vs.components:
-            if not comp.is_infinite:
-                exprs += [comp.derivatives[1], comp.derivatives[2]] if vs is case.reference else [
-                    comp.expr]
-    exprs += [comp.expr for comp in case.disturbance.components]
-    hz = horizon_for(exprs, case.t_final)
+    hz = horizon_of_law(case)
     out["horizon"] = hz.as_dict()
     table = _time_table(case, choice.method.use_hbar, hz, settings.time_boxes)
     init = initial_V2(case, choice.method, observer, P)
@@ -340,7 +383,7 @@ def saturation_region(
             b = mid
     c_star = math.exp(a)
     s_star, where = tau_enclosure(case, choice, c_star, P, table, settings)
-    out.update(c_star=c_star, tau_sup_on_region=s_star, where=where,
+    out.update(c_star=c_star, tau_sup_on_region=s_star, where=where, region_kind="V2",
                initial_inside=bool(init["V2"] <= c_star))  # fmt: skip
     out["tau_max_min_for_initial"] = _min_along_ray(case, choice, max(init["V2"], lo), P, table,
                                                     settings, tau_max)  # fmt: skip

@@ -41,6 +41,7 @@ __all__ = [
     "SdpSettings",
     "lmi_matrix",
     "optimise",
+    "search_beta",
     "solve_fixed_beta1",
     "verify_exact",
 ]
@@ -345,45 +346,75 @@ def optimise(
     """
     trace: list[dict[str, float]] = []
     best: QuadraticCertificate | None = None
+    results: list[QuadraticCertificate] = []
 
-    def run(b1: float) -> QuadraticCertificate:
+    def run(b1: float) -> tuple[str, float]:
         nonlocal best
         q = solve_fixed_beta1(M, H2, kappa1, box, b1, observer=observer, p_mode=p_mode,
                               settings=settings)  # fmt: skip
-        trace.append({"beta1": b1, "c": q.c if q.status == "certified" else math.inf,
-                      "status": q.status})  # fmt: skip
+        c = q.c if q.status == "certified" else math.inf
+        trace.append({"beta1": b1, "c": c, "status": q.status})
+        results.append(q)
         if q.status == "certified" and (best is None or q.c < best.c):
             best = q
-        return q
+        return q.status, c
 
-    lo = beta1_max * settings.beta1_floor
-    hi = beta1_max
-    first = run(hi)
-    if first.status != "certified":
-        low = run(lo)
-        if low.status != "certified":
-            return low if best is None else best, trace
-        # largest feasible beta1 by bisection in log
+    search_beta(run, beta1_max, settings.beta1_points, floor=settings.beta1_floor)
+    if best is None:
+        last = [q for q in results if q.status != "certified"]
+        return (last[-1] if last else QuadraticCertificate("infeasible", beta1_max)), trace
+    return best, trace
+
+
+def search_beta(run: Any, beta_max: float, points: int, *, floor: float = 1e-4,
+                grid: int | None = None) -> None:
+    """Golden-section search of ``log beta`` on ``[floor beta_max, beta_max]`` for the least
+    value of ``run(beta) -> (status, value)``.
+
+    When ``beta_max`` is not ``certified``, the largest certified ``beta`` is found first by
+    bisection in ``log beta`` (the programs grow harder with ``beta``); when ``floor
+    beta_max`` is not certified either, ``grid`` points in ``log beta`` are tried and the
+    search refines around the best. The caller keeps what ``run`` returns.
+    """
+    lo, hi = beta_max * floor, beta_max
+    if run(hi)[0] != "certified":
+        if run(lo)[0] != "certified":
+            # feasible, if at all, strictly inside: scan a grid in log beta, then refine
+            # between the neighbours of the best grid point
+            betas = np.geomspace(lo, hi, (grid or max(points // 2, 3)) + 2)[1:-1]
+            vals = [run(float(b)) for b in betas]
+            ok = [j for j, v in enumerate(vals) if v[0] == "certified"]
+            if not ok:
+                return
+            j = min(ok, key=lambda j: vals[j][1])
+            lo = float(betas[j - 1]) if j > 0 else lo
+            hi = float(betas[j + 1]) if j + 1 < len(betas) else hi
+            points = max(points - len(betas), 6)
+            _golden(run, lo, hi, points)
+            return
         a, b = math.log(lo), math.log(hi)
         for _ in range(8):
             m = (a + b) / 2
-            if run(math.exp(m)).status == "certified":
+            if run(math.exp(m))[0] == "certified":
                 a = m
             else:
                 b = m
         hi = math.exp(a)
+    _golden(run, lo, hi, points)
+
+
+def _golden(run: Any, lo: float, hi: float, points: int) -> None:
+    """Golden-section search of the least ``run(beta)[1]`` on ``[lo, hi]`` in ``log beta``."""
     a, b = math.log(lo), math.log(hi)
     g = (math.sqrt(5) - 1) / 2
     x1, x2 = b - g * (b - a), a + g * (b - a)
-    f1, f2 = run(math.exp(x1)).c, run(math.exp(x2)).c
-    for _ in range(max(0, settings.beta1_points - 4)):
+    f1, f2 = run(math.exp(x1))[1], run(math.exp(x2))[1]
+    for _ in range(max(0, points - 4)):
         if f1 <= f2:
             b, x2, f2 = x2, x1, f1
             x1 = b - g * (b - a)
-            f1 = run(math.exp(x1)).c
+            f1 = run(math.exp(x1))[1]
         else:
             a, x1, f1 = x1, x2, f2
             x2 = a + g * (b - a)
-            f2 = run(math.exp(x2)).c
-    assert best is not None
-    return best, trace
+            f2 = run(math.exp(x2))[1]

@@ -98,5 +98,14 @@ def _print_summary(d: dict, out: Path | None) -> None:
     if "c_star" in d:
         typer.echo(f"  c* {_fmt(d['c_star'])}, V2(0) {_fmt(d['V2_initial'])}, initial inside: "
                    f"{d['initial_inside']}, tau_max for it {_fmt(d['tau_max_min_for_initial'])}")
+        box = (d.get("saturation") or {}).get("box_region") or {}
+        if box.get("region"):
+            r = box["region"]
+            typer.echo(f"  region: a level per axis, V_i <= {_fmt(r['a'])}, z2'Qz2/2 <= 1, "
+                       f"|d_tilde| <= {_fmt(r.get('d_tilde_box'))}; max |tau| "
+                       f"{_fmt(r['tau_sup'])}")
+        elif d.get("tau_max_min_for_region"):
+            typer.echo(f"  a region is certified from tau_max "
+                       f"{_fmt(d['tau_max_min_for_region'])} (along the ray of the given limits)")
     if out is not None:
         typer.echo(f"wrote {out / 'certificate.json'}")

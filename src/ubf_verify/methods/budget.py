@@ -177,7 +177,9 @@ class Budget:
             else f"its budget of {self.seconds:g} s"
         )
         # raising --time-limit helps only when it, not the derivation's own budget, ended it
-        advice = "simplify V, or raise it with --time-limit" if self.limited_by_command else "simplify V"
+        advice = (
+            "simplify V, or raise it with --time-limit" if self.limited_by_command else "simplify V"
+        )
         return DerivationLimit(
             f"{self.barrier}: symbolic derivation did not finish within {which} (at step "
             f"'{self.step}'); {advice}"
