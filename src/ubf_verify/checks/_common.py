@@ -381,14 +381,8 @@ def simulate_each(
 
 
 def simulate_many(
-    cases: Sequence[Case],
-    method: Method | str,
-    observer: bool | None,
-    *,
-    t_final: float,
-    dt: float = 0.05,
-    progress: Progress | None = None,
+    cases: Sequence[Case], method: Method | str, observer: bool | None, **options: Any
 ) -> list[Trajectory]:
-    """The trajectories of :func:`simulate_each` as a list (same parameters)."""
-    return list(simulate_each(cases, method, observer, t_final=t_final, dt=dt,
-                              progress=progress))  # fmt: skip
+    """The trajectories of :func:`simulate_each` as a list (same parameters: ``t_final``
+    [s], ``dt`` [s] and ``progress`` as keywords)."""
+    return list(simulate_each(cases, method, observer, **options))

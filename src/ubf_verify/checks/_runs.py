@@ -5,29 +5,42 @@ Every trajectory claim simulates, by default, the case's whole horizon (``case.t
 strictly inside the constraint set (and, for ``invariance``, whose bounds are drawn from the
 families of :func:`ubf_verify.strategies.sample_bound_functions`). The settings used are
 recorded in each result's evidence as ``horizon_s`` and ``runs`` (:func:`run_settings`).
+:func:`trajectory_claim` gives a claim's check its keyword interface (case, barrier, seed,
+horizon, runs, progress) and hands it these settings as one :class:`ClaimRuns`.
 """
 
 from __future__ import annotations
 
+import inspect
 import math
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..case import Case
+from ..case import Case, load_case
 from ..errors import UserInputError
 from ..signals import VectorSignal
 from ..strategies import sample_bound_functions, sample_initial_states
+from ._common import CheckResult, Progress, backend_for, simulate_each
+from ._subject import Subject, resolve_subject
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..simulation.trajectory import Trajectory
 
 __all__ = [
     "BOUND_DRAWS",
     "DEFAULT_RUNS",
     "MAX_RUNS",
+    "ClaimRuns",
     "drawn_cases",
     "horizon_for",
     "run_count",
     "run_settings",
     "split_runs",
     "tail_start_for",
+    "trajectory_claim",
     "with_state",
 ]
 
@@ -120,3 +133,125 @@ def drawn_cases(
 def split_runs(runs: int, settings: int) -> int:
     """Cases per observer setting so that ``settings`` settings give at least ``runs`` runs."""
     return max(1, math.ceil(int(runs) / max(1, int(settings))))
+
+
+@dataclass(frozen=True)
+class ClaimRuns:
+    """The settings every trajectory claim runs with (:func:`trajectory_claim`).
+
+    Attributes
+    ----------
+    case : Case
+        The loaded case.
+    subject : Subject
+        The barrier and its controller.
+    horizon : float
+        Horizon of the runs [s] (:func:`horizon_for`).
+    runs : int
+        Runs asked for (:func:`run_count`).
+    seed : int
+        Seed of the drawn initial states and bounds.
+    progress : callable or None
+        Receives short progress messages.
+    """
+
+    case: Case
+    subject: Subject
+    horizon: float
+    runs: int
+    seed: int
+    progress: Progress | None
+
+    @property
+    def tail_start(self) -> float:
+        """Start of the tail window [s] (:func:`tail_start_for`)."""
+        return tail_start_for(self.case, self.horizon)
+
+    def settings(self, runs: int | None = None) -> dict[str, object]:
+        """The evidence of the settings: :func:`run_settings` (with ``runs`` runs, default
+        :attr:`runs`) and the seed."""
+        return {**run_settings(self.horizon, self.runs if runs is None else runs),
+                "seed": self.seed}  # fmt: skip
+
+    def observer_evidence(self) -> dict[str, Any]:
+        """:meth:`settings` and the controller of runs with the observer, as the evidence
+        opens with them."""
+        method = self.subject.method
+        return {**self.settings(), "method": method.name, "observer": True,
+                "backend": backend_for(method), "barrier": self.subject.describe()}  # fmt: skip
+
+    def cases(self) -> list[Case]:
+        """The case as given and ``runs - 1`` variants with drawn initial states."""
+        return [self.case, *drawn_cases(self.case, self.runs - 1, self.seed, vary_bounds=False)]
+
+    def simulate(self, observer: bool | None = True, *, dt: float = 0.05) -> Iterator[Trajectory]:
+        """The runs of :meth:`cases` with the barrier's controller over the horizon.
+
+        Parameters
+        ----------
+        observer : bool or None
+            Observer setting (``None``: the method's default).
+        dt : float
+            Output sample spacing [s].
+        """
+        return simulate_each(self.cases(), self.subject.method, observer, t_final=self.horizon,
+                             dt=dt, progress=self.progress)  # fmt: skip
+
+
+#: The parameters :func:`trajectory_claim` gives every trajectory claim (numpydoc).
+_CLAIM_PARAMETERS = """\
+case : str or Case
+    The case (built-in name, TOML file or :class:`~ubf_verify.case.Case`).
+barrier : str, Method or Subject
+    The barrier whose controller runs (a built-in barrier or method id, a method file).
+seed : int
+    Seed of the drawn initial states (and bounds).
+t_final : float, optional
+    Horizon [s]; default the case's whole horizon.
+runs : int, optional
+    Runs in all, every observer setting counted (default :data:`~._runs.DEFAULT_RUNS`).
+progress : callable, optional
+    Receives short progress messages."""
+
+
+def trajectory_claim(body: Callable[..., CheckResult]) -> Callable[..., CheckResult]:
+    """The check of a trajectory claim: ``body(claim, **more)`` with a keyword interface.
+
+    The check returned takes ``case`` (default ``"paper"``), ``barrier`` (default
+    ``"universal"``), ``seed`` (default 0), ``t_final`` [s], ``runs``, ``progress`` and the
+    keywords of ``body``; it loads the case, resolves the barrier, settles the horizon and the
+    number of runs and calls ``body`` with them as a :class:`ClaimRuns`. Its docstring is
+    ``body``'s with these parameters added to its ``Parameters`` section.
+
+    Raises
+    ------
+    UserInputError
+        (From the check) for a bad case, barrier or number of runs.
+    """
+
+    def check(
+        *,
+        case: str | Case = "paper",
+        barrier: Any = "universal",
+        seed: int = 0,
+        t_final: float | None = None,
+        runs: int | None = None,
+        progress: Progress | None = None,
+        **more: Any,
+    ) -> CheckResult:
+        base = load_case(case)
+        subject = resolve_subject(barrier)
+        claim = ClaimRuns(case=base, subject=subject, horizon=horizon_for(base, t_final),
+                          runs=run_count(runs), seed=seed, progress=progress)  # fmt: skip
+        return body(claim, **more)
+
+    doc = inspect.cleandoc(body.__doc__ or "")
+    header = "Parameters\n----------\n"
+    if header in doc:
+        doc = doc.replace(header, header + _CLAIM_PARAMETERS + "\n", 1)
+    else:
+        doc = doc + "\n\n" + header + _CLAIM_PARAMETERS
+    check.__doc__ = doc
+    check.__module__ = body.__module__
+    check.__name__ = check.__qualname__ = body.__name__
+    return check

@@ -19,13 +19,11 @@ from typing import Any
 
 import numpy as np
 
-from ..case import Case, load_case
 from ..interval import UnsupportedExpression
 from ..simulation.layout import AXES
-from ._common import CheckResult, Progress, backend_for, method_for, simulate_each
+from ._common import CheckResult
 from ._lower_bound import quadratic_lower_bound, z1_bound
-from ._runs import drawn_cases, horizon_for, run_count, run_settings, tail_start_for
-from ._subject import resolve_subject
+from ._runs import ClaimRuns, run_settings, trajectory_claim
 from .exp_bound import theorem2_constants
 from .exp_stability import half_widths
 
@@ -35,33 +33,11 @@ CLAIM = ("The ultimate bound of (35) on |z1_i| (sqrt(2 beta2/beta1) for the univ
          "confines the tracking error to a neighbourhood inside the constraint set.")
 
 
-def check(
-    *,
-    case: str | Case = "paper",
-    barrier: Any = "universal",
-    seed: int = 0,
-    t_final: float | None = None,
-    runs: int | None = None,
-    progress: Progress | None = None,
-    **_: object,
-) -> CheckResult:
-    """Compare the ultimate bound of (35) with the constraint and the runs (module notes).
-
-    Parameters
-    ----------
-    t_final : float, optional
-        Horizon [s]; default the case's whole horizon.
-    runs : int, optional
-        Runs (default :data:`~._runs.DEFAULT_RUNS`).
-    """
-    base = load_case(case)
-    sub = resolve_subject(barrier)
-    horizon = horizon_for(base, t_final)
-    n_runs = run_count(runs)
-    evidence: dict[str, Any] = {**run_settings(horizon, n_runs), "seed": seed,
-                                "method": sub.method.name, "observer": True,
-                                "backend": backend_for(sub.method), "barrier": sub.describe(),
-                                "axes": list(AXES)}  # fmt: skip
+@trajectory_claim
+def check(claim: ClaimRuns, **_: object) -> CheckResult:
+    """Compare the ultimate bound of (35) with the constraint and the runs (module notes)."""
+    base, sub, horizon = claim.case, claim.subject, claim.horizon
+    evidence: dict[str, Any] = {**claim.observer_evidence(), "axes": list(AXES)}
     try:
         const = theorem2_constants(base, horizon)
     except UnsupportedExpression as exc:
@@ -85,12 +61,11 @@ def check(
     # it is taken at the largest bound of the axis
     ultimate = z1_bound(lower, np.array([beta2 / beta1]), k_big[None, :])[0]
     radius = float(np.sqrt(2 * beta2 / beta1))
-    cases = [base, *drawn_cases(base, n_runs - 1, seed, vary_bounds=False)]
     tail_z1 = np.zeros(3)
     n_done = 0
-    for traj in simulate_each(cases, method_for(sub), True, t_final=horizon, progress=progress):
+    for traj in claim.simulate():
         n_done += 1
-        tail = traj.t >= tail_start_for(base, horizon)
+        tail = traj.t >= claim.tail_start
         if np.any(tail):
             tail_z1 = np.maximum(tail_z1, np.max(np.abs(traj.z1)[tail], axis=0))
     constrained = np.isfinite(widths)
@@ -102,7 +77,7 @@ def check(
         "constraint_half_widths": widths.tolist(), "largest_bound_k": k_big.tolist(),
         "bound_over_half_width": [float(u / w) if np.isfinite(w) else None
                                   for u, w in zip(ultimate, widths, strict=True)],
-        "tail_start_s": tail_start_for(base, horizon), "tail_max_abs_z1": tail_z1.tolist(),
+        "tail_start_s": claim.tail_start, "tail_max_abs_z1": tail_z1.tolist(),
         "bound_over_tail_error": [float(u / e) if e > 0 else None
                                   for u, e in zip(ultimate, tail_z1, strict=True)],
         "axes_where_bound_is_not_inside_the_constraint": useless,

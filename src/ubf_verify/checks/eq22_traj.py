@@ -16,12 +16,11 @@ from typing import Any
 import numpy as np
 
 from ..barriers import select_bound
-from ..case import Case, load_case
 from ..kinematics import rotation
 from ..simulation.layout import AXES
 from ..simulation.trajectory import Trajectory
-from ._common import CheckResult, Progress, backend_for, method_for, simulate_each
-from ._runs import drawn_cases, horizon_for, run_count, run_settings
+from ._common import CheckResult, backend_for
+from ._runs import ClaimRuns, run_settings, trajectory_claim
 from ._subject import resolve_subject
 
 __all__ = ["FD_TOLERANCE", "SLACK_TOLERANCE", "check", "slack_along"]
@@ -102,19 +101,8 @@ def slack_along(traj: Trajectory, barrier: Any, h1_factor: float = 1.0) -> dict[
             "fd_error": fd_err, "fd_unresolved": unresolved}  # fmt: skip
 
 
-def check(
-    *,
-    case: str | Case = "paper",
-    barrier: Any = "universal",
-    examples: int = 200,
-    seed: int = 0,
-    t_final: float | None = None,
-    runs: int | None = None,
-    dt: float = DT,
-    h1_factor: float = 1.0,
-    progress: Progress | None = None,
-    **_: object,
-) -> CheckResult:
+@trajectory_claim
+def check(claim: ClaimRuns, *, dt: float = DT, h1_factor: float = 1.0, **_: object) -> CheckResult:
     """Check (22) at every output sample of closed-loop runs.
 
     Runs: the case as given and ``runs - 1`` variants with initial states drawn inside the
@@ -123,23 +111,15 @@ def check(
 
     Parameters
     ----------
-    t_final : float, optional
-        Horizon [s]; default the case's whole horizon.
-    runs : int, optional
-        Runs in all (default :data:`~._runs.DEFAULT_RUNS`).
     dt : float
         Output sample spacing [s] (:data:`DT`).
     h1_factor : float
         Multiplies ``H1`` in the right side (``1``: the paper's claim; larger values test
         that the check can fail).
     """
-    base = load_case(case)
-    horizon = horizon_for(base, t_final)
-    cases = [base, *drawn_cases(base, run_count(runs) - 1, seed, vary_bounds=False)]
-    sub = resolve_subject(barrier)
-    method = method_for(sub)
-    trajs = simulate_each(cases, method, sub.observer, t_final=horizon, dt=dt,
-                          progress=progress)  # fmt: skip
+    sub, horizon = claim.subject, claim.horizon
+    method = sub.method
+    trajs = claim.simulate(sub.observer, dt=dt)
     worst: dict[str, Any] | None = None
     fd_worst = 0.0
     fd_samples = 0
@@ -168,7 +148,7 @@ def check(
         if rel[i] < -SLACK_TOLERANCE and counterexample is None:
             counterexample = here | {"case_toml": traj.case.to_toml()}
     evidence: dict[str, Any] = {
-        **run_settings(horizon, n_runs), "samples": samples, "seed": seed,
+        **run_settings(horizon, n_runs), "samples": samples, "seed": claim.seed,
         "method": sub.method_id, "observer": sub.observer, "backend": backend_for(method),
         "barrier": sub.describe(),
         "slack_tolerance": SLACK_TOLERANCE, "fd_tolerance": FD_TOLERANCE, "dt": dt,

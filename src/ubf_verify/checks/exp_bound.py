@@ -26,13 +26,12 @@ from typing import Any
 
 import numpy as np
 
-from ..case import Case, load_case
+from ..case import Case
 from ..interval import UnsupportedExpression, sup_norm
 from ..simulation.layout import AXES
-from ._common import CheckResult, Progress, backend_for, method_for, simulate_each
+from ._common import CheckResult, backend_for
 from ._lower_bound import quadratic_lower_bound, z1_bound
-from ._runs import drawn_cases, horizon_for, run_count, run_settings
-from ._subject import resolve_subject
+from ._runs import ClaimRuns, run_settings, trajectory_claim
 
 __all__ = ["LOOSE_RATIO", "TOLERANCE", "check", "theorem2_constants"]
 
@@ -73,36 +72,20 @@ def theorem2_constants(case: Case, t_final: float) -> dict[str, Any]:
     }  # fmt: skip
 
 
+@trajectory_claim
 def check(
-    *,
-    case: str | Case = "paper",
-    barrier: Any = "universal",
-    examples: int = 200,
-    seed: int = 0,
-    t_final: float | None = None,
-    runs: int | None = None,
-    beta1_factor: float = 1.0,
-    beta2_factor: float = 1.0,
-    progress: Progress | None = None,
-    **_: object,
+    claim: ClaimRuns, *, beta1_factor: float = 1.0, beta2_factor: float = 1.0, **_: object
 ) -> CheckResult:
     """Check (35) and the derived bounds along runs with the observer.
 
     Parameters
     ----------
-    t_final : float, optional
-        Horizon [s]; default the case's whole horizon.
-    runs : int, optional
-        Runs in all (default :data:`~._runs.DEFAULT_RUNS`).
     beta1_factor, beta2_factor : float
         Multiply ``beta1`` and ``beta2`` (``1``: the paper's claim; other values test that the
         check can fail).
     """
-    base = load_case(case)
-    sub = resolve_subject(barrier)
+    base, sub, horizon = claim.case, claim.subject, claim.horizon
     barrier = sub.name
-    horizon = horizon_for(base, t_final)
-    n_runs = run_count(runs)
     try:
         const = theorem2_constants(base, horizon)
     except UnsupportedExpression as exc:
@@ -114,8 +97,8 @@ def check(
     beta1 = const["beta1"] * beta1_factor
     beta2 = const["beta2"] * beta2_factor
     lower = quadratic_lower_bound(sub)
-    evidence: dict[str, Any] = {"constants": const, **run_settings(horizon, n_runs),
-                                "seed": seed, "lower_bound_of_V": lower,
+    evidence: dict[str, Any] = {"constants": const, **claim.settings(),
+                                "lower_bound_of_V": lower,
                                 "z1_bound_used": lower["z1_bound"],
                                 "tolerance": TOLERANCE, "method": sub.method.name,
                                 "observer": True, "backend": backend_for(sub.method),
@@ -128,8 +111,6 @@ def check(
             reference="Theorem 2 (35)", barrier=barrier, verdict="inconclusive",
             evidence=evidence,
         )  # fmt: skip
-    cases = [base, *drawn_cases(base, n_runs - 1, seed, vary_bounds=False)]
-    trajs = simulate_each(cases, method_for(sub), True, t_final=horizon, progress=progress)
     lam_min = const["lambda_min_M"]
     z1_key = f"|z1_i|/({lower['z1_bound'] or 'no bound'})".replace("|z1_i| <= ", "")
     ratios = {"V2/Delta": 0.0, z1_key: [0.0, 0.0, 0.0],
@@ -141,7 +122,7 @@ def check(
     k_max: float | None = None
     largest_abs_E = 0.0
     n_done = 0
-    for traj in trajs:
+    for traj in claim.simulate():
         n_done += 1
         kk = np.concatenate([traj.k_lower.ravel(), traj.k_upper.ravel()])
         kk = kk[np.isfinite(kk)]

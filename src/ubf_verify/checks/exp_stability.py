@@ -27,12 +27,11 @@ from typing import Any
 
 import numpy as np
 
-from ..case import Case, load_case
+from ..case import Case
 from ..interval import UnsupportedExpression, sup_norm
 from ..simulation.layout import AXES
-from ._common import CheckResult, Progress, backend_for, method_for, simulate_each
-from ._runs import drawn_cases, horizon_for, run_count, run_settings, tail_start_for
-from ._subject import resolve_subject
+from ._common import CheckResult
+from ._runs import ClaimRuns, run_settings, trajectory_claim
 from .exp_bound import TOLERANCE, theorem2_constants
 
 __all__ = ["CLAIM", "check", "disturbance_rate_per_axis", "half_widths"]
@@ -65,37 +64,15 @@ def half_widths(case: Case, t_final: float, n: int = 2001) -> list[float]:
     return [float(v) for v in np.min(np.minimum(lo, up), axis=0)]
 
 
-def check(
-    *,
-    case: str | Case = "paper",
-    barrier: Any = "universal",
-    seed: int = 0,
-    t_final: float | None = None,
-    runs: int | None = None,
-    progress: Progress | None = None,
-    **_: object,
-) -> CheckResult:
+@trajectory_claim
+def check(claim: ClaimRuns, **_: object) -> CheckResult:
     """Decide the claim as printed and report what holds instead (see the module notes).
 
-    Parameters
-    ----------
-    case : str or Case
-        The case (its disturbance decides whether the origin is an equilibrium).
-    barrier : str, Method or Subject
-        The barrier whose controller runs (with the observer).
-    t_final : float, optional
-        Horizon [s]; default the case's whole horizon.
-    runs : int, optional
-        Runs (default :data:`~._runs.DEFAULT_RUNS`).
+    The case's disturbance decides whether the origin is an equilibrium; the barrier's
+    controller runs with the observer.
     """
-    base = load_case(case)
-    sub = resolve_subject(barrier)
-    horizon = horizon_for(base, t_final)
-    n_runs = run_count(runs)
-    evidence: dict[str, Any] = {**run_settings(horizon, n_runs), "seed": seed,
-                                "method": sub.method.name, "observer": True,
-                                "backend": backend_for(sub.method), "barrier": sub.describe(),
-                                "tolerance": TOLERANCE}  # fmt: skip
+    base, sub, horizon = claim.case, claim.subject, claim.horizon
+    evidence: dict[str, Any] = {**claim.observer_evidence(), "tolerance": TOLERANCE}
     try:
         const = theorem2_constants(base, horizon)
         rates = disturbance_rate_per_axis(base, horizon)
@@ -117,15 +94,13 @@ def check(
     })  # fmt: skip
     moving = [i for i, r in enumerate(rates) if r["lower"] > 0]
     constant = all(r["upper"] == 0 for r in rates)
-    cases = [base, *drawn_cases(base, n_runs - 1, seed, vary_bounds=False)]
-    trajs = simulate_each(cases, method_for(sub), True, t_final=horizon, progress=progress)
     tail_d = np.zeros(3)
     tail_z1 = np.zeros(3)
     worst_decay = 0.0
     n_done = 0
-    for traj in trajs:
+    for traj in claim.simulate():
         n_done += 1
-        tail = traj.t >= tail_start_for(base, horizon)
+        tail = traj.t >= claim.tail_start
         if np.any(tail):
             tail_d = np.maximum(tail_d, np.max(np.abs(traj.d - traj.d_hat)[tail], axis=0))
             tail_z1 = np.maximum(tail_z1, np.max(np.abs(traj.z1)[tail], axis=0))
@@ -135,7 +110,7 @@ def check(
                 r = np.where(envelope > 0, traj.V2 / envelope, np.where(traj.V2 > 0, np.inf, 0))
             worst_decay = max(worst_decay, float(np.max(r)))
     evidence.update(run_settings(horizon, n_done))
-    evidence["tail_start_s"] = tail_start_for(base, horizon)
+    evidence["tail_start_s"] = claim.tail_start
     evidence["tail_max_abs_d_tilde"] = tail_d.tolist()
     evidence["tail_d_tilde_over_prediction"] = [
         float(a / b) if b > 0 else None for a, b in zip(tail_d, predicted, strict=True)]

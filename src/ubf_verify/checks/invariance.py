@@ -20,42 +20,22 @@ from typing import Any
 
 import numpy as np
 
-from ..case import Case, load_case
 from ..simulation.layout import AXES
-from ._common import CheckResult, Progress, backend_for, method_for, simulate_each
-from ._runs import drawn_cases, horizon_for, run_count, run_settings, split_runs
-from ._subject import resolve_subject
+from ._common import CheckResult, backend_for, method_for, simulate_each
+from ._runs import ClaimRuns, drawn_cases, run_settings, split_runs, trajectory_claim
 
 __all__ = ["check"]
 
 
-def check(
-    *,
-    case: str | Case = "paper",
-    barrier: Any = "universal",
-    examples: int = 200,
-    seed: int = 0,
-    t_final: float | None = None,
-    runs: int | None = None,
-    progress: Progress | None = None,
-    **_: object,
-) -> CheckResult:
-    """Search closed-loop runs for a constraint crossing (see the module notes).
-
-    Parameters
-    ----------
-    t_final : float, optional
-        Horizon [s]; default the case's whole horizon.
-    runs : int, optional
-        Runs in all, both observer settings counted (default :data:`~._runs.DEFAULT_RUNS`).
-    """
-    base = load_case(case)
-    horizon = horizon_for(base, t_final)
-    per_setting = split_runs(run_count(runs), 2)
+@trajectory_claim
+def check(claim: ClaimRuns, **_: object) -> CheckResult:
+    """Search closed-loop runs for a constraint crossing (see the module notes)."""
+    base, seed, horizon = claim.case, claim.seed, claim.horizon
+    per_setting = split_runs(claim.runs, 2)
     own = max(0, (per_setting - 1) // 10)  # drawn states for the case's own bounds
     cases = [base, *drawn_cases(base, own, seed, vary_bounds=False),
              *drawn_cases(base, per_setting - 1 - own, seed + 1, vary_bounds=True)]
-    sub = resolve_subject(barrier)
+    sub = claim.subject
     method = method_for(sub)
     label = getattr(method, "name", str(method))
     per_run: list[dict[str, Any]] = []
@@ -64,7 +44,7 @@ def check(
     worst_margin = np.inf
     worst_at: dict[str, Any] | None = None
     for observer in (True, False):
-        trajs = simulate_each(cases, method, observer, t_final=horizon, progress=progress)
+        trajs = simulate_each(cases, method, observer, t_final=horizon, progress=claim.progress)
         for c, traj in zip(cases, trajs, strict=True):
             absE = np.abs(traj.E)
             finite = np.isfinite(absE)
