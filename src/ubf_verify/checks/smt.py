@@ -32,6 +32,7 @@ non-polynomial, ...) is ``not decidable`` here, and the result says which functi
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -225,6 +226,32 @@ def _confirm(expr: sympy.Expr, point: dict[sympy.Symbol, sympy.Rational], cond: 
     return ok, str(sympy.N(value, 12))
 
 
+def _not_decidable(statement: str, exc: _NotDecidable, timeout_ms: int,
+                   relaxed: list[str] | None = None) -> SmtResult:  # fmt: skip
+    """The result of a query with a function z3 cannot take (``exc`` names it)."""
+    return SmtResult("not decidable", statement, relaxed if relaxed is not None else [],
+                     reason=f"{exc} is outside z3's arithmetic", timeout_ms=timeout_ms)  # fmt: skip
+
+
+def _answer(statement: str, tr: _Translator, timeout_ms: int, res: str, found: Any,
+            confirm: Callable[[Any], tuple[bool, str, dict[str, str]]]) -> SmtResult:  # fmt: skip
+    """The result of z3's answer ``res`` (model ``found`` or ``None``): ``proven`` on
+    ``unsat``, ``refuted`` when ``confirm(found)`` (whether the claim fails exactly at the
+    model, the value there and the model as text) confirms the model, ``unknown`` otherwise."""
+    if res == "unsat":
+        return SmtResult("proven", statement, tr.relaxed, reason="unsat",
+                         timeout_ms=timeout_ms)  # fmt: skip
+    if found is None:
+        return SmtResult("unknown", statement, tr.relaxed, reason=res, timeout_ms=timeout_ms)
+    ok, value, shown = confirm(found)
+    if ok:
+        return SmtResult("refuted", statement, tr.relaxed, shown, value, "sat, confirmed",
+                         timeout_ms)  # fmt: skip
+    return SmtResult("unknown", statement, tr.relaxed, shown, value,
+                     "sat for the relaxation only: the exact value has the claimed sign",
+                     timeout_ms)  # fmt: skip
+
+
 def eq22_condition(barrier: Any, side: str, *, h1_factor: float = 1.0,
                    timeout_ms: int = TIMEOUT_MS, model: Any = None,
                    difference: sympy.Expr | None = None) -> SmtResult:  # fmt: skip
@@ -262,8 +289,7 @@ def eq22_condition(barrier: Any, side: str, *, h1_factor: float = 1.0,
     try:
         tr(D)
     except _NotDecidable as exc:
-        return SmtResult("not decidable", statement, reason=f"{exc} is outside z3's arithmetic",
-                         timeout_ms=timeout_ms)  # fmt: skip
+        return _not_decidable(statement, exc, timeout_ms)
     z, k = tr.var(Z), tr.var(m.k)
     cons = [tr.var(KL) > 0, tr.var(KU) > 0, sign * z > 0, sign * z < k, tr.var(H1) > 0,
             tr.var(BETA) >= 0]  # fmt: skip
@@ -280,24 +306,16 @@ def eq22_condition(barrier: Any, side: str, *, h1_factor: float = 1.0,
         if res != "unsat" and hbar_defined:
             res, found = _solve(D, ">", cons + hbar_defined, tr, timeout_ms)
     except _NotDecidable as exc:
-        return SmtResult("not decidable", statement, tr.relaxed,
-                         reason=f"{exc} is outside z3's arithmetic", timeout_ms=timeout_ms)
-    if res == "unsat":
-        return SmtResult("proven", statement, tr.relaxed, reason="unsat",
-                         timeout_ms=timeout_ms)  # fmt: skip
-    if found is None:
-        return SmtResult("unknown", statement, tr.relaxed, reason=res, timeout_ms=timeout_ms)
-    point = {s: _rational(found.eval(v, model_completion=True)) for s, v in tr.vars.items()
-             if s != HBAR}  # fmt: skip
-    extra = {HBAR: m.loop.Hbar1} if D.has(HBAR) else None
-    ok, value = _confirm(D, point, ">", extra)
-    shown = {str(s): str(v) for s, v in point.items()}
-    if ok:
-        return SmtResult("refuted", statement, tr.relaxed, shown, value, "sat, confirmed",
-                         timeout_ms)  # fmt: skip
-    return SmtResult("unknown", statement, tr.relaxed, shown, value,
-                     "sat for the relaxation only: the exact value has the claimed sign",
-                     timeout_ms)  # fmt: skip
+        return _not_decidable(statement, exc, timeout_ms, tr.relaxed)
+
+    def confirm(found: Any) -> tuple[bool, str, dict[str, str]]:
+        point = {s: _rational(found.eval(v, model_completion=True)) for s, v in tr.vars.items()
+                 if s != HBAR}  # fmt: skip
+        extra = {HBAR: m.loop.Hbar1} if D.has(HBAR) else None
+        ok, value = _confirm(D, point, ">", extra)
+        return ok, value, {str(s): str(v) for s, v in point.items()}
+
+    return _answer(statement, tr, timeout_ms, res, found, confirm)
 
 
 def barrier_condition(barrier: Any, sign: int, *, timeout_ms: int = TIMEOUT_MS) -> SmtResult:
@@ -327,22 +345,14 @@ def barrier_condition(barrier: Any, sign: int, *, timeout_ms: int = TIMEOUT_MS) 
         e = tr.var(E)
         res, model = _solve(f, "<=", [sign * e > 0, sign * e < 1], tr, timeout_ms)
     except _NotDecidable as exc:
-        return SmtResult("not decidable", statement, tr.relaxed,
-                         reason=f"{exc} is outside z3's arithmetic", timeout_ms=timeout_ms)
-    if res == "unsat":
-        return SmtResult("proven", statement, tr.relaxed, reason="unsat",
-                         timeout_ms=timeout_ms)  # fmt: skip
-    if model is None:
-        return SmtResult("unknown", statement, tr.relaxed, reason=res, timeout_ms=timeout_ms)
-    point = {E: _rational(model.eval(tr.var(E), model_completion=True))}
-    ok, value = _confirm(f, point, "<=")
-    shown = {"E": str(point[E])}
-    if ok:
-        return SmtResult("refuted", statement, tr.relaxed, shown, value, "sat, confirmed",
-                         timeout_ms)  # fmt: skip
-    return SmtResult("unknown", statement, tr.relaxed, shown, value,
-                     "sat for the relaxation only: the exact value has the claimed sign",
-                     timeout_ms)  # fmt: skip
+        return _not_decidable(statement, exc, timeout_ms, tr.relaxed)
+
+    def confirm(found: Any) -> tuple[bool, str, dict[str, str]]:
+        point = {E: _rational(found.eval(tr.var(E), model_completion=True))}
+        ok, value = _confirm(f, point, "<=")
+        return ok, value, {"E": str(point[E])}
+
+    return _answer(statement, tr, timeout_ms, res, model, confirm)
 
 
 def contradicts(verdict: str, smt: SmtResult) -> bool:
