@@ -107,6 +107,26 @@ class BisectionResult:
     worst_lower_bound: str = "inf"
     failed_area: float = 0.0
     extent: dict[str, list[float]] = field(default_factory=dict)
+    _worst: Any = field(default=None, repr=False)
+
+    def sort_box(self, value: Any) -> tuple[bool | None, Any, Any]:
+        """Count the interval ``value`` of the difference on one box: ``True`` when it is
+        certified ``>= 0`` (a proven box; its lower end is kept for :meth:`close`),
+        ``False`` when certified ``< 0`` (counted in :attr:`n_failed`), ``None`` when
+        undecided; with the two ends of ``value``."""
+        low, high = mpf(value.a), mpf(value.b)
+        if low >= 0:
+            self.proven_boxes += 1
+            self._worst = low if self._worst is None else min(self._worst, low)
+            return True, low, high
+        if high < 0:
+            self.n_failed += 1
+            return False, low, high
+        return None, low, high
+
+    def close(self) -> None:
+        """Set :attr:`worst_lower_bound` from the proven boxes counted by :meth:`sort_box`."""
+        self.worst_lower_bound = "inf" if self._worst is None else nstr(self._worst, 6)
 
     @property
     def certified(self) -> bool:
@@ -147,7 +167,6 @@ def bisect_1d(
     BisectionResult
     """
     out = BisectionResult()
-    worst = None
     stack = [(mpf(lo), mpf(hi))]
     with workprec(precision):
         while stack:
@@ -157,24 +176,19 @@ def bisect_1d(
                 out.undecided_boxes.append({"E": [float(a), float(b)], "reason": "budget"})
                 break
             out.evaluations += 1
-            value = slack(iv.mpf([a, b]))
-            low, high = mpf(value.a), mpf(value.b)
-            if low >= 0:
-                out.proven_boxes += 1
-                worst = low if worst is None else min(worst, low)
-            elif high < 0:
-                out.n_failed += 1
+            proven, low, high = out.sort_box(slack(iv.mpf([a, b])))
+            if proven is False:
                 if len(out.failed_boxes) < 20:
                     out.failed_boxes.append(
                         {"E": [float(a), float(b)], "difference": [nstr(low, 6), nstr(high, 6)]}
                     )
-            elif b - a < min_width:
+            elif proven is None and b - a < min_width:
                 out.n_undecided += 1
                 out.undecided_boxes.append({"E": [float(a), float(b)], "reason": "width"})
-            else:
+            elif proven is None:
                 m = (a + b) / 2
                 stack.extend([(m, b), (a, m)])
-    out.worst_lower_bound = "inf" if worst is None else nstr(worst, 6)
+    out.close()
     return out
 
 
@@ -209,21 +223,15 @@ def bisect_2d(
     area = (e1 - e0) * (l1 - l0)
     heap: list[tuple[float, int, tuple[Any, ...]]] = []
     counter = 0
-    worst = None
     ext = {"E": [math.inf, -math.inf], "log10_k": [math.inf, -math.inf]}
     with workprec(precision):
 
         def push(bx: tuple[Any, ...]) -> None:
-            nonlocal counter, worst
+            nonlocal counter
             a, b, c, d = bx
             out.evaluations += 1
-            value = slack(iv.mpf([a, b]), iv.mpf([c, d]))
-            low, high = mpf(value.a), mpf(value.b)
-            if low >= 0:
-                out.proven_boxes += 1
-                worst = low if worst is None else min(worst, low)
-            elif high < 0:
-                out.n_failed += 1
+            proven, low, high = out.sort_box(slack(iv.mpf([a, b]), iv.mpf([c, d])))
+            if proven is False:
                 out.failed_area += float((b - a) * (d - c)) / area
                 ext["E"] = [min(ext["E"][0], float(a)), max(ext["E"][1], float(b))]
                 ext["log10_k"] = [min(ext["log10_k"][0], float(c)), max(ext["log10_k"][1],
@@ -233,7 +241,7 @@ def bisect_2d(
                                          "k": [10 ** float(c), 10 ** float(d)],
                                          "difference": [nstr(low, 6), nstr(high, 6)],
                                          "_size": float((b - a) * (d - c))})  # fmt: skip
-            else:
+            elif proven is None:
                 counter += 1
                 heapq.heappush(heap, (-float((b - a) * (d - c)), counter, bx))
 
@@ -266,7 +274,7 @@ def bisect_2d(
     out.failed_boxes = out.failed_boxes[:5]
     if out.n_failed:
         out.extent = ext
-    out.worst_lower_bound = "inf" if worst is None else nstr(worst, 6)
+    out.close()
     return out
 
 
