@@ -84,6 +84,35 @@ def _broadcast_fill(out: NDArray[np.float64], index: tuple[Any, ...], value: Any
     out[index] = np.asarray(value, dtype=float)
 
 
+def _jet(
+    scalar: Callable[[float], Any],
+    array: Callable[[Any], Any],
+    t: ArrayLike,
+    shape: tuple[int, ...],
+) -> NDArray[np.float64]:
+    """The compiled table of a signal at time ``t`` [s], shape ``np.shape(t) + shape``.
+
+    A scalar ``t`` goes through ``scalar`` (compiled for :mod:`math`), falling back to
+    ``array`` (compiled for numpy) where that raises; the nested lists ``array`` returns
+    (scalars for constant entries, arrays otherwise) are broadcast into the result.
+    """
+    if type(t) is float or np.ndim(t) == 0:
+        try:
+            return np.array(scalar(float(t)), dtype=float)
+        except _SCALAR_ERRORS:
+            pass
+    ta = np.asarray(t, dtype=float)
+    out = np.empty(ta.shape + shape)
+    with np.errstate(all="ignore"):
+        table = array(ta)
+    for index in np.ndindex(*shape):
+        value = table
+        for i in index:
+            value = value[i]
+        _broadcast_fill(out, (..., *index), value)
+    return out
+
+
 class ScalarSignal:
     """A scalar time function with its first two derivatives.
 
@@ -168,18 +197,7 @@ class ScalarSignal:
             Where the function is undefined (``log`` of a negative number, ...) the
             entries are ``nan`` or ``inf``.
         """
-        if type(t) is float or np.ndim(t) == 0:
-            try:
-                return np.array(self._scalar(float(t)), dtype=float)
-            except _SCALAR_ERRORS:
-                pass
-        ta = np.asarray(t, dtype=float)
-        out = np.empty(ta.shape + (3,))
-        with np.errstate(all="ignore"):
-            values = self._array(ta)
-        for order, value in enumerate(values):
-            _broadcast_fill(out, (..., order), value)
-        return out
+        return _jet(self._scalar, self._array, t, (3,))
 
     def value(self, t: ArrayLike) -> NDArray[np.float64] | float:
         """Value ``f(t)`` only (see :meth:`jet`)."""
@@ -291,19 +309,7 @@ class VectorSignal:
             second derivative; axis 0, 1, 2 is ``x, y, psi``. Infinite components have
             value ``inf`` and derivatives ``0.0``.
         """
-        if type(t) is float or np.ndim(t) == 0:
-            try:
-                return np.array(self._scalar(float(t)), dtype=float)
-            except _SCALAR_ERRORS:
-                pass
-        ta = np.asarray(t, dtype=float)
-        out = np.empty(ta.shape + (3, 3))
-        with np.errstate(all="ignore"):
-            table = self._array(ta)
-        for order, row in enumerate(table):
-            for axis, value in enumerate(row):
-                _broadcast_fill(out, (..., order, axis), value)
-        return out
+        return _jet(self._scalar, self._array, t, (3, 3))
 
     def value(self, t: ArrayLike) -> NDArray[np.float64]:
         """Values only, shape ``np.shape(t) + (3,)`` (see :meth:`jet`)."""

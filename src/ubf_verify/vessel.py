@@ -29,6 +29,13 @@ from .kinematics import rotation
 __all__ = ["VesselParams", "cybership2", "VESSEL_PRESETS", "coriolis_damping", "vessel_rhs"]
 
 
+def _velocities(nu: ArrayLike) -> tuple[NDArray, NDArray, NDArray, NDArray[np.float64]]:
+    """``u, v, r`` of body velocities ``nu`` (..., 3) [m/s, m/s, rad/s] and a zero matrix of
+    shape (..., 3, 3) for the matrix built from them."""
+    nu = np.asarray(nu, dtype=float)
+    return nu[..., 0], nu[..., 1], nu[..., 2], np.zeros(nu.shape[:-1] + (3, 3))
+
+
 @dataclass(frozen=True)
 class VesselParams:
     """Hydrodynamic coefficients of a 3-DOF surface vessel (SI units).
@@ -136,12 +143,10 @@ class VesselParams:
         ndarray, shape (..., 3, 3)
             ``c13 = -m22 v - m23 r``, ``c23 = m11 u``, ``c31 = -c13``, ``c32 = -c23``.
         """
-        nu = np.asarray(nu, dtype=float)
-        u, v, r = nu[..., 0], nu[..., 1], nu[..., 2]
+        u, v, r, C = _velocities(nu)
         M = self.M
         c13 = -M[1, 1] * v - M[1, 2] * r
         c23 = M[0, 0] * u
-        C = np.zeros(nu.shape[:-1] + (3, 3))
         C[..., 0, 2] = c13
         C[..., 1, 2] = c23
         C[..., 2, 0] = -c13
@@ -161,10 +166,8 @@ class VesselParams:
         ndarray, shape (..., 3, 3)
             Damping [kg/s, kg m/s, kg m^2/s]; ``d12 = d13 = d21 = d31 = 0``.
         """
-        nu = np.asarray(nu, dtype=float)
-        u, v, r = nu[..., 0], nu[..., 1], nu[..., 2]
+        u, v, r, D = _velocities(nu)
         au, av, ar = np.abs(u), np.abs(v), np.abs(r)
-        D = np.zeros(nu.shape[:-1] + (3, 3))
         D[..., 0, 0] = -self.X_u - self.X_uu * au - self.X_uuu * u * u
         D[..., 1, 1] = -self.Y_v - self.Y_vv * av - self.Y_rv * ar
         D[..., 1, 2] = -self.Y_r - self.Y_vr * av - self.Y_rr * ar
