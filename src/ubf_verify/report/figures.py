@@ -15,8 +15,9 @@ no raster). Legends sit outside the axes and notes above them, so neither covers
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -164,6 +165,22 @@ def _three_axes(title_fig: str, trajs: Sequence[Trajectory], titles: bool = True
     return fig, axes
 
 
+def _against_reference(title_fig: str, trajs: Sequence[Trajectory], titles: bool,
+                       reference: str, reference_label: str, ylabels: Sequence[str],
+                       draw: Callable[[Any, Trajectory, int], None]):  # fmt: skip
+    """Three axes, each with the first run's ``reference`` signal (a wide grey line) and
+    what ``draw(ax, run, axis)`` plots of every run; ``(figure, axes)``."""
+    fig, axes = _three_axes(title_fig, trajs, titles)
+    ref = trajs[0]
+    for i, ax in enumerate(axes):
+        ax.plot(ref.t, getattr(ref, reference)[:, i], color="k", lw=2.0, alpha=0.35,
+                label=reference_label)  # fmt: skip
+        for tr in trajs:
+            draw(ax, tr, i)
+        ax.set_ylabel(ylabels[i])
+    return fig, axes
+
+
 def fig_errors(trajs: Sequence[Trajectory], titles: bool = True) -> Figure:
     """Figure 2: each position error with its lower and upper bound (Eq. (6))."""
     fig, axes = _three_axes("Fig. 2 position errors and their bounds", trajs, titles)
@@ -188,27 +205,25 @@ def fig_errors(trajs: Sequence[Trajectory], titles: bool = True) -> Figure:
 
 def fig_pose(trajs: Sequence[Trajectory], titles: bool = True) -> Figure:
     """Figure 3: each component of ``eta`` against ``eta_d``."""
-    fig, axes = _three_axes(r"Fig. 3 pose $\eta$ against $\eta_d$", trajs, titles)
-    ref = trajs[0]
-    for i, ax in enumerate(axes):
-        ax.plot(ref.t, ref.eta_d[:, i], color="k", lw=2.0, alpha=0.35, label=r"$\eta_d$")
-        for tr in trajs:
-            ax.plot(tr.t, tr.eta[:, i], label=run_label(tr), **_style(tr))
-        ax.set_ylabel(_POS_LABELS[i])
+
+    def draw(ax, tr: Trajectory, i: int) -> None:
+        ax.plot(tr.t, tr.eta[:, i], label=run_label(tr), **_style(tr))
+
+    fig, axes = _against_reference(r"Fig. 3 pose $\eta$ against $\eta_d$", trajs, titles,
+                                   "eta_d", r"$\eta_d$", _POS_LABELS, draw)  # fmt: skip
     _legend_outside(fig, axes)
     return fig
 
 
 def fig_disturbance(trajs: Sequence[Trajectory], titles: bool = True) -> Figure:
     """Figure 4: each disturbance component and the observer's estimates (Eq. (24))."""
-    fig, axes = _three_axes(r"Fig. 4 disturbance $d$ and estimate $\hat d$", trajs, titles)
-    ref = trajs[0]
-    for i, ax in enumerate(axes):
-        ax.plot(ref.t, ref.d[:, i], color="k", lw=2.0, alpha=0.35, label=r"$d$")
-        for tr in trajs:
-            if tr.observer:
-                ax.plot(tr.t, tr.d_hat[:, i], label=r"$\hat d$, " + run_label(tr), **_style(tr))
-        ax.set_ylabel(_DIST_LABELS[i])
+
+    def draw(ax, tr: Trajectory, i: int) -> None:
+        if tr.observer:
+            ax.plot(tr.t, tr.d_hat[:, i], label=r"$\hat d$, " + run_label(tr), **_style(tr))
+
+    fig, axes = _against_reference(r"Fig. 4 disturbance $d$ and estimate $\hat d$", trajs,
+                                   titles, "d", r"$d$", _DIST_LABELS, draw)  # fmt: skip
     if not any(tr.observer for tr in trajs):
         axes[0].set_title("no run with observer: no estimate drawn", loc="right", fontsize=7)
     _legend_outside(fig, axes)
