@@ -10,7 +10,7 @@ from typing import Annotated
 import typer
 
 from ..files import to_jsonable
-from .common import TimeLimitOption, user_errors
+from .common import TimeLimitOption, echo_rows, user_errors
 
 #: ``--time-limit`` default of ``campaign run`` [s] (a campaign is many runs).
 CAMPAIGN_TIME_LIMIT = 3600.0
@@ -28,10 +28,7 @@ def list_() -> None:
     """List the built-in campaigns with a one-line description."""
     from ..campaigns import list_campaigns
 
-    rows = list_campaigns()
-    width = max(len(name) for name, _ in rows)
-    for name, description in rows:
-        typer.echo(f"{name:<{width}}  {description}")
+    echo_rows(list_campaigns())
 
 
 @app.command("show")

@@ -7,25 +7,16 @@ from typing import Annotated
 import typer
 
 from ..case import case_text, list_cases
-from .common import user_errors
+from .common import echo_rows, listing_app, user_errors
 
-app = typer.Typer(
-    help="List the built-in cases, or print one (`cases show NAME`) to copy and edit.",
-    invoke_without_command=True,
-    no_args_is_help=False,
-    rich_markup_mode="markdown",
-    add_completion=False,
-)
+app = listing_app("List the built-in cases, or print one (`cases show NAME`) to copy and edit.")
 
 
 @app.callback()
 def cases(ctx: typer.Context) -> None:
     """List the built-in cases with a one-line description."""
     if ctx.invoked_subcommand is None:
-        rows = list_cases()
-        width = max(len(name) for name, _ in rows)
-        for name, description in rows:
-            typer.echo(f"{name:<{width}}  {description}")
+        echo_rows(list_cases())
 
 
 @app.command("show")

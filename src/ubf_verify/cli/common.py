@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from enum import StrEnum
 from typing import Annotated
 
@@ -13,7 +13,14 @@ import typer
 from ..errors import UserInputError
 from ..simulation.settings import BACKEND_DESCRIPTIONS
 
-__all__ = ["BackendName", "TimeLimitOption", "user_errors", "fail"]
+__all__ = [
+    "BackendName",
+    "TimeLimitOption",
+    "echo_rows",
+    "fail",
+    "listing_app",
+    "user_errors",
+]
 
 #: ``--time-limit`` of the commands that simulate: wall-clock seconds for the whole command.
 TimeLimitOption = Annotated[
@@ -28,6 +35,25 @@ TimeLimitOption = Annotated[
 #: Simulation backends selectable from the command line
 #: (:data:`ubf_verify.simulation.settings.BACKEND_DESCRIPTIONS`).
 BackendName = StrEnum("BackendName", {name: name for name in BACKEND_DESCRIPTIONS})
+
+
+def listing_app(help: str) -> typer.Typer:
+    """The app of a listing command: without a subcommand it lists (its callback), ``show
+    NAME`` prints one entry."""
+    return typer.Typer(
+        help=help,
+        invoke_without_command=True,
+        no_args_is_help=False,
+        rich_markup_mode="markdown",
+        add_completion=False,
+    )
+
+
+def echo_rows(rows: Sequence[tuple[str, str]]) -> None:
+    """Print ``name  description`` rows, the descriptions aligned in one column."""
+    width = max(len(name) for name, _ in rows)
+    for name, description in rows:
+        typer.echo(f"{name:<{width}}  {description}")
 
 
 def fail(message: str, code: int = 2) -> typer.Exit:

@@ -6,15 +6,11 @@ from typing import Annotated
 
 import typer
 
-from .common import user_errors
+from .common import echo_rows, listing_app, user_errors
 
-app = typer.Typer(
-    help="List the built-in controllers (method ids), or print one (`methods show NAME`) as a "
-    "method file to copy and edit.",
-    invoke_without_command=True,
-    no_args_is_help=False,
-    rich_markup_mode="markdown",
-    add_completion=False,
+app = listing_app(
+    "List the built-in controllers (method ids), or print one (`methods show NAME`) as a "
+    "method file to copy and edit."
 )
 
 
@@ -24,10 +20,7 @@ def methods(ctx: typer.Context) -> None:
     if ctx.invoked_subcommand is None:
         from ..methods.registry import list_methods, method_ids
 
-        rows = list_methods()
-        width = max(len(name) for name, _ in rows)
-        for name, description in rows:
-            typer.echo(f"{name:<{width}}  {description}")
+        echo_rows(list_methods())
         typer.echo("ids: " + ", ".join(method_ids()) + " (or a method file, .toml)")
 
 
