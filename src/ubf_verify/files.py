@@ -158,10 +158,14 @@ def read_bytes(
     source = os.fspath(path) if source is None else source
     check_regular_file(path, max_bytes=max_bytes, what=what, source=source, error=error)
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+
+    def unreadable(exc: OSError) -> Exception:
+        return error(source, "", f"cannot read the {what}: {exc.strerror or exc}")
+
     try:
         fd = os.open(path, flags)
     except OSError as exc:
-        raise error(source, "", f"cannot read the {what}: {exc.strerror or exc}") from None
+        raise unreadable(exc) from None
     try:
         info = os.fstat(fd)
         if not stat.S_ISREG(info.st_mode):
@@ -177,7 +181,7 @@ def read_bytes(
             if size > max_bytes:
                 raise error(source, "", f"{what} larger than {max_bytes} bytes")
     except OSError as exc:
-        raise error(source, "", f"cannot read the {what}: {exc.strerror or exc}") from None
+        raise unreadable(exc) from None
     finally:
         os.close(fd)
     return b"".join(chunks)
@@ -269,6 +273,24 @@ def _depth_check(data: Any, source: str, max_depth: int, error: ErrorFactory) ->
         stack.extend((v, depth + 1, k) for k, v in items)
 
 
+def _parse(text: str, kind: str, skip: re.Pattern[str], loads: Callable[[str], Any],
+           syntax_error: type[Exception], detail: Callable[[Exception], str], source: str,
+           max_depth: int, error: ErrorFactory) -> Any:  # fmt: skip
+    """``loads(text)`` after :func:`_precheck`, then :func:`_depth_check`: a ``syntax_error``
+    is reported with its message, an exhausted parser (recursion, memory, a value it refuses)
+    with ``detail(exc)``."""
+    text = text.removeprefix("\ufeff")
+    _precheck(text, skip, source, kind, max_depth, error)
+    try:
+        data = loads(text)
+    except syntax_error as exc:
+        raise error(source, "", f"invalid {kind}: {exc}") from None
+    except (RecursionError, ValueError, MemoryError) as exc:
+        raise error(source, "", f"invalid {kind}: {detail(exc)}") from None
+    _depth_check(data, source, max_depth, error)
+    return data
+
+
 def parse_toml(
     text: str,
     *,
@@ -279,16 +301,8 @@ def parse_toml(
     """TOML text as data; nesting and number length are checked before the parser runs."""
     import tomllib
 
-    text = text.removeprefix("\ufeff")
-    _precheck(text, _TOML_SKIP, source, "TOML", max_depth, error)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise error(source, "", f"invalid TOML: {exc}") from None
-    except (RecursionError, ValueError, MemoryError) as exc:
-        raise error(source, "", f"invalid TOML: {type(exc).__name__}") from None
-    _depth_check(data, source, max_depth, error)
-    return data
+    return _parse(text, "TOML", _TOML_SKIP, tomllib.loads, tomllib.TOMLDecodeError,
+                  lambda exc: type(exc).__name__, source, max_depth, error)  # fmt: skip
 
 
 def _json_constant(name: str) -> Any:
@@ -304,16 +318,9 @@ def parse_json(
 ) -> Any:
     """JSON text as data; nesting and number length are checked before the parser runs, and
     ``NaN``/``Infinity`` are refused."""
-    text = text.removeprefix("\ufeff")
-    _precheck(text, _JSON_SKIP, source, "JSON", max_depth, error)
-    try:
-        data = json.loads(text, parse_constant=_json_constant)
-    except json.JSONDecodeError as exc:
-        raise error(source, "", f"invalid JSON: {exc}") from None
-    except (RecursionError, ValueError, MemoryError) as exc:
-        raise error(source, "", f"invalid JSON: {str(exc)[:120] or type(exc).__name__}") from None
-    _depth_check(data, source, max_depth, error)
-    return data
+    return _parse(text, "JSON", _JSON_SKIP, lambda t: json.loads(t, parse_constant=_json_constant),
+                  json.JSONDecodeError, lambda exc: str(exc)[:120] or type(exc).__name__, source,
+                  max_depth, error)  # fmt: skip
 
 
 def read_toml(
@@ -346,22 +353,28 @@ def read_json(
     return parse_json(text, source=source, max_depth=max_depth, error=error)
 
 
-def atomic_write(path: str | Path, writer: Callable[[IO], None], *, binary: bool = False) -> Path:
+def atomic_write(
+    path: str | Path,
+    writer: Callable[[IO], None],
+    *,
+    binary: bool = False,
+    mode: int | None = None,
+) -> Path:
     """Write a file through ``writer(handle)`` into a temporary file, then rename it.
 
     A failure while writing leaves no partial file behind: the temporary file is
-    removed and ``path`` keeps its previous content (or stays absent).
+    removed and ``path`` keeps its previous content (or stays absent). The file gets
+    permission bits ``mode``, by default those a plain ``open()`` would give it.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        mode = "wb" if binary else "w"
         kwargs = {} if binary else {"encoding": "utf-8", "newline": ""}
-        with os.fdopen(fd, mode, **kwargs) as fh:
+        with os.fdopen(fd, "wb" if binary else "w", **kwargs) as fh:
             writer(fh)
         # mkstemp creates the file private (0600); give it the mode a plain open() would.
-        os.chmod(tmp, 0o666 & ~_umask())
+        os.chmod(tmp, 0o666 & ~_umask() if mode is None else mode)
         os.replace(tmp, path)
     except BaseException:
         try:

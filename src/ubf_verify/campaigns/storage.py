@@ -39,7 +39,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..errors import UserInputError
-from ..files import read_json, write_json
+from ..files import atomic_write, read_json, write_json
 
 __all__ = [
     "PARTS",
@@ -75,19 +75,7 @@ def part_path(out: Path, phase: str, method: str, first: int) -> Path:
 
 
 def _write_table(path: Path, table: pa.Table) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        pq.write_table(table, tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    atomic_write(path, lambda fh: pq.write_table(table, fh), binary=True, mode=0o644)
 
 
 def _table(rows: list[dict[str, Any]]) -> pa.Table:
