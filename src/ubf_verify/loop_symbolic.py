@@ -49,6 +49,7 @@ from typing import Any
 import sympy
 
 from .methods.definition import E as _E
+from .methods.definition import Z
 from .methods.registry import Method, MethodChoice, resolve_method
 
 __all__ = [
@@ -71,8 +72,6 @@ __all__ = [
     "hbar1_expr",
 ]
 
-#: Position error of one axis ``z = z1_i`` [m or rad].
-Z = sympy.Symbol("z", real=True)
 #: ``w = (R(psi) z2)_i``, the velocity error seen in the earth frame [m/s or rad/s].
 W = sympy.Symbol("w", real=True)
 #: Gain ``H1_i`` of (17) [1/s].
