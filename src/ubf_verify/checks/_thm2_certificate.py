@@ -7,13 +7,14 @@ controller (the case's ``[actuator]`` gives the limits of the region).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 from ..case import Case, load_case
 from ._common import CheckResult, Progress
 from ._subject import resolve_subject
 
-__all__ = ["certificate", "claim_result"]
+__all__ = ["certificate", "claim_check", "claim_result"]
 
 _CACHE: dict[tuple[Any, ...], Any] = {}
 
@@ -53,6 +54,24 @@ def claim_result(claim_id: str, claim: str, reference: str, case: str | Case, ba
     return CheckResult(claim=claim, reference=reference, barrier=sub.name,
                        verdict=part.verdict,  # type: ignore[arg-type]
                        evidence=evidence, counterexample=part.witness)  # fmt: skip
+
+
+def claim_check(claim_id: str, claim: str, reference: str, fields: tuple[str, ...], *,
+                module: str, summary: str) -> Callable[..., CheckResult]:  # fmt: skip
+    """The ``check`` of module ``module`` for one of the three claims (:func:`claim_result`
+    with evidence ``fields``); ``summary`` is its docstring.
+
+    The check takes ``case`` (default ``"paper"``), ``barrier`` (default ``"universal"``) and
+    ``progress``; other keywords are ignored.
+    """
+
+    def check(*, case: str | Case = "paper", barrier: Any = "universal",
+              progress: Progress | None = None, **_: object) -> CheckResult:  # fmt: skip
+        return claim_result(claim_id, claim, reference, case, barrier, progress, fields)
+
+    check.__doc__ = summary
+    check.__module__ = module
+    return check
 
 
 def _g(x: Any) -> str:

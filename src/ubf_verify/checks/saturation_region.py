@@ -8,21 +8,16 @@ actuator never saturates, so (32) and the constraint hold under saturation
 
 from __future__ import annotations
 
-from typing import Any
-
-from ..case import Case
-from ._common import CheckResult, Progress
-from ._thm2_certificate import claim_result
+from ._thm2_certificate import claim_check
 
 __all__ = ["check"]
 
-
-def check(*, case: str | Case = "paper", barrier: Any = "universal",
-          progress: Progress | None = None, **_: object) -> CheckResult:  # fmt: skip
-    """The region certified under the case's actuator limits (see the module notes)."""
-    return claim_result(
-        "saturation-region",
-        "|tau_i| <= tau_max_i at every t along every run from {V2 <= c*}, c* > beta2/beta1.",
-        "Theorem 2 under actuator limits", case, barrier, progress,
-        ("c", "c_star", "V2_initial", "initial_inside", "tau_max", "tau_max_min_for_initial",
-         "falsified"))
+check = claim_check(
+    "saturation-region",
+    "|tau_i| <= tau_max_i at every t along every run from {V2 <= c*}, c* > beta2/beta1.",
+    "Theorem 2 under actuator limits",
+    ("c", "c_star", "V2_initial", "initial_inside", "tau_max", "tau_max_min_for_initial",
+     "falsified"),
+    module=__name__,
+    summary="The region certified under the case's actuator limits (see the module notes).",
+)  # fmt: skip

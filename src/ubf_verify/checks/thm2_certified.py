@@ -8,21 +8,16 @@ optimised for the smallest ``c = beta2 / beta1`` (:mod:`ubf_verify.certify`).
 
 from __future__ import annotations
 
-from typing import Any
-
-from ..case import Case
-from ._common import CheckResult, Progress
-from ._thm2_certificate import claim_result
+from ._thm2_certificate import claim_check
 
 __all__ = ["check"]
 
-
-def check(*, case: str | Case = "paper", barrier: Any = "universal",
-          progress: Progress | None = None, **_: object) -> CheckResult:  # fmt: skip
-    """Certify (32) with optimised constants (see the module notes)."""
-    return claim_result(
-        "thm2-certified",
-        "V2_dot <= -beta1 V2 + beta2 on the whole constraint set, for every z2, d_tilde and "
-        "d_dot in the Assumption 1 box, at every t, with optimised beta1, beta2 and P.",
-        "Theorem 2 (32) certified", case, barrier, progress,
-        ("beta1", "beta2", "P", "c", "paper_radius", "paper"))
+check = claim_check(
+    "thm2-certified",
+    "V2_dot <= -beta1 V2 + beta2 on the whole constraint set, for every z2, d_tilde and "
+    "d_dot in the Assumption 1 box, at every t, with optimised beta1, beta2 and P.",
+    "Theorem 2 (32) certified",
+    ("beta1", "beta2", "P", "c", "paper_radius", "paper"),
+    module=__name__,
+    summary="Certify (32) with optimised constants (see the module notes).",
+)  # fmt: skip

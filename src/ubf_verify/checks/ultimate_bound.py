@@ -8,22 +8,17 @@ most ``c``, and inverting the barrier exactly on every ``k_i(t)`` gives
 
 from __future__ import annotations
 
-from typing import Any
-
-from ..case import Case
-from ._common import CheckResult, Progress
-from ._thm2_certificate import claim_result
+from ._thm2_certificate import claim_check
 
 __all__ = ["check"]
 
-
-def check(*, case: str | Case = "paper", barrier: Any = "universal",
-          progress: Progress | None = None, **_: object) -> CheckResult:  # fmt: skip
-    """The certified ultimate bounds (see the module notes)."""
-    return claim_result(
-        "ultimate-bound",
-        "limsup_t |z1_i(t)| <= the certified bound on every axis, from (32) and the exact "
-        "inverse of the barrier.",
-        "Theorem 2 ultimate bound certified", case, barrier, progress,
-        ("c", "ultimate_bound_z1", "ultimate_bound_z1_sqrt2c", "ultimate_bound_z2",
-         "ultimate_bound_d_tilde", "paper_radius", "tail_max_abs_z1"))
+check = claim_check(
+    "ultimate-bound",
+    "limsup_t |z1_i(t)| <= the certified bound on every axis, from (32) and the exact "
+    "inverse of the barrier.",
+    "Theorem 2 ultimate bound certified",
+    ("c", "ultimate_bound_z1", "ultimate_bound_z1_sqrt2c", "ultimate_bound_z2",
+     "ultimate_bound_d_tilde", "paper_radius", "tail_max_abs_z1"),
+    module=__name__,
+    summary="The certified ultimate bounds (see the module notes).",
+)  # fmt: skip
