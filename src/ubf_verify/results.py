@@ -10,7 +10,7 @@ always had). Per-axis values are lists ``[x, y, psi]`` (``[u, v, r]`` for
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -89,15 +89,7 @@ class ControllerTerms:
     max_abs_z1: list[float]
 
     def as_dict(self) -> dict[str, Any]:
-        return {
-            "max_abs_V1": self.max_abs_V1,
-            "max_abs_V1_minus_quadratic": self.max_abs_V1_minus_quadratic,
-            "max_abs_Upsilon": self.max_abs_Upsilon,
-            "max_abs_Upsilon_minus_z1": self.max_abs_Upsilon_minus_z1,
-            "max_abs_n": self.max_abs_n,
-            "max_abs_Hbar1": self.max_abs_Hbar1,
-            "max_abs_z1": self.max_abs_z1,
-        }
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 @dataclass(frozen=True)
