@@ -8,7 +8,7 @@ beyond the bounds and its runs continue, so their ``rho`` is negative after a cr
 (the deepest excursion). The barrier laws are undefined at ``|E_i| = 1`` and their
 runs end at the crossing, so their ``rho`` is exactly ``0`` there: how far they would
 have gone does not exist. An axis without a bound has ``E_i = z1_i / k_i = 0``
-(``k_i = inf``, :func:`~ubf_verify.simulation.kernels.axis_margin`), so its margin is 1 at
+(``k_i = inf``, :func:`~ubf_verify.simulation.loop_parts.axis_margin`), so its margin is 1 at
 every sample: a case with no bound at all (the built-in ``unconstrained``) has
 ``rho = 1``, and its worst point is the first sample on axis ``x`` (every sample and axis
 tie, and ties go to the earlier time, then the first axis). The same definition

@@ -5,7 +5,8 @@ module              topic
 ==================  ==================================================================
 ``settings``        :class:`SimulationSettings`, solver options, resolution of defaults
 ``layout``          the state ``[eta, nu, x2_hat]`` and the flat jet of a case's signals
-``kernels``         numerical kernels shared by every backend (scalar and batched)
+``loop_parts``      the loop's scalar parts shared by every backend: margin, ``Hbar1``,
+                    noise, observer output, saturation, the barrier's generated terms
 ``events``          margin ``min_i (1 - |E_i|)``, crossing axis and time, run limits
 ``names``           names and units of every signal, the closed loop's inputs/states/outputs
 ``systems``         python-control ``nlsys`` blocks: vessel, disturbance, observer, controller,

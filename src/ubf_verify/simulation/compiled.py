@@ -65,7 +65,7 @@ from .fused import (
     loop_terms,
     measured_state,
 )
-from .kernels import axis_margin, hbar1_scalar, noise_scalar, saturate_scalar
+from .loop_parts import axis_margin, hbar1_scalar, noise_scalar, saturate_scalar
 from .layout import (
     AXES,
     DISTURBANCE,

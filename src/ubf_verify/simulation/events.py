@@ -39,7 +39,7 @@ from ..step_budget import (
     watch_window,
 )
 from ..step_budget import WINDOW as _WINDOW
-from .kernels import axis_margin
+from .loop_parts import axis_margin
 from .layout import LOWER, REFERENCE, UPPER
 from .settings import DEFAULT_TIME_LIMIT, SimulationSettings, SolverStepLimit, WallClockLimit
 

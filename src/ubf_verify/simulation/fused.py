@@ -10,7 +10,7 @@ block; :class:`FusedLoop` runs them on Python floats, for SciPy's integrators
 
 numpy on 3-vectors is dominated by per-call overhead, so the right-hand side
 runs on Python floats with the scalar kernels of
-:mod:`~ubf_verify.simulation.kernels`; :func:`scalar_control_terms` is the
+:mod:`~ubf_verify.simulation.loop_parts`; :func:`scalar_control_terms` is the
 control law of :func:`ubf_verify.control_law.control_terms` at one instant
 (tested equal), and the four time signals come from one compiled
 :class:`~ubf_verify.simulation.layout.JetEvaluator`.
@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..case import Case
 from ..control_law import ControlTerms, Method, get_method
 from ..vessel import VesselParams
-from .kernels import (
+from .loop_parts import (
     coriolis_damping,
     generated_axis_terms,
     hbar1_scalar,
@@ -76,7 +76,7 @@ _REF, _LO, _UP, _D = REFERENCE, LOWER, UPPER, DISTURBANCE
 def barrier_kernel(method: Method) -> Callable[..., tuple[float, float, float]]:
     """The scalar barrier kernel ``(z, k, kd, kdd, zd) -> (Upsilon, n, n_dot)`` of ``method``.
 
-    Generated from the barrier's definition (:func:`~.kernels.generated_axis_terms`).
+    Generated from the barrier's definition (:func:`~.loop_parts.generated_axis_terms`).
     """
     return generated_axis_terms(method.barrier)
 
@@ -90,7 +90,7 @@ def axis_law(
     ``w_dot`` its time derivative; ``axis_terms`` is the barrier kernel
     (:func:`barrier_kernel`).
     """
-    if z > 0.0:  # Eq. (6), as kernels.axis_margin and barriers.select_bound
+    if z > 0.0:  # Eq. (6), as loop_parts.axis_margin and barriers.select_bound
         k, kd, kdd = ku, kud, kudd
     else:
         k, kd, kdd = kl, kld, kldd
@@ -190,7 +190,7 @@ def controller_tau(axis_terms, jet, u, p, out) -> None:
 def measured_state(t, x, p) -> tuple:
     """``(eta_m, nu_m)``: the pose and velocities the controller and observer see.
 
-    ``x[0:6]`` plus the measurement noise of ``p`` at ``t`` (:func:`~.kernels.noise_scalar`);
+    ``x[0:6]`` plus the measurement noise of ``p`` at ``t`` (:func:`~.loop_parts.noise_scalar`);
     exactly ``x[0:6]`` without noise.
     """
     if p[P_NOISE_K] > 0.0:
@@ -220,7 +220,7 @@ def loop_terms(axis_terms, jet, t, x, p) -> tuple:
     """
     eta_m, nu_m = measured_state(t, x, p)
     nt = coriolis_damping(p[P_CD : P_CD + 18], nu_m[0], nu_m[1], nu_m[2])
-    if p[P_OBSERVER] != 0.0:  # kernels.observer_output, Eq. (24), per axis
+    if p[P_OBSERVER] != 0.0:  # loop_parts.observer_output, Eq. (24), per axis
         k1 = p[P_KAPPA1]
         d_hat = (k1 * (nu_m[0] - x[6]), k1 * (nu_m[1] - x[7]), k1 * (nu_m[2] - x[8]))
     else:
@@ -296,7 +296,7 @@ def scalar_control_terms(
 
     The same mathematics (Eqs. (4)-(7), (17), (25), (28), (39)-(40), Remark 3)
     evaluated per axis without array overhead, with the scalar kernels of
-    :mod:`~ubf_verify.simulation.kernels`. Used by the right-hand side of
+    :mod:`~ubf_verify.simulation.loop_parts`. Used by the right-hand side of
     :class:`FusedLoop`; the tests check it against ``control_terms``.
 
     Parameters

@@ -44,7 +44,7 @@ from ..case.uncertainty import Actuator
 from ..control_law import Method, barrier_sum, control_terms
 from ..signals import VectorSignal
 from ..vessel import VesselParams, vessel_rhs
-from .kernels import observer_output
+from .loop_parts import observer_output
 from .names import ETA, MONITOR_OUTPUTS, NU, no_bound_as_zero, vector_names
 
 #: Inputs of the controller, observer and monitor that carry the measured state.

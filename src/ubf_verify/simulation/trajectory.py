@@ -23,7 +23,7 @@ from ..barriers import normalized_error, select_bound
 from ..case import Case
 from ..control_law import barrier_sum, control_terms
 from ..files import atomic_write
-from .kernels import observer_output
+from .loop_parts import observer_output
 from .layout import AXES
 from .metrics import trajectory_metrics
 from .names import (

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from ubf_verify.barriers import get_barrier, select_bound
 from ubf_verify.control_law import hbar1
-from ubf_verify.simulation import kernels as K
+from ubf_verify.simulation import loop_parts as K
 from ubf_verify.simulation.events import crossing_axis, margin
 from ubf_verify.simulation.layout import JET_SIZE, jet_evaluator, jet_index
 from ubf_verify.vessel import cybership2

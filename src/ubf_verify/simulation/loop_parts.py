@@ -1,4 +1,4 @@
-"""The scalar kernels of the closed loop, one definition each.
+"""The scalar parts of the closed loop (its leaf kernels), one definition each.
 
 =========================  ==============================================================
 quantity                   kernel (Python floats; numba compiles the same function)
@@ -17,7 +17,7 @@ on Python floats or compiled, the ensembles member by member
 (:class:`~ubf_verify.simulation.vectorized.StackedLoop`), the python-control controller
 block through the compiled law. The numpy definitions the tests compare them with are
 :func:`ubf_verify.control_law.hbar1`, :func:`ubf_verify.barriers.select_bound` and
-:func:`ubf_verify.control_law.control_terms` (``tests/test_simulation_kernels.py``).
+:func:`ubf_verify.control_law.control_terms` (``tests/test_loop_parts.py``).
 
 The barrier terms (``Upsilon`` of Eq. (25), Remark 3's ``n`` and ``n_dot``) are not written
 here at all: they are generated from the barrier's one definition
