@@ -3,7 +3,8 @@
 - :mod:`.model`: :class:`Case`, :class:`Gains`, :class:`SolverOptions`;
 - :mod:`.validate`: certified finiteness and positivity on the horizon, the initial
   state, warnings where Theorem 2's assumptions fail;
-- :mod:`.toml_io`: reading and writing case files from one schema;
+- :mod:`.schema`: the one schema of case files, and the writer that follows it;
+- :mod:`.toml_io`: reading case files against that schema;
 - :mod:`.uncertainty`: what a case may add to the nominal loop (plant, actuator, noise);
 - :mod:`.builtin`: the built-in cases and :func:`load_case`.
 
@@ -25,7 +26,8 @@ from .model import (
     SolverOptions,
     default_tail_start,
 )
-from .toml_io import MAX_FILE_BYTES, MAX_NESTING, case_from_toml, case_to_toml
+from .schema import case_to_toml
+from .toml_io import MAX_FILE_BYTES, MAX_NESTING, case_from_toml
 from .uncertainty import Actuator, MeasurementNoise, relative_vessel
 from .validate import BOUND_FLOOR, MAX_MAGNITUDE
 

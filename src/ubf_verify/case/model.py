@@ -4,7 +4,8 @@ A case is everything one closed-loop simulation needs: the reference ``eta_d(t)`
 constraint bounds ``k_l(t)``, ``k_u(t)``, the disturbance ``d(t)``, the initial state,
 the controller gains, the vessel and the solver settings. Every field is validated on
 construction (:mod:`.validate` proves the time functions finite and the bounds positive
-on the horizon); the TOML form lives in :mod:`.toml_io`.
+on the horizon); the TOML form lives in :mod:`.schema` (written) and :mod:`.toml_io`
+(read).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from numpy.typing import NDArray
 from ..signals import VectorSignal
 from ..vessel import VesselParams
 from .fields import CaseError, real, suggest, vector
+from .schema import case_to_toml
 from .uncertainty import Actuator, MeasurementNoise
 from .validate import SIGNAL_FIELDS, check_horizon, check_initial, signal_key, theory_warnings
 
@@ -377,10 +379,8 @@ class Case:
         """The case as TOML text, with the original expression texts.
 
         Loading the text gives an equal case (equality ignores ``source``); see
-        :func:`ubf_verify.case.toml_io.case_to_toml`.
+        :func:`ubf_verify.case.schema.case_to_toml`.
         """
-        from .toml_io import case_to_toml  # the writer sits above the model
-
         return case_to_toml(self)
 
     def __eq__(self, other: object) -> bool:

@@ -1,10 +1,10 @@
-"""Case files in TOML: reading and writing from one schema.
+"""Case files in TOML: reading, against the one schema the writer follows.
 
-:data:`SCHEMA` lists, for each table of a case file, its required and optional keys in
-the order they are written. :func:`case_from_toml` reads a file against it (every error
-names the file, the dotted key and the reason) and :func:`case_to_toml` writes a
-:class:`~ubf_verify.case.model.Case` back in the same layout, so that reading the text
-gives an equal case.
+:data:`~ubf_verify.case.schema.SCHEMA` lists, for each table of a case file, its required
+and optional keys in the order they are written. :func:`case_from_toml` reads a file against
+it (every error names the file, the dotted key and the reason) and
+:func:`~ubf_verify.case.schema.case_to_toml` writes a :class:`~ubf_verify.case.model.Case`
+back in the same layout, so that reading the text gives an equal case.
 
 File format (all keys documented in the built-in ``paper`` case)::
 
@@ -59,9 +59,6 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-import numpy as np
-from numpy.typing import ArrayLike
-
 from ..expressions import ExpressionError
 from ..files import parse_toml
 from ..signals import AXES, ScalarSignal, VectorSignal
@@ -78,6 +75,7 @@ from .fields import (
     vector,
 )
 from .model import Case, Gains, SolverOptions, default_tail_start
+from .schema import SCHEMA, case_to_toml
 from .uncertainty import Actuator, MeasurementNoise, relative_vessel
 
 __all__ = [
@@ -99,29 +97,6 @@ MAX_NESTING = 8
 OVERRIDABLE = ("t_final", "tail_start")
 
 _BOM = "\ufeff"
-
-#: Each table of a case file ("" is the top level): its keys in the order
-#: :func:`case_to_toml` writes them, each with whether it is required. ``[vessel]`` holds
-#: ``preset`` or every coefficient of :class:`~ubf_verify.vessel.VesselParams`.
-SCHEMA: dict[str, tuple[tuple[str, bool], ...]] = {
-    "": (("name", True), ("title", False), ("description", False), ("t_final", True),
-         ("tail_start", False), ("reference", True), ("constraints", True), ("initial", True),
-         ("gains", True), ("disturbance", True), ("vessel", True), ("plant", False),
-         ("actuator", False), ("noise", False), ("solver", False)),
-    "reference": tuple((axis, True) for axis in AXES),
-    "constraints": (("lower", True), ("upper", True)),
-    "initial": (("eta", True), ("nu", False)),
-    "gains": (("H1", True), ("H2", True), ("kappa1", True), ("beta", False)),
-    # d acts in the body frame: surge u, sway v, yaw r, as d_u, d_v, d_r everywhere else
-    "disturbance": (*((axis, True) for axis in DISTURBANCE_AXES), ("scale", False)),
-    "vessel": (("preset", False), *((k, False) for k in VesselParams.field_names())),
-    "plant": (("preset", False), ("relative", False),
-              *((k, False) for k in VesselParams.field_names())),
-    "actuator": (("tau_max", True),),
-    "noise": (("eta", True), ("nu", True), ("bandwidth", False), ("components", False),
-              ("seed", False)),
-    "solver": (("method", False), ("rtol", False), ("atol", False), ("max_step", False)),
-}  # fmt: skip
 
 
 def _check_keys(table: Mapping[str, Any], section: str, source: str) -> None:
@@ -496,129 +471,3 @@ def is_default_tail(tail_start: Any, t_final: Any) -> bool:
     if not isinstance(tail_start, numbers) or not isinstance(t_final, numbers):
         return False
     return bool(math.isfinite(t_final) and tail_start == default_tail_start(t_final))
-
-
-
-# ---------------------------------------------------------------------------------------
-# TOML writing
-
-
-def _toml_string(text: str) -> str:
-    """A TOML basic string."""
-    out = ['"']
-    for ch in text:
-        if ch == '"':
-            out.append('\\"')
-        elif ch == "\\":
-            out.append("\\\\")
-        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
-            out.append(f"\\u{ord(ch):04X}")
-        else:
-            out.append(ch)
-    out.append('"')
-    return "".join(out)
-
-
-def _toml_float(value: float) -> str:
-    return repr(float(value))
-
-
-def _toml_float_list(values: ArrayLike) -> str:
-    return "[" + ", ".join(_toml_float(v) for v in np.asarray(values, dtype=float)) + "]"
-
-
-def _toml_string_list(texts: tuple[str, ...]) -> str:
-    return "[" + ", ".join(_toml_string(t) for t in texts) + "]"
-
-
-def _toml_axes(signal: VectorSignal, axes: tuple[str, ...] = AXES) -> dict[str, str]:
-    return {axis: _toml_string(text) for axis, text in zip(axes, signal.texts, strict=True)}
-
-
-def case_to_toml(case: Case) -> str:
-    """The case as TOML text in the layout of :data:`SCHEMA`, with the expression texts.
-
-    Reading the text with :func:`case_from_toml` gives an equal case (equality ignores
-    ``source``).
-    """
-    values: dict[str, dict[str, str]] = {
-        "": {
-            "name": _toml_string(case.name),
-            "title": _toml_string(case.title),
-            "description": _toml_string(case.description),
-            "t_final": f"{_toml_float(case.t_final)}  # [s]",
-            "tail_start": f"{_toml_float(case.tail_start)}  # [s]",
-        },
-        "reference": _toml_axes(case.reference),
-        "constraints": {
-            "lower": _toml_string_list(case.lower.texts),
-            "upper": _toml_string_list(case.upper.texts),
-        },
-        "initial": {
-            "eta": f"{_toml_float_list(case.eta0)}  # [m, m, rad]",
-            "nu": f"{_toml_float_list(case.nu0)}  # [m/s, m/s, rad/s]",
-        },
-        "gains": {
-            "H1": _toml_float_list(case.gains.H1),
-            "H2": _toml_float_list(case.gains.H2),
-            "kappa1": _toml_float(case.gains.kappa1),
-            "beta": _toml_float(case.gains.beta),
-        },
-        "disturbance": {
-            **_toml_axes(case.disturbance, DISTURBANCE_AXES),
-            **({} if case.disturbance_scale == 1.0 else
-               {"scale": f"{_toml_float(case.disturbance_scale)}  # the vessel gets scale * d"}),
-        },
-        "vessel": _toml_vessel(case.vessel),
-        "plant": {} if case.plant is None else _toml_vessel(case.plant),
-        "actuator": {} if case.actuator is None else {
-            "tau_max": "[" + ", ".join(
-                '"inf"' if math.isinf(v) else _toml_float(v) for v in case.actuator.tau_max
-            ) + "]  # [N, N, N m]",
-        },
-        "noise": {} if case.noise is None else {
-            "eta": f"{_toml_float_list(case.noise.eta_std)}  # RMS [m, m, rad]",
-            "nu": f"{_toml_float_list(case.noise.nu_std)}  # RMS [m/s, m/s, rad/s]",
-            "bandwidth": f"{_toml_float(case.noise.bandwidth)}  # [rad/s]",
-            "components": str(case.noise.components),
-            "seed": str(case.noise.seed),
-        },
-        "solver": {
-            "method": _toml_string(case.solver.method),
-            "rtol": _toml_float(case.solver.rtol),
-            "atol": _toml_float(case.solver.atol),
-            "max_step": f"{_toml_float(case.solver.max_step)}  # [s]",
-        },
-    }
-    lines: list[str] = []
-    for section, keys in SCHEMA.items():
-        table = values[section]
-        if section in _OPTIONAL_TABLES and not table:
-            continue
-        if section:
-            comment = _SECTION_COMMENTS.get(section)
-            lines += ["", f"[{section}]" + (f"  # {comment}" if comment else "")]
-        for key, _ in keys:
-            if key in table:
-                lines.append(f"{key} = {table[key]}")
-    return "\n".join(lines) + "\n"
-
-
-_OPTIONAL_TABLES = ("plant", "actuator", "noise")
-
-_SECTION_COMMENTS = {
-    "vessel": "the controller's model",
-    "plant": "the simulated vessel; law and observer keep [vessel]",
-    "actuator": "saturation of each channel",
-    "noise": "measurement noise seen by controller and observer",
-    "reference": "eta_d(t) [m, m, rad]",
-    "constraints": '-lower_i(t) < z1_i < upper_i(t) [m, m, rad]; "inf" = no bound',
-    "disturbance": "d(t) [N, N, N m]",
-}
-
-
-def _toml_vessel(vessel: VesselParams) -> dict[str, str]:
-    preset = next((k for k, v in VESSEL_PRESETS.items() if v == vessel), None)
-    if preset is not None:
-        return {"preset": _toml_string(preset)}
-    return {k: _toml_float(v) for k, v in vessel.as_dict().items()}
