@@ -16,8 +16,8 @@ from ubf_verify.case import CaseError, case_from_toml, load_case
 from ubf_verify.case.uncertainty import MeasurementNoise, relative_vessel
 from ubf_verify.simulation import simulate
 from ubf_verify.simulation.fused import barrier_kernel, closed_loop_rhs
-from ubf_verify.simulation.loop_parts import noise_scalar
 from ubf_verify.simulation.layout import jet_evaluator, loop_parameters
+from ubf_verify.simulation.loop_parts import noise_scalar
 from ubf_verify.vessel import vessel_rhs
 
 PLANT = """

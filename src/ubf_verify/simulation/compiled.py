@@ -65,7 +65,6 @@ from .fused import (
     loop_terms,
     measured_state,
 )
-from .loop_parts import axis_margin, hbar1_scalar, noise_scalar, saturate_scalar
 from .layout import (
     AXES,
     DISTURBANCE,
@@ -83,6 +82,7 @@ from .layout import (
     jet_evaluator,
     loop_parameters,
 )
+from .loop_parts import axis_margin, hbar1_scalar, noise_scalar, saturate_scalar
 from .metrics import _finite_or_none as finite_or_none
 from .settings import SimulationSettings, SolverStepLimit, WallClockLimit
 from .trajectory import Trajectory, build_trajectory

@@ -39,8 +39,8 @@ from ..step_budget import (
     watch_window,
 )
 from ..step_budget import WINDOW as _WINDOW
-from .loop_parts import axis_margin
 from .layout import LOWER, REFERENCE, UPPER
+from .loop_parts import axis_margin
 from .settings import DEFAULT_TIME_LIMIT, SimulationSettings, SolverStepLimit, WallClockLimit
 
 __all__ = [

@@ -27,13 +27,6 @@ from numpy.typing import ArrayLike, NDArray
 from ..case import Case
 from ..control_law import ControlTerms, Method, get_method
 from ..vessel import VesselParams
-from .loop_parts import (
-    coriolis_damping,
-    generated_axis_terms,
-    hbar1_scalar,
-    noise_scalar,
-    saturate_scalar,
-)
 from .layout import (
     DISTURBANCE,
     LOWER,
@@ -56,6 +49,13 @@ from .layout import (
     UPPER,
     jet_evaluator,
     loop_parameters,
+)
+from .loop_parts import (
+    coriolis_damping,
+    generated_axis_terms,
+    hbar1_scalar,
+    noise_scalar,
+    saturate_scalar,
 )
 
 __all__ = [

@@ -23,8 +23,8 @@ from ..barriers import normalized_error, select_bound
 from ..case import Case
 from ..control_law import barrier_sum, control_terms
 from ..files import atomic_write
-from .loop_parts import observer_output
 from .layout import AXES
+from .loop_parts import observer_output
 from .metrics import trajectory_metrics
 from .names import (
     LOOP_INPUTS,
