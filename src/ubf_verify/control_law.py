@@ -21,9 +21,10 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .barriers import Barrier, normalized_error, select_bound
+from .barriers import normalized_error, select_bound
 from .kernels.array import law_terms_array_function
 from .kinematics import rotation, rotation_dot
+from .methods.barrier import Barrier
 from .methods.registry import Method, get_method
 from .vessel import VesselParams
 

@@ -14,8 +14,8 @@ from typing import TYPE_CHECKING, Any, Literal
 
 from mpmath import mpf
 
-from ..barriers import BARRIERS
 from ..interval import workprec
+from ..methods.barrier import BARRIERS
 from ._subject import Subject, resolve_subject
 
 if TYPE_CHECKING:  # pragma: no cover

@@ -24,8 +24,8 @@ from typing import Any
 
 import sympy
 
-from ..barriers import BARRIERS, Barrier, builtin_barrier
 from ..errors import UserInputError, suggest
+from ..methods.barrier import BARRIERS, Barrier, builtin_barrier
 from ..methods.definition import BarrierDefinition
 from ..methods.files import BUILTIN_METHODS, builtin_specification
 from ..methods.registry import Method, MethodChoice, method_ids, resolve_method

@@ -23,7 +23,7 @@ import mpmath
 import numpy as np
 import sympy
 
-from ..barriers import Barrier, get_barrier
+from .barrier import Barrier, get_barrier
 from .definition import K, Z
 
 __all__ = ["KernelError", "adversarial_points", "kernel_errors", "ulp_error"]

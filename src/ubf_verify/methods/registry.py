@@ -14,8 +14,8 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..barriers import Barrier
 from ..errors import UserInputError, suggest
+from .barrier import Barrier
 from .definition import BarrierDefinitionError, define_barrier
 from .files import (
     BUILTIN_METHODS,

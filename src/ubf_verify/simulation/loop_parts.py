@@ -31,9 +31,9 @@ import functools
 import math
 from collections.abc import Callable
 
-from ..barriers import Barrier
 from ..case.uncertainty import MAX_NOISE_COMPONENTS
 from ..kernels.scalar import axis_terms_function
+from ..methods.barrier import Barrier
 from ..vessel import coriolis_damping
 from .layout import P_NOISE_AMP, P_NOISE_K, P_NOISE_OMEGA, P_NOISE_PHASE
 
