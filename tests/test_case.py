@@ -20,6 +20,7 @@ from ubf_verify.case import (
     list_cases,
     load_case,
 )
+from ubf_verify.case.schema import SCHEMA, case_data
 from ubf_verify.vessel import VesselParams, cybership2
 
 PAPER = tomllib.loads(case_text("paper"))
@@ -102,6 +103,40 @@ def test_builtin_loads_and_round_trips(name):
     assert again.to_toml() == text
     assert again.reference.texts == case.reference.texts
     assert again.lower.texts == case.lower.texts
+
+
+def _every_table():
+    """A case with every key the writer can write: each optional table, a scaled
+    disturbance, an absent actuator limit and a description that needs escapes."""
+    extra = (
+        "[plant]\nrelative = { m = 0.2 }\n"
+        '[actuator]\ntau_max = [30.0, 20.0, "inf"]\n'
+        "[noise]\neta = [0.02, 0.02, 0.002]\nnu = [0.005, 0.005, 0.0005]\nseed = 3\n"
+    )
+    case = case_from_toml(load_case("paper", t_final=40.0).to_toml() + extra)
+    return case.replace(disturbance_scale=0.5, description='say "hi" \\ there, \u00e9\tt')
+
+
+@pytest.mark.parametrize("name", [*BUILTIN_CASES, "every-table"])
+def test_written_case_reads_back_with_tomllib_to_its_data(name):
+    case = _every_table() if name == "every-table" else load_case(name)
+    text = case.to_toml()
+    data = tomllib.loads(text)
+    assert data == case_data(case)
+    assert list(data) == [key for key, _ in SCHEMA[""] if key in data]
+    for section, table in data.items():
+        if isinstance(table, dict):
+            assert list(table) == [key for key, _ in SCHEMA[section] if key in table]
+    assert data["t_final"] == case.t_final
+    assert data["constraints"]["lower"] == list(case.lower.texts)
+    again = case_from_toml(text)
+    assert again == case and again.to_toml() == text
+    if name == "every-table":
+        assert data["actuator"]["tau_max"] == [30.0, 20.0, "inf"]
+        assert data["disturbance"]["scale"] == 0.5
+        assert data["noise"]["seed"] == 3
+        assert data["plant"]["m"] == pytest.approx(1.2 * case.vessel.m)
+        assert data["description"] == 'say "hi" \\ there, \u00e9\tt'
 
 
 def test_builtin_constraints_follow_section_7():

@@ -4,25 +4,48 @@
 order they are written. :func:`ubf_verify.case.toml_io.case_from_toml` reads a file against
 it and :func:`case_to_toml` writes a :class:`~ubf_verify.case.model.Case` back in the same
 layout, so that reading the text gives an equal case. The model's ``Case.to_toml`` calls the
-writer, so the writer sits below the model and knows ``Case`` only by its fields.
+writer, so the writer sits below the model and reads a case structurally (:class:`Case`).
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 import numpy as np
+import tomli_w
 from numpy.typing import ArrayLike
 
 from ..signals import AXES, VectorSignal
 from ..vessel import VESSEL_PRESETS, VesselParams
 from .fields import DISTURBANCE_AXES
+from .uncertainty import Actuator, MeasurementNoise
 
-if TYPE_CHECKING:
-    from .model import Case
+__all__ = ["SCHEMA", "case_data", "case_to_toml"]
 
-__all__ = ["SCHEMA", "case_to_toml"]
+
+class Case(Protocol):
+    """What the writer reads of a case (:class:`ubf_verify.case.model.Case` has it)."""
+
+    name: str
+    title: str
+    description: str
+    t_final: float
+    tail_start: float
+    reference: VectorSignal
+    lower: VectorSignal
+    upper: VectorSignal
+    disturbance: VectorSignal
+    eta0: Any
+    nu0: Any
+    gains: Any
+    vessel: VesselParams
+    solver: Any
+    plant: VesselParams | None
+    actuator: Actuator | None
+    noise: MeasurementNoise | None
+    disturbance_scale: float
+
 
 #: Each table of a case file ("" is the top level): its keys in the order
 #: :func:`case_to_toml` writes them, each with whether it is required. ``[vessel]`` holds
@@ -48,122 +71,117 @@ SCHEMA: dict[str, tuple[tuple[str, bool], ...]] = {
 }  # fmt: skip
 
 
-def _toml_string(text: str) -> str:
-    """A TOML basic string."""
-    out = ['"']
-    for ch in text:
-        if ch == '"':
-            out.append('\\"')
-        elif ch == "\\":
-            out.append("\\\\")
-        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
-            out.append(f"\\u{ord(ch):04X}")
+def _floats(values: ArrayLike) -> list[float]:
+    return [float(v) for v in np.asarray(values, dtype=float)]
+
+
+def _axes(signal: VectorSignal, axes: tuple[str, ...] = AXES) -> dict[str, str]:
+    return dict(zip(axes, signal.texts, strict=True))
+
+
+def _vessel(vessel: VesselParams) -> dict[str, Any]:
+    preset = next((k for k, v in VESSEL_PRESETS.items() if v == vessel), None)
+    if preset is not None:
+        return {"preset": preset}
+    return {k: float(v) for k, v in vessel.as_dict().items()}
+
+
+#: Tables left out of the file when the case has none.
+_OPTIONAL_TABLES = ("plant", "actuator", "noise")
+
+#: The comment lines above each table ("" is the top of the file): units and purpose.
+_TABLE_COMMENTS: dict[str, tuple[str, ...]] = {
+    "": ("t_final, tail_start [s]",),
+    "reference": ("eta_d(t) [m, m, rad]",),
+    "constraints": ('-lower_i(t) < z1_i < upper_i(t) [m, m, rad]; "inf" = no bound',),
+    "initial": ("eta [m, m, rad], nu [m/s, m/s, rad/s]",),
+    "disturbance": ("d(t) [N, N, N m]",),
+    "vessel": ("the controller's model",),
+    "plant": ("the simulated vessel; law and observer keep [vessel]",),
+    "actuator": ('saturation of each channel: tau_max [N, N, N m]; "inf" = no limit',),
+    "noise": ("measurement noise seen by controller and observer:",
+              "RMS eta [m, m, rad], nu [m/s, m/s, rad/s]; bandwidth [rad/s]"),
+    "solver": ("max_step [s]",),
+}  # fmt: skip
+
+
+def case_data(case: Case) -> dict[str, Any]:
+    """The case as the data of its file: what :func:`tomllib.loads` gives for its text.
+
+    Top-level keys, then one table per section, in the order of :data:`SCHEMA`; optional
+    tables the case does not have are left out. Values are plain Python: expression texts,
+    floats, ``"inf"`` for an absent actuator limit.
+    """
+    noise, actuator = case.noise, case.actuator
+    tables: dict[str, dict[str, Any]] = {
+        "": {
+            "name": case.name,
+            "title": case.title,
+            "description": case.description,
+            "t_final": float(case.t_final),
+            "tail_start": float(case.tail_start),
+        },
+        "reference": _axes(case.reference),
+        "constraints": {"lower": list(case.lower.texts), "upper": list(case.upper.texts)},
+        "initial": {"eta": _floats(case.eta0), "nu": _floats(case.nu0)},
+        "gains": {
+            "H1": _floats(case.gains.H1),
+            "H2": _floats(case.gains.H2),
+            "kappa1": float(case.gains.kappa1),
+            "beta": float(case.gains.beta),
+        },
+        "disturbance": {
+            **_axes(case.disturbance, DISTURBANCE_AXES),
+            **({} if case.disturbance_scale == 1.0 else {"scale": float(case.disturbance_scale)}),
+        },
+        "vessel": _vessel(case.vessel),
+        "plant": {} if case.plant is None else _vessel(case.plant),
+        "actuator": {} if actuator is None else {
+            "tau_max": ["inf" if math.isinf(v) else float(v) for v in actuator.tau_max],
+        },
+        "noise": {} if noise is None else {
+            "eta": _floats(noise.eta_std),
+            "nu": _floats(noise.nu_std),
+            "bandwidth": float(noise.bandwidth),
+            "components": int(noise.components),
+            "seed": int(noise.seed),
+        },
+        "solver": {
+            "method": case.solver.method,
+            "rtol": float(case.solver.rtol),
+            "atol": float(case.solver.atol),
+            "max_step": float(case.solver.max_step),
+        },
+    }  # fmt: skip
+    data: dict[str, Any] = {}
+    for section, keys in SCHEMA.items():
+        table = {key: tables[section][key] for key, _ in keys if key in tables[section]}
+        if section in _OPTIONAL_TABLES and not table:
+            continue
+        if section:
+            data[section] = table
         else:
-            out.append(ch)
-    out.append('"')
-    return "".join(out)
-
-
-def _toml_float(value: float) -> str:
-    return repr(float(value))
-
-
-def _toml_float_list(values: ArrayLike) -> str:
-    return "[" + ", ".join(_toml_float(v) for v in np.asarray(values, dtype=float)) + "]"
-
-
-def _toml_string_list(texts: tuple[str, ...]) -> str:
-    return "[" + ", ".join(_toml_string(t) for t in texts) + "]"
-
-
-def _toml_axes(signal: VectorSignal, axes: tuple[str, ...] = AXES) -> dict[str, str]:
-    return {axis: _toml_string(text) for axis, text in zip(axes, signal.texts, strict=True)}
+            data.update(table)
+    return data
 
 
 def case_to_toml(case: Case) -> str:
     """The case as TOML text in the layout of :data:`SCHEMA`, with the expression texts.
 
-    Reading the text with :func:`~ubf_verify.case.toml_io.case_from_toml` gives an equal
-    case (equality ignores ``source``).
+    The text is :func:`case_data` written by ``tomli_w``, each table under comment lines
+    giving its units (:data:`_TABLE_COMMENTS`). Reading it with
+    :func:`~ubf_verify.case.toml_io.case_from_toml` gives an equal case (equality ignores
+    ``source``).
     """
-    values: dict[str, dict[str, str]] = {
-        "": {
-            "name": _toml_string(case.name),
-            "title": _toml_string(case.title),
-            "description": _toml_string(case.description),
-            "t_final": f"{_toml_float(case.t_final)}  # [s]",
-            "tail_start": f"{_toml_float(case.tail_start)}  # [s]",
-        },
-        "reference": _toml_axes(case.reference),
-        "constraints": {
-            "lower": _toml_string_list(case.lower.texts),
-            "upper": _toml_string_list(case.upper.texts),
-        },
-        "initial": {
-            "eta": f"{_toml_float_list(case.eta0)}  # [m, m, rad]",
-            "nu": f"{_toml_float_list(case.nu0)}  # [m/s, m/s, rad/s]",
-        },
-        "gains": {
-            "H1": _toml_float_list(case.gains.H1),
-            "H2": _toml_float_list(case.gains.H2),
-            "kappa1": _toml_float(case.gains.kappa1),
-            "beta": _toml_float(case.gains.beta),
-        },
-        "disturbance": {
-            **_toml_axes(case.disturbance, DISTURBANCE_AXES),
-            **({} if case.disturbance_scale == 1.0 else
-               {"scale": f"{_toml_float(case.disturbance_scale)}  # the vessel gets scale * d"}),
-        },
-        "vessel": _toml_vessel(case.vessel),
-        "plant": {} if case.plant is None else _toml_vessel(case.plant),
-        "actuator": {} if case.actuator is None else {
-            "tau_max": "[" + ", ".join(
-                '"inf"' if math.isinf(v) else _toml_float(v) for v in case.actuator.tau_max
-            ) + "]  # [N, N, N m]",
-        },
-        "noise": {} if case.noise is None else {
-            "eta": f"{_toml_float_list(case.noise.eta_std)}  # RMS [m, m, rad]",
-            "nu": f"{_toml_float_list(case.noise.nu_std)}  # RMS [m/s, m/s, rad/s]",
-            "bandwidth": f"{_toml_float(case.noise.bandwidth)}  # [rad/s]",
-            "components": str(case.noise.components),
-            "seed": str(case.noise.seed),
-        },
-        "solver": {
-            "method": _toml_string(case.solver.method),
-            "rtol": _toml_float(case.solver.rtol),
-            "atol": _toml_float(case.solver.atol),
-            "max_step": f"{_toml_float(case.solver.max_step)}  # [s]",
-        },
-    }
-    lines: list[str] = []
-    for section, keys in SCHEMA.items():
-        table = values[section]
-        if section in _OPTIONAL_TABLES and not table:
-            continue
-        if section:
-            comment = _SECTION_COMMENTS.get(section)
-            lines += ["", f"[{section}]" + (f"  # {comment}" if comment else "")]
-        for key, _ in keys:
-            if key in table:
-                lines.append(f"{key} = {table[key]}")
-    return "\n".join(lines) + "\n"
-
-
-_OPTIONAL_TABLES = ("plant", "actuator", "noise")
-
-_SECTION_COMMENTS = {
-    "vessel": "the controller's model",
-    "plant": "the simulated vessel; law and observer keep [vessel]",
-    "actuator": "saturation of each channel",
-    "noise": "measurement noise seen by controller and observer",
-    "reference": "eta_d(t) [m, m, rad]",
-    "constraints": '-lower_i(t) < z1_i < upper_i(t) [m, m, rad]; "inf" = no bound',
-    "disturbance": "d(t) [N, N, N m]",
-}
-
-
-def _toml_vessel(vessel: VesselParams) -> dict[str, str]:
-    preset = next((k for k, v in VESSEL_PRESETS.items() if v == vessel), None)
-    if preset is not None:
-        return {"preset": _toml_string(preset)}
-    return {k: _toml_float(v) for k, v in vessel.as_dict().items()}
+    data = case_data(case)
+    top = {key: value for key, value in data.items() if not isinstance(value, dict)}
+    chunks = [("", top)] + [
+        (section, {section: value}) for section, value in data.items() if isinstance(value, dict)
+    ]
+    out = []
+    for section, chunk in chunks:
+        comments = _TABLE_COMMENTS.get(section, ())
+        if section == "disturbance" and "scale" in data["disturbance"]:
+            comments = (*comments, "the vessel gets scale * d")
+        out.append("".join(f"# {line}\n" for line in comments) + tomli_w.dumps(chunk))
+    return "\n".join(out)
