@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import tomllib
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -11,7 +13,13 @@ from typer.testing import CliRunner
 from ubf_verify.cli import app
 from ubf_verify.errors import UserInputError
 from ubf_verify.methods.definition import BarrierDefinitionError, define_barrier
-from ubf_verify.methods.files import method_file_text
+from ubf_verify.methods.files import (
+    builtin_specification,
+    method_file_text,
+    specification_data,
+    specification_from_toml,
+    specification_to_toml,
+)
 from ubf_verify.methods.registry import load_method, method_ids, resolve_method
 from ubf_verify.simulation import simulate
 
@@ -37,6 +45,17 @@ def test_ids_of_every_controller_observer_combination():
     assert resolve_method("tangent-noobs").observer is False
     with pytest.raises(UserInputError, match="already has observer"):
         resolve_method("pbf-obs")
+
+
+def test_a_written_method_file_reads_back_to_the_same_specification(tmp_path):
+    spec = replace(builtin_specification("tbf"), name="mine", label='say "hi" \\ there',
+                   hbar1=False, observer=True, source="mine.toml")  # fmt: skip
+    text = specification_to_toml(spec)
+    assert tomllib.loads(text) == specification_data(spec)
+    assert specification_from_toml(text, source="mine.toml") == spec
+    method = load_method(_file(tmp_path, "z**2/2", name="quad"))
+    again = specification_from_toml(method.to_toml(), source=method.specification.source)
+    assert again == method.specification
 
 
 def test_methods_command_lists_and_shows():

@@ -24,6 +24,8 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
+import tomli_w
+
 from ..errors import UserInputError, suggest
 from ..files import parse_toml, read_text
 
@@ -34,7 +36,9 @@ __all__ = [
     "builtin_specification",
     "method_file_text",
     "read_method_file",
+    "specification_data",
     "specification_from_toml",
+    "specification_to_toml",
 ]
 
 #: Names of the built-in method files, in report order.
@@ -156,6 +160,22 @@ def specification_from_toml(text: str, *, source: str = "<string>") -> MethodSpe
         observer=law.get("observer", True),
         source=source,
     )
+
+
+def specification_data(spec: MethodSpecification) -> dict[str, Any]:
+    """The data of ``spec``'s method file (what :func:`tomllib.loads` gives for its text):
+    every key, in the layout of the module notes."""
+    return {
+        "name": spec.name,
+        "label": spec.label,
+        "barrier": {"name": spec.barrier_name, "V": spec.V},
+        "law": {"n": spec.n, "hbar1": spec.hbar1, "observer": spec.observer},
+    }
+
+
+def specification_to_toml(spec: MethodSpecification) -> str:
+    """``spec`` as a method file's text; reading it gives ``spec`` again (but its ``source``)."""
+    return tomli_w.dumps(specification_data(spec))
 
 
 def read_method_file(path: str | os.PathLike[str]) -> MethodSpecification:

@@ -24,6 +24,7 @@ from .files import (
     builtin_specification,
     method_file_text,
     read_method_file,
+    specification_to_toml,
 )
 
 __all__ = [
@@ -84,18 +85,10 @@ class Method:
         spec = self.specification
         if spec.source.startswith("builtin:"):
             return method_file_text(spec.source.removeprefix("builtin:"))
-        return (
-            f"name = {_q(spec.name)}\nlabel = {_q(spec.label)}\n[barrier]\n"
-            f"name = {_q(spec.barrier_name)}\nV = {_q(spec.V)}\n[law]\nn = {_q(spec.n)}\n"
-            f"hbar1 = {str(spec.hbar1).lower()}\nobserver = {str(spec.observer).lower()}\n"
-        )
+        return specification_to_toml(spec)
 
     def __repr__(self) -> str:
         return f"Method({self.name!r}, V={self.specification.V!r})"
-
-
-def _q(text: str) -> str:
-    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
 #: The comparison's default columns, in report order: the paper's PBF and TBF, the two
