@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import tomllib
 
 import pytest
 from typer.testing import CliRunner
@@ -84,6 +85,13 @@ def test_per_barrier_tables_and_flat_files(tmp_path):
         load_expectation(path, "tangent")
     text = expectation_text([result("eq15", "failed")], header="from a test")
     assert text == '# from a test\neq15 = "failed"\n'
+
+
+def test_a_written_toml_expectation_reads_back_with_tomllib():
+    results = [result("eq15", "failed"), result("thm1-9", "proven"), result("eq22", "proven")]
+    text = expectation_text(results, header="two\nlines")
+    assert text.startswith("# two\n# lines\n")
+    assert tomllib.loads(text) == {"eq15": "failed", "thm1-9": "proven", "eq22": "proven"}
 
 
 @pytest.mark.parametrize(

@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 import scipy.integrate
+import tomli_w
 
 from .case import Case, load_case
 
@@ -706,12 +707,12 @@ def _campaign_row(opts: BenchOptions, tick: Progress) -> BenchRow:
     from .simulation import ensemble_metrics
 
     n = max(4, 2 * opts.n_serial)
-    text = (
-        f'name = "bench"\nmode = "montecarlo"\ncase = "{opts.case}"\nmethods = ["pbf"]\n'
-        f"seed = {opts.seed}\nt_final = {opts.t_final!r}\n[uncertainty]\n"
-        'initial = "inside"\n[uncertainty.disturbance]\nscale = [0.5, 1.5]\n'
-        f"[montecarlo]\nsamples = {n}\n[execution]\ntask_size = 8\n"
-    )
+    text = tomli_w.dumps({
+        "name": "bench", "mode": "montecarlo", "case": opts.case, "methods": ["pbf"],
+        "seed": opts.seed, "t_final": opts.t_final,
+        "uncertainty": {"initial": "inside", "disturbance": {"scale": [0.5, 1.5]}},
+        "montecarlo": {"samples": n}, "execution": {"task_size": 8},
+    })  # fmt: skip
     c = campaign_from_toml(text, source="bench")
     points = random_points(c.seed, "montecarlo", range(n), len(c.dimensions))
 

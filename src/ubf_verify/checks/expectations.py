@@ -36,6 +36,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import tomli_w
+
 from ..errors import UserInputError
 from ..files import atomic_write, read_json, read_toml
 from . import CLAIMS, VERDICTS
@@ -247,9 +249,8 @@ def expectation_text(results: Iterable[CheckResult], fmt: str = "toml", *,
     verdicts = {r.claim_id: r.verdict for r in results}
     if fmt == "json":
         return json.dumps(verdicts, indent=2) + "\n"
-    lines = [f"# {line}" for line in header.splitlines()] if header else []
-    lines += [f'{cid} = "{verdict}"' for cid, verdict in verdicts.items()]
-    return "\n".join(lines) + "\n"
+    comments = "".join(f"# {line}\n" for line in header.splitlines())
+    return comments + tomli_w.dumps(verdicts)
 
 
 def write_expectation(path: str | os.PathLike[str], results: Iterable[CheckResult], *,
