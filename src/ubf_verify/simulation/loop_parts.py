@@ -1,4 +1,4 @@
-"""The scalar kernels of the closed loop, one definition each.
+"""The scalar parts of the closed loop (its leaf kernels), one definition each.
 
 =========================  ==============================================================
 quantity                   kernel (Python floats; numba compiles the same function)
@@ -17,7 +17,7 @@ on Python floats or compiled, the ensembles member by member
 (:class:`~ubf_verify.simulation.vectorized.StackedLoop`), the python-control controller
 block through the compiled law. The numpy definitions the tests compare them with are
 :func:`ubf_verify.control_law.hbar1`, :func:`ubf_verify.barriers.select_bound` and
-:func:`ubf_verify.control_law.control_terms` (``tests/test_simulation_kernels.py``).
+:func:`ubf_verify.control_law.control_terms` (``tests/test_loop_parts.py``).
 
 The barrier terms (``Upsilon`` of Eq. (25), Remark 3's ``n`` and ``n_dot``) are not written
 here at all: they are generated from the barrier's one definition
@@ -31,9 +31,9 @@ import functools
 import math
 from collections.abc import Callable
 
-from ..barriers import Barrier
 from ..case.uncertainty import MAX_NOISE_COMPONENTS
 from ..kernels.scalar import axis_terms_function
+from ..methods.barrier import Barrier
 from ..vessel import coriolis_damping
 from .layout import P_NOISE_AMP, P_NOISE_K, P_NOISE_OMEGA, P_NOISE_PHASE
 

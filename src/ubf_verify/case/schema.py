@@ -1,0 +1,187 @@
+"""The case file's one schema, and the writer that lays a case out in it.
+
+:data:`SCHEMA` lists, for each table of a case file, its required and optional keys in the
+order they are written. :func:`ubf_verify.case.toml_io.case_from_toml` reads a file against
+it and :func:`case_to_toml` writes a :class:`~ubf_verify.case.model.Case` back in the same
+layout, so that reading the text gives an equal case. The model's ``Case.to_toml`` calls the
+writer, so the writer sits below the model and reads a case structurally (:class:`Case`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Protocol
+
+import numpy as np
+import tomli_w
+from numpy.typing import ArrayLike
+
+from ..signals import AXES, VectorSignal
+from ..vessel import VESSEL_PRESETS, VesselParams
+from .fields import DISTURBANCE_AXES
+from .uncertainty import Actuator, MeasurementNoise
+
+__all__ = ["SCHEMA", "case_data", "case_to_toml"]
+
+
+class Case(Protocol):
+    """What the writer reads of a case (:class:`ubf_verify.case.model.Case` has it)."""
+
+    name: str
+    title: str
+    description: str
+    t_final: float
+    tail_start: float
+    reference: VectorSignal
+    lower: VectorSignal
+    upper: VectorSignal
+    disturbance: VectorSignal
+    eta0: Any
+    nu0: Any
+    gains: Any
+    vessel: VesselParams
+    solver: Any
+    plant: VesselParams | None
+    actuator: Actuator | None
+    noise: MeasurementNoise | None
+    disturbance_scale: float
+
+
+#: Each table of a case file ("" is the top level): its keys in the order
+#: :func:`case_to_toml` writes them, each with whether it is required. ``[vessel]`` holds
+#: ``preset`` or every coefficient of :class:`~ubf_verify.vessel.VesselParams`.
+SCHEMA: dict[str, tuple[tuple[str, bool], ...]] = {
+    "": (("name", True), ("title", False), ("description", False), ("t_final", True),
+         ("tail_start", False), ("reference", True), ("constraints", True), ("initial", True),
+         ("gains", True), ("disturbance", True), ("vessel", True), ("plant", False),
+         ("actuator", False), ("noise", False), ("solver", False)),
+    "reference": tuple((axis, True) for axis in AXES),
+    "constraints": (("lower", True), ("upper", True)),
+    "initial": (("eta", True), ("nu", False)),
+    "gains": (("H1", True), ("H2", True), ("kappa1", True), ("beta", False)),
+    # d acts in the body frame: surge u, sway v, yaw r, as d_u, d_v, d_r everywhere else
+    "disturbance": (*((axis, True) for axis in DISTURBANCE_AXES), ("scale", False)),
+    "vessel": (("preset", False), *((k, False) for k in VesselParams.field_names())),
+    "plant": (("preset", False), ("relative", False),
+              *((k, False) for k in VesselParams.field_names())),
+    "actuator": (("tau_max", True),),
+    "noise": (("eta", True), ("nu", True), ("bandwidth", False), ("components", False),
+              ("seed", False)),
+    "solver": (("method", False), ("rtol", False), ("atol", False), ("max_step", False)),
+}  # fmt: skip
+
+
+def _floats(values: ArrayLike) -> list[float]:
+    return [float(v) for v in np.asarray(values, dtype=float)]
+
+
+def _axes(signal: VectorSignal, axes: tuple[str, ...] = AXES) -> dict[str, str]:
+    return dict(zip(axes, signal.texts, strict=True))
+
+
+def _vessel(vessel: VesselParams) -> dict[str, Any]:
+    preset = next((k for k, v in VESSEL_PRESETS.items() if v == vessel), None)
+    if preset is not None:
+        return {"preset": preset}
+    return {k: float(v) for k, v in vessel.as_dict().items()}
+
+
+#: Tables left out of the file when the case has none.
+_OPTIONAL_TABLES = ("plant", "actuator", "noise")
+
+#: The comment lines above each table ("" is the top of the file): units and purpose.
+_TABLE_COMMENTS: dict[str, tuple[str, ...]] = {
+    "": ("t_final, tail_start [s]",),
+    "reference": ("eta_d(t) [m, m, rad]",),
+    "constraints": ('-lower_i(t) < z1_i < upper_i(t) [m, m, rad]; "inf" = no bound',),
+    "initial": ("eta [m, m, rad], nu [m/s, m/s, rad/s]",),
+    "disturbance": ("d(t) [N, N, N m]",),
+    "vessel": ("the controller's model",),
+    "plant": ("the simulated vessel; law and observer keep [vessel]",),
+    "actuator": ('saturation of each channel: tau_max [N, N, N m]; "inf" = no limit',),
+    "noise": ("measurement noise seen by controller and observer:",
+              "RMS eta [m, m, rad], nu [m/s, m/s, rad/s]; bandwidth [rad/s]"),
+    "solver": ("max_step [s]",),
+}  # fmt: skip
+
+
+def case_data(case: Case) -> dict[str, Any]:
+    """The case as the data of its file: what :func:`tomllib.loads` gives for its text.
+
+    Top-level keys, then one table per section, in the order of :data:`SCHEMA`; optional
+    tables the case does not have are left out. Values are plain Python: expression texts,
+    floats, ``"inf"`` for an absent actuator limit.
+    """
+    noise, actuator = case.noise, case.actuator
+    tables: dict[str, dict[str, Any]] = {
+        "": {
+            "name": case.name,
+            "title": case.title,
+            "description": case.description,
+            "t_final": float(case.t_final),
+            "tail_start": float(case.tail_start),
+        },
+        "reference": _axes(case.reference),
+        "constraints": {"lower": list(case.lower.texts), "upper": list(case.upper.texts)},
+        "initial": {"eta": _floats(case.eta0), "nu": _floats(case.nu0)},
+        "gains": {
+            "H1": _floats(case.gains.H1),
+            "H2": _floats(case.gains.H2),
+            "kappa1": float(case.gains.kappa1),
+            "beta": float(case.gains.beta),
+        },
+        "disturbance": {
+            **_axes(case.disturbance, DISTURBANCE_AXES),
+            **({} if case.disturbance_scale == 1.0 else {"scale": float(case.disturbance_scale)}),
+        },
+        "vessel": _vessel(case.vessel),
+        "plant": {} if case.plant is None else _vessel(case.plant),
+        "actuator": {} if actuator is None else {
+            "tau_max": ["inf" if math.isinf(v) else float(v) for v in actuator.tau_max],
+        },
+        "noise": {} if noise is None else {
+            "eta": _floats(noise.eta_std),
+            "nu": _floats(noise.nu_std),
+            "bandwidth": float(noise.bandwidth),
+            "components": int(noise.components),
+            "seed": int(noise.seed),
+        },
+        "solver": {
+            "method": case.solver.method,
+            "rtol": float(case.solver.rtol),
+            "atol": float(case.solver.atol),
+            "max_step": float(case.solver.max_step),
+        },
+    }  # fmt: skip
+    data: dict[str, Any] = {}
+    for section, keys in SCHEMA.items():
+        table = {key: tables[section][key] for key, _ in keys if key in tables[section]}
+        if section in _OPTIONAL_TABLES and not table:
+            continue
+        if section:
+            data[section] = table
+        else:
+            data.update(table)
+    return data
+
+
+def case_to_toml(case: Case) -> str:
+    """The case as TOML text in the layout of :data:`SCHEMA`, with the expression texts.
+
+    The text is :func:`case_data` written by ``tomli_w``, each table under comment lines
+    giving its units (:data:`_TABLE_COMMENTS`). Reading it with
+    :func:`~ubf_verify.case.toml_io.case_from_toml` gives an equal case (equality ignores
+    ``source``).
+    """
+    data = case_data(case)
+    top = {key: value for key, value in data.items() if not isinstance(value, dict)}
+    chunks = [("", top)] + [
+        (section, {section: value}) for section, value in data.items() if isinstance(value, dict)
+    ]
+    out = []
+    for section, chunk in chunks:
+        comments = _TABLE_COMMENTS.get(section, ())
+        if section == "disturbance" and "scale" in data["disturbance"]:
+            comments = (*comments, "the vessel gets scale * d")
+        out.append("".join(f"# {line}\n" for line in comments) + tomli_w.dumps(chunk))
+    return "\n".join(out)
