@@ -15,9 +15,9 @@ from ubf_verify.case import load_case
 from ubf_verify.case.model import Gains
 from ubf_verify.checks import barrier as barrier_claim
 from ubf_verify.checks import eq22, exp_bound, smt, thm1_9, thm1_10, thm1_certified, upsilon
-from ubf_verify.checks._sign import certify_boundary, certify_sign
 from ubf_verify.cli import app
 from ubf_verify.methods.definition import E
+from ubf_verify.sign_certificate import certify_boundary, certify_sign
 
 runner = CliRunner()
 

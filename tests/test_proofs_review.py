@@ -12,9 +12,9 @@ import sympy
 
 from ubf_verify.checks import barrier as barrier_claim
 from ubf_verify.checks import remark2
-from ubf_verify.checks._sign import certify_sign
 from ubf_verify.interval import workprec
 from ubf_verify.methods.definition import E
+from ubf_verify.sign_certificate import certify_sign
 
 CANDIDATE = """name = "{name}"
 [barrier]

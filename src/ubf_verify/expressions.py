@@ -31,6 +31,7 @@ import sympy
 from .errors import UserInputError
 
 __all__ = [
+    "is_zero",
     "TIME",
     "ExpressionError",
     "parse_expression",
@@ -394,3 +395,11 @@ def _describe(node: ast.AST) -> str:
         ast.Starred: "starred expressions are not allowed",
     }
     return descriptions.get(type(node), f"syntax {type(node).__name__} is not allowed")
+
+
+def is_zero(expr: sympy.Expr) -> bool:
+    """Whether ``expr`` simplifies to 0 (rational normalisation first, then ``simplify``)."""
+    e = sympy.expand_log(sympy.expand(expr), force=True)
+    if sympy.cancel(sympy.together(e)) == 0:
+        return True
+    return sympy.simplify(e) == 0

@@ -16,7 +16,7 @@ and, with ``Upsilon z = k^p E f'(E)``, ``dV/dk = k^(p-1) (p f - E f')``, ``b(t) 
   (a time function bounded from below by interval arithmetic over the period). Where
   ``a + b < 0`` the bracket wins near ``|E| = 1`` and (32) fails; the witness is returned.
 
-``E f'(E) >= r f(E)`` is certified on each sign side by :func:`~ubf_verify.checks._sign.
+``E f'(E) >= r f(E)`` is certified on each sign side by :func:`~ubf_verify.sign_certificate.
 certify_sign` on ``0 < |E| <= 1 - delta`` (a Taylor part with a rigorous remainder near
 ``E = 0``, interval bisection elsewhere) and on ``1 - delta <= |E| < 1`` by a monotonicity
 lemma: ``u = E f' - r f`` has ``du/dd <= 0`` in ``d = 1 - |E|`` on ``(0, delta]`` (interval
@@ -37,9 +37,9 @@ import numpy as np
 import sympy
 from mpmath import iv, mpf
 
-from ..checks._sign import certify_sign
 from ..interval import workprec
 from ..methods.definition import D, E, _boundary_form, ctx_function
+from ..sign_certificate import certify_sign
 from .horizon import Horizon, inf_bound
 
 __all__ = ["AxisBarrierResult", "BarrierSettings", "axis_barrier_part", "rate_lower_bound"]

@@ -60,6 +60,7 @@ from mpmath import iv, mpf
 from ..interval import workprec
 from .bounds import _V_interval, invert_barrier
 from .horizon import Horizon, inf_bound
+from .initial import initial_parts
 from .sprocedure import _F, _inverse, _ldl_min_pivot, search_beta
 
 __all__ = [
@@ -602,28 +603,6 @@ def invariant_box(case: Any, choice: Any, s: float, *, axes: list[Any], horizon_
                   "gamma": quad["gamma"]}  # fmt: skip
 
 
-def _initial_parts(case: Any, choice: Any) -> dict[str, Any]:
-    from ..control_law import control_terms
-
-    m = choice.method
-    ref = case.reference.jet(0.0)
-    lo, up = case.lower.jet(0.0), case.upper.jet(0.0)
-    ct = control_terms(m, case.vessel, case.eta0, case.nu0, np.zeros(3), ref, lo, up,
-                       case.gains.H1, case.gains.H2, case.gains.beta)  # fmt: skip
-    defn = m.barrier.definition
-    k = np.asarray(ct.k, float)
-    V = []
-    for i in range(3):
-        z = float(ct.z1[i])
-        if not math.isfinite(k[i]):
-            V.append((defn.V_inf_coeff or math.inf) * z * z)
-        else:
-            V.append(float(defn.mp_V(mpf(z / k[i]), mpf(k[i]))) if abs(z) < k[i] else math.inf)
-    d0 = case.disturbance_scale * case.disturbance.value(0.0)
-    dt0 = d0 - case.gains.kappa1 * np.asarray(case.nu0, float)
-    return {"V_i": V, "z2": np.asarray(ct.z2, float), "d_tilde": dt0}
-
-
 def W_z_of(Q: Any, z2: Any) -> float:
     """``W_z = z2^T Q z2 / 2`` of a certified box."""
     z2 = np.asarray(z2, float)
@@ -654,7 +633,7 @@ def box_region(case: Any, choice: Any, tau_max: np.ndarray, *, axes: list[Any],
     table = _time_table(case, choice.method.use_hbar, hz, sat_settings.time_boxes)
     tried: list[dict[str, Any]] = []
     out: dict[str, Any] = {"settings": settings.as_dict(), "horizon": hz.as_dict()}
-    init = _initial_parts(case, choice)
+    init = initial_parts(case, choice)
     w_boxes: dict[bool, dict[str, Any]] = {}
 
     def w_box_for(with_initial: bool) -> dict[str, Any]:

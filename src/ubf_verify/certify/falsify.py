@@ -26,6 +26,8 @@ from typing import Any
 
 import numpy as np
 
+from .initial import initial_V2
+
 __all__ = ["falsify_outside"]
 
 
@@ -55,7 +57,6 @@ def falsify_outside(
 ) -> dict[str, Any]:  # fmt: skip
     """Runs just outside the certified region (see the module notes)."""
     from ..control_law import control_terms
-    from .run import initial_V2
 
     rng = np.random.default_rng(seed)
     tau_max = np.asarray(saturation["tau_max"], float)

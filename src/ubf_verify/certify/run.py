@@ -28,10 +28,12 @@ from ..methods.registry import resolve_method
 from .barrier_part import BarrierSettings, axis_barrier_part
 from .bounds import ellipsoid_box, z1_bound
 from .horizon import horizon_for, sup_abs_bound
+from .initial import initial_V2
 from .result import CertifyResult, PartVerdict
 from .sprocedure import P_MODES, SdpSettings, optimise
 
 __all__ = ["certify", "parse_tau_max", "initial_V2"]
+
 
 Progress = Callable[[str], None]
 
@@ -57,29 +59,8 @@ def parse_tau_max(text: str | None) -> np.ndarray | None:
     return np.array(out)
 
 
-def initial_V2(case: Case, method: Any, observer: bool, P: np.ndarray) -> dict[str, Any]:
-    """``V2(0)`` of the case's initial state: ``z1(0)``, ``z2(0) = nu(0) - alpha(0)``,
-    ``d_tilde(0) = d(0) - d_hat(0)`` with ``d_hat(0) = kappa1 (nu(0) - x2_hat(0))`` and
-    ``x2_hat(0) = 0`` (the simulator's start, Eq. (24))."""
-    from ..control_law import barrier_sum, control_terms
-
-    ref = case.reference.jet(0.0)
-    lo, up = case.lower.jet(0.0), case.upper.jet(0.0)
-    ct = control_terms(method, case.vessel, case.eta0, case.nu0, np.zeros(3), ref, lo, up,
-                       case.gains.H1, case.gains.H2, case.gains.beta)  # fmt: skip
-    V1 = float(barrier_sum(method.barrier, ct.z1, ct.k))
-    z2 = np.asarray(ct.z2, float)
-    d0 = case.disturbance_scale * case.disturbance.value(0.0)
-    dt0 = d0 - case.gains.kappa1 * np.asarray(case.nu0, float)
-    V2 = V1 + 0.5 * float(z2 @ case.vessel.M @ z2)
-    if observer:
-        V2 += 0.5 * float(dt0 @ P @ dt0)
-    return {"V2": V2, "V1": V1, "z1": ct.z1.tolist(), "z2": z2.tolist(),
-            "d_tilde": dt0.tolist() if observer else None}  # fmt: skip
-
-
 def _paper_constants(case: Case, horizon_t1: float) -> dict[str, Any]:
-    from ..checks.exp_bound import theorem2_constants
+    from .paper_constants import theorem2_constants
 
     try:
         const = theorem2_constants(case, horizon_t1)
@@ -412,7 +393,7 @@ def _barrier_form_matches(el: Any, defn: Any, derive_n: bool) -> bool:
     """
     import sympy
 
-    from ..checks._symbolic import is_zero
+    from ..expressions import is_zero
     from ..loop_symbolic import H1, HBAR, KL, KLD, KU, KUD, Z
     from ..methods.definition import E as E_sym
 

@@ -46,6 +46,7 @@ from ..methods.definition import E, ctx_function
 from ..vessel import coriolis_damping
 from .bounds import invert_barrier
 from .horizon import Horizon, horizon_for
+from .initial import initial_V2
 from .result import PartVerdict
 
 __all__ = [
@@ -338,7 +339,6 @@ def saturation_region(
     progress: Any = None, settings: SaturationSettings | None = None,
 ) -> tuple[dict[str, Any], PartVerdict]:  # fmt: skip
     """The largest certified ``c*`` for ``tau_max`` and the case's initial state against it."""
-    from .run import initial_V2
 
     settings = settings or SaturationSettings()
     tau_max = np.asarray(tau_max, float)

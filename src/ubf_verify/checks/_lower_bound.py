@@ -25,7 +25,7 @@ import numpy as np
 import sympy
 
 from ..methods.definition import E
-from ._sign import certify_sign, leading_term
+from ..sign_certificate import certify_sign, leading_term
 from ._subject import Subject
 
 __all__ = ["DELTA", "INF_MARGIN", "quadratic_lower_bound", "z1_bound"]

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 import sympy
 
+from ..expressions import is_zero
 from ..loop_symbolic import BETA, H1, HBAR, KL, KLD, KU, KUD, AxisLoop, W, Z, axis_loop
 from ..loop_symbolic import REGIONS as _SIDES
 
@@ -137,14 +138,6 @@ def axis_model(barrier: Any, side: str) -> AxisModel:
         Upsilon_printed=Upsilon_printed, dV_dz=sympy.diff(V, Z), printed_15=printed,
         chain_E_k=chain, rhs_22=rhs, k=k, k_dot=kd, Hbar1=loop.Hbar1, n=loop.n, loop=loop,
     )  # fmt: skip
-
-
-def is_zero(expr: Any) -> bool:
-    """Whether ``expr`` simplifies to 0 (rational normalisation first, then ``simplify``)."""
-    e = sympy.expand_log(sympy.expand(expr), force=True)
-    if sympy.cancel(sympy.together(e)) == 0:
-        return True
-    return sympy.simplify(e) == 0
 
 
 def simplest(expr: Any) -> Any:

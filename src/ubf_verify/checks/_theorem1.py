@@ -23,6 +23,7 @@ from hypothesis import strategies as st
 from mpmath import iv, log10, mpf, nstr
 
 from ..methods.definition import E
+from ..sign_certificate import leading_term
 from ..strategies import constrained_points, normalized_errors
 from ._common import (
     CheckResult,
@@ -33,7 +34,6 @@ from ._common import (
     workprec,
 )
 from ._models import BarrierModel, get_model
-from ._sign import leading_term
 from ._subject import resolve_subject
 
 __all__ = ["K_RANGE", "PRECISION_DOUBLINGS", "cancellation_order", "check_theorem1"]

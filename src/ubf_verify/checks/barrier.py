@@ -23,8 +23,8 @@ import sympy
 from mpmath import iv, mpf, nstr
 
 from ..methods.definition import D, E, ctx_function
+from ..sign_certificate import certify_sign
 from ._common import CheckResult, workprec
-from ._sign import certify_sign
 from ._subject import resolve_subject
 
 __all__ = ["DELTA", "check"]

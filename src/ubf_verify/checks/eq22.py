@@ -36,8 +36,8 @@ from typing import Any
 import numpy as np
 
 from ..methods.definition import E
+from ..sign_certificate import certify_sign
 from ._common import CheckResult
-from ._sign import certify_sign
 from ._subject import resolve_subject
 from ._symbolic import (
     HBAR,

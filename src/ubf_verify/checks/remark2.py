@@ -37,9 +37,9 @@ from mpmath import mp, mpf
 
 from ..kernels.vector import BarrierDomainError
 from ..methods.definition import E
+from ..sign_certificate import leading_term
 from ._common import CheckResult, workprec
 from ._models import BarrierModel, get_model
-from ._sign import leading_term
 from ._subject import resolve_subject
 
 __all__ = ["K_EXPONENTS", "RATE_TOLERANCE", "Z_VALUES", "check"]

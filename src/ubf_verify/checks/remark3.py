@@ -39,9 +39,9 @@ from mpmath import log1p, mpf
 from ..barriers import select_bound
 from ..methods.definition import E as E_SYM
 from ..methods.definition import ctx_function
+from ..sign_certificate import leading_term
 from ..strategies import constrained_points
 from ._common import CheckResult, hypothesis_search, interval_precision, workprec
-from ._sign import leading_term
 from ._subject import Subject, resolve_subject
 
 __all__ = ["CONDITION_LIMIT", "ULP_TOLERANCE", "check"]

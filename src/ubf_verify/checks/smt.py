@@ -1,8 +1,9 @@
 """A second, independent proof method: the SMT solver z3 on the sign conditions of the claims.
 
 The primary proofs of ``eq22`` and ``barrier`` are sympy manipulations and interval
-bisections (:mod:`._symbolic`, :mod:`._sign`). This module asks z3 the same questions in
-nonlinear real arithmetic, so that a mistake in either method shows up as a disagreement:
+bisections (:mod:`._symbolic`, :mod:`ubf_verify.sign_certificate`). This module asks z3
+the same questions in nonlinear real arithmetic, so that a mistake in either method shows up
+as a disagreement:
 
 ``eq22``, per sign region
     Is there a point of the set (22) is claimed on (``0 < sign z < k``, ``k, k_other > 0``, any

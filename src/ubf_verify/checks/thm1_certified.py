@@ -17,7 +17,8 @@ The proof has two parts, both carried out by the code:
    proven, any other box is split, and a box whose difference has a negative upper bound is a
    certified counterexample.
 3. **Boundary part** on ``1 - delta <= |E| < 1``: the differences in ``d = 1 - |E|``, by
-   :func:`._sign.certify_boundary` (interval enclosures on boxes of ``d`` down to the boundary,
+   :func:`~ubf_verify.sign_certificate.certify_boundary` (interval enclosures on boxes of
+   ``d`` down to the boundary,
    closed by the sign of the derivative in ``d``).
 
 The verdict is ``certified`` only when the three parts cover ``0 < |E| < 1``; the evidence
@@ -44,8 +45,8 @@ import sympy
 from mpmath import iv, mpf, nstr
 
 from ..methods.definition import E
+from ..sign_certificate import certify_boundary, certify_sign
 from ._common import CheckResult, workprec
-from ._sign import certify_boundary, certify_sign
 from ._subject import resolve_subject
 
 __all__ = [

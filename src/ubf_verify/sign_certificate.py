@@ -46,10 +46,10 @@ import mpmath
 import sympy
 from mpmath import iv, mpf, nstr
 
-from ..interval import workprec
-from ..methods.definition import D, E, ctx_function
-from ..methods.definition import _boundary_form as boundary_form  # the definition's own forms
-from ..methods.definition import _tidy as tidy_in_d
+from .interval import workprec
+from .methods.definition import D, E, ctx_function
+from .methods.definition import _boundary_form as boundary_form  # the definition's own forms
+from .methods.definition import _tidy as tidy_in_d
 
 __all__ = ["SignResult", "certify_boundary", "certify_sign", "leading_term"]
 
