@@ -139,14 +139,19 @@ def test_box_region_certifies_with_wide_limits_and_names_what_the_paper_limits_n
     P32 = np.eye(3)
     wide = box_region(PAPER, choice, np.array([8000.0, 8000.0, 1100.0]), axes=axes,
                       horizon_k=hz_k, box=U_DOT, P32=P32, settings=st)  # fmt: skip
-    # s = 0.7 is invariant too but needs |tau_psi| above 1100 N m
-    assert wide["status"] == "certified" and wide["region"]["s"] == 0.6
-    assert [t["status"] for t in wide["tried"]] == ["certified", "certified"]
-    assert not wide["tried"][1]["within_tau_max"]
+    # both levels are invariant and within the limits: the larger is the region
+    assert wide["status"] == "certified" and wide["region"]["s"] == 0.7
+    assert [t["within_tau_max"] for t in wide["tried"]] == [True, True]
     assert wide["c_star"] > 0 and not wide["initial"]["inside"]
     tight = box_region(PAPER, choice, np.array([60.0, 60.0, 8.0]), axes=axes, horizon_k=hz_k,
                        box=U_DOT, P32=P32, settings=st)  # fmt: skip
     assert tight["status"] == "inconclusive" and tight["region"] is None
+    # the enclosure is an upper bound: no drawn state of the box needs more
+    assert np.all(np.asarray(wide["region"]["tau_sampled_max"])
+                  <= np.asarray(wide["region"]["tau_sup"]))  # fmt: skip
+    # with the paper's limits a drawn state of the smallest invariant box already saturates
+    assert tight["limits_exceeded_by_a_state_of_that_box"]["tau"] > 8.0
+    assert "no tighter enclosure" in tight["reason"]
     need = np.asarray(tight["tau_max_min_for_region"])
     assert np.all(need > [60.0, 60.0, 8.0])
     assert need / np.array([60.0, 60.0, 8.0]) == pytest.approx(need[0] / 60.0)

@@ -632,6 +632,7 @@ def box_region(case: Any, choice: Any, tau_max: np.ndarray, *, axes: list[Any],
     hz = horizon_of_law(case)
     table = _time_table(case, choice.method.use_hbar, hz, sat_settings.time_boxes)
     tried: list[dict[str, Any]] = []
+    boxes: dict[float, dict[str, Any]] = {}
     out: dict[str, Any] = {"settings": settings.as_dict(), "horizon": hz.as_dict()}
     init = initial_parts(case, choice)
     w_boxes: dict[bool, dict[str, Any]] = {}
@@ -671,6 +672,8 @@ def box_region(case: Any, choice: Any, tau_max: np.ndarray, *, axes: list[Any],
                if "tau_sup" in r else ""))  # fmt: skip
         tried.append({k: r.get(k) for k in ("s", "a", "status", "reason", "zeta", "upsilon_sup",
                                             "tau_sup", "within_tau_max")})  # fmt: skip
+        if r["status"] == "certified":
+            boxes[s] = r
         return r
 
     best = None
@@ -706,13 +709,25 @@ def box_region(case: Any, choice: Any, tau_max: np.ndarray, *, axes: list[Any],
                    f"s = {t['s']:.3g}, needs |tau_{i}| up to {t['tau_sup'][i]:.4g} > "
                    f"tau_max_{i} = {tau_max[i]:.4g} (a region is certified from "
                    f"{ratio:.4g} x tau_max)")  # fmt: skip
+            full = boxes[t["s"]]
+            sampled = tau_sampled_max(case, choice, full, full.get("d_tilde_box"))
+            out["tau_sampled_max_on_that_box"] = sampled
+            if np.any(np.asarray(sampled) > tau_max):
+                j = int(np.argmax(np.asarray(sampled) / tau_max))
+                out["limits_exceeded_by_a_state_of_that_box"] = {
+                    "axis": j, "tau": sampled[j], "tau_max": float(tau_max[j])}
+                why += (f"; a drawn state of that box already needs |tau_{j}| = "
+                        f"{sampled[j]:.4g} > {tau_max[j]:.4g}, so no tighter enclosure would "
+                        "certify it")  # fmt: skip
         else:
             why = "no box of the family is certified invariant: " + (tried[0].get("reason") or "")
         return out | {"status": "inconclusive", "reason": why, "region": None, "c_star": None,
                       "initial": {"V_i": init["V_i"], "inside": False}}  # fmt: skip
+    best["tau_sampled_max"] = tau_sampled_max(case, choice, best, best.get("d_tilde_box"))
     region = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in best.items()
-              if k in ("s", "a", "Q", "d_tilde_box", "beta", "gamma", "tau_sup", "zeta",
-                       "upsilon_sup", "rate_floor", "face_radius")}  # fmt: skip
+              if k in ("s", "a", "Q", "d_tilde_box", "beta", "gamma", "tau_sup",
+                       "tau_sampled_max", "zeta", "upsilon_sup", "rate_floor",
+                       "face_radius")}  # fmt: skip
     # the largest V2 level inside the box: V_i <= L <= a_i, W_z <= lam_max(M^-1 Q) L and
     # |d_tilde_i| <= sqrt(2 L (P^-1)_ii) <= delta_i (V2 with the (32) certificate's P)
     Q = np.asarray(best["Q"], float)
@@ -749,6 +764,45 @@ def box_region(case: Any, choice: Any, tau_max: np.ndarray, *, axes: list[Any],
     out.update(status="certified", reason="", region=region, c_star=c_star, initial=initial,
                tau_max_min_for_initial=needed)  # fmt: skip
     return out
+
+
+def tau_sampled_max(case: Any, choice: Any, box: dict[str, Any], delta: Any, n: int = 800,
+                    seed: int = 0) -> list[float]:  # fmt: skip
+    """Largest ``|tau_i|`` of the law (28) at ``n`` drawn states of the box: a lower bound.
+
+    Not a certificate: it shows how close the interval enclosure of ``tau`` is to the true
+    ``sup``. States are drawn near the faces (``z1_i = +-rho_i u^0.3``, ``z2`` on
+    ``W_z = 1``, ``d_tilde`` at the corners of its box) at drawn times of the horizon; the
+    law is the numpy oracle :func:`~ubf_verify.control_law.control_terms`.
+    """
+    from ..control_law import control_terms
+
+    m = choice.method
+    g = case.gains
+    rng = np.random.default_rng(seed)
+    L = np.linalg.cholesky(np.linalg.inv(np.asarray(box["Q"], float)))
+    rho = np.asarray(box["face_radius"], float)
+    delta = np.zeros(3) if delta is None else np.asarray(delta, float)
+    t_end = case.t_final
+    best = np.zeros(3)
+    for _ in range(n):
+        t = float(rng.uniform(0.0, t_end))
+        ref, lo, up = case.reference.jet(t), case.lower.jet(t), case.upper.jet(t)
+        z1 = rng.choice([-1.0, 1.0], 3) * rho * rng.uniform(0, 1, 3) ** 0.3
+        u = rng.normal(size=3)
+        z2 = math.sqrt(2.0) * L @ (u / np.linalg.norm(u))
+        dt = rng.choice([-1.0, 1.0], 3) * delta
+        eta = ref[0] + z1
+        ct = control_terms(m, case.vessel, eta, np.zeros(3), np.zeros(3), ref, lo, up, g.H1,
+                           g.H2, g.beta)  # fmt: skip
+        d = case.disturbance_scale * case.disturbance.value(t)
+        c2 = control_terms(m, case.vessel, eta, np.asarray(ct.alpha) + z2,
+                           d - dt if choice.observer else np.zeros(3), ref, lo, up, g.H1, g.H2,
+                           g.beta)  # fmt: skip
+        tau = np.abs(np.asarray(c2.tau, float))
+        if np.all(np.isfinite(tau)):
+            best = np.maximum(best, tau)
+    return best.tolist()
 
 
 def _s_holding(case: Any, choice: Any, V0: list[float], horizon_k: Horizon) -> float | None:

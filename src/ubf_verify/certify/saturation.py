@@ -212,6 +212,18 @@ def _time_table(case: Any, use_hbar: bool, horizon: Horizon, boxes: int) -> list
     return table
 
 
+def _rotated(a: Any, b: Any) -> tuple[Any, Any]:
+    """Enclosures of both components of ``R(psi)^T (a, b)`` for every heading ``psi``.
+
+    Each is ``cos psi a + sin psi b`` or ``-sin psi a + cos psi b``, at most the norm of
+    ``(a, b)`` by Cauchy-Schwarz: ``[-N, N]`` with ``N^2 = max a^2 + max b^2``.
+    """
+    ia = iv.mpf(max(abs(mpf(a.a)), abs(mpf(a.b))))
+    ib = iv.mpf(max(abs(mpf(b.a)), abs(mpf(b.b))))
+    N = mpf(iv.sqrt(ia * ia + ib * ib).b)
+    return iv.mpf([-N, N]), iv.mpf([-N, N])
+
+
 def tau_enclosure(
     case: Any, choice: Any, level: float, P: np.ndarray, table: list[dict[str, Any]],
     settings: SaturationSettings, *, barrier_levels: Any = None, Q: Any = None,
@@ -256,7 +268,6 @@ def tau_enclosure(
     worst_t = [None, None, None]
     with workprec(settings.precision):
         Z2 = [iv.mpf([-b, b]) for b in z2b]
-        cs = iv.mpf([-1, 1])
         # R z2 with psi free: |(R z2)_1|, |(R z2)_2| <= |z2_1| + |z2_2|
         xy = min(z2b[0] + z2b[1], z2_xy)
         Rz2 = [iv.mpf([-xy, xy])] * 2 + [Z2[2]]
@@ -311,10 +322,10 @@ def tau_enclosure(
                 W.append(w_h)
                 Wd.append(wd_h)
                 U.append(u_h)
-            # alpha = R^T w, psi free: entries of R in [-1, 1]
-            RTw = [cs * W[0] + cs * W[1], cs * W[0] + cs * W[1], W[2]]
-            RTwd = [cs * Wd[0] + cs * Wd[1], cs * Wd[0] + cs * Wd[1], Wd[2]]
-            RTU = [cs * U[0] + cs * U[1], cs * U[0] + cs * U[1], U[2]]
+            # alpha = R^T w with the heading free: |(R^T w)_1|, |(R^T w)_2| <= |(w_1, w_2)|
+            RTw = [*_rotated(W[0], W[1]), W[2]]
+            RTwd = [*_rotated(Wd[0], Wd[1]), Wd[2]]
+            RTU = [*_rotated(U[0], U[1]), U[2]]
             r = Z2[2] + W[2]
             # alpha_dot = Rdot^T w + R^T w_dot, Rdot^T w = r [(-sin, cos) . w ...]
             ad = [r * RTw[1] + RTwd[0], -r * RTw[0] + RTwd[1], RTwd[2]]
