@@ -180,8 +180,10 @@ def section_blocks(sections: Sequence[CertificateSection], base: Path) -> list[B
         "for the loop the simulator integrates over the whole constraint set, every `z2`, "
         "`d_tilde` and every `d_dot` in the box of Assumption 1, with `beta1`, `beta2` and the "
         "weight `P` optimised for the smallest ultimate level `c = beta2/beta1`; the barrier "
-        "inverted on `{V2 <= c}` gives the certified ultimate bound on each `|z1_i|`. With the "
-        "case's actuator limits, `c*` is the largest level on which the law never saturates. "
+        "inverted on `{V2 <= c}` gives a certified ultimate bound on each `|z1_i|`, replaced by "
+        "the per-axis cascade bound (z2 ultimately bounded first, then each `z1_i`) where that "
+        "is smaller. With the case's actuator limits, `c*` is the largest level on "
+        "which the law never saturates, or a box with a level per axis proven invariant. "
         "The paper's (33)-(34) and the simulated tail maximum are beside them.")]
     for s in sections:
         blocks.append(Heading(3, f"{s.case} / {s.method}" if s.method else s.case))
@@ -201,6 +203,15 @@ def section_blocks(sections: Sequence[CertificateSection], base: Path) -> list[B
                            f"closest approach {_g(fals.get('closest_approach'))} "
                            f"(1 - max |E|), {fals.get('crossed_runs', '-')} of "
                            f"{len(fals.get('outside_level') or [])} runs crossed")  # fmt: skip
+            boxr = (r.get("saturation") or {}).get("box_region") or {}
+            if boxr.get("region"):
+                reg = boxr["region"]
+                sat_numbers += (f"; region with a level per axis: V_i <= {_vec(reg['a'])}, "
+                                f"|tau| enclosure {_vec(reg['tau_sup'])}, largest at drawn "
+                                f"states {_vec(reg.get('tau_sampled_max'))}")  # fmt: skip
+            elif r.get("tau_max_min_for_region"):
+                sat_numbers += (f"; a region with a level per axis is certified from tau_max "
+                                f"{_vec(r['tau_max_min_for_region'])}")  # fmt: skip
         rows = [
             ["thm2-certified", _verdict(r, "thm2-certified"),
              f"beta1 {_g(r.get('beta1'))} 1/s, beta2 {_g(r.get('beta2'))}, c {_g(r.get('c'))}; "

@@ -164,6 +164,20 @@ def fig_certified_region(traj: Trajectory, cert: dict[str, Any]) -> Figure:
                 ax.plot([], [], color=colour, lw=1.4, label=label)
             elif finite.size and level >= finite.max():
                 notes.append(f"{label}: covers the whole box shown")
+        ub = cert.get("ultimate_bound_z1") or [None, None]
+        if _finite(ub[0]) and _finite(ub[1]):
+            ax.add_patch(plt.Rectangle((-ub[0], -ub[1]), 2 * ub[0], 2 * ub[1], fill=False,
+                                       ec="tab:olive", lw=1.4,
+                                       label=f"certified limsup |z1| = ({ub[0]:.3g}, "
+                                             f"{ub[1]:.3g}) m"))  # fmt: skip
+        boxr = (cert.get("saturation") or {}).get("box_region") or {}
+        full = boxr.get("region")
+        if full:
+            rx, ry = full["face_radius"][0], full["face_radius"][1]
+            ax.add_patch(plt.Rectangle((-rx, -ry), 2 * rx, 2 * ry, fill=False,
+                                       ec="tab:purple", ls="-.", lw=1.4,
+                                       label="certified region, a level per axis (inner "
+                                             "radius of its faces)"))  # fmt: skip
     else:
         notes.append("no finite constraint on x and y: no sets drawn")
     if cert.get("c_star") is None and cert.get("tau_max") is None:
