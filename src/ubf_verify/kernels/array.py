@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from sympy.printing.numpy import NumPyPrinter
 
 from .generated import label, load_generated
-from .scalar import FAST_SWITCH, k_power_times_fp, small_form, upsilon_at_infinity
+from .scalar import FAST_SWITCH, k_power_times_fp, n_lines, small_form, upsilon_at_infinity
 
 if TYPE_CHECKING:
     from ..methods.definition import BarrierDefinition
@@ -95,12 +95,8 @@ def law_terms_array_source(
                      f"{name}_m))")  # fmt: skip
     inf_ups = upsilon_at_infinity(definition) or "numpy.nan"  # no limit: refused by the caller
     L.append(f"    ups = numpy.where(inf, {inf_ups}, {k_power_times_fp(p, 'kf')})")
-    if use_n:
-        L.append("    n = numpy.where(inf, 0.0, kd * g)")
-        L.append("    n_dot = numpy.where(inf, 0.0, kdd * g + kd * gp * (zd - E * kd) / kf)")
-        L.append("    return ups, n, n_dot")
-    else:
-        L.append("    return ups, zero, zero.copy()")
+    L += n_lines("kf", "numpy.where(inf, 0.0, {})") if use_n else []
+    L.append("    return ups, n, n_dot" if use_n else "    return ups, zero, zero.copy()")
     return "\n".join(L) + "\n"
 
 

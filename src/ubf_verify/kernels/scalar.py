@@ -36,6 +36,7 @@ __all__ = [
     "axis_terms_source",
 ]
 
+
 class KernelPrinter(PythonCodePrinter):
     """sympy's Python printer, with every integer or rational beyond ``2**53`` printed as the
     nearest double: numba types an integer literal as int64 and refuses a larger one (a
@@ -125,6 +126,13 @@ def k_power_times_fp(p: int, k: str) -> str:
     return {0: f"fp / {k}", 1: "fp", 2: f"{k} * fp"}.get(p, f"{k}**{p - 1} * fp")
 
 
+def n_lines(k: str, wrap: str = "{}") -> list[str]:
+    """Source lines of ``n = k_dot g`` and ``n_dot = k_ddot g + k_dot g' (z_dot - E k_dot) / k``
+    (Remark 3) with the bound named ``k``, each right-hand side put in ``wrap``'s ``{}``."""
+    terms = (("n", "kd * g"), ("n_dot", f"kdd * g + kd * gp * (zd - E * kd) / {k}"))
+    return [f"    {name} = {wrap.format(text)}" for name, text in terms]
+
+
 def _branch(forms: list[sympy.Expr], names: list[str], indent: str) -> list[str]:
     printer = KernelPrinter()
     replacements, reduced = sympy.cse(forms, symbols=sympy.numbered_symbols("c_"))
@@ -180,12 +188,8 @@ def axis_terms_source(
     lines.append("        else:")
     lines += _branch([getattr(definition, n).minus for n in names], names, " " * 12)
     lines.append(f"    ups = {k_power_times_fp(p, 'k')}")
-    if use_n:
-        lines.append("    n = kd * g")
-        lines.append("    n_dot = kdd * g + kd * gp * (zd - E * kd) / k")
-        lines.append("    return n, n_dot, ups")
-    else:
-        lines.append("    return 0.0, 0.0, ups")
+    lines += n_lines("k") if use_n else []
+    lines.append("    return n, n_dot, ups" if use_n else "    return 0.0, 0.0, ups")
     return "\n".join(lines) + "\n"
 
 
