@@ -29,7 +29,7 @@ import functools
 import hashlib
 import math
 import pickle
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -340,9 +340,7 @@ def _univariate(
     # the series runs in E^step: step = 4, 2 or 1, the largest dividing every power present
     step = 1
     for candidate in (4, 2):
-        if len(coeffs) > candidate and all(
-            c == 0 for j, c in enumerate(coeffs) if j % candidate
-        ):
+        if len(coeffs) > candidate and all(c == 0 for j, c in enumerate(coeffs) if j % candidate):
             step = candidate
             break
     kept = coeffs[::step]
@@ -614,29 +612,50 @@ def _finite_on_open_set(
         for sign, form in zip((1, -1), forms, strict=True):
             parts.append((sympy.lambdify(D, form, modules=names), ((1e-9, 0.1),), sign))
     for fn, ranges, sign in parts:
-        boxes = [(mpmath.mpf(lo), mpmath.mpf(hi)) for lo, hi in ranges]
-        boxes_left = 2000
-        while boxes and boxes_left:
-            lo, hi = boxes.pop()
-            boxes_left -= 1
-            if boxes_left % 64 == 0:
-                budget.check()
-            try:
-                value = fn(iv.mpf([lo, hi]))
-                ends = (value.a, value.b) if hasattr(value, "a") else (mpmath.mpf(value),)
-                ok = all(mpmath.isfinite(x) for x in ends)
-            except (ZeroDivisionError, ValueError, OverflowError, TypeError, AttributeError):
-                ok = False
-            if ok:
-                continue
-            if hi - lo < 1e-9:
-                mid = (lo + hi) / 2
-                at = mid if forms is None or fn is parts[0][0] else sign * (1 - mid)
-                raise BarrierDefinitionError(
-                    f"{where}: {what} is not finite near E = {float(at):.6g}, inside the "
-                    f"constraint set |E| < 1"
-                )
-            mid = (lo + hi) / 2
+        for mid in _unproven_boxes(fn, ranges, mpmath.isfinite, 1e-9, 2000, check_budget=True):
+            at = mid if forms is None or fn is parts[0][0] else sign * (1 - mid)
+            raise BarrierDefinitionError(
+                f"{where}: {what} is not finite near E = {float(at):.6g}, inside the "
+                f"constraint set |E| < 1"
+            )
+
+
+def _unproven_boxes(
+    fn: Callable[[Any], Any],
+    ranges: tuple[tuple[float, float], ...],
+    accept: Callable[[Any], bool],
+    width: float,
+    boxes_left: int,
+    *,
+    check_budget: bool = False,
+) -> Iterator[Any]:
+    """Midpoints of the boxes narrower than ``width`` on which interval arithmetic
+    (:mod:`mpmath.iv`) cannot prove ``accept`` of both ends of ``fn``'s enclosure.
+
+    ``fn`` takes an interval of ``E`` (or ``d``); ``ranges`` are the ``(lo, hi)`` boxes to
+    start from. A wider unproven box is bisected; the search stops after ``boxes_left``
+    boxes (an inconclusive search yields nothing more). ``check_budget`` checks the
+    derivation's time budget every 64 boxes.
+    """
+    iv = mpmath.iv
+    boxes = [(mpmath.mpf(lo), mpmath.mpf(hi)) for lo, hi in ranges]
+    while boxes and boxes_left:
+        lo, hi = boxes.pop()
+        boxes_left -= 1
+        if check_budget and boxes_left % 64 == 0:
+            budget.check()
+        try:
+            value = fn(iv.mpf([lo, hi]))
+            ends = (value.a, value.b) if hasattr(value, "a") else (mpmath.mpf(value),)
+            ok = all(accept(x) for x in ends)
+        except (ZeroDivisionError, ValueError, OverflowError, TypeError, AttributeError):
+            ok = False
+        if ok:
+            continue
+        mid = (lo + hi) / 2
+        if hi - lo < width:
+            yield mid
+        else:
             boxes += [(lo, mid), (mid, hi)]
 
 
@@ -653,39 +672,25 @@ def _in_double_range(u: sympy.Expr, where: str, what: str, *, upper_only: bool =
     ``upper_only``, ``u`` must also reach :data:`MIN_KERNEL_MAGNITUDE` at ``|E|`` in
     ``{0.25, 0.5, 0.75}`` (a factor such as ``1e-300`` underflows the law's products).
     """
-    iv = mpmath.iv
-    fn_iv = sympy.lambdify(E, u, modules=[_ctx_namespace(iv), "mpmath"])
+    fn_iv = sympy.lambdify(E, u, modules=[_ctx_namespace(mpmath.iv), "mpmath"])
     fn_mp = sympy.lambdify(E, u, modules="mpmath")
     bound = mpmath.mpf(MAX_KERNEL_MAGNITUDE)
     limits = f"{MIN_KERNEL_MAGNITUDE:g} to {MAX_KERNEL_MAGNITUDE:g}"
-    boxes = [(mpmath.mpf(-0.9), mpmath.mpf(-0.01)), (mpmath.mpf(0.01), mpmath.mpf(0.9))]
-    left = 400
-    while boxes and left:
-        lo, hi = boxes.pop()
-        left -= 1
+
+    def within(x: Any) -> bool:
+        return mpmath.isfinite(x) and abs(x) <= bound
+
+    for mid in _unproven_boxes(fn_iv, ((-0.9, -0.01), (0.01, 0.9)), within, 1e-3, 400):
         try:
-            value = fn_iv(iv.mpf([lo, hi]))
-            ends = (value.a, value.b) if hasattr(value, "a") else (mpmath.mpf(value),)
-            ok = all(mpmath.isfinite(x) and abs(x) <= bound for x in ends)
-        except (ZeroDivisionError, ValueError, OverflowError, TypeError, AttributeError):
-            ok = False
-        if ok:
-            continue
-        if hi - lo < 1e-3:
-            mid = (lo + hi) / 2
-            try:
-                at = abs(mpmath.mpf(fn_mp(mid)))
-            except (ZeroDivisionError, ValueError, OverflowError, TypeError):
-                continue  # a pole is for _finite_on_open_set to name
-            if at > bound:
-                raise BarrierDefinitionError(
-                    f"{where}: {what} reaches {mpmath.nstr(at, 3)} at E = {float(mid):.3g} "
-                    f"(k = 1); the constant factors of V must keep every generated kernel "
-                    f"within {MAX_KERNEL_MAGNITUDE:g} on |E| <= 0.9 (double precision)"
-                )
-            continue
-        mid = (lo + hi) / 2
-        boxes += [(lo, mid), (mid, hi)]
+            at = abs(mpmath.mpf(fn_mp(mid)))
+        except (ZeroDivisionError, ValueError, OverflowError, TypeError):
+            continue  # a pole is for _finite_on_open_set to name
+        if at > bound:
+            raise BarrierDefinitionError(
+                f"{where}: {what} reaches {mpmath.nstr(at, 3)} at E = {float(mid):.3g} "
+                f"(k = 1); the constant factors of V must keep every generated kernel "
+                f"within {MAX_KERNEL_MAGNITUDE:g} on |E| <= 0.9 (double precision)"
+            )
     if upper_only:
         return
     sizes = []
@@ -863,7 +868,7 @@ def _derive(text: str, name: str, where: str, derive_n: bool) -> BarrierDefiniti
         if cg and vg < 0:
             raise BarrierDefinitionError(
                 f"{where}: n = k_dot (dV/dk)/(dV/dz) has no finite limit at z = 0 "
-                f"(it grows like E**{vg}); use n = \"zero\" or another V"
+                f'(it grows like E**{vg}); use n = "zero" or another V'
             )
         cg_full = _shift(vg, cg) if cg else []
         _, cgp = _derivative(cg_full, 0) if cg_full else (0, [])
