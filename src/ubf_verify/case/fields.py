@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
@@ -14,7 +15,7 @@ from ..errors import UserInputError, shown_source, suggest
 
 __all__ = [
     "CaseError", "DISTURBANCE_AXES", "OLD_DISTURBANCE_AXES", "source_context", "real", "vector",
-    "kind", "suggest", "shown",
+    "kind", "suggest", "shown", "equal_fields",
 ]  # fmt: skip
 
 _SHOWN_CHARS = 60
@@ -113,3 +114,18 @@ def shown(value: Any) -> str:
     except ValueError:  # an integer beyond sys.get_int_max_str_digits()
         return f"<integer of {value.bit_length()} bits>"
     return text if len(text) <= _SHOWN_CHARS else text[: _SHOWN_CHARS - 3] + "..."
+
+
+def equal_fields(a: Any, b: Any, skip: tuple[str, ...] = ()) -> bool:
+    """Whether the dataclass instances ``a`` and ``b`` hold equal values in every compared
+    field not named in ``skip``, in field order (arrays element by element)."""
+    for f in dataclasses.fields(a):
+        if not f.compare or f.name in skip:
+            continue
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, np.ndarray):
+            if not np.array_equal(x, y):
+                return False
+        elif x != y:
+            return False
+    return True

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from ..signals import VectorSignal
 from ..vessel import VesselParams
-from .fields import CaseError, real, suggest, vector
+from .fields import CaseError, equal_fields, real, suggest, vector
 from .schema import case_to_toml
 from .uncertainty import Actuator, MeasurementNoise
 from .validate import SIGNAL_FIELDS, check_horizon, check_initial, signal_key, theory_warnings
@@ -98,12 +98,7 @@ class Gains:
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Gains):
             return NotImplemented
-        return (
-            np.array_equal(self.H1, other.H1)
-            and np.array_equal(self.H2, other.H2)
-            and self.kappa1 == other.kappa1
-            and self.beta == other.beta
-        )
+        return equal_fields(self, other)
 
     def __hash__(self) -> int:
         return hash((tuple(self.H1), tuple(self.H2), self.kappa1, self.beta))
@@ -165,12 +160,7 @@ class SolverOptions:
 
     def as_dict(self) -> dict[str, Any]:
         """Keyword arguments for :func:`scipy.integrate.solve_ivp`."""
-        return {
-            "method": self.method,
-            "rtol": self.rtol,
-            "atol": self.atol,
-            "max_step": self.max_step,
-        }
+        return dataclasses.asdict(self)
 
 
 def default_tail_start(t_final: float) -> float:
@@ -386,16 +376,7 @@ class Case:
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Case):
             return NotImplemented
-        for f in dataclasses.fields(self):
-            if f.name in ("source", "warnings"):
-                continue
-            a, b = getattr(self, f.name), getattr(other, f.name)
-            if isinstance(a, np.ndarray):
-                if not np.array_equal(a, b):
-                    return False
-            elif a != b:
-                return False
-        return True
+        return equal_fields(self, other, skip=("source",))
 
     def __hash__(self) -> int:
         return hash((self.name, self.t_final, self.tail_start))

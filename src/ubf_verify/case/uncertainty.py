@@ -40,7 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import UserInputError
 from ..vessel import VesselParams
-from .fields import CaseError, real, shown, suggest
+from .fields import CaseError, equal_fields, real, shown, suggest
 
 __all__ = [
     "MAX_NOISE_COMPONENTS",
@@ -157,9 +157,7 @@ class MeasurementNoise:
     def __post_init__(self) -> None:
         src = self.source
         object.__setattr__(self, "eta_std", _stds(self.eta_std, src, "noise.eta", "[m, m, rad]"))
-        object.__setattr__(
-            self, "nu_std", _stds(self.nu_std, src, "noise.nu", "[m/s, m/s, rad/s]")
-        )
+        object.__setattr__(self, "nu_std", _stds(self.nu_std, src, "noise.nu", "[m/s, m/s, rad/s]"))
         bw = real(self.bandwidth, src, "noise.bandwidth")
         if not 0.0 < bw <= MAX_NOISE_BANDWIDTH:
             allowed = f"(0, {MAX_NOISE_BANDWIDTH:g}] rad/s"
@@ -199,12 +197,7 @@ class MeasurementNoise:
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, MeasurementNoise):
             return NotImplemented
-        return (
-            np.array_equal(self.eta_std, other.eta_std)
-            and np.array_equal(self.nu_std, other.nu_std)
-            and (self.bandwidth, self.components, self.seed)
-            == (other.bandwidth, other.components, other.seed)
-        )
+        return equal_fields(self, other)
 
     def __hash__(self) -> int:
         return hash((self.eta_std.tobytes(), self.nu_std.tobytes(), self.bandwidth, self.seed))
