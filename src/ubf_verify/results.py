@@ -37,6 +37,11 @@ __all__ = [
 PerAxis = list[float | None]
 
 
+def _field_values(result: Any) -> dict[str, Any]:
+    """Field name -> value of a dataclass, in the order of its fields."""
+    return {f.name: getattr(result, f.name) for f in fields(result)}
+
+
 @dataclass(frozen=True)
 class CompareSettings:
     """Parameters of the analysis, stated in the report.
@@ -89,7 +94,7 @@ class ControllerTerms:
     max_abs_z1: list[float]
 
     def as_dict(self) -> dict[str, Any]:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        return _field_values(self)
 
 
 @dataclass(frozen=True)
@@ -130,18 +135,8 @@ class PairComparison:
     kind: str = ""
 
     def as_dict(self) -> dict[str, Any]:
-        return {
-            "a": self.a,
-            "b": self.b,
-            "kind": self.kind,
-            "isolates": self.isolates,
-            "rel_rms_tau_initial": self.rel_rms_tau_initial,
-            "rel_rms_tau_after": self.rel_rms_tau_after,
-            "max_abs_tau_diff": self.max_abs_tau_diff,
-            "max_abs_eta_diff": self.max_abs_eta_diff,
-            "rms_z1_initial": self.rms_z1_initial,
-            "t_common": self.t_common,
-        }
+        # the file has always named the kind right after the pair
+        return {"a": self.a, "b": self.b, "kind": self.kind} | _field_values(self)
 
 
 @dataclass(frozen=True)
