@@ -29,7 +29,7 @@ import re
 import shutil
 import stat
 import tempfile
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import IO, Any
 
@@ -41,6 +41,7 @@ __all__ = [
     "MAX_INPUT_NESTING",
     "MAX_NUMBER_DIGITS",
     "atomic_write",
+    "builtin_descriptions",
     "check_output_dir",
     "check_regular_file",
     "parse_json",
@@ -303,6 +304,18 @@ def parse_toml(
 
     return _parse(text, "TOML", _TOML_SKIP, tomllib.loads, tomllib.TOMLDecodeError,
                   lambda exc: type(exc).__name__, source, max_depth, error)  # fmt: skip
+
+
+def builtin_descriptions(names: Iterable[str], text: Callable[[str], str]) -> list[tuple[str, str]]:
+    """``(name, description)`` of shipped TOML files, ``text(name)`` the text of each: its
+    ``description``, or its ``title`` where it has none (``""`` where it has neither)."""
+    import tomllib
+
+    out = []
+    for name in names:
+        data = tomllib.loads(text(name))
+        out.append((name, str(data.get("description") or data.get("title", ""))))
+    return out
 
 
 def _json_constant(name: str) -> Any:

@@ -72,7 +72,6 @@ import hashlib
 import importlib.resources
 import math
 import os
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -82,7 +81,7 @@ from ..case import BUILTIN_CASES, Case, load_case
 from ..case.fields import DISTURBANCE_AXES
 from ..case.uncertainty import MAX_NOISE_BANDWIDTH, MAX_NOISE_COMPONENTS
 from ..errors import UserInputError, shown_source, suggest
-from ..files import parse_toml, read_text
+from ..files import builtin_descriptions, parse_toml, read_text
 from .backend import builtin_method_ids, resolve_method
 from .statistics import sample_size
 
@@ -793,11 +792,7 @@ def campaign_text(name: str) -> str:
 
 def list_campaigns() -> list[tuple[str, str]]:
     """Built-in campaigns as ``(name, description)`` pairs."""
-    out = []
-    for name in BUILTIN_CAMPAIGNS:
-        data = tomllib.loads(campaign_text(name))
-        out.append((name, str(data.get("description") or data.get("title", ""))))
-    return out
+    return builtin_descriptions(BUILTIN_CAMPAIGNS, campaign_text)
 
 
 def load_campaign(

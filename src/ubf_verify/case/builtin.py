@@ -9,11 +9,10 @@ from __future__ import annotations
 import functools
 import importlib.resources
 import os
-import tomllib
 from pathlib import Path
 from typing import Any
 
-from ..files import read_text
+from ..files import builtin_descriptions, read_text
 from .fields import CaseError, suggest
 from .model import Case, default_tail_start
 from .toml_io import MAX_FILE_BYTES, case_from_toml, check_overrides, is_default_tail
@@ -59,11 +58,7 @@ def case_text(name: str) -> str:
 
 def list_cases() -> list[tuple[str, str]]:
     """Built-in cases as ``(name, description)`` pairs (the title if no description)."""
-    result = []
-    for name in BUILTIN_CASES:
-        data = tomllib.loads(case_text(name))
-        result.append((name, str(data.get("description") or data.get("title", ""))))
-    return result
+    return builtin_descriptions(BUILTIN_CASES, case_text)
 
 
 def load_case(case: str | os.PathLike[str] | Case, **overrides: Any) -> Case:
