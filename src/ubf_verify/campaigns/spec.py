@@ -479,8 +479,12 @@ def _noise(r: _Reader, noise: Mapping) -> dict[str, Any]:
     r.keys(noise, p, ("eta", "nu"), ("level", "bandwidth", "components"))
     out: dict[str, Any] = {}
     for key in ("eta", "nu"):
-        values = r.vector(noise[key], p + key, positive=False,
-                          axes=("x", "y", "psi") if key == "eta" else ("u", "v", "r"))
+        values = r.vector(
+            noise[key],
+            p + key,
+            positive=False,
+            axes=("x", "y", "psi") if key == "eta" else ("u", "v", "r"),
+        )
         if any(v < 0 for v in values):
             raise r.error(p + key, f"RMS values must be >= 0, got {list(values)}")
         out[f"noise_{key}"] = values
@@ -643,7 +647,10 @@ def _apply_sizing(data: Mapping, source: str, sizing: Mapping[str, Any]) -> tupl
 
 
 def _campaign_from_dict(
-    data: Mapping, source: str, text: str, base: Path | None,
+    data: Mapping,
+    source: str,
+    text: str,
+    base: Path | None,
     sizing: Mapping[str, Any] | None = None,
 ) -> Campaign:
     options: dict[str, str] = {}
@@ -744,14 +751,21 @@ def _campaign_from_dict(
         uncertainty=uncertainty,
         source=source,
         text=text,
-        sizing={o: v for o, v in ((SIZING_OPTIONS[k][0], v) for k, v in (sizing or {}).items()
-                                  if v is not None)},
+        sizing={
+            o: v
+            for o, v in (
+                (SIZING_OPTIONS[k][0], v) for k, v in (sizing or {}).items() if v is not None
+            )
+        },
         **kwargs,
     )
 
 
 def campaign_from_toml(
-    text: str, *, source: str = "<string>", base: Path | None = None,
+    text: str,
+    *,
+    source: str = "<string>",
+    base: Path | None = None,
     sizing: Mapping[str, Any] | None = None,
 ) -> Campaign:
     """Build and validate a campaign from TOML text.
