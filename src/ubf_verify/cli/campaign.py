@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -66,6 +66,16 @@ def _progress_display(quiet: bool):
     return bar, update
 
 
+def _pem_option(what: str) -> Any:
+    """The option of a PEM file of the TLS connection to a ``--scheduler``, holding ``what``."""
+    return typer.Option(help=f"tls:// --scheduler: {what} (PEM).", dir_okay=False)
+
+
+def _size_option(help: str, *names: str) -> Any:
+    """An option of the campaign's size (help panel "Size"), replacing a value of its file."""
+    return typer.Option(*names, help=help, rich_help_panel="Size")
+
+
 def run(
     campaign: Annotated[str, typer.Argument(help="Built-in campaign name or campaign TOML file.")],
     out: Annotated[
@@ -79,24 +89,16 @@ def run(
             "tcp://HOST:PORT or tls://HOST:PORT."
         ),
     ] = None,
-    tls_ca_file: Annotated[
-        Path | None,
-        typer.Option(help="tls:// --scheduler: CA certificate of the cluster (PEM).",
-                     dir_okay=False),
-    ] = None,
-    tls_cert: Annotated[
-        Path | None,
-        typer.Option(help="tls:// --scheduler: this client's certificate (PEM).", dir_okay=False),
-    ] = None,
-    tls_key: Annotated[
-        Path | None,
-        typer.Option(help="tls:// --scheduler: this client's private key (PEM).", dir_okay=False),
-    ] = None,
+    tls_ca_file: Annotated[Path | None, _pem_option("CA certificate of the cluster")] = None,
+    tls_cert: Annotated[Path | None, _pem_option("this client's certificate")] = None,
+    tls_key: Annotated[Path | None, _pem_option("this client's private key")] = None,
     workers: Annotated[
         int | None,
-        typer.Option(help="Worker processes of the embedded cluster (0: in process, no Dask; "
-                     "default: in process below the size where the cluster pays, else one "
-                     "per core)."),
+        typer.Option(
+            help="Worker processes of the embedded cluster (0: in process, no Dask; "
+            "default: in process below the size where the cluster pays, else one "
+            "per core)."
+        ),
     ] = None,
     resume: Annotated[
         bool, typer.Option("--resume", help="Continue the campaign in --out; rerun only missing.")
@@ -105,28 +107,22 @@ def run(
     time_limit: TimeLimitOption = CAMPAIGN_TIME_LIMIT,
     budget: Annotated[
         int | None,
-        typer.Option(help="Simulations per method of a falsify campaign (replaces "
-                     "falsify.budget).", rich_help_panel="Size"),
+        _size_option("Simulations per method of a falsify campaign (replaces falsify.budget)."),
     ] = None,
     samples: Annotated[
         int | None,
-        typer.Option(help="Members of a montecarlo campaign (replaces montecarlo.samples "
-                     "and [certificate]).", rich_help_panel="Size"),
+        _size_option(
+            "Members of a montecarlo campaign (replaces montecarlo.samples and [certificate])."
+        ),
     ] = None,
     t_final: Annotated[
-        float | None,
-        typer.Option("--t-final", help="Horizon \\[s] (replaces t_final).",
-                     rich_help_panel="Size"),
+        float | None, _size_option("Horizon \\[s] (replaces t_final).", "--t-final")
     ] = None,
     epsilon: Annotated[
-        float | None,
-        typer.Option(help="Certificate: violation rate bound, in (0, 1) (montecarlo).",
-                     rich_help_panel="Size"),
+        float | None, _size_option("Certificate: violation rate bound, in (0, 1) (montecarlo).")
     ] = None,
     delta: Annotated[
-        float | None,
-        typer.Option(help="Certificate: confidence parameter, in (0, 1) (montecarlo).",
-                     rich_help_panel="Size"),
+        float | None, _size_option("Certificate: confidence parameter, in (0, 1) (montecarlo).")
     ] = None,
 ) -> None:
     """Run a campaign: members in process or on Dask, results to Parquet, summary and report.
