@@ -1,4 +1,4 @@
-"""Shared pieces of case handling: the error type and checks of single values."""
+"""Shared pieces of case handling: the error type, checks of single values, field equality."""
 
 from __future__ import annotations
 
