@@ -72,7 +72,6 @@ import hashlib
 import importlib.resources
 import math
 import os
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -82,7 +81,7 @@ from ..case import BUILTIN_CASES, Case, load_case
 from ..case.fields import DISTURBANCE_AXES
 from ..case.uncertainty import MAX_NOISE_BANDWIDTH, MAX_NOISE_COMPONENTS
 from ..errors import UserInputError, shown_source, suggest
-from ..files import parse_toml, read_text
+from ..files import builtin_descriptions, parse_toml, read_text
 from .backend import builtin_method_ids, resolve_method
 from .statistics import sample_size
 
@@ -480,8 +479,12 @@ def _noise(r: _Reader, noise: Mapping) -> dict[str, Any]:
     r.keys(noise, p, ("eta", "nu"), ("level", "bandwidth", "components"))
     out: dict[str, Any] = {}
     for key in ("eta", "nu"):
-        values = r.vector(noise[key], p + key, positive=False,
-                          axes=("x", "y", "psi") if key == "eta" else ("u", "v", "r"))
+        values = r.vector(
+            noise[key],
+            p + key,
+            positive=False,
+            axes=("x", "y", "psi") if key == "eta" else ("u", "v", "r"),
+        )
         if any(v < 0 for v in values):
             raise r.error(p + key, f"RMS values must be >= 0, got {list(values)}")
         out[f"noise_{key}"] = values
@@ -644,7 +647,10 @@ def _apply_sizing(data: Mapping, source: str, sizing: Mapping[str, Any]) -> tupl
 
 
 def _campaign_from_dict(
-    data: Mapping, source: str, text: str, base: Path | None,
+    data: Mapping,
+    source: str,
+    text: str,
+    base: Path | None,
     sizing: Mapping[str, Any] | None = None,
 ) -> Campaign:
     options: dict[str, str] = {}
@@ -745,14 +751,21 @@ def _campaign_from_dict(
         uncertainty=uncertainty,
         source=source,
         text=text,
-        sizing={o: v for o, v in ((SIZING_OPTIONS[k][0], v) for k, v in (sizing or {}).items()
-                                  if v is not None)},
+        sizing={
+            o: v
+            for o, v in (
+                (SIZING_OPTIONS[k][0], v) for k, v in (sizing or {}).items() if v is not None
+            )
+        },
         **kwargs,
     )
 
 
 def campaign_from_toml(
-    text: str, *, source: str = "<string>", base: Path | None = None,
+    text: str,
+    *,
+    source: str = "<string>",
+    base: Path | None = None,
     sizing: Mapping[str, Any] | None = None,
 ) -> Campaign:
     """Build and validate a campaign from TOML text.
@@ -793,11 +806,7 @@ def campaign_text(name: str) -> str:
 
 def list_campaigns() -> list[tuple[str, str]]:
     """Built-in campaigns as ``(name, description)`` pairs."""
-    out = []
-    for name in BUILTIN_CAMPAIGNS:
-        data = tomllib.loads(campaign_text(name))
-        out.append((name, str(data.get("description") or data.get("title", ""))))
-    return out
+    return builtin_descriptions(BUILTIN_CAMPAIGNS, campaign_text)
 
 
 def load_campaign(
