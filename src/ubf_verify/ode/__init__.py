@@ -2,7 +2,8 @@
 
 :func:`solve` integrates one initial-value problem and :func:`solve_ensemble`
 many members, each with its own step sizes, in parallel, streaming a
-per-member metric. Two integrators (:data:`METHODS`) share one calling
+per-member metric. Two integrators (:data:`METHODS`) supply their steps and dense
+output to one loop (:func:`.driver.drive`), so they share one calling
 convention, status codes, run budget (``max_steps``, the step-size collapse rule
 of :mod:`ubf_verify.step_budget` that the SciPy paths apply too, and a wall-clock
 ``deadline``: a flag that :func:`~.single.watchdog`'s timer sets, read before every

@@ -19,10 +19,11 @@ codes DE/STEP/INTRP (and MATLAB's ``ode113``), compiled with numba:
   which gives the samples on ``t_eval`` and the event location by the
   root finder of :mod:`.roots`.
 
-The steps never pass ``t1`` or exceed ``max_step``; every run ends with the
-status codes and counters of :func:`.dopri5.integrate`, of whose calling
-convention and signature (:data:`.dopri5.INTEGRATE_SIGNATURE`) :func:`integrate`
-is a drop-in replacement.
+The steps never pass ``t1`` or exceed ``max_step``. The method supplies its step and
+interpolant to the loop :func:`.driver.drive`, which every compiled integrator shares
+(events, samples, metrics, run limits, status codes): :func:`integrate` has the calling
+convention and signature (:data:`.driver.INTEGRATE_SIGNATURE`) of
+:func:`.dopri5.integrate`.
 """
 
 from __future__ import annotations
@@ -32,19 +33,8 @@ import math
 import numba as nb
 import numpy as np
 
-from ..step_budget import WINDOW
-from .dopri5 import INTEGRATE_SIGNATURE, stuck, watch
-from .roots import MAX_ITERATIONS, closed, crosses, trial, update
-from .signatures import (
-    DEADLINE,
-    NOT_FINITE,
-    STEP_COLLAPSED,
-    STEP_LIMIT,
-    STEP_TOO_SMALL,
-    SUCCESS,
-    TERMINAL_EVENT,
-    TOLERANCE_TOO_SMALL,
-)
+from .driver import INTEGRATE_SIGNATURE, drive
+from .signatures import STEP_TOO_SMALL, SUCCESS, TOLERANCE_TOO_SMALL
 
 __all__ = ["MAX_ORDER", "integrate"]
 
@@ -131,13 +121,14 @@ def _interpolate(data, t_out, out):
 
 @_jit
 def _step(rhs, p, x, y, h, h_end, t1, wt, phi, pred, yp, psi, alpha, beta, sig, v, w, g, ist,
-          hst):  # fmt: skip
+          hst, counters):  # fmt: skip
     """One step of Shampine and Gordon's STEP from ``(x, y)``, retried until it succeeds.
 
     ``yp`` holds ``f(x, y)`` and ``phi`` the modified divided differences on entry; on
     success ``y``, ``yp``, ``phi``, ``psi`` describe the new point. ``ist = [k, kold, ns,
-    phase1, nornd, nfev, n_failed]`` and ``hst = [hold]`` carry the step's integer and
-    real state. A step of size ``h_end`` lands exactly on ``t1``.
+    phase1, nornd]`` and ``hst[0] = hold`` carry the step's integer and real state; the
+    evaluations and failed attempts are counted in ``counters[0]`` and ``counters[2]``. A
+    step of size ``h_end`` lands exactly on ``t1``.
 
     Returns ``(status, x_new, h_next)``; ``status`` is :data:`SUCCESS`, or
     :data:`STEP_TOO_SMALL` / :data:`TOLERANCE_TOO_SMALL` with ``(x, y)`` unchanged.
@@ -227,7 +218,7 @@ def _step(rhs, p, x, y, h, h_end, t1, wt, phi, pred, yp, psi, alpha, beta, sig, 
                 phi[_PHI_ROUND_P, m] = (pred[m] - y[m]) - tau
         x_new = t1 if h == h_end else x + h
         rhs(x_new, pred, p, yp)
-        ist[5] += 1
+        counters[0] += 1
         erkm2 = 0.0
         erkm1 = 0.0
         erk = 0.0
@@ -264,7 +255,7 @@ def _step(rhs, p, x, y, h, h_end, t1, wt, phi, pred, yp, psi, alpha, beta, sig, 
         for i in range(2, k + 1):
             psi[i - 1] = psi[i] - h
         ifail += 1
-        ist[6] += 1
+        counters[2] += 1
         temp2 = 0.5
         if ifail > 3 and _P5EPS < 0.25 * erk:
             temp2 = math.sqrt(_P5EPS / erk)
@@ -286,7 +277,7 @@ def _step(rhs, p, x, y, h, h_end, t1, wt, phi, pred, yp, psi, alpha, beta, sig, 
             y[m] = pred[m] + rho
             phi[_PHI_ROUND_Y, m] = (y[m] - pred[m]) - rho
     rhs(x_new, y, p, yp)
-    ist[5] += 1
+    counters[0] += 1
     for m in range(n):
         phi[kp1, m] = yp[m] - phi[1, m]
         phi[kp2, m] = phi[kp1, m] - phi[kp2, m]
@@ -332,47 +323,19 @@ def _step(rhs, p, x, y, h, h_end, t1, wt, phi, pred, yp, psi, alpha, beta, sig, 
 
 
 @_jit
-def _locate(event, p, data, ta, ga, tb, gb, ytmp):
-    """Root of ``event`` on :func:`_interpolate` between ``ta`` and ``tb`` (``ga gb <= 0``).
+def _start(rhs, t0, t1, y0, p, rtol, atol, max_step, first_step, counters):
+    """The method's state at ``t0``, whether ``f(t0, y0)`` is finite, and the first step.
 
-    The root finder of :mod:`.roots`.
-    """
-    if ga == 0.0:
-        return ta
-    if gb == 0.0:
-        return tb
-    side = 0
-    for _ in range(MAX_ITERATIONS):
-        if closed(ta, tb):
-            break
-        tc = trial(ta, ga, tb, gb)
-        _interpolate(data, tc, ytmp)
-        gc = event(tc, ytmp, p)
-        if gc == 0.0:
-            return tc
-        ta, ga, tb, gb, side = update(ta, ga, tb, gb, side, tc, gc)
-    return ta + 0.5 * (tb - ta)
-
-
-def _integrate(
-    rhs, event, metric, t0, t1, y0, p, t_eval, rtol, atol, max_step, first_step, max_steps,
-    use_event, direction, terminal, use_metric, store, Y, acc, t_events, y_events, counters,
-    y_end, halt, diag,
-):  # fmt: skip
-    """Integrate ``dy/dt = rhs(t, y, p)`` from ``t0`` to ``t1`` (``t1 > t0``).
-
-    Arguments, outputs and return value as :func:`.dopri5.integrate`; ``n_rejected``
-    counts the failed step attempts.
+    The state is ``(y, yp, pred, wt, phi, psi, alpha, beta, sig, v, w, g, gi, wi, rhoi,
+    ist, hst)``: the solution and its derivative, the arrays of :func:`_step` and the
+    scratch of :func:`_interpolate`, ``ist = [k, kold, ns, phase1, nornd]`` and ``hst =
+    [hold, x]`` (``x`` the time of the solution).
     """
     n = y0.size
-    n_eval = t_eval.size
-    cap = t_events.size
     y = y0.copy()
     yp = np.empty(n)
     pred = np.empty(n)
     wt = np.empty(n)
-    ytmp = np.empty(n)
-    y_ev = np.empty(n)
     phi = np.zeros((_N_DIFF, n))
     size = MAX_ORDER + 2
     psi = np.zeros(size)
@@ -385,28 +348,17 @@ def _integrate(
     gi = np.zeros(size)
     wi = np.zeros(size)
     rhoi = np.zeros(size)
-    ist = np.zeros(7, dtype=np.int64)  # k, kold, ns, phase1, nornd, nfev, n_failed
-    hst = np.zeros(1)  # hold
+    ist = np.zeros(5, dtype=np.int64)  # k, kold, ns, phase1, nornd
+    hst = np.zeros(2)  # hold, x
+    hst[1] = t0
     rhs(t0, y, p, yp)
-    ist[5] = 1
-    n_acc = 0
-    n_ev = 0
-    k = 0
-    t = t0
-    status = SUCCESS
+    counters[0] = 1
     finite = True
     for i in range(n):
         if not math.isfinite(yp[i]):
             finite = False
-    while k < n_eval and t_eval[k] <= t0:
-        if store:
-            Y[k, :] = y
-        if use_metric:
-            metric(t_eval[k], y, p, acc)
-        k += 1
-    if not finite:
-        status = NOT_FINITE
-    else:
+    h = 0.0
+    if finite:
         # Block 0 of STEP at the start: order 1, a step from the size of f.
         _weights(y, rtol, atol, wt)
         for m in range(n):
@@ -426,86 +378,58 @@ def _integrate(
         ist[4] = 1  # nornd: rounding control off unless the tolerance is near rounding
         if _P5EPS <= 100.0 * _TWOU * _norm(y, wt):
             ist[4] = 0
-        hst[0] = 0.0
-        g_old = event(t0, y, p) if use_event else 1.0
-        mark_now = mark = mark_before = t0  # time reached every WINDOW steps
-        n_marks = 0
-        strikes = 0
-        stalls = 0
-        while t < t1:
-            if n_acc >= max_steps:
-                status = STEP_LIMIT
-                break
-            if halt[0] != 0.0:  # set by the caller's watchdog at the wall-clock deadline
-                status = DEADLINE
-                break
-            h = min(h, max_step)
-            h_end = t1 - t
-            if h >= h_end:
-                h = h_end
-            _weights(y, rtol, atol, wt)
-            code, t_new, h_next = _step(
-                rhs, p, t, y, h, h_end, t1, wt, phi, pred, yp, psi, alpha, beta, sig, v, w, g,
-                ist, hst,
-            )  # fmt: skip
-            if code != SUCCESS:
-                status = code
-                diag[0] = h_next
-                break
-            n_acc += 1
-            data = (t_new, y, ist[1], phi, psi, gi, wi, rhoi)
-            t_stop = t_new
-            stop = False
-            if use_event:
-                g_new = event(t_new, y, p)
-                if crosses(g_old, g_new, direction):
-                    t_root = _locate(event, p, data, t, g_old, t_new, g_new, ytmp)
-                    _interpolate(data, t_root, y_ev)
-                    if n_ev < cap:
-                        t_events[n_ev] = t_root
-                        y_events[n_ev, :] = y_ev
-                    n_ev += 1
-                    if terminal:
-                        t_stop = t_root
-                        stop = True
-                g_old = g_new
-            while k < n_eval and t_eval[k] <= t_stop:
-                tk = t_eval[k]
-                if tk == t_new:
-                    ytmp[:] = y
-                else:
-                    _interpolate(data, tk, ytmp)
-                if store:
-                    Y[k, :] = ytmp
-                if use_metric:
-                    metric(tk, ytmp, p, acc)
-                k += 1
-            if stop:
-                y[:] = y_ev
-                t = t_stop
-                status = TERMINAL_EVENT
-                break
-            t = t_new
-            h = h_next
-            if n_acc % WINDOW == 0:
-                mark_before = mark
-                mark = mark_now
-                mark_now = t
-                n_marks += 1
-                if n_marks >= 3:
-                    strikes, stalls, h_mean, rest = watch(
-                        n_acc, mark_now, mark, mark_before, t1, max_steps, strikes, stalls
-                    )
-                    if stuck(strikes, stalls):
-                        diag[0] = h_mean
-                        diag[1] = rest
-                        status = STEP_COLLAPSED
-                        break
-    counters[0] = ist[5]
-    counters[1] = n_acc
-    counters[2] = ist[6]
-    y_end[:] = y
-    return status, t, k, n_ev
+    state = (y, yp, pred, wt, phi, psi, alpha, beta, sig, v, w, g, gi, wi, rhoi, ist, hst)
+    return state, finite, h
+
+
+@_jit
+def _advance(state, rhs, p, t, h, t1, rtol, atol, max_step, counters):
+    """One step from ``t`` (the protocol of :func:`.driver.drive`; STEP retries itself)."""
+    y, yp, pred, wt, phi, psi, alpha, beta, sig, v, w, g, gi, wi, rhoi, ist, hst = state
+    h = min(h, max_step)
+    h_end = t1 - t
+    if h >= h_end:
+        h = h_end
+    _weights(y, rtol, atol, wt)
+    code, t_new, h_next = _step(
+        rhs, p, t, y, h, h_end, t1, wt, phi, pred, yp, psi, alpha, beta, sig, v, w, g, ist,
+        hst, counters,
+    )  # fmt: skip
+    if code == SUCCESS:
+        hst[1] = t_new
+    return code, t_new, h_next
+
+
+@_jit
+def _dense_at(state, t, out):
+    """The last step's polynomial (:func:`_interpolate`) at ``t`` into ``out``."""
+    y, yp, pred, wt, phi, psi, alpha, beta, sig, v, w, g, gi, wi, rhoi, ist, hst = state
+    _interpolate((hst[1], y, ist[1], phi, psi, gi, wi, rhoi), t, out)
+
+
+@_jit
+def _solution(state):
+    """The solution at the last point reached."""
+    return state[0]
+
+
+def _integrate(
+    rhs, event, metric, t0, t1, y0, p, t_eval, rtol, atol, max_step, first_step, max_steps,
+    use_event, direction, terminal, use_metric, store, Y, acc, t_events, y_events, counters,
+    y_end, halt, diag,
+):  # fmt: skip
+    """Integrate ``dy/dt = rhs(t, y, p)`` from ``t0`` to ``t1`` (``t1 > t0``).
+
+    The loop :func:`.driver.drive` with this method's step and interpolant: arguments
+    (:data:`.driver.INTEGRATE_SIGNATURE`), outputs and return value as there; ``n_rejected``
+    counts the failed step attempts.
+    """
+    return drive(
+        _start, _advance, _dense_at, _solution,
+        rhs, event, metric, t0, t1, y0, p, t_eval, rtol, atol, max_step, first_step,
+        max_steps, use_event, direction, terminal, use_metric, store, Y, acc, t_events,
+        y_events, counters, y_end, halt, diag,
+    )  # fmt: skip
 
 
 #: The compiled integrator (see :func:`_integrate`), cached on disk.

@@ -17,10 +17,13 @@ overhead:
 * one event function ``g(t, y, p)``, located on the dense output by the
   Illinois variant of regula falsi to a few ulps of ``t``, with a
   ``direction`` and a terminal flag;
-* ``max_steps`` accepted steps at most, the step-size collapse rule of
-  :mod:`ubf_verify.step_budget` (the same as the SciPy paths'), a wall-clock
-  deadline (a flag the caller sets) and a step-size floor of ten ulps of ``t``:
-  every run ends with a status code and the time reached.
+* a step-size floor of ten ulps of ``t``.
+
+The method supplies its step and dense output to the loop :func:`.driver.drive`, which
+every compiled integrator shares: the samples, the event location, the metric, and the
+run budget (``max_steps`` accepted steps at most, the step-size collapse rule of
+:mod:`ubf_verify.step_budget`, the same as the SciPy paths', and a wall-clock deadline,
+a flag the caller sets); every run ends with a status code and the time reached.
 
 Calling convention
 ------------------
@@ -42,21 +45,9 @@ import math
 
 import numba as nb
 import numpy as np
-from numba import types
 
-from ..step_budget import WINDOW, collapsed, watch_window
-from .roots import MAX_ITERATIONS, closed, crosses, trial, update
-from .signatures import (
-    DEADLINE,
-    NOT_FINITE,
-    STEP_COLLAPSED,
-    STEP_LIMIT,
-    STEP_TOO_SMALL,
-    SUCCESS,
-    TERMINAL_EVENT,
-    EventType,
-    RhsType,
-)
+from .driver import INTEGRATE_SIGNATURE, RETRY, drive
+from .signatures import STEP_TOO_SMALL, SUCCESS
 from .tableaux import ERROR_ORDER, A, B, C, E, P
 
 __all__ = ["INTEGRATE_SIGNATURE", "integrate"]
@@ -73,9 +64,6 @@ _E = E
 _P = P
 
 _jit = nb.njit(cache=True, nogil=True)
-#: The step-budget rule of :mod:`ubf_verify.step_budget`, compiled (one definition).
-watch = _jit(watch_window)
-stuck = _jit(collapsed)
 
 
 @_jit
@@ -169,26 +157,97 @@ def _dense(t_old, h, y_old, Q, t, out):
 
 
 @_jit
-def _locate(event, p, t_old, h, y_old, Q, ta, ga, tb, gb, ytmp):
-    """Root of ``event`` on the dense output between ``ta`` and ``tb`` (``ga gb <= 0``).
+def _start(rhs, t0, t1, y0, p, rtol, atol, max_step, first_step, counters):
+    """The method's state at ``t0``, whether ``f(t0, y0)`` is finite, and the first step.
 
-    The root finder of :mod:`.roots` on :func:`_dense`.
+    The state is ``(y, y_new, K, Q, ytmp, ftmp, err_v, fst, ist)``: the solution, the
+    end of the last accepted step, the stages (``K[0] = f(t, y)``), the dense-output
+    coefficients, scratch, ``fst = [facold, t_old, h]`` (the PI controller's last error
+    and the last accepted step) and ``ist = [rejected, have_q, pending]`` (the last
+    attempt was rejected; ``Q`` is up to date; the last accepted step is not yet
+    carried into ``y`` and ``K[0]``).
     """
-    if ga == 0.0:
-        return ta
-    if gb == 0.0:
-        return tb
-    side = 0
-    for _ in range(MAX_ITERATIONS):
-        if closed(ta, tb):
-            break
-        tc = trial(ta, ga, tb, gb)
-        _dense(t_old, h, y_old, Q, tc, ytmp)
-        gc = event(tc, ytmp, p)
-        if gc == 0.0:
-            return tc
-        ta, ga, tb, gb, side = update(ta, ga, tb, gb, side, tc, gc)
-    return ta + 0.5 * (tb - ta)
+    n = y0.size
+    y = y0.copy()
+    K = np.empty((7, n))
+    Q = np.empty((n, 4))
+    y_new = np.empty(n)
+    ytmp = np.empty(n)
+    ftmp = np.empty(n)
+    err_v = np.empty(n)
+    rhs(t0, y, p, K[0])
+    counters[0] = 1
+    finite = True
+    for i in range(n):
+        if not math.isfinite(K[0, i]):
+            finite = False
+    h = 0.0
+    if finite:
+        if first_step > 0.0:
+            h = min(first_step, max_step, t1 - t0)
+        else:
+            h = _initial_step(rhs, t0, y, K[0], p, t1, max_step, rtol, atol, ytmp, ftmp)
+            counters[0] += 1
+    fst = np.array([1e-4, t0, 0.0])
+    ist = np.zeros(3, dtype=np.int64)
+    return (y, y_new, K, Q, ytmp, ftmp, err_v, fst, ist), finite, h
+
+
+@_jit
+def _advance(state, rhs, p, t, h, t1, rtol, atol, max_step, counters):
+    """One attempt from ``t`` with step ``h`` (the protocol of :func:`.driver.drive`)."""
+    y, y_new, K, Q, ytmp, ftmp, err_v, fst, ist = state
+    if ist[2] != 0:  # carry the last accepted step into y and K[0] (first same as last)
+        y[:] = y_new
+        K[0, :] = K[6]
+        ist[2] = 0
+    if h < 10.0 * (np.nextafter(t, np.inf) - t):
+        return STEP_TOO_SMALL, t, h
+    t_new = t + h
+    if t_new >= t1:
+        t_new = t1
+        h = t_new - t
+    _step(rhs, t, y, h, p, K, y_new, ytmp, err_v)
+    counters[0] += 6
+    err = _rms(err_v, y, y_new, rtol, atol)
+    if not math.isfinite(err):
+        counters[2] += 1
+        ist[0] = 1
+        return RETRY, t_new, h * _FAC_MIN
+    fac11 = err**_EXPO1
+    if err > 1.0:
+        counters[2] += 1
+        ist[0] = 1
+        return RETRY, t_new, h / min(1.0 / _FAC_MIN, fac11 / _SAFETY)
+    # Accepted: PI control of the next step (DOPRI5).
+    fac = fac11 / fst[0] ** _BETA
+    fac = max(1.0 / _FAC_MAX, min(1.0 / _FAC_MIN, fac / _SAFETY))
+    h_next = h / fac
+    if ist[0] != 0:
+        h_next = min(h_next, h)
+    fst[0] = max(err, 1e-4)
+    fst[1] = t
+    fst[2] = h
+    ist[0] = 0
+    ist[1] = 0
+    ist[2] = 1
+    return SUCCESS, t_new, min(h_next, max_step)
+
+
+@_jit
+def _dense_at(state, t, out):
+    """Continuous extension of the last accepted step at ``t`` into ``out``."""
+    y, y_new, K, Q, ytmp, ftmp, err_v, fst, ist = state
+    if ist[1] == 0:
+        _dense_coefficients(K, Q)
+        ist[1] = 1
+    _dense(fst[1], fst[2], y, Q, t, out)
+
+
+@_jit
+def _solution(state):
+    """The solution at the last point reached."""
+    return state[1] if state[8][2] != 0 else state[0]
 
 
 def _integrate(
@@ -198,170 +257,16 @@ def _integrate(
 ):  # fmt: skip
     """Integrate ``dy/dt = rhs(t, y, p)`` from ``t0`` to ``t1`` (``t1 > t0``).
 
-    Outputs go into the arrays passed: ``Y[k]`` the state at ``t_eval[k]``
-    (when ``store``), ``metric(t_eval[k], y, p, acc)`` called at each sample
-    (when ``use_metric``), the first ``len(t_events)`` events in ``t_events``
-    and ``y_events``, ``counters = [nfev, n_accepted, n_rejected]`` and the
-    final state in ``y_end``. The run stops with ``DEADLINE`` once ``halt[0]`` is
-    nonzero (the caller's watchdog sets it; it is read before every step), with
-    ``STEP_COLLAPSED`` by :func:`ubf_verify.step_budget.watch_window`; ``diag`` gets
-    the last mean step [s] and the steps the rest would need (collapse), or the step
-    tried (``STEP_TOO_SMALL``).
-
-    Returns ``(status, t_reached, n_samples, n_events)``.
+    The loop :func:`.driver.drive` with this method's step and dense output: arguments
+    (:data:`.driver.INTEGRATE_SIGNATURE`), outputs and return value as there.
     """
-    n = y0.size
-    n_eval = t_eval.size
-    cap = t_events.size
-    y = y0.copy()
-    K = np.empty((7, n))
-    Q = np.empty((n, 4))
-    y_new = np.empty(n)
-    ytmp = np.empty(n)
-    ftmp = np.empty(n)
-    err_v = np.empty(n)
-    rhs(t0, y, p, K[0])
-    nfev = 1
-    n_acc = 0
-    n_rej = 0
-    n_ev = 0
-    k = 0
-    t = t0
-    status = SUCCESS
-    finite = True
-    for i in range(n):
-        if not math.isfinite(K[0, i]):
-            finite = False
-    while k < n_eval and t_eval[k] <= t0:
-        if store:
-            Y[k, :] = y
-        if use_metric:
-            metric(t_eval[k], y, p, acc)
-        k += 1
-    if not finite:
-        status = NOT_FINITE
-    else:
-        if first_step > 0.0:
-            h = min(first_step, max_step, t1 - t0)
-        else:
-            h = _initial_step(rhs, t0, y, K[0], p, t1, max_step, rtol, atol, ytmp, ftmp)
-            nfev += 1
-        g_old = event(t0, y, p) if use_event else 1.0
-        facold = 1e-4
-        rejected = False
-        mark_now = mark = mark_before = t0  # time reached every WINDOW steps
-        n_marks = 0
-        strikes = 0
-        stalls = 0
-        while t < t1:
-            if n_acc >= max_steps:
-                status = STEP_LIMIT
-                break
-            if halt[0] != 0.0:  # set by the caller's watchdog at the wall-clock deadline
-                status = DEADLINE
-                break
-            if h < 10.0 * (np.nextafter(t, np.inf) - t):
-                status = STEP_TOO_SMALL
-                diag[0] = h
-                break
-            t_new = t + h
-            if t_new >= t1:
-                t_new = t1
-                h = t_new - t
-            _step(rhs, t, y, h, p, K, y_new, ytmp, err_v)
-            nfev += 6
-            err = _rms(err_v, y, y_new, rtol, atol)
-            if not math.isfinite(err):
-                h *= _FAC_MIN
-                n_rej += 1
-                rejected = True
-                continue
-            fac11 = err**_EXPO1
-            if err > 1.0:
-                h = h / min(1.0 / _FAC_MIN, fac11 / _SAFETY)
-                n_rej += 1
-                rejected = True
-                continue
-            # Accepted: PI control of the next step (DOPRI5).
-            fac = fac11 / facold**_BETA
-            fac = max(1.0 / _FAC_MAX, min(1.0 / _FAC_MIN, fac / _SAFETY))
-            h_next = h / fac
-            if rejected:
-                h_next = min(h_next, h)
-            facold = max(err, 1e-4)
-            rejected = False
-            n_acc += 1
-            have_q = False
-            t_stop = t_new
-            stop = False
-            if use_event:
-                g_new = event(t_new, y_new, p)
-                if crosses(g_old, g_new, direction):
-                    _dense_coefficients(K, Q)
-                    have_q = True
-                    t_root = _locate(event, p, t, h, y, Q, t, g_old, t_new, g_new, ytmp)
-                    _dense(t, h, y, Q, t_root, ftmp)
-                    if n_ev < cap:
-                        t_events[n_ev] = t_root
-                        y_events[n_ev, :] = ftmp
-                    n_ev += 1
-                    if terminal:
-                        t_stop = t_root
-                        stop = True
-                g_old = g_new
-            while k < n_eval and t_eval[k] <= t_stop:
-                tk = t_eval[k]
-                if tk == t_new:
-                    ytmp[:] = y_new
-                else:
-                    if not have_q:
-                        _dense_coefficients(K, Q)
-                        have_q = True
-                    _dense(t, h, y, Q, tk, ytmp)
-                if store:
-                    Y[k, :] = ytmp
-                if use_metric:
-                    metric(tk, ytmp, p, acc)
-                k += 1
-            if stop:
-                y[:] = ftmp
-                t = t_stop
-                status = TERMINAL_EVENT
-                break
-            t = t_new
-            y[:] = y_new
-            K[0, :] = K[6]
-            h = min(h_next, max_step)
-            if n_acc % WINDOW == 0:
-                mark_before = mark
-                mark = mark_now
-                mark_now = t
-                n_marks += 1
-                if n_marks >= 3:
-                    strikes, stalls, h_mean, rest = watch(
-                        n_acc, mark_now, mark, mark_before, t1, max_steps, strikes, stalls
-                    )
-                    if stuck(strikes, stalls):
-                        diag[0] = h_mean
-                        diag[1] = rest
-                        status = STEP_COLLAPSED
-                        break
-    counters[0] = nfev
-    counters[1] = n_acc
-    counters[2] = n_rej
-    y_end[:] = y
-    return status, t, k, n_ev
+    return drive(
+        _start, _advance, _dense_at, _solution,
+        rhs, event, metric, t0, t1, y0, p, t_eval, rtol, atol, max_step, first_step,
+        max_steps, use_event, direction, terminal, use_metric, store, Y, acc, t_events,
+        y_events, counters, y_end, halt, diag,
+    )  # fmt: skip
 
-
-#: Signature of every compiled integrator's entry point (arguments of :func:`_integrate`).
-INTEGRATE_SIGNATURE = types.Tuple((types.int64, types.float64, types.int64, types.int64))(
-    RhsType, EventType, RhsType,
-    types.float64, types.float64, types.float64[::1], types.float64[::1], types.float64[::1],
-    types.float64[::1], types.float64[::1], types.float64, types.float64, types.int64,
-    types.boolean, types.float64, types.boolean, types.boolean, types.boolean,
-    types.float64[:, ::1], types.float64[::1], types.float64[::1], types.float64[:, ::1],
-    types.int64[::1], types.float64[::1], types.float64[::1], types.float64[::1],
-)  # fmt: skip
 
 #: The compiled integrator (see :func:`_integrate`), cached on disk.
 integrate = nb.njit(INTEGRATE_SIGNATURE, cache=True, nogil=True)(_integrate)

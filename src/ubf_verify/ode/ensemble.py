@@ -33,7 +33,7 @@ from .single import (
     check_method,
     no_event,
     no_metric,
-    tolerance_vector,
+    step_options,
     watchdog,
 )
 
@@ -187,14 +187,7 @@ def solve_ensemble(
     if Y0.shape[0] != N or not np.all(np.isfinite(Y0)) or Y0.shape[1] == 0:
         raise ValueError(f"y0 must be finite with one row per member ({N}), got {Y0.shape}")
     n = Y0.shape[1]
-    rt = tolerance_vector(rtol, n, "rtol")
-    at = tolerance_vector(atol, n, "atol")
-    max_step = float(max_step)
-    if not max_step > 0.0:
-        raise ValueError(f"max_step must be positive, got {max_step!r}")
-    fs = 0.0 if first_step is None else float(first_step)
-    if int(max_steps) < 1:
-        raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
+    rt, at, max_step, fs = step_options(n, rtol, atol, max_step, first_step, max_steps, False)
     use_metric = metric is not None
     if acc0 is None:
         ACC = np.zeros((N, 0))

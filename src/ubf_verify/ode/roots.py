@@ -1,12 +1,9 @@
-"""Event location on a step's continuous extension, shared by the compiled integrators.
+"""Event location on a step's continuous extension: the rules of the root finder.
 
 The root finder is Illinois regula falsi with a bisection fallback, run on the
-event function along the integrator's own interpolant. Each integrator writes
-the loop (interpolate at :func:`trial`, evaluate the event, :func:`update` the
-bracket until :func:`closed`), because numba caches an integrator only if its
-interpolant is called directly, not passed as an argument alongside the
-event function; the rules themselves are defined here once.
-"""
+event function along the integrator's own interpolant by :func:`.driver.locate`
+(interpolate at :func:`trial`, evaluate the event, :func:`update` the bracket until
+:func:`closed`); the rules themselves are defined here once."""
 
 from __future__ import annotations
 

@@ -32,6 +32,7 @@ __all__ = [
     "no_event",
     "no_metric",
     "solve",
+    "step_options",
     "tolerance_vector",
     "watchdog",
 ]
@@ -168,6 +169,36 @@ def tolerance_vector(value: float | ArrayLike, n: int, name: str) -> NDArray[np.
     return v
 
 
+def step_options(
+    n: int,
+    rtol: float | ArrayLike,
+    atol: float | ArrayLike,
+    max_step: float,
+    first_step: float | None,
+    max_steps: int,
+    check_first_step: bool,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float, float]:
+    """The step options of a run of ``n`` states, checked, as the integrators take them.
+
+    Returns ``(rtol, atol, max_step, first_step)``: the tolerances as vectors
+    (:func:`tolerance_vector`), ``max_step`` [s] checked positive, ``first_step`` [s]
+    with ``0.0`` for ``None`` (the integrator's own choice), checked positive and finite
+    when ``check_first_step`` (otherwise a value that is not positive means ``None``);
+    ``ValueError`` for a ``max_steps`` below 1.
+    """
+    rt = tolerance_vector(rtol, n, "rtol")
+    at = tolerance_vector(atol, n, "atol")
+    max_step = float(max_step)
+    if not max_step > 0.0:
+        raise ValueError(f"max_step must be positive, got {max_step!r}")
+    fs = 0.0 if first_step is None else float(first_step)
+    if check_first_step and first_step is not None and not (fs > 0.0 and math.isfinite(fs)):
+        raise ValueError(f"first_step must be positive and finite, got {first_step!r}")
+    if int(max_steps) < 1:
+        raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
+    return rt, at, max_step, fs
+
+
 def check_grid(t0: float, t1: float, t_eval: ArrayLike | None) -> NDArray[np.float64]:
     """``t_eval`` as a sorted contiguous vector inside ``[t0, t1]`` (empty when ``None``)."""
     if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
@@ -257,16 +288,7 @@ def solve(
     if n == 0 or not np.all(np.isfinite(y0)):
         raise ValueError("y0 must be a non-empty finite vector")
     pv = np.array([] if p is None else p, dtype=np.float64, order="C").ravel()
-    rt = tolerance_vector(rtol, n, "rtol")
-    at = tolerance_vector(atol, n, "atol")
-    max_step = float(max_step)
-    if not max_step > 0.0:
-        raise ValueError(f"max_step must be positive, got {max_step!r}")
-    fs = 0.0 if first_step is None else float(first_step)
-    if first_step is not None and not (fs > 0.0 and math.isfinite(fs)):
-        raise ValueError(f"first_step must be positive and finite, got {first_step!r}")
-    if int(max_steps) < 1:
-        raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
+    rt, at, max_step, fs = step_options(n, rtol, atol, max_step, first_step, max_steps, True)
     use_metric = metric is not None
     acc_arr = np.empty(0) if acc is None else acc
     if use_metric and (acc_arr.dtype != np.float64 or not acc_arr.flags.c_contiguous):

@@ -1,0 +1,214 @@
+"""The one integration loop of the compiled integrators: events, samples, metrics, limits.
+
+As :func:`scipy.integrate.solve_ivp` runs every :class:`~scipy.integrate.OdeSolver`, the
+loop :func:`drive` runs every compiled method; a method supplies four numba functions
+and its state (a tuple of arrays it allocates):
+
+* ``start(rhs, t0, t1, y0, p, rtol, atol, max_step, first_step, counters)
+  -> (state, finite, h)``: evaluates ``f(t0, y0)`` and, when it is finite, the first
+  step size ``h``;
+* ``advance(state, rhs, p, t, h, t1, rtol, atol, max_step, counters)
+  -> (code, t_new, h_next)``: one attempt from ``t`` with the step ``h``, never past
+  ``t1``: :data:`~.signatures.SUCCESS` (accepted, the state describes the step to
+  ``t_new``), :data:`RETRY` (rejected, try again with ``h_next``) or a failure status
+  (the state unchanged, ``h_next`` the step tried);
+* ``dense(state, t, out)``: the continuous extension of the last accepted step at ``t``;
+* ``solution(state)``: the state vector at the last point reached.
+
+``counters = [nfev, n_accepted, n_rejected]``: the method counts evaluations and
+rejected attempts, the loop accepted steps. The loop does the rest, the same for every
+method: samples on ``t_eval`` (stored and streamed to the metric), event location on
+``dense`` by the root finder of :mod:`.roots`, and the run budget: ``max_steps``, the
+wall-clock flag (read before every attempt) and the step-size collapse rule of
+:mod:`ubf_verify.step_budget`.
+
+:func:`drive` is inlined into each method's compiled entry point (``inline="always"``),
+where the method's functions are module globals: calls to them are direct, and numba
+caches the entry point on disk (a function passed as a value to a compiled function that
+is not inlined is a dynamic global, which numba does not cache).
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+from numba import types
+
+from ..step_budget import WINDOW, collapsed, watch_window
+from .roots import MAX_ITERATIONS, closed, crosses, trial, update
+from .signatures import (
+    DEADLINE,
+    NOT_FINITE,
+    STEP_COLLAPSED,
+    STEP_LIMIT,
+    SUCCESS,
+    TERMINAL_EVENT,
+    EventType,
+    RhsType,
+)
+
+__all__ = ["INTEGRATE_SIGNATURE", "RETRY", "drive", "locate"]
+
+#: Code of ``advance`` for a rejected attempt (not a status of a run).
+RETRY = 2
+
+_jit = nb.njit(cache=True, nogil=True)
+#: The step-budget rule of :mod:`ubf_verify.step_budget`, compiled (one definition).
+_watch = _jit(watch_window)
+_stuck = _jit(collapsed)
+_inline = nb.njit(cache=True, nogil=True, inline="always")
+
+
+@_inline
+def locate(dense, state, event, p, ta, ga, tb, gb, ytmp):
+    """Root of ``event`` on ``dense(state, t, out)`` between ``ta`` and ``tb`` (``ga gb <= 0``).
+
+    The root finder of :mod:`.roots`; ``ytmp`` is scratch.
+    """
+    if ga == 0.0:
+        return ta
+    if gb == 0.0:
+        return tb
+    side = 0
+    for _ in range(MAX_ITERATIONS):
+        if closed(ta, tb):
+            break
+        tc = trial(ta, ga, tb, gb)
+        dense(state, tc, ytmp)
+        gc = event(tc, ytmp, p)
+        if gc == 0.0:
+            return tc
+        ta, ga, tb, gb, side = update(ta, ga, tb, gb, side, tc, gc)
+    return ta + 0.5 * (tb - ta)
+
+
+@_inline
+def drive(
+    start, advance, dense, solution,
+    rhs, event, metric, t0, t1, y0, p, t_eval, rtol, atol, max_step, first_step, max_steps,
+    use_event, direction, terminal, use_metric, store, Y, acc, t_events, y_events, counters,
+    y_end, halt, diag,
+):  # fmt: skip
+    """Integrate ``dy/dt = rhs(t, y, p)`` from ``t0`` to ``t1`` (``t1 > t0``) by one method.
+
+    ``start``, ``advance``, ``dense`` and ``solution`` are the method's (module
+    docstring). Outputs go into the arrays passed: ``Y[k]`` the state at ``t_eval[k]``
+    (when ``store``), ``metric(t_eval[k], y, p, acc)`` called at each sample (when
+    ``use_metric``), the first ``len(t_events)`` events in ``t_events`` and
+    ``y_events``, ``counters = [nfev, n_accepted, n_rejected]`` and the final state in
+    ``y_end``. The run stops with ``DEADLINE`` once ``halt[0]`` is nonzero (the caller's
+    watchdog sets it; it is read before every attempt), with ``STEP_COLLAPSED`` by
+    :func:`ubf_verify.step_budget.watch_window`; ``diag`` gets the last mean step [s] and
+    the steps the rest would need (collapse), or the step tried (a failed step).
+
+    Returns ``(status, t_reached, n_samples, n_events)``.
+    """
+    n = y0.size
+    n_eval = t_eval.size
+    cap = t_events.size
+    ytmp = np.empty(n)
+    y_ev = np.empty(n)
+    counters[0] = 0
+    counters[1] = 0
+    counters[2] = 0
+    state, finite, h = start(rhs, t0, t1, y0, p, rtol, atol, max_step, first_step, counters)
+    n_acc = 0
+    n_ev = 0
+    k = 0
+    t = t0
+    status = SUCCESS
+    stop = False
+    while k < n_eval and t_eval[k] <= t0:
+        if store:
+            Y[k, :] = y0
+        if use_metric:
+            metric(t_eval[k], y0, p, acc)
+        k += 1
+    if not finite:
+        status = NOT_FINITE
+    else:
+        g_old = event(t0, y0, p) if use_event else 1.0
+        mark_now = mark = mark_before = t0  # time reached every WINDOW steps
+        n_marks = 0
+        strikes = 0
+        stalls = 0
+        while t < t1:
+            if n_acc >= max_steps:
+                status = STEP_LIMIT
+                break
+            if halt[0] != 0.0:  # set by the caller's watchdog at the wall-clock deadline
+                status = DEADLINE
+                break
+            code, t_new, h_next = advance(state, rhs, p, t, h, t1, rtol, atol, max_step, counters)
+            if code == RETRY:
+                h = h_next
+                continue
+            if code != SUCCESS:
+                status = code
+                diag[0] = h_next
+                break
+            n_acc += 1
+            y_new = solution(state)
+            t_stop = t_new
+            if use_event:
+                g_new = event(t_new, y_new, p)
+                if crosses(g_old, g_new, direction):
+                    t_root = locate(dense, state, event, p, t, g_old, t_new, g_new, ytmp)
+                    dense(state, t_root, y_ev)
+                    if n_ev < cap:
+                        t_events[n_ev] = t_root
+                        y_events[n_ev, :] = y_ev
+                    n_ev += 1
+                    if terminal:
+                        t_stop = t_root
+                        stop = True
+                g_old = g_new
+            while k < n_eval and t_eval[k] <= t_stop:
+                tk = t_eval[k]
+                if tk == t_new:
+                    ytmp[:] = y_new
+                else:
+                    dense(state, tk, ytmp)
+                if store:
+                    Y[k, :] = ytmp
+                if use_metric:
+                    metric(tk, ytmp, p, acc)
+                k += 1
+            if stop:
+                t = t_stop
+                status = TERMINAL_EVENT
+                break
+            t = t_new
+            h = h_next
+            if n_acc % WINDOW == 0:
+                mark_before = mark
+                mark = mark_now
+                mark_now = t
+                n_marks += 1
+                if n_marks >= 3:
+                    strikes, stalls, h_mean, rest = _watch(
+                        n_acc, mark_now, mark, mark_before, t1, max_steps, strikes, stalls
+                    )
+                    if _stuck(strikes, stalls):
+                        diag[0] = h_mean
+                        diag[1] = rest
+                        status = STEP_COLLAPSED
+                        break
+    counters[1] = n_acc
+    if stop:
+        y_end[:] = y_ev
+    else:
+        y_end[:] = solution(state)
+    return status, t, k, n_ev
+
+
+#: Signature of every compiled integrator's entry point (:func:`drive` without the
+#: method's four functions).
+INTEGRATE_SIGNATURE = types.Tuple((types.int64, types.float64, types.int64, types.int64))(
+    RhsType, EventType, RhsType,
+    types.float64, types.float64, types.float64[::1], types.float64[::1], types.float64[::1],
+    types.float64[::1], types.float64[::1], types.float64, types.float64, types.int64,
+    types.boolean, types.float64, types.boolean, types.boolean, types.boolean,
+    types.float64[:, ::1], types.float64[::1], types.float64[::1], types.float64[:, ::1],
+    types.int64[::1], types.float64[::1], types.float64[::1], types.float64[::1],
+)  # fmt: skip
