@@ -55,8 +55,14 @@ _P5EPS = 0.5  # half the tolerance: the error norm is relative to the weights, s
 _N_DIFF = MAX_ORDER + 5  # rows of phi: differences 1..k+2 plus two rounding-control rows
 _PHI_ROUND_Y = 15  # rounding error of the corrected solution (phi(*, 15) in the text)
 _PHI_ROUND_P = 16  # rounding error of the predicted solution (phi(*, 16))
+# Rows of the coefficient array c (length MAX_ORDER + 2 each): the vectors psi, alpha,
+# beta, sig, v, w, g of STEP and the scratch g, w, rho of INTRP.
+_PSI, _ALPHA, _BETA, _SIG, _V, _W, _G, _GI, _WI, _RHOI = range(10)
+_N_ROWS = 10
 
 _jit = nb.njit(cache=True, nogil=True)
+#: The method's side of :func:`.driver.drive`, inlined there like the loop.
+_inline = nb.njit(cache=True, nogil=True, inline="always")
 
 
 @_jit
@@ -86,33 +92,33 @@ def _norm(v, wt):
 def _interpolate(data, t_out, out):
     """Solution at ``t_out`` from the last step's polynomial (INTRP), written into ``out``.
 
-    ``data = (x, y, kold, phi, psi, g, w, rho)``: the step's end and solution, its
-    order, the divided differences and step history after the step, and scratch
-    vectors of length :data:`MAX_ORDER` + 2.
+    ``data = (x, y, kold, phi, c)``: the step's end and solution, its order, the
+    divided differences after the step, and the step's coefficient rows (:func:`_step`),
+    whose rows ``_GI``, ``_WI`` and ``_RHOI`` are this function's scratch.
     """
-    x, y, kold, phi, psi, g, w, rho = data
+    x, y, kold, phi, c = data
     hi = t_out - x
     ki = kold + 1
     kip1 = ki + 1
     for i in range(1, ki + 1):
-        w[i] = 1.0 / i
+        c[_WI, i] = 1.0 / i
     term = 0.0
-    g[1] = 1.0
-    rho[1] = 1.0
+    c[_GI, 1] = 1.0
+    c[_RHOI, 1] = 1.0
     for j in range(2, ki + 1):
-        psijm1 = psi[j - 1]
+        psijm1 = c[_PSI, j - 1]
         gamma = (hi + term) / psijm1
         eta = hi / psijm1
         for i in range(1, kip1 - j + 1):
-            w[i] = gamma * w[i] - eta * w[i + 1]
-        g[j] = w[1]
-        rho[j] = gamma * rho[j - 1]
+            c[_WI, i] = gamma * c[_WI, i] - eta * c[_WI, i + 1]
+        c[_GI, j] = c[_WI, 1]
+        c[_RHOI, j] = gamma * c[_RHOI, j - 1]
         term = psijm1
     for m in range(y.size):
         out[m] = 0.0
     for j in range(1, ki + 1):
         i = kip1 - j
-        gi = g[i]
+        gi = c[_GI, i]
         for m in range(y.size):
             out[m] += gi * phi[i, m]
     for m in range(y.size):
@@ -120,12 +126,13 @@ def _interpolate(data, t_out, out):
 
 
 @_jit
-def _step(rhs, p, x, y, h, h_end, t1, wt, phi, pred, yp, psi, alpha, beta, sig, v, w, g, ist,
-          hst, counters):  # fmt: skip
+def _step(rhs, p, x, y, h, h_end, t1, wt, phi, pred, yp, c, ist, hst, counters):
     """One step of Shampine and Gordon's STEP from ``(x, y)``, retried until it succeeds.
 
     ``yp`` holds ``f(x, y)`` and ``phi`` the modified divided differences on entry; on
-    success ``y``, ``yp``, ``phi``, ``psi`` describe the new point. ``ist = [k, kold, ns,
+    success ``y``, ``yp``, ``phi``, ``psi`` describe the new point. ``c`` holds the
+    coefficient vectors ``psi, alpha, beta, sig, v, w, g`` of the text as its rows
+    ``_PSI ... _G`` (one array: the step's state is a few arrays to pass). ``ist = [k, kold, ns,
     phase1, nornd]`` and ``hst[0] = hold`` carry the step's integer and real state; the
     evaluations and failed attempts are counted in ``counters[0]`` and ``counters[2]``. A
     step of size ``h_end`` lands exactly on ``t1``.
@@ -141,9 +148,9 @@ def _step(rhs, p, x, y, h, h_end, t1, wt, phi, pred, yp, psi, alpha, beta, sig, 
     rnd = _TWOU * _norm(y, wt)
     if _P5EPS < rnd:
         return TOLERANCE_TOO_SMALL, x, h
-    g[1] = 1.0
-    g[2] = 0.5
-    sig[1] = 1.0
+    c[_G, 1] = 1.0
+    c[_G, 2] = 0.5
+    c[_SIG, 1] = 1.0
     ifail = 0
     while True:
         if h < _floor(x) and h != h_end:
@@ -160,42 +167,42 @@ def _step(rhs, p, x, y, h, h_end, t1, wt, phi, pred, yp, psi, alpha, beta, sig, 
             ns += 1
         nsp1 = ns + 1
         if k >= ns:
-            beta[ns] = 1.0
-            alpha[ns] = 1.0 / ns
+            c[_BETA, ns] = 1.0
+            c[_ALPHA, ns] = 1.0 / ns
             temp1 = h * ns
-            sig[nsp1] = 1.0
+            c[_SIG, nsp1] = 1.0
             for i in range(nsp1, k + 1):
                 im1 = i - 1
-                temp2 = psi[im1]
-                psi[im1] = temp1
-                beta[i] = beta[im1] * psi[im1] / temp2
+                temp2 = c[_PSI, im1]
+                c[_PSI, im1] = temp1
+                c[_BETA, i] = c[_BETA, im1] * c[_PSI, im1] / temp2
                 temp1 = temp2 + h
-                alpha[i] = h / temp1
-                sig[i + 1] = i * alpha[i] * sig[i]
-            psi[k] = temp1
+                c[_ALPHA, i] = h / temp1
+                c[_SIG, i + 1] = i * c[_ALPHA, i] * c[_SIG, i]
+            c[_PSI, k] = temp1
             if ns <= 1:
                 for iq in range(1, k + 1):
-                    v[iq] = 1.0 / (iq * (iq + 1))
-                    w[iq] = v[iq]
+                    c[_V, iq] = 1.0 / (iq * (iq + 1))
+                    c[_W, iq] = c[_V, iq]
             else:
                 if k > kold:
-                    v[k] = 1.0 / (k * kp1)
+                    c[_V, k] = 1.0 / (k * kp1)
                     for j in range(1, ns - 1):
                         i = k - j
-                        v[i] -= alpha[j + 1] * v[i + 1]
-                temp5 = alpha[ns]
+                        c[_V, i] -= c[_ALPHA, j + 1] * c[_V, i + 1]
+                temp5 = c[_ALPHA, ns]
                 for iq in range(1, kp1 - ns + 1):
-                    v[iq] -= temp5 * v[iq + 1]
-                    w[iq] = v[iq]
-                g[nsp1] = w[1]
+                    c[_V, iq] -= temp5 * c[_V, iq + 1]
+                    c[_W, iq] = c[_V, iq]
+                c[_G, nsp1] = c[_W, 1]
             for i in range(ns + 2, kp1 + 1):
-                temp6 = alpha[i - 1]
+                temp6 = c[_ALPHA, i - 1]
                 for iq in range(1, kp2 - i + 1):
-                    w[iq] -= temp6 * w[iq + 1]
-                g[i] = w[1]
+                    c[_W, iq] -= temp6 * c[_W, iq + 1]
+                c[_G, i] = c[_W, 1]
         # Block 2: predict, evaluate, estimate the errors at orders k, k - 1, k - 2.
         for i in range(nsp1, k + 1):
-            b = beta[i]
+            b = c[_BETA, i]
             for m in range(n):
                 phi[i, m] *= b
         for m in range(n):
@@ -204,7 +211,7 @@ def _step(rhs, p, x, y, h, h_end, t1, wt, phi, pred, yp, psi, alpha, beta, sig, 
             pred[m] = 0.0
         for j in range(1, k + 1):
             i = kp1 - j
-            gi = g[i]
+            gi = c[_G, i]
             for m in range(n):
                 pred[m] += gi * phi[i, m]
                 phi[i, m] += phi[i + 1, m]
@@ -231,12 +238,12 @@ def _step(rhs, p, x, y, h, h_end, t1, wt, phi, pred, yp, psi, alpha, beta, sig, 
                 erkm1 += ((phi[k, m] + temp4) * temp3) ** 2
             erk += (temp4 * temp3) ** 2
         if km2 > 0:
-            erkm2 = h * sig[km1] * _GSTR[km2] * math.sqrt(erkm2)
+            erkm2 = h * c[_SIG, km1] * _GSTR[km2] * math.sqrt(erkm2)
         if km2 >= 0:
-            erkm1 = h * sig[k] * _GSTR[km1] * math.sqrt(erkm1)
+            erkm1 = h * c[_SIG, k] * _GSTR[km1] * math.sqrt(erkm1)
         temp5 = h * math.sqrt(erk)
-        err = temp5 * (g[k] - g[kp1])
-        erk = temp5 * sig[kp1] * _GSTR[k]
+        err = temp5 * (c[_G, k] - c[_G, kp1])
+        erk = temp5 * c[_SIG, kp1] * _GSTR[k]
         knew = k
         if km2 > 0:
             if max(erkm1, erkm2) <= erk:
@@ -249,11 +256,11 @@ def _step(rhs, p, x, y, h, h_end, t1, wt, phi, pred, yp, psi, alpha, beta, sig, 
         # Block 3: the step failed; restore phi and psi, then shrink the step.
         phase1 = False
         for i in range(1, k + 1):
-            rb = 1.0 / beta[i]
+            rb = 1.0 / c[_BETA, i]
             for m in range(n):
                 phi[i, m] = rb * (phi[i, m] - phi[i + 1, m])
         for i in range(2, k + 1):
-            psi[i - 1] = psi[i] - h
+            c[_PSI, i - 1] = c[_PSI, i] - h
         ifail += 1
         counters[2] += 1
         temp2 = 0.5
@@ -267,7 +274,7 @@ def _step(rhs, p, x, y, h, h_end, t1, wt, phi, pred, yp, psi, alpha, beta, sig, 
     # the order and step size of the next step.
     kold = k
     hold = h
-    temp1 = h * g[kp1]
+    temp1 = h * c[_G, kp1]
     if nornd:
         for m in range(n):
             y[m] = pred[m] + temp1 * (yp[m] - phi[1, m])
@@ -322,14 +329,14 @@ def _step(rhs, p, x, y, h, h_end, t1, wt, phi, pred, yp, psi, alpha, beta, sig, 
     return SUCCESS, x_new, h_next
 
 
-@_jit
+@_inline
 def _start(rhs, t0, t1, y0, p, rtol, atol, max_step, first_step, counters):
     """The method's state at ``t0``, whether ``f(t0, y0)`` is finite, and the first step.
 
-    The state is ``(y, yp, pred, wt, phi, psi, alpha, beta, sig, v, w, g, gi, wi, rhoi,
-    ist, hst)``: the solution and its derivative, the arrays of :func:`_step` and the
-    scratch of :func:`_interpolate`, ``ist = [k, kold, ns, phase1, nornd]`` and ``hst =
-    [hold, x]`` (``x`` the time of the solution).
+    The state is ``(y, yp, pred, wt, phi, c, ist, hst)``: the solution and its
+    derivative, the arrays of :func:`_step` (``c`` its coefficient rows and the scratch of
+    :func:`_interpolate`), ``ist = [k, kold, ns, phase1, nornd]`` and ``hst = [hold, x]``
+    (``x`` the time of the solution).
     """
     n = y0.size
     y = y0.copy()
@@ -337,17 +344,7 @@ def _start(rhs, t0, t1, y0, p, rtol, atol, max_step, first_step, counters):
     pred = np.empty(n)
     wt = np.empty(n)
     phi = np.zeros((_N_DIFF, n))
-    size = MAX_ORDER + 2
-    psi = np.zeros(size)
-    alpha = np.zeros(size)
-    beta = np.zeros(size)
-    sig = np.zeros(size)
-    v = np.zeros(size)
-    w = np.zeros(size)
-    g = np.zeros(size)
-    gi = np.zeros(size)
-    wi = np.zeros(size)
-    rhoi = np.zeros(size)
+    c = np.zeros((_N_ROWS, MAX_ORDER + 2))
     ist = np.zeros(5, dtype=np.int64)  # k, kold, ns, phase1, nornd
     hst = np.zeros(2)  # hold, x
     hst[1] = t0
@@ -378,39 +375,26 @@ def _start(rhs, t0, t1, y0, p, rtol, atol, max_step, first_step, counters):
         ist[4] = 1  # nornd: rounding control off unless the tolerance is near rounding
         if _P5EPS <= 100.0 * _TWOU * _norm(y, wt):
             ist[4] = 0
-    state = (y, yp, pred, wt, phi, psi, alpha, beta, sig, v, w, g, gi, wi, rhoi, ist, hst)
+    state = (y, yp, pred, wt, phi, c, ist, hst)
     return state, finite, h
 
 
-@_jit
+@_inline
 def _advance(state, rhs, p, t, h, t1, rtol, atol, max_step, counters):
     """One step from ``t`` (the protocol of :func:`.driver.drive`; STEP retries itself)."""
-    y, yp, pred, wt, phi, psi, alpha, beta, sig, v, w, g, gi, wi, rhoi, ist, hst = state
+    y, yp, pred, wt, phi, c, ist, hst = state
     h = min(h, max_step)
     h_end = t1 - t
     if h >= h_end:
         h = h_end
     _weights(y, rtol, atol, wt)
     code, t_new, h_next = _step(
-        rhs, p, t, y, h, h_end, t1, wt, phi, pred, yp, psi, alpha, beta, sig, v, w, g, ist,
-        hst, counters,
-    )  # fmt: skip
+        rhs, p, t, y, h, h_end, t1, wt, phi, pred, yp, c, ist, hst, counters
+    )
     if code == SUCCESS:
         hst[1] = t_new
-    return code, t_new, h_next
-
-
-@_jit
-def _dense_at(state, t, out):
-    """The last step's polynomial (:func:`_interpolate`) at ``t`` into ``out``."""
-    y, yp, pred, wt, phi, psi, alpha, beta, sig, v, w, g, gi, wi, rhoi, ist, hst = state
-    _interpolate((hst[1], y, ist[1], phi, psi, gi, wi, rhoi), t, out)
-
-
-@_jit
-def _solution(state):
-    """The solution at the last point reached."""
-    return state[0]
+    # The interpolant: the data of _interpolate after the step.
+    return code, t_new, h_next, y, (hst[1], y, ist[1], phi, c)
 
 
 def _integrate(
@@ -425,7 +409,7 @@ def _integrate(
     counts the failed step attempts.
     """
     return drive(
-        _start, _advance, _dense_at, _solution,
+        _start, _advance, _interpolate,
         rhs, event, metric, t0, t1, y0, p, t_eval, rtol, atol, max_step, first_step,
         max_steps, use_event, direction, terminal, use_metric, store, Y, acc, t_events,
         y_events, counters, y_end, halt, diag,

@@ -64,6 +64,8 @@ _E = E
 _P = P
 
 _jit = nb.njit(cache=True, nogil=True)
+#: The method's side of :func:`.driver.drive`, inlined there like the loop.
+_inline = nb.njit(cache=True, nogil=True, inline="always")
 
 
 @_jit
@@ -156,14 +158,14 @@ def _dense(t_old, h, y_old, Q, t, out):
         out[i] = y_old[i] + h * x * (Q[i, 0] + x * (Q[i, 1] + x * (Q[i, 2] + x * Q[i, 3])))
 
 
-@_jit
+@_inline
 def _start(rhs, t0, t1, y0, p, rtol, atol, max_step, first_step, counters):
     """The method's state at ``t0``, whether ``f(t0, y0)`` is finite, and the first step.
 
     The state is ``(y, y_new, K, Q, ytmp, ftmp, err_v, fst, ist)``: the solution, the
     end of the last accepted step, the stages (``K[0] = f(t, y)``), the dense-output
-    coefficients, scratch, ``fst = [facold, t_old, h]`` (the PI controller's last error
-    and the last accepted step) and ``ist = [rejected, have_q, pending]`` (the last
+    coefficients, scratch, ``fst = [facold]`` (the PI controller's last error) and
+    ``ist = [rejected, have_q, pending]`` (the last
     attempt was rejected; ``Q`` is up to date; the last accepted step is not yet
     carried into ``y`` and ``K[0]``).
     """
@@ -188,12 +190,12 @@ def _start(rhs, t0, t1, y0, p, rtol, atol, max_step, first_step, counters):
         else:
             h = _initial_step(rhs, t0, y, K[0], p, t1, max_step, rtol, atol, ytmp, ftmp)
             counters[0] += 1
-    fst = np.array([1e-4, t0, 0.0])
+    fst = np.array([1e-4])
     ist = np.zeros(3, dtype=np.int64)
     return (y, y_new, K, Q, ytmp, ftmp, err_v, fst, ist), finite, h
 
 
-@_jit
+@_inline
 def _advance(state, rhs, p, t, h, t1, rtol, atol, max_step, counters):
     """One attempt from ``t`` with step ``h`` (the protocol of :func:`.driver.drive`)."""
     y, y_new, K, Q, ytmp, ftmp, err_v, fst, ist = state
@@ -202,7 +204,7 @@ def _advance(state, rhs, p, t, h, t1, rtol, atol, max_step, counters):
         K[0, :] = K[6]
         ist[2] = 0
     if h < 10.0 * (np.nextafter(t, np.inf) - t):
-        return STEP_TOO_SMALL, t, h
+        return STEP_TOO_SMALL, t, h, y, (t, h, y, K, Q, ist)
     t_new = t + h
     if t_new >= t1:
         t_new = t1
@@ -213,12 +215,13 @@ def _advance(state, rhs, p, t, h, t1, rtol, atol, max_step, counters):
     if not math.isfinite(err):
         counters[2] += 1
         ist[0] = 1
-        return RETRY, t_new, h * _FAC_MIN
+        return RETRY, t_new, h * _FAC_MIN, y, (t, h, y, K, Q, ist)
     fac11 = err**_EXPO1
     if err > 1.0:
         counters[2] += 1
         ist[0] = 1
-        return RETRY, t_new, h / min(1.0 / _FAC_MIN, fac11 / _SAFETY)
+        h_next = h / min(1.0 / _FAC_MIN, fac11 / _SAFETY)
+        return RETRY, t_new, h_next, y, (t, h, y, K, Q, ist)
     # Accepted: PI control of the next step (DOPRI5).
     fac = fac11 / fst[0] ** _BETA
     fac = max(1.0 / _FAC_MAX, min(1.0 / _FAC_MIN, fac / _SAFETY))
@@ -226,28 +229,25 @@ def _advance(state, rhs, p, t, h, t1, rtol, atol, max_step, counters):
     if ist[0] != 0:
         h_next = min(h_next, h)
     fst[0] = max(err, 1e-4)
-    fst[1] = t
-    fst[2] = h
     ist[0] = 0
     ist[1] = 0
     ist[2] = 1
-    return SUCCESS, t_new, min(h_next, max_step)
+    # The interpolant: the data of _dense_at for the step from t to t_new.
+    return SUCCESS, t_new, min(h_next, max_step), y_new, (t, h, y, K, Q, ist)
 
 
 @_jit
-def _dense_at(state, t, out):
-    """Continuous extension of the last accepted step at ``t`` into ``out``."""
-    y, y_new, K, Q, ytmp, ftmp, err_v, fst, ist = state
+def _dense_at(interpolant, t, out):
+    """:func:`_dense` at ``t`` into ``out``, its coefficients computed on first use.
+
+    ``interpolant = (t_old, h, y_old, K, Q, ist)``: the step, its stages and
+    coefficients, and ``ist[1]`` whether ``Q`` is up to date (from :func:`_advance`).
+    """
+    t_old, h, y, K, Q, ist = interpolant
     if ist[1] == 0:
         _dense_coefficients(K, Q)
         ist[1] = 1
-    _dense(fst[1], fst[2], y, Q, t, out)
-
-
-@_jit
-def _solution(state):
-    """The solution at the last point reached."""
-    return state[1] if state[8][2] != 0 else state[0]
+    _dense(t_old, h, y, Q, t, out)
 
 
 def _integrate(
@@ -261,7 +261,7 @@ def _integrate(
     (:data:`.driver.INTEGRATE_SIGNATURE`), outputs and return value as there.
     """
     return drive(
-        _start, _advance, _dense_at, _solution,
+        _start, _advance, _dense_at,
         rhs, event, metric, t0, t1, y0, p, t_eval, rtol, atol, max_step, first_step,
         max_steps, use_event, direction, terminal, use_metric, store, Y, acc, t_events,
         y_events, counters, y_end, halt, diag,

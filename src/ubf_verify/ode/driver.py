@@ -1,31 +1,33 @@
 """The one integration loop of the compiled integrators: events, samples, metrics, limits.
 
 As :func:`scipy.integrate.solve_ivp` runs every :class:`~scipy.integrate.OdeSolver`, the
-loop :func:`drive` runs every compiled method; a method supplies four numba functions
+loop :func:`drive` runs every compiled method; a method supplies three numba functions
 and its state (a tuple of arrays it allocates):
 
 * ``start(rhs, t0, t1, y0, p, rtol, atol, max_step, first_step, counters)
   -> (state, finite, h)``: evaluates ``f(t0, y0)`` and, when it is finite, the first
   step size ``h``;
 * ``advance(state, rhs, p, t, h, t1, rtol, atol, max_step, counters)
-  -> (code, t_new, h_next)``: one attempt from ``t`` with the step ``h``, never past
-  ``t1``: :data:`~.signatures.SUCCESS` (accepted, the state describes the step to
-  ``t_new``), :data:`RETRY` (rejected, try again with ``h_next``) or a failure status
-  (the state unchanged, ``h_next`` the step tried);
-* ``dense(state, t, out)``: the continuous extension of the last accepted step at ``t``;
-* ``solution(state)``: the state vector at the last point reached.
+  -> (code, t_new, h_next, y, interpolant)``: one attempt from ``t`` with the step
+  ``h``, never past ``t1``: :data:`~.signatures.SUCCESS` (accepted: ``interpolant`` is
+  the step's continuous extension), :data:`RETRY` (rejected, try again with ``h_next``)
+  or a failure status (``h_next`` the step tried); ``y`` is the solution at the last
+  point reached (``t_new`` after a success);
+* ``evaluate(interpolant, t, out)``: the continuous extension at ``t``, into ``out``.
 
 ``counters = [nfev, n_accepted, n_rejected]``: the method counts evaluations and
 rejected attempts, the loop accepted steps. The loop does the rest, the same for every
 method: samples on ``t_eval`` (stored and streamed to the metric), event location on
-``dense`` by the root finder of :mod:`.roots`, and the run budget: ``max_steps``, the
+the interpolant by the root finder of :mod:`.roots`, and the run budget: ``max_steps``, the
 wall-clock flag (read before every attempt) and the step-size collapse rule of
 :mod:`ubf_verify.step_budget`.
 
-:func:`drive` is inlined into each method's compiled entry point (``inline="always"``),
-where the method's functions are module globals: calls to them are direct, and numba
-caches the entry point on disk (a function passed as a value to a compiled function that
-is not inlined is a dynamic global, which numba does not cache).
+:func:`drive`, ``start`` and ``advance`` are inlined into each method's compiled entry
+point (``inline="always"``), where the method's functions are module globals: calls to
+them are direct, and numba caches the entry point on disk (a function passed as a value
+to a compiled function that is not inlined is a dynamic global, which numba does not
+cache). Every argument of an inlined call is one more reference count of each of its
+arrays, so ``evaluate`` (called at every sample) is a plain compiled function.
 """
 
 from __future__ import annotations
@@ -60,8 +62,9 @@ _inline = nb.njit(cache=True, nogil=True, inline="always")
 
 
 @_inline
-def locate(dense, state, event, p, ta, ga, tb, gb, ytmp):
-    """Root of ``event`` on ``dense(state, t, out)`` between ``ta`` and ``tb`` (``ga gb <= 0``).
+def locate(evaluate, interpolant, event, p, ta, ga, tb, gb, ytmp):
+    """Root of ``event`` on ``evaluate(interpolant, t, out)`` between ``ta`` and ``tb``
+    (``ga gb <= 0``).
 
     The root finder of :mod:`.roots`; ``ytmp`` is scratch.
     """
@@ -74,7 +77,7 @@ def locate(dense, state, event, p, ta, ga, tb, gb, ytmp):
         if closed(ta, tb):
             break
         tc = trial(ta, ga, tb, gb)
-        dense(state, tc, ytmp)
+        evaluate(interpolant, tc, ytmp)
         gc = event(tc, ytmp, p)
         if gc == 0.0:
             return tc
@@ -84,14 +87,14 @@ def locate(dense, state, event, p, ta, ga, tb, gb, ytmp):
 
 @_inline
 def drive(
-    start, advance, dense, solution,
+    start, advance, evaluate,
     rhs, event, metric, t0, t1, y0, p, t_eval, rtol, atol, max_step, first_step, max_steps,
     use_event, direction, terminal, use_metric, store, Y, acc, t_events, y_events, counters,
     y_end, halt, diag,
 ):  # fmt: skip
     """Integrate ``dy/dt = rhs(t, y, p)`` from ``t0`` to ``t1`` (``t1 > t0``) by one method.
 
-    ``start``, ``advance``, ``dense`` and ``solution`` are the method's (module
+    ``start``, ``advance`` and ``evaluate`` are the method's (module
     docstring). Outputs go into the arrays passed: ``Y[k]`` the state at ``t_eval[k]``
     (when ``store``), ``metric(t_eval[k], y, p, acc)`` called at each sample (when
     ``use_metric``), the first ``len(t_events)`` events in ``t_events`` and
@@ -112,6 +115,7 @@ def drive(
     counters[1] = 0
     counters[2] = 0
     state, finite, h = start(rhs, t0, t1, y0, p, rtol, atol, max_step, first_step, counters)
+    y_new = y0  # the solution at the last point reached
     n_acc = 0
     n_ev = 0
     k = 0
@@ -139,7 +143,9 @@ def drive(
             if halt[0] != 0.0:  # set by the caller's watchdog at the wall-clock deadline
                 status = DEADLINE
                 break
-            code, t_new, h_next = advance(state, rhs, p, t, h, t1, rtol, atol, max_step, counters)
+            code, t_new, h_next, y_new, interpolant = advance(
+                state, rhs, p, t, h, t1, rtol, atol, max_step, counters
+            )
             if code == RETRY:
                 h = h_next
                 continue
@@ -148,13 +154,12 @@ def drive(
                 diag[0] = h_next
                 break
             n_acc += 1
-            y_new = solution(state)
             t_stop = t_new
             if use_event:
                 g_new = event(t_new, y_new, p)
                 if crosses(g_old, g_new, direction):
-                    t_root = locate(dense, state, event, p, t, g_old, t_new, g_new, ytmp)
-                    dense(state, t_root, y_ev)
+                    t_root = locate(evaluate, interpolant, event, p, t, g_old, t_new, g_new, ytmp)
+                    evaluate(interpolant, t_root, y_ev)
                     if n_ev < cap:
                         t_events[n_ev] = t_root
                         y_events[n_ev, :] = y_ev
@@ -168,7 +173,7 @@ def drive(
                 if tk == t_new:
                     ytmp[:] = y_new
                 else:
-                    dense(state, tk, ytmp)
+                    evaluate(interpolant, tk, ytmp)
                 if store:
                     Y[k, :] = ytmp
                 if use_metric:
@@ -198,12 +203,12 @@ def drive(
     if stop:
         y_end[:] = y_ev
     else:
-        y_end[:] = solution(state)
+        y_end[:] = y_new
     return status, t, k, n_ev
 
 
 #: Signature of every compiled integrator's entry point (:func:`drive` without the
-#: method's four functions).
+#: method's three functions; a call of more than 30 arguments is not inlined).
 INTEGRATE_SIGNATURE = types.Tuple((types.int64, types.float64, types.int64, types.int64))(
     RhsType, EventType, RhsType,
     types.float64, types.float64, types.float64[::1], types.float64[::1], types.float64[::1],
