@@ -19,9 +19,10 @@ The module lives in the kernel cache (:func:`ubf_verify.ode.codegen.load_generat
 under a hash of its text and of the source of every function it compiles, so numba's
 disk cache is reused by later processes and never stale; numba's cache files are sealed
 after compiling (:func:`~ubf_verify.kernels.generated.seal_numba_cache`) and checked
-before the next process's numba reads them. :func:`run` integrates one
-case with :func:`ubf_verify.ode.solve` (:data:`COMPILED_METHOD` unless the settings name
-another compiled integrator, :data:`COMPILED_METHODS`; the method used is recorded);
+before the next process's numba reads them. The fused backend
+(:meth:`.backends.FusedBackend.run`, also :func:`run`) integrates one case with
+:func:`ubf_verify.ode.solve` (:data:`COMPILED_METHOD` unless the settings name another
+compiled integrator, :data:`COMPILED_METHODS`; the method used is recorded);
 :func:`run_ensemble` integrates N members, each with its own step sizes, in
 parallel, and :func:`ensemble_metrics` streams their metrics instead of keeping
 their trajectories.
@@ -85,7 +86,7 @@ from .layout import (
 )
 from .metrics import _finite_or_none as finite_or_none
 from .settings import SimulationSettings, SolverStepLimit, WallClockLimit
-from .trajectory import Trajectory, build_trajectory
+from .trajectory import Trajectory
 
 __all__ = [
     "COMPILED_METHOD",
@@ -510,57 +511,22 @@ def run_limit_error(
 
 
 def run(case: Case, settings: SimulationSettings) -> Trajectory:
-    """Integrate one case with the compiled loop and integrator (settings already resolved).
+    """Integrate one case with the compiled loop and integrator: the fused backend's run.
 
-    The crossing ``min_i (1 - |E_i|) = 0`` is located on the dense output (terminal for
-    the barrier methods). Returns a :class:`~.trajectory.Trajectory` like the other
-    backends; ``extra`` holds ``nfev``, ``n_steps`` and ``n_rejected``.
+    ``settings`` are resolved (:func:`~.settings.resolve_settings`); the integration method
+    is the one the compiled integrator uses (:func:`compiled_settings`). The one path of a
+    compiled single run, :meth:`.backends.FusedBackend.run`, which
+    :func:`~.driver.simulate` takes too.
 
     Raises
     ------
     SolverStepLimit
-        A run limit: more than ``settings.max_steps`` accepted steps, a collapsed step
-        size, the step-size floor, or (:class:`~.settings.WallClockLimit`) the wall clock
-        of :func:`~.events.time_limit`, each with the message of the SciPy paths.
+        A run limit, with the message of the SciPy paths (see :func:`run_limit_error`).
     """
-    from ..ode import solve
+    from .backends import BACKENDS  # the backends are built on this module
 
     settings = compiled_settings(settings)
-    module = loop_module(case, settings.controller)
-    p = loop_parameters(case, settings.controller.use_hbar, settings.observer)
-    n_out = int(round(settings.t_final / settings.dt))
-    T = np.linspace(0.0, settings.t_final, n_out + 1)
-    x0 = initial_state(case.eta0, case.nu0, settings.observer)
-    s = settings.solver
-    started = time.perf_counter()
-    res = solve(
-        module.rhs, (0.0, settings.t_final), x0, p, t_eval=T, rtol=s.rtol, atol=s.atol,
-        max_step=s.max_step, max_steps=settings.max_steps, event=module.margin,
-        direction=-1.0, terminal=settings.stop_at_crossing, max_events=1, method=s.method,
-        deadline=deadline_time(),
-    )  # fmt: skip
-    wall = time.perf_counter() - started
-    limit = run_limit_error(settings, res.status, res.t_reached, res.n_accepted, res.h_last,
-                            res.steps_needed, res.y_end)  # fmt: skip
-    if limit is not None:
-        raise limit
-    t_cross = axis_cross = None
-    if res.n_events:
-        t_cross = float(res.t_events[0])
-        axis_cross = crossing_axis(
-            res.y_events[0][:3], module.jets(t_cross), case.active_noise, t_cross
-        )
-    x = res.y
-    traj = build_trajectory(
-        case, settings, res.t, x[:, :3], x[:, 3:6], x[:, 6:9] if settings.observer else None,
-        wall_time_s=wall, solver_success=res.success,
-        solver_message=res.message + ("" if res.success else f" at t = {res.t_reached:.6g} s"),
-        t_violation=t_cross, axis_violation=axis_cross,
-    )  # fmt: skip
-    traj.extra.update(
-        nfev=res.nfev, n_rhs=res.nfev, n_steps=res.n_accepted, n_rejected=res.n_rejected
-    )
-    return traj
+    return BACKENDS["fused"].run(case, settings.controller, settings)
 
 
 def _groups(members: Sequence[Case]) -> dict[tuple, list[int]]:
