@@ -68,7 +68,6 @@ from .fused import (
 )
 from .kernels import axis_margin, hbar1_scalar, noise_scalar, saturate_scalar
 from .layout import (
-    AXES,
     DISTURBANCE,
     LOWER,
     P_BETA,
@@ -84,7 +83,15 @@ from .layout import (
     jet_evaluator,
     loop_parameters,
 )
-from .metrics import _finite_or_none as finite_or_none
+from .metrics import (
+    _A_TAIL_START,
+    FOLDS,
+    accumulator_metrics,
+    fold_axis,
+    fold_totals,
+    new_accumulators,
+    register_folds,
+)
 from .settings import SimulationSettings, SolverStepLimit, WallClockLimit
 from .trajectory import Trajectory
 
@@ -111,12 +118,6 @@ COMPILED_METHODS: tuple[str, ...] = ("RK45", "Adams")
 COMPILED_METHOD = "Adams"
 
 _REF, _LO, _UP, _D = REFERENCE, LOWER, UPPER, DISTURBANCE
-
-# Accumulator of the streamed metrics (one row per member): offsets and length.
-_A_MAX_E, _A_MIN_MARGIN, _A_MIN_NMARGIN, _A_SUM_Z2, _A_MAX_Z, _A_MAX_TAU = 0, 3, 6, 9, 12, 15
-_A_ENERGY, _A_PREV_T, _A_PREV_TAU2, _A_N_TAIL, _A_SUM_DERR2, _A_N = 18, 19, 20, 21, 22, 25
-_A_TAIL_START, _A_SATURATED, _A_T_MIN_NMARGIN = 26, 27, 30
-A_SIZE = 33
 
 
 def numba_available() -> bool:
@@ -147,32 +148,14 @@ def event_margin(jet, t, x, p) -> float:
     return m
 
 
-def fold_axis(acc, i, t, z, kl, ku, E, tau, tail, observer, d, d_hat) -> None:
-    """Fold one axis of the sample at ``t`` into the accumulator (see :func:`stream_metrics`)."""
-    acc[_A_MAX_E + i] = max(acc[_A_MAX_E + i], abs(E))
-    m = min(z + kl, ku - z)
-    if math.isfinite(m):
-        acc[_A_MIN_MARGIN + i] = min(acc[_A_MIN_MARGIN + i], m)
-    if math.isfinite(kl) or math.isfinite(ku):
-        if 1.0 - abs(E) < acc[_A_MIN_NMARGIN + i]:
-            acc[_A_MIN_NMARGIN + i] = 1.0 - abs(E)
-            acc[_A_T_MIN_NMARGIN + i] = t
-    acc[_A_MAX_TAU + i] = max(acc[_A_MAX_TAU + i], abs(tau))
-    if tail:
-        acc[_A_SUM_Z2 + i] += z * z
-        acc[_A_MAX_Z + i] = max(acc[_A_MAX_Z + i], abs(z))
-        if observer:
-            e = d - d_hat
-            acc[_A_SUM_DERR2 + i] += e * e
-
-
 def stream_metrics(axis_terms, jet, t, x, p, acc) -> None:
-    """Fold the sample ``(t, x)`` into the metric accumulator ``acc`` (see :func:`_metrics`).
+    """Fold the sample ``(t, x)`` into the metric accumulator ``acc``.
 
-    The same quantities as :func:`~.metrics.trajectory_metrics` computes from a whole
-    trajectory: ``|E|`` and margins of the true pose, tail statistics of ``z1``, the
-    applied ``|tau|``, the trapezoidal ``int |tau|^2 dt``, the tail error of ``d_hat`` and
-    the samples where the actuator saturates (``|tau_cmd_i| > tau_max_i``).
+    The folds of :func:`~.metrics.trajectory_metrics` (:func:`~.metrics.fold_axis`,
+    :func:`~.metrics.fold_totals`), on the loop's own evaluation of the sample: ``|E|``
+    and margins of the true pose, tail statistics of ``z1``, the applied ``|tau|``, the
+    trapezoidal ``int |tau|^2 dt``, the tail error of ``d_hat`` and the samples where the
+    actuator saturates (``|tau_cmd_i| > tau_max_i``).
     """
     terms, tau, d_hat, _nt = loop_terms(axis_terms, jet, t, x, p)
     cmd = terms[12]
@@ -190,25 +173,13 @@ def stream_metrics(axis_terms, jet, t, x, p, acc) -> None:
               ds * jet[_D + 1], d_hat[1])  # fmt: skip
     fold_axis(acc, 2, t, z2, jet[_LO + 2], jet[_UP + 2], e2, tau[2], tail, observer,
               ds * jet[_D + 2], d_hat[2])  # fmt: skip
-    if abs(cmd[0]) > p[P_TAU_MAX]:
-        acc[_A_SATURATED] += 1.0
-    if abs(cmd[1]) > p[P_TAU_MAX + 1]:
-        acc[_A_SATURATED + 1] += 1.0
-    if abs(cmd[2]) > p[P_TAU_MAX + 2]:
-        acc[_A_SATURATED + 2] += 1.0
-    tau2 = tau[0] * tau[0] + tau[1] * tau[1] + tau[2] * tau[2]
-    if acc[_A_N] > 0.0:
-        acc[_A_ENERGY] += 0.5 * (acc[_A_PREV_TAU2] + tau2) * (t - acc[_A_PREV_T])
-    acc[_A_PREV_T] = t
-    acc[_A_PREV_TAU2] = tau2
-    acc[_A_N] += 1.0
-    if tail:
-        acc[_A_N_TAIL] += 1.0
+    fold_totals(acc, t, tau[0], tau[1], tau[2], abs(cmd[0]) > p[P_TAU_MAX],
+                abs(cmd[1]) > p[P_TAU_MAX + 1], abs(cmd[2]) > p[P_TAU_MAX + 2], tail)  # fmt: skip
 
 
 #: Leaf kernels (no function arguments) that numba compiles where they are called.
 _LEAVES = (
-    fold_axis,
+    *FOLDS,
     coriolis_damping,
     axis_margin,
     hbar1_scalar,
@@ -235,8 +206,10 @@ _INCLUDED = (
 def _register() -> None:
     from numba.extending import register_jitable
 
+    register_folds()
     for f in _LEAVES:
-        register_jitable(f)
+        if f not in FOLDS:
+            register_jitable(f)
 
 
 class _DropBarrierArgument(ast.NodeTransformer):
@@ -551,9 +524,7 @@ def _solve_members(members, settings, eta0, nu0, *, store: bool, metric: bool, w
         P = np.stack([loop_parameters(members[i], method.use_hbar, settings.observer) for i in idx])
         acc0 = None
         if metric:
-            acc0 = np.zeros((len(idx), A_SIZE))
-            acc0[:, _A_MIN_MARGIN : _A_MIN_MARGIN + 6] = np.inf
-            acc0[:, _A_TAIL_START] = [members[i].tail_start for i in idx]
+            acc0 = new_accumulators([members[i].tail_start for i in idx])
         res = solve_ensemble(
             module.rhs, (0.0, settings.t_final), X0[idx], P, t_eval=T, rtol=s.rtol,
             atol=s.atol, max_step=s.max_step, max_steps=settings.max_steps,
@@ -646,7 +617,7 @@ def ensemble_metrics(
     """Metrics of N members streamed from the samples, without keeping any trajectory.
 
     The same keys and values (to rounding) as :meth:`Trajectory.metrics` of each member;
-    memory grows with N times a row of :data:`A_SIZE` floats, not with the horizon. A
+    memory grows with N times a row of :data:`~.metrics.A_SIZE` floats, not with the horizon. A
     member stopped by its run limits (steps, collapsed step size, step-size floor) is
     counted, not fatal: its metrics say ``solver_success: false`` and its
     ``solver_message`` is the run-limit message; the wall-clock limit of
@@ -675,9 +646,9 @@ def ensemble_metrics(
                 )
             k = int(res.n_samples[j])
             message = STATUS_MESSAGES[int(res.status[j])] if limit is None else str(limit)
-            out[i] = _metrics(
-                members[i], settings, res.acc[j], T[max(k, 1) - 1], k, t_c, axis, wall,
-                bool(res.status[j] >= 0), message,
+            out[i] = accumulator_metrics(
+                members[i], settings, settings.controller.name, res.acc[j], T[max(k, 1) - 1],
+                k, t_c, axis, wall, bool(res.status[j] >= 0), message,
             )  # fmt: skip
     return out  # type: ignore[return-value]
 
@@ -696,51 +667,3 @@ def _named(stuck: list[tuple[int, SolverStepLimit]], members: Sequence[Case]) ->
     more = f"; {len(stuck)} of {len(members)} members stopped at a run limit" if len(
         stuck) > 1 else ""  # fmt: skip
     return type(first)(f"member {i} ({members[i].name}) of {len(members)}: {first}{more}")
-
-
-def _metrics(case, settings, acc, t_end, n, t_violation, axis, wall, success, message) -> dict:
-    """:func:`~.metrics.trajectory_metrics` from a streamed accumulator."""
-    absE = acc[_A_MAX_E : _A_MAX_E + 3].copy()
-    nmargin = acc[_A_MIN_NMARGIN : _A_MIN_NMARGIN + 3]
-    if t_violation is not None and settings.stop_at_crossing:
-        absE[axis] = max(absE[axis], 1.0)
-    n_tail = acc[_A_N_TAIL]
-    has_tail = n_tail > 0
-    tail = (lambda v: finite_or_none(v)) if has_tail else (lambda v: [None, None, None])
-    dhat = None
-    if settings.observer and has_tail:
-        dhat = finite_or_none(np.sqrt(acc[_A_SUM_DERR2 : _A_SUM_DERR2 + 3] / n_tail))
-    saturated = None
-    if case.active_actuator is not None:
-        saturated = [float(v) / max(n, 1) for v in acc[_A_SATURATED : _A_SATURATED + 3]]
-    return {
-        "case": case.name,
-        "method": settings.controller.name,
-        "observer": bool(settings.observer),
-        "t_final": float(settings.t_final),
-        "t_end": float(t_end),
-        "tail_start": float(case.tail_start),
-        "max_abs_E": finite_or_none(absE),
-        "min_margin": finite_or_none(acc[_A_MIN_MARGIN : _A_MIN_MARGIN + 3]),
-        "min_normalized_margin": finite_or_none(nmargin),
-        "t_min_normalized_margin": [
-            float(acc[_A_T_MIN_NMARGIN + i]) if math.isfinite(nmargin[i]) else None
-            for i in range(3)
-        ],
-        "rms_tail": tail(np.sqrt(acc[_A_SUM_Z2 : _A_SUM_Z2 + 3] / max(n_tail, 1.0))),
-        "max_abs_z1_tail": tail(acc[_A_MAX_Z : _A_MAX_Z + 3]),
-        "max_abs_tau": finite_or_none(acc[_A_MAX_TAU : _A_MAX_TAU + 3]),
-        "energy": float(acc[_A_ENERGY]),
-        "dhat_rms_error_tail": dhat,
-        "saturated_fraction": saturated,
-        "violated": t_violation is not None,
-        "t_violation": t_violation,
-        "axis_violation": None if axis is None else AXES[axis],
-        "solver": {**settings.solver.as_dict(), "backend": settings.backend},
-        "dt": float(settings.dt),
-        "max_steps": int(settings.max_steps),
-        "wall_time_s": float(wall),
-        "solver_success": success,
-        "solver_message": message,
-        "n_samples": int(n),
-    }
