@@ -27,10 +27,17 @@ point (``inline="always"``), where the method's functions are module globals: ca
 them are direct, and numba caches the entry point on disk (a function passed as a value
 to a compiled function that is not inlined is a dynamic global, which numba does not
 cache). Every argument of an inlined call is one more reference count of each of its
-arrays, so ``evaluate`` (called at every sample) is a plain compiled function.
+arrays, so a method keeps its state to a few arrays and ``evaluate`` (called at every
+sample) is a plain compiled function. The entry points are named with :func:`loop_tag`,
+a hash of the integrators' source files, so that numba's disk cache never serves an
+integrator compiled from an older loop.
 """
 
 from __future__ import annotations
+
+import functools
+import hashlib
+from pathlib import Path
 
 import numba as nb
 import numpy as np
@@ -49,7 +56,7 @@ from .signatures import (
     RhsType,
 )
 
-__all__ = ["INTEGRATE_SIGNATURE", "RETRY", "drive", "locate"]
+__all__ = ["INTEGRATE_SIGNATURE", "RETRY", "drive", "locate", "loop_tag"]
 
 #: Code of ``advance`` for a rejected attempt (not a status of a run).
 RETRY = 2
@@ -217,3 +224,29 @@ INTEGRATE_SIGNATURE = types.Tuple((types.int64, types.float64, types.int64, type
     types.float64[:, ::1], types.float64[::1], types.float64[::1], types.float64[:, ::1],
     types.int64[::1], types.float64[::1], types.float64[::1], types.float64[::1],
 )  # fmt: skip
+
+
+#: The files whose code the compiled integrators hold: the methods, this loop and what it
+#: calls (in this package, and the step budget of :mod:`ubf_verify.step_budget`).
+_SOURCES = ("adams.py", "dopri5.py", "driver.py", "roots.py", "signatures.py", "tableaux.py",
+            "../step_budget.py")  # fmt: skip
+
+
+@functools.cache
+def loop_tag() -> str:
+    """A short hash of the source files of the compiled integrators (:data:`_SOURCES`).
+
+    Part of the name of each compiled entry point that holds an integrator (the methods'
+    ``integrate`` and the ensemble loop), hence of its numba cache file: numba checks only
+    the entry point's own file before it loads the entry point from its disk cache, and
+    a compiled caller holds a copy of what it calls, so an edit of any of these files
+    compiles them again instead of loading them as they were.
+    """
+    digest = hashlib.sha256()
+    here = Path(__file__).parent
+    for name in _SOURCES:
+        try:
+            digest.update((here / name).read_bytes())
+        except OSError:  # no source beside the package: the name stays the same
+            pass
+    return digest.hexdigest()[:12]

@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .adams import integrate as adams_integrate
 from .dopri5 import integrate as dopri5_integrate
+from .driver import loop_tag
 from .signatures import EventType, RhsType
 from .single import (
     DEFAULT_MAX_STEPS,
@@ -78,6 +79,7 @@ _ENSEMBLE_SIGNATURE = types.void(
 @functools.cache
 def _ensemble_parallel():
     """The parallel ensemble loop, compiled (or loaded from the disk cache) on first use."""
+    _ensemble.__qualname__ = f"_ensemble_{loop_tag()}"  # it holds the integrators: see loop_tag
     return nb.njit(_ENSEMBLE_SIGNATURE, cache=True, parallel=True, nogil=True)(_ensemble)
 
 
