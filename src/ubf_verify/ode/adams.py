@@ -33,7 +33,7 @@ import math
 import numba as nb
 import numpy as np
 
-from .driver import INTEGRATE_SIGNATURE, drive, loop_tag
+from .driver import compile_entry, drive
 from .signatures import STEP_TOO_SMALL, SUCCESS, TOLERANCE_TOO_SMALL
 
 __all__ = ["MAX_ORDER", "integrate"]
@@ -416,6 +416,5 @@ def _integrate(
     )  # fmt: skip
 
 
-_integrate.__qualname__ = f"_integrate_{loop_tag()}"  # numba's cache file: see loop_tag
 #: The compiled integrator (see :func:`_integrate`), cached on disk.
-integrate = nb.njit(INTEGRATE_SIGNATURE, cache=True, nogil=True)(_integrate)
+integrate = compile_entry(_integrate)

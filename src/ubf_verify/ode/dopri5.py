@@ -46,7 +46,7 @@ import math
 import numba as nb
 import numpy as np
 
-from .driver import INTEGRATE_SIGNATURE, RETRY, drive, loop_tag
+from .driver import INTEGRATE_SIGNATURE, RETRY, compile_entry, drive
 from .signatures import STEP_TOO_SMALL, SUCCESS
 from .tableaux import ERROR_ORDER, A, B, C, E, P
 
@@ -268,6 +268,5 @@ def _integrate(
     )  # fmt: skip
 
 
-_integrate.__qualname__ = f"_integrate_{loop_tag()}"  # numba's cache file: see loop_tag
 #: The compiled integrator (see :func:`_integrate`), cached on disk.
-integrate = nb.njit(INTEGRATE_SIGNATURE, cache=True, nogil=True)(_integrate)
+integrate = compile_entry(_integrate)

@@ -56,7 +56,7 @@ from .signatures import (
     RhsType,
 )
 
-__all__ = ["INTEGRATE_SIGNATURE", "RETRY", "drive", "locate", "loop_tag"]
+__all__ = ["INTEGRATE_SIGNATURE", "RETRY", "compile_entry", "drive", "locate", "loop_tag"]
 
 #: Code of ``advance`` for a rejected attempt (not a status of a run).
 RETRY = 2
@@ -250,3 +250,14 @@ def loop_tag() -> str:
         except OSError:  # no source beside the package: the name stays the same
             pass
     return digest.hexdigest()[:12]
+
+
+def compile_entry(func):
+    """``func`` (a method's call of :func:`drive`) compiled as an integrator entry point.
+
+    Of :data:`INTEGRATE_SIGNATURE`, cached on disk under a name with :func:`loop_tag`.
+    numba cannot pass the arguments on as ``*args`` to a function of an explicit
+    signature, so each method spells the parameter list out.
+    """
+    func.__qualname__ = f"{func.__name__}_{loop_tag()}"
+    return nb.njit(INTEGRATE_SIGNATURE, cache=True, nogil=True)(func)
