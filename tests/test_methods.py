@@ -117,10 +117,21 @@ def test_a_malformed_barrier_is_refused_in_one_line(tmp_path, V, reason):
 def test_method_file_keys_are_checked(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text('name = "x"\n[barrier]\nV = "z**2/2"\n[law]\nobserve = true\n')
-    with pytest.raises(UserInputError, match=r"law\.observe: unknown key \(did you mean"):
+    with pytest.raises(UserInputError, match=r"law\.observe: unknown key 'observe' \(did you mean"):
         load_method(str(path))
     path.write_text('name = "x"\n[barrier]\nV = "z**2/2"\n[law]\nn = "auto"\n')
-    with pytest.raises(UserInputError, match=r"law\.n: 'auto' is not allowed"):
+    with pytest.raises(
+        UserInputError, match=r"law\.n: unknown value 'auto'; choose one of derived, zero"
+    ):
+        load_method(str(path))
+    path.write_text('name = "x"\n[barrier]\nname = 3\nV = "z**2/2"\n')
+    with pytest.raises(UserInputError, match=r"barrier\.name: expected a string, got number 3$"):
+        load_method(str(path))
+    path.write_text('name = "x"\n[barrier]\nname = "y"\n')
+    with pytest.raises(UserInputError, match=r"bad\.toml: barrier\.V: missing required key$"):
+        load_method(str(path))
+    path.write_text('name = "x"\n[barrier]\nV = "z**2/2"\n[law]\nhbar1 = "yes"\n')
+    with pytest.raises(UserInputError, match=r"law\.hbar1: expected a boolean, got string 'yes'$"):
         load_method(str(path))
 
 

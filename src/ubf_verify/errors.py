@@ -9,7 +9,7 @@ from __future__ import annotations
 import difflib
 from collections.abc import Iterable
 
-__all__ = ["UserInputError", "SettingsError", "suggest", "shown_source"]
+__all__ = ["UserInputError", "SettingsError", "InputFileError", "suggest", "shown_source"]
 
 
 def shown_source(source: str, what: str) -> str:
@@ -49,3 +49,30 @@ class UserInputError(ValueError):
 
 class SettingsError(UserInputError):
     """An invalid simulation or check setting (horizon, tolerance, solver, ...)."""
+
+
+class InputFileError(UserInputError):
+    """An invalid input file: one line ``file: dotted.key: reason``.
+
+    The base of the errors of case, method and campaign files (read through
+    :class:`ubf_verify.tables.Reader`).
+
+    Attributes
+    ----------
+    source : str
+        The file, ``"built-in:NAME"`` or another origin label (empty when a command-line
+        option is named instead).
+    key : str
+        Dotted key of the offending entry (``"constraints.lower[1]"``, ``"methods[0]"``,
+        an option such as ``"--budget"``); empty when the problem concerns the whole file.
+    reason : str
+        What is wrong.
+    """
+
+    #: The kind of file, as :func:`shown_source` names a built-in one (``built-in case x``).
+    what = "file"
+
+    def __init__(self, source: str, key: str, reason: str) -> None:
+        self.source, self.key, self.reason = source, key, reason
+        shown = shown_source(source, self.what)
+        super().__init__(": ".join(part for part in (shown, key, reason) if part))

@@ -26,8 +26,9 @@ from typing import Any
 
 import tomli_w
 
-from ..errors import UserInputError, suggest
+from ..errors import InputFileError, UserInputError, suggest
 from ..files import parse_toml, read_text
+from ..tables import Converter, Derived, Key, Reader, Table, choice, subtable
 
 __all__ = [
     "BUILTIN_METHODS",
@@ -44,9 +45,6 @@ __all__ = [
 #: Names of the built-in method files, in report order.
 BUILTIN_METHODS: tuple[str, ...] = ("pbf", "tbf", "quadratic", "tangent")
 
-_KEYS = {"name": str, "label": str, "barrier": dict, "law": dict}
-_BARRIER_KEYS = {"name": str, "V": str}
-_LAW_KEYS = {"n": str, "hbar1": bool, "observer": bool}
 _N_MODES = ("derived", "zero")
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.]{0,39}$")
 #: Largest accepted method file [bytes].
@@ -55,13 +53,10 @@ MAX_FILE_BYTES = 64 * 1024
 MAX_NESTING = 8
 
 
-class MethodFileError(UserInputError):
+class MethodFileError(InputFileError):
     """A method file that cannot be read; the message names the file, the key and the reason."""
 
-    def __init__(self, source: str, key: str, reason: str) -> None:
-        self.source, self.key, self.reason = source, key, reason
-        where = f"{source}: {key}" if key else source
-        super().__init__(f"{where}: {reason}")
+    what = "method"
 
 
 @dataclass(frozen=True)
@@ -99,65 +94,64 @@ class MethodSpecification:
     source: str
 
 
-def _check_table(table: dict, allowed: dict, source: str, prefix: str) -> None:
-    for key, value in table.items():
-        full = f"{prefix}{key}"
-        if key not in allowed:
-            raise MethodFileError(
-                source, full, f"unknown key{suggest(key, allowed)}; allowed: {', '.join(allowed)}"
-            )
-        kind = allowed[key]
-        if not isinstance(value, kind) or (kind is not bool and isinstance(value, bool)):
-            raise MethodFileError(
-                source, full, f"expected a {kind.__name__}, got {type(value).__name__}"
-            )
+def _identifier(what: str) -> Converter:
+    def convert(r: Reader, value: Any, key: str) -> str:
+        name = r.string(value, key)
+        if not _NAME.match(name):
+            raise r.error(key, f"{name!r} is not a {what} (a letter, then up to 39 letters, "
+                          "digits, '_' or '.')")  # fmt: skip
+        return name
+
+    return convert
+
+
+def _method_id(r: Reader, value: Any, key: str) -> str:
+    name = _identifier("method id")(r, value, key)
+    if name.endswith(("-obs", "-noobs")):
+        raise r.error(key, "must not end in -obs or -noobs (those are ids)")
+    return name
+
+
+def _label(r: Reader, value: Any, key: str) -> str:
+    label = r.string(value, key)
+    if any(ord(ch) < 32 or ord(ch) == 127 for ch in label) or len(label) > 200:
+        raise r.error(key, "must be one line of at most 200 characters without control "
+                      "characters")  # fmt: skip
+    return label
+
+
+#: ``[barrier]``: the barrier's name (default: the method's) and its text.
+_BARRIER = Table((Key("name", _identifier("barrier name")), Key("V", Reader.string, required=True)))
+#: ``[law]``: the choices of the law (17)/(28), each with its default.
+_LAW = Table((
+    Key("n", choice(_N_MODES), default="derived"),
+    Key("hbar1", Reader.boolean, default=True),
+    Key("observer", Reader.boolean, default=True),
+))  # fmt: skip
+#: The top level of a method file.
+_FILE = Table((
+    Key("name", _method_id, required=True),
+    Key("label", _label, default=Derived(lambda values: values["name"])),
+    Key("barrier", subtable(_BARRIER), required=True),
+    Key("law", subtable(_LAW)),
+))  # fmt: skip
 
 
 def specification_from_toml(text: str, *, source: str = "<string>") -> MethodSpecification:
     """Read a method file's text (see the module notes); nothing is evaluated."""
     data = parse_toml(text, source=source, max_depth=MAX_NESTING, error=MethodFileError)
-    _check_table(data, _KEYS, source, "")
-    for key in ("name", "barrier"):
-        if key not in data:
-            raise MethodFileError(source, key, "missing (required)")
-    name = data["name"]
-    if not _NAME.match(name):
-        raise MethodFileError(
-            source, "name", f"{name!r} is not a method id (a letter, then up to 39 letters, "
-            "digits, '_' or '.')",
-        )  # fmt: skip
-    if name.endswith(("-obs", "-noobs")):
-        raise MethodFileError(source, "name", "must not end in -obs or -noobs (those are ids)")
-    barrier = data["barrier"]
-    _check_table(barrier, _BARRIER_KEYS, source, "barrier.")
-    if "name" in barrier and not _NAME.match(barrier["name"]):
-        raise MethodFileError(
-            source, "barrier.name", f"{barrier['name']!r} is not a barrier name (a letter, "
-            "then up to 39 letters, digits, '_' or '.')",
-        )  # fmt: skip
-    label = data.get("label", name)
-    if any(ord(ch) < 32 or ord(ch) == 127 for ch in label) or len(label) > 200:
-        raise MethodFileError(
-            source, "label", "must be one line of at most 200 characters without control "
-            "characters",
-        )  # fmt: skip
-    if "V" not in barrier:
-        raise MethodFileError(source, "barrier.V", "missing (required)")
-    law = data.get("law", {})
-    _check_table(law, _LAW_KEYS, source, "law.")
-    n_mode = law.get("n", "derived")
-    if n_mode not in _N_MODES:
-        raise MethodFileError(
-            source, "law.n", f"{n_mode!r} is not allowed; choose one of {', '.join(_N_MODES)}"
-        )
+    r = Reader(source, MethodFileError)
+    values = r.read(data, _FILE)
+    barrier = values["barrier"]
+    law = values["law"] if "law" in values else r.read({}, _LAW, "law.")
     return MethodSpecification(
-        name=name,
-        label=data.get("label", name),
-        barrier_name=barrier.get("name", name),
+        name=values["name"],
+        label=values["label"],
+        barrier_name=barrier.get("name", values["name"]),
         V=barrier["V"],
-        n=n_mode,
-        hbar1=law.get("hbar1", True),
-        observer=law.get("observer", True),
+        n=law["n"],
+        hbar1=law["hbar1"],
+        observer=law["observer"],
         source=source,
     )
 
