@@ -157,6 +157,16 @@ BAD = [
                         "\n[uncertainty]"), "every RMS value is 0"),
     (MONTECARLO.replace("[uncertainty]", "[uncertainty.noise]\neta = [1, 1, 1]\nnu = [0, 0, 0]"
                         "\nlevel = [2, 1]\n[uncertainty]"), "noise.level: lo > hi"),
+    # the wording every input file shares (ubf_verify.tables): the key, the kind and the value
+    (FALSIFY.replace("seed = 7", 'seed = "7"'), r"c\.toml: seed: expected an integer, got string "
+     r"'7'$"),
+    (FALSIFY.replace("task_size = 5", "task_sise = 5"), r"execution\.task_sise: unknown key "
+     r"'task_sise' \(did you mean 'task_size'\?\); valid keys here: task_size$"),
+    (FALSIFY.replace("budget = 20", ""), r"c\.toml: falsify\.budget: missing required key$"),
+    (FALSIFY.replace('mode = "falsify"', 'mode = "falsif"'), r"mode: unknown value 'falsif' "
+     r"\(did you mean 'falsify'\?\); choose one of falsify, montecarlo$"),
+    (FALSIFY.replace("[0.0, 3.0]", "3.0"), r"uncertainty\.disturbance\.scale: expected a range "
+     r"\[lo, hi\], got number 3\.0$"),
 ]  # fmt: skip
 
 

@@ -81,8 +81,9 @@ from typing import Any
 from ..case import BUILTIN_CASES, Case, load_case
 from ..case.fields import DISTURBANCE_AXES
 from ..case.uncertainty import MAX_NOISE_BANDWIDTH, MAX_NOISE_COMPONENTS
-from ..errors import UserInputError, shown_source, suggest
+from ..errors import InputFileError, UserInputError, suggest
 from ..files import parse_toml, read_text
+from ..tables import Converter, Derived, Key, Reader, Table, choice, kind, shown
 from .backend import builtin_method_ids, resolve_method
 from .statistics import sample_size
 
@@ -118,11 +119,6 @@ NOISE_SEEDS = 2**52
 #: Smallest population of :func:`scipy.optimize.differential_evolution`.
 DE_MIN_POPULATION = 5
 
-_TOP_REQUIRED = ("name", "mode", "case", "methods", "seed")
-_TOP_OPTIONAL = (
-    "title", "description", "t_final", "dt", "uncertainty", "falsify", "montecarlo",
-    "certificate", "execution",
-)  # fmt: skip
 _GAIN_KEYS = ("H1", "H2", "kappa1")
 
 #: Sizing a campaign from the command line: argument of :func:`load_campaign` -> (option of
@@ -136,13 +132,10 @@ SIZING_OPTIONS: dict[str, tuple[str, str]] = {
 }
 
 
-class CampaignError(UserInputError):
+class CampaignError(InputFileError):
     """A campaign file is invalid: ``source: key: reason``."""
 
-    def __init__(self, source: str, key: str, reason: str) -> None:
-        self.source, self.key, self.reason = source, key, reason
-        shown = shown_source(source, "campaign")
-        super().__init__(": ".join(part for part in (shown, key, reason) if part))
+    what = "campaign"
 
 
 @dataclass(frozen=True)
@@ -347,112 +340,125 @@ def min_budget(popsize: int, n_dims: int) -> int:
 
 
 # --------------------------------------------------------------------------------------
-# reading
+# reading: every table through the one schema mechanism (ubf_verify.tables)
 
 
-class _Reader:
-    def __init__(self, source: str, options: Mapping[str, str] | None = None) -> None:
-        self.source = source
-        # file key -> command-line option that set it: errors name what the user typed
-        self.options = dict(options or {})
-
-    def error(self, key: str, reason: str) -> CampaignError:
-        if key in self.options:
-            where = shown_source(self.source, "campaign")
-            return CampaignError("", self.options[key], f"{reason} ({where})")
-        return CampaignError(self.source, key, reason)
-
-    def keys(self, table: Mapping, prefix: str, required: tuple, optional: tuple = ()) -> None:
-        valid = required + optional
-        for key in table:
-            if key not in valid:
-                raise self.error(
-                    prefix + key,
-                    f"unknown key {key!r}{suggest(key, valid)}; valid keys here: "
-                    f"{', '.join(valid)}",
-                )
-        for key in required:
-            if key not in table:
-                raise self.error(prefix + key, "missing required key")
-
-    def table(self, data: Mapping, key: str, prefix: str = "") -> Mapping:
-        value = data.get(key, {})
-        if not isinstance(value, Mapping):
-            raise self.error(prefix + key, f"expected a table [{prefix + key}], got {value!r}")
-        return value
-
-    def string(self, value: Any, key: str, choices: tuple[str, ...] | None = None) -> str:
-        if not isinstance(value, str):
-            raise self.error(key, f"expected a string, got {value!r}")
-        if choices is not None and value not in choices:
-            raise self.error(
-                key,
-                f"unknown value {value!r}{suggest(value, choices)}; choose one of "
-                f"{', '.join(choices)}",
-            )
-        return value
-
-    def real(self, value: Any, key: str) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(key, f"expected a number, got {value!r}")
-        number = float(value)
-        if not math.isfinite(number):
-            raise self.error(key, f"must be finite, got {value!r}")
-        return number
-
-    def integer(self, value: Any, key: str, lo: int, hi: int) -> int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.error(key, f"expected an integer, got {value!r}")
-        if not lo <= value <= hi:
-            raise self.error(key, f"must lie in [{lo}, {hi}], got {value}")
-        return int(value)
-
-    def unit(self, value: Any, key: str) -> float:
-        number = self.real(value, key)
-        if not 0.0 < number < 1.0:
-            raise self.error(key, f"must lie in the open interval (0, 1), got {number!r}")
-        return number
-
-    def range(self, value: Any, key: str, lo_min: float | None = None) -> tuple[float, float]:
-        if not isinstance(value, list):
-            raise self.error(key, f"expected a range [lo, hi], got {value!r}")
-        if len(value) != 2:
-            what = "an empty range" if not value else f"{len(value)} entries"
-            raise self.error(key, f"expected a range [lo, hi] of 2 numbers, got {what}")
-        lo, hi = (self.real(v, f"{key}[{i}]") for i, v in enumerate(value))
-        if lo > hi:
-            raise self.error(key, f"lo > hi in [{lo:g}, {hi:g}]; write the range as [lo, hi]")
-        if lo == hi:
-            raise self.error(
-                key, f"empty range [{lo:g}, {hi:g}] (lo == hi); leave the key out to keep it fixed"
-            )
-        if lo_min is not None and lo < lo_min:
-            raise self.error(key, f"lo must be >= {lo_min:g}, got {lo:g}")
-        return lo, hi
-
-    def vector(
-        self, value: Any, key: str, positive: bool = True,
-        axes: tuple[str, ...] = ("x", "y", "psi"),
-    ) -> tuple[float, float, float]:  # fmt: skip
-        if not isinstance(value, list) or len(value) != 3:
-            raise self.error(key, f"expected a list of 3 numbers ({', '.join(axes)}), got "
-                             f"{value!r}")  # fmt: skip
-        out = tuple(self.real(v, f"{key}[{i}]") for i, v in enumerate(value))
-        if positive and any(v <= 0 for v in out):
-            raise self.error(key, f"entries must be positive, got {list(out)}")
-        return out  # type: ignore[return-value]
+def _integer(lo: int, hi: int) -> Converter:
+    return lambda r, value, key: r.integer(value, key, lo, hi)
 
 
-def _plant_ranges(r: _Reader, plant: Mapping, case: Case) -> dict[str, tuple[float, float]]:
+def _range(lo_min: float | None = None) -> Converter:
+    return lambda r, value, key: r.range(value, key, lo_min=lo_min)
+
+
+def _factor_range(r: Reader, value: Any, key: str) -> tuple[float, float]:
+    """A range of positive factors (gains, actuator scale)."""
+    lo, hi = r.range(value, key)
+    if lo <= 0:
+        raise r.error(key, f"factors must be positive (lo > 0), got {lo:g}")
+    return lo, hi
+
+
+def _gain_range(r: Reader, value: Any, key: str) -> tuple[float, float]:
+    lo, hi = r.range(value, key, lo_min=0.0)
+    if lo <= 0.0:
+        raise r.error(key, "factors must be positive (lo > 0)")
+    return lo, hi
+
+
+def _rms(axes: tuple[str, ...]) -> Converter:
+    def convert(r: Reader, value: Any, key: str) -> tuple[float, float, float]:
+        values = r.vector(value, key, positive=False, axes=axes)
+        if any(v < 0 for v in values):
+            raise r.error(key, f"RMS values must be >= 0, got {list(values)}")
+        return values
+
+    return convert
+
+
+def _bandwidth(r: Reader, value: Any, key: str) -> float:
+    bw = r.real(value, key)
+    if not 0.0 < bw <= MAX_NOISE_BANDWIDTH:
+        raise r.error(key, f"must lie in (0, {MAX_NOISE_BANDWIDTH:g}] rad/s, got {bw:g}")
+    return bw
+
+
+def _limits(r: Reader, value: Any, key: str) -> tuple[float, float, float]:
+    """Three actuator limits, each positive or ``"inf"``, not all ``"inf"``."""
+    if not isinstance(value, list) or len(value) != 3:
+        raise r.error(key, f"expected a list of 3 limits (u, v, r), got {value!r}")
+    values = []
+    for i, v in enumerate(value):
+        if isinstance(v, str) and v.strip() == "inf":
+            values.append(math.inf)
+            continue
+        x = r.real(v, f"{key}[{i}]")
+        if x <= 0:
+            raise r.error(f"{key}[{i}]", f'must be positive or "inf", got {x:g}')
+        values.append(x)
+    if all(math.isinf(v) for v in values):
+        raise r.error(key, 'every limit is "inf"; leave [uncertainty.actuator] out')
+    return tuple(values)  # type: ignore[return-value]
+
+
+#: The top level of a campaign file (the order lists the required keys first).
+_TOP = Table((
+    Key("name", Reader.string, required=True),
+    Key("mode", choice(MODES), required=True),
+    Key("case", Reader.string, required=True),
+    Key("methods", required=True),
+    Key("seed", _integer(0, 2**63 - 1), required=True),
+    Key("title", Reader.string, default=Derived(lambda values: values["name"])),
+    Key("description", Reader.string, default=""),
+    Key("t_final", Reader.positive),
+    Key("dt", Reader.real, default=0.05),
+    *(Key(name) for name in ("uncertainty", "falsify", "montecarlo", "certificate", "execution")),
+))  # fmt: skip
+_UNCERTAINTY = Table((
+    Key("initial", choice(("nominal", "inside")), default="nominal"),
+    Key("initial_margin", Reader.unit),
+    *(Key(name) for name in ("disturbance", "gains", "plant", "noise", "actuator")),
+))  # fmt: skip
+#: ``[uncertainty.disturbance]`` by its family.
+_DISTURBANCE = {
+    "scale": Table((Key("scale", _range(0.0), required=True), Key("family"))),
+    "sinusoids": Table((
+        Key("family", required=True),
+        Key("U", lambda r, v, k: r.vector(v, k, axes=DISTURBANCE_AXES), required=True),
+        Key("U_dot", lambda r, v, k: r.vector(v, k, axes=DISTURBANCE_AXES), required=True),
+        Key("components", _integer(1, 8), default=2),
+    )),
+}  # fmt: skip
+_GAINS = Table(tuple(Key(name, _gain_range) for name in _GAIN_KEYS))
+_PLANT = Table((Key("relative", required=True),))
+_NOISE = Table((
+    Key("eta", _rms(("x", "y", "psi")), required=True),
+    Key("nu", _rms(("u", "v", "r")), required=True),
+    Key("level", _range(0.0)),
+    Key("bandwidth", _bandwidth, default=1.0),
+    Key("components", _integer(1, MAX_NOISE_COMPONENTS), default=16),
+))  # fmt: skip
+_ACTUATOR = Table((Key("tau_max", _limits, required=True), Key("scale", _factor_range)))
+_EXECUTION = Table((Key("task_size", _integer(1, 256), default=8),))
+#: The sizing of each mode: ``[falsify]``; ``[montecarlo]`` or ``[certificate]``.
+_FALSIFY = Table((
+    Key("budget", _integer(1, MAX_RUNS), required=True),
+    Key("optimizer", choice(OPTIMIZERS), default="differential_evolution"),
+    Key("popsize", _integer(1, 1000), default=10),
+))  # fmt: skip
+_MONTECARLO = Table((Key("samples", _integer(1, MAX_RUNS)),))
+_CERTIFICATE = Table((Key("epsilon", Reader.unit, required=True),
+                      Key("delta", Reader.unit, required=True)))  # fmt: skip
+
+
+def _plant_ranges(r: Reader, plant: Mapping, case: Case) -> dict[str, tuple[float, float]]:
     """``[uncertainty.plant] relative``: one number for every nonzero coefficient, or a table."""
     key = "uncertainty.plant.relative"
-    r.keys(plant, "uncertainty.plant.", ("relative",))
+    r.check(plant, _PLANT, "uncertainty.plant.")
     values = case.vessel.as_dict()
     relative = plant["relative"]
     if not isinstance(relative, Mapping):
-        e = r.real(relative, key)
-        if not 0.0 < e < 1.0:
-            raise r.error(key, f"must lie in the open interval (0, 1), got {e!r}")
+        e = r.unit(relative, key)
         return {name: (-e, e) for name, v in values.items() if v != 0.0}
     if not relative:
         raise r.error(key, "empty table; give a range per coefficient, e.g. { m = [-0.1, 0.1] }")
@@ -475,105 +481,51 @@ def _plant_ranges(r: _Reader, plant: Mapping, case: Case) -> dict[str, tuple[flo
     return out
 
 
-def _noise(r: _Reader, noise: Mapping) -> dict[str, Any]:
+def _noise(r: Reader, noise: Mapping) -> dict[str, Any]:
     p = "uncertainty.noise."
-    r.keys(noise, p, ("eta", "nu"), ("level", "bandwidth", "components"))
-    out: dict[str, Any] = {}
-    for key in ("eta", "nu"):
-        values = r.vector(noise[key], p + key, positive=False,
-                          axes=("x", "y", "psi") if key == "eta" else ("u", "v", "r"))
-        if any(v < 0 for v in values):
-            raise r.error(p + key, f"RMS values must be >= 0, got {list(values)}")
-        out[f"noise_{key}"] = values
-    if not any(out["noise_eta"]) and not any(out["noise_nu"]):
+    values = r.read(noise, _NOISE, p)
+    if not any(values["eta"]) and not any(values["nu"]):
         raise r.error(p + "eta", "every RMS value is 0; leave [uncertainty.noise] out instead")
-    if "level" in noise:
-        out["noise_level"] = r.range(noise["level"], p + "level", lo_min=0.0)
-    bw = r.real(noise.get("bandwidth", 1.0), p + "bandwidth")
-    if not 0.0 < bw <= MAX_NOISE_BANDWIDTH:
-        raise r.error(p + "bandwidth", f"must lie in (0, {MAX_NOISE_BANDWIDTH:g}] rad/s, "
-                      f"got {bw:g}")  # fmt: skip
-    out["noise_bandwidth"] = bw
-    out["noise_components"] = r.integer(
-        noise.get("components", 16), p + "components", 1, MAX_NOISE_COMPONENTS
-    )
+    return {f"noise_{key}": value for key, value in values.items()}
+
+
+def _actuator(r: Reader, actuator: Mapping) -> dict[str, Any]:
+    values = r.read(actuator, _ACTUATOR, "uncertainty.actuator.")
+    out: dict[str, Any] = {"tau_max": values["tau_max"]}
+    if "scale" in values:
+        out["tau_max_scale"] = values["scale"]
     return out
 
 
-def _actuator(r: _Reader, actuator: Mapping) -> dict[str, Any]:
-    p = "uncertainty.actuator."
-    r.keys(actuator, p, ("tau_max",), ("scale",))
-    limits = actuator["tau_max"]
-    if not isinstance(limits, list) or len(limits) != 3:
-        raise r.error(p + "tau_max", f"expected a list of 3 limits (u, v, r), got {limits!r}")
-    values = []
-    for i, v in enumerate(limits):
-        if isinstance(v, str) and v.strip() == "inf":
-            values.append(math.inf)
-            continue
-        x = r.real(v, f"{p}tau_max[{i}]")
-        if x <= 0:
-            raise r.error(f"{p}tau_max[{i}]", f'must be positive or "inf", got {x:g}')
-        values.append(x)
-    if all(math.isinf(v) for v in values):
-        raise r.error(p + "tau_max", 'every limit is "inf"; leave [uncertainty.actuator] out')
-    out: dict[str, Any] = {"tau_max": tuple(values)}
-    if "scale" in actuator:
-        lo, hi = r.range(actuator["scale"], p + "scale")
-        if lo <= 0:
-            raise r.error(p + "scale", f"factors must be positive (lo > 0), got {lo:g}")
-        out["tau_max_scale"] = (lo, hi)
-    return out
-
-
-def _uncertainty(r: _Reader, data: Mapping, case: Case) -> Uncertainty:
+def _uncertainty(r: Reader, data: Mapping, case: Case) -> Uncertainty:
+    p = "uncertainty."
     table = r.table(data, "uncertainty")
-    r.keys(
-        table, "uncertainty.", (),
-        ("initial", "initial_margin", "disturbance", "gains", "plant", "noise", "actuator"),
-    )  # fmt: skip
-    kwargs: dict[str, Any] = {}
+    values = r.read(table, _UNCERTAINTY, p)
+    if "initial_margin" in values and values["initial"] != "inside":
+        raise r.error(p + "initial_margin", 'only with initial = "inside"')
+    kwargs: dict[str, Any] = {
+        "initial": values["initial"],
+        "initial_margin": values.get("initial_margin", 0.9),
+    }
     if "plant" in table:
-        kwargs["plant"] = _plant_ranges(r, r.table(table, "plant", "uncertainty."), case)
+        kwargs["plant"] = _plant_ranges(r, r.table(table, "plant", p), case)
     if "noise" in table:
-        kwargs.update(_noise(r, r.table(table, "noise", "uncertainty.")))
+        kwargs.update(_noise(r, r.table(table, "noise", p)))
     if "actuator" in table:
-        kwargs.update(_actuator(r, r.table(table, "actuator", "uncertainty.")))
-    initial = r.string(table.get("initial", "nominal"), "uncertainty.initial",
-                       ("nominal", "inside"))  # fmt: skip
-    margin = 0.9
-    if "initial_margin" in table:
-        if initial != "inside":
-            raise r.error("uncertainty.initial_margin", 'only with initial = "inside"')
-        margin = r.unit(table["initial_margin"], "uncertainty.initial_margin")
-    kwargs.update(initial=initial, initial_margin=margin)
+        kwargs.update(_actuator(r, r.table(table, "actuator", p)))
     if "disturbance" in table:
-        dist = r.table(table, "disturbance", "uncertainty.")
-        p = "uncertainty.disturbance."
-        family = r.string(dist.get("family", "scale"), p + "family", FAMILIES)
-        kwargs["family"] = family
-        if family == "scale":
-            r.keys(dist, p, ("scale",), ("family",))
-            kwargs["scale"] = r.range(dist["scale"], p + "scale", lo_min=0.0)
-        else:
-            r.keys(dist, p, ("family", "U", "U_dot"), ("components",))
-            kwargs["U"] = r.vector(dist["U"], p + "U", axes=DISTURBANCE_AXES)
-            kwargs["U_dot"] = r.vector(dist["U_dot"], p + "U_dot", axes=DISTURBANCE_AXES)
-            kwargs["components"] = r.integer(dist.get("components", 2), p + "components", 1, 8)
+        dist = r.table(table, "disturbance", p)
+        q = p + "disturbance."
+        family = r.string(dist.get("family", "scale"), q + "family", FAMILIES)
+        kwargs.update(r.read(dist, _DISTURBANCE[family], q), family=family)
     if "gains" in table:
-        gains = r.table(table, "gains", "uncertainty.")
-        r.keys(gains, "uncertainty.gains.", (), _GAIN_KEYS)
-        kwargs["gains"] = {
-            k: r.range(v, f"uncertainty.gains.{k}", lo_min=0.0) for k, v in gains.items()
-        }
-        for k, (lo, _) in kwargs["gains"].items():
-            if lo <= 0.0:
-                raise r.error(f"uncertainty.gains.{k}", "factors must be positive (lo > 0)")
+        gains = r.table(table, "gains", p)
+        ranges = r.read(gains, _GAINS, p + "gains.")
+        kwargs["gains"] = {name: ranges[name] for name in gains}  # as written
     return Uncertainty(**kwargs)
 
 
-def _resolve_case(r: _Reader, value: Any, base: Path | None, t_final: float | None) -> Case:
-    name = r.string(value, "case")
+def _resolve_case(r: Reader, name: str, base: Path | None, t_final: float | None) -> Case:
     if name in BUILTIN_CASES:
         return load_case(name, t_final=t_final)
     path = Path(name)
@@ -603,9 +555,10 @@ def _apply_sizing(data: Mapping, source: str, sizing: Mapping[str, Any]) -> tupl
     options: dict[str, str] = {}
     mode = data.get("mode")
 
-    def refuse(name: str, reason: str) -> CampaignError:
-        where = shown_source(source, "campaign")
-        return CampaignError("", SIZING_OPTIONS[name][0], f"{reason} ({where})")
+    named = Reader(source, CampaignError, {key: option for option, key in SIZING_OPTIONS.values()})
+
+    def refuse(name: str, reason: str) -> InputFileError:
+        return named.error(SIZING_OPTIONS[name][1], reason)
 
     if mode == "falsify":
         for name in ("samples", "epsilon", "delta"):
@@ -643,22 +596,13 @@ def _apply_sizing(data: Mapping, source: str, sizing: Mapping[str, Any]) -> tupl
     return data, options
 
 
-def _campaign_from_dict(
-    data: Mapping, source: str, text: str, base: Path | None,
-    sizing: Mapping[str, Any] | None = None,
-) -> Campaign:
-    options: dict[str, str] = {}
-    if sizing:
-        data, options = _apply_sizing(data, source, sizing)
-    r = _Reader(source, options)
-    r.keys(data, "", _TOP_REQUIRED, _TOP_OPTIONAL)
-    name = r.string(data["name"], "name")
-    mode = r.string(data["mode"], "mode", MODES)
-    methods_value = data["methods"]
-    if not isinstance(methods_value, list) or not methods_value:
-        raise r.error("methods", f"expected a non-empty list of method ids, got {methods_value!r}")
-    methods = []
-    for i, m in enumerate(methods_value):
+def _methods(r: Reader, value: Any, base: Path | None) -> tuple[str, ...]:
+    """``methods``: method ids or method files (relative to ``base``), each resolvable, once."""
+    if not isinstance(value, list) or not value:
+        raise r.error("methods", f"expected a non-empty list of method ids, got {kind(value)} "
+                      f"{shown(value)}")  # fmt: skip
+    methods: list[str] = []
+    for i, m in enumerate(value):
         mid = r.string(m, f"methods[{i}]")
         if mid.endswith(".toml") and base is not None and not Path(mid).is_absolute():
             mid = str((base / mid).resolve())
@@ -672,81 +616,89 @@ def _campaign_from_dict(
         if mid in methods:
             raise r.error(f"methods[{i}]", f"method {mid!r} is listed twice")
         methods.append(mid)
-    seed = r.integer(data["seed"], "seed", 0, 2**63 - 1)
-    t_final = None
-    if "t_final" in data:
-        t_final = r.real(data["t_final"], "t_final")
-        if t_final <= 0:
-            raise r.error("t_final", f"must be positive, got {t_final:g}")
-    dt = r.real(data.get("dt", 0.05), "dt")
-    case = _resolve_case(r, data["case"], base, t_final)
+    return tuple(methods)
+
+
+def _falsify_sizing(r: Reader, data: Mapping, n_dims: int) -> dict[str, Any]:
+    """``[falsify]``: the budget (at least :func:`min_budget`), optimiser and population."""
+    for other in ("montecarlo", "certificate"):
+        if other in data:
+            raise r.error(other, 'only with mode = "montecarlo"')
+    values = r.read(r.table(data, "falsify"), _FALSIFY, "falsify.")
+    budget, popsize = values["budget"], values["popsize"]
+    need = min_budget(popsize, n_dims)
+    if budget < need:
+        raise r.error(
+            "falsify.budget",
+            f"budget {budget} is below the optimiser's minimum {need} (initial population "
+            f"of {population_size(popsize, n_dims)} for {n_dims} dimension(s) "
+            "and one generation); raise the budget or lower falsify.popsize",
+        )
+    return values
+
+
+def _montecarlo_sizing(r: Reader, data: Mapping) -> dict[str, Any]:
+    """``[montecarlo] samples`` or ``[certificate] epsilon, delta`` (the samples derived)."""
+    if "falsify" in data:
+        raise r.error("falsify", 'only with mode = "falsify"')
+    mc = r.check(r.table(data, "montecarlo"), _MONTECARLO, "montecarlo.")
+    cert = r.table(data, "certificate")
+    if cert:
+        r.check(cert, _CERTIFICATE, "certificate.")
+    if cert and "samples" in mc:
+        raise r.error("montecarlo.samples", "give samples or [certificate], not both")
+    if cert:
+        values = r.read(cert, _CERTIFICATE, "certificate.")
+        samples = sample_size(values["epsilon"], values["delta"])
+        if samples > MAX_RUNS:
+            raise r.error("certificate", f"needs {samples} runs, more than {MAX_RUNS}")
+        return {"samples": samples, **values}
+    if "samples" in mc:
+        return r.read(mc, _MONTECARLO, "montecarlo.")
+    raise r.error("montecarlo", "give montecarlo.samples or [certificate] epsilon, delta")
+
+
+def _campaign_from_dict(
+    data: Mapping, source: str, text: str, base: Path | None,
+    sizing: Mapping[str, Any] | None = None,
+) -> Campaign:
+    options: dict[str, str] = {}
+    if sizing:
+        data, options = _apply_sizing(data, source, sizing)
+    r = Reader(source, CampaignError, options)
+    values = r.read(data, _TOP)
+    methods = _methods(r, data["methods"], base)
+    dt = values["dt"]
+    case = _resolve_case(r, values["case"], base, values.get("t_final"))
     if not 0 < dt <= case.t_final:
         raise r.error("dt", f"must lie in (0, t_final = {case.t_final:g}] s, got {dt:g}")
     uncertainty = _uncertainty(r, data, case)
-    kwargs: dict[str, Any] = {}
     n_dims = len(uncertainty.dimensions())
     if n_dims == 0:
         raise r.error("uncertainty", "the uncertainty set is a single point; give at least one "
                       "range (disturbance, initial = \"inside\", gains, plant, noise level, "
                       "actuator scale)")  # fmt: skip
-    execution = r.table(data, "execution")
-    r.keys(execution, "execution.", (), ("task_size",))
-    kwargs["task_size"] = r.integer(execution.get("task_size", 8), "execution.task_size", 1, 256)
-    if mode == "falsify":
-        for other in ("montecarlo", "certificate"):
-            if other in data:
-                raise r.error(other, 'only with mode = "montecarlo"')
-        fals = r.table(data, "falsify")
-        r.keys(fals, "falsify.", ("budget",), ("optimizer", "popsize"))
-        kwargs["optimizer"] = r.string(
-            fals.get("optimizer", "differential_evolution"), "falsify.optimizer", OPTIMIZERS
-        )
-        kwargs["popsize"] = r.integer(fals.get("popsize", 10), "falsify.popsize", 1, 1000)
-        budget = r.integer(fals["budget"], "falsify.budget", 1, MAX_RUNS)
-        need = min_budget(kwargs["popsize"], n_dims)
-        if budget < need:
-            raise r.error(
-                "falsify.budget",
-                f"budget {budget} is below the optimiser's minimum {need} (initial population "
-                f"of {population_size(kwargs['popsize'], n_dims)} for {n_dims} dimension(s) "
-                "and one generation); raise the budget or lower falsify.popsize",
-            )
-        kwargs["budget"] = budget
+    execution = r.read(r.table(data, "execution"), _EXECUTION, "execution.")
+    if values["mode"] == "falsify":
+        kwargs = _falsify_sizing(r, data, n_dims)
     else:
-        if "falsify" in data:
-            raise r.error("falsify", 'only with mode = "falsify"')
-        mc = r.table(data, "montecarlo")
-        r.keys(mc, "montecarlo.", (), ("samples",))
-        cert = r.table(data, "certificate")
-        r.keys(cert, "certificate.", ("epsilon", "delta") if cert else ())
-        if cert and "samples" in mc:
-            raise r.error("montecarlo.samples", "give samples or [certificate], not both")
-        if cert:
-            eps = r.unit(cert["epsilon"], "certificate.epsilon")
-            delta = r.unit(cert["delta"], "certificate.delta")
-            samples = sample_size(eps, delta)
-            if samples > MAX_RUNS:
-                raise r.error("certificate", f"needs {samples} runs, more than {MAX_RUNS}")
-            kwargs.update(samples=samples, epsilon=eps, delta=delta)
-        elif "samples" in mc:
-            kwargs["samples"] = r.integer(mc["samples"], "montecarlo.samples", 1, MAX_RUNS)
-        else:
-            raise r.error("montecarlo", "give montecarlo.samples or [certificate] epsilon, delta")
+        kwargs = _montecarlo_sizing(r, data)
     return Campaign(
-        name=name,
-        title=r.string(data.get("title", name), "title"),
-        description=r.string(data.get("description", ""), "description"),
-        mode=mode,
+        name=values["name"],
+        title=values["title"],
+        description=values["description"],
+        mode=values["mode"],
         case=case,
         case_toml=case.to_toml(),
-        methods=tuple(methods),
-        seed=seed,
+        methods=methods,
+        seed=values["seed"],
         dt=dt,
         uncertainty=uncertainty,
         source=source,
         text=text,
         sizing={o: v for o, v in ((SIZING_OPTIONS[k][0], v) for k, v in (sizing or {}).items()
                                   if v is not None)},
+        task_size=execution["task_size"],
         **kwargs,
     )
 
