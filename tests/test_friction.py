@@ -209,7 +209,8 @@ def test_a_key_in_the_wrong_case_is_suggested(tmp_path):
     path.write_text(re.sub(r"^V = ", "v = ", shown, flags=re.M), encoding="utf-8")
     result = CliRunner().invoke(app, ["simulate", "--case", "paper", "--method", str(path)])
     assert result.exit_code == 2
-    assert "barrier.v: unknown key (did you mean 'V'?)" in result.output
+    expected = "barrier.v: unknown key 'v' (did you mean 'V'?); valid keys here: name, V"
+    assert expected in result.output, result.output
 
 
 # --------------------------------------------------------------------------- what a run says
