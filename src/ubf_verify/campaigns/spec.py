@@ -80,7 +80,12 @@ from typing import Any
 
 from ..case import BUILTIN_CASES, Case, load_case
 from ..case.fields import DISTURBANCE_AXES
-from ..case.uncertainty import MAX_NOISE_BANDWIDTH, MAX_NOISE_COMPONENTS
+from ..case.uncertainty import (
+    MAX_NOISE_COMPONENTS,
+    actuator_limits,
+    noise_bandwidth,
+    noise_rms,
+)
 from ..errors import InputFileError, UserInputError, suggest
 from ..files import parse_toml, read_text
 from ..tables import Converter, Derived, Key, Reader, Table, choice, kind, shown
@@ -366,39 +371,12 @@ def _gain_range(r: Reader, value: Any, key: str) -> tuple[float, float]:
     return lo, hi
 
 
-def _rms(axes: tuple[str, ...]) -> Converter:
-    def convert(r: Reader, value: Any, key: str) -> tuple[float, float, float]:
-        values = r.vector(value, key, positive=False, axes=axes)
-        if any(v < 0 for v in values):
-            raise r.error(key, f"RMS values must be >= 0, got {list(values)}")
-        return values
-
-    return convert
-
-
-def _bandwidth(r: Reader, value: Any, key: str) -> float:
-    bw = r.real(value, key)
-    if not 0.0 < bw <= MAX_NOISE_BANDWIDTH:
-        raise r.error(key, f"must lie in (0, {MAX_NOISE_BANDWIDTH:g}] rad/s, got {bw:g}")
-    return bw
-
-
 def _limits(r: Reader, value: Any, key: str) -> tuple[float, float, float]:
-    """Three actuator limits, each positive or ``"inf"``, not all ``"inf"``."""
-    if not isinstance(value, list) or len(value) != 3:
-        raise r.error(key, f"expected a list of 3 limits (u, v, r), got {value!r}")
-    values = []
-    for i, v in enumerate(value):
-        if isinstance(v, str) and v.strip() == "inf":
-            values.append(math.inf)
-            continue
-        x = r.real(v, f"{key}[{i}]")
-        if x <= 0:
-            raise r.error(f"{key}[{i}]", f'must be positive or "inf", got {x:g}')
-        values.append(x)
+    """Three actuator limits as a case file's (positive or ``"inf"``), not all ``"inf"``."""
+    values = tuple(float(v) for v in actuator_limits(r, value, key))
     if all(math.isinf(v) for v in values):
         raise r.error(key, 'every limit is "inf"; leave [uncertainty.actuator] out')
-    return tuple(values)  # type: ignore[return-value]
+    return values  # type: ignore[return-value]
 
 
 #: The top level of a campaign file (the order lists the required keys first).
@@ -432,10 +410,10 @@ _DISTURBANCE = {
 _GAINS = Table(tuple(Key(name, _gain_range) for name in _GAIN_KEYS))
 _PLANT = Table((Key("relative", required=True),))
 _NOISE = Table((
-    Key("eta", _rms(("x", "y", "psi")), required=True),
-    Key("nu", _rms(("u", "v", "r")), required=True),
+    Key("eta", lambda r, v, k: tuple(float(x) for x in noise_rms(r, v, k)), required=True),
+    Key("nu", lambda r, v, k: tuple(float(x) for x in noise_rms(r, v, k)), required=True),
     Key("level", _range(0.0)),
-    Key("bandwidth", _bandwidth, default=1.0),
+    Key("bandwidth", noise_bandwidth, default=1.0),
     Key("components", _integer(1, MAX_NOISE_COMPONENTS), default=16),
 ))  # fmt: skip
 _ACTUATOR = Table((Key("tau_max", _limits, required=True), Key("scale", _factor_range)))

@@ -1,7 +1,8 @@
 """The case file's one schema, and the writer that lays a case out in it.
 
-:data:`SCHEMA` lists, for each table of a case file, its required and optional keys in the
-order they are written. :func:`ubf_verify.case.toml_io.case_from_toml` reads a file against
+:data:`TABLES` describes each table of a case file (:mod:`ubf_verify.tables`): its keys in
+the order they are written, with their converters, and :data:`SCHEMA` is the same as
+``(key, required)`` pairs. :func:`ubf_verify.case.toml_io.case_from_toml` reads a file against
 it and :func:`case_to_toml` writes a :class:`~ubf_verify.case.model.Case` back in the same
 layout, so that reading the text gives an equal case. The model's ``Case.to_toml`` calls the
 writer, so the writer sits below the model and reads a case structurally (:class:`Case`).
@@ -16,12 +17,14 @@ import numpy as np
 import tomli_w
 from numpy.typing import ArrayLike
 
-from ..signals import AXES, VectorSignal
+from ..expressions import ExpressionError
+from ..signals import AXES, ScalarSignal, VectorSignal
+from ..tables import Derived, Key, Reader, Table, kind, shown, subtable
 from ..vessel import VESSEL_PRESETS, VesselParams
-from .fields import DISTURBANCE_AXES
+from .fields import DISTURBANCE_AXES, OLD_DISTURBANCE_AXES, read_only_vector
 from .uncertainty import Actuator, MeasurementNoise
 
-__all__ = ["SCHEMA", "case_data", "case_to_toml"]
+__all__ = ["SCHEMA", "TABLES", "case_data", "case_to_toml"]
 
 
 class Case(Protocol):
@@ -47,28 +50,94 @@ class Case(Protocol):
     disturbance_scale: float
 
 
+def _expression_text(r: Reader, value: Any, key: str, allow_inf: bool) -> str:
+    """The text of an expression entry: a string, or a number written as text."""
+    if isinstance(value, str):
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        expected = "a number or an expression string" + (' or "inf"' if allow_inf else "")
+        raise r.error(key, f"expected {expected}, got {kind(value)} {shown(value)}")
+    if isinstance(value, float) and math.isinf(value) and value > 0 and allow_inf:
+        return "inf"
+    if isinstance(value, float) and not math.isfinite(value):
+        raise r.error(key, f"must be finite, got {shown(value)}")
+    return repr(value)
+
+
+def _signal(r: Reader, value: Any, key: str, allow_inf: bool = False) -> ScalarSignal:
+    """One time function ``f(t)`` of an expression entry."""
+    text = _expression_text(r, value, key, allow_inf)
+    try:
+        return ScalarSignal.from_text(text, where=f"{r.source}: {key}", allow_inf=allow_inf)
+    except ExpressionError as exc:
+        raise r.error(key, exc.detail) from None
+
+
+def _bounds(r: Reader, value: Any, key: str) -> VectorSignal:
+    """A list of 3 bound expressions (x, y, psi), ``"inf"`` for none."""
+    if not isinstance(value, list):
+        raise r.error(key, f"expected a list of 3 entries, got {kind(value)} {shown(value)}")
+    if len(value) != 3:
+        raise r.error(key, f"expected exactly 3 entries (x, y, psi), got {len(value)}")
+    return VectorSignal([_signal(r, v, f"{key}[{i}]", True) for i, v in enumerate(value)])
+
+
+def _coefficients() -> tuple[Key, ...]:
+    return tuple(Key(name, Reader.real) for name in VesselParams.field_names())
+
+
 #: Each table of a case file ("" is the top level): its keys in the order
-#: :func:`case_to_toml` writes them, each with whether it is required. ``[vessel]`` holds
-#: ``preset`` or every coefficient of :class:`~ubf_verify.vessel.VesselParams`.
-SCHEMA: dict[str, tuple[tuple[str, bool], ...]] = {
-    "": (("name", True), ("title", False), ("description", False), ("t_final", True),
-         ("tail_start", False), ("reference", True), ("constraints", True), ("initial", True),
-         ("gains", True), ("disturbance", True), ("vessel", True), ("plant", False),
-         ("actuator", False), ("noise", False), ("solver", False)),
-    "reference": tuple((axis, True) for axis in AXES),
-    "constraints": (("lower", True), ("upper", True)),
-    "initial": (("eta", True), ("nu", False)),
-    "gains": (("H1", True), ("H2", True), ("kappa1", True), ("beta", False)),
+#: :func:`case_to_toml` writes them, each with its converter, whether it is required and its
+#: default (defaults of the model's own classes are theirs: :class:`Gains`, the solver,
+#: the noise). ``[vessel]`` and ``[plant]`` hold ``preset`` or every coefficient of
+#: :class:`~ubf_verify.vessel.VesselParams` (the reader checks which); ``[disturbance]``
+#: still reads the older keys ``x, y, psi`` (:attr:`Table.aliases`).
+TABLES: dict[str, Table] = {
+    "reference": Table(tuple(Key(axis, _signal, required=True) for axis in AXES)),
+    "constraints": Table((Key("lower", _bounds, required=True),
+                          Key("upper", _bounds, required=True))),
+    "initial": Table((Key("eta", read_only_vector, required=True),
+                      Key("nu", read_only_vector, default=(0.0, 0.0, 0.0)))),
+    "gains": Table((Key("H1", read_only_vector, required=True),
+                    Key("H2", read_only_vector, required=True),
+                    Key("kappa1", Reader.real, required=True), Key("beta", Reader.real))),
     # d acts in the body frame: surge u, sway v, yaw r, as d_u, d_v, d_r everywhere else
-    "disturbance": (*((axis, True) for axis in DISTURBANCE_AXES), ("scale", False)),
-    "vessel": (("preset", False), *((k, False) for k in VesselParams.field_names())),
-    "plant": (("preset", False), ("relative", False),
-              *((k, False) for k in VesselParams.field_names())),
-    "actuator": (("tau_max", True),),
-    "noise": (("eta", True), ("nu", True), ("bandwidth", False), ("components", False),
-              ("seed", False)),
-    "solver": (("method", False), ("rtol", False), ("atol", False), ("max_step", False)),
+    "disturbance": Table(
+        (*(Key(axis, _signal, required=True) for axis in DISTURBANCE_AXES),
+         Key("scale", Reader.real, default=1.0)),
+        aliases=(OLD_DISTURBANCE_AXES, "name the components u, v, r (surge, sway, yaw: the "
+                 "body frame d acts in; x, y, psi is the older spelling)"),
+    ),
+    "vessel": Table((Key("preset", Reader.string), *_coefficients())),
+    "plant": Table((Key("preset", Reader.string), Key("relative"), *_coefficients())),
+    "actuator": Table((Key("tau_max", required=True),)),
+    "noise": Table((Key("eta", required=True), Key("nu", required=True), Key("bandwidth"),
+                    Key("components"), Key("seed"))),
+    "solver": Table((Key("method", Reader.string), Key("rtol", Reader.real),
+                     Key("atol", Reader.real), Key("max_step", Reader.real))),
 }  # fmt: skip
+TABLES = {
+    "": Table((
+        Key("name", Reader.string, required=True),
+        Key("title", Reader.string, default=Derived(lambda values: values["name"])),
+        Key("description", Reader.string, default=""),
+        Key("t_final", Reader.positive, required=True),
+        Key("tail_start", Reader.real),
+        *(Key(section, subtable(TABLES[section]), required=True)
+          for section in ("reference", "constraints", "initial", "gains", "disturbance")),
+        Key("vessel", required=True),
+        Key("plant"),
+        *(Key(section, subtable(TABLES[section])) for section in ("actuator", "noise", "solver")),
+    )),
+    **TABLES,
+}  # fmt: skip
+
+#: :data:`TABLES` as the writer reads it: each table's keys in order, with whether each is
+#: required.
+SCHEMA: dict[str, tuple[tuple[str, bool], ...]] = {
+    section: tuple((key.name, key.required) for key in table.keys)
+    for section, table in TABLES.items()
+}
 
 
 def _floats(values: ArrayLike) -> list[float]:

@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import UserInputError
+from ..tables import Reader
 from ..vessel import VesselParams
 from .fields import CaseError, real, shown, suggest
 
@@ -47,6 +48,9 @@ __all__ = [
     "MAX_NOISE_BANDWIDTH",
     "NOISE_CHANNELS",
     "Actuator",
+    "actuator_limits",
+    "noise_bandwidth",
+    "noise_rms",
     "MeasurementNoise",
     "relative_vessel",
 ]
@@ -60,24 +64,28 @@ MAX_NOISE_BANDWIDTH = 100.0
 NOISE_CHANNELS = ("x", "y", "psi", "u", "v", "r")
 
 
-def _limits(values: Any, source: str, key: str) -> NDArray[np.float64]:
-    """Three positive limits, ``"inf"`` (or ``inf``) for none."""
+def actuator_limits(r: Reader, values: Any, key: str) -> NDArray[np.float64]:
+    """Three positive limits [N, N, N m], ``"inf"`` (or ``inf``) for none.
+
+    The converter of ``tau_max`` in case and campaign files (:class:`ubf_verify.tables.Reader`
+    names the file).
+    """
     if not isinstance(values, (list, tuple, np.ndarray)) or len(values) != 3:
-        raise CaseError(source, key, f"expected a list of 3 entries (u, v, r), got {shown(values)}")
+        raise r.error(key, f"expected a list of 3 entries (u, v, r), got {shown(values)}")
     out = np.empty(3)
     for i, v in enumerate(values):
         where = f"{key}[{i}]"
         if isinstance(v, str):
             if v.strip() != "inf":
-                raise CaseError(source, where, f'expected a positive number or "inf", got {v!r}')
+                raise r.error(where, f'expected a positive number or "inf", got {v!r}')
             out[i] = math.inf
             continue
         if isinstance(v, float) and v == math.inf:
             out[i] = math.inf
             continue
-        x = real(v, source, where)
+        x = r.real(v, where)
         if x <= 0.0:
-            raise CaseError(source, where, f"must be positive (a limit in N or N m), got {x!r}")
+            raise r.error(where, f"must be positive (a limit in N or N m), got {x!r}")
         out[i] = x
     return out
 
@@ -96,7 +104,7 @@ class Actuator:
     source: str = dataclasses.field(default="<case>", compare=False, repr=False)
 
     def __post_init__(self) -> None:
-        limits = _limits(self.tau_max, self.source, "actuator.tau_max")
+        limits = actuator_limits(Reader(self.source, CaseError), self.tau_max, "actuator.tau_max")
         object.__setattr__(self, "tau_max", limits)
         self.tau_max.setflags(write=False)
 
@@ -116,17 +124,30 @@ class Actuator:
         return hash(self.tau_max.tobytes())
 
 
-def _stds(values: Any, source: str, key: str, units: str) -> NDArray[np.float64]:
+#: Units of the noise RMS values, by key (``noise.eta``, ``noise.nu``).
+NOISE_UNITS = {"eta": "[m, m, rad]", "nu": "[m/s, m/s, rad/s]"}
+
+
+def noise_rms(r: Reader, values: Any, key: str) -> NDArray[np.float64]:
+    """Three RMS values >= 0 of ``eta`` or ``nu`` (by the last part of ``key``), in the units
+    of :data:`NOISE_UNITS`: the converter of case and campaign files."""
+    units = NOISE_UNITS[key.rsplit(".", 1)[-1]]
     if not isinstance(values, (list, tuple, np.ndarray)) or len(values) != 3:
-        raise CaseError(source, key, f"expected a list of 3 standard deviations {units}, "
-                        f"got {shown(values)}")  # fmt: skip
-    out = np.array([real(v, source, f"{key}[{i}]") for i, v in enumerate(values)])
+        raise r.error(key, f"expected a list of 3 standard deviations {units}, "
+                      f"got {shown(values)}")  # fmt: skip
+    out = np.array([r.real(v, f"{key}[{i}]") for i, v in enumerate(values)])
     for i, x in enumerate(out):
         if x < 0.0:
-            raise CaseError(
-                source, f"{key}[{i}]", f"must be >= 0 (a standard deviation), got {x!r}"
-            )
+            raise r.error(f"{key}[{i}]", f"must be >= 0 (a standard deviation), got {x!r}")
     return out
+
+
+def noise_bandwidth(r: Reader, value: Any, key: str) -> float:
+    """A noise bandwidth in ``(0, MAX_NOISE_BANDWIDTH]`` [rad/s]."""
+    bw = r.real(value, key)
+    if not 0.0 < bw <= MAX_NOISE_BANDWIDTH:
+        raise r.error(key, f"must be in (0, {MAX_NOISE_BANDWIDTH:g}] rad/s, got {bw!r}")
+    return bw
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,22 +176,12 @@ class MeasurementNoise:
     source: str = dataclasses.field(default="<case>", compare=False, repr=False)
 
     def __post_init__(self) -> None:
-        src = self.source
-        object.__setattr__(self, "eta_std", _stds(self.eta_std, src, "noise.eta", "[m, m, rad]"))
-        object.__setattr__(
-            self, "nu_std", _stds(self.nu_std, src, "noise.nu", "[m/s, m/s, rad/s]")
-        )
-        bw = real(self.bandwidth, src, "noise.bandwidth")
-        if not 0.0 < bw <= MAX_NOISE_BANDWIDTH:
-            allowed = f"(0, {MAX_NOISE_BANDWIDTH:g}] rad/s"
-            raise CaseError(src, "noise.bandwidth", f"must be in {allowed}, got {bw!r}")
-        object.__setattr__(self, "bandwidth", bw)
+        r = Reader(self.source, CaseError)
+        object.__setattr__(self, "eta_std", noise_rms(r, self.eta_std, "noise.eta"))
+        object.__setattr__(self, "nu_std", noise_rms(r, self.nu_std, "noise.nu"))
+        object.__setattr__(self, "bandwidth", noise_bandwidth(r, self.bandwidth, "noise.bandwidth"))
         for key, lo, hi in (("components", 1, MAX_NOISE_COMPONENTS), ("seed", 0, 2**63 - 1)):
-            v = getattr(self, key)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
-                raise CaseError(src, f"noise.{key}", f"expected an integer in [{lo}, {hi}], "
-                                f"got {shown(v)}")  # fmt: skip
-            object.__setattr__(self, key, int(v))
+            object.__setattr__(self, key, r.integer(getattr(self, key), f"noise.{key}", lo, hi))
 
     @property
     def std(self) -> NDArray[np.float64]:
