@@ -134,10 +134,10 @@ class Table:
     ----------
     keys : tuple of Key
         Every key the table accepts.
-    aliases : tuple of (tuple of str, str)
-        Older spellings: ``((old keys...), note)`` with the old keys, in the order of the
-        first keys of :attr:`keys` they stand for, and the note a table mixing both
-        spellings is refused with.
+    aliases : (tuple of str, str) or None
+        Older spellings: ``((old keys...), note)``, the old keys in the order of the first
+        keys of :attr:`keys` they stand for (read as those), and the note a table mixing
+        both spellings is refused with.
     """
 
     keys: tuple[Key, ...]
