@@ -125,7 +125,9 @@ def test_compiled_ensemble_members_equal_single_runs_and_metrics_stream():
     streamed = compiled.ensemble_metrics(members, settings, eta0, nu0, workers=1)
     single_settings = resolve_settings(case, "pbf", backend="fused")
     for i in range(5):
-        single = compiled.run(dataclasses.replace(case, eta0=eta0[i]), single_settings)
+        fused = compiled.compiled_settings(single_settings)
+        single = backends.BACKENDS["fused"].run(dataclasses.replace(case, eta0=eta0[i]),
+                                                fused.controller, fused)  # fmt: skip
         traj = res.trajectory(i)
         np.testing.assert_array_equal(traj.eta, single.eta)
         m_stored, m_streamed = traj.metrics(), streamed[i]

@@ -93,7 +93,6 @@ from .metrics import (
     register_folds,
 )
 from .settings import SimulationSettings, SolverStepLimit, WallClockLimit
-from .trajectory import Trajectory
 
 __all__ = [
     "COMPILED_METHOD",
@@ -104,7 +103,6 @@ __all__ = [
     "loop_module",
     "loop_module_source",
     "numba_available",
-    "run",
     "run_ensemble",
     "stream_metrics",
 ]
@@ -481,25 +479,6 @@ def run_limit_error(
         limit = deadline()
         return wall_clock_error(limit[1] if limit else math.nan, t, settings.t_final, steps)
     return None
-
-
-def run(case: Case, settings: SimulationSettings) -> Trajectory:
-    """Integrate one case with the compiled loop and integrator: the fused backend's run.
-
-    ``settings`` are resolved (:func:`~.settings.resolve_settings`); the integration method
-    is the one the compiled integrator uses (:func:`compiled_settings`). The one path of a
-    compiled single run, :meth:`.backends.FusedBackend.run`, which
-    :func:`~.driver.simulate` takes too.
-
-    Raises
-    ------
-    SolverStepLimit
-        A run limit, with the message of the SciPy paths (see :func:`run_limit_error`).
-    """
-    from .backends import BACKENDS  # the backends are built on this module
-
-    settings = compiled_settings(settings)
-    return BACKENDS["fused"].run(case, settings.controller, settings)
 
 
 def _groups(members: Sequence[Case]) -> dict[tuple, list[int]]:
