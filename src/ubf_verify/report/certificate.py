@@ -6,11 +6,12 @@ universal barrier's controller (``pbf``; :func:`ubf_verify.certify` with the cas
 ``[actuator]`` limits when it has them, once per process), and draws the two figures of
 :mod:`.certificate_figures` from the same run the report shows. :func:`section_blocks`
 words the three claims (``thm2-certified``, ``ultimate-bound``, ``saturation-region``) with
-their numbers beside the paper's (33)-(35) and the simulated tail maximum. Where the
-checks did not run (``--no-checks``) or the certificate cannot handle the method (an
-expression outside the interval arithmetic, a method the symbolic loop cannot take), the
-section is one line saying why. :func:`ubf_verify.report.document.write_report` places
-the section, collapsed, before the report's settings.
+their numbers beside the paper's (33)-(35) and the simulated tail maximum (the wording is in
+``templates/certificate.j2``). Where the checks did not run (``--no-checks``) or the
+certificate cannot handle the method (an expression outside the interval arithmetic, a method
+the symbolic loop cannot take), the section is one line saying why.
+:func:`ubf_verify.report.document.write_report` places the section, collapsed, before the
+report's settings.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from .document import (
     Para,
     Table,
 )
+from .render import prose
 
 __all__ = [
     "CertificateSection",
@@ -162,6 +164,11 @@ def _verdict(r: dict[str, Any], claim: str) -> str:
     return f"**{v['verdict']}**" + (f": {v['reason']}" if v["reason"] else "")
 
 
+def _text(macro: str, /, **values: Any) -> str:
+    """A piece of the section's wording (``templates/certificate.j2``)."""
+    return prose("certificate", macro, **values)
+
+
 def section_blocks(sections: Sequence[CertificateSection], base: Path) -> list[Block]:
     """The report's blocks: a heading, then per case the claims, the bounds and the figures.
 
@@ -171,45 +178,36 @@ def section_blocks(sections: Sequence[CertificateSection], base: Path) -> list[B
     base : Path
         The report's folder (figure paths are relative to it).
     """
-    head = Heading(2, "Theorem 2 certified (`ubf-verify certify`)")
+    head = Heading(2, _text("heading"))
     skipped = [s for s in sections if s.skipped]
     if sections and len(skipped) == len(sections) and len({s.skipped for s in skipped}) == 1:
-        return [head, Para(f"Not certified: {skipped[0].skipped}.")]
-    blocks: list[Block] = [head, Para(
-        "For the universal barrier's controller, (32) `V2_dot <= -beta1 V2 + beta2` is proven "
-        "for the loop the simulator integrates over the whole constraint set, every `z2`, "
-        "`d_tilde` and every `d_dot` in the box of Assumption 1, with `beta1`, `beta2` and the "
-        "weight `P` optimised for the smallest ultimate level `c = beta2/beta1`; the barrier "
-        "inverted on `{V2 <= c}` gives the certified ultimate bound on each `|z1_i|`. With the "
-        "case's actuator limits, `c*` is the largest level on which the law never saturates. "
-        "The paper's (33)-(34) and the simulated tail maximum are beside them.")]
+        return [head, Para(_text("not_certified", why=skipped[0].skipped))]
+    blocks: list[Block] = [head, Para(_text("intro"))]
     for s in sections:
         blocks.append(Heading(3, f"{s.case} / {s.method}" if s.method else s.case))
         if s.skipped:
-            blocks.append(Para(f"Not certified: {s.skipped}."))
+            blocks.append(Para(_text("not_certified", why=s.skipped)))
             continue
         r = s.result or {}
         paper = r.get("paper") or {}
-        sat_numbers = "no actuator limits in the case (`[actuator]`; or run `ubf-verify " \
-                      "certify --tau-max A,B,C`)"
+        sat_numbers = _text("no_limits")
         if "c_star" in r:
             fals = r.get("falsified") or {}
-            sat_numbers = (f"tau_max {_vec(r.get('tau_max'))}; c* {_g(r.get('c_star'))}; "
-                           f"V2(0) {_g(r.get('V2_initial'))}, initial state inside: "
-                           f"{r.get('initial_inside')}; smallest tau_max for it "
-                           f"{_vec(r.get('tau_max_min_for_initial'))}; falsifier outside: "
-                           f"closest approach {_g(fals.get('closest_approach'))} "
-                           f"(1 - max |E|), {fals.get('crossed_runs', '-')} of "
-                           f"{len(fals.get('outside_level') or [])} runs crossed")  # fmt: skip
+            sat_numbers = _text("saturation", tau_max=_vec(r.get("tau_max")),
+                                c_star=_g(r.get("c_star")), V2_initial=_g(r.get("V2_initial")),
+                                inside=r.get("initial_inside"),
+                                tau_min=_vec(r.get("tau_max_min_for_initial")),
+                                closest=_g(fals.get("closest_approach")),
+                                crossed=fals.get("crossed_runs", "-"),
+                                runs=len(fals.get("outside_level") or []))  # fmt: skip
         rows = [
             ["thm2-certified", _verdict(r, "thm2-certified"),
-             f"beta1 {_g(r.get('beta1'))} 1/s, beta2 {_g(r.get('beta2'))}, c {_g(r.get('c'))}; "
-             f"paper (33)-(34): beta1 {_g(paper.get('beta1'))} 1/s, beta2 "
-             f"{_g(paper.get('beta2'))}, c {_g(paper.get('c'))}"],
+             _text("levels", beta1=_g(r.get("beta1")), beta2=_g(r.get("beta2")), c=_g(r.get("c")),
+                   paper_beta1=_g(paper.get("beta1")), paper_beta2=_g(paper.get("beta2")),
+                   paper_c=_g(paper.get("c")))],
             ["ultimate-bound", _verdict(r, "ultimate-bound"),
-             f"limsup |z1| <= {_vec(r.get('ultimate_bound_z1'))} [m, m, rad]; paper radius "
-             f"sqrt(2 beta2/beta1) = {_g(paper.get('paper_radius'))}; simulated tail max "
-             f"{_vec(r.get('tail_max_abs_z1'))}"],
+             _text("bound", bound=_vec(r.get("ultimate_bound_z1")),
+                   radius=_g(paper.get("paper_radius")), tail=_vec(r.get("tail_max_abs_z1")))],
             ["saturation-region", _verdict(r, "saturation-region"), sat_numbers],
         ]  # fmt: skip
         blocks.append(Table(["claim", "verdict", "numbers"], rows))
@@ -227,21 +225,12 @@ def section_blocks(sections: Sequence[CertificateSection], base: Path) -> list[B
         above = [_AXES[i].split()[0] for i in range(3) if bound[i] is not None
                  and tail[i] is not None and tail[i] > bound[i]]  # fmt: skip
         if above:
-            blocks.append(Para(
-                f"On {', '.join(above)} the simulated tail maximum is above the certified "
-                f"bound: the bound is a `limsup`, and over this horizon ({s.t_final:g} s, tail "
-                f"from {s.tail_start:g} s) the run has not yet reached the ultimate set; the "
-                f"certificate's transient bound is `V2(t) <= V2(0) exp(-beta1 t) + c` with "
-                f"V2(0) = {_g(r.get('V2_initial'))}."
-                if r.get("V2_initial") is not None else
-                f"On {', '.join(above)} the simulated tail maximum is above the certified "
-                f"bound: the bound is a `limsup`, and over this horizon ({s.t_final:g} s, tail "
-                f"from {s.tail_start:g} s) the run has not yet reached the ultimate set "
-                f"(`V2(t) <= V2(0) exp(-beta1 t) + c`)."))  # fmt: skip
-        for path, caption in zip(s.figures, (
-                f"{s.case}: the certified ultimate band against the constraint band and the "
-                f"run of {s.method} (bottom row: log scale)",
-                f"{s.case}: the certified sets at t = 0 in the plane of (z1_x, z1_y), the run "
-                f"and the falsifier's initial states"), strict=False):  # fmt: skip
+            v2 = r.get("V2_initial")
+            blocks.append(Para(_text("above", axes=", ".join(above), t_final=f"{s.t_final:g}",
+                                     tail_start=f"{s.tail_start:g}",
+                                     V2_initial=None if v2 is None else _g(v2))))  # fmt: skip
+        captions = (_text("bound_caption", case=s.case, method=s.method),
+                    _text("region_caption", case=s.case))  # fmt: skip
+        for path, caption in zip(s.figures, captions, strict=False):
             blocks.append(Image(str(Path(path).relative_to(base)), caption))
     return blocks

@@ -5,31 +5,31 @@ winning method per metric and why, the claims found false with their counterexam
 figure), then the case-independent check results once, then the details in collapsible
 sections. It is built as a list of blocks (:class:`Heading`, :class:`Para`, :class:`Bullets`,
 :class:`Table`, :class:`Image`, :class:`Details`); :func:`to_markdown` and
-:func:`to_html` render the same blocks, so both files hold the same tables and
-text. The HTML embeds every figure as a base64 PNG and needs no network.
-Inline text may carry ``code`` in backticks, ``**strong**`` and ``*emphasis*``;
+:func:`to_html` render the same blocks through the templates of :mod:`.render`, so both
+files hold the same tables and text. The HTML embeds every figure as a base64 PNG and needs
+no network. Inline text may carry ``code`` in backticks, ``**strong**`` and ``*emphasis*``;
 nothing else is interpreted.
 
 All numbers come from :class:`ubf_verify.results.CompareResult` (metrics,
-analyses, findings, check verdicts); this module only words them.
+analyses, findings, check verdicts); this module chooses what to say about them, and the
+wording is in ``templates/compare.j2``. Case and method ids are values of the result.
 """
 
 from __future__ import annotations
 
-import base64
-import html
 import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
-from ..analysis import WINNER_METRICS
+from ..analysis import PAPER_PAIR, WINNER_METRICS
 from ..files import atomic_write
 from ..results import CheckReport, CompareResult, Contrast, Winner
 from ..simulation.metrics import library_versions
 from .figures import FIGURES
+from .render import html_page, markdown_page, prose
 from .tables import METRIC_ROWS, fmt
 
 __all__ = [
@@ -51,37 +51,44 @@ __all__ = [
 
 @dataclass
 class Heading:
+    kind: ClassVar[str] = "heading"
     level: int
     text: str
 
 
 @dataclass
 class Para:
+    kind: ClassVar[str] = "para"
     text: str
 
 
 @dataclass
 class Bullets:
+    kind: ClassVar[str] = "bullets"
     items: list[str]
 
 
 @dataclass
 class Table:
+    kind: ClassVar[str] = "table"
     header: list[str]
     rows: list[list[str]]
 
 
 @dataclass
 class Image:
+    kind: ClassVar[str] = "image"
     path: str  #: relative to the report's folder
     caption: str
     small: bool = False  #: a thumbnail-sized figure (the summary's)
+    alt: str | None = None  #: the image's alternative text (default: the caption)
 
 
 @dataclass
 class Side:
     """Blocks beside a figure (HTML: text left, figure right; Markdown: one after the other)."""
 
+    kind: ClassVar[str] = "side"
     blocks: list  #: of Block
     image: Image
 
@@ -90,6 +97,7 @@ class Side:
 class Details:
     """A collapsible section: ``summary`` always shown, ``blocks`` on request."""
 
+    kind: ClassVar[str] = "details"
     summary: str
     blocks: list  #: of Block
 
@@ -98,7 +106,6 @@ Block = Heading | Para | Bullets | Table | Image | Side | Details
 
 #: Figure formats the HTML page can embed, in order of preference.
 _EMBEDDABLE = (".png", ".svg")
-_MIME = {".png": "image/png", ".svg": "image/svg+xml"}
 
 
 def _embeddable(paths: Sequence[Path]) -> list[Path]:
@@ -113,127 +120,12 @@ def _embeddable(paths: Sequence[Path]) -> list[Path]:
 
 
 # ---------------------------------------------------------------------------------------
-# Rendering
-
-
-def _md_cell(text: str) -> str:
-    return str(text).replace("|", r"\|").replace("\n", " ")
+# Rendering (the templates of :mod:`.render`)
 
 
 def to_markdown(blocks: Sequence[Block]) -> str:
     """GitHub-flavoured Markdown of the blocks (a :class:`Details` as ``<details>``)."""
-    out: list[str] = []
-    for b in blocks:
-        if isinstance(b, Heading):
-            out.append("#" * b.level + " " + b.text)
-        elif isinstance(b, Para):
-            out.append(b.text)
-        elif isinstance(b, Bullets):
-            out.append("\n".join(f"- {item}" for item in b.items))
-        elif isinstance(b, Table):
-            lines = [
-                "| " + " | ".join(_md_cell(h) for h in b.header) + " |",
-                "|" + "|".join("---" for _ in b.header) + "|",
-            ]
-            lines += ["| " + " | ".join(_md_cell(c) for c in row) + " |" for row in b.rows]
-            out.append("\n".join(lines))
-        elif isinstance(b, Image):
-            out.append(f"![{b.caption}]({b.path})\n\n*{b.caption}*")
-        elif isinstance(b, Side):
-            out.append(to_markdown([*b.blocks, b.image]).rstrip("\n"))
-        elif isinstance(b, Details):
-            inner = to_markdown(b.blocks).rstrip("\n")
-            out.append(f"<details>\n<summary>{html.escape(b.summary)}</summary>\n\n"
-                       f"{inner}\n\n</details>")  # fmt: skip
-    return "\n\n".join(out) + "\n"
-
-
-_CODE = re.compile(r"`([^`]+)`")
-_STRONG = re.compile(r"\*\*([^*]+)\*\*")
-_EM = re.compile(r"(?<![\w*])\*([^*\s][^*]*)\*(?![\w*])")
-
-
-def _inline(text: str) -> str:
-    """HTML of one line of text: ``code``, **strong** and *emphasis*; the rest is escaped."""
-    parts = _CODE.split(str(text))
-    out = []
-    for i, part in enumerate(parts):
-        if i % 2:
-            out.append(f"<code>{html.escape(part, quote=False)}</code>")
-        else:
-            esc = html.escape(part, quote=False)
-            esc = _STRONG.sub(r"<strong>\1</strong>", esc)
-            out.append(_EM.sub(r"<em>\1</em>", esc))
-    return "".join(out)
-
-
-def _slug(text: str) -> str:
-    return re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-")
-
-
-_CSS = """
-body { font-family: system-ui, -apple-system, 'Segoe UI', sans-serif; max-width: 1100px;
-       margin: 1em auto; padding: 0 1em; line-height: 1.45; color: #1b1b1b; }
-h1 { border-bottom: 2px solid #333; padding-bottom: .2em; }
-h2 { border-bottom: 1px solid #bbb; margin-top: 2em; }
-table { border-collapse: collapse; margin: 1em 0; font-size: 0.85em; }
-th, td { border: 1px solid #bbb; padding: 3px 7px; text-align: left; vertical-align: top;
-         overflow-wrap: break-word; }
-figure.small img { max-width: 560px; }
-details { margin: .6em 0; border: 1px solid #ddd; padding: .3em .8em; }
-details > summary { cursor: pointer; font-weight: 600; }
-th { background: #eee; }
-tr:nth-child(even) td { background: #fafafa; }
-code { background: #f2f2f2; padding: 0 3px; border-radius: 3px; font-size: 0.92em; }
-figure { margin: 1em 0; }
-figure img { max-width: 100%; border: 1px solid #ddd; }
-figcaption { font-size: 0.85em; color: #444; }
-.side { display: flex; gap: 1.2em; align-items: flex-start; }
-.side .text { flex: 1 1 52%; min-width: 0; font-size: 0.95em; }
-.side .text ul { padding-left: 1.1em; margin-top: 0; }
-.side .fig { flex: 1 1 48%; min-width: 0; }
-.side .fig figure { margin: 0; }
-h1 { font-size: 1.6em; margin: .3em 0; }
-nav { font-size: 0.9em; background: #f7f7f7; padding: .5em 1em; border: 1px solid #ddd; }
-"""
-
-
-def _html_blocks(blocks: Sequence[Block], base: Path, toc: Sequence[Heading]) -> list[str]:
-    body: list[str] = []
-    for b in blocks:
-        if isinstance(b, Heading):
-            body.append(f'<h{b.level} id="{_slug(b.text)}">{_inline(b.text)}</h{b.level}>')
-            if b.level == 1 and toc:
-                links = " · ".join(f'<a href="#{_slug(h.text)}">{_inline(h.text)}</a>' for h in toc)
-                body.append(f"<nav>{links}</nav>")
-        elif isinstance(b, Para):
-            body.append(f"<p>{_inline(b.text)}</p>")
-        elif isinstance(b, Bullets):
-            body.append("<ul>" + "".join(f"<li>{_inline(i)}</li>" for i in b.items) + "</ul>")
-        elif isinstance(b, Table):
-            head = "".join(f"<th>{_inline(h)}</th>" for h in b.header)
-            rows = "".join(
-                "<tr>" + "".join(f"<td>{_inline(c)}</td>" for c in row) + "</tr>" for row in b.rows
-            )
-            body.append(f"<table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>")
-        elif isinstance(b, Image):
-            data = base64.b64encode((base / b.path).read_bytes()).decode("ascii")
-            css = ' class="small"' if b.small else ""
-            mime = _MIME.get(Path(b.path).suffix, "image/png")
-            body.append(
-                f'<figure{css}><img alt="{html.escape(b.caption)}" '
-                f'src="data:{mime};base64,{data}"><figcaption>{_inline(b.caption)}'
-                "</figcaption></figure>"
-            )
-        elif isinstance(b, Side):
-            left = "\n".join(_html_blocks(b.blocks, base, ()))
-            right = "\n".join(_html_blocks([b.image], base, ()))
-            body.append(f'<div class="side"><div class="text">{left}</div>'
-                        f'<div class="fig">{right}</div></div>')  # fmt: skip
-        elif isinstance(b, Details):
-            inner = "\n".join(_html_blocks(b.blocks, base, ()))
-            body.append(f"<details><summary>{_inline(b.summary)}</summary>\n{inner}\n</details>")
-    return body
+    return markdown_page(list(blocks))
 
 
 def to_html(blocks: Sequence[Block], base: Path, title: str) -> str:
@@ -249,13 +141,7 @@ def to_html(blocks: Sequence[Block], base: Path, title: str) -> str:
         Page title.
     """
     toc = [b for b in blocks if isinstance(b, Heading) and b.level == 2]
-    body = _html_blocks(blocks, base, toc)
-    return (
-        '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
-        f"<title>{html.escape(title)}</title>\n<style>{_CSS}</style>\n</head>\n<body>\n"
-        + "\n".join(body)
-        + "\n</body>\n</html>\n"
-    )
+    return html_page(list(blocks), base, title, toc)
 
 
 # ---------------------------------------------------------------------------------------
@@ -277,11 +163,9 @@ def _runs_by(result: CompareResult) -> dict[tuple[str, str], dict]:
 
 
 def _constraint_state(m: dict) -> str:
-    if m["violated"]:
-        return f"crossed on {m['axis_violation']} at t = {_f(m['t_violation'], 4)} s"
-    if all(v is None for v in m["min_normalized_margin"]):
-        return "no bounds"
-    return "kept"
+    return _text("constraint_state", violated=m["violated"], axis=m["axis_violation"],
+                 t=_f(m["t_violation"], 4),
+                 bounded=not all(v is None for v in m["min_normalized_margin"]))  # fmt: skip
 
 
 def _smallest(values: Sequence[float | None]) -> float | None:
@@ -310,10 +194,15 @@ def _paper_pair(result: CompareResult) -> tuple[str, str] | None:
     return None
 
 
+def _text(macro: str, /, **values: Any) -> str:
+    """A piece of the report's wording (``templates/compare.j2``)."""
+    return prose("compare", macro, **values)
+
+
 def _title(result: CompareResult) -> str:
     ids = [s.id for s in result.methods]
     what = ", ".join(ids) if len(ids) <= 5 else f"{len(ids)} methods"
-    return f"Which method tracks better: {what}"
+    return _text("title", what=what)
 
 
 def _intro(result: CompareResult) -> list[Block]:
@@ -321,26 +210,14 @@ def _intro(result: CompareResult) -> list[Block]:
     horizons = sorted({m["t_final"] for m in result.runs})
     kinds = {c.kind for f in result.findings.values() for c in f.contrasts}
     paper = _paper_pair(result)
-    text = [
-        f"Cases: {names}. Methods: {_ids([s.id for s in result.methods])}. "
-        f"Horizon {', '.join(f'{h:g}' for h in horizons)} s. Each method is a controller (a "
-        "barrier and the law (17)/(28) built on it) with or without the disturbance observer "
-        "(24). Two methods with the same observer setting and different controllers measure "
-        "the barrier effect; one controller with and without observer measures the observer "
-        "effect."
-    ]
+    text = [_text("intro", cases=names, methods=_ids([s.id for s in result.methods]),
+                  horizons=", ".join(f"{h:g}" for h in horizons))]  # fmt: skip
     if paper is not None:
-        text.append(
-            f"The paper (Zhang, Zhang, Zhang 2024, Section 4) compares `{paper[0]}` with "
-            f"`{paper[1]}`, which changes barrier and observer at once; the pairs above "
-            "separate the two."
-        )
+        text.append(_text("intro_paper", a=paper[0], b=paper[1]))
     for kind in ("barrier", "observer"):
         if kind not in kinds:
-            text.append(f"No pair of these methods isolates the {kind} effect, so it is not "
-                        "measured here.")  # fmt: skip
-    text.append("Every number and every finding below is computed from the runs in "
-                "`metrics.json` and `findings.json` beside this file.")  # fmt: skip
+            text.append(_text("intro_unmeasured", kind=kind))
+    text.append(_text("intro_files"))
     return [
         Heading(1, _title(result)),
         Para(" ".join(text)),
@@ -374,12 +251,7 @@ def _headline(result: CompareResult) -> list[Block]:
     tails = sorted({m["tail_start"] for m in result.runs})
     return [
         Heading(2, "Tail tracking error and smallest margin, every run"),
-        Para(
-            f"Tail RMS of z1 over t >= {', '.join(f'{t:g}' for t in tails)} s; smallest "
-            "normalised margin = min over axes and time of 1 - |E_i| (1: far from the bounds, "
-            "0: on a bound; it includes t = 0, where the initial error already uses part of the "
-            "band); energy = integral of |tau|^2 over the whole run."
-        ),
+        Para(_text("headline", tails=", ".join(f"{t:g}" for t in tails))),
         Table(
             [
                 "case",
@@ -422,12 +294,7 @@ def _winners(result: CompareResult) -> list[Block]:
                                      for key, *_ in WINNER_METRICS)])  # fmt: skip
     return [
         Heading(3, "Which method wins which metric"),
-        Para(
-            "Winning method per metric: the best value per case (lowest error and energy, "
-            "largest margin; a run that crossed "
-            "a bound has no margin), each next to its method. Methods joined by `=` tie: "
-            f"their values differ by at most {100 * result.settings.tie:g} % of the best."
-        ),
+        Para(_text("winners", tie_pct=f"{100 * result.settings.tie:g}")),
         Table(header, rows),
         *_closest(result),
     ]
@@ -438,10 +305,8 @@ def _closest(result: CompareResult) -> list[Block]:
     for case, f in result.findings.items():
         c = f.closest_approach
         if c.best is not None:
-            items.append(
-                f"`{case}`: closest approach to a bound in the tail: "
-                f"{' = '.join(f'`{m}`' for m in c.methods)} (smallest 1 - |E_i| = {_f(c.best)})."
-            )
+            items.append(_text("closest", case=case, best=_f(c.best),
+                               methods=" = ".join(f"`{m}`" for m in c.methods)))  # fmt: skip
     return [Bullets(items)] if items else []
 
 
@@ -457,70 +322,44 @@ def _claim_items(result: CompareResult, case: str) -> list[str]:
     if c:
         e = c.evidence
         if c.verdict == "not applicable":
-            items.append(f"`{case}`, both keep z1 inside the bounds: not applicable (no bounds).")
+            items.append(_text("inside_na", case=case))
         else:
-            detail = (
-                "neither crossed" if not e["crossed"] else f"crossed: {_ids(e['crossed'])}"
-            )
-            items.append(
-                f"`{case}`, both keep z1 inside the bounds: **{c.verdict}** ({detail}; "
-                f"largest |E_i| `{a}` {_f(e['max_abs_E'][a])}, `{b}` {_f(e['max_abs_E'][b])})."
-            )
+            items.append(_text("inside", case=case, verdict=c.verdict, a=a, b=b,
+                               crossed=_ids(e["crossed"]) if e["crossed"] else "",
+                               Ea=_f(e["max_abs_E"][a]), Eb=_f(e["max_abs_E"][b])))  # fmt: skip
     c = claims.get("pbf_more_precise")
     if c:
         ratio = c.evidence.get("ratio")
-        items.append(
-            f"`{case}`, `{a}` tracks more precisely than `{b}`: **{c.verdict}** (tail RMS "
-            f"`{a}` / `{b}` per axis x, y, psi: {_axes3(ratio)}; an axis counts below "
-            f"{1 - result.settings.tie:g})."
-        )
+        items.append(_text("more_precise", case=case, verdict=c.verdict, a=a, b=b,
+                           ratio=_axes3(ratio), below=f"{1 - result.settings.tie:g}"))
         share = effects.observer_share
         if share["observer_first"] is not None and share["barrier_first"] is not None:
             both = (share["observer_first"], share["barrier_first"])
             verdict = (
                 "supported" if min(both) > 0.5 else "not supported" if max(both) < 0.5 else "mixed"
             )
-            if min(both) > 1.0:
-                rest = (
-                    "the observer alone gives more than the whole gain: changing the "
-                    "barrier on its own makes the tail error larger"
-                )
-            elif max(both) < 0.0:
-                rest = "the observer on its own makes the tail error larger"
-            else:
-                rest = f"the rest of log(`{a}`/`{b}`) is due to the barrier"
+            rest = ("observer alone" if min(both) > 1.0 else "observer worse"
+                    if max(both) < 0.0 else "barrier")  # fmt: skip
             r = effects.ratios
             mid_o, mid_b = r["observer_traditional"].a, r["barrier_without_observer"].a
-            items.append(
-                f"`{case}`, the paper attributes the gain to the observer: **{verdict}** — the "
-                f"observer's share of log(`{a}`/`{b}`) (geometric mean over the axes) is "
-                f"{_pct(both[0])} when it is added first (`{b}` -> `{mid_o}` -> `{a}`) "
-                f"and {_pct(both[1])} when the barrier is changed first (`{b}` -> `{mid_b}` -> "
-                f"`{a}`); {rest}."
-            )
+            items.append(_text("attribution", case=case, verdict=verdict, a=a, b=b,
+                               first=_pct(both[0]), second=_pct(both[1]), mid_o=mid_o,
+                               mid_b=mid_b, rest=rest))  # fmt: skip
         else:
-            items.append(
-                f"`{case}`, attribution to the observer: undetermined (`{a}` and `{b}` "
-                "tail errors within 1 % or not all four barrier/observer corners run)."
-            )
+            items.append(_text("attribution_unknown", case=case, a=a, b=b))
     c = claims.get("inputs_almost_equal")
     if c:
         e = c.evidence
-        items.append(
-            f"`{case}`, control inputs almost equal except in the initial phase: "
-            f"**{c.verdict}** — relative RMS difference of tau between `{a}` and `{b}` after "
-            f"t = {_f(e['window'])} s: {_axes3(e['rel_rms_after'])} (threshold "
-            f"{_f(e['threshold'])}; *partly*: under it on some axes), in the first "
-            f"{_f(e['window'])} s: {_axes3(e['rel_rms_initial'])} (u, v, r)."
-        )
+        items.append(_text("inputs_equal", case=case, verdict=c.verdict, a=a, b=b,
+                           window=_f(e["window"]), after=_axes3(e["rel_rms_after"]),
+                           threshold=_f(e["threshold"]),
+                           initial=_axes3(e["rel_rms_initial"])))  # fmt: skip
     return items
 
 
 def _not_the_paper(result: CompareResult) -> str:
-    return ("The paper's Section 4.2 claims compare its PBF (universal barrier with observer) "
-            "with its TBF (traditional barrier without observer); "
-            f"this matrix ({_ids([s.id for s in result.methods])}) does not hold both, so "
-            "they are left out.")  # fmt: skip
+    a, b = (mid.upper() for mid in PAPER_PAIR)  # the paper's names of its two runs
+    return _text("not_the_paper", methods=_ids([s.id for s in result.methods]), a=a, b=b)
 
 
 def _claims(result: CompareResult) -> list[Block]:
@@ -533,26 +372,13 @@ def _claims(result: CompareResult) -> list[Block]:
         return [heading, Para(_not_the_paper(result))]
     return [
         heading,
-        Para(
-            "Verdicts: *reproduces* (on every axis), *partly reproduces* (on some axes, or "
-            "inputs equal after the initial phase but not more different during it), *does not "
-            'reproduce*. "Almost equal" inputs: the relative RMS difference '
-            "RMS(tau_a - tau_b) / sqrt((RMS(tau_a)^2 + RMS(tau_b)^2) / 2) after the "
-            f"initial window is at most {s.almost_equal:g} on every axis, and larger during "
-            "the window than after it."
-        ),
+        Para(_text("claims", almost_equal=f"{s.almost_equal:g}")),
         Bullets(items),
     ]
 
 
 def _better_text(c: Contrast) -> str:
-    if c.better is None:
-        return "undetermined"
-    if c.better == "tie":
-        return f"tie (within {100 * c.tie:g} %)"
-    if c.better == "mixed":
-        return "mixed (axes disagree)"
-    return f"`{c.better}`"
+    return _text("better", better=c.better, tie_pct=f"{100 * c.tie:g}")
 
 
 def _effects(result: CompareResult) -> list[Block]:
@@ -563,31 +389,23 @@ def _effects(result: CompareResult) -> list[Block]:
                          _axes3(c.per_axis), _better_text(c)])  # fmt: skip
     heading = Heading(3, "Barrier effect and observer effect, separated")
     if not rows:
-        return [heading, Para("No two of these methods differ only in the barrier or only in "
-                              "the observer: no effect can be separated.")]  # fmt: skip
+        return [heading, Para(_text("no_effects"))]
     items = []
     for case, f in result.findings.items():
         e = f.effects
         r = e.ratios
         if e.dominant is not None:
-            items.append(
-                f"`{case}`: the {e.dominant} dominates (mean |log ratio| observer "
-                f"{_f(e.magnitude['observer'])}, barrier {_f(e.magnitude['barrier'])}); "
-                + "; ".join(f"`{x.a}` / `{x.b}` {_f(x.gmean)}" for x in r.values())
-                + "."
-            )
+            items.append(_text("dominant", case=case, effect=e.dominant,
+                               observer=_f(e.magnitude["observer"]),
+                               barrier=_f(e.magnitude["barrier"]),
+                               ratios="; ".join(f"`{x.a}` / `{x.b}` {_f(x.gmean)}"
+                                                for x in r.values())))  # fmt: skip
     return [
         heading,
-        Para(
-            "Ratios of tail RMS error (first / second method): geometric mean over x, y, psi "
-            "and per axis; < 1 means the first method is more precise. The better method is "
-            f"named only beyond a tie tolerance of {100 * result.settings.tie:g} %."
-        ),
+        Para(_text("effects", tie_pct=f"{100 * result.settings.tie:g}")),
         Table(["case", "kind", "ratio", "isolates", "geometric mean", "x, y, psi", "better"],
               rows),  # fmt: skip
-        *([Para("With all four barrier/observer corners of the paper's pair the paper's ratio "
-                "factors exactly into a barrier and an observer ratio, along either path:"),
-           Bullets(items)] if items else []),
+        *([Para(_text("effects_factor")), Bullets(items)] if items else []),
     ]  # fmt: skip
 
 
@@ -610,11 +428,7 @@ def _inputs(result: CompareResult) -> list[Block]:
     window = sorted({a.initial_window for a in result.analyses.values()})
     return [
         Heading(3, "How different are the control inputs"),
-        Para(
-            f"Relative RMS difference of tau (u, v, r) before and after t = "
-            f"{', '.join(f'{w:g}' for w in window)} s, and the largest absolute difference "
-            "[N, N, N m] over the run."
-        ),
+        Para(_text("inputs", windows=", ".join(f"{w:g}" for w in window))),
         Table(
             [
                 "case",
@@ -660,32 +474,15 @@ def _terms_table(result: CompareResult, cases: Sequence[str]) -> Table:
     )
 
 
-_BECAME = {
-    "quadratic backstepping": "the law is quadratic backstepping, and V1 stays positive "
-    "definite, so Theorem 2's bound on |z1| still holds",
-    "no barrier and no cross term": "the controller has become backstepping without the cross "
-    "term and without a barrier; its V2 no longer contains z1, so the Theorem 2 argument gives "
-    "no bound on z1",
-    "other": "neither quadratic backstepping nor without a barrier",
-}
-
-
 def _remark6(result: CompareResult, figures: dict[str, list[Path]], base: Path) -> list[Block]:
     sym = [n for n, a in result.analyses.items() if a.bounds == "symmetric, time-varying"]
     free = [n for n, a in result.analyses.items() if not a.bounded]
     heading = Heading(2, "Remark 6: symmetric time-varying bounds and no bounds")
     if not sym and not free:
-        return [heading, Para("No case of this matrix has symmetric time-varying bounds or no "
-                              "bounds, so Remark 6 is not examined.")]  # fmt: skip
+        return [heading, Para(_text("remark6_none"))]
     blocks: list[Block] = [
         heading,
-        Para(
-            "A universal barrier has one form for asymmetric, symmetric and infinite bounds and "
-            "tends to z^2/2 as k -> inf (Remark 2), so the same control law (28) applies "
-            "everywhere; the traditional barrier (1/2) log(k^2/(k^2 - z^2)) tends to 0 and its "
-            "law loses the cross term. The table shows what each controller actually computed "
-            "along its run (largest absolute values)."
-        ),
+        Para(_text("remark6")),
         _terms_table(result, sym + free),
     ]
     look = _runs_by(result)
@@ -695,68 +492,54 @@ def _remark6(result: CompareResult, figures: dict[str, list[Path]], base: Path) 
         kept = [mid for (c, mid), m in look.items() if c == case and not m["violated"]]
         crossed = [mid for (c, mid), m in look.items() if c == case and m["violated"]]
         barrier = [x for x in f.contrasts if x.kind == "barrier"]
-        items.append(
-            f"`{case}` (symmetric, time-varying bounds): bounds kept by {_ids(kept) or 'none'}"
-            + (f"; crossed by {_ids(crossed)}" if crossed else "")
-            + ". Smallest normalised margin in the tail: "
-            + ", ".join(
-                f"`{mid}` {_f(_smallest(m.get('min_normalized_margin_tail') or []))}"
-                for (c, mid), m in look.items()
-                if c == case
-            )
-            + "."
-            + ("".join(f" Tail RMS `{x.a}` / `{x.b}` {_f(x.gmean)}." for x in barrier))
-        )
+        margins = ", ".join(f"`{mid}` {_f(_smallest(m.get('min_normalized_margin_tail') or []))}"
+                            for (c, mid), m in look.items() if c == case)  # fmt: skip
+        items.append(_text("symmetric_time_varying", case=case, kept=_ids(kept),
+                           crossed=_ids(crossed), margins=margins,
+                           ratios=[{"a": x.a, "b": x.b, "gmean": _f(x.gmean)}
+                                   for x in barrier]))  # fmt: skip
     for case in free:
         d = result.findings[case].degeneracy
         for mid, t in d.terms.items():
-            items.append(
-                f"`{case}`, `{mid}` at k = inf: max |Upsilon - z1| = "
-                f"{_axes3(t.max_abs_Upsilon_minus_z1)}, max |V1 - sum z1^2/2| = "
-                f"{_f(t.max_abs_V1_minus_quadratic)}, max |V1| = {_f(t.max_abs_V1)}: "
-                f"{_BECAME[d.became.get(mid, 'other')]}."
-            )
+            items.append(_text("unbounded_terms", case=case, method=mid,
+                               upsilon=_axes3(t.max_abs_Upsilon_minus_z1),
+                               v1_quadratic=_f(t.max_abs_V1_minus_quadratic),
+                               v1=_f(t.max_abs_V1),
+                               became=_text("became", kind=d.became.get(mid, "other"))))
         for p in result.analyses[case].pairs:
             if p.kind == "barrier":
-                items.append(
-                    f"`{case}`, `{p.a}` against `{p.b}` ({p.isolates}): max |tau difference| = "
-                    f"{_axes3(p.max_abs_tau_diff)} [N, N, N m], max |eta difference| = "
-                    f"{_axes3(p.max_abs_eta_diff)} [m, m, rad] over the run."
-                )
+                items.append(_text("unbounded_pair", case=case, a=p.a, b=p.b,
+                                   isolates=p.isolates, tau=_axes3(p.max_abs_tau_diff),
+                                   eta=_axes3(p.max_abs_eta_diff)))  # fmt: skip
     blocks.append(Bullets(items))
     for case in sym + free:
         path = next((p for p in _embeddable(figures.get(case, [])) if p.stem == "fig2_errors"),
                     None)  # fmt: skip
         if path is not None:
             blocks.append(Image(path.relative_to(base).as_posix(),
-                                f"Position errors and bounds, case {case}, all methods"))
+                                _text("errors_caption", case=case)))  # fmt: skip
     for case in free:
         for p in sorted((base / "figures").glob(f"degenerate_{case}.*")):
             if p.suffix in _EMBEDDABLE:
                 blocks.append(Image(p.relative_to(base).as_posix(),
-                                    f"Case {case}: initial transient of every method and its "
-                                    "control input minus the quadratic controller's"))
+                                    _text("degenerate_caption", case=case)))  # fmt: skip
                 break
     return blocks
 
 
-_SUMMARY_CAPTIONS = {
-    "summary_tail_rms": "Tail RMS tracking error per axis, case and method",
-    "summary_margin": "Smallest normalised margin to the bounds",
-    "summary_effort": "Control energy and peak control inputs",
-    "summary_effects": "Separated barrier and observer effects on the tail error",
-}
+#: The summary figures the report shows, in order (their captions are in the template).
+_SUMMARY_STEMS = ("summary_tail_rms", "summary_margin", "summary_effort", "summary_effects")
 
 
 def _summary(summary_files: Sequence[Path], base: Path) -> list[Block]:
     blocks: list[Block] = [Heading(2, "Summary figures")]
     shown = _embeddable(summary_files)
     for p in shown:
-        if p.stem in _SUMMARY_CAPTIONS:
-            blocks.append(Image(p.relative_to(base).as_posix(), _SUMMARY_CAPTIONS[p.stem]))
+        if p.stem in _SUMMARY_STEMS:
+            blocks.append(Image(p.relative_to(base).as_posix(),
+                                _text("summary_caption", stem=p.stem)))  # fmt: skip
     if not any(p.stem == "summary_effects" for p in shown):
-        blocks.append(Para("No effects figure: no two of these methods differ only in the "
-                           "barrier or only in the observer."))  # fmt: skip
+        blocks.append(Para(_text("no_effects_figure")))
     return blocks
 
 
@@ -768,13 +551,6 @@ def case_independent_claims() -> tuple[str, ...]:
     from ..checks import CLAIMS, FIXED_CASE_CLAIMS, SLOW_CLAIMS
 
     return tuple(c for c in CLAIMS if c not in SLOW_CLAIMS or c in FIXED_CASE_CLAIMS)
-
-
-_EXPECTED_NOTE = (
-    "A verdict marked *(expected)* is the one the built-in expectation `ubf-verify check "
-    "--expect paper` records for that barrier (for instance, Theorem 1 is stated for the "
-    "universal barrier, so the traditional barrier fails it by design)."
-)
 
 
 def _verdict_cell(r: dict) -> str:
@@ -815,11 +591,10 @@ def _case_independent(result: CompareResult) -> list[Block]:
     if not rows:
         return []
     refs = ", ".join(dict.fromkeys(r["reference"] for r in rows))
-    note = _EXPECTED_NOTE if any(r.get("expected") for r in rows) else ""
+    note = _text("expected_note") if any(r.get("expected") for r in rows) else ""
     return [
         Heading(2, "Checks that do not depend on the case"),
-        Para(f"The claims checked on the barrier and the law alone, or on fixed cases of their "
-             f"own ({refs}): the same for every case. " + note),
+        Para(_text("case_independent", refs=refs, note=note) + ("" if note else " ")),
         _check_rows(rows),
     ]  # fmt: skip
 
@@ -828,12 +603,11 @@ def _checks(result: CompareResult, case: str) -> list[Block]:
     c = result.checks.get(case, CheckReport("not run"))
     if c.status != "run" or not c.results:
         note = c.note or "no results"
-        return [Para(f"Checks of `ubf-verify check`: {c.status} ({note}).")]
+        return [Para(_text("checks_not_run", status=c.status, note=note))]
     independent = case_independent_claims()
     rows = [r for r in c.results if r.get("id") not in independent]
     return [
-        Para("Verdicts of `ubf-verify check` along this case's trajectories (the checks that do "
-             "not depend on the case are listed once, above):"),
+        Para(_text("checks_per_case")),
         _check_rows(rows),
     ]  # fmt: skip
 
@@ -920,7 +694,7 @@ def _ranking(result: CompareResult, case: str, best_only: bool = False) -> str |
     if best_only:
         return head
     tail = ", ".join(f"`{mid}` x{r:.3g}" for mid, r in rest)
-    return f"`{case}`: best {head}" + (f"; then {tail}" if tail else "")
+    return _text("ranking", case=case, best=head, rest=tail)
 
 
 def _effect_lines(result: CompareResult, kind: str) -> list[str]:
@@ -935,17 +709,15 @@ def _effect_lines(result: CompareResult, kind: str) -> list[str]:
         if len(rows) <= 2:
             cells = []
             for case, c in rows:
-                who = {None: "undetermined", "tie": "tie", "mixed": "mixed"}.get(
-                    c.better, f"`{c.better}` better")
+                who = _text("better_word", better=c.better)
                 where = f" in `{case}`" if len(result.findings) > 1 else ""
                 cells.append(f"{_f(c.gmean)}{where} ({who})")
             lines.append(f"`{a}` / `{b}` = " + "; ".join(cells))
             continue
         g = [c.gmean for _, c in rows if c.gmean is not None]
         who = [c.better for _, c in rows]
-        counts = ", ".join(
-            f"{'`' + w + '` better' if w not in (None, 'tie', 'mixed') else w or 'undetermined'}"
-            f" in {who.count(w)}" for w in dict.fromkeys(who))
+        counts = ", ".join(f"{_text('better_word', better=w)} in {who.count(w)}"
+                           for w in dict.fromkeys(who))  # fmt: skip
         first_case, first = rows[0]
         span = f", {_f(min(g))} to {_f(max(g))} over {len(rows)} cases" if g else ""
         lines.append(f"`{a}` / `{b}` = {_f(first.gmean)} in `{first_case}`{span} ({counts})")
@@ -963,19 +735,15 @@ def _glance(result: CompareResult, summary_files: Sequence[Path], base: Path) ->
         if len(cases) > 2:
             best = [_ranking(result, c, best_only=True) for c in cases]
             best = [b for b in best if b]
-            more = "; the best in each of the " + f"{len(cases)} cases: " + ", ".join(
-                f"{b} in {best.count(b)}" for b in dict.fromkeys(best))
-        answer.append("**Smallest tail error** (RMS of z1, geometric mean over x, y, psi; "
-                      "x = times the best's): " + "; ".join(ranks) + more + ".")  # fmt: skip
-    for kind, what in (("barrier", "same observer setting, another controller"),
-                       ("observer", "same controller, with / without observer")):  # fmt: skip
+            more = _text("best_in_each", n=len(cases), counts=", ".join(
+                f"{b} in {best.count(b)}" for b in dict.fromkeys(best)))  # fmt: skip
+        answer.append(_text("smallest_tail", ranks="; ".join(ranks) + more))
+    for kind in ("barrier", "observer"):
         lines = _effect_lines(result, kind)
         if lines:
-            answer.append(f"**{kind.capitalize()} effect** ({what}; tail RMS ratio, < 1: the "
-                          "first is better): " + ". ".join(lines) + ".")  # fmt: skip
+            answer.append(_text("effect", kind=kind, lines=". ".join(lines)))
         else:
-            answer.append(f"**{kind.capitalize()} effect**: not measured (no pair of these "
-                          f"methods isolates it).")  # fmt: skip
+            answer.append(_text("effect_unmeasured", kind=kind))
     paper = _paper_pair(result)
     if paper is not None:
         a, b = paper
@@ -985,30 +753,28 @@ def _glance(result: CompareResult, summary_files: Sequence[Path], base: Path) ->
         lines = _effect_lines(result, "paper")
         dominant = [f.effects.dominant for f in result.findings.values()
                     if f.effects.dominant is not None]  # fmt: skip
-        work = ("The paper's pair changes barrier and observer together; the two effects "
-                "above say which of them does the work.")
+        work = _text("work_unknown")
         if dominant:
             name, first = next((c, f) for c, f in result.findings.items()
                                if f.effects.dominant is not None)  # fmt: skip
             r = first.effects.ratios
             obs, bar = r["observer_universal"], r["barrier_with_observer"]
-            shares = ", the ".join(f"{d} does most of the work in {dominant.count(d)}"
+            shares = ", the ".join(_text("work_share", effect=d, n=dominant.count(d))
                                    for d in dict.fromkeys(dominant))  # fmt: skip
-            work = (f"It changes barrier and observer together: the {shares} of "
-                    f"{len(dominant)} case(s) (in `{name}`: observer `{obs.a}` / `{obs.b}` = "
-                    f"{_f(obs.gmean)}, barrier `{bar.a}` / `{bar.b}` = {_f(bar.gmean)}).")
-        answer.append(f"**Was the paper right?** `{a}` tracks more precisely than `{b}`: "
-                      f"{counts} of {len(verdicts)} case(s) ({'; '.join(lines)}). "
-                      + work)  # fmt: skip
+            work = _text("work", shares=shares, n=len(dominant), case=name, obs_a=obs.a,
+                         obs_b=obs.b, obs=_f(obs.gmean), bar_a=bar.a, bar_b=bar.b,
+                         bar=_f(bar.gmean))  # fmt: skip
+        answer.append(_text("paper_right", a=a, b=b, counts=counts, n=len(verdicts),
+                            lines="; ".join(lines), work=work))  # fmt: skip
     else:
-        answer.append("**Was the paper right?** " + _not_the_paper(result))
-    answer.append(f"Tie: values within {100 * tie:g} % of each other; mixed: one axis favours "
-                  "each method by more than that.")
+        answer.append(_text("paper_unknown", text=_not_the_paper(result)))
+    answer.append(_text("tie_note", tie_pct=f"{100 * tie:g}"))
     figure = next((p for p in _embeddable(summary_files) if p.stem == "summary_tail_rms"), None)
     blocks: list[Block] = [Heading(2, "At a glance")]
     if figure is not None:
         blocks.append(Side([Bullets(answer)], Image(figure.relative_to(base).as_posix(),
-                                                    _SUMMARY_CAPTIONS["summary_tail_rms"])))
+                                                    _text("summary_caption",
+                                                          stem="summary_tail_rms"))))
     else:
         blocks.append(Bullets(answer))
     rows = []
@@ -1030,9 +796,7 @@ def _glance(result: CompareResult, summary_files: Sequence[Path], base: Path) ->
 def _false_claims(result: CompareResult) -> list[Block]:
     if not _checks_run(result):
         notes = sorted({c.note for c in result.checks.values() if c.note})
-        return [Para("Claim checks of `ubf-verify check` were not run"
-                     + (f": {'; '.join(notes)}" if notes else "")
-                     + ". Nothing is said here about which claims hold.")]  # fmt: skip
+        return [Para(_text("claims_not_run", notes="; ".join(notes)))]
     independent = _case_independent_rows(result)
     ids = case_independent_claims()
     # A failure the built-in expectation records for a barrier the paper does not claim it for
@@ -1051,9 +815,7 @@ def _false_claims(result: CompareResult) -> list[Block]:
     blocks: list[Block] = []
     if failed:
         blocks += [
-            Para("Claims found false by `ubf-verify check` (*expected*: recorded in "
-                 "`ubf-verify check --expect paper`; *no claim of the paper*: a barrier the "
-                 "paper says nothing about), each with its counterexample below:"),
+            Para(_text("false_claims")),
             Table(["claim", "barrier", "verdict"],
                   [[f"{r['id']}: {r['claim']}", r["barrier"], _verdict_cell(r)]
                    for r in failed]),
@@ -1062,16 +824,12 @@ def _false_claims(result: CompareResult) -> list[Block]:
             data = r.get("counterexample_data")
             if data is None:
                 data = r["counterexample"] or r["evidence"]
-            blocks += [Para(f"Counterexample of `{r['id']}` ({r['barrier']}):"),
+            blocks += [Para(_text("counterexample_of", claim=r["id"], barrier=r["barrier"])),
                        counterexample_table(data)]  # fmt: skip
     else:
-        blocks.append(Para("No claim checked by `ubf-verify check` was found false for the "
-                           "barriers compared."))  # fmt: skip
+        blocks.append(Para(_text("none_false")))
     if by_design:
-        blocks.append(Para(f"As expected, the traditional barrier fails "
-                           f"{_ids([r['id'] for r in by_design])}: Theorem 1 is stated for the "
-                           "universal barrier (counterexamples under the case-independent "
-                           "checks)."))  # fmt: skip
+        blocks.append(Para(_text("by_design", claims=_ids([r["id"] for r in by_design]))))
     return blocks
 
 
@@ -1082,15 +840,10 @@ def _per_case(result: CompareResult, figures: dict[str, list[Path]], base: Path)
         runs = [look[(case.name, s.id)] for s in result.methods if (case.name, s.id) in look]
         blocks += [
             Heading(3, f"{case.name}: {case.title}"),
-            Para(
-                f"Source `{case.source}`. Lower bounds k_l(t): "
-                f"{', '.join(f'`{x}`' for x in case.lower.texts)}; upper bounds k_u(t): "
-                f"{', '.join(f'`{x}`' for x in case.upper.texts)}."
-            ),
-            Para(
-                "Per-axis values are x, y, psi (or u, v, r for tau); a dash means the "
-                "quantity does not exist (no bound, no observer, or no tail reached)."
-            ),
+            Para(_text("case_bounds", source=case.source,
+                       lower=", ".join(f"`{x}`" for x in case.lower.texts),
+                       upper=", ".join(f"`{x}`" for x in case.upper.texts))),
+            Para(_text("per_axis_note")),
             Table(
                 ["metric", "unit", *(f"`{m['method_id']}`" for m in runs)],
                 [[name, unit, *(fmt(m.get(key)) for m in runs)] for name, key, unit in METRIC_ROWS],
@@ -1111,19 +864,18 @@ def _settings(result: CompareResult) -> list[Block]:
         ms = [m for m in result.runs if m["case"] == case.name]
         s = ms[0]["solver"]
         g = case.gains
-        items.append(
-            f"`{case.name}`: horizon {ms[0]['t_final']:g} s, output every {ms[0]['dt']:g} s, "
-            f"tail t >= {ms[0]['tail_start']:g} s; solver scipy `solve_ivp` {s['method']}, "
-            f"rtol {s['rtol']:g}, atol {s['atol']:g}, max_step {s['max_step']:g} s; gains "
-            f"H1 = {[float(v) for v in g.H1]}, H2 = {[float(v) for v in g.H2]}, "
-            f"kappa1 = {g.kappa1:g}, beta = {g.beta:g}"
-        )
+        items.append(_text("settings_case", case=case.name, t_final=f"{ms[0]['t_final']:g}",
+                           dt=f"{ms[0]['dt']:g}", tail_start=f"{ms[0]['tail_start']:g}",
+                           method=s["method"], rtol=f"{s['rtol']:g}", atol=f"{s['atol']:g}",
+                           max_step=f"{s['max_step']:g}", H1=[float(v) for v in g.H1],
+                           H2=[float(v) for v in g.H2], kappa1=f"{g.kappa1:g}",
+                           beta=f"{g.beta:g}"))  # fmt: skip
     st = result.settings
     items += [
-        f"simulation function: `{result.simulator}`",
-        f"initial window of the input comparison: {st.initial_window if st.initial_window is not None else 'min(10 s, t_final / 10)'}"  # noqa: E501
-        f"; almost-equal threshold {st.almost_equal:g}; tie tolerance {st.tie:g}",
-        "libraries: " + ", ".join(f"{k} {v}" for k, v in library_versions().items()),
+        _text("settings_simulator", simulator=result.simulator),
+        _text("settings_analysis", window=st.initial_window, almost_equal=f"{st.almost_equal:g}",
+              tie=f"{st.tie:g}"),
+        _text("settings_libraries", versions=library_versions()),
     ]
     return [Heading(2, "Settings"), Bullets(items)]
 
@@ -1161,9 +913,8 @@ def build_report(
     horizons = ", ".join(f"{h:g}" for h in sorted({m["t_final"] for m in result.runs}))
     return [
         intro[0],
-        Para(f"Cases {names}; methods {', '.join(f'`{s.id}`' for s in result.methods)}; "
-             f"horizon {horizons} s. The summary comes first; every section below it opens "
-             "on a click."),  # fmt: skip
+        Para(_text("lead", cases=names, horizons=horizons,
+                   methods=", ".join(f"`{s.id}`" for s in result.methods))),  # fmt: skip
         *_glance(result, summary_files, base),
         *_case_independent(result),
         Heading(2, "Details"),
