@@ -1,7 +1,8 @@
 """``report.md`` and a self-contained ``report.html`` of a campaign; reads the stored rows only.
 
-Both are rendered by :mod:`ubf_verify.report.document` (the renderer of ``compare``), so
-the HTML embeds its figures and shows ``code`` in backticks as code.
+Both are rendered from the same document blocks by :mod:`ubf_verify.report.render` (the
+renderer of ``compare`` and ``reproduce``), so the HTML embeds its figures and shows ``code``
+in backticks as code; the wording is in ``report/templates/campaign.j2``.
 """
 
 from __future__ import annotations
@@ -12,7 +13,8 @@ from typing import Any
 import numpy as np
 
 from ..files import atomic_write
-from ..report.document import Heading, Image, Para, Table, to_html, to_markdown
+from ..report.document import Block, Heading, Image, Para, Table, to_html, to_markdown
+from ..report.render import prose
 from ..simulation.layout import AXES
 from .robustness import TAU_CHANNELS, metric_columns
 from .spec import Campaign
@@ -126,10 +128,7 @@ def _figures(c: Campaign, out: Path, traces: dict[str, dict[str, list[dict]]]) -
         fig = _distributions(c, traces)
         fig.savefig(folder / "distributions.png", dpi=110)
         plt.close(fig)
-        return [Image("figures/distributions.png",
-                      "Distributions of the per-member metrics, every method on the same bins "
-                      "(logarithmic where the values span more than two decades); markers at "
-                      "the top are outliers.")]  # fmt: skip
+        return [Image("figures/distributions.png", _text("distributions_caption"))]
     fig, axes = plt.subplots(1, len(traces), figsize=(5.5 * len(traces), 4), squeeze=False,
                              constrained_layout=True)  # fmt: skip
     for ax, (method, phases) in zip(axes[0], traces.items(), strict=True):
@@ -145,108 +144,78 @@ def _figures(c: Campaign, out: Path, traces: dict[str, dict[str, list[dict]]]) -
         ax.legend(fontsize=8)
     fig.savefig(folder / "search.png", dpi=110)
     plt.close(fig)
-    return [Image("figures/search.png",
-                  "Best rho so far against simulations spent, optimiser and random sampling "
-                  "of the same budget.")]  # fmt: skip
+    return [Image("figures/search.png", _text("search_caption"))]
 
 
-def _blocks(c: Campaign, summary: list[dict], executor: str) -> list[tuple[str, Any]]:
-    blocks: list[tuple[str, Any]] = [
-        ("h1", f"Campaign {c.name}"),
-        ("p", c.description or c.title),
-        (
-            "p",
-            f"Mode {c.mode}; case {c.case.name} (t_final {c.case.t_final:g} s, dt {c.dt:g} s); "
-            f"seed {c.seed}; execution: {executor}.",
-        ),  # fmt: skip
-        (
-            "p",
-            "Uncertainty set: "
-            + ", ".join(f"{d.name} in [{d.lo:g}, {d.hi:g}]" for d in c.dimensions),
-        ),  # fmt: skip
-        (
-            "p",
-            "rho = min over samples and bounded axes of (1 - |E_i|); rho <= 0 is a crossing "
-            "(exactly 0 for barrier laws, whose runs end there).",
-        ),  # fmt: skip
-    ]
+def _text(macro: str, /, **values: Any) -> str:
+    """A piece of the report's wording (``templates/campaign.j2``)."""
+    return prose("campaign", macro, **values)
+
+
+def _table(head: list[Any], rows: list[list[Any]]) -> Table:
+    return Table([str(h) for h in head], [[str(x) for x in r] for r in rows])
+
+
+def _blocks(c: Campaign, summary: list[dict], executor: str) -> list[Block]:
+    """The report as document blocks, from the campaign and its stored summary."""
+    blocks: list[Block] = [
+        Heading(1, _text("title", name=c.name)),
+        Para(c.description or c.title),
+        Para(_text("setup", mode=c.mode, case=c.case.name, t_final=c.case.t_final, dt=c.dt,
+                   seed=c.seed, executor=executor)),
+        Para(_text("uncertainty", dimensions=c.dimensions)),
+        Para(_text("rho")),
+    ]  # fmt: skip
     if c.sizing:
-        sized = ", ".join(f"`{k} {v:g}`" for k, v in c.sizing.items())
-        blocks.insert(3, ("p", f"Sized on the command line: {sized} (in place of the campaign "
-                               "file's values)."))  # fmt: skip
+        blocks.insert(3, Para(_text("sized", sizing=c.sizing)))
     head = ["method", "runs", "violations", "rate", "95 % interval", "worst rho", "at t [s]",
             "axis"]  # fmt: skip
     rows = [[s["method"], s["runs"], s["violations"], _fmt(s["violation_rate"]),
              f"[{s['interval'][0]:.4g}, {s['interval'][1]:.4g}]", _fmt(s["worst_rho"]),
              _fmt(s["worst_time"]), s["worst_axis"]] for s in summary]  # fmt: skip
-    blocks.append(("table", (head, rows)))
+    blocks.append(_table(head, rows))
     for s in summary:
-        blocks.append(("h2", s["method"]))
-        blocks.append(("p", f"Counts are of {s['statistics_of']}."))
+        blocks.append(Heading(2, s["method"]))
+        blocks.append(Para(_text("counts_of", what=s["statistics_of"])))
         sat = s.get("saturation")
         if sat is not None:
             shares = ", ".join(f"{ch} {f:.3g}" for ch, f in
-                               zip(TAU_CHANNELS, sat["max_fraction"], strict=True))
-            blocks.append(("p", f"Actuator saturation: active at one output sample or more in "
-                                f"{sat['runs_saturated']} of {sat['runs']} runs; largest share "
-                                f"of samples per channel {shares} (saturation shorter than the "
-                                f"sample spacing dt = {s['dt']:g} s does not show)."))  # fmt: skip
+                               zip(TAU_CHANNELS, sat["max_fraction"], strict=True))  # fmt: skip
+            blocks.append(Para(_text("saturation", saturated=sat["runs_saturated"],
+                                     runs=sat["runs"], shares=shares, dt=s["dt"])))  # fmt: skip
         if s["mode"] == "montecarlo" and "epsilon" in s:
             if s.get("certificate"):
-                blocks.append(("p", "Certificate: " + s["certificate"] + "."))
+                blocks.append(Para(_text("certificate", text=s["certificate"])))
             else:
-                blocks.append(
-                    (
-                        "p",
-                        f"No certificate (epsilon {s['epsilon']:g}, delta "
-                        f"{s['delta']:g}): {s['violations']} violation(s) and "
-                        f"{s['solver_failures']} solver failure(s) in {s['runs']} "
-                        "runs; the interval above bounds the violation rate.",
-                    )
-                )
+                blocks.append(Para(_text("no_certificate", epsilon=s["epsilon"],
+                                         delta=s["delta"], violations=s["violations"],
+                                         failures=s["solver_failures"], runs=s["runs"])))
         if s["mode"] == "falsify":
             o, b = s["optimizer"], s["baseline"]
-            blocks.append(("table", (
+            blocks.append(_table(
                 ["search", "runs", "violations", "best rho", "runs to best",
-                 f"runs to rho <= {_fmt(o.get('common_rho'))} (both reached)",
-                 "to 1st crossing"],
-                [[f"{o['name']} (popsize {o['popsize']})", o["runs"], o["violations"],
-                  _fmt(o["best_rho"]), _fmt(o["evaluations_to_best"]),
+                 _text("to_common", rho=_fmt(o.get("common_rho"))), "to 1st crossing"],
+                [[_text("search_name", name=o["name"], popsize=o["popsize"]), o["runs"],
+                  o["violations"], _fmt(o["best_rho"]), _fmt(o["evaluations_to_best"]),
                   _fmt(o.get("evaluations_to_common")), _fmt(o["evaluations_to_violation"])],
                  ["random sampling", b["runs"], b["violations"], _fmt(b["best_rho"]),
                   _fmt(b["evaluations_to_best"]), _fmt(b.get("evaluations_to_common")),
                   _fmt(b["evaluations_to_violation"])]],
-            )))  # fmt: skip
+            ))  # fmt: skip
         for note in s.get("notes", []):
-            blocks.append(("p", f"Note: {note}."))
+            blocks.append(Para(_text("note", text=note)))
         point = ", ".join(f"{k} = {v:.6g}" for k, v in s["worst_point"].items())
-        blocks.append(("p", f"Worst member ({s['worst_phase']} {s['worst_member']}): {point}; "
-                            f"written to {s['worst_case_file']}; reproduce with "
-                            f"`{s['reproduce']}`."))  # fmt: skip
+        blocks.append(Para(_text("worst", phase=s["worst_phase"], member=s["worst_member"],
+                                 point=point, file=s["worst_case_file"],
+                                 command=s["reproduce"])))  # fmt: skip
     return blocks
-
-
-def _document(blocks: list[tuple[str, Any]], figures: list[Image]) -> list:
-    """The report as :mod:`ubf_verify.report.document` blocks (one renderer for every report)."""
-    doc: list = []
-    for kind, value in blocks:
-        if kind == "h1":
-            doc.append(Heading(1, value))
-        elif kind == "h2":
-            doc.append(Heading(2, value))
-        elif kind == "p":
-            doc.append(Para(value))
-        else:
-            head, rows = value
-            doc.append(Table([str(h) for h in head], [[str(x) for x in r] for r in rows]))
-    return doc + list(figures)
 
 
 def write_report(c: Campaign, out: Path, summary: list[dict], traces, executor: str) -> None:
     """Write ``report.md``, ``report.html`` and ``figures/`` into the campaign folder."""
     figures = _figures(c, out, traces)
-    doc = _document(_blocks(c, summary, executor), figures)
+    doc = [*_blocks(c, summary, executor), *figures]
     # the HTML embeds the figures (data URIs), so the page alone is the whole report
-    md, page = to_markdown(doc), to_html(doc, out, f"Campaign {c.name}")
+    md, page = to_markdown(doc), to_html(doc, out, _text("title", name=c.name))
     atomic_write(out / "report.md", lambda fh: fh.write(md))
     atomic_write(out / "report.html", lambda fh: fh.write(page))
