@@ -60,7 +60,7 @@ def test_prose_joins_the_template_lines():
 def test_templates_ship_with_the_package_and_name_no_case_or_method():
     names = {p.name for p in TEMPLATES.iterdir()}
     assert {"document.md.j2", "document.html.j2", "document.css", "compare.j2",
-            "certificate.j2", "campaign.j2"} <= names  # fmt: skip
+            "certificate.j2", "campaign.j2", "reproduce.j2"} <= names  # fmt: skip
     ids = set(method_ids()) | set(BUILTIN_CASES)
     for p in TEMPLATES.iterdir():
         text = p.read_text(encoding="utf-8")

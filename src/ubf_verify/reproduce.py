@@ -23,8 +23,10 @@ from typing import Any
 from .case import Case, load_case
 from .files import atomic_write, to_jsonable, write_json
 from .parallel import fork_map
+from .report.document import Bullets, Heading, Image, Para, Table, to_markdown
 from .report.figures import FIGURES, FigureOptions, run_label, save_paper_figures
-from .report.tables import fmt, metrics_table
+from .report.render import prose
+from .report.tables import METRIC_ROWS, fmt
 from .simulation.metrics import library_versions, without_wall_time
 from .simulation.reference import prepare as prepare_reference
 from .simulation.reference import run as run_reference
@@ -58,75 +60,72 @@ def _vec(values) -> list[float]:
     return [float(f"{float(x):.6g}") for x in values]
 
 
-def _model_line(backend: str) -> str:
-    if backend == "reference":
-        return (
-            "the python-control model (backend `reference`): vessel, disturbance, observer "
-            "and controller `nlsys` blocks joined by `control.interconnect`, its dynamics "
-            "integrated directly (the controller block evaluates the compiled law where numba "
-            "is available)"
-        )
-    return f"backend `{backend}`"
+def _text(macro: str, /, **values: Any) -> str:
+    """A piece of the README's wording (``templates/reproduce.j2``)."""
+    return prose("reproduce", macro, **values)
 
 
-def _settings_section(case: Case, trajs: list[Trajectory]) -> str:
+def _settings_items(case: Case, trajs: list[Trajectory]) -> list[str]:
     g = case.gains
     s = trajs[0].settings
-    versions = library_versions()
-    v = case.vessel
-    lines = [
-        "## Settings",
-        "",
-        f"- case: `{case.name}` ({case.source}); horizon {s.t_final:g} s, output every "
-        f"{s.dt:g} s, tail window t >= {case.tail_start:g} s",
-        f"- reference eta_d(t): x = `{case.reference.texts[0]}`, y = `{case.reference.texts[1]}`,"
-        f" psi = `{case.reference.texts[2]}`",
-        f"- lower bounds k_l(t): {', '.join(f'`{x}`' for x in case.lower.texts)}",
-        f"- upper bounds k_u(t): {', '.join(f'`{x}`' for x in case.upper.texts)}",
-        f"- disturbance d(t) [N, N, N m]: {', '.join(f'`{x}`' for x in case.disturbance.texts)}",
-        f"- initial state: eta(0) = {_vec(case.eta0)}, nu(0) = {_vec(case.nu0)}, "
-        "x2_hat(0) = 0, d_hat(0) = 0",
-        f"- gains: H1 = {_vec(g.H1)}, H2 = {_vec(g.H2)}, kappa1 = {g.kappa1:g}, "
-        f"beta (under the root of Hbar1) = {g.beta:g}",
-        f"- vessel: M = {[_vec(row) for row in v.M]}; "
-        "coefficients in `metrics.json`",
-        f"- model: {_model_line(s.backend)}",
-        f"- solver: scipy `solve_ivp` {s.solver.method}, "
-        f"rtol = {s.solver.rtol:g}, atol = {s.solver.atol:g}, max_step = {s.solver.max_step:g} s",
-        "- libraries: " + ", ".join(f"{k} {val}" for k, val in versions.items()),
-    ]
-    return "\n".join(lines)
+    return [
+        _text("setting_case", case=case.name, source=case.source, t_final=f"{s.t_final:g}",
+              dt=f"{s.dt:g}", tail_start=f"{case.tail_start:g}"),
+        _text("setting_reference", texts=case.reference.texts),
+        _text("setting_lower", texts=case.lower.texts),
+        _text("setting_upper", texts=case.upper.texts),
+        _text("setting_disturbance", texts=case.disturbance.texts),
+        _text("setting_initial", eta0=_vec(case.eta0), nu0=_vec(case.nu0)),
+        _text("setting_gains", H1=_vec(g.H1), H2=_vec(g.H2), kappa1=f"{g.kappa1:g}",
+              beta=f"{g.beta:g}"),
+        _text("setting_vessel", M=[_vec(row) for row in case.vessel.M]),
+        _text("setting_model", backend=s.backend),
+        _text("setting_solver", method=s.solver.method, rtol=f"{s.solver.rtol:g}",
+              atol=f"{s.solver.atol:g}", max_step=f"{s.solver.max_step:g}"),
+        _text("setting_libraries", versions=library_versions()),
+    ]  # fmt: skip
 
 
-def _findings(runs: dict[str, dict]) -> str:
-    pbf, tbf = runs["pbf"], runs["tbf"]
-    lines = ["## What the run shows", ""]
-    for name, m in (("PBF", pbf), ("TBF", tbf)):
+def _findings(runs: list[dict]) -> list[str]:
+    """What the run shows, for the runs of :data:`PAPER_RUNS` in that order (each named by
+    its method id in capitals)."""
+    (first, a), (second, b) = ((m["method"].upper(), m) for m in runs)
+    lines = []
+    for name, m in ((first, a), (second, b)):
         if m["violated"]:
-            lines.append(
-                f"- {name} crossed the constraint on axis {m['axis_violation']} at "
-                f"t = {m['t_violation']:.4g} s."
-            )
+            lines.append(_text("crossed", name=name, axis=m["axis_violation"],
+                               t=m["t_violation"]))  # fmt: skip
         else:
-            lines.append(
-                f"- {name} kept every |E_i| < 1 (largest {fmt(max(m['max_abs_E']))}; "
-                f"smallest margin {fmt(m['min_margin'])} m, m, rad)."
-            )
-    if pbf["rms_tail"][0] is not None and tbf["rms_tail"][0] is not None:
-        pairs = zip(pbf["rms_tail"], tbf["rms_tail"], strict=True)
-        ratios = [b / a if a > 0 else None for a, b in pairs]
-        lines.append(
-            "- Tail RMS error, TBF / PBF per axis (x, y, psi): "
-            + fmt(ratios, 3)
-            + ". The paper's claim is that PBF tracks more precisely; it attributes this to "
-            "the observer, which the paper's comparison changes together with the barrier "
-            "(`ubf-verify compare` separates the two)."
-        )
-    lines.append(
-        f"- Control energy: PBF {pbf['energy']:.4g} N^2 s, TBF {tbf['energy']:.4g} N^2 s; "
-        f"peak |tau|: PBF {fmt(pbf['max_abs_tau'])}, TBF {fmt(tbf['max_abs_tau'])}."
-    )
-    return "\n".join(lines)
+            lines.append(_text("kept", name=name, largest=fmt(max(m["max_abs_E"])),
+                               margin=fmt(m["min_margin"])))  # fmt: skip
+    if a["rms_tail"][0] is not None and b["rms_tail"][0] is not None:
+        ratios = [y / x if x > 0 else None for x, y in zip(a["rms_tail"], b["rms_tail"],
+                                                          strict=True)]  # fmt: skip
+        lines.append(_text("tail_ratios", first=first, second=second, ratios=fmt(ratios, 3)))
+    lines.append(_text("effort", first=first, second=second, energy_first=a["energy"],
+                       energy_second=b["energy"], peak_first=fmt(a["max_abs_tau"]),
+                       peak_second=fmt(b["max_abs_tau"])))  # fmt: skip
+    return lines
+
+
+def _readme(case: Case, trajs: list[Trajectory], runs: list[dict], labels: list[str],
+            figure_format: str) -> list:  # fmt: skip
+    """The README as document blocks (rendered by :mod:`ubf_verify.report.render`)."""
+    return [
+        Heading(1, _text("title", case=case.name)),
+        Para(case.title),
+        Heading(2, "Metrics"),
+        Para(_text("metrics_note")),
+        Table(["metric", "unit", *labels],
+              [[name, unit, *(fmt(m.get(key)) for m in runs)] for name, key, unit in METRIC_ROWS]),
+        Heading(2, "What the run shows"),
+        Bullets(_findings(runs)),
+        Heading(2, "Settings"),
+        Bullets(_settings_items(case, trajs)),
+        Heading(2, "Figures"),
+        *(Image(f"{stem}.{figure_format}", _text("caption", stem=stem), alt=stem)
+          for stem, _ in FIGURES),
+    ]  # fmt: skip
 
 
 def _simulate_runs(
@@ -309,33 +308,8 @@ def reproduce_paper(
     if "metrics.json" not in kept:
         files.append(write_json(out_dir / "metrics.json", payload))
     labels = [run_label(tr) for tr in trajs]
-    first = options.formats[0]
-    figs = "\n\n".join(f"![{stem}]({stem}.{first})\n\n*{_CAPTIONS[stem]}*"
-                        for stem, _ in FIGURES)  # fmt: skip
-    text = "\n\n".join(
-        [
-            f"# Reproduction of the paper's simulation: case `{case.name}`",
-            case.title,
-            "## Metrics\n\nPer-axis values are listed as x, y, psi. "
-            "A dash means the quantity does not exist (no bound, or no observer).\n\n"
-            + metrics_table(runs, labels),
-            _findings({m["method"]: m for m in runs}),
-            _settings_section(case, trajs),
-            "## Figures\n\n" + figs,
-        ]
-    )
+    text = to_markdown(_readme(case, trajs, runs, labels, options.formats[0]))
     if "README.md" not in kept:
-        files.append(atomic_write(out_dir / "README.md", lambda fh: fh.write(text + "\n")))
+        files.append(atomic_write(out_dir / "README.md", lambda fh: fh.write(text)))
     return {"runs": runs, "files": files, "kept": kept, "moved": moved, "record": note,
             "trajectories": trajs}  # fmt: skip
-
-
-#: Captions of the five figures in the README (they say what a figure without title shows).
-_CAPTIONS = {
-    "fig1_tracking": "Fig. 1: tracking in the x-y plane against the desired path; beside it, "
-    "the position error over the last 10 s",
-    "fig2_errors": "Fig. 2: position errors z1 and their bounds -k_l, k_u",
-    "fig3_pose": "Fig. 3: pose eta against the desired eta_d",
-    "fig4_disturbance": "Fig. 4: disturbance d and the observer's estimate d_hat",
-    "fig5_inputs": "Fig. 5: control inputs tau",
-}

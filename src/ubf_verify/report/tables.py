@@ -1,11 +1,11 @@
-"""Markdown tables of metrics (shared by ``reproduce`` and ``compare``)."""
+"""The metric rows of the reports and the formatting of their values (shared by
+``reproduce`` and ``compare``; the tables are rendered by :mod:`.render`)."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Any
 
-__all__ = ["METRIC_ROWS", "fmt", "markdown_table", "metrics_table"]
+__all__ = ["METRIC_ROWS", "fmt"]
 
 
 def fmt(value: Any, digits: int = 4) -> str:
@@ -21,18 +21,6 @@ def fmt(value: Any, digits: int = 4) -> str:
     return str(value)
 
 
-def markdown_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
-    """A GitHub-flavoured Markdown table (pipes inside cells are escaped)."""
-    def cell(v: Any) -> str:
-        return fmt(v).replace("|", "\\|")
-
-    lines = ["| " + " | ".join(cell(h) for h in header) + " |",
-             "|" + "|".join("---" for _ in header) + "|"]  # fmt: skip
-    for row in rows:
-        lines.append("| " + " | ".join(cell(v) for v in row) + " |")
-    return "\n".join(lines)
-
-
 METRIC_ROWS = (
     ("max |E_i|", "max_abs_E", "-"),
     ("smallest margin to a bound", "min_margin", "m, m, rad"),
@@ -46,10 +34,3 @@ METRIC_ROWS = (
     ("time of violation", "t_violation", "s"),
 )
 # No wall time: a committed report must not change when it is regenerated on another machine.
-
-
-def metrics_table(runs: Sequence[dict], labels: Sequence[str]) -> str:
-    """One column per run, one row per metric (per-axis metrics as ``x, y, psi``)."""
-    header = ["metric", "unit", *labels]
-    rows = [[name, unit, *(m.get(key) for m in runs)] for name, key, unit in METRIC_ROWS]
-    return markdown_table(header, rows)
