@@ -46,15 +46,17 @@ def test_markdown_and_html_from_the_same_blocks():
     assert "<title>T &lt;1&gt;</title>" in page and "<style>" in page
     assert "<script>" not in page and "&lt;script&gt;alert(1)&lt;/script&gt; &amp;" in page
     assert "<strong>strong</strong> <code>a|b</code>" in page
-    assert '<nav><a href="#part-one">Part \'one\'</a></nav>' in page
+    assert "<nav><a href=\"#part-one\">Part 'one'</a></nav>" in page
     assert "<li>first <em>item</em></li>" in page
     assert page.startswith("<!DOCTYPE html>") and page.endswith("</html>\n")
 
 
-def test_prose_joins_the_template_lines():
+def test_prose_joins_the_template_lines_and_keeps_those_of_values():
     text = prose("compare", "tie_note", tie_pct="1")
     assert text == ("Tie: values within 1 % of each other; mixed: one axis favours each method "
                     "by more than that.")  # fmt: skip
+    text = prose("certificate", "cannot_handle", method="'m'", error="first\n  second")
+    assert text == "the certificate cannot handle 'm' on this case: first\n  second"
 
 
 def test_templates_ship_with_the_package_and_name_no_case_or_method():

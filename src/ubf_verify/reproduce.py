@@ -25,7 +25,7 @@ from .files import atomic_write, to_jsonable, write_json
 from .parallel import fork_map
 from .report.document import Bullets, Heading, Image, Para, Table, to_markdown
 from .report.figures import FIGURES, FigureOptions, run_label, save_paper_figures
-from .report.render import prose
+from .report.render import labels, prose
 from .report.tables import METRIC_ROWS, fmt
 from .simulation.metrics import library_versions, without_wall_time
 from .simulation.reference import prepare as prepare_reference
@@ -108,21 +108,22 @@ def _findings(runs: list[dict]) -> list[str]:
     return lines
 
 
-def _readme(case: Case, trajs: list[Trajectory], runs: list[dict], labels: list[str],
+def _readme(case: Case, trajs: list[Trajectory], runs: list[dict], run_labels: list[str],
             figure_format: str) -> list:  # fmt: skip
     """The README as document blocks (rendered by :mod:`ubf_verify.report.render`)."""
+    headings = labels("reproduce", "headings")
     return [
         Heading(1, _text("title", case=case.name)),
         Para(case.title),
-        Heading(2, "Metrics"),
+        Heading(2, headings["metrics"]),
         Para(_text("metrics_note")),
-        Table(["metric", "unit", *labels],
+        Table(["metric", "unit", *run_labels],
               [[name, unit, *(fmt(m.get(key)) for m in runs)] for name, key, unit in METRIC_ROWS]),
-        Heading(2, "What the run shows"),
+        Heading(2, headings["findings"]),
         Bullets(_findings(runs)),
-        Heading(2, "Settings"),
+        Heading(2, headings["settings"]),
         Bullets(_settings_items(case, trajs)),
-        Heading(2, "Figures"),
+        Heading(2, headings["figures"]),
         *(Image(f"{stem}.{figure_format}", _text("caption", stem=stem), alt=stem)
           for stem, _ in FIGURES),
     ]  # fmt: skip
@@ -307,8 +308,8 @@ def reproduce_paper(
                 files.append(p)
     if "metrics.json" not in kept:
         files.append(write_json(out_dir / "metrics.json", payload))
-    labels = [run_label(tr) for tr in trajs]
-    text = to_markdown(_readme(case, trajs, runs, labels, options.formats[0]))
+    run_names = [run_label(tr) for tr in trajs]
+    text = to_markdown(_readme(case, trajs, runs, run_names, options.formats[0]))
     if "README.md" not in kept:
         files.append(atomic_write(out_dir / "README.md", lambda fh: fh.write(text)))
     return {"runs": runs, "files": files, "kept": kept, "moved": moved, "record": note,

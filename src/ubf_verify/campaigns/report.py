@@ -14,7 +14,7 @@ import numpy as np
 
 from ..files import atomic_write
 from ..report.document import Block, Heading, Image, Para, Table, to_html, to_markdown
-from ..report.render import prose
+from ..report.render import labels, prose
 from ..simulation.layout import AXES
 from .robustness import TAU_CHANNELS, metric_columns
 from .spec import Campaign
@@ -168,8 +168,8 @@ def _blocks(c: Campaign, summary: list[dict], executor: str) -> list[Block]:
     ]  # fmt: skip
     if c.sizing:
         blocks.insert(3, Para(_text("sized", sizing=c.sizing)))
-    head = ["method", "runs", "violations", "rate", "95 % interval", "worst rho", "at t [s]",
-            "axis"]  # fmt: skip
+    columns = labels("campaign", "columns")
+    head = list(columns["summary"])
     rows = [[s["method"], s["runs"], s["violations"], _fmt(s["violation_rate"]),
              f"[{s['interval'][0]:.4g}, {s['interval'][1]:.4g}]", _fmt(s["worst_rho"]),
              _fmt(s["worst_time"]), s["worst_axis"]] for s in summary]  # fmt: skip
@@ -192,13 +192,14 @@ def _blocks(c: Campaign, summary: list[dict], executor: str) -> list[Block]:
                                          failures=s["solver_failures"], runs=s["runs"])))
         if s["mode"] == "falsify":
             o, b = s["optimizer"], s["baseline"]
+            random_search = labels("campaign", "random_search")
             blocks.append(_table(
-                ["search", "runs", "violations", "best rho", "runs to best",
-                 _text("to_common", rho=_fmt(o.get("common_rho"))), "to 1st crossing"],
+                [*columns["searches"][:5], _text("to_common", rho=_fmt(o.get("common_rho"))),
+                 *columns["searches"][5:]],
                 [[_text("search_name", name=o["name"], popsize=o["popsize"]), o["runs"],
                   o["violations"], _fmt(o["best_rho"]), _fmt(o["evaluations_to_best"]),
                   _fmt(o.get("evaluations_to_common")), _fmt(o["evaluations_to_violation"])],
-                 ["random sampling", b["runs"], b["violations"], _fmt(b["best_rho"]),
+                 [random_search, b["runs"], b["violations"], _fmt(b["best_rho"]),
                   _fmt(b["evaluations_to_best"]), _fmt(b.get("evaluations_to_common")),
                   _fmt(b["evaluations_to_violation"])]],
             ))  # fmt: skip

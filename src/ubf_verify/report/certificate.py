@@ -29,7 +29,7 @@ from .document import (
     Para,
     Table,
 )
-from .render import prose
+from .render import labels, prose
 
 __all__ = [
     "CertificateSection",
@@ -112,27 +112,24 @@ def certificate_sections(
     for case in cases:
         report = check_reports.get(case.name)
         if report is None or report.status != "run":
-            why = (report.note if report is not None and report.note else "the claim checks "
-                   "did not run")  # fmt: skip
-            out.append(CertificateSection(case.name, method, f"{why}, so Theorem 2 was not "
-                                          "certified"))  # fmt: skip
+            note = report.note if report is not None else ""
+            out.append(CertificateSection(case.name, method, _text("checks_not_run", note=note)))
             continue
         if not any(r["id"] == "thm2-certified" and r["barrier"] == sub.name
                    for r in report.results):  # fmt: skip
-            out.append(CertificateSection(case.name, method, "the claim checks gave no "
-                                          f"`thm2-certified` verdict for {method}"))
+            out.append(CertificateSection(case.name, method, _text("no_verdict", method=method)))
             continue
         try:
             # the checks' own certificate (made once per process): nothing is certified twice
             result = certificate(case, sub).as_dict()
         except (UnsupportedExpression, UserInputError, NotImplementedError) as exc:
-            out.append(CertificateSection(case.name, method, f"the certificate cannot handle "
-                                          f"{method!r} on this case: {exc}"))  # fmt: skip
+            out.append(CertificateSection(case.name, method, _text("cannot_handle",
+                                          method=repr(method), error=str(exc))))  # fmt: skip
             continue
         traj = trajectories.get(case.name, {}).get(method)
         if traj is None:
-            out.append(CertificateSection(case.name, method, f"{method}, the certified "
-                                          "controller, is not a column of this matrix"))
+            out.append(CertificateSection(case.name, method, _text("not_a_column",
+                                                                   method=method)))  # fmt: skip
             continue
         run = next(m for m in runs if m["case"] == case.name and m["method_id"] == method)
         result["tail_max_abs_z1"] = run["max_abs_z1_tail"]  # the run shown beside it
@@ -210,7 +207,7 @@ def section_blocks(sections: Sequence[CertificateSection], base: Path) -> list[B
                    radius=_g(paper.get("paper_radius")), tail=_vec(r.get("tail_max_abs_z1")))],
             ["saturation-region", _verdict(r, "saturation-region"), sat_numbers],
         ]  # fmt: skip
-        blocks.append(Table(["claim", "verdict", "numbers"], rows))
+        blocks.append(Table(list(labels("certificate", "columns")["claims"]), rows))
         bound = r.get("ultimate_bound_z1") or [None] * 3
         tail = r.get("tail_max_abs_z1") or [None] * 3
         radius = paper.get("paper_radius")
@@ -220,8 +217,7 @@ def section_blocks(sections: Sequence[CertificateSection], base: Path) -> list[B
             ok = b is not None and tm is not None and math.isfinite(b) and tm > 0
             axis_rows.append([axis, _g(b), _g(radius), _g(tm), _g(b / tm, 3) if ok else "-",
                               _g(radius / b, 3) if ok and radius else "-"])  # fmt: skip
-        blocks.append(Table(["axis", "certified bound", "paper radius", "simulated tail max",
-                             "certified / simulated", "paper / certified"], axis_rows))
+        blocks.append(Table(list(labels("certificate", "columns")["axes"]), axis_rows))
         above = [_AXES[i].split()[0] for i in range(3) if bound[i] is not None
                  and tail[i] is not None and tail[i] > bound[i]]  # fmt: skip
         if above:

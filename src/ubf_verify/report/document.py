@@ -29,7 +29,7 @@ from ..files import atomic_write
 from ..results import CheckReport, CompareResult, Contrast, Winner
 from ..simulation.metrics import library_versions
 from .figures import FIGURES
-from .render import html_page, markdown_page, prose
+from .render import html_page, labels, markdown_page, prose
 from .tables import METRIC_ROWS, fmt
 
 __all__ = [
@@ -199,6 +199,16 @@ def _text(macro: str, /, **values: Any) -> str:
     return prose("compare", macro, **values)
 
 
+def _heading(section: str) -> str:
+    """A section's heading (``headings`` of ``templates/compare.j2``)."""
+    return labels("compare", "headings")[section]
+
+
+def _columns(table: str) -> list[str]:
+    """A table's column headers (``columns`` of ``templates/compare.j2``)."""
+    return list(labels("compare", "columns")[table])
+
+
 def _title(result: CompareResult) -> str:
     ids = [s.id for s in result.methods]
     what = ", ".join(ids) if len(ids) <= 5 else f"{len(ids)} methods"
@@ -221,9 +231,9 @@ def _intro(result: CompareResult) -> list[Block]:
     return [
         Heading(1, _title(result)),
         Para(" ".join(text)),
-        Heading(2, "Methods"),
+        Heading(2, _heading("methods")),
         Table(
-            ["id", "controller", "barrier", "V", "observer", "description"],
+            _columns("methods"),
             [
                 [f"`{s.id}`", s.method.name, s.barrier, f"`{s.method.specification.V}`",
                  "yes" if s.observer else "no", s.description]
@@ -250,20 +260,10 @@ def _headline(result: CompareResult) -> list[Block]:
         )
     tails = sorted({m["tail_start"] for m in result.runs})
     return [
-        Heading(2, "Tail tracking error and smallest margin, every run"),
+        Heading(2, _heading("headline")),
         Para(_text("headline", tails=", ".join(f"{t:g}" for t in tails))),
         Table(
-            [
-                "case",
-                "method",
-                "tail RMS x [m]",
-                "tail RMS y [m]",
-                "tail RMS psi [rad]",
-                "smallest 1-|E|, whole run",
-                "smallest 1-|E|, tail",
-                "constraints",
-                "energy [N^2 s]",
-            ],
+            _columns("headline"),
             rows,
         ),
     ]
@@ -293,7 +293,7 @@ def _winners(result: CompareResult) -> list[Block]:
         rows.append([f"`{case}`", *(_winner_cell(result, case, key, f.winners[key])
                                      for key, *_ in WINNER_METRICS)])  # fmt: skip
     return [
-        Heading(3, "Which method wins which metric"),
+        Heading(3, _heading("winners")),
         Para(_text("winners", tie_pct=f"{100 * result.settings.tie:g}")),
         Table(header, rows),
         *_closest(result),
@@ -367,7 +367,7 @@ def _claims(result: CompareResult) -> list[Block]:
     for case in result.findings:
         items += _claim_items(result, case)
     s = result.settings
-    heading = Heading(3, "The paper's claims (Section 4.2), case by case")
+    heading = Heading(3, _heading("claims"))
     if not items:
         return [heading, Para(_not_the_paper(result))]
     return [
@@ -387,7 +387,7 @@ def _effects(result: CompareResult) -> list[Block]:
         for c in f.contrasts:
             rows.append([f"`{case}`", c.kind, f"`{c.a}` / `{c.b}`", c.isolates, _f(c.gmean),
                          _axes3(c.per_axis), _better_text(c)])  # fmt: skip
-    heading = Heading(3, "Barrier effect and observer effect, separated")
+    heading = Heading(3, _heading("effects"))
     if not rows:
         return [heading, Para(_text("no_effects"))]
     items = []
@@ -403,8 +403,7 @@ def _effects(result: CompareResult) -> list[Block]:
     return [
         heading,
         Para(_text("effects", tie_pct=f"{100 * result.settings.tie:g}")),
-        Table(["case", "kind", "ratio", "isolates", "geometric mean", "x, y, psi", "better"],
-              rows),  # fmt: skip
+        Table(_columns("effects"), rows),
         *([Para(_text("effects_factor")), Bullets(items)] if items else []),
     ]  # fmt: skip
 
@@ -427,17 +426,10 @@ def _inputs(result: CompareResult) -> list[Block]:
         return []
     window = sorted({a.initial_window for a in result.analyses.values()})
     return [
-        Heading(3, "How different are the control inputs"),
+        Heading(3, _heading("inputs")),
         Para(_text("inputs", windows=", ".join(f"{w:g}" for w in window))),
         Table(
-            [
-                "case",
-                "pair",
-                "isolates",
-                "rel. RMS diff, initial",
-                "rel. RMS diff, after",
-                "max |diff|",
-            ],
+            _columns("inputs"),
             rows,
         ),
     ]
@@ -460,16 +452,7 @@ def _terms_table(result: CompareResult, cases: Sequence[str]) -> Table:
                 ]
             )
     return Table(
-        [
-            "case",
-            "method",
-            "max |V1|",
-            "max |V1 - sum z1^2/2|",
-            "max |Upsilon|",
-            "max |Upsilon - z1|",
-            "max |n|",
-            "max |Hbar1|",
-        ],
+        _columns("terms"),
         rows,
     )
 
@@ -477,7 +460,7 @@ def _terms_table(result: CompareResult, cases: Sequence[str]) -> Table:
 def _remark6(result: CompareResult, figures: dict[str, list[Path]], base: Path) -> list[Block]:
     sym = [n for n, a in result.analyses.items() if a.bounds == "symmetric, time-varying"]
     free = [n for n, a in result.analyses.items() if not a.bounded]
-    heading = Heading(2, "Remark 6: symmetric time-varying bounds and no bounds")
+    heading = Heading(2, _heading("remark6"))
     if not sym and not free:
         return [heading, Para(_text("remark6_none"))]
     blocks: list[Block] = [
@@ -532,7 +515,7 @@ _SUMMARY_STEMS = ("summary_tail_rms", "summary_margin", "summary_effort", "summa
 
 
 def _summary(summary_files: Sequence[Path], base: Path) -> list[Block]:
-    blocks: list[Block] = [Heading(2, "Summary figures")]
+    blocks: list[Block] = [Heading(2, _heading("summary"))]
     shown = _embeddable(summary_files)
     for p in shown:
         if p.stem in _SUMMARY_STEMS:
@@ -565,7 +548,7 @@ def _verdict_cell(r: dict) -> str:
 
 def _check_rows(rows: Sequence[dict]) -> Table:
     return Table(
-        ["claim", "reference", "barrier", "verdict", "evidence", "counterexample"],
+        _columns("checks"),
         [[r["claim"], r["reference"], r["barrier"], _verdict_cell(r), r["evidence"],
           _counterexample_line(r)] for r in rows],
     )  # fmt: skip
@@ -593,7 +576,7 @@ def _case_independent(result: CompareResult) -> list[Block]:
     refs = ", ".join(dict.fromkeys(r["reference"] for r in rows))
     note = _text("expected_note") if any(r.get("expected") for r in rows) else ""
     return [
-        Heading(2, "Checks that do not depend on the case"),
+        Heading(2, _heading("case_independent")),
         Para(_text("case_independent", refs=refs, note=note) + ("" if note else " ")),
         _check_rows(rows),
     ]  # fmt: skip
@@ -636,7 +619,7 @@ def counterexample_table(data: Any) -> Table:
     """A counterexample as a short table: one row per sub-case (``where``), its values as
     ``name = value`` with numbers to 4 significant digits (not the raw JSON)."""
     if not isinstance(data, dict):
-        return Table(["where", "values"], [["—", _value_text(data)]])
+        return Table(_columns("counterexample"), [["—", _value_text(data)]])
     def values(pairs: list[tuple[str, Any]]) -> str:
         text = ", ".join(f"{n} = {_value_text(x)}" for n, x in pairs[:_CX_VALUES])
         more = len(pairs) - _CX_VALUES
@@ -649,7 +632,7 @@ def counterexample_table(data: Any) -> Table:
     for k, v in data.items():
         if isinstance(v, dict):
             rows.append([str(k), values(_leaves(v))])
-    return Table(["where", "values"], rows)
+    return Table(_columns("counterexample"), rows)
 
 
 #: Values per row of a counterexample table; the rest are in ``findings.json``.
@@ -770,7 +753,7 @@ def _glance(result: CompareResult, summary_files: Sequence[Path], base: Path) ->
         answer.append(_text("paper_unknown", text=_not_the_paper(result)))
     answer.append(_text("tie_note", tie_pct=f"{100 * tie:g}"))
     figure = next((p for p in _embeddable(summary_files) if p.stem == "summary_tail_rms"), None)
-    blocks: list[Block] = [Heading(2, "At a glance")]
+    blocks: list[Block] = [Heading(2, _heading("glance"))]
     if figure is not None:
         blocks.append(Side([Bullets(answer)], Image(figure.relative_to(base).as_posix(),
                                                     _text("summary_caption",
@@ -816,7 +799,7 @@ def _false_claims(result: CompareResult) -> list[Block]:
     if failed:
         blocks += [
             Para(_text("false_claims")),
-            Table(["claim", "barrier", "verdict"],
+            Table(_columns("false_claims"),
                   [[f"{r['id']}: {r['claim']}", r["barrier"], _verdict_cell(r)]
                    for r in failed]),
         ]  # fmt: skip
@@ -834,7 +817,7 @@ def _false_claims(result: CompareResult) -> list[Block]:
 
 
 def _per_case(result: CompareResult, figures: dict[str, list[Path]], base: Path) -> list[Block]:
-    blocks: list[Block] = [Heading(2, "Cases")]
+    blocks: list[Block] = [Heading(2, _heading("cases"))]
     look = _runs_by(result)
     for case in result.cases:
         runs = [look[(case.name, s.id)] for s in result.methods if (case.name, s.id) in look]
@@ -877,7 +860,7 @@ def _settings(result: CompareResult) -> list[Block]:
               tie=f"{st.tie:g}"),
         _text("settings_libraries", versions=library_versions()),
     ]
-    return [Heading(2, "Settings"), Bullets(items)]
+    return [Heading(2, _heading("settings")), Bullets(items)]
 
 
 def _collapsed(summary: str, blocks: list[Block]) -> list[Block]:
@@ -917,8 +900,8 @@ def build_report(
                    methods=", ".join(f"`{s.id}`" for s in result.methods))),  # fmt: skip
         *_glance(result, summary_files, base),
         *_case_independent(result),
-        Heading(2, "Details"),
-        Details("How the comparison is made, and the methods", intro[1:]),
+        Heading(2, _heading("details")),
+        Details(_heading("how"), intro[1:]),
         *_collapsed("", _headline(result)),
         *_collapsed("", _winners(result)),
         *_collapsed("", _claims(result)),

@@ -21,7 +21,7 @@ from typing import Any
 from jinja2 import Environment, PackageLoader, StrictUndefined
 from markupsafe import Markup
 
-__all__ = ["markdown_page", "html_page", "prose", "inline", "slug"]
+__all__ = ["markdown_page", "html_page", "prose", "labels", "inline", "slug"]
 
 #: MIME types of the figures the HTML page embeds.
 MIME = {".png": "image/png", ".svg": "image/svg+xml"}
@@ -111,14 +111,23 @@ def html_page(blocks: list, base: Path, title: str, toc: list) -> str:
 
 
 _BREAK = re.compile(r"[ \t]*\n\s*")
+#: Stands for a line break of a value while the template's own line breaks are joined.
+_KEPT = "\x00"
 
 
 def prose(document: str, name: str, /, **values: Any) -> str:
     """One piece of a document's wording: macro ``name`` of ``templates/<document>.j2``.
 
     A line break in the template is a space in the text (the macros are wrapped for reading);
-    the values are one-line text. The text is inline-marked Markdown, escaped when the HTML
-    page is rendered.
+    a line break inside a text value is kept. The text is inline-marked Markdown, escaped when
+    the HTML page is rendered.
     """
     macro = getattr(_markdown_env().get_template(f"{document}.j2").module, name)
-    return _BREAK.sub(" ", str(macro(**values))).strip()
+    kept = {k: v.replace("\n", _KEPT) if isinstance(v, str) else v for k, v in values.items()}
+    return _BREAK.sub(" ", str(macro(**kept))).strip().replace(_KEPT, "\n")
+
+
+def labels(document: str, name: str) -> Any:
+    """A table of labels of a document: the top-level ``{% set name = ... %}`` of
+    ``templates/<document>.j2`` (section headings, column headers)."""
+    return getattr(_markdown_env().get_template(f"{document}.j2").module, name)
