@@ -540,10 +540,10 @@ def _verdict_cell(r: dict) -> str:
     mark = ""
     if r["verdict"] == "failed":
         if r.get("expected"):
-            mark = " (expected)"
+            mark = "expected"
         elif r.get("claimed_by_paper") is False:
-            mark = " (no claim of the paper)"
-    return f"**{r['verdict']}**{mark}"
+            mark = "unclaimed"
+    return _text("verdict", verdict=r["verdict"], mark=mark)
 
 
 def _check_rows(rows: Sequence[dict]) -> Table:
@@ -623,7 +623,7 @@ def counterexample_table(data: Any) -> Table:
     def values(pairs: list[tuple[str, Any]]) -> str:
         text = ", ".join(f"{n} = {_value_text(x)}" for n, x in pairs[:_CX_VALUES])
         more = len(pairs) - _CX_VALUES
-        return text + (f", and {more} more (`findings.json`)" if more > 0 else "")
+        return text + (_text("more_values", n=more) if more > 0 else "")
 
     rows = []
     flat = [(k, v) for k, v in data.items() if not isinstance(v, dict)]
@@ -647,11 +647,8 @@ def _counterexample_line(r: dict) -> str:
     return "; ".join(v if w == "—" else f"{w}: {v}" for w, v in counterexample_table(data).rows)
 
 
-_CLAIM_COLUMNS = (
-    ("inside_bounds", "both keep z1 inside the bounds"),
-    ("pbf_more_precise", "the first tracks more precisely"),
-    ("inputs_almost_equal", "inputs almost equal after the initial phase"),
-)
+#: The paper's claims of Section 4.2 in the summary's table, by their key in the findings.
+_CLAIM_KEYS = ("inside_bounds", "pbf_more_precise", "inputs_almost_equal")
 
 
 def _gmean_rms(m: dict) -> float | None:
@@ -764,11 +761,10 @@ def _glance(result: CompareResult, summary_files: Sequence[Path], base: Path) ->
     for case, f in result.findings.items():
         if f.claims:
             rows.append([f"`{case}`", *("—" if f.claims.get(k) is None else f.claims[k].verdict
-                                        for k, _ in _CLAIM_COLUMNS)])  # fmt: skip
+                                        for k in _CLAIM_KEYS)])  # fmt: skip
     if rows and paper is not None:
-        header = ["case (Section 4.2)", "both keep z1 inside the bounds",
-                  f"`{paper[0]}` tracks more precisely than `{paper[1]}`",
-                  "inputs almost equal after the initial phase"]  # fmt: skip
+        first, second, third = labels("compare", "claim_columns")
+        header = [first, second, _text("pair_column", a=paper[0], b=paper[1]), third]
         blocks.append(Table(header, rows))
     blocks += _false_claims(result)
     winners = _winners(result)
