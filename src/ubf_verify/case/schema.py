@@ -5,13 +5,14 @@ the order they are written, with their converters, and :data:`SCHEMA` is the sam
 ``(key, required)`` pairs. :func:`ubf_verify.case.toml_io.case_from_toml` reads a file against
 it and :func:`case_to_toml` writes a :class:`~ubf_verify.case.model.Case` back in the same
 layout, so that reading the text gives an equal case. The model's ``Case.to_toml`` calls the
-writer, so the writer sits below the model and reads a case structurally (:class:`Case`).
+writer, so the writer sits below the model (it names the model's ``Case`` for annotations
+only).
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import tomli_w
@@ -22,32 +23,11 @@ from ..signals import AXES, ScalarSignal, VectorSignal
 from ..tables import Derived, Key, Reader, Table, kind, shown, subtable
 from ..vessel import VESSEL_PRESETS, VesselParams
 from .fields import DISTURBANCE_AXES, OLD_DISTURBANCE_AXES, read_only_vector
-from .uncertainty import Actuator, MeasurementNoise
+
+if TYPE_CHECKING:  # annotations only: the model imports this module to write itself
+    from .model import Case
 
 __all__ = ["SCHEMA", "TABLES", "case_data", "case_to_toml"]
-
-
-class Case(Protocol):
-    """What the writer reads of a case (:class:`ubf_verify.case.model.Case` has it)."""
-
-    name: str
-    title: str
-    description: str
-    t_final: float
-    tail_start: float
-    reference: VectorSignal
-    lower: VectorSignal
-    upper: VectorSignal
-    disturbance: VectorSignal
-    eta0: Any
-    nu0: Any
-    gains: Any
-    vessel: VesselParams
-    solver: Any
-    plant: VesselParams | None
-    actuator: Actuator | None
-    noise: MeasurementNoise | None
-    disturbance_scale: float
 
 
 def _expression_text(r: Reader, value: Any, key: str, allow_inf: bool) -> str:
