@@ -93,8 +93,8 @@ def test_runs_from_inside_a_certified_box_stay_inside_and_within_its_tau_bound(p
     delta = dtilde_box(M, PAPER.gains.kappa1, U_DOT)["delta"]
     sat = SaturationSettings()
     table = _time_table(PAPER, m.use_hbar, horizon_of_law(PAPER), sat.time_boxes)
-    box = invariant_box(PAPER, choice, 0.6, axes=axes, horizon_k=hz_k, table=table,
-                        w_box=delta, sat_settings=sat, settings=BoxSettings())  # fmt: skip
+    box = invariant_box(PAPER, choice, 0.6, axes=axes, horizon_k=hz_k, w_box=delta,
+                        settings=BoxSettings())  # fmt: skip
     assert box["status"] == "certified", box.get("reason")
     tau_sup, _ = tau_enclosure(PAPER, choice, 1.0, None, table, sat, barrier_levels=box["a"],
                                Q=box["Q"], d_tilde_box=delta)  # fmt: skip

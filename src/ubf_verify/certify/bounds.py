@@ -25,7 +25,7 @@ from ..interval import workprec
 from ..methods.definition import E
 from .horizon import Horizon, inf_bound
 
-__all__ = ["MONOTONE_DELTA", "ellipsoid_box", "invert_barrier", "z1_bound"]
+__all__ = ["MONOTONE_DELTA", "ellipsoid_box", "invert_barrier", "k_range", "z1_bound"]
 
 #: The bisection of the certificate of ``dV/dk <= 0`` ends at ``|E| = 1 - MONOTONE_DELTA``
 #: (its boundary part or the lemma of :mod:`.barrier_part` covers the rest); the bound also
@@ -38,6 +38,18 @@ def ellipsoid_box(c: float, W: np.ndarray) -> list[float]:
     Wi = np.linalg.inv(np.asarray(W, float))
     return [math.nextafter(math.sqrt(2 * c * float(Wi[i, i])) * (1 + 1e-12), math.inf)
             for i in range(Wi.shape[0])]  # fmt: skip
+
+
+@functools.lru_cache(maxsize=128)
+def k_range(k_expr: sympy.Expr, horizon: Horizon) -> tuple[float, float]:
+    """Rigorous ``[min_t k(t), max_t k(t)]`` over the horizon (``min`` floored at 1e-300).
+
+    Interval branch and bound (:func:`~.horizon.inf_bound`), cached per bound and horizon:
+    the certificate asks for the same range at every level it tries.
+    """
+    k_lo, _ = inf_bound(k_expr, horizon, 64, 40)
+    k_hi_neg, _ = inf_bound(-k_expr, horizon, 64, 40)
+    return max(k_lo, 1e-300), -k_hi_neg
 
 
 def invert_barrier(defn: Any, c: float, k: float, side: int) -> float:
@@ -108,10 +120,7 @@ def z1_bound(
             return {"bound": math.inf, "certified": False, "reason": "no quadratic limit"}
         return {"bound": math.nextafter(math.sqrt(c / c0), math.inf), "certified": True,
                 "k_range": [math.inf, math.inf]}  # fmt: skip
-    k_lo, _ = inf_bound(k_expr, horizon, 64, 40)
-    k_hi_neg, _ = inf_bound(-k_expr, horizon, 64, 40)
-    k_hi = -k_hi_neg
-    k_lo = max(k_lo, 1e-300)
+    k_lo, k_hi = k_range(k_expr, horizon)
     mono = _decreasing_in_k(defn, side)
     if mono["certified"]:
         # V(z, k) decreasing in k at fixed z: z_c(k) increasing, the bound is z_c(max k)

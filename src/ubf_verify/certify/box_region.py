@@ -55,12 +55,22 @@ from fractions import Fraction
 from typing import Any
 
 import numpy as np
+import sympy
 from mpmath import iv, mpf
 
 from ..interval import workprec
-from .bounds import _V_interval, invert_barrier
-from .horizon import Horizon, inf_bound
+from .bounds import _V_interval, invert_barrier, k_range
+from .horizon import Horizon
 from .initial import initial_parts
+from .saturation import (
+    SaturationSettings,
+    _time_table,
+    axis_E_boxes,
+    horizon_of_law,
+    k_power,
+    law_functions,
+    tau_enclosure,
+)
 from .sprocedure import _F, _inverse, _ldl_min_pivot, search_beta
 
 __all__ = [
@@ -123,10 +133,8 @@ class BoxSettings:
 
 
 def _k_range(k_sig: Any, horizon: Horizon) -> tuple[float, float]:
-    """Rigorous ``[min_t k(t), max_t k(t)]`` over the horizon."""
-    k_lo, _ = inf_bound(k_sig.expr, horizon, 64, 40)
-    k_hi_neg, _ = inf_bound(-k_sig.expr, horizon, 64, 40)
-    return max(k_lo, 1e-300), -k_hi_neg
+    """:func:`.bounds.k_range` of a bound signal."""
+    return k_range(sympy.sympify(k_sig.expr), horizon)
 
 
 def level_at_radius(defn: Any, rho: float, k_sig: Any, side: int, horizon: Horizon,
@@ -177,7 +185,7 @@ def face_radius(defn: Any, a: float, k_sig: Any, side: int, horizon: Horizon,
     return 0.0
 
 
-def rate_floor(axis: Any, H1: float, derive_n: bool, p: Any) -> float:
+def rate_floor(axis: Any, H1: float, derive_n: bool) -> float:
     """``q_i``: ``B_i <= -q_i |Upsilon_i| |z1_i|`` on the axis for every ``t`` (0 if none).
 
     From the axis's certificate of :mod:`.barrier_part`: ``H1`` for ``n`` derived; for
@@ -229,7 +237,7 @@ def cascade_bound(case: Any, defn: Any, derive_n: bool, axes: list[Any], c: floa
     Z = rotated_z2_bound(c, M)
     out: dict[str, Any] = {"Z": Z, "rate_floor": [], "rho": [], "A": [], "bound": []}
     for i in range(3):
-        q = rate_floor(axes[i], float(case.gains.H1[i]), derive_n, defn.p)
+        q = rate_floor(axes[i], float(case.gains.H1[i]), derive_n)
         out["rate_floor"].append(q)
         if q <= 0:
             out["rho"].append(math.inf)
@@ -440,13 +448,13 @@ def _face_matrices(zeta: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
     return Fxy, Fpsi
 
 
-def _solve(prob: Any) -> str:
+def _solve(prob: Any, solver: str) -> str:
     import cvxpy as cp
 
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-            prob.solve(solver="CLARABEL")
+            prob.solve(solver=solver)
     except (cp.error.SolverError, ValueError, ArithmeticError) as exc:
         return f"solver error: {exc}"
     return prob.status
@@ -471,7 +479,7 @@ def _z2_set(M: Any, H2: Any, w_box: Any, ups: Any, zeta: tuple[float, float], be
             Q - Fpsi >> m * np.eye(3), gamma <= (1 - settings.gamma_margin) * beta]  # fmt: skip
     if z20 is not None:
         cons.append(cp.quad_form(np.asarray(z20, float), Q) / 2 <= 1 - settings.gamma_margin)
-    status = _solve(cp.Problem(cp.Minimize(gamma), cons))
+    status = _solve(cp.Problem(cp.Minimize(gamma), cons), settings.solver)
     if Q.value is None or status not in ("optimal", "optimal_inaccurate"):
         return {"status": "infeasible", "beta": beta, "reason": f"z2 SDP {status}"}
     Qn = (Q.value + Q.value.T) / 2
@@ -529,8 +537,6 @@ def _upsilon_sup(case: Any, choice: Any, a: list[float], horizon: Horizon, setti
     ``Upsilon = k^(p-1) f'(E)`` is enclosed on boxes of ``k`` (``k_boxes`` over the certified
     range of ``k_i(t)``) times pieces of ``[0, E_max(k)]``; ``inf`` where ``|E|`` reaches 1.
     """
-    from .saturation import axis_E_boxes, k_power, law_functions
-
     defn = choice.method.barrier.definition
     F = law_functions(defn)
     out = []
@@ -561,7 +567,7 @@ def _upsilon_sup(case: Any, choice: Any, a: list[float], horizon: Horizon, setti
 
 
 def invariant_box(case: Any, choice: Any, s: float, *, axes: list[Any], horizon_k: Horizon,
-                  table: Any, w_box: Any, sat_settings: Any, settings: BoxSettings,
+                  w_box: Any, settings: BoxSettings,
                   z20: Any = None) -> dict[str, Any]:  # fmt: skip
     """Whether the box ``S(s)`` is certified forward invariant (module notes), and its data."""
     m = choice.method
@@ -571,7 +577,7 @@ def invariant_box(case: Any, choice: Any, s: float, *, axes: list[Any], horizon_
     out: dict[str, Any] = {"s": s, "a": a}
     if not all(math.isfinite(x) and x > 0 for x in a):
         return out | {"status": "inconclusive", "reason": "no finite barrier level"}
-    q = [rate_floor(axes[i], float(g.H1[i]), m.barrier.derive_n, defn.p) for i in range(3)]
+    q = [rate_floor(axes[i], float(g.H1[i]), m.barrier.derive_n) for i in range(3)]
     rho = []
     for i in range(3):
         rr = []
@@ -623,8 +629,6 @@ def box_region(case: Any, choice: Any, tau_max: np.ndarray, *, axes: list[Any],
         ``L`` with ``{V2 <= L}`` inside the box, ``V2`` with the (32) certificate's ``P``),
         ``initial`` (the case's start against the box), ``tried`` (every level tried).
     """
-    from .saturation import SaturationSettings, _time_table, horizon_of_law, tau_enclosure
-
     settings = settings or BoxSettings()
     sat_settings = sat_settings or SaturationSettings()
     say = progress or (lambda _m: None)
@@ -655,8 +659,8 @@ def box_region(case: Any, choice: Any, tau_max: np.ndarray, *, axes: list[Any],
             r = {"s": s, "status": "inconclusive",
                  "reason": f"no certified invariant box of d_tilde: {wb.get('reason')}"}
         else:
-            r = invariant_box(case, choice, s, axes=axes, horizon_k=horizon_k, table=table,
-                              w_box=wb["delta"], sat_settings=sat_settings, settings=settings,
+            r = invariant_box(case, choice, s, axes=axes, horizon_k=horizon_k,
+                              w_box=wb["delta"], settings=settings,
                               z20=init["z2"] if with_initial else None)  # fmt: skip
             r["d_tilde_box"] = wb["delta"] if observer else None
         if r["status"] == "certified":
