@@ -29,27 +29,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .methods.barrier import (
-    BARRIERS,
-    Barrier,
-    BarrierDomainError,
-    BarrierTerms,
-    as_float,
-    builtin_barrier,
-    get_barrier,
-    scalar_out,
-)
+from .methods import barrier as _barrier
+from .methods.barrier import *  # noqa: F403 (the registry, presented as methods.barrier has it)
+from .methods.barrier import BARRIERS, Barrier, as_float, builtin_barrier, scalar_out
 
-__all__ = [
-    "BARRIERS",
-    "Barrier",
-    "BarrierDomainError",
-    "BarrierTerms",
-    "builtin_barrier",
-    "get_barrier",
-    "normalized_error",
-    "select_bound",
-]
+__all__ = [*_barrier.__all__, "normalized_error", "select_bound"]
 
 FloatArray = NDArray[np.float64]
 
