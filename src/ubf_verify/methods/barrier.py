@@ -90,30 +90,40 @@ class Barrier:
         out = self.kernels.inside(as_float(z, "z"), as_float(k, "k"))
         return out[()] if out.ndim == 0 else out
 
-    def _one(self, key: str, z, k, outside: Outside, **extra) -> FloatArray:
-        if key in ("n", "n_dot") and not self.derive_n:
-            self.kernels.terms(z, k, outside=outside, which=())
-            shape = np.broadcast_shapes(np.shape(z), np.shape(k), *map(np.shape, extra.values()))
-            return scalar_out(np.zeros(shape))
-        return scalar_out(self.kernels.terms(z, k, outside=outside, which=(key,), **extra)[key])
+    def _evaluate(
+        self, which: tuple[str, ...], outside: Outside, *points: ArrayLike
+    ) -> dict[str, FloatArray]:
+        """The quantities ``which`` at ``points = (z, k[, k_dot, k_ddot, z_dot])`` from
+        :meth:`VectorKernels.terms`, with ``n = n_dot = 0`` where ``n`` is not derived."""
+        derived = tuple(key for key in which if self.derive_n or key not in ("n", "n_dot"))
+        # a zero n alone checks only z and k (its rates are not used)
+        checked = points if derived else points[:2]
+        out = self.kernels.terms(*checked, outside=outside, which=derived)
+        if len(derived) < len(which):
+            shape = np.broadcast_shapes(*map(np.shape, points))
+            out.update((key, np.zeros(shape)) for key in which if key not in out)
+        return {key: out[key] for key in which}
+
+    def _one(self, key: str, outside: Outside, *points: ArrayLike) -> FloatArray:
+        return scalar_out(self._evaluate((key,), outside, *points)[key])
 
     def V(self, z: ArrayLike, k: ArrayLike, *, outside: Outside = "raise") -> FloatArray:
         """Barrier value ``V`` [unit^2 for ``p = 2``]."""
-        return self._one("V", z, k, outside)
+        return self._one("V", outside, z, k)
 
     def dV_dz(self, z: ArrayLike, k: ArrayLike, *, outside: Outside = "raise") -> FloatArray:
         """``Upsilon = dV/dz`` (Eq. (25))."""
-        return self._one("dV_dz", z, k, outside)
+        return self._one("dV_dz", outside, z, k)
 
     def dV_dk(self, z: ArrayLike, k: ArrayLike, *, outside: Outside = "raise") -> FloatArray:
         """``dV/dk`` at fixed ``z``."""
-        return self._one("dV_dk", z, k, outside)
+        return self._one("dV_dk", outside, z, k)
 
     def n(
         self, z: ArrayLike, k: ArrayLike, k_dot: ArrayLike, *, outside: Outside = "raise"
     ) -> FloatArray:
         """Compensation term of Remark 3, ``n = k_dot (dV/dk) / (dV/dz)`` [unit/s]."""
-        return self._one("n", z, k, outside, k_dot=k_dot)
+        return self._one("n", outside, z, k, k_dot)
 
     def n_dot(
         self,
@@ -126,7 +136,7 @@ class Barrier:
         outside: Outside = "raise",
     ) -> FloatArray:
         """Total time derivative of :meth:`n` along ``z(t)``, ``k(t)`` [unit/s^2]."""
-        return self._one("n_dot", z, k, outside, k_dot=k_dot, k_ddot=k_ddot, z_dot=z_dot)
+        return self._one("n_dot", outside, z, k, k_dot, k_ddot, z_dot)
 
     def terms(
         self,
@@ -139,10 +149,8 @@ class Barrier:
         outside: Outside = "raise",
     ) -> BarrierTerms:
         """Every quantity at once (one preparation of the points)."""
-        which = ("V", "dV_dz", "dV_dk") + (("n", "n_dot") if self.derive_n else ())
-        out = self.kernels.terms(z, k, k_dot, k_ddot, z_dot, outside=outside, which=which)
-        zero = np.zeros_like(out["V"])
-        return BarrierTerms(*(scalar_out(out.get(key, zero)) for key in BarrierTerms._fields))
+        out = self._evaluate(BarrierTerms._fields, outside, z, k, k_dot, k_ddot, z_dot)
+        return BarrierTerms(*map(scalar_out, out.values()))
 
     def law_terms(
         self,
@@ -155,10 +163,8 @@ class Barrier:
         outside: Outside = "raise",
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """``(Upsilon, n, n_dot)``, what the control law needs (Eqs. (17), (25), (28))."""
-        which = ("dV_dz",) + (("n", "n_dot") if self.derive_n else ())
-        out = self.kernels.terms(z, k, k_dot, k_ddot, z_dot, outside=outside, which=which)
-        zero = np.zeros_like(out["dV_dz"])
-        return out["dV_dz"], out.get("n", zero), out.get("n_dot", zero)
+        out = self._evaluate(("dV_dz", "n", "n_dot"), outside, z, k, k_dot, k_ddot, z_dot)
+        return out["dV_dz"], out["n"], out["n_dot"]
 
     def __repr__(self) -> str:
         return f"Barrier({self.name!r}, V={self.definition.text!r})"
