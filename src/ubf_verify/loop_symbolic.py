@@ -37,6 +37,8 @@ rad/s] (not the ``w`` of :func:`~ubf_verify.control_law.control_terms`); ``H1`` 
 gain ``H1_i`` > 0 [1/s]; ``beta`` (:data:`BETA`) regularisation under the root [1/s^2];
 ``k_l``, ``k_u`` (:data:`KL`, :data:`KU`) bound magnitudes > 0 [m or rad]; ``k_l_dot``,
 ``k_u_dot`` (:data:`KLD`, :data:`KUD`) their rates; ``Hbar1`` (:data:`HBAR`) >= 0 [1/s].
+Defined in :mod:`ubf_verify.symbols` (with :data:`~ubf_verify.symbols.E` and the other
+symbols of a barrier's definition) and presented here.
 """
 
 from __future__ import annotations
@@ -48,9 +50,9 @@ from typing import Any
 
 import sympy
 
-from .methods.definition import E as _E
-from .methods.definition import Z
 from .methods.registry import Method, MethodChoice, resolve_method
+from .symbols import BETA, H1, HBAR, KL, KLD, KU, KUD, W, Z  # the loop's symbols, presented here
+from .symbols import E as _E
 
 __all__ = [
     "BETA",
@@ -71,19 +73,6 @@ __all__ = [
     "error_loop",
     "hbar1_expr",
 ]
-
-#: ``w = (R(psi) z2)_i``, the velocity error seen in the earth frame [m/s or rad/s].
-W = sympy.Symbol("w", real=True)
-#: Gain ``H1_i`` of (17) [1/s].
-H1 = sympy.Symbol("H1", positive=True)
-#: Regularisation ``beta`` under the root of ``Hbar1`` [1/s^2] (0 in the paper).
-BETA = sympy.Symbol("beta", nonnegative=True)
-#: Bound magnitudes ``k_l``, ``k_u`` of the axis [m or rad].
-KL, KU = sympy.symbols("k_l k_u", positive=True)
-#: Their rates ``k_l_dot``, ``k_u_dot`` [m/s or rad/s].
-KLD, KUD = sympy.symbols("k_l_dot k_u_dot", real=True)
-#: ``Hbar1_i`` as a symbol (>= 0); its value is :func:`hbar1_expr`.
-HBAR = sympy.Symbol("Hbar1", nonnegative=True)
 
 #: Sign regions of ``z``: key -> (sign of ``z``, description). Eqs. (5)-(6).
 REGIONS: dict[str, tuple[int, str]] = {"u": (1, "z1 > 0 (k = k_u)"),

@@ -24,6 +24,7 @@ import mpmath
 import sympy
 from sympy.printing.pycode import PythonCodePrinter
 
+from ..symbols import E
 from .generated import label, load_generated
 
 if TYPE_CHECKING:
@@ -82,7 +83,6 @@ def _closed_form_is_accurate(u: Univariate, switch: float) -> bool:
     switch (no cancellation there: ``E / (1 - E^2)`` is, ``(1 - E^2) L / E - E`` is not)."""
     if u.is_zero or u.expr.has(sympy.Abs):
         return False
-    E = sympy.Symbol("E", real=True)
     try:
         f_float = sympy.lambdify(E, u.expr, "math")
         f_mp = sympy.lambdify(E, u.expr, "mpmath")

@@ -32,6 +32,8 @@ import numpy as np
 import sympy
 from numpy.typing import ArrayLike, NDArray
 
+from ..symbols import D
+
 if TYPE_CHECKING:
     from ..methods.definition import BarrierDefinition, Univariate
 
@@ -66,7 +68,7 @@ def _mono(*pairs: tuple[FloatArray, int]) -> FloatArray:
         if e == 0:
             continue
         m, ex = np.frexp(x)
-        part = m ** e if e > 0 else 1.0 / m ** (-e)
+        part = m**e if e > 0 else 1.0 / m ** (-e)
         mant = part if mant is None else mant * part
         expo = ex * e if expo is None else expo + ex * e
         # keep the mantissa product in range
@@ -102,9 +104,8 @@ class _Compiled:
             else:
                 raise ValueError(f"the series of {u.name} does not converge at |E| = 0.3")
         self.coeffs = u.coeffs[:n_terms]
-        d = sympy.Symbol("d", positive=True)
-        self.plus: Callable[[FloatArray], FloatArray] = sympy.lambdify(d, u.plus, "numpy")
-        self.minus: Callable[[FloatArray], FloatArray] = sympy.lambdify(d, u.minus, "numpy")
+        self.plus: Callable[[FloatArray], FloatArray] = sympy.lambdify(D, u.plus, "numpy")
+        self.minus: Callable[[FloatArray], FloatArray] = sympy.lambdify(D, u.minus, "numpy")
 
     def poly(self, E: FloatArray) -> FloatArray:
         """``P(E^step)`` by Horner's rule."""

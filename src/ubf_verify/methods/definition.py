@@ -40,6 +40,7 @@ import sympy
 from ..cache import read_entry, write_entry
 from ..errors import UserInputError
 from ..expressions import ALLOWED_FUNCTIONS, ExpressionError, parse_expression
+from ..symbols import D, E, K, Z  # the barrier's symbols, presented here
 from . import budget, taylor
 from .budget import MAX_DERIVED_NODES, MAX_INPUT_NODES, Budget, check_size
 
@@ -54,15 +55,6 @@ __all__ = [
     "ctx_function",
     "define_barrier",
 ]
-
-#: Normalised error ``E = z / k`` [-] (Eq. (7)).
-E = sympy.Symbol("E", real=True)
-#: Selected bound ``k`` (Eq. (6)) [m or rad].
-K = sympy.Symbol("k", positive=True)
-#: Position error of one axis ``z = z1_i`` [m or rad].
-Z = sympy.Symbol("z", real=True)
-#: Distance to the boundary ``d = 1 - |E|`` [-].
-D = sympy.Symbol("d", positive=True)
 
 #: Powers of ``E`` in the series of ``f`` (enough for the switch points of the kernels).
 SERIES_ORDER = 120
