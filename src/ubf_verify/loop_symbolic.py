@@ -177,20 +177,11 @@ class ClosedLoop:
     observer: bool
     axes: dict[str, AxisLoop]
 
-    @property
-    def use_hbar(self) -> bool:
-        """The method's ``[law] hbar1``."""
-        return self.method.use_hbar
-
-    @property
-    def derive_n(self) -> bool:
-        """Whether the law uses the derived ``n`` (Remark 3)."""
-        return self.method.barrier.derive_n
-
     def law(self) -> dict[str, Any]:
         """The law as text (both regions), for the evidence of a result."""
-        return {"method": self.method_id, "hbar1": self.use_hbar,
-                "n": "derived" if self.derive_n else "zero", "observer": self.observer,
+        return {"method": self.method_id, "hbar1": self.method.use_hbar,
+                "n": "derived" if self.method.barrier.derive_n else "zero",
+                "observer": self.observer,
                 "V": self.method.barrier.definition.text,
                 "regions": {s: a.describe() for s, a in self.axes.items()}}  # fmt: skip
 
