@@ -175,6 +175,7 @@ class Trajectory:
 
     @property
     def observer(self) -> bool:
+        """Whether the disturbance observer (24) was in the loop (``settings.observer``)."""
         return self.settings.observer
 
     @property
