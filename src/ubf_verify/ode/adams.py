@@ -33,7 +33,7 @@ import math
 import numba as nb
 import numpy as np
 
-from .driver import compile_entry, drive
+from .driver import compile_entry
 from .signatures import STEP_TOO_SMALL, SUCCESS, TOLERANCE_TOO_SMALL
 
 __all__ = ["MAX_ORDER", "integrate"]
@@ -397,24 +397,7 @@ def _advance(state, rhs, p, t, h, t1, rtol, atol, max_step, counters):
     return code, t_new, h_next, y, (hst[1], y, ist[1], phi, c)
 
 
-def _integrate(
-    rhs, event, metric, t0, t1, y0, p, t_eval, rtol, atol, max_step, first_step, max_steps,
-    use_event, direction, terminal, use_metric, store, Y, acc, t_events, y_events, counters,
-    y_end, halt, diag,
-):  # fmt: skip
-    """Integrate ``dy/dt = rhs(t, y, p)`` from ``t0`` to ``t1`` (``t1 > t0``).
-
-    The loop :func:`.driver.drive` with this method's step and interpolant: arguments
-    (:data:`.driver.INTEGRATE_SIGNATURE`), outputs and return value as there; ``n_rejected``
-    counts the failed step attempts.
-    """
-    return drive(
-        _start, _advance, _interpolate,
-        rhs, event, metric, t0, t1, y0, p, t_eval, rtol, atol, max_step, first_step,
-        max_steps, use_event, direction, terminal, use_metric, store, Y, acc, t_events,
-        y_events, counters, y_end, halt, diag,
-    )  # fmt: skip
-
-
-#: The compiled integrator (see :func:`_integrate`), cached on disk.
-integrate = compile_entry(_integrate)
+#: The compiled integrator: :func:`.driver.drive` with this method's step and interpolant
+#: (arguments :data:`.driver.INTEGRATE_SIGNATURE`, outputs and return value as there;
+#: ``n_rejected`` counts the failed step attempts), cached on disk.
+integrate = compile_entry(_start, _advance, _interpolate)

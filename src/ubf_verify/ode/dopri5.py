@@ -46,7 +46,7 @@ import math
 import numba as nb
 import numpy as np
 
-from .driver import INTEGRATE_SIGNATURE, RETRY, compile_entry, drive
+from .driver import INTEGRATE_SIGNATURE, RETRY, compile_entry
 from .signatures import STEP_TOO_SMALL, SUCCESS
 from .tableaux import ERROR_ORDER, A, B, C, E, P
 
@@ -250,23 +250,7 @@ def _dense_at(interpolant, t, out):
     _dense(t_old, h, y, Q, t, out)
 
 
-def _integrate(
-    rhs, event, metric, t0, t1, y0, p, t_eval, rtol, atol, max_step, first_step, max_steps,
-    use_event, direction, terminal, use_metric, store, Y, acc, t_events, y_events, counters,
-    y_end, halt, diag,
-):  # fmt: skip
-    """Integrate ``dy/dt = rhs(t, y, p)`` from ``t0`` to ``t1`` (``t1 > t0``).
-
-    The loop :func:`.driver.drive` with this method's step and dense output: arguments
-    (:data:`.driver.INTEGRATE_SIGNATURE`), outputs and return value as there.
-    """
-    return drive(
-        _start, _advance, _dense_at,
-        rhs, event, metric, t0, t1, y0, p, t_eval, rtol, atol, max_step, first_step,
-        max_steps, use_event, direction, terminal, use_metric, store, Y, acc, t_events,
-        y_events, counters, y_end, halt, diag,
-    )  # fmt: skip
-
-
-#: The compiled integrator (see :func:`_integrate`), cached on disk.
-integrate = compile_entry(_integrate)
+#: The compiled integrator: :func:`.driver.drive` with this method's step and dense
+#: output (arguments :data:`.driver.INTEGRATE_SIGNATURE`, outputs and return value as
+#: there), cached on disk.
+integrate = compile_entry(_start, _advance, _dense_at)

@@ -23,14 +23,14 @@ wall-clock flag (read before every attempt) and the step-size collapse rule of
 :mod:`ubf_verify.step_budget`.
 
 :func:`drive`, ``start`` and ``advance`` are inlined into each method's compiled entry
-point (``inline="always"``), where the method's functions are module globals: calls to
-them are direct, and numba caches the entry point on disk (a function passed as a value
-to a compiled function that is not inlined is a dynamic global, which numba does not
-cache). Every argument of an inlined call is one more reference count of each of its
-arrays, so a method keeps its state to a few arrays and ``evaluate`` (called at every
-sample) is a plain compiled function. The entry points are named with :func:`loop_tag`,
-a hash of the integrators' source files, so that numba's disk cache never serves an
-integrator compiled from an older loop.
+point (``inline="always"``), made by :func:`compile_entry`, where the method's functions
+are globals: calls to them are direct, and numba caches the entry point on disk (a
+function passed as a value to a compiled function that is not inlined is a dynamic
+global, which numba does not cache). Every argument of an inlined call is one more
+reference count of each of its arrays, so a method keeps its state to a few arrays and
+``evaluate`` (called at every sample) is a plain compiled function. The entry points are
+named with :func:`loop_tag`, a hash of the integrators' source files, so that numba's
+disk cache never serves an integrator compiled from an older loop.
 """
 
 from __future__ import annotations
@@ -38,6 +38,7 @@ from __future__ import annotations
 import functools
 import hashlib
 from pathlib import Path
+from types import FunctionType
 
 import numba as nb
 import numpy as np
@@ -252,12 +253,41 @@ def loop_tag() -> str:
     return digest.hexdigest()[:12]
 
 
-def compile_entry(func):
-    """``func`` (a method's call of :func:`drive`) compiled as an integrator entry point.
+def _entry(
+    rhs, event, metric, t0, t1, y0, p, t_eval, rtol, atol, max_step, first_step, max_steps,
+    use_event, direction, terminal, use_metric, store, Y, acc, t_events, y_events, counters,
+    y_end, halt, diag,
+):  # fmt: skip
+    """Integrate ``dy/dt = rhs(t, y, p)`` from ``t0`` to ``t1`` (``t1 > t0``) by one method.
 
-    Of :data:`INTEGRATE_SIGNATURE`, cached on disk under a name with :func:`loop_tag`.
-    numba cannot pass the arguments on as ``*args`` to a function of an explicit
-    signature, so each method spells the parameter list out.
+    The loop :func:`drive` with the method's ``start``, ``advance`` and ``evaluate``, the
+    globals of each copy :func:`compile_entry` makes: arguments
+    (:data:`INTEGRATE_SIGNATURE`), outputs and return value as there.
     """
-    func.__qualname__ = f"{func.__name__}_{loop_tag()}"
+    return drive(
+        start, advance, evaluate,  # noqa: F821 (globals of each copy: compile_entry)
+        rhs, event, metric, t0, t1, y0, p, t_eval, rtol, atol, max_step, first_step,
+        max_steps, use_event, direction, terminal, use_metric, store, Y, acc, t_events,
+        y_events, counters, y_end, halt, diag,
+    )  # fmt: skip
+
+
+def compile_entry(start, advance, evaluate):
+    """The compiled integrator entry point of the method of ``start``, ``advance`` and
+    ``evaluate`` (module docstring).
+
+    A copy of :func:`_entry` (its code, in this file) whose globals are :func:`drive` and
+    the method's three functions, so that numba inlines them into it as it does functions
+    of a module, and caches it on disk: a closure over them would not be loaded again
+    (numba keys its cache of a closure by the pickled cell contents, and a dispatcher
+    pickles with an id drawn anew in each process). Of :data:`INTEGRATE_SIGNATURE`, named
+    ``integrate_<method module>_<loop_tag>`` (see :func:`loop_tag`); the method's module
+    is that of ``start``.
+    """
+    module = start.py_func.__module__
+    scope = {"__name__": module, "drive": drive, "start": start, "advance": advance,
+             "evaluate": evaluate}  # fmt: skip
+    func = FunctionType(_entry.__code__, scope, "integrate")
+    func.__qualname__ = f"integrate_{module.rpartition('.')[2]}_{loop_tag()}"
+    func.__doc__ = _entry.__doc__
     return nb.njit(INTEGRATE_SIGNATURE, cache=True, nogil=True)(func)
