@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+from collections.abc import Callable
 from pathlib import Path
 from types import FunctionType
 
@@ -272,7 +273,7 @@ def _entry(
     )  # fmt: skip
 
 
-def compile_entry(start, advance, evaluate):
+def compile_entry(start: Callable, advance: Callable, evaluate: Callable) -> Callable:
     """The compiled integrator entry point of the method of ``start``, ``advance`` and
     ``evaluate`` (module docstring).
 
