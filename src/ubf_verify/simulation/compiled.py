@@ -82,7 +82,13 @@ from .layout import (
     jet_evaluator,
     loop_parameters,
 )
-from .loop_parts import axis_margin, hbar1_scalar, noise_scalar, saturate_scalar
+from .loop_parts import (
+    axis_margin,
+    hbar1_scalar,
+    noise_scalar,
+    observer_output,
+    saturate_scalar,
+)
 from .metrics import (
     _A_TAIL_START,
     FOLDS,
@@ -182,6 +188,7 @@ _LEAVES = (
     axis_margin,
     hbar1_scalar,
     noise_scalar,
+    observer_output,
     saturate_scalar,
     measured_state,
 )

@@ -55,6 +55,7 @@ from .loop_parts import (
     generated_axis_terms,
     hbar1_scalar,
     noise_scalar,
+    observer_output,
     saturate_scalar,
 )
 
@@ -220,9 +221,10 @@ def loop_terms(axis_terms, jet, t, x, p) -> tuple:
     """
     eta_m, nu_m = measured_state(t, x, p)
     nt = coriolis_damping(p[P_CD : P_CD + 18], nu_m[0], nu_m[1], nu_m[2])
-    if p[P_OBSERVER] != 0.0:  # loop_parts.observer_output, Eq. (24), per axis
+    if p[P_OBSERVER] != 0.0:  # Eq. (24), per axis
         k1 = p[P_KAPPA1]
-        d_hat = (k1 * (nu_m[0] - x[6]), k1 * (nu_m[1] - x[7]), k1 * (nu_m[2] - x[8]))
+        d_hat = (observer_output(k1, nu_m[0], x[6]), observer_output(k1, nu_m[1], x[7]),
+                 observer_output(k1, nu_m[2], x[8]))  # fmt: skip
     else:
         d_hat = (0.0, 0.0, 0.0)
     terms = law_terms(

@@ -84,8 +84,8 @@ def observer_output(kappa1, nu, x2_hat):
     """The observer's estimate ``d_hat = kappa1 (nu - x2_hat)`` of Eq. (24) [N, N, N m].
 
     ``nu`` the velocities the observer sees (measured) [m/s, m/s, rad/s], ``x2_hat`` its
-    state; floats or broadcasting arrays. The compiled loop writes the same product per
-    axis in :func:`~.fused.loop_terms` (numba compiles only the loop's registered kernels).
+    state; floats or broadcasting arrays. :func:`~.fused.loop_terms` calls it per axis
+    (numba compiles it there as a registered kernel).
     """
     return kappa1 * (nu - x2_hat)
 
