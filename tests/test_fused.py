@@ -12,6 +12,7 @@ from ubf_verify.control_law import control_terms, get_method
 from ubf_verify.simulation import simulate
 from ubf_verify.simulation.compiled import COMPILED_METHOD
 from ubf_verify.simulation.fused import scalar_control_terms
+from ubf_verify.simulation.layout import loop_parameters
 
 T_SHORT = 20.0  # [s]
 
@@ -39,6 +40,7 @@ def test_scalar_control_terms_equal_control_terms(method, case_name):
     case = load_case(case_name)
     g = case.gains
     m = get_method(method)
+    p = loop_parameters(case, m.use_hbar, observer=False)
     rng = np.random.default_rng(7)
     for _ in range(60):
         t = float(rng.uniform(0.0, 300.0))
@@ -50,7 +52,8 @@ def test_scalar_control_terms_equal_control_terms(method, case_name):
         eta = ref[0] + z1
         nu, d_hat = rng.normal(size=3), rng.normal(size=3) * 10
         a = control_terms(m, case.vessel, eta, nu, d_hat, ref, lo, up, g.H1, g.H2, g.beta)
-        b = scalar_control_terms(m, case.vessel, eta, nu, d_hat, ref, lo, up, g.H1, g.H2, g.beta)
+        jet = np.concatenate([ref, lo, up]).ravel()  # the flat jet of simulation.layout
+        b = scalar_control_terms(m, p, jet, eta, nu, d_hat)
         for name in a._fields:
             x, y = np.asarray(getattr(a, name)), np.asarray(getattr(b, name))
             np.testing.assert_allclose(y, x, rtol=1e-10, atol=1e-12, err_msg=name)

@@ -10,10 +10,10 @@ block; :class:`FusedLoop` runs them on Python floats, for SciPy's integrators
 
 numpy on 3-vectors is dominated by per-call overhead, so the right-hand side
 runs on Python floats with the scalar kernels of
-:mod:`~ubf_verify.simulation.loop_parts`; :func:`scalar_control_terms` is the
-control law of :func:`ubf_verify.control_law.control_terms` at one instant
-(tested equal), and the four time signals come from one compiled
-:class:`~ubf_verify.simulation.layout.JetEvaluator`.
+:mod:`~ubf_verify.simulation.loop_parts`; :func:`scalar_control_terms` gives the law
+of :func:`law_terms` at one instant as the :class:`~ubf_verify.control_law.ControlTerms`
+of the numpy law :func:`ubf_verify.control_law.control_terms` (tested equal), and the
+four time signals come from one compiled :class:`~ubf_verify.simulation.layout.JetEvaluator`.
 """
 
 from __future__ import annotations
@@ -26,7 +26,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..case import Case
 from ..control_law import ControlTerms, Method, get_method
-from ..vessel import VesselParams
 from .layout import (
     DISTURBANCE,
     LOWER,
@@ -283,29 +282,34 @@ def closed_loop_rhs(axis_terms, jet, t, x, p, out) -> None:
 
 def scalar_control_terms(
     method: str | Method,
-    vessel: VesselParams,
+    p: ArrayLike,
+    jet: ArrayLike,
     eta: ArrayLike,
     nu: ArrayLike,
     d_hat: ArrayLike,
-    ref: ArrayLike,
-    lower: ArrayLike,
-    upper: ArrayLike,
-    H1: ArrayLike,
-    H2: ArrayLike,
-    beta: float = 0.0,
 ) -> ControlTerms:
-    """:func:`ubf_verify.control_law.control_terms` at one instant, on Python floats.
+    """The production law :func:`law_terms` at one instant, as a :class:`ControlTerms`.
 
-    The same mathematics (Eqs. (4)-(7), (17), (25), (28), (39)-(40), Remark 3)
-    evaluated per axis without array overhead, with the scalar kernels of
-    :mod:`~ubf_verify.simulation.loop_parts`. Used by the right-hand side of
-    :class:`FusedLoop`; the tests check it against ``control_terms``.
+    Evaluated on Python floats with the loop's own inputs, as :func:`loop_terms` feeds it:
+    the gains, the ``Hbar1`` switch and the controller's model from the parameter vector,
+    reference and bounds from the flat jet. The tests check it against the independent
+    numpy law :func:`ubf_verify.control_law.control_terms`.
 
     Parameters
     ----------
-    method, vessel, eta, nu, d_hat, ref, lower, upper, H1, H2, beta
-        As for :func:`~ubf_verify.control_law.control_terms`, unbatched:
-        ``eta``, ``nu``, ``d_hat`` of shape (3,), jets of shape (3, 3).
+    method : str or Method
+        Controller design (its barrier kernel, :func:`barrier_kernel`).
+    p : array_like, shape (P_SIZE,)
+        The loop's parameter vector (:func:`~.layout.loop_parameters`): ``H1`` [1/s],
+        ``H2`` [N s/m, N s/m, N m s], ``beta`` [1/s^2], the ``Hbar1`` switch, ``M`` and the
+        coefficients of ``C(nu) nu + D(nu) nu`` of the controller's model.
+    jet : array_like, shape (LAW_JET_SIZE,) or (JET_SIZE,)
+        The flat jet (:mod:`.layout`): ``eta_d``, ``k_l`` and ``k_u`` with their first two
+        time derivatives [m, m, rad; per s, per s^2].
+    eta, nu : array_like, shape (3,)
+        Pose [m, m, rad] and body velocities [m/s, m/s, rad/s] the law sees.
+    d_hat : array_like, shape (3,)
+        Disturbance estimate [N, N, N m]; zeros without an observer.
 
     Returns
     -------
@@ -313,14 +317,13 @@ def scalar_control_terms(
         Arrays of shape (3,) (``inside`` a bool).
     """
     method = get_method(method)
-    jet = np.concatenate([np.asarray(a, float).ravel() for a in (ref, lower, upper)]).tolist()
-    eta_t = tuple(np.asarray(eta, float).tolist())
+    p = np.asarray(p, float).tolist()
     nu_t = tuple(np.asarray(nu, float).tolist())
-    nt = coriolis_damping(vessel.cd_coefficients, *nu_t)
+    nt = coriolis_damping(p[P_CD : P_CD + 18], *nu_t)
     out = law_terms(
-        barrier_kernel(method), method.use_hbar, float(beta), np.asarray(H1, float).tolist(),
-        np.asarray(H2, float).tolist(), np.asarray(vessel.M, float).ravel().tolist(), eta_t,
-        nu_t, tuple(np.asarray(d_hat, float).tolist()), jet, nt,
+        barrier_kernel(method), p[P_HBAR] != 0.0, p[P_BETA], p[P_H1 : P_H1 + 3],
+        p[P_H2 : P_H2 + 3], p[P_M : P_M + 9], tuple(np.asarray(eta, float).tolist()), nu_t,
+        tuple(np.asarray(d_hat, float).tolist()), np.asarray(jet, float).tolist(), nt,
     )  # fmt: skip
     arrays = [np.array(v, dtype=float) if i != 5 else bool(v) for i, v in enumerate(out)]
     z1, z1d, k, kd, E, inside, Hb, n, alpha, alpha_dot, z2, Up, tau = arrays
