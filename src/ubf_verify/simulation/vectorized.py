@@ -200,10 +200,8 @@ class StackedLoop:
     ----------
     cases : sequence of Case
         One case per member (members may share a case object).
-    method : Method
-        Controller design.
-    observer : bool
-        Whether the observer of Eq. (24) is in the loop.
+    method, observer
+        As for :class:`~.fused.FusedLoop` (``method`` a :class:`Method`, not a name).
 
     Attributes
     ----------
