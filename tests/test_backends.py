@@ -11,7 +11,7 @@ from ubf_verify.simulation import BACKENDS, Backend, simulate
 from ubf_verify.simulation.backends import FusedBackend
 from ubf_verify.simulation.layout import loop_parameters
 from ubf_verify.simulation.settings import BACKEND_DESCRIPTIONS
-from ubf_verify.simulation.trajectory import build_trajectory
+from ubf_verify.simulation.trajectory import SampledRun, build_trajectory
 from ubf_verify.simulation.vectorized import trajectory_from_loop
 
 #: Signals a trajectory stores, compared between the loop's samples and the numpy law.
@@ -74,7 +74,9 @@ def test_compiled_samples_equal_the_numpy_law(case_name, method):
     """The samples of a compiled run come from its loop; the numpy law is the oracle."""
     traj = simulate(case_name, method, backend="fused", t_final=20.0)
     assert traj.settings.solver.method == "Adams"
-    oracle = build_trajectory(traj.case, traj.settings, traj.t, traj.eta, traj.nu, traj.x2_hat)
+    oracle = build_trajectory(
+        SampledRun(traj.case, traj.settings, traj.t, traj.eta, traj.nu, traj.x2_hat)
+    )
     _assert_same_samples(traj, oracle)
     assert traj.tau_cmd is None and oracle.tau_cmd is None
 
@@ -83,14 +85,18 @@ def test_compiled_samples_equal_the_numpy_law(case_name, method):
                                              ("fused", {"solver_method": "LSODA"})])  # fmt: skip
 def test_every_backends_samples_equal_the_numpy_law(backend, options):
     traj = simulate("paper", "pbf", backend=backend, t_final=10.0, **options)
-    oracle = build_trajectory(traj.case, traj.settings, traj.t, traj.eta, traj.nu, traj.x2_hat)
+    oracle = build_trajectory(
+        SampledRun(traj.case, traj.settings, traj.t, traj.eta, traj.nu, traj.x2_hat)
+    )
     _assert_same_samples(traj, oracle)
 
 
 def test_compiled_samples_with_mismatch_saturation_and_noise():
     case = case_from_toml(load_case("paper", t_final=20.0).to_toml() + UNCERTAIN, source="u.toml")
     traj = simulate(case, "pbf", backend="fused")
-    oracle = build_trajectory(case, traj.settings, traj.t, traj.eta, traj.nu, traj.x2_hat)
+    oracle = build_trajectory(
+        SampledRun(case, traj.settings, traj.t, traj.eta, traj.nu, traj.x2_hat)
+    )
     _assert_same_samples(traj, oracle)
     np.testing.assert_allclose(traj.tau_cmd, oracle.tau_cmd, rtol=1e-12, atol=1e-9)
     assert np.any(traj.tau_cmd != traj.tau)  # the actuator saturates in this run
@@ -99,7 +105,9 @@ def test_compiled_samples_with_mismatch_saturation_and_noise():
 def test_a_wrong_sample_column_is_caught():
     """The comparison above fails when the loop's samples are not the law's."""
     traj = simulate("paper", "pbf", backend="fused", t_final=20.0)
-    oracle = build_trajectory(traj.case, traj.settings, traj.t, traj.eta, traj.nu, traj.x2_hat)
+    oracle = build_trajectory(
+        SampledRun(traj.case, traj.settings, traj.t, traj.eta, traj.nu, traj.x2_hat)
+    )
     traj.alpha, traj.Upsilon = traj.Upsilon, traj.alpha
     with pytest.raises(AssertionError):
         _assert_same_samples(traj, oracle)

@@ -42,7 +42,7 @@ from ..errors import SettingsError
 from .events import StepMonitor, crossing_axis, locate_crossing
 from .layout import initial_state
 from .settings import SimulationSettings
-from .trajectory import Trajectory, build_trajectory
+from .trajectory import SampledRun, Trajectory, build_trajectory
 
 __all__ = [
     "BATCH_CHUNK",
@@ -200,10 +200,7 @@ class EnsembleResult:
         wall time divided by the number of members.
         """
         t, x, status = self.member(i)
-        x2 = x[:, 6:9] if self.x2_hat is not None else None
-        return build_trajectory(
-            self.cases[i], self.settings, t, x[:, 0:3], x[:, 3:6], x2, **status
-        )
+        return build_trajectory(SampledRun.of_states(self.cases[i], self.settings, t, x), **status)
 
     def member(self, i: int) -> tuple[NDArray, NDArray, dict[str, Any]]:
         """Member ``i``'s sample times, states ``[eta, nu, x2_hat]`` (N, n) and run status.

@@ -54,7 +54,7 @@ from .systems import (
     observer_system,
     vessel_system,
 )
-from .trajectory import Trajectory, build_trajectory
+from .trajectory import SampledRun, Trajectory, build_trajectory
 from .vectorized import loop_trajectory
 
 __all__ = ["build_closed_loop", "prepare", "run", "LOOP_INPUTS"]
@@ -303,10 +303,7 @@ def run(
     if sampled is None:  # the loop itself at the samples
         return loop_trajectory(case, settings, t, x, **status)
     # the loop's inputs enter the law only here: the numpy law on what it saw
-    x2_hat = x[:, 6:9] if settings.observer else None
-    return build_trajectory(
-        case, settings, t, x[:, :3], x[:, 3:6], x2_hat, inputs=sampled, **status
-    )
+    return build_trajectory(SampledRun.of_states(case, settings, t, x), inputs=sampled, **status)
 
 
 def _loop_inputs(inputs: Callable[[float], NDArray], t: float) -> NDArray[np.float64]:

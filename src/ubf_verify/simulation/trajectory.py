@@ -14,7 +14,7 @@ from __future__ import annotations
 import csv
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,7 +23,7 @@ from ..barriers import normalized_error, select_bound
 from ..case import Case
 from ..control_law import barrier_sum, control_terms
 from ..files import atomic_write
-from .layout import AXES
+from .layout import AXES, ETA, NU, X2_HAT
 from .loop_parts import observer_output
 from .metrics import trajectory_metrics
 from .names import (
@@ -44,6 +44,7 @@ __all__ = [
     "AXES",
     "CSV_COLUMNS",
     "LAW_SIGNALS",
+    "SampledRun",
     "Trajectory",
     "assemble_trajectory",
     "build_trajectory",
@@ -296,13 +297,45 @@ class Trajectory:
         return df
 
 
+class SampledRun(NamedTuple):
+    """What was simulated and its integrated states at the output samples.
+
+    What :func:`build_trajectory` and :func:`assemble_trajectory` build a
+    :class:`Trajectory` on; :meth:`of_states` splits the loop's state vector.
+
+    Attributes
+    ----------
+    case : Case
+        What was simulated.
+    settings : SimulationSettings
+        Controller, observer setting and solver of the run.
+    t : ndarray, shape (N,)
+        Sample times [s].
+    eta, nu : ndarray, shape (N, 3)
+        Poses [m, m, rad] and body velocities [m/s, m/s, rad/s].
+    x2_hat : ndarray, shape (N, 3) or None
+        Observer state [m/s, m/s, rad/s] (``None`` without the observer).
+    """
+
+    case: Case
+    settings: SimulationSettings
+    t: NDArray
+    eta: NDArray
+    nu: NDArray
+    x2_hat: NDArray | None
+
+    @classmethod
+    def of_states(
+        cls, case: Case, settings: SimulationSettings, t: NDArray, x: NDArray
+    ) -> SampledRun:
+        """The run whose loop states ``x = [eta, nu, x2_hat]`` (N, n) (:mod:`.layout`) were
+        sampled at the times ``t`` [s]; ``x2_hat`` only with the observer of ``settings``."""
+        x2_hat = x[:, X2_HAT] if settings.observer else None
+        return cls(case, settings, np.asarray(t, float), x[:, ETA], x[:, NU], x2_hat)
+
+
 def build_trajectory(
-    case: Case,
-    settings: SimulationSettings,
-    t: NDArray,
-    eta: NDArray,
-    nu: NDArray,
-    x2_hat: NDArray | None,
+    sampled: SampledRun,
     *,
     wall_time_s: float = 0.0,
     solver_success: bool = True,
@@ -319,20 +352,18 @@ def build_trajectory(
 
     Parameters
     ----------
-    case, settings
-        What was simulated.
-    t : ndarray, shape (N,)
-        Sample times [s].
-    eta, nu : ndarray, shape (N, 3)
-        Vessel states.
-    x2_hat : ndarray, shape (N, 3) or None
-        Observer state (``None`` without the observer).
+    sampled : SampledRun
+        What was simulated, the sample times [s] and the states there.
+    wall_time_s, solver_success, solver_message
+        The run's wall time [s] and the solver's outcome, as :class:`Trajectory` keeps them.
+    t_violation, axis_violation
+        As for :func:`assemble_trajectory`.
     inputs : ndarray, shape (N, 12) or None
         The closed-loop inputs :data:`~.names.LOOP_INPUTS` at the samples; ``None`` for
         zeros. The law is recomputed on what it saw: ``eta + eta_noise``,
         ``nu + nu_noise``, ``eta_d + eta_offset``; ``d`` includes ``d_extra``.
     """
-    t = np.asarray(t, float)
+    case, settings, t, eta, nu, x2_hat = sampled
     ref = case.reference.jet(t)
     lower = case.lower.jet(t)
     upper = case.upper.jet(t)
@@ -364,8 +395,8 @@ def build_trajectory(
         tau_cmd, tau = tau, case.active_actuator.saturate(tau)
     law = {name: getattr(terms, name) for name in LAW_SIGNALS}
     return assemble_trajectory(
-        case, settings, t, eta, nu, x2_hat, ref_c, lower[:, 0, :], upper[:, 0, :], d,
-        d_hat, law, tau, tau_cmd, measured=eta_m is not eta, wall_time_s=wall_time_s,
+        sampled, ref_c, lower[:, 0, :], upper[:, 0, :], d, d_hat, law, tau, tau_cmd,
+        measured=eta_m is not eta, wall_time_s=wall_time_s,
         solver_success=solver_success, solver_message=solver_message,
         t_violation=t_violation, axis_violation=axis_violation, inputs=inputs,
     )  # fmt: skip
@@ -376,12 +407,7 @@ LAW_SIGNALS = ("z1", "k", "E", "z2", "alpha", "Upsilon", "n", "Hbar1")
 
 
 def assemble_trajectory(
-    case: Case,
-    settings: SimulationSettings,
-    t: NDArray,
-    eta: NDArray,
-    nu: NDArray,
-    x2_hat: NDArray | None,
+    sampled: SampledRun,
     ref: NDArray,
     k_lower: NDArray,
     k_upper: NDArray,
@@ -400,6 +426,8 @@ def assemble_trajectory(
 
     Parameters
     ----------
+    sampled : SampledRun
+        What was simulated, the sample times [s] and the states there.
     ref : ndarray, shape (N, 3, 3)
         Jet of the reference the law tracked (``[sample, order, axis]``).
     k_lower, k_upper : ndarray, shape (N, 3)
@@ -419,6 +447,7 @@ def assemble_trajectory(
         The other :class:`Trajectory` fields of the run: ``wall_time_s``,
         ``solver_success``, ``solver_message``, ``inputs``.
     """
+    case, settings, t, eta, nu, x2_hat = sampled
     z1, k, E, z2 = law["z1"], law["k"], law["E"], law["z2"]
     if measured:  # the constraint: true pose against the tracked eta_d
         z1 = eta - ref[:, 0, :]

@@ -50,7 +50,13 @@ from .layout import (
     state_size,
 )
 from .settings import SimulationSettings
-from .trajectory import LAW_SIGNALS, Trajectory, assemble_trajectory, build_trajectory
+from .trajectory import (
+    LAW_SIGNALS,
+    SampledRun,
+    Trajectory,
+    assemble_trajectory,
+    build_trajectory,
+)
 
 __all__ = [
     "ROW",
@@ -295,8 +301,7 @@ def loop_trajectory(
     numpy law (:func:`~.trajectory.build_trajectory`), whichever integrated the states.
     """
     if not numba_available():
-        x2_hat = x[:, 6:9] if settings.observer else None
-        return build_trajectory(case, settings, t, x[:, 0:3], x[:, 3:6], x2_hat, **status)
+        return build_trajectory(SampledRun.of_states(case, settings, t, x), **status)
     p = loop_parameters(case, settings.controller.use_hbar, settings.observer)
     return trajectory_from_loop(case, settings, t, x, p, **status)
 
@@ -316,8 +321,7 @@ def trajectory_from_loop(
     s_ref, s_lo, s_up, s_d = (i // 9 for i in (REFERENCE, LOWER, UPPER, DISTURBANCE))
     tau_cmd = rows["tau_cmd"] if case.active_actuator is not None else None
     return assemble_trajectory(
-        case, settings, np.asarray(t, float), x[:, 0:3], x[:, 3:6],
-        x[:, 6:9] if settings.observer else None, jet[:, s_ref], jet[:, s_lo, 0, :],
+        SampledRun.of_states(case, settings, t, x), jet[:, s_ref], jet[:, s_lo, 0, :],
         jet[:, s_up, 0, :], case.disturbance_scale * jet[:, s_d, 0, :], rows["d_hat"],
         {name: rows[name] for name in LAW_SIGNALS}, rows["tau"], tau_cmd,
         measured=case.active_noise is not None, **status,
