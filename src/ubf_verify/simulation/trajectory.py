@@ -66,8 +66,7 @@ CSV_COLUMNS = (
 )
 
 _PANDAS_MISSING = (
-    "Trajectory.to_dataframe needs pandas, an optional dependency: "
-    "pip install 'ubf-verify[pandas]'"
+    "Trajectory.to_dataframe needs pandas, an optional dependency: pip install 'ubf-verify[pandas]'"
 )
 
 
