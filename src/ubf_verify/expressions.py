@@ -29,6 +29,7 @@ from collections.abc import Callable, Mapping
 import sympy
 
 from .errors import UserInputError
+from .symbols import T
 
 __all__ = [
     "is_zero",
@@ -41,8 +42,8 @@ __all__ = [
     "MAX_EXPONENT",
 ]
 
-#: The time symbol ``t`` [s] every parsed expression depends on.
-TIME = sympy.Symbol("t", real=True)
+#: The time symbol ``t`` [s] every parsed expression depends on (:data:`ubf_verify.symbols.T`).
+TIME = T
 
 #: Functions an expression may call, each with exactly one argument.
 ALLOWED_FUNCTIONS: dict[str, Callable[[sympy.Expr], sympy.Expr]] = {

@@ -13,7 +13,12 @@ from __future__ import annotations
 
 import sympy
 
-__all__ = ["BETA", "D", "E", "H1", "HBAR", "K", "KL", "KLD", "KU", "KUD", "W", "Z"]
+__all__ = ["BETA", "D", "E", "H1", "HBAR", "K", "KL", "KLD", "KU", "KUD", "T", "W", "Z", "ZD"]
+
+#: Time ``t`` [s]: every parsed signal expression depends on it.
+T = sympy.Symbol("t", real=True)
+#: Time derivative ``z_dot`` of one axis' position error [m/s or rad/s].
+ZD = sympy.Symbol("z_dot", real=True)
 
 #: Normalised error ``E = z / k`` [-] (Eq. (7)).
 E = sympy.Symbol("E", real=True)

@@ -29,6 +29,7 @@ import sympy
 from ..expressions import is_zero
 from ..loop_symbolic import BETA, H1, HBAR, KL, KLD, KU, KUD, AxisLoop, W, Z, axis_loop
 from ..loop_symbolic import REGIONS as _SIDES
+from ..symbols import ZD, T
 
 __all__ = ["AxisModel", "axis_model", "is_zero", "nonpositive_certificate", "REGIONS"]
 
@@ -36,8 +37,7 @@ __all__ = ["AxisModel", "axis_model", "is_zero", "nonpositive_certificate", "REG
 REGIONS: dict[str, tuple[int, str]] = {text: (sign, side) for side, (sign, text) in
                                        _SIDES.items()}  # fmt: skip
 
-t = sympy.Symbol("t", real=True)
-ZD = sympy.Symbol("z_dot", real=True)
+t = T
 
 
 @dataclass

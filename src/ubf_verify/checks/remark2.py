@@ -38,6 +38,7 @@ from mpmath import mp, mpf
 from ..kernels.vector import BarrierDomainError
 from ..methods.definition import E
 from ..sign_certificate import leading_term
+from ..symbols import Z
 from ._common import CheckResult, workprec
 from ._models import BarrierModel, get_model
 from ._subject import resolve_subject
@@ -176,7 +177,7 @@ def check(
     sub = resolve_subject(barrier)
     d = sub.definition
     p = d.p
-    zs_ = sympy.Symbol("z", real=True)
+    zs_ = Z
     lead, nxt = _limit_terms(d.f.expr)
     if lead is None:
         limit: Any = sympy.Integer(0)
