@@ -103,6 +103,15 @@ def _V_interval(defn: Any, z: float, ka: float, kb: float) -> Any:
     return defn.mp_V(iv.mpf(z) / k, k, iv)
 
 
+def _v_at_least(defn: Any, c: float, z: float, ka: float, kb: float) -> bool:
+    """Whether ``V(z, k) >= c`` is proven for every ``k`` in ``[ka, kb]`` (interval
+    arithmetic at the caller's working precision); ``False`` where the interval fails."""
+    try:
+        return bool(mpf(_V_interval(defn, z, ka, kb).a) >= c)
+    except (ValueError, ZeroDivisionError, OverflowError, TypeError):
+        return False
+
+
 def z1_bound(
     defn: Any, c: float, k_expr: sympy.Expr, side: int, horizon: Horizon, max_boxes: int = 400
 ) -> dict[str, Any]:
@@ -128,11 +137,7 @@ def z1_bound(
         # a margin of 1 / (1 - delta) on the candidate (see MONOTONE_DELTA)
         if cand / (1 - MONOTONE_DELTA) < k_hi:
             with workprec(96):
-                try:
-                    v = _V_interval(defn, side * cand, k_hi, k_hi)
-                    ok = mpf(v.a) >= c
-                except (ValueError, ZeroDivisionError, OverflowError, TypeError):
-                    ok = False
+                ok = _v_at_least(defn, c, side * cand, k_hi, k_hi)
             if ok:
                 return {"bound": math.nextafter(cand / (1 - MONOTONE_DELTA), math.inf),
                         "certified": True,
@@ -165,12 +170,7 @@ def z1_bound(
                 if edge < kb:
                     stack.append((edge, kb))
                 continue
-            try:
-                v = _V_interval(defn, side * cand, ka, kb)
-                ok = mpf(v.a) >= c
-            except (ValueError, ZeroDivisionError, OverflowError, TypeError):
-                ok = False
-            if ok:
+            if _v_at_least(defn, c, side * cand, ka, kb):
                 best = max(best, cand)
                 continue
             m = (ka + kb) / 2
