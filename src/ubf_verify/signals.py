@@ -297,10 +297,7 @@ class VectorSignal:
     def jet(self, t: ArrayLike) -> NDArray[np.float64]:
         """Values and first two time derivatives of the three components.
 
-        Parameters
-        ----------
-        t : float or array_like
-            Time [s], any shape.
+        Parameters as :meth:`ScalarSignal.jet`.
 
         Returns
         -------

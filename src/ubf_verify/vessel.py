@@ -156,10 +156,7 @@ class VesselParams:
     def D(self, nu: ArrayLike) -> NDArray[np.float64]:
         """Nonlinear damping matrix ``D(nu)``, Eq. (1).
 
-        Parameters
-        ----------
-        nu : array_like, shape (..., 3)
-            Body velocities ``[u, v, r]`` [m/s, m/s, rad/s].
+        Parameters as :meth:`C`.
 
         Returns
         -------
