@@ -128,32 +128,32 @@ class SolverOptions:
 
     def __post_init__(self) -> None:
         src = "<solver>"
+
+        def error(key: str, reason: str) -> CaseError:
+            return CaseError(src, f"solver.{key}", reason)
+
         if not isinstance(self.method, str):
-            raise CaseError(src, "solver.method", f"expected a string, got {self.method!r}")
+            raise error("method", f"expected a string, got {self.method!r}")
         known = SOLVER_METHODS + COMPILED_SOLVER_METHODS
         if self.method not in known:
-            raise CaseError(
-                src,
-                "solver.method",
+            raise error(
+                "method",
                 f"unknown method {self.method!r}{suggest(self.method, known)}; "
                 f"choose one of {', '.join(known)}",
             )
         rtol = real(self.rtol, src, "solver.rtol")
         if not MIN_RTOL <= rtol < 1:
-            raise CaseError(
-                src,
-                "solver.rtol",
+            raise error(
+                "rtol",
                 f"must lie in [{MIN_RTOL:.3g}, 1), got {rtol!r} (SciPy's solvers raise a "
                 f"smaller rtol to 100 x machine epsilon = {MIN_RTOL:.3g})",
             )
         atol = real(self.atol, src, "solver.atol")
         if atol <= 0:
-            raise CaseError(src, "solver.atol", f"must be positive, got {atol!r}")
+            raise error("atol", f"must be positive, got {atol!r}")
         max_step = real(self.max_step, src, "solver.max_step")
         if max_step < MIN_MAX_STEP:
-            raise CaseError(
-                src, "solver.max_step", f"must be at least {MIN_MAX_STEP:g} s, got {max_step!r}"
-            )
+            raise error("max_step", f"must be at least {MIN_MAX_STEP:g} s, got {max_step!r}")
         object.__setattr__(self, "rtol", rtol)
         object.__setattr__(self, "atol", atol)
         object.__setattr__(self, "max_step", max_step)
