@@ -209,6 +209,12 @@ def _columns(table: str) -> list[str]:
     return list(labels("compare", "columns")[table])
 
 
+def _table_section(level: int, section: str, text: str, rows: list[list[str]]) -> list[Block]:
+    """A section of a heading, one paragraph ``text`` and the table of ``rows`` under the
+    section's own column headers."""
+    return [Heading(level, _heading(section)), Para(text), Table(_columns(section), rows)]
+
+
 def _title(result: CompareResult) -> str:
     ids = [s.id for s in result.methods]
     what = ", ".join(ids) if len(ids) <= 5 else f"{len(ids)} methods"
@@ -259,14 +265,8 @@ def _headline(result: CompareResult) -> list[Block]:
             ]
         )
     tails = sorted({m["tail_start"] for m in result.runs})
-    return [
-        Heading(2, _heading("headline")),
-        Para(_text("headline", tails=", ".join(f"{t:g}" for t in tails))),
-        Table(
-            _columns("headline"),
-            rows,
-        ),
-    ]
+    text = _text("headline", tails=", ".join(f"{t:g}" for t in tails))
+    return _table_section(2, "headline", text, rows)
 
 
 def _metric_value(result: CompareResult, case: str, mid: str, key: str) -> float | None:
@@ -387,9 +387,8 @@ def _effects(result: CompareResult) -> list[Block]:
         for c in f.contrasts:
             rows.append([f"`{case}`", c.kind, f"`{c.a}` / `{c.b}`", c.isolates, _f(c.gmean),
                          _axes3(c.per_axis), _better_text(c)])  # fmt: skip
-    heading = Heading(3, _heading("effects"))
     if not rows:
-        return [heading, Para(_text("no_effects"))]
+        return [Heading(3, _heading("effects")), Para(_text("no_effects"))]
     items = []
     for case, f in result.findings.items():
         e = f.effects
@@ -400,10 +399,9 @@ def _effects(result: CompareResult) -> list[Block]:
                                barrier=_f(e.magnitude["barrier"]),
                                ratios="; ".join(f"`{x.a}` / `{x.b}` {_f(x.gmean)}"
                                                 for x in r.values())))  # fmt: skip
+    text = _text("effects", tie_pct=f"{100 * result.settings.tie:g}")
     return [
-        heading,
-        Para(_text("effects", tie_pct=f"{100 * result.settings.tie:g}")),
-        Table(_columns("effects"), rows),
+        *_table_section(3, "effects", text, rows),
         *([Para(_text("effects_factor")), Bullets(items)] if items else []),
     ]  # fmt: skip
 
@@ -425,14 +423,8 @@ def _inputs(result: CompareResult) -> list[Block]:
     if not rows:
         return []
     window = sorted({a.initial_window for a in result.analyses.values()})
-    return [
-        Heading(3, _heading("inputs")),
-        Para(_text("inputs", windows=", ".join(f"{w:g}" for w in window))),
-        Table(
-            _columns("inputs"),
-            rows,
-        ),
-    ]
+    text = _text("inputs", windows=", ".join(f"{w:g}" for w in window))
+    return _table_section(3, "inputs", text, rows)
 
 
 def _terms_table(result: CompareResult, cases: Sequence[str]) -> Table:
