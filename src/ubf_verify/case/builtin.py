@@ -70,9 +70,7 @@ def load_case(case: str | os.PathLike[str] | Case, **overrides: Any) -> Case:
         A :class:`Case` (returned as is, or with the overrides applied), the name of a
         built-in case (see :func:`list_cases`), or the path of a TOML case file.
     **overrides
-        ``t_final`` [s] and/or ``tail_start`` [s]; ``None`` values are ignored. A
-        ``tail_start`` equal to the default follows an overridden ``t_final`` (see
-        :func:`case_from_toml`).
+        As for :func:`case_from_toml`, for a :class:`Case` too.
 
     Returns
     -------
