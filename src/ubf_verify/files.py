@@ -106,7 +106,13 @@ def check_regular_file(
     """Refuse ``path`` unless it is a regular file of at most ``max_bytes``; nothing is opened.
 
     For a reader that opens the file itself (pyarrow reading a campaign's Parquet part):
-    call this first, so a FIFO or device never reaches that reader.
+    call this first, so a FIFO or device never reaches that reader. Parameters and errors as
+    :func:`read_bytes`.
+
+    Returns
+    -------
+    os.stat_result
+        The file's ``stat``.
     """
     source = os.fspath(path) if source is None else source
     try:
@@ -196,7 +202,11 @@ def read_text(
     source: str | None = None,
     error: ErrorFactory = FileReadError,
 ) -> str:
-    """The UTF-8 text of a regular file (see :func:`read_bytes`); a leading BOM is dropped."""
+    """The UTF-8 text of a regular file (see :func:`read_bytes`); a leading BOM is dropped.
+
+    Parameters as :func:`read_bytes`; text that is not UTF-8 is refused through ``error``
+    too, naming the line of the first bad byte.
+    """
     source = os.fspath(path) if source is None else source
     raw = read_bytes(path, max_bytes=max_bytes, what=what, source=source, error=error)
     try:
@@ -345,10 +355,11 @@ def read_toml(
     source: str | None = None,
     error: ErrorFactory = FileReadError,
 ) -> dict[str, Any]:
-    """A TOML file through :func:`read_text` and :func:`parse_toml`."""
-    source = os.fspath(path) if source is None else source
-    text = read_text(path, max_bytes=max_bytes, what=what, source=source, error=error)
-    return parse_toml(text, source=source, max_depth=max_depth, error=error)
+    """A TOML file through :func:`read_text` and :func:`parse_toml`.
+
+    Parameters as :func:`read_bytes`; ``max_depth`` is the deepest nesting accepted.
+    """
+    return _read_parsed(parse_toml, path, max_bytes, max_depth, what, source, error)
 
 
 def read_json(
@@ -360,10 +371,21 @@ def read_json(
     source: str | None = None,
     error: ErrorFactory = FileReadError,
 ) -> Any:
-    """A JSON file through :func:`read_text` and :func:`parse_json`."""
+    """A JSON file through :func:`read_text` and :func:`parse_json`.
+
+    Parameters as :func:`read_toml`.
+    """
+    return _read_parsed(parse_json, path, max_bytes, max_depth, what, source, error)
+
+
+def _read_parsed(parse: Callable[..., Any], path: str | os.PathLike[str], max_bytes: int,
+                 max_depth: int, what: str, source: str | None,
+                 error: ErrorFactory) -> Any:  # fmt: skip
+    """``parse`` (:func:`parse_toml` or :func:`parse_json`) of the text :func:`read_text`
+    reads, both naming the file ``source`` (default: the path)."""
     source = os.fspath(path) if source is None else source
     text = read_text(path, max_bytes=max_bytes, what=what, source=source, error=error)
-    return parse_json(text, source=source, max_depth=max_depth, error=error)
+    return parse(text, source=source, max_depth=max_depth, error=error)
 
 
 def atomic_write(
