@@ -12,7 +12,12 @@ from ubf_verify.case import load_case
 from ubf_verify.certify.barrier_part import BarrierSettings, axis_barrier_part
 from ubf_verify.certify.horizon import common_period, horizon_for
 from ubf_verify.certify.run import certify, initial_V2
-from ubf_verify.certify.sprocedure import optimise, solve_fixed_beta1, verify_exact
+from ubf_verify.certify.sprocedure import (
+    QuadraticProgram,
+    optimise,
+    solve_fixed_beta1,
+    verify_exact,
+)
 from ubf_verify.control_law import control_terms
 from ubf_verify.kinematics import rotation
 from ubf_verify.loop_symbolic import error_loop
@@ -91,16 +96,16 @@ def test_error_loop_split_and_z2_dot_equal_the_implemented_law():
 
 
 def test_sdp_point_is_verified_exactly_and_a_perturbed_point_is_not():
-    q = solve_fixed_beta1(M, np.array([2.0, 2, 2]), 40.0, BOX, 0.05, observer=True)
+    program = QuadraticProgram(M, np.array([2.0, 2, 2]), 40.0, BOX, observer=True)
+    q = solve_fixed_beta1(program, 0.05)
     assert q.status == "certified" and q.min_pivot > 0
-    bad = verify_exact(M, np.array([2.0, 2, 2]), 40.0, BOX, 0.05, q.P, q.lam * 0.5,
-                       observer=True)  # fmt: skip
+    bad = verify_exact(program, 0.05, q.P, q.lam * 0.5)
     assert bad.status != "certified"
 
 
 @pytest.mark.parametrize("H2, kappa1", [([-0.1, 2.0, 2.0], 40.0), ([2.0, 2.0, 2.0], -1.0)])
 def test_unstable_z2_or_observer_cannot_be_certified(H2, kappa1):
-    best, _ = optimise(M, np.array(H2), kappa1, BOX, 8.0, observer=True)
+    best, _ = optimise(QuadraticProgram(M, np.array(H2), kappa1, BOX, observer=True), 8.0)
     assert best.status != "certified"
 
 
@@ -108,9 +113,9 @@ def test_paper_preconditions_are_not_needed_by_the_certificate():
     """H2 - I/2 not positive definite and kappa1 <= 1 break (33), not (32): the
     (z2, d_tilde) loop is a cascade of two stable systems. The certificate says so, with a
     larger c (the runs of the slow property test confirm it independently)."""
-    best, _ = optimise(M, np.array([0.3, 0.3, 0.3]), 0.5, BOX, 8.0, observer=True)
+    best, _ = optimise(QuadraticProgram(M, np.array([0.3, 0.3, 0.3]), 0.5, BOX, observer=True), 8.0)
     assert best.status == "certified"
-    good, _ = optimise(M, np.array([2.0, 2, 2]), 40.0, BOX, 8.0, observer=True)
+    good, _ = optimise(QuadraticProgram(M, np.array([2.0, 2, 2]), 40.0, BOX, observer=True), 8.0)
     assert best.c > 10 * good.c
 
 

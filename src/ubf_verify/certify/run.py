@@ -30,7 +30,7 @@ from .bounds import ellipsoid_box, z1_bound
 from .horizon import horizon_for, sup_abs_bound
 from .initial import initial_V2
 from .result import CertifyResult, PartVerdict
-from .sprocedure import P_MODES, SdpSettings, optimise
+from .sprocedure import P_MODES, QuadraticProgram, SdpSettings, optimise
 
 __all__ = ["certify", "parse_tau_max", "initial_V2"]
 
@@ -214,8 +214,8 @@ def certify(
     quad = None
     trace: list[dict[str, float]] = []
     if box is not None and beta1_bar > 0:
-        quad, trace = optimise(the_case.vessel.M, g.H2, g.kappa1, box, beta1_bar,
-                               observer=observer, p_mode=p_mode, settings=sdp)  # fmt: skip
+        program = QuadraticProgram(the_case.vessel.M, g.H2, g.kappa1, box, observer, p_mode)
+        quad, trace = optimise(program, beta1_bar, settings=sdp)
     evidence["quadratic_part"] = {
         "p_mode": p_mode, "settings": sdp.as_dict(), "beta1_max_from_barrier": beta1_bar,
         "status": None if quad is None else quad.status,

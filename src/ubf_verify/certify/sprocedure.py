@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 __all__ = [
     "P_MODES",
     "QuadraticCertificate",
+    "QuadraticProgram",
     "SdpSettings",
     "lmi_matrix",
     "optimise",
@@ -119,6 +120,37 @@ class QuadraticCertificate:
         return self.beta2 / self.beta1 if self.beta1 > 0 else math.inf
 
 
+@dataclass(frozen=True, eq=False)
+class QuadraticProgram:
+    """The data of the LMI family of one design: all of ``L`` but ``beta1``, ``P``, ``lambda``.
+
+    Attributes
+    ----------
+    M : ndarray, shape (3, 3)
+        Inertia matrix [kg, kg m, kg m^2].
+    H2 : ndarray, shape (3,)
+        Diagonal of ``H2``.
+    kappa1 : float
+        Observer gain (ignored without the observer).
+    box : ndarray, shape (3,)
+        ``U_dot`` (with the observer) or ``U`` (without): ``|d_dot_i| <= box_i``.
+    observer : bool
+        Whether ``d_tilde`` of the observer is a variable of the quadratic form.
+    p_mode : str
+        Form of the weight ``P`` (see :data:`P_MODES`).
+    """
+
+    M: NDArray[np.float64]
+    H2: NDArray[np.float64]
+    kappa1: float
+    box: NDArray[np.float64]
+    observer: bool
+    p_mode: str = "full"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "M", np.asarray(self.M, float))
+
+
 def lmi_matrix(
     M: Any, H2: Any, kappa1: Any, beta1: Any, P: Any, lam: Any, observer: bool, lib: Any = np
 ) -> Any:
@@ -149,32 +181,21 @@ def lmi_matrix(
 
 
 def solve_fixed_beta1(
-    M: NDArray[np.float64],
-    H2: NDArray[np.float64],
-    kappa1: float,
-    box: NDArray[np.float64],
+    program: QuadraticProgram,
     beta1: float,
     *,
-    observer: bool,
-    p_mode: str = "full",
     settings: SdpSettings = SdpSettings(),
 ) -> QuadraticCertificate:
     """Minimise ``beta2 = sum lambda_i box_i^2`` subject to ``L <= -margin I`` for one ``beta1``.
 
     Parameters
     ----------
-    M : ndarray, shape (3, 3)
-        Inertia matrix [kg, kg m, kg m^2].
-    H2 : ndarray, shape (3,)
-        Diagonal of ``H2``.
-    kappa1 : float
-        Observer gain (ignored without the observer).
-    box : ndarray, shape (3,)
-        ``U_dot`` (with the observer) or ``U`` (without): ``|d_dot_i| <= box_i``.
+    program : QuadraticProgram
+        ``M``, ``H2``, ``kappa1``, the box, the observer setting and the form of ``P``.
     beta1 : float
         Decay rate [1/s].
-    observer, p_mode, settings
-        See :data:`P_MODES` and :class:`SdpSettings`.
+    settings : SdpSettings
+        Solver and tolerances.
 
     Returns
     -------
@@ -183,7 +204,7 @@ def solve_fixed_beta1(
     """
     import cvxpy as cp
 
-    M = np.asarray(M, float)
+    M, observer, p_mode = program.M, program.observer, program.p_mode
     M_inv = np.linalg.inv(M)
     lam = cp.Variable(3, nonneg=True)
     cons = []
@@ -198,11 +219,12 @@ def solve_fixed_beta1(
     else:
         P_val = cp.Variable((3, 3), symmetric=True)
         cons.append(P_val >> settings.p_min * np.eye(3))
-    L = lmi_matrix((M, M_inv), H2, kappa1, beta1, P_val, lam, observer, lib=cp)
+    L = lmi_matrix((M, M_inv), program.H2, program.kappa1, beta1, P_val, lam, observer, lib=cp)
     n = 9 if observer else 6
     Ls = (L + L.T) / 2
     cons.append(Ls << -settings.margin * np.eye(n))
-    prob = cp.Problem(cp.Minimize(cp.sum(cp.multiply(lam, np.asarray(box, float) ** 2))), cons)
+    box_sq = np.asarray(program.box, float) ** 2
+    prob = cp.Problem(cp.Minimize(cp.sum(cp.multiply(lam, box_sq))), cons)
     try:
         # cvxpy warns "Solution may be inaccurate" for an *_inaccurate status; that status
         # is handled below and any point used is checked in exact arithmetic, so the warning
@@ -224,7 +246,7 @@ def solve_fixed_beta1(
         P_num = np.zeros((3, 3))
     lam_num = np.maximum(np.asarray(lam.value, float), 0.0)
     lam_num = lam_num * (1 + settings.lambda_pad) + settings.margin
-    return verify_exact(M, H2, kappa1, box, beta1, P_num, lam_num, observer=observer)
+    return verify_exact(program, beta1, P_num, lam_num)
 
 
 def _F(x: float) -> Fraction:
@@ -265,23 +287,30 @@ def _ldl_min_pivot(A: list[list[Fraction]]) -> Fraction | None:
 
 
 def verify_exact(
-    M: NDArray[np.float64],
-    H2: NDArray[np.float64],
-    kappa1: float,
-    box: NDArray[np.float64],
+    program: QuadraticProgram,
     beta1: float,
     P: NDArray[np.float64],
     lam: NDArray[np.float64],
-    *,
-    observer: bool,
 ) -> QuadraticCertificate:
     """Prove ``-L(beta1, P, lambda) > 0`` in exact rational arithmetic.
 
     Every input is taken as the exact binary fraction of its double, ``M^-1`` is the exact
     inverse, ``P`` is symmetrised exactly. ``beta2 = sum lambda_i box_i^2`` is exact and
     reported rounded up. Also proves ``P > 0`` (with the observer) the same way.
+
+    Parameters
+    ----------
+    program : QuadraticProgram
+        The data of ``L`` (``P`` is not taken from its ``p_mode``).
+    beta1 : float
+        Decay rate [1/s].
+    P : ndarray, shape (3, 3)
+        Weight of ``d_tilde`` (ignored without the observer).
+    lam : ndarray, shape (3,)
+        S-procedure multipliers.
     """
-    Mq = [[_F(x) for x in row] for row in np.asarray(M, float)]
+    H2, kappa1, box, observer = program.H2, program.kappa1, program.box, program.observer
+    Mq = [[_F(x) for x in row] for row in program.M]
     Miq = _inverse(Mq)
     H2q = [_F(x) for x in H2]
     b1 = _F(beta1)
@@ -321,14 +350,9 @@ def verify_exact(
 
 
 def optimise(
-    M: NDArray[np.float64],
-    H2: NDArray[np.float64],
-    kappa1: float,
-    box: NDArray[np.float64],
+    program: QuadraticProgram,
     beta1_max: float,
     *,
-    observer: bool,
-    p_mode: str = "full",
     settings: SdpSettings = SdpSettings(),
 ) -> tuple[QuadraticCertificate, list[dict[str, float]]]:
     """Smallest certified ``c = beta2 / beta1`` over ``0 < beta1 <= beta1_max``.
@@ -336,6 +360,15 @@ def optimise(
     ``log c`` is searched by golden section in ``log beta1`` on
     ``[beta1_floor beta1_max, beta1_max]`` (the largest feasible ``beta1`` is found first by
     bisection, since ``L`` grows with ``beta1``).
+
+    Parameters
+    ----------
+    program : QuadraticProgram
+        The data of the LMI family.
+    beta1_max : float
+        Largest decay rate admitted [1/s].
+    settings : SdpSettings
+        Solver, tolerances and the search's points and floor.
 
     Returns
     -------
@@ -350,8 +383,7 @@ def optimise(
 
     def run(b1: float) -> tuple[str, float]:
         nonlocal best
-        q = solve_fixed_beta1(M, H2, kappa1, box, b1, observer=observer, p_mode=p_mode,
-                              settings=settings)  # fmt: skip
+        q = solve_fixed_beta1(program, b1, settings=settings)
         c = q.c if q.status == "certified" else math.inf
         trace.append({"beta1": b1, "c": c, "status": q.status})
         results.append(q)
