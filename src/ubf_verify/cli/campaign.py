@@ -10,7 +10,7 @@ from typing import Annotated, Any
 import typer
 
 from ..files import to_jsonable
-from .common import TimeLimitOption, echo_rows, user_errors
+from .common import TimeLimitOption, add_show_command, echo_rows, user_errors
 
 #: ``--time-limit`` default of ``campaign run`` [s] (a campaign is many runs).
 CAMPAIGN_TIME_LIMIT = 3600.0
@@ -31,15 +31,18 @@ def list_() -> None:
     echo_rows(list_campaigns())
 
 
-@app.command("show")
-def show(
-    name: Annotated[str, typer.Argument(help="Built-in campaign (see `campaign list`).")],
-) -> None:
-    """Print a built-in campaign as documented TOML, ready to copy and edit."""
+def _campaign_text(name: str) -> str:
     from ..campaigns import campaign_text
 
-    with user_errors():
-        typer.echo(campaign_text(name), nl=False)
+    return campaign_text(name)
+
+
+add_show_command(
+    app,
+    _campaign_text,
+    help="Print a built-in campaign as documented TOML, ready to copy and edit.",
+    name_help="Built-in campaign (see `campaign list`).",
+)
 
 
 def _progress_display(quiet: bool):

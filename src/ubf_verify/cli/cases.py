@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Annotated
-
 import typer
 
 from ..case import case_text, list_cases
-from .common import echo_rows, listing_app, user_errors
+from .common import add_show_command, echo_rows, listing_app
 
 app = listing_app("List the built-in cases, or print one (`cases show NAME`) to copy and edit.")
 
@@ -19,10 +17,9 @@ def cases(ctx: typer.Context) -> None:
         echo_rows(list_cases())
 
 
-@app.command("show")
-def show(
-    name: Annotated[str, typer.Argument(help="Built-in case name (see `ubf-verify cases`).")],
-) -> None:
-    """Print a built-in case as TOML, ready to copy into a file and edit."""
-    with user_errors():
-        typer.echo(case_text(name), nl=False)
+add_show_command(
+    app,
+    case_text,
+    help="Print a built-in case as TOML, ready to copy into a file and edit.",
+    name_help="Built-in case name (see `ubf-verify cases`).",
+)

@@ -1,10 +1,12 @@
-"""Shared pieces of the commands: option types and the handling of user errors."""
+"""Shared pieces of the commands: option types and the handling of user errors.
 
-from __future__ import annotations
+Annotations are evaluated where they stand (no ``from __future__ import annotations``):
+:func:`add_show_command` builds its argument's type from the caller's help text.
+"""
 
 import contextlib
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from enum import StrEnum
 from typing import Annotated
 
@@ -16,6 +18,7 @@ from ..simulation.settings import BACKEND_DESCRIPTIONS
 __all__ = [
     "BackendName",
     "TimeLimitOption",
+    "add_show_command",
     "echo_rows",
     "fail",
     "listing_app",
@@ -47,6 +50,31 @@ def listing_app(help: str) -> typer.Typer:
         rich_markup_mode="markdown",
         add_completion=False,
     )
+
+
+def add_show_command(
+    app: typer.Typer, text: Callable[[str], str], *, help: str, name_help: str
+) -> None:
+    """Register ``show NAME`` on ``app``: print the built-in file ``text(NAME)`` as shipped.
+
+    Parameters
+    ----------
+    app : typer.Typer
+        The command group.
+    text : callable
+        ``text(name)``: the built-in's TOML text; a :class:`UserInputError` for an unknown
+        name (reported in one line, exit code 2).
+    help : str
+        Help of the command.
+    name_help : str
+        Help of its ``NAME`` argument.
+    """
+
+    def show(name: Annotated[str, typer.Argument(help=name_help)]) -> None:
+        with user_errors():
+            typer.echo(text(name), nl=False)
+
+    app.command("show", help=help)(show)
 
 
 def echo_rows(rows: Sequence[tuple[str, str]]) -> None:
