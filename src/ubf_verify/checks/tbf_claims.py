@@ -123,10 +123,14 @@ def check_symmetric(
         that the check can change its verdict).
     symmetric_cases : sequence of str or Case
         The symmetric cases (the ``case`` of the other claims is not used).
+    seed : int
+        Seed of the drawn initial states.
     t_final : float, optional
         Horizon [s]; default each case's whole horizon.
     runs : int, optional
         Runs in all, over the cases and both observer settings.
+    progress : callable, optional
+        Receives short progress messages.
     """
     loaded = [load_case(c) for c in symmetric_cases]
     n_runs = run_count(runs)
@@ -207,10 +211,8 @@ def check_unconstrained(
     unconstrained_case : str or Case
         The case without constraints (:data:`UNCONSTRAINED_CASE`; the ``case`` of the other
         claims is not used).
-    t_final : float, optional
-        Horizon [s]; default the case's whole horizon.
-    runs : int, optional
-        Runs in all, both observer settings.
+    seed, t_final, runs, progress
+        As for :func:`check_symmetric`.
     """
     base = load_case(unconstrained_case)
     n_runs = run_count(runs)
