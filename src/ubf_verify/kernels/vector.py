@@ -239,17 +239,33 @@ class VectorKernels:
 
     def terms(
         self,
-        z: ArrayLike,
-        k: ArrayLike,
-        k_dot: ArrayLike = 0.0,
-        k_ddot: ArrayLike = 0.0,
-        z_dot: ArrayLike = 0.0,
+        points: tuple[ArrayLike, ...],
         *,
         outside: Outside = "raise",
         which: tuple[str, ...] = ("V", "dV_dz", "dV_dk", "n", "n_dot"),
     ) -> dict[str, FloatArray]:
-        """The requested quantities at the broadcast points (see the module notes)."""
-        z, k, kd, kdd, zd = self._prepare(z, k, (k_dot, k_ddot, z_dot), outside)
+        """The requested quantities at the broadcast points (see the module notes).
+
+        Parameters
+        ----------
+        points : tuple of array_like
+            ``(z, k[, k_dot[, k_ddot[, z_dot]]])``: error [m or rad], bound [same], the
+            bound's first and second rates [per s, per s^2] and the error's rate [per s];
+            the rates left out are 0. Every entry is checked for NaN.
+        outside : {"raise", "zero"}
+            What a point with ``|z| >= k`` of a restricted barrier does.
+        which : tuple of str
+            The quantities to evaluate, among ``V``, ``dV_dz``, ``dV_dk``, ``n``, ``n_dot``.
+
+        Returns
+        -------
+        dict of str to ndarray
+            The requested quantities, broadcast over the points.
+        """
+        if not 2 <= len(points) <= 5:
+            raise ValueError(f"points must be (z, k[, k_dot, k_ddot, z_dot]), got {len(points)}")
+        z, k, kd, kdd, zd = (*points, 0.0, 0.0, 0.0)[:5]
+        z, k, kd, kdd, zd = self._prepare(z, k, (kd, kdd, zd), outside)
         out: dict[str, FloatArray] = {}
         p = self.p if self.p is not None else 0
         if self.p is None and any(w in which for w in ("V", "dV_dz", "dV_dk")):

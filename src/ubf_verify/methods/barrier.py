@@ -98,7 +98,7 @@ class Barrier:
         derived = tuple(key for key in which if self.derive_n or key not in ("n", "n_dot"))
         # a zero n alone checks only z and k (its rates are not used)
         checked = points if derived else points[:2]
-        out = self.kernels.terms(*checked, outside=outside, which=derived)
+        out = self.kernels.terms(checked, outside=outside, which=derived)
         if len(derived) < len(which):
             shape = np.broadcast_shapes(*map(np.shape, points))
             out.update((key, np.zeros(shape)) for key in which if key not in out)
