@@ -82,6 +82,18 @@ def test_nan_is_refused():
         get_barrier("universal").V(np.nan, 1.0)
 
 
+@pytest.mark.parametrize("name", ["universal", "traditional"])
+def test_a_nan_rate_is_refused_also_where_n_is_zero(name):
+    """The traditional design has n = 0 (Eq. (39)); a NaN rate still raises, as every method."""
+    b = get_barrier(name)
+    with pytest.raises(ValueError, match="k_dot contains NaN"):
+        b.n(0.1, 1.0, np.nan)
+    with pytest.raises(ValueError, match="z_dot contains NaN"):
+        b.n_dot(0.1, 1.0, 0.0, 0.0, np.nan)
+    with pytest.raises(ValueError, match="k_ddot contains NaN"):
+        b.law_terms(0.1, 1.0, 0.0, np.nan, 0.0)
+
+
 def test_select_bound_eqs_5_6():
     k, P, kd = select_bound(np.array([-1.0, 0.0, 1.0]), 2.0, 3.0, (0.1, 0.2))
     assert k.tolist() == [2.0, 2.0, 3.0] and P.tolist() == [0.0, 0.0, 1.0]

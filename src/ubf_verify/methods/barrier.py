@@ -96,9 +96,8 @@ class Barrier:
         """The quantities ``which`` at ``points = (z, k[, k_dot, k_ddot, z_dot])`` from
         :meth:`VectorKernels.terms`, with ``n = n_dot = 0`` where ``n`` is not derived."""
         derived = tuple(key for key in which if self.derive_n or key not in ("n", "n_dot"))
-        # a zero n alone checks only z and k (its rates are not used)
-        checked = points if derived else points[:2]
-        out = self.kernels.terms(checked, outside=outside, which=derived)
+        # every point is checked (a NaN rate raises even where n = 0, as the class says)
+        out = self.kernels.terms(points, outside=outside, which=derived)
         if len(derived) < len(which):
             shape = np.broadcast_shapes(*map(np.shape, points))
             out.update((key, np.zeros(shape)) for key in which if key not in out)
