@@ -17,7 +17,7 @@ such as ``abs`` produce are dropped.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Hashable, Sequence
 from functools import cached_property
 from typing import Any
 
@@ -113,7 +113,27 @@ def _jet(
     return out
 
 
-class ScalarSignal:
+class _EqualByKey:
+    """Equality and hash by :meth:`_key`, against objects of the same class only.
+
+    Comparing with any other type returns ``NotImplemented``; equal objects have equal keys
+    and so equal hashes.
+    """
+
+    def _key(self) -> Hashable:
+        """What equality and the hash are taken over."""
+        raise NotImplementedError
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, type(self)):
+            return NotImplemented
+        return self._key() == other._key()
+
+    def __hash__(self) -> int:
+        return hash(self._key())
+
+
+class ScalarSignal(_EqualByKey):
     """A scalar time function with its first two derivatives.
 
     Parameters
@@ -206,16 +226,11 @@ class ScalarSignal:
     def __repr__(self) -> str:
         return f"ScalarSignal({self.text!r})"
 
-    def __eq__(self, other: object) -> bool:
-        if not isinstance(other, ScalarSignal):
-            return NotImplemented
-        return self.expr == other.expr
-
-    def __hash__(self) -> int:
-        return hash(self.expr)
+    def _key(self) -> sympy.Expr:
+        return self.expr
 
 
-class VectorSignal:
+class VectorSignal(_EqualByKey):
     """Three scalar signals, one per axis ``x, y, psi``.
 
     Parameters
@@ -315,10 +330,5 @@ class VectorSignal:
     def __repr__(self) -> str:
         return f"VectorSignal({list(self.texts)!r})"
 
-    def __eq__(self, other: object) -> bool:
-        if not isinstance(other, VectorSignal):
-            return NotImplemented
-        return self.components == other.components
-
-    def __hash__(self) -> int:
-        return hash(self.components)
+    def _key(self) -> tuple[ScalarSignal, ScalarSignal, ScalarSignal]:
+        return self.components
