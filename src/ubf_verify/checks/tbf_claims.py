@@ -30,6 +30,7 @@ feed the checks a design the claim does not describe.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -70,21 +71,35 @@ def _cached(key: tuple, build: Any) -> CheckResult:
                        counterexample=r.counterexample)  # fmt: skip
 
 
+@dataclass(frozen=True)
+class _Runs:
+    """The run settings of both claims: their keywords ``seed``, ``t_final`` [s], ``runs``
+    (settled by :func:`run_count`) and ``progress``."""
+
+    seed: int
+    t_final: float | None
+    runs: int
+    progress: Progress | None
+
+    def key(self) -> tuple[int, float | None, int]:
+        """The settings a result depends on (all but ``progress``), for :func:`_cached`."""
+        return (self.seed, self.t_final, self.runs)
+
+
 def _runs_over(
-    cases: Sequence[Case], method: str, n_runs: int, seed: int, t_final: float | None,
-    progress: Progress | None,
+    cases: Sequence[Case], method: str, settings: _Runs
 ) -> tuple[list[dict[str, Any]], float]:
     """Runs of ``method`` with and without the observer on each case; one entry per run."""
-    per = split_runs(n_runs, 2 * len(cases))
+    per = split_runs(settings.runs, 2 * len(cases))
     out: list[dict[str, Any]] = []
     horizon = 0.0
     for base in cases:
-        h = horizon_for(base, t_final)
+        h = horizon_for(base, settings.t_final)
         horizon = max(horizon, h)
-        members = [base, *drawn_cases(base, per - 1, seed, vary_bounds=False)]
+        members = [base, *drawn_cases(base, per - 1, settings.seed, vary_bounds=False)]
         for observer in (False, True):
-            for c, traj in zip(members, simulate_each(members, method, observer, t_final=h,
-                                                      progress=progress), strict=True):
+            trajs = simulate_each(members, method, observer, t_final=h, progress=settings.progress)
+            for c, traj in zip(members, trajs, strict=True):
                 absE = np.abs(traj.E)
                 finite = np.isfinite(absE)
                 tail = traj.t >= tail_start_for(base, h)
@@ -133,22 +148,21 @@ def check_symmetric(
         Receives short progress messages.
     """
     loaded = [load_case(c) for c in symmetric_cases]
-    n_runs = run_count(runs)
-    key = ("symmetric", design, tuple(c.to_toml() for c in loaded), seed, t_final, n_runs)
-    return _cached(key, lambda: _symmetric(design, loaded, seed, t_final, n_runs, progress))
+    settings = _Runs(seed, t_final, run_count(runs), progress)
+    key = ("symmetric", design, tuple(c.to_toml() for c in loaded), *settings.key())
+    return _cached(key, lambda: _symmetric(design, loaded, settings))
 
 
-def _symmetric(design: str, loaded: list[Case], seed: int, t_final: float | None,
-               n_runs: int, progress: Progress | None) -> CheckResult:
+def _symmetric(design: str, loaded: list[Case], settings: _Runs) -> CheckResult:
     method = _design_method(design)
-    per_run, horizon = _runs_over(loaded, method, n_runs, seed, t_final, progress)
+    per_run, horizon = _runs_over(loaded, method, settings)
     bad = [r for r in per_run if r["crossed"] or not r["solver_success"]]
     margins = [r["min_margin_1_minus_abs_E"] for r in per_run if r["min_margin_1_minus_abs_E"]
                is not None]  # fmt: skip
     tails = [r["tail_max_abs_z1"] for r in per_run if r["tail_max_abs_z1"] is not None]
     tail = np.max(np.array(tails), axis=0).tolist() if tails else None
     evidence: dict[str, Any] = {
-        **run_settings(horizon, len(per_run)), "seed": seed, "method": method,
+        **run_settings(horizon, len(per_run)), "seed": settings.seed, "method": method,
         "design": design, "cases": [c.name for c in loaded],
         "symmetric": [bool(c.lower.texts == c.upper.texts) for c in loaded],
         "backend": backend_for(method), "crossed_or_unfinished": len(bad),
@@ -215,24 +229,23 @@ def check_unconstrained(
         As for :func:`check_symmetric`.
     """
     base = load_case(unconstrained_case)
-    n_runs = run_count(runs)
-    key = ("unconstrained", design, base.to_toml(), seed, t_final, n_runs)
-    return _cached(key, lambda: _unconstrained(design, base, seed, t_final, n_runs, progress))
+    settings = _Runs(seed, t_final, run_count(runs), progress)
+    key = ("unconstrained", design, base.to_toml(), *settings.key())
+    return _cached(key, lambda: _unconstrained(design, base, settings))
 
 
-def _unconstrained(design: str, base: Case, seed: int, t_final: float | None, n_runs: int,
-                   progress: Progress | None) -> CheckResult:
+def _unconstrained(design: str, base: Case, settings: _Runs) -> CheckResult:
     limits = degenerate_limits(design)
     method = _design_method(design)
-    per_run, horizon = _runs_over([base], method, n_runs, seed, t_final, progress)
+    per_run, horizon = _runs_over([base], method, settings)
     unfinished = [r for r in per_run if not r["solver_success"]]
     tail = {obs: np.max(np.array([r["tail_max_abs_z1"] for r in per_run
                                   if r["observer"] is obs and r["tail_max_abs_z1"]]), axis=0)
             .tolist() for obs in (True, False)}  # fmt: skip
     evidence: dict[str, Any] = {
-        **run_settings(horizon, len(per_run)), "seed": seed, "design": design, "method": method,
-        "case": base.name, "limits_k_to_inf": limits, "backend": backend_for(method),
-        "unfinished_runs": len(unfinished),
+        **run_settings(horizon, len(per_run)), "seed": settings.seed, "design": design,
+        "method": method, "case": base.name, "limits_k_to_inf": limits,
+        "backend": backend_for(method), "unfinished_runs": len(unfinished),
         "largest_tail_abs_z1_with_observer": tail[True],
         "largest_tail_abs_z1_without_observer": tail[False], "axes": list(AXES),
         "degenerate_law": "tau = M alpha_dot + C nu + D nu - H2 z2 (- d_hat with the observer), "
