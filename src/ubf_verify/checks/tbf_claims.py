@@ -172,8 +172,10 @@ def _symmetric(design: str, loaded: list[Case], settings: _Runs) -> CheckResult:
     counterexample = None
     if bad:
         verdict = "passed"
-        evidence["finding"] = (f"{len(bad)} of {len(per_run)} runs of {method} on symmetric "
-                               f"bounds crossed the constraint or did not finish")
+        evidence["finding"] = (
+            f"{len(bad)} of {len(per_run)} runs of {method} on symmetric "
+            f"bounds crossed the constraint or did not finish"
+        )
         evidence["where"] = bad[0]
     else:
         verdict = "failed"
@@ -200,10 +202,16 @@ def degenerate_limits(design: str = "traditional") -> dict[str, Any]:
     d = resolve_subject(design).definition
     V_lim = sympy.simplify(sympy.limit(d.V_z, K, sympy.oo))
     U_lim = sympy.simplify(sympy.limit(sympy.diff(d.V_z, Z), K, sympy.oo))
-    return {"V": str(d.V_z), "V_limit": str(V_lim), "Upsilon_limit": str(U_lim),
-            "both_zero": bool(V_lim == 0 and U_lim == 0),
-            "V_limit_positive_definite": bool(V_lim != 0 and sympy.ask(
-                sympy.Q.positive(V_lim.subs(Z, sympy.Symbol("w", positive=True)))))}
+    return {
+        "V": str(d.V_z),
+        "V_limit": str(V_lim),
+        "Upsilon_limit": str(U_lim),
+        "both_zero": bool(V_lim == 0 and U_lim == 0),
+        "V_limit_positive_definite": bool(
+            V_lim != 0
+            and sympy.ask(sympy.Q.positive(V_lim.subs(Z, sympy.Symbol("w", positive=True))))
+        ),
+    }
 
 
 def check_unconstrained(
@@ -252,11 +260,14 @@ def _unconstrained(design: str, base: Case, settings: _Runs) -> CheckResult:
                           "alpha = R^T (eta_d_dot - H1 z1)",
         "method_of_limits": "sympy.limit at fixed z",
     }  # fmt: skip
-    runs_text = (f"the law that remains still tracks: largest tail |z1| "
-                 f"{', '.join(f'{v:.3g}' for v in tail[True])} with the observer, "
-                 f"{', '.join(f'{v:.3g}' for v in tail[False])} without ({len(per_run)} runs "
-                 f"of {method} on {base.name}, {horizon:g} s"
-                 + (f", {len(unfinished)} unfinished" if unfinished else "") + ")")
+    runs_text = (
+        f"the law that remains still tracks: largest tail |z1| "
+        f"{', '.join(f'{v:.3g}' for v in tail[True])} with the observer, "
+        f"{', '.join(f'{v:.3g}' for v in tail[False])} without ({len(per_run)} runs "
+        f"of {method} on {base.name}, {horizon:g} s"
+        + (f", {len(unfinished)} unfinished" if unfinished else "")
+        + ")"
+    )
     counterexample = None
     if limits["both_zero"]:
         verdict = "proven"
