@@ -91,7 +91,7 @@ def test_a_nan_rate_is_refused_also_where_n_is_zero(name):
     with pytest.raises(ValueError, match="z_dot contains NaN"):
         b.n_dot(0.1, 1.0, 0.0, 0.0, np.nan)
     with pytest.raises(ValueError, match="k_ddot contains NaN"):
-        b.law_terms(0.1, 1.0, 0.0, np.nan, 0.0)
+        b.terms(0.1, 1.0, 0.0, np.nan, 0.0)
 
 
 def test_select_bound_eqs_5_6():
@@ -114,7 +114,8 @@ def test_scalar_kernel_equals_numpy_kernel(name, E, k, kd, kdd, zd):
     z = E * k
     f = axis_terms_function(b.definition, b.derive_n)
     n, n_dot, ups = f(z, k, kd, kdd, zd)
-    U, N, ND = b.law_terms(z, k, kd, kdd, zd)
+    t = b.terms(z, k, kd, kdd, zd)
+    U, N, ND = t.dV_dz, t.n, t.n_dot
     for got, ref in ((ups, U), (n, N), (n_dot, ND)):
         assert math.isfinite(got)
         assert abs(got - float(ref)) <= 1e-12 * (1.0 + abs(float(ref)))
@@ -134,7 +135,8 @@ def test_array_kernel_equals_numpy_kernel(name):
     kd = np.where(np.isinf(k), 0.0, kd)
     kdd = np.where(np.isinf(k), 0.0, kdd)
     got = law_terms_array_function(b.definition, b.derive_n)(z, k, kd, kdd, zd)
-    ref = b.law_terms(z, k, kd, kdd, zd)
+    t = b.terms(z, k, kd, kdd, zd)
+    ref = (t.dV_dz, t.n, t.n_dot)
     for g_, r_ in zip(got, ref, strict=True):
         assert np.all(np.isfinite(g_))
         assert np.all(np.abs(g_ - r_) <= 1e-12 * (1.0 + np.abs(r_)))

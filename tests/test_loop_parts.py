@@ -69,10 +69,11 @@ def test_generated_barrier_terms_scalar_and_numpy_agree(barrier, E, k, kd, kdd, 
     if k == math.inf:
         kd = kdd = 0.0
     s = K.generated_axis_terms(b_)(z, k, kd, kdd, zd)
-    ref = b_.law_terms(
+    t = b_.terms(
         np.array([z]), np.array([k]), np.array([kd]), np.array([kdd]), np.array([zd]),
         outside="zero",
     )  # fmt: skip
+    ref = (t.dV_dz, t.n, t.n_dot)
     for i in range(3):
         np.testing.assert_allclose(ref[i][0], s[i], rtol=1e-12, atol=1e-14)
 

@@ -151,20 +151,6 @@ class Barrier:
         out = self._evaluate(BarrierTerms._fields, outside, z, k, k_dot, k_ddot, z_dot)
         return BarrierTerms(*map(scalar_out, out.values()))
 
-    def law_terms(
-        self,
-        z: ArrayLike,
-        k: ArrayLike,
-        k_dot: ArrayLike,
-        k_ddot: ArrayLike,
-        z_dot: ArrayLike,
-        *,
-        outside: Outside = "raise",
-    ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """``(Upsilon, n, n_dot)``, what the control law needs (Eqs. (17), (25), (28))."""
-        out = self._evaluate(("dV_dz", "n", "n_dot"), outside, z, k, k_dot, k_ddot, z_dot)
-        return out["dV_dz"], out["n"], out["n_dot"]
-
     def __repr__(self) -> str:
         return f"Barrier({self.name!r}, V={self.definition.text!r})"
 
