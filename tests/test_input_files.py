@@ -13,6 +13,7 @@ from ubf_verify.checks.expectations import load_expectation
 from ubf_verify.errors import UserInputError
 from ubf_verify.files import (
     FileReadError,
+    InputKind,
     parse_json,
     parse_toml,
     read_bytes,
@@ -77,7 +78,7 @@ def test_size_cap_and_utf8(tmp_path):
     big = tmp_path / "big.toml"
     big.write_bytes(b"a = 1\n" * 100)
     with pytest.raises(FileReadError, match="larger than 100 bytes"):
-        read_text(big, max_bytes=100)
+        read_text(big, InputKind("file", max_bytes=100))
     bad = tmp_path / "bad.toml"
     bad.write_bytes(b'a = "\xff"\n')
     with pytest.raises(FileReadError, match="not UTF-8.*0xff on line 1"):
@@ -89,7 +90,7 @@ def test_size_cap_and_utf8(tmp_path):
 
 def test_missing_file_names_it(tmp_path):
     with pytest.raises(FileReadError) as info:
-        read_text(tmp_path / "nope.toml", what="method file")
+        read_text(tmp_path / "nope.toml", InputKind("method file"))
     assert str(info.value) == f"{tmp_path / 'nope.toml'}: no such method file"
 
 

@@ -8,7 +8,9 @@ number of bytes is read, and the text must be UTF-8. :func:`parse_toml` and
 :func:`parse_json` check nesting depth and the length of number literals *before* the parser
 runs (so no input reaches its recursion or Python's 4300-digit integer limit), and every
 failure is one line naming the file, the key and the reason (:class:`FileReadError`, or the
-caller's own error class).
+caller's own error class). What a reader needs to know about the kind of file it reads (how
+messages name it, its size cap, its error class) is one :class:`InputKind`, defined once per
+kind next to that kind's error class.
 
 Outputs that appear whole or not at all: single files and whole output folders.
 
@@ -30,13 +32,16 @@ import shutil
 import stat
 import tempfile
 from collections.abc import Callable, Iterable, Iterator, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
 from .errors import UserInputError
 
 __all__ = [
+    "DEFAULT_KIND",
     "FileReadError",
+    "InputKind",
     "MAX_INPUT_BYTES",
     "MAX_INPUT_NESTING",
     "MAX_NUMBER_DIGITS",
@@ -75,6 +80,34 @@ class FileReadError(UserInputError):
         super().__init__(f"{where}: {reason}")
 
 
+@dataclass(frozen=True)
+class InputKind:
+    """A kind of input file, as its readers need it: its name, its size cap and its errors.
+
+    Each kind (case, method, campaign and expectation files, a campaign's manifest) is one
+    module constant next to its error class, handed to every reader of that kind
+    (:func:`read_text` and the others).
+
+    Attributes
+    ----------
+    what : str
+        What the file is, for messages (``"method file"``).
+    max_bytes : int
+        Size cap [bytes]; a longer file (or one that grows while read) is refused.
+    error : callable
+        ``error(source, key, reason)`` builds the exception raised (default
+        :class:`FileReadError`).
+    """
+
+    what: str
+    max_bytes: int = MAX_INPUT_BYTES
+    error: ErrorFactory = FileReadError
+
+
+#: A file of no particular kind: ``"file"``, :data:`MAX_INPUT_BYTES`, :class:`FileReadError`.
+DEFAULT_KIND = InputKind("file")
+
+
 _KINDS = (
     (stat.S_ISDIR, "a folder"),
     (stat.S_ISFIFO, "a FIFO (named pipe)"),
@@ -96,14 +129,9 @@ def _not_regular(mode: int, what: str) -> str:
 
 
 def check_regular_file(
-    path: str | os.PathLike[str],
-    *,
-    max_bytes: int = MAX_INPUT_BYTES,
-    what: str = "file",
-    source: str | None = None,
-    error: ErrorFactory = FileReadError,
+    path: str | os.PathLike[str], kind: InputKind = DEFAULT_KIND, *, source: str | None = None
 ) -> os.stat_result:
-    """Refuse ``path`` unless it is a regular file of at most ``max_bytes``; nothing is opened.
+    """Refuse ``path`` unless it is a regular file within ``kind.max_bytes``; nothing is opened.
 
     For a reader that opens the file itself (pyarrow reading a campaign's Parquet part):
     call this first, so a FIFO or device never reaches that reader. Parameters and errors as
@@ -115,6 +143,7 @@ def check_regular_file(
         The file's ``stat``.
     """
     source = os.fspath(path) if source is None else source
+    what, max_bytes, error = kind.what, kind.max_bytes, kind.error
     try:
         info = os.stat(path)
     except FileNotFoundError:
@@ -130,14 +159,9 @@ def check_regular_file(
 
 
 def read_bytes(
-    path: str | os.PathLike[str],
-    *,
-    max_bytes: int = MAX_INPUT_BYTES,
-    what: str = "file",
-    source: str | None = None,
-    error: ErrorFactory = FileReadError,
+    path: str | os.PathLike[str], kind: InputKind = DEFAULT_KIND, *, source: str | None = None
 ) -> bytes:
-    """The bytes of a regular file of at most ``max_bytes``, read with a bounded read.
+    """The bytes of a regular file of at most ``kind.max_bytes``, read with a bounded read.
 
     The path is examined with ``stat`` before anything is opened: a folder, FIFO, device or
     socket is refused by its type. The file is then opened non-blocking (a FIFO swapped in
@@ -147,23 +171,20 @@ def read_bytes(
     ----------
     path : path-like
         The file.
-    max_bytes : int
-        Size cap [bytes]; a longer file (or one that grows while read) is refused.
-    what : str
-        What the file is, for messages (``"method file"``).
+    kind : InputKind
+        What the file is (for messages), its size cap [bytes] and the error class; a longer
+        file (or one that grows while read) is refused.
     source : str, optional
         How the file is named in messages (default: the path).
-    error : callable
-        ``error(source, key, reason)`` builds the exception raised (default
-        :class:`FileReadError`).
 
     Raises
     ------
     Exception
-        Built by ``error`` for a missing, special, oversized or unreadable file.
+        Built by ``kind.error`` for a missing, special, oversized or unreadable file.
     """
     source = os.fspath(path) if source is None else source
-    check_regular_file(path, max_bytes=max_bytes, what=what, source=source, error=error)
+    check_regular_file(path, kind, source=source)
+    what, max_bytes, error = kind.what, kind.max_bytes, kind.error
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
 
     def unreadable(exc: OSError) -> Exception:
@@ -195,25 +216,20 @@ def read_bytes(
 
 
 def read_text(
-    path: str | os.PathLike[str],
-    *,
-    max_bytes: int = MAX_INPUT_BYTES,
-    what: str = "file",
-    source: str | None = None,
-    error: ErrorFactory = FileReadError,
+    path: str | os.PathLike[str], kind: InputKind = DEFAULT_KIND, *, source: str | None = None
 ) -> str:
     """The UTF-8 text of a regular file (see :func:`read_bytes`); a leading BOM is dropped.
 
-    Parameters as :func:`read_bytes`; text that is not UTF-8 is refused through ``error``
-    too, naming the line of the first bad byte.
+    Parameters as :func:`read_bytes`; text that is not UTF-8 is refused through
+    ``kind.error`` too, naming the line of the first bad byte.
     """
     source = os.fspath(path) if source is None else source
-    raw = read_bytes(path, max_bytes=max_bytes, what=what, source=source, error=error)
+    raw = read_bytes(path, kind, source=source)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         line = raw[: exc.start].count(b"\n") + 1
-        raise error(
+        raise kind.error(
             source, "", f"not UTF-8 text (byte 0x{raw[exc.start]:02x} on line {line})"
         ) from None
     return text.removeprefix("\ufeff")
@@ -348,44 +364,39 @@ def parse_json(
 
 def read_toml(
     path: str | os.PathLike[str],
+    kind: InputKind = DEFAULT_KIND,
     *,
-    max_bytes: int = MAX_INPUT_BYTES,
     max_depth: int = MAX_INPUT_NESTING,
-    what: str = "file",
     source: str | None = None,
-    error: ErrorFactory = FileReadError,
 ) -> dict[str, Any]:
     """A TOML file through :func:`read_text` and :func:`parse_toml`.
 
     Parameters as :func:`read_bytes`; ``max_depth`` is the deepest nesting accepted.
     """
-    return _read_parsed(parse_toml, path, max_bytes, max_depth, what, source, error)
+    return _read_parsed(parse_toml, path, kind, max_depth, source)
 
 
 def read_json(
     path: str | os.PathLike[str],
+    kind: InputKind = DEFAULT_KIND,
     *,
-    max_bytes: int = MAX_INPUT_BYTES,
     max_depth: int = MAX_INPUT_NESTING,
-    what: str = "file",
     source: str | None = None,
-    error: ErrorFactory = FileReadError,
 ) -> Any:
     """A JSON file through :func:`read_text` and :func:`parse_json`.
 
     Parameters as :func:`read_toml`.
     """
-    return _read_parsed(parse_json, path, max_bytes, max_depth, what, source, error)
+    return _read_parsed(parse_json, path, kind, max_depth, source)
 
 
-def _read_parsed(parse: Callable[..., Any], path: str | os.PathLike[str], max_bytes: int,
-                 max_depth: int, what: str, source: str | None,
-                 error: ErrorFactory) -> Any:  # fmt: skip
+def _read_parsed(parse: Callable[..., Any], path: str | os.PathLike[str], kind: InputKind,
+                 max_depth: int, source: str | None) -> Any:  # fmt: skip
     """``parse`` (:func:`parse_toml` or :func:`parse_json`) of the text :func:`read_text`
     reads, both naming the file ``source`` (default: the path)."""
     source = os.fspath(path) if source is None else source
-    text = read_text(path, max_bytes=max_bytes, what=what, source=source, error=error)
-    return parse(text, source=source, max_depth=max_depth, error=error)
+    text = read_text(path, kind, source=source)
+    return parse(text, source=source, max_depth=max_depth, error=kind.error)
 
 
 def atomic_write(

@@ -86,13 +86,14 @@ from ..case.uncertainty import (
     noise_rms,
 )
 from ..errors import InputFileError, UserInputError, suggest
-from ..files import builtin_descriptions, parse_toml, read_text
+from ..files import InputKind, builtin_descriptions, parse_toml, read_text
 from ..tables import Converter, Derived, Key, Reader, Table, choice, kind, shown
 from .backend import builtin_method_ids, resolve_method
 from .statistics import sample_size
 
 __all__ = [
     "BUILTIN_CAMPAIGNS",
+    "CAMPAIGN_FILE",
     "MODES",
     "OPTIMIZERS",
     "CampaignError",
@@ -140,6 +141,10 @@ class CampaignError(InputFileError):
     """A campaign file is invalid: ``source: key: reason``."""
 
     what = "campaign"
+
+
+#: A campaign file, as the bounded reader reads it.
+CAMPAIGN_FILE = InputKind("campaign file", error=CampaignError)
 
 
 @dataclass(frozen=True)
@@ -777,5 +782,5 @@ def load_campaign(
         )
     # a regular file of bounded size only: a FIFO, device or folder is refused before it is
     # opened, and the TOML's nesting and numbers are checked before the parser runs
-    text = read_text(path, what="campaign file", source=source, error=CampaignError)
+    text = read_text(path, CAMPAIGN_FILE, source=source)
     return campaign_from_toml(text, source=source, base=path.parent, sizing=sizing)

@@ -39,7 +39,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..errors import UserInputError
-from ..files import atomic_write, read_json, write_json
+from ..files import InputKind, atomic_write, read_json, write_json
 
 __all__ = [
     "PARTS",
@@ -67,6 +67,14 @@ MAX_PART_BYTES = 16 * 2**20
 MAX_MANIFEST_BYTES = 2**20
 _PART_NAME = re.compile(r"^(?P<phase>[a-z]+)-(?P<method>.+)-(?P<first>[0-9]{7,})\.parquet$")
 _MAX_TASK = 256
+
+
+def _manifest_error(source: str, key: str, reason: str) -> UserInputError:
+    return UserInputError(f"{source}: unreadable manifest: {reason}")
+
+
+#: A campaign folder's manifest, as the bounded reader reads it.
+_MANIFEST_FILE = InputKind("manifest", MAX_MANIFEST_BYTES, _manifest_error)
 
 
 def part_path(out: Path, phase: str, method: str, first: int) -> Path:
@@ -185,15 +193,10 @@ def write_results(out: Path, rows: Iterable[dict[str, Any]]) -> Path:
 def read_manifest(path: Path) -> dict[str, Any]:
     """The manifest of a campaign folder (a regular file of at most 1 MiB, a JSON object),
     through the one bounded reader (:func:`ubf_verify.files.read_json`)."""
-    old = read_json(path, max_bytes=MAX_MANIFEST_BYTES, what="manifest",
-                    error=_manifest_error)  # fmt: skip
+    old = read_json(path, _MANIFEST_FILE)
     if not isinstance(old, dict):
         raise UserInputError(f"{path}: unreadable manifest (not a JSON object)")
     return old
-
-
-def _manifest_error(source: str, key: str, reason: str) -> UserInputError:
-    return UserInputError(f"{source}: unreadable manifest: {reason}")
 
 
 def check_folder(out: Path, manifest: dict[str, Any], resume: bool) -> None:

@@ -15,7 +15,7 @@ from typing import Any
 from ..files import builtin_descriptions, read_text
 from .fields import CaseError, suggest
 from .model import Case, default_tail_start
-from .toml_io import MAX_FILE_BYTES, case_from_toml, check_overrides, is_default_tail
+from .toml_io import CASE_FILE, case_from_toml, check_overrides, is_default_tail
 
 __all__ = ["BUILTIN_CASES", "case_text", "list_cases", "load_case"]
 
@@ -109,9 +109,7 @@ def load_case(case: str | os.PathLike[str] | Case, **overrides: Any) -> Case:
             "",
             f"{what}{suggest(source, BUILTIN_CASES)}; built-in cases: {', '.join(BUILTIN_CASES)}",
         )
-    text = read_text(
-        path, max_bytes=MAX_FILE_BYTES, what="case file", source=source, error=CaseError
-    )
+    text = read_text(path, CASE_FILE, source=source)
     return case_from_toml(text, source=source, **overrides)
 
 

@@ -59,7 +59,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from ..files import parse_toml
+from ..files import InputKind, parse_toml
 from ..signals import AXES, VectorSignal
 from ..tables import Reader, kind, shown
 from ..vessel import VESSEL_PRESETS, VesselParams
@@ -70,6 +70,7 @@ from .uncertainty import Actuator, MeasurementNoise, relative_vessel
 
 __all__ = [
     "SCHEMA",
+    "CASE_FILE",
     "MAX_FILE_BYTES",
     "MAX_NESTING",
     "OVERRIDABLE",
@@ -81,6 +82,8 @@ __all__ = [
 
 #: Largest accepted case file [bytes].
 MAX_FILE_BYTES = 1_000_000
+#: A case file, as the bounded reader reads it.
+CASE_FILE = InputKind("case file", MAX_FILE_BYTES, CaseError)
 #: Deepest accepted nesting of tables and arrays (a case file needs 3).
 MAX_NESTING = 8
 #: Top-level keys a caller may override when loading.

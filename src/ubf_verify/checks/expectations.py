@@ -39,7 +39,7 @@ from typing import Any
 import tomli_w
 
 from ..errors import UserInputError
-from ..files import atomic_write, read_json, read_toml
+from ..files import InputKind, atomic_write, read_json, read_toml
 from . import CLAIMS, VERDICTS
 from ._common import CheckResult
 
@@ -66,6 +66,14 @@ Expectation = dict[str, tuple[str, ...]]
 _FORMATS = (".toml", ".json")
 #: Largest accepted expectation file [bytes].
 MAX_EXPECTATION_BYTES = 1_000_000
+
+
+def _file_error(source: str, key: str, reason: str) -> UserInputError:
+    return UserInputError(f"{source}: {key}: {reason}" if key else f"{source}: {reason}")
+
+
+#: An expectation file, as the bounded reader reads it.
+_EXPECTATION_FILE = InputKind("expectation file", MAX_EXPECTATION_BYTES, _file_error)
 
 
 @dataclass(frozen=True)
@@ -188,16 +196,10 @@ def load_expectation(spec: str | os.PathLike[str], barrier: str = "universal") -
         raise UserInputError(f"expectation file {path}: use a .toml or .json file")
     source = f"expectation file {path}"
     if path.suffix.lower() == ".toml":
-        data = read_toml(path, max_bytes=MAX_EXPECTATION_BYTES, what="expectation file",
-                         source=source, error=_file_error)  # fmt: skip
+        data = read_toml(path, _EXPECTATION_FILE, source=source)
     else:
-        data = read_json(path, max_bytes=MAX_EXPECTATION_BYTES, what="expectation file",
-                         source=source, error=_file_error)  # fmt: skip
+        data = read_json(path, _EXPECTATION_FILE, source=source)
     return _parse(data, source, barrier)
-
-
-def _file_error(source: str, key: str, reason: str) -> UserInputError:
-    return UserInputError(f"{source}: {key}: {reason}" if key else f"{source}: {reason}")
 
 
 def compare_verdicts(

@@ -27,11 +27,12 @@ from typing import Any
 import tomli_w
 
 from ..errors import InputFileError, UserInputError, suggest
-from ..files import parse_toml, read_text
+from ..files import InputKind, parse_toml, read_text
 from ..tables import Converter, Derived, Key, Reader, Table, choice, subtable
 
 __all__ = [
     "BUILTIN_METHODS",
+    "METHOD_FILE",
     "MethodFileError",
     "MethodSpecification",
     "builtin_specification",
@@ -57,6 +58,10 @@ class MethodFileError(InputFileError):
     """A method file that cannot be read; the message names the file, the key and the reason."""
 
     what = "method"
+
+
+#: A method file, as the bounded reader reads it.
+METHOD_FILE = InputKind("method file", MAX_FILE_BYTES, MethodFileError)
 
 
 @dataclass(frozen=True)
@@ -176,9 +181,7 @@ def read_method_file(path: str | os.PathLike[str]) -> MethodSpecification:
     """Read a method file from disk (a regular file of at most :data:`MAX_FILE_BYTES`, UTF-8;
     see :func:`ubf_verify.files.read_text`)."""
     source = os.fspath(path)
-    text = read_text(
-        path, max_bytes=MAX_FILE_BYTES, what="method file", source=source, error=MethodFileError
-    )
+    text = read_text(path, METHOD_FILE, source=source)
     return specification_from_toml(text, source=source)
 
 
