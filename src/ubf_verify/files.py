@@ -250,16 +250,18 @@ def _precheck(text: str, skip: re.Pattern[str], source: str, kind: str, max_dept
               error: ErrorFactory) -> None:  # fmt: skip
     """Refuse text nested deeper than ``max_depth`` or with an over-long number, unparsed."""
     bare = skip.sub(" ", text)
+
+    def refused(at: re.Match[str], reason: str) -> Exception:
+        # the reason names what is refused, the line is where it starts
+        line = bare.count("\n", 0, at.start()) + 1
+        return error(source, "", f"invalid {kind}{reason} (line {line})")
+
     depth = 0
     for match in _BRACKETS.finditer(bare):
         if match.group() in "[{":
             depth += 1
             if depth > max_depth:
-                line = bare.count("\n", 0, match.start()) + 1
-                raise error(
-                    source, "", f"invalid {kind}: nested deeper than {max_depth} levels "
-                    f"(line {line})",
-                )  # fmt: skip
+                raise refused(match, f": nested deeper than {max_depth} levels")
         else:
             depth = max(depth - 1, 0)
     # a dotted key nests one level per dot without a bracket (and tomllib builds it in
@@ -269,18 +271,10 @@ def _precheck(text: str, skip: re.Pattern[str], source: str, kind: str, max_dept
             r"(?<![\w-])(?:[\w-]*+[ \t]*+\.[ \t]*+){" + str(max_depth) + r"}[\w-]", bare
         )
         if chain:
-            line = bare.count("\n", 0, chain.start()) + 1
-            raise error(
-                source, "", f"invalid {kind}: a dotted key nested deeper than {max_depth} "
-                f"levels (line {line})",
-            )  # fmt: skip
+            raise refused(chain, f": a dotted key nested deeper than {max_depth} levels")
     long = _DIGITS.search(bare)
     if long:
-        line = bare.count("\n", 0, long.start()) + 1
-        raise error(
-            source, "", f"invalid {kind} value: a number of more than {MAX_NUMBER_DIGITS} digits "
-            f"(line {line})",
-        )  # fmt: skip
+        raise refused(long, f" value: a number of more than {MAX_NUMBER_DIGITS} digits")
 
 
 def _depth_check(data: Any, source: str, max_depth: int, error: ErrorFactory) -> None:
