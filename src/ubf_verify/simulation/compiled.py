@@ -83,6 +83,7 @@ from .layout import (
     loop_parameters,
 )
 from .loop_parts import (
+    axis_bound,
     axis_margin,
     hbar1_scalar,
     noise_scalar,
@@ -185,6 +186,7 @@ def stream_metrics(axis_terms, jet, t, x, p, acc) -> None:
 _LEAVES = (
     *FOLDS,
     coriolis_damping,
+    axis_bound,
     axis_margin,
     hbar1_scalar,
     noise_scalar,

@@ -50,6 +50,7 @@ from .layout import (
     loop_parameters,
 )
 from .loop_parts import (
+    axis_bound,
     coriolis_damping,
     generated_axis_terms,
     hbar1_scalar,
@@ -90,10 +91,9 @@ def axis_law(
     ``w_dot`` its time derivative; ``axis_terms`` is the barrier kernel
     (:func:`barrier_kernel`).
     """
-    if z > 0.0:  # Eq. (6), as loop_parts.axis_margin and barriers.select_bound
-        k, kd, kdd = ku, kud, kudd
-    else:
-        k, kd, kdd = kl, kld, kldd
+    k = axis_bound(z, kl, ku)
+    kd = axis_bound(z, kld, kud)
+    kdd = axis_bound(z, kldd, kudd)
     E = z / k if k != math.inf else 0.0
     if use_hbar:
         hb, hb_d = hbar1_scalar(kl, kld, kldd, ku, kud, kudd, beta)

@@ -4,7 +4,8 @@
 quantity                   kernel (Python floats; numba compiles the same function)
 =========================  ==============================================================
 ``C(nu) nu + D(nu) nu``    :func:`coriolis_damping` (of the vessel model; floats and arrays)
-margin ``1 - |E_i|``       :func:`axis_margin` (with the bound selection of Eq. (6))
+bound selection, Eq. (6)   :func:`axis_bound` (for ``k`` and its rates alike)
+margin ``1 - |E_i|``       :func:`axis_margin`
 ``Hbar1``, Eq. (17)        :func:`hbar1_scalar`
 barrier terms              :func:`generated_axis_terms`
 measurement noise          :func:`noise_scalar`
@@ -38,6 +39,7 @@ from ..vessel import coriolis_damping
 from .layout import P_NOISE_AMP, P_NOISE_K, P_NOISE_OMEGA, P_NOISE_PHASE
 
 __all__ = [
+    "axis_bound",
     "axis_margin",
     "coriolis_damping",
     "generated_axis_terms",
@@ -52,12 +54,22 @@ __all__ = [
 # Margin (Eqs. (5)-(7), Remark 1)
 
 
+def axis_bound(z: float, lower: float, upper: float) -> float:
+    """The bound ``z = z1_i`` approaches, Eq. (6): ``upper`` for ``z > 0``, else ``lower``.
+
+    Applied to ``(k_l, k_u)`` it selects ``k`` [m or rad], to their rates ``k_dot``, ``k_ddot``
+    [per s, per s^2]; at ``z = 0`` the lower side is taken (as :func:`ubf_verify.barriers.
+    select_bound`).
+    """
+    return upper if z > 0.0 else lower
+
+
 def axis_margin(z: float, k_lower: float, k_upper: float) -> float:
     """Normalised margin ``1 - |E_i| = 1 - |z| / k`` of one axis [-]; 1 for an absent bound.
 
-    ``k`` is the bound ``z`` approaches, Eq. (6): ``k_u`` for ``z > 0``, else ``k_l``.
+    ``k`` is the bound ``z`` approaches (:func:`axis_bound`).
     """
-    return 1.0 - abs(z) / (k_upper if z > 0.0 else k_lower)
+    return 1.0 - abs(z) / axis_bound(z, k_lower, k_upper)
 
 
 # ---------------------------------------------------------------------------------------
