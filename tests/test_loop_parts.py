@@ -55,6 +55,16 @@ def test_margin_selects_the_bound_of_eq6(z, kl, ku):
     assert K.axis_margin(z, kl, ku) == (1.0 if k[0] == math.inf else 1.0 - abs(z) / k[0])
 
 
+@given(finite, bound, bound, finite, finite, finite, finite)
+def test_axis_bound_selects_k_and_its_rates_as_select_bound(z, kl, ku, kld, kud, kldd, kudd):
+    """The loop's scalar Eq. (6) against the numpy form the checks use on samples."""
+    a = [np.array([v]) for v in (z, kl, ku, kld, kud, kldd, kudd)]
+    k, _, kd, kdd = select_bound(a[0], a[1], a[2], (a[3], a[4]), (a[5], a[6]))
+    assert K.axis_bound(z, kl, ku) == k[0]
+    assert K.axis_bound(z, kld, kud) == kd[0]
+    assert K.axis_bound(z, kldd, kudd) == kdd[0]
+
+
 @pytest.mark.parametrize("barrier", ["universal", "traditional", "quadratic", "tangent"])
 @given(
     E=st.floats(-1.2, 1.2) | st.floats(-1e-6, 1e-6),
