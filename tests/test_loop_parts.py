@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from ubf_verify.barriers import get_barrier, select_bound
@@ -56,6 +56,7 @@ def test_margin_selects_the_bound_of_eq6(z, kl, ku):
 
 
 @given(finite, bound, bound, finite, finite, finite, finite)
+@example(0.0, 1.0, 2.0, 0.1, 0.2, 0.3, 0.4)  # z = 0 takes the lower side
 def test_axis_bound_selects_k_and_its_rates_as_select_bound(z, kl, ku, kld, kud, kldd, kudd):
     """The loop's scalar Eq. (6) against the numpy form the checks use on samples."""
     a = [np.array([v]) for v in (z, kl, ku, kld, kud, kldd, kudd)]
