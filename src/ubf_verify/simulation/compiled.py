@@ -49,7 +49,6 @@ from ..case import Case, SolverOptions
 from ..control_law import Method
 from ..expressions import TIME
 from ..kernels.scalar import axis_terms_source
-from ..vessel import coriolis_damping
 from .events import (
     collapse_error,
     crossing_axis,
@@ -82,14 +81,7 @@ from .layout import (
     jet_evaluator,
     loop_parameters,
 )
-from .loop_parts import (
-    axis_bound,
-    axis_margin,
-    hbar1_scalar,
-    noise_scalar,
-    observer_output,
-    saturate_scalar,
-)
+from .loop_parts import LEAF_KERNELS, axis_margin
 from .metrics import (
     _A_TAIL_START,
     FOLDS,
@@ -183,17 +175,7 @@ def stream_metrics(axis_terms, jet, t, x, p, acc) -> None:
 
 
 #: Leaf kernels (no function arguments) that numba compiles where they are called.
-_LEAVES = (
-    *FOLDS,
-    coriolis_damping,
-    axis_bound,
-    axis_margin,
-    hbar1_scalar,
-    noise_scalar,
-    observer_output,
-    saturate_scalar,
-    measured_state,
-)
+_LEAVES = (*FOLDS, *LEAF_KERNELS, measured_state)
 #: Functions whose source is copied into every generated module and compiled there: they
 #: take the barrier kernel as an argument, which numba caches only between plain jitted
 #: functions of one module.

@@ -39,6 +39,7 @@ from ..vessel import coriolis_damping
 from .layout import P_NOISE_AMP, P_NOISE_K, P_NOISE_OMEGA, P_NOISE_PHASE
 
 __all__ = [
+    "LEAF_KERNELS",
     "axis_bound",
     "axis_margin",
     "coriolis_damping",
@@ -154,3 +155,16 @@ def generated_axis_terms(barrier: Barrier) -> Callable[..., tuple[float, float, 
         return ups, n, n_dot
 
     return axis_terms
+
+
+#: The loop's scalar leaf kernels (they take no function argument): each is compiled by numba
+#: where the loop calls it (:mod:`.compiled` registers them), and is plain Python elsewhere.
+LEAF_KERNELS = (
+    axis_bound,
+    axis_margin,
+    coriolis_damping,
+    hbar1_scalar,
+    noise_scalar,
+    observer_output,
+    saturate_scalar,
+)
