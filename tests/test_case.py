@@ -20,7 +20,7 @@ from ubf_verify.case import (
     list_cases,
     load_case,
 )
-from ubf_verify.case.schema import SCHEMA, case_data
+from ubf_verify.case.schema import SCHEMA
 from ubf_verify.vessel import VesselParams, cybership2
 
 PAPER = tomllib.loads(case_text("paper"))
@@ -122,7 +122,7 @@ def test_written_case_reads_back_with_tomllib_to_its_data(name):
     case = _every_table() if name == "every-table" else load_case(name)
     text = case.to_toml()
     data = tomllib.loads(text)
-    assert data == case_data(case)
+    assert data == case.file_data()
     assert list(data) == [key for key, _ in SCHEMA[""] if key in data]
     for section, table in data.items():
         if isinstance(table, dict):

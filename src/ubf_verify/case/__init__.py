@@ -26,8 +26,7 @@ from .model import (
     SolverOptions,
     default_tail_start,
 )
-from .schema import case_to_toml
-from .toml_io import MAX_FILE_BYTES, MAX_NESTING, case_from_toml
+from .toml_io import MAX_FILE_BYTES, MAX_NESTING, case_from_toml, case_to_toml
 from .uncertainty import Actuator, MeasurementNoise, relative_vessel
 from .validate import BOUND_FLOOR, MAX_MAGNITUDE
 

@@ -11,17 +11,18 @@ on the horizon); the TOML form lives in :mod:`.schema` (written) and :mod:`.toml
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
-from ..signals import VectorSignal
-from ..vessel import VesselParams
-from .fields import CaseError, equal_fields, real, suggest, vector
-from .schema import case_to_toml
+from ..signals import AXES, VectorSignal
+from ..vessel import VESSEL_PRESETS, VesselParams
+from .fields import DISTURBANCE_AXES, CaseError, equal_fields, real, suggest, vector
+from .schema import file_data, toml_text
 from .uncertainty import Actuator, MeasurementNoise
 from .validate import SIGNAL_FIELDS, check_horizon, check_initial, signal_key, theory_warnings
 
@@ -166,6 +167,24 @@ class SolverOptions:
 def default_tail_start(t_final: float) -> float:
     """Default start of the metrics window [s]: 100 s, or ``t_final / 3`` if shorter."""
     return DEFAULT_TAIL_START if t_final > DEFAULT_TAIL_START else t_final / 3.0
+
+
+def _floats(values: ArrayLike) -> list[float]:
+    """Values as a list of Python floats (file data)."""
+    return [float(v) for v in np.asarray(values, dtype=float)]
+
+
+def _axes(signal: VectorSignal, axes: tuple[str, ...] = AXES) -> dict[str, str]:
+    """A signal's expression texts by axis name (file data)."""
+    return dict(zip(axes, signal.texts, strict=True))
+
+
+def _vessel(vessel: VesselParams) -> dict[str, Any]:
+    """A vessel as file data: its preset name where it is one, else its parameters."""
+    preset = next((k for k, v in VESSEL_PRESETS.items() if v == vessel), None)
+    if preset is not None:
+        return {"preset": preset}
+    return {k: float(v) for k, v in vessel.as_dict().items()}
 
 
 @dataclass(frozen=True, eq=False)
@@ -365,13 +384,63 @@ class Case:
             raise CaseError(self.source, key, f"not a Case field{suggest(key, fields)}")
         return dataclasses.replace(self, **changes)
 
-    def to_toml(self) -> str:
-        """The case as TOML text, with the original expression texts.
+    def file_data(self) -> dict[str, Any]:
+        """The case as the data of its file: what :func:`tomllib.loads` gives for
+        :meth:`to_toml`'s text (laid out by :func:`ubf_verify.case.schema.file_data`).
 
-        Loading the text gives an equal case (equality ignores ``source``); see
-        :func:`ubf_verify.case.schema.case_to_toml`.
+        Values are plain Python: expression texts, floats, ``"inf"`` for an absent actuator
+        limit; optional tables the case does not have are left out.
         """
-        return case_to_toml(self)
+        noise, actuator = self.noise, self.actuator
+        tables: dict[str, dict[str, Any]] = {
+            "": {
+                "name": self.name,
+                "title": self.title,
+                "description": self.description,
+                "t_final": float(self.t_final),
+                "tail_start": float(self.tail_start),
+            },
+            "reference": _axes(self.reference),
+            "constraints": {"lower": list(self.lower.texts), "upper": list(self.upper.texts)},
+            "initial": {"eta": _floats(self.eta0), "nu": _floats(self.nu0)},
+            "gains": {
+                "H1": _floats(self.gains.H1),
+                "H2": _floats(self.gains.H2),
+                "kappa1": float(self.gains.kappa1),
+                "beta": float(self.gains.beta),
+            },
+            "disturbance": {
+                **_axes(self.disturbance, DISTURBANCE_AXES),
+                **({} if self.disturbance_scale == 1.0
+                   else {"scale": float(self.disturbance_scale)}),
+            },
+            "vessel": _vessel(self.vessel),
+            "plant": {} if self.plant is None else _vessel(self.plant),
+            "actuator": {} if actuator is None else {
+                "tau_max": ["inf" if math.isinf(v) else float(v) for v in actuator.tau_max],
+            },
+            "noise": {} if noise is None else {
+                "eta": _floats(noise.eta_std),
+                "nu": _floats(noise.nu_std),
+                "bandwidth": float(noise.bandwidth),
+                "components": int(noise.components),
+                "seed": int(noise.seed),
+            },
+            "solver": {
+                "method": self.solver.method,
+                "rtol": float(self.solver.rtol),
+                "atol": float(self.solver.atol),
+                "max_step": float(self.solver.max_step),
+            },
+        }  # fmt: skip
+        return file_data(tables)
+
+    def to_toml(self) -> str:
+        """The case as TOML text, with the original expression texts and unit comments.
+
+        Loading the text gives an equal case (equality ignores ``source``).
+        """
+        return toml_text(self.file_data())
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Case):

@@ -3,31 +3,26 @@
 :data:`TABLES` describes each table of a case file (:mod:`ubf_verify.tables`): its keys in
 the order they are written, with their converters, and :data:`SCHEMA` is the same as
 ``(key, required)`` pairs. :func:`ubf_verify.case.toml_io.case_from_toml` reads a file against
-it and :func:`case_to_toml` writes a :class:`~ubf_verify.case.model.Case` back in the same
-layout, so that reading the text gives an equal case. The model's ``Case.to_toml`` calls the
-writer, so the writer sits below the model (it names the model's ``Case`` for annotations
-only).
+it; :func:`file_data` and :func:`toml_text` lay a case's tables out in the same order, so that
+``Case.to_toml`` writes a text that reads back to an equal case. The case gives its own
+tables (:meth:`~ubf_verify.case.model.Case.file_data`); this module knows nothing of the
+model, which imports it.
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-import numpy as np
 import tomli_w
-from numpy.typing import ArrayLike
 
 from ..expressions import ExpressionError
 from ..signals import AXES, ScalarSignal, VectorSignal
 from ..tables import Derived, Key, Reader, Table, kind, shown, subtable
-from ..vessel import VESSEL_PRESETS, VesselParams
+from ..vessel import VesselParams
 from .fields import DISTURBANCE_AXES, OLD_DISTURBANCE_AXES, read_only_vector
 
-if TYPE_CHECKING:  # annotations only: the model imports this module to write itself
-    from .model import Case
-
-__all__ = ["SCHEMA", "TABLES", "case_data", "case_to_toml"]
+__all__ = ["SCHEMA", "TABLES", "file_data", "toml_text"]
 
 
 def _expression_text(r: Reader, value: Any, key: str, allow_inf: bool) -> str:
@@ -120,21 +115,6 @@ SCHEMA: dict[str, tuple[tuple[str, bool], ...]] = {
 }
 
 
-def _floats(values: ArrayLike) -> list[float]:
-    return [float(v) for v in np.asarray(values, dtype=float)]
-
-
-def _axes(signal: VectorSignal, axes: tuple[str, ...] = AXES) -> dict[str, str]:
-    return dict(zip(axes, signal.texts, strict=True))
-
-
-def _vessel(vessel: VesselParams) -> dict[str, Any]:
-    preset = next((k for k, v in VESSEL_PRESETS.items() if v == vessel), None)
-    if preset is not None:
-        return {"preset": preset}
-    return {k: float(v) for k, v in vessel.as_dict().items()}
-
-
 #: Tables left out of the file when the case has none.
 _OPTIONAL_TABLES = ("plant", "actuator", "noise")
 
@@ -154,54 +134,12 @@ _TABLE_COMMENTS: dict[str, tuple[str, ...]] = {
 }  # fmt: skip
 
 
-def case_data(case: Case) -> dict[str, Any]:
-    """The case as the data of its file: what :func:`tomllib.loads` gives for its text.
+def file_data(tables: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """A case's tables (``""`` = the top-level keys) as the data of its file.
 
-    Top-level keys, then one table per section, in the order of :data:`SCHEMA`; optional
-    tables the case does not have are left out. Values are plain Python: expression texts,
-    floats, ``"inf"`` for an absent actuator limit.
+    What :func:`tomllib.loads` gives for the file's text: top-level keys, then one table per
+    section, in the order of :data:`SCHEMA`; optional tables that are empty are left out.
     """
-    noise, actuator = case.noise, case.actuator
-    tables: dict[str, dict[str, Any]] = {
-        "": {
-            "name": case.name,
-            "title": case.title,
-            "description": case.description,
-            "t_final": float(case.t_final),
-            "tail_start": float(case.tail_start),
-        },
-        "reference": _axes(case.reference),
-        "constraints": {"lower": list(case.lower.texts), "upper": list(case.upper.texts)},
-        "initial": {"eta": _floats(case.eta0), "nu": _floats(case.nu0)},
-        "gains": {
-            "H1": _floats(case.gains.H1),
-            "H2": _floats(case.gains.H2),
-            "kappa1": float(case.gains.kappa1),
-            "beta": float(case.gains.beta),
-        },
-        "disturbance": {
-            **_axes(case.disturbance, DISTURBANCE_AXES),
-            **({} if case.disturbance_scale == 1.0 else {"scale": float(case.disturbance_scale)}),
-        },
-        "vessel": _vessel(case.vessel),
-        "plant": {} if case.plant is None else _vessel(case.plant),
-        "actuator": {} if actuator is None else {
-            "tau_max": ["inf" if math.isinf(v) else float(v) for v in actuator.tau_max],
-        },
-        "noise": {} if noise is None else {
-            "eta": _floats(noise.eta_std),
-            "nu": _floats(noise.nu_std),
-            "bandwidth": float(noise.bandwidth),
-            "components": int(noise.components),
-            "seed": int(noise.seed),
-        },
-        "solver": {
-            "method": case.solver.method,
-            "rtol": float(case.solver.rtol),
-            "atol": float(case.solver.atol),
-            "max_step": float(case.solver.max_step),
-        },
-    }  # fmt: skip
     data: dict[str, Any] = {}
     for section, keys in SCHEMA.items():
         table = {key: tables[section][key] for key, _ in keys if key in tables[section]}
@@ -214,15 +152,9 @@ def case_data(case: Case) -> dict[str, Any]:
     return data
 
 
-def case_to_toml(case: Case) -> str:
-    """The case as TOML text in the layout of :data:`SCHEMA`, with the expression texts.
-
-    The text is :func:`case_data` written by ``tomli_w``, each table under comment lines
-    giving its units (:data:`_TABLE_COMMENTS`). Reading it with
-    :func:`~ubf_verify.case.toml_io.case_from_toml` gives an equal case (equality ignores
-    ``source``).
-    """
-    data = case_data(case)
+def toml_text(data: dict[str, Any]) -> str:
+    """File data (:func:`file_data`) as TOML text, each table under comment lines giving its
+    units (:data:`_TABLE_COMMENTS`), written by ``tomli_w``."""
     top = {key: value for key, value in data.items() if not isinstance(value, dict)}
     chunks = [("", top)] + [
         (section, {section: value}) for section, value in data.items() if isinstance(value, dict)

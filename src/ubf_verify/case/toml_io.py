@@ -4,8 +4,8 @@
 schema mechanism of the input files (:mod:`ubf_verify.tables`): its keys in the order they
 are written, with their converters and defaults. :func:`case_from_toml` reads a file against
 it (every error names the file, the dotted key and the reason) and
-:func:`~ubf_verify.case.schema.case_to_toml` writes a :class:`~ubf_verify.case.model.Case`
-back in the same layout, so that reading the text gives an equal case.
+:func:`case_to_toml` (``Case.to_toml``) writes a :class:`~ubf_verify.case.model.Case` back
+in the same layout, so that reading the text gives an equal case.
 
 File format (all keys documented in the built-in ``paper`` case)::
 
@@ -65,7 +65,7 @@ from ..tables import Reader, kind, shown
 from ..vessel import VESSEL_PRESETS, VesselParams
 from .fields import DISTURBANCE_AXES, CaseError, suggest
 from .model import Case, Gains, SolverOptions, default_tail_start
-from .schema import SCHEMA, TABLES, case_to_toml
+from .schema import SCHEMA, TABLES
 from .uncertainty import Actuator, MeasurementNoise, relative_vessel
 
 __all__ = [
@@ -206,6 +206,12 @@ def check_overrides(overrides: Mapping[str, Any], source: str) -> dict[str, floa
         if value is not None:
             checked[key] = Reader(source, CaseError).real(value, key)
     return checked
+
+
+def case_to_toml(case: Case) -> str:
+    """The case as TOML text that :func:`case_from_toml` reads back to an equal case
+    (:meth:`Case.to_toml <ubf_verify.case.model.Case.to_toml>`)."""
+    return case.to_toml()
 
 
 def case_from_toml(text: str, *, source: str = "<string>", **overrides: Any) -> Case:
