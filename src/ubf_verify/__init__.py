@@ -11,8 +11,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from ._lazy import lazy_attributes
-
-__version__ = "0.1.0"
+from ._version import __version__ as __version__
 
 #: Public name -> module that defines it.
 _EXPORTS: dict[str, str] = {

@@ -54,7 +54,7 @@ def library_versions() -> dict[str, str]:
     import scipy
     import sympy
 
-    from .. import __version__
+    from .._version import __version__
 
     return {
         "ubf_verify": __version__,
