@@ -23,10 +23,10 @@ from typing import Any
 from .case import Case, load_case
 from .files import atomic_write, to_jsonable, write_json
 from .parallel import fork_map
-from .report.document import Bullets, Heading, Image, Para, Table, to_markdown
+from .report.document import Bullets, Heading, Image, Para, metrics_table, to_markdown
 from .report.figures import FIGURES, FigureOptions, run_label, save_paper_figures
 from .report.render import labels, prose
-from .report.tables import METRIC_ROWS, fmt
+from .report.tables import fmt
 from .simulation.metrics import library_versions, without_wall_time
 from .simulation.reference import prepare as prepare_reference
 from .simulation.reference import run as run_reference
@@ -117,8 +117,7 @@ def _readme(case: Case, trajs: list[Trajectory], runs: list[dict], run_labels: l
         Para(case.title),
         Heading(2, headings["metrics"]),
         Para(_text("metrics_note")),
-        Table(["metric", "unit", *run_labels],
-              [[name, unit, *(fmt(m.get(key)) for m in runs)] for name, key, unit in METRIC_ROWS]),
+        metrics_table(runs, run_labels),
         Heading(2, headings["findings"]),
         Bullets(_findings(runs)),
         Heading(2, headings["settings"]),

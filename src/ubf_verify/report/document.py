@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
@@ -41,6 +41,7 @@ __all__ = [
     "Side",
     "Details",
     "counterexample_table",
+    "metrics_table",
     "case_independent_claims",
     "build_report",
     "to_markdown",
@@ -607,6 +608,13 @@ def _leaves(d: dict, prefix: str = "") -> list[tuple[str, Any]]:
     return out
 
 
+def metrics_table(runs: Sequence[Mapping[str, Any]], run_labels: Sequence[str]) -> Table:
+    """The per-run metrics as a table: one row per :data:`~ubf_verify.report.tables.METRIC_ROWS`
+    entry (name, unit), one column per run (its :meth:`Trajectory.metrics` dict)."""
+    rows = [[name, unit, *(fmt(m.get(key)) for m in runs)] for name, key, unit in METRIC_ROWS]
+    return Table(["metric", "unit", *run_labels], rows)
+
+
 def counterexample_table(data: Any) -> Table:
     """A counterexample as a short table: one row per sub-case (``where``), its values as
     ``name = value`` with numbers to 4 significant digits (not the raw JSON)."""
@@ -815,10 +823,7 @@ def _per_case(result: CompareResult, figures: dict[str, list[Path]], base: Path)
                        lower=", ".join(f"`{x}`" for x in case.lower.texts),
                        upper=", ".join(f"`{x}`" for x in case.upper.texts))),
             Para(_text("per_axis_note")),
-            Table(
-                ["metric", "unit", *(f"`{m['method_id']}`" for m in runs)],
-                [[name, unit, *(fmt(m.get(key)) for m in runs)] for name, key, unit in METRIC_ROWS],
-            ),
+            metrics_table(runs, [f"`{m['method_id']}`" for m in runs]),
             *_checks(result, case.name),
         ]
         stems = dict(FIGURES)
