@@ -26,7 +26,7 @@ from .model import (
     SolverOptions,
     default_tail_start,
 )
-from .toml_io import MAX_FILE_BYTES, MAX_NESTING, case_from_toml, case_to_toml
+from .toml_io import MAX_FILE_BYTES, MAX_NESTING, case_from_toml
 from .uncertainty import Actuator, MeasurementNoise, relative_vessel
 from .validate import BOUND_FLOOR, MAX_MAGNITUDE
 
@@ -50,7 +50,6 @@ __all__ = [
     "Case",
     "load_case",
     "case_from_toml",
-    "case_to_toml",
     "list_cases",
     "case_text",
     "default_tail_start",

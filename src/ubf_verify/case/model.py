@@ -426,12 +426,7 @@ class Case:
                 "components": int(noise.components),
                 "seed": int(noise.seed),
             },
-            "solver": {
-                "method": self.solver.method,
-                "rtol": float(self.solver.rtol),
-                "atol": float(self.solver.atol),
-                "max_step": float(self.solver.max_step),
-            },
+            "solver": self.solver.as_dict(),
         }  # fmt: skip
         return file_data(tables)
 

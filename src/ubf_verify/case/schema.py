@@ -62,7 +62,7 @@ def _coefficients() -> tuple[Key, ...]:
 
 
 #: Each table of a case file ("" is the top level): its keys in the order
-#: :func:`case_to_toml` writes them, each with its converter, whether it is required and its
+#: ``Case.to_toml`` writes them, each with its converter, whether it is required and its
 #: default (defaults of the model's own classes are theirs: :class:`Gains`, the solver,
 #: the noise). ``[vessel]`` and ``[plant]`` hold ``preset`` or every coefficient of
 #: :class:`~ubf_verify.vessel.VesselParams` (the reader checks which); ``[disturbance]``

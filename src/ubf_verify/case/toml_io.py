@@ -4,8 +4,8 @@
 schema mechanism of the input files (:mod:`ubf_verify.tables`): its keys in the order they
 are written, with their converters and defaults. :func:`case_from_toml` reads a file against
 it (every error names the file, the dotted key and the reason) and
-:func:`case_to_toml` (``Case.to_toml``) writes a :class:`~ubf_verify.case.model.Case` back
-in the same layout, so that reading the text gives an equal case.
+:meth:`Case.to_toml <ubf_verify.case.model.Case.to_toml>` writes a case back in the same
+layout, so that reading the text gives an equal case.
 
 File format (all keys documented in the built-in ``paper`` case)::
 
@@ -75,7 +75,6 @@ __all__ = [
     "MAX_NESTING",
     "OVERRIDABLE",
     "case_from_toml",
-    "case_to_toml",
     "check_overrides",
     "is_default_tail",
 ]
@@ -206,12 +205,6 @@ def check_overrides(overrides: Mapping[str, Any], source: str) -> dict[str, floa
         if value is not None:
             checked[key] = Reader(source, CaseError).real(value, key)
     return checked
-
-
-def case_to_toml(case: Case) -> str:
-    """The case as TOML text that :func:`case_from_toml` reads back to an equal case
-    (:meth:`Case.to_toml <ubf_verify.case.model.Case.to_toml>`)."""
-    return case.to_toml()
 
 
 def case_from_toml(text: str, *, source: str = "<string>", **overrides: Any) -> Case:
