@@ -9,7 +9,7 @@ import pytest
 
 from ubf_verify.case import case_from_toml, case_text, load_case
 from ubf_verify.control_law import get_method
-from ubf_verify.simulation import backends, compiled, simulate, simulate_ensemble
+from ubf_verify.simulation import backends, compiled, ensemble_metrics, simulate, simulate_ensemble
 from ubf_verify.simulation.events import margin
 from ubf_verify.simulation.fused import FusedLoop
 from ubf_verify.simulation.layout import jet_evaluator, loop_parameters
@@ -135,6 +135,17 @@ def test_compiled_ensemble_members_equal_single_runs_and_metrics_stream():
             assert _rel(m_streamed[key], m_stored[key]) <= 1e-12, key
         assert m_streamed["n_samples"] == m_stored["n_samples"]
         assert m_streamed["t_end"] == m_stored["t_end"]
+
+
+@pytest.mark.parametrize("observer", [True, False])
+def test_streamed_and_stored_metrics_name_the_same_method_id(observer):
+    """A streamed ensemble names its runs as Trajectory.metrics does: ``pbf-noobs`` too."""
+    case = load_case("paper", t_final=2.0)
+    streamed = ensemble_metrics(case, "pbf", observer, eta0=case.eta0[None, :],
+                                nu0=case.nu0[None, :])  # fmt: skip
+    stored = simulate(case, "pbf", observer, backend="fused").metrics()
+    assert streamed[0]["method"] == stored["method"] == ("pbf" if observer else "pbf-noobs")
+    assert streamed[0]["observer"] is stored["observer"] is observer
 
 
 def test_compiled_ensemble_holds_a_crossing_member_and_spares_the_others():

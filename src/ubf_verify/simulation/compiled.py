@@ -617,7 +617,7 @@ def ensemble_metrics(
             k = int(res.n_samples[j])
             message = STATUS_MESSAGES[int(res.status[j])] if limit is None else str(limit)
             out[i] = accumulator_metrics(
-                members[i], settings, settings.controller.name, res.acc[j], T[max(k, 1) - 1],
+                members[i], settings, res.acc[j], T[max(k, 1) - 1],
                 k, t_c, axis, wall, bool(res.status[j] >= 0), message,
             )  # fmt: skip
     return out  # type: ignore[return-value]

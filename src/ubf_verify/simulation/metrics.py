@@ -168,10 +168,16 @@ def _fold_samples_compiled():
 
 
 def accumulator_metrics(
-    case: Any, settings: Any, method: str, acc: np.ndarray, t_end: float, n: int,
+    case: Any, settings: Any, acc: np.ndarray, t_end: float, n: int,
     t_violation: float | None, axis: int | None, wall: float, success: bool, message: str,
 ) -> dict[str, Any]:  # fmt: skip
-    """The metrics (see :func:`trajectory_metrics`) of an accumulator of ``n`` samples."""
+    """The metrics (see :func:`trajectory_metrics`) of an accumulator of ``n`` samples.
+
+    ``method`` is the run's method id as ``--method`` takes it (``pbf-noobs``: the controller
+    with the run's observer setting), for a stored trajectory and a streamed run alike.
+    """
+    from ..methods.registry import choice_id
+
     absE = acc[_A_MAX_E : _A_MAX_E + 3].copy()
     nmargin = acc[_A_MIN_NMARGIN : _A_MIN_NMARGIN + 3]
     if t_violation is not None and settings.stop_at_crossing:
@@ -187,7 +193,7 @@ def accumulator_metrics(
         saturated = [float(v) / max(n, 1) for v in acc[_A_SATURATED : _A_SATURATED + 3]]
     return {
         "case": case.name,
-        "method": method,
+        "method": choice_id(settings.controller, settings.observer),
         "observer": bool(settings.observer),
         "t_final": float(settings.t_final),
         "t_end": float(t_end),
@@ -262,7 +268,7 @@ def trajectory_metrics(traj: Any) -> dict[str, Any]:
         np.ascontiguousarray(d_hat, dtype=np.float64), bool(traj.observer),
     )  # fmt: skip
     metrics = accumulator_metrics(
-        traj.case, s, traj.method_id, acc, float(t[-1]), int(t.size), traj.t_violation,
+        traj.case, s, acc, float(t[-1]), int(t.size), traj.t_violation,
         traj.axis_violation,
         float(traj.wall_time_s), bool(traj.solver_success), traj.solver_message,
     )  # fmt: skip
