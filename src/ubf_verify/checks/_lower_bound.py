@@ -11,8 +11,9 @@ barrier (8) has ``p = 2``, ``m = 1/2`` (Theorem 1's ``V >= z^2/2``, so
 ``|z1| <= sqrt(2 Delta)``), the traditional barrier ``p = 0``, ``m = 1/2``
 (``V_T >= z^2/(2 k^2)``, so ``|z1| <= k sqrt(2 Delta)``). The constant is the barrier's own:
 the leading Taylor coefficient ``c_2`` of ``f`` at 0 when ``f - c_2 E^2 >= 0`` is certified
-(:func:`._sign.certify_sign`: exact Taylor part with a rigorous remainder near 0, interval
-bisection elsewhere, on ``0 < |E| <= 1 - delta``), else a sampled infimum of ``f/E^2``
+(:func:`~ubf_verify.sign_certificate.certify_sign`: exact Taylor part with a rigorous
+remainder near 0, interval bisection elsewhere, on ``0 < |E| <= 1 - delta``), else a sampled infimum
+of ``f/E^2``
 lowered by :data:`INF_MARGIN` and certified the same way. When ``f`` vanishes at 0 to an
 order other than 2, or nothing is certified, no such bound follows and none is used.
 """

@@ -5,8 +5,9 @@ Three properties (spec section 8; what makes (8) a barrier and gives Theorem 2's
 1. ``V(0, k) = 0`` for every ``k > 0``: with ``V = k^p f(E)`` (the factorisation is exact,
    from the definition), the constant Taylor coefficient of ``f`` at 0 is 0 (sympy, exact).
 2. ``V > 0`` for ``0 < |E| < 1``: ``k^p > 0``, so this is ``f(E) > 0``, certified on the
-   whole open set by :func:`._sign.certify_sign` (Taylor part with a rigorous remainder near
-   0, :mod:`mpmath.iv` bisection up to ``|E| = 1 - delta``, and the boundary part in
+   whole open set by :func:`~ubf_verify.sign_certificate.certify_sign` (Taylor part with a
+   rigorous remainder near 0, :mod:`mpmath.iv` bisection up to ``|E| = 1 - delta``, and the boundary
+   part in
    ``d = 1 - |E|`` on ``0 < d <= delta``). A part of the set the certificate does not cover
    is named in the evidence (``uncovered``) and makes the verdict ``inconclusive``.
 3. ``V -> inf`` as ``|E| -> 1`` from inside, on both sides: the limit ``d -> 0+`` of the

@@ -19,8 +19,9 @@ and since ``Hbar1 >= |k_dot|/k`` (with equality for ``beta = 0`` and the other b
 rest), (22) holds for every rate iff ``E f'(E) - |h(E)| >= 0``, i.e. ``2 E f' - p f >= 0``
 and ``p f >= 0``. A law without ``Hbar1`` (``hbar1 = false``) has ``A = 0``: with ``n = 0``
 (22) then holds for every rate iff ``h(E) = 0``, which the same two conditions express. Each
-sign condition in ``E`` alone is decided by :func:`._sign.certify_sign` on the region's half
-of ``0 < |E| < 1`` (or by sympy); a refuted condition gives an exact witness point (rational
+sign condition in ``E`` alone is decided by
+:func:`~ubf_verify.sign_certificate.certify_sign` on the region's half of ``0 < |E| < 1`` (or by
+sympy); a refuted condition gives an exact witness point (rational
 ``E``, ``k = 1``, ``k_dot = +-3``, the other bound at rest, ``beta = 0``) where ``D > 0``.
 
 The evidence names the law (``law``) and the set covered (``covered``): one axis on both
@@ -51,7 +52,7 @@ from ._symbolic import (
 )
 
 #: The bisection of a sign condition in ``E`` ends at ``|E| = 1 - DELTA`` (the boundary part
-#: of :func:`._sign.certify_sign` covers the rest of the open set).
+#: of :func:`~ubf_verify.sign_certificate.certify_sign` covers the rest of the open set).
 DELTA: float = 1e-9
 #: Magnitude of the bound rate at a witness point [m/s].
 WITNESS_RATE: int = 3

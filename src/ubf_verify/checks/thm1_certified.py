@@ -26,8 +26,8 @@ names the set covered (``covered``) and what is not (``uncovered``).
 
 Any other barrier ``V = k^p f(E)`` with ``p = 2`` gives the statement
 ``E^2/2 <= f(E) <= (1/2) E^2/(1 - E^2)`` in ``E`` alone, proven for each side by
-:func:`._sign.certify_sign` (Taylor part with a rigorous remainder near 0, bisection
-elsewhere; on both signs of ``E`` unless ``f`` is even). With ``p != 2`` (the traditional
+:func:`~ubf_verify.sign_certificate.certify_sign` (Taylor part with a rigorous remainder near 0,
+bisection elsewhere; on both signs of ``E`` unless ``f`` is even). With ``p != 2`` (the traditional
 barrier, ``p = 0``) the analogue ``k^2 E^2/2 <= V(E, k) <= (k^2/2) E^2/(1 - E^2)`` depends on
 ``k`` as well; the same bisection runs over boxes of ``(E, log10 k)`` and reports the boxes
 where each side is certified to fail.

@@ -145,7 +145,7 @@ def generated_axis_terms(barrier: Barrier) -> Callable[..., tuple[float, float, 
     """Scalar ``(z, k, kd, kdd, zd) -> (Upsilon, n, n_dot)`` generated from ``barrier``.
 
     Outside the constraint set every term is evaluated as at ``z = 0`` (the ``outside="zero"``
-    convention of :meth:`ubf_verify.barriers.Barrier.law_terms`); see
+    convention of :meth:`ubf_verify.barriers.Barrier.terms`); see
     :mod:`ubf_verify.kernels.scalar`.
     """
     terms = axis_terms_function(barrier.definition, barrier.derive_n)
