@@ -20,7 +20,7 @@ under a hash of its text and of the source of every function it compiles, so num
 disk cache is reused by later processes and never stale; numba's cache files are sealed
 after compiling (:func:`~ubf_verify.kernels.generated.seal_numba_cache`) and checked
 before the next process's numba reads them. The fused backend
-(:meth:`.backends.FusedBackend.run`, also :func:`run`) integrates one case with
+(:meth:`.backends.FusedBackend.run`) integrates one case with
 :func:`ubf_verify.ode.solve` (:data:`COMPILED_METHOD` unless the settings name another
 compiled integrator, :data:`COMPILED_METHODS`; the method used is recorded);
 :func:`run_ensemble` integrates N members, each with its own step sizes, in
@@ -174,8 +174,9 @@ def stream_metrics(axis_terms, jet, t, x, p, acc) -> None:
                 abs(cmd[1]) > p[P_TAU_MAX + 1], abs(cmd[2]) > p[P_TAU_MAX + 2], tail)  # fmt: skip
 
 
-#: Leaf kernels (no function arguments) that numba compiles where they are called.
-_LEAVES = (*FOLDS, *LEAF_KERNELS, measured_state)
+#: Leaf kernels (no function arguments) that numba compiles where they are called (the
+#: metric folds, :data:`~.metrics.FOLDS`, are registered by :func:`~.metrics.register_folds`).
+_LEAVES = (*LEAF_KERNELS, measured_state)
 #: Functions whose source is copied into every generated module and compiled there: they
 #: take the barrier kernel as an argument, which numba caches only between plain jitted
 #: functions of one module.
@@ -197,8 +198,7 @@ def _register() -> None:
 
     register_folds()
     for f in _LEAVES:
-        if f not in FOLDS:
-            register_jitable(f)
+        register_jitable(f)
 
 
 class _DropBarrierArgument(ast.NodeTransformer):
@@ -318,8 +318,9 @@ def _jets_source(signals: tuple) -> str:
 
 @functools.cache
 def _leaves_source() -> tuple[str, ...]:
-    """Sources of :data:`_LEAVES`, part of each generated module's cache key."""
-    return tuple(inspect.getsource(f) for f in _LEAVES)
+    """Sources of the metric folds and :data:`_LEAVES`, part of each generated module's
+    cache key."""
+    return tuple(inspect.getsource(f) for f in (*FOLDS, *_LEAVES))
 
 
 def _loop_source(signals: tuple, method: Method) -> tuple[str, str, tuple[str, ...]]:
