@@ -19,12 +19,12 @@ from typing import Any
 
 import numpy as np
 
+from ..certify.paper_constants import theorem2_constants
 from ..interval import UnsupportedExpression
 from ..simulation.layout import AXES
 from ._common import CheckResult
 from ._lower_bound import quadratic_lower_bound, z1_bound
 from ._runs import ClaimRuns, run_settings, trajectory_claim
-from .exp_bound import theorem2_constants
 from .exp_stability import half_widths
 
 __all__ = ["CLAIM", "check"]

@@ -32,7 +32,7 @@ from ._common import CheckResult, backend_for
 from ._lower_bound import quadratic_lower_bound, z1_bound
 from ._runs import ClaimRuns, run_settings, trajectory_claim
 
-__all__ = ["LOOSE_RATIO", "TOLERANCE", "check", "theorem2_constants"]
+__all__ = ["LOOSE_RATIO", "TOLERANCE", "check"]
 
 #: Relative tolerance on the bounds (integration error of the runs, rtol 1e-8).
 TOLERANCE: float = 1e-6

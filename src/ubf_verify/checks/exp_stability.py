@@ -28,11 +28,12 @@ from typing import Any
 import numpy as np
 
 from ..case import Case
+from ..certify.paper_constants import theorem2_constants
 from ..interval import UnsupportedExpression, sup_norm
 from ..simulation.layout import AXES
 from ._common import CheckResult
 from ._runs import ClaimRuns, run_settings, trajectory_claim
-from .exp_bound import TOLERANCE, theorem2_constants
+from .exp_bound import TOLERANCE
 
 __all__ = ["CLAIM", "check", "disturbance_rate_per_axis", "half_widths"]
 
