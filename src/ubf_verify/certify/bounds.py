@@ -25,7 +25,14 @@ from ..interval import workprec
 from ..methods.definition import E
 from .horizon import Horizon, inf_bound
 
-__all__ = ["MONOTONE_DELTA", "ellipsoid_box", "invert_barrier", "k_range", "z1_bound"]
+__all__ = [
+    "MONOTONE_DELTA",
+    "ellipsoid_box",
+    "invert_barrier",
+    "k_range",
+    "rotated_z2_bound",
+    "z1_bound",
+]
 
 #: The bisection of the certificate of ``dV/dk <= 0`` ends at ``|E| = 1 - MONOTONE_DELTA``
 #: (its boundary part or the lemma of :mod:`.barrier_part` covers the rest); the bound also
@@ -38,6 +45,18 @@ def ellipsoid_box(c: float, W: np.ndarray) -> list[float]:
     Wi = np.linalg.inv(np.asarray(W, float))
     return [math.nextafter(math.sqrt(2 * c * float(Wi[i, i])) * (1 + 1e-12), math.inf)
             for i in range(Wi.shape[0])]  # fmt: skip
+
+
+def rotated_z2_bound(c: float, W: np.ndarray) -> list[float]:
+    """``max |(R(psi) z2)_i|`` over ``{z2^T W z2 / 2 <= c}`` and every heading [m/s, m/s, rad/s].
+
+    x and y: ``sqrt(2 c lambda_max((W^-1)_xy))`` (the norm of ``(z2_u, z2_v)``), psi:
+    ``sqrt(2 c (W^-1)_33)``; rounded up.
+    """
+    Wi = np.linalg.inv(np.asarray(W, float))
+    xy = math.sqrt(2 * c * float(np.max(np.linalg.eigvalsh(Wi[:2, :2]))))
+    psi = math.sqrt(2 * c * float(Wi[2, 2]))
+    return [math.nextafter(v * (1 + 1e-12), math.inf) for v in (xy, xy, psi)]
 
 
 @functools.lru_cache(maxsize=128)

@@ -59,7 +59,7 @@ import sympy
 from mpmath import iv, mpf
 
 from ..interval import workprec
-from .bounds import _V_interval, invert_barrier, k_range
+from .bounds import _V_interval, invert_barrier, k_range, rotated_z2_bound
 from .horizon import Horizon
 from .initial import initial_parts
 from .saturation import (
@@ -205,18 +205,6 @@ def rate_floor(axis: Any, H1: float, derive_n: bool) -> float:
             return 0.0
         out = min(out, tp["inf_a_plus_b_lower"], tp["inf_q_lower"] / r)
     return max(0.0, math.nextafter(out, -math.inf)) if math.isfinite(out) else 0.0
-
-
-def rotated_z2_bound(c: float, W: np.ndarray) -> list[float]:
-    """``max |(R(psi) z2)_i|`` over ``{z2^T W z2 / 2 <= c}`` and every heading [m/s, m/s, rad/s].
-
-    x and y: ``sqrt(2 c lambda_max((W^-1)_xy))`` (the norm of ``(z2_u, z2_v)``), psi:
-    ``sqrt(2 c (W^-1)_33)``; rounded up.
-    """
-    Wi = np.linalg.inv(np.asarray(W, float))
-    xy = math.sqrt(2 * c * float(np.max(np.linalg.eigvalsh(Wi[:2, :2]))))
-    psi = math.sqrt(2 * c * float(Wi[2, 2]))
-    return [math.nextafter(v * (1 + 1e-12), math.inf) for v in (xy, xy, psi)]
 
 
 def cascade_bound(case: Any, defn: Any, derive_n: bool, axes: list[Any], c: float,

@@ -44,7 +44,7 @@ from ..expressions import TIME
 from ..interval import interval_function, workprec
 from ..methods.definition import E, ctx_function
 from ..vessel import coriolis_damping
-from .bounds import invert_barrier
+from .bounds import ellipsoid_box, invert_barrier, rotated_z2_bound
 from .horizon import Horizon, horizon_for
 from .initial import initial_V2
 from .result import PartVerdict
@@ -248,28 +248,23 @@ def tau_enclosure(
     F = law_functions(defn)
     g = case.gains
     M = case.vessel.M
-    Qinv = np.linalg.inv(M if Q is None else np.asarray(Q, float))
+    Qz = M if Q is None else np.asarray(Q, float)
     a = [level] * 3 if barrier_levels is None else [float(x) for x in barrier_levels]
-    z2b = [math.nextafter(math.sqrt(2 * level * Qinv[i, i]) * (1 + 1e-12), math.inf)
-           for i in range(3)]  # fmt: skip
-    # |(R z2)_1|, |(R z2)_2| <= |(z2_1, z2_2)|, largest on the ellipsoid
-    z2_xy = math.nextafter(math.sqrt(2 * level * float(np.max(np.linalg.eigvalsh(
-        Qinv[:2, :2])))) * (1 + 1e-12), math.inf)  # fmt: skip
+    z2b = ellipsoid_box(level, Qz)
+    # R(psi) z2 with psi free: |(R z2)_1|, |(R z2)_2| <= |(z2_1, z2_2)|
+    xy = rotated_z2_bound(level, Qz)[0]
     observer = bool(choice.observer)
     if not observer:
         dtb = [0.0] * 3
     elif d_tilde_box is not None:
         dtb = [float(x) for x in d_tilde_box]
     else:
-        dtb = [math.nextafter(math.sqrt(2 * level * v) * (1 + 1e-12), math.inf)
-               for v in np.diag(np.linalg.inv(P))]  # fmt: skip
+        dtb = ellipsoid_box(level, P)
     cd = case.vessel.cd_coefficients
     sup = [mpf(0)] * 3
     worst_t = [None, None, None]
     with workprec(settings.precision):
         Z2 = [iv.mpf([-b, b]) for b in z2b]
-        # R z2 with psi free: |(R z2)_1|, |(R z2)_2| <= |z2_1| + |z2_2|
-        xy = min(z2b[0] + z2b[1], z2_xy)
         Rz2 = [iv.mpf([-xy, xy])] * 2 + [Z2[2]]
         for row in table:
             W, Wd, U = [], [], []
