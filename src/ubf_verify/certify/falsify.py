@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from .initial import initial_V2
+from .initial import initial_parts, initial_V2
 
 __all__ = ["falsify_outside"]
 
@@ -159,7 +159,6 @@ def _outside_box(case: Any, choice: Any, saturation: dict[str, Any], tau_max: np
     m = choice.method
     ref = case.reference.jet(0.0)
     lo, up = case.lower.jet(0.0), case.upper.jet(0.0)
-    d0 = case.disturbance_scale * case.disturbance.value(0.0)
     rows = []
     for _ in range(runs):
         axis = int(rng.integers(3))
@@ -174,14 +173,10 @@ def _outside_box(case: Any, choice: Any, saturation: dict[str, Any], tau_max: np
             start = case.replace(eta0=eta0, nu0=nu0)
         except Exception:  # noqa: BLE001 - a drawn state the case refuses is skipped
             continue
-        defn = m.barrier.definition
-        V = [float(defn.mp_V(float(e), float(k))) if math.isfinite(k) else
-             (defn.V_inf_coeff or math.inf) * float(z) ** 2
-             for e, k, z in zip(ct.E, ct.k, ct.z1, strict=True)]  # fmt: skip
-        ratios = [W_z_of(reg["Q"], np.zeros(3))] + list(np.asarray(V) / a)
+        parts = initial_parts(start, choice)
+        ratios = [W_z_of(reg["Q"], np.zeros(3))] + list(np.asarray(parts["V_i"]) / a)
         if delta is not None:
-            dt0 = d0 - case.gains.kappa1 * nu0
-            ratios += list(np.abs(dt0) / np.asarray(delta, float))
+            ratios += list(np.abs(parts["d_tilde"]) / np.asarray(delta, float))
         rows.append({"axis": axis, "eta0": eta0.tolist(), "nu0": nu0.tolist(),
                      "outside_by": float(max(ratios)), **_run(start, choice, tau_max, t_final)})
     own = {"tau_max": tau_max.tolist(), **_run(case, choice, tau_max, t_final)}
