@@ -147,10 +147,9 @@ def _outside_box(case: Any, choice: Any, saturation: dict[str, Any], tau_max: np
     others inside at a drawn fraction of theirs; ``nu(0) = alpha(0)`` (``z2(0) = 0``). The
     simulator starts its observer from ``x2_hat(0) = 0``, so ``d_tilde(0) = d(0) - kappa1
     nu(0)``; how far outside the box each start lies is its ``outside_by`` (the largest of
-    ``V_i / a_i``, ``W_z`` and ``|d_tilde_i| / delta_i``).
+    ``V_i / a_i`` and ``|d_tilde_i| / delta_i``; ``W_z = 0`` as ``z2(0) = 0``).
     """
     from ..control_law import control_terms
-    from .box_region import W_z_of
 
     reg = saturation["box_region"]["region"]
     a = np.asarray(reg["a"], float)
@@ -174,7 +173,7 @@ def _outside_box(case: Any, choice: Any, saturation: dict[str, Any], tau_max: np
         except Exception:  # noqa: BLE001 - a drawn state the case refuses is skipped
             continue
         parts = initial_parts(start, choice)
-        ratios = [W_z_of(reg["Q"], np.zeros(3))] + list(np.asarray(parts["V_i"]) / a)
+        ratios = list(np.asarray(parts["V_i"]) / a)
         if delta is not None:
             ratios += list(np.abs(parts["d_tilde"]) / np.asarray(delta, float))
         rows.append({"axis": axis, "eta0": eta0.tolist(), "nu0": nu0.tolist(),
