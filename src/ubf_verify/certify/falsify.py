@@ -129,14 +129,18 @@ def falsify_outside(
     if c_star is None:
         out["case_initial_state"] = {"tau_max": tau_max.tolist(),
                                      **_run(case, choice, tau_max, t_final)}  # fmt: skip
-    margins = [r["margin_to_constraint"] for r in outside if "margin_to_constraint" in r]
-    for extra in (below, out.get("case_initial_state")):
-        if extra is not None and "margin_to_constraint" in extra:
-            margins.append(extra["margin_to_constraint"])
-    out["closest_approach"] = min(margins) if margins else None
-    out["saturated_runs"] = sum(bool(r.get("saturated")) for r in outside)
-    out["crossed_runs"] = sum(bool(r.get("crossed")) for r in outside)
+    out.update(_summary(outside, [below, out.get("case_initial_state")]))
     return out
+
+
+def _summary(drawn: list[dict[str, Any]], others: list[Any]) -> dict[str, Any]:
+    """The closest approach over the drawn runs and the ``others`` (``None`` skipped), and how
+    many drawn runs saturated and crossed the constraint."""
+    runs = drawn + [r for r in others if r is not None]
+    margins = [r["margin_to_constraint"] for r in runs if "margin_to_constraint" in r]
+    return {"closest_approach": min(margins) if margins else None,
+            "saturated_runs": sum(bool(r.get("saturated")) for r in drawn),
+            "crossed_runs": sum(bool(r.get("crossed")) for r in drawn)}  # fmt: skip
 
 
 def _outside_box(case: Any, choice: Any, saturation: dict[str, Any], tau_max: np.ndarray,
@@ -179,9 +183,6 @@ def _outside_box(case: Any, choice: Any, saturation: dict[str, Any], tau_max: np
         rows.append({"axis": axis, "eta0": eta0.tolist(), "nu0": nu0.tolist(),
                      "outside_by": float(max(ratios)), **_run(start, choice, tau_max, t_final)})
     own = {"tau_max": tau_max.tolist(), **_run(case, choice, tau_max, t_final)}
-    margins = [r["margin_to_constraint"] for r in rows + [own] if "margin_to_constraint" in r]
     return {"outside": "per-axis box (face radius x (1 + margin) on one axis)",
             "outside_level": rows, "case_initial_state": own, "below_tau_min": None,
-            "closest_approach": min(margins) if margins else None,
-            "saturated_runs": sum(bool(r.get("saturated")) for r in rows),
-            "crossed_runs": sum(bool(r.get("crossed")) for r in rows)}
+            **_summary(rows, [own])}  # fmt: skip
