@@ -49,7 +49,6 @@ saturated loop is the unsaturated one, and with it (32) and the constraint hold.
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
@@ -71,7 +70,7 @@ from .saturation import (
     law_functions,
     tau_enclosure,
 )
-from .sprocedure import _F, _inverse, _ldl_min_pivot, search_beta
+from .sprocedure import _F, _inverse, _ldl_min_pivot, _solve_sdp, search_beta
 
 __all__ = [
     "BoxSettings",
@@ -436,18 +435,6 @@ def _face_matrices(zeta: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
     return Fxy, Fpsi
 
 
-def _solve(prob: Any, solver: str) -> str:
-    import cvxpy as cp
-
-    try:
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-            prob.solve(solver=solver)
-    except (cp.error.SolverError, ValueError, ArithmeticError) as exc:
-        return f"solver error: {exc}"
-    return prob.status
-
-
 def _z2_set(M: Any, H2: Any, w_box: Any, ups: Any, zeta: tuple[float, float], beta: float,
             settings: BoxSettings, z20: Any = None) -> dict[str, Any]:  # fmt: skip
     """``Q`` with ``W_z_dot < 0`` on ``W_z = 1`` and ``|(R z2)_i| <= zeta_i`` on ``W_z <= 1``."""
@@ -467,7 +454,8 @@ def _z2_set(M: Any, H2: Any, w_box: Any, ups: Any, zeta: tuple[float, float], be
             Q - Fpsi >> m * np.eye(3), gamma <= (1 - settings.gamma_margin) * beta]  # fmt: skip
     if z20 is not None:
         cons.append(cp.quad_form(np.asarray(z20, float), Q) / 2 <= 1 - settings.gamma_margin)
-    status = _solve(cp.Problem(cp.Minimize(gamma), cons), settings.solver)
+    prob = cp.Problem(cp.Minimize(gamma), cons)
+    status = _solve_sdp(prob, settings.solver) or prob.status
     if Q.value is None or status not in ("optimal", "optimal_inaccurate"):
         return {"status": "infeasible", "beta": beta, "reason": f"z2 SDP {status}"}
     Qn = (Q.value + Q.value.T) / 2

@@ -180,6 +180,24 @@ def lmi_matrix(
                      [Z, P / 2, -Lam]])  # fmt: skip
 
 
+def _solve_sdp(prob: Any, solver: str) -> str | None:
+    """Solve the cvxpy problem ``prob`` in place; the solver error's text, or ``None``.
+
+    cvxpy warns "Solution may be inaccurate" for an ``*_inaccurate`` status; callers handle
+    that status and check any point they use in exact arithmetic, so the warning is not
+    passed on to the user's output.
+    """
+    import cvxpy as cp
+
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+            prob.solve(solver=solver)
+    except (cp.error.SolverError, ValueError, ArithmeticError) as exc:
+        return f"solver error: {exc}"
+    return None
+
+
 def solve_fixed_beta1(
     program: QuadraticProgram,
     beta1: float,
@@ -225,15 +243,9 @@ def solve_fixed_beta1(
     cons.append(Ls << -settings.margin * np.eye(n))
     box_sq = np.asarray(program.box, float) ** 2
     prob = cp.Problem(cp.Minimize(cp.sum(cp.multiply(lam, box_sq))), cons)
-    try:
-        # cvxpy warns "Solution may be inaccurate" for an *_inaccurate status; that status
-        # is handled below and any point used is checked in exact arithmetic, so the warning
-        # is not passed on to the user's output
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-            prob.solve(solver=settings.solver)
-    except (cp.error.SolverError, ValueError, ArithmeticError) as exc:
-        return QuadraticCertificate("inconclusive", beta1, reason=f"solver error: {exc}")
+    error = _solve_sdp(prob, settings.solver)
+    if error is not None:
+        return QuadraticCertificate("inconclusive", beta1, reason=error)
     if prob.status in ("infeasible", "infeasible_inaccurate"):
         return QuadraticCertificate("infeasible", beta1, reason=f"SDP {prob.status}")
     if lam.value is None:
