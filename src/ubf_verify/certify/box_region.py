@@ -58,7 +58,7 @@ import sympy
 from mpmath import iv, mpf
 
 from ..interval import workprec
-from .bounds import _V_interval, invert_barrier, k_range, rotated_z2_bound
+from .bounds import _V_interval, invert_barrier, k_range, rotated_z2_bound, z1_bound
 from .horizon import Horizon
 from .initial import initial_parts
 from .saturation import (
@@ -219,8 +219,6 @@ def cascade_bound(case: Any, defn: Any, derive_n: bool, axes: list[Any], c: floa
     ``rho'`` is ``rho_i`` widened by ``1e-6``, covering the ``eps``. Where ``rho'`` reaches the
     constraint the bound is the constraint (``inf`` here).
     """
-    from .bounds import z1_bound
-
     Z = rotated_z2_bound(c, M)
     out: dict[str, Any] = {"Z": Z, "rate_floor": [], "rho": [], "A": [], "bound": []}
     for i in range(3):
