@@ -54,7 +54,6 @@ from fractions import Fraction
 from typing import Any
 
 import numpy as np
-import sympy
 from mpmath import iv, mpf
 
 from ..interval import workprec
@@ -131,18 +130,13 @@ class BoxSettings:
 # --------------------------------------------------------------------------- barrier faces
 
 
-def _k_range(k_sig: Any, horizon: Horizon) -> tuple[float, float]:
-    """:func:`.bounds.k_range` of a bound signal."""
-    return k_range(sympy.sympify(k_sig.expr), horizon)
-
-
 def level_at_radius(defn: Any, rho: float, k_sig: Any, side: int, horizon: Horizon,
                     boxes: int = 24) -> float:  # fmt: skip
     """Upper bound of ``sup_t V(side rho, k(t))`` (``inf`` if ``rho`` reaches the constraint)."""
     if k_sig.is_infinite:
         c0 = defn.V_inf_coeff
         return math.nextafter(c0 * rho * rho * (1 + 1e-12), math.inf) if c0 else math.inf
-    k_lo, k_hi = _k_range(k_sig, horizon)
+    k_lo, k_hi = k_range(k_sig.expr, horizon)
     if rho * (1 + 1e-9) >= k_lo:
         return math.inf
     top = mpf(0)
@@ -171,7 +165,7 @@ def face_radius(defn: Any, a: float, k_sig: Any, side: int, horizon: Horizon,
         c0 = defn.V_inf_coeff
         cand = math.sqrt(a / c0) * (1 - 1e-9) if c0 else 0.0
     else:
-        k_lo, k_hi = _k_range(k_sig, horizon)
+        k_lo, k_hi = k_range(k_sig.expr, horizon)
         grid = np.linspace(k_lo, k_hi, 33)
         cand = min(float(k) * invert_barrier(defn, a, float(k), side) for k in grid)
         cand *= 1 - 1e-6
@@ -255,7 +249,7 @@ def axis_scales(case: Any, horizon: Horizon) -> list[float]:
     """
     k_min = []
     for i in range(3):
-        ks = [_k_range(sig, horizon)[0] for sig in (case.upper.components[i],
+        ks = [k_range(sig.expr, horizon)[0] for sig in (case.upper.components[i],
                                                     case.lower.components[i])
               if not sig.is_infinite]  # fmt: skip
         k_min.append(min(ks) if ks else math.inf)
@@ -280,7 +274,7 @@ def levels_for(defn: Any, s: float, case: Any, horizon: Horizon) -> list[float]:
             if sig.is_infinite:
                 vals.append(defn.V_inf_coeff * rho * rho if defn.V_inf_coeff else math.inf)
                 continue
-            k_lo, _ = _k_range(sig, horizon)
+            k_lo, _ = k_range(sig.expr, horizon)
             vals.append(float(defn.mp_V(mpf(side * rho / k_lo), mpf(k_lo))) if rho < k_lo
                         else math.inf)  # fmt: skip
         out.append(min(vals))
@@ -524,7 +518,7 @@ def _upsilon_sup(case: Any, choice: Any, a: list[float], horizon: Horizon, setti
                         return [math.inf] * 3
                     top = max(top, mpf(abs(c0)) * mpf(math.sqrt(a[i] / v0)) * (1 + 1e-12))
                     continue
-                k_lo, k_hi = _k_range(sig, horizon)
+                k_lo, k_hi = k_range(sig.expr, horizon)
                 width = (k_hi - k_lo) / settings.k_boxes
                 for j in range(settings.k_boxes):
                     ka = k_lo + j * width
