@@ -49,17 +49,15 @@ saturated loop is the unsaturated one, and with it (32) and the constraint hold.
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
 
 import numpy as np
-import sympy
 from mpmath import iv, mpf
 
 from ..interval import workprec
-from .bounds import _V_interval, invert_barrier, k_range
+from .bounds import _V_interval, invert_barrier, k_range, rotated_z2_bound, z1_bound
 from .horizon import Horizon
 from .initial import initial_parts
 from .saturation import (
@@ -71,7 +69,7 @@ from .saturation import (
     law_functions,
     tau_enclosure,
 )
-from .sprocedure import _F, _inverse, _ldl_min_pivot, search_beta
+from .sprocedure import _F, _inverse, _ldl_min_pivot, _solve_sdp, search_beta
 
 __all__ = [
     "BoxSettings",
@@ -132,18 +130,13 @@ class BoxSettings:
 # --------------------------------------------------------------------------- barrier faces
 
 
-def _k_range(k_sig: Any, horizon: Horizon) -> tuple[float, float]:
-    """:func:`.bounds.k_range` of a bound signal."""
-    return k_range(sympy.sympify(k_sig.expr), horizon)
-
-
 def level_at_radius(defn: Any, rho: float, k_sig: Any, side: int, horizon: Horizon,
                     boxes: int = 24) -> float:  # fmt: skip
     """Upper bound of ``sup_t V(side rho, k(t))`` (``inf`` if ``rho`` reaches the constraint)."""
     if k_sig.is_infinite:
         c0 = defn.V_inf_coeff
         return math.nextafter(c0 * rho * rho * (1 + 1e-12), math.inf) if c0 else math.inf
-    k_lo, k_hi = _k_range(k_sig, horizon)
+    k_lo, k_hi = k_range(k_sig.expr, horizon)
     if rho * (1 + 1e-9) >= k_lo:
         return math.inf
     top = mpf(0)
@@ -172,7 +165,7 @@ def face_radius(defn: Any, a: float, k_sig: Any, side: int, horizon: Horizon,
         c0 = defn.V_inf_coeff
         cand = math.sqrt(a / c0) * (1 - 1e-9) if c0 else 0.0
     else:
-        k_lo, k_hi = _k_range(k_sig, horizon)
+        k_lo, k_hi = k_range(k_sig.expr, horizon)
         grid = np.linspace(k_lo, k_hi, 33)
         cand = min(float(k) * invert_barrier(defn, a, float(k), side) for k in grid)
         cand *= 1 - 1e-6
@@ -207,18 +200,6 @@ def rate_floor(axis: Any, H1: float, derive_n: bool) -> float:
     return max(0.0, math.nextafter(out, -math.inf)) if math.isfinite(out) else 0.0
 
 
-def rotated_z2_bound(c: float, W: np.ndarray) -> list[float]:
-    """``max |(R(psi) z2)_i|`` over ``{z2^T W z2 / 2 <= c}`` and every heading [m/s, m/s, rad/s].
-
-    x and y: ``sqrt(2 c lambda_max((W^-1)_xy))`` (the norm of ``(z2_u, z2_v)``), psi:
-    ``sqrt(2 c (W^-1)_33)``; rounded up.
-    """
-    Wi = np.linalg.inv(np.asarray(W, float))
-    xy = math.sqrt(2 * c * float(np.max(np.linalg.eigvalsh(Wi[:2, :2]))))
-    psi = math.sqrt(2 * c * float(Wi[2, 2]))
-    return [math.nextafter(v * (1 + 1e-12), math.inf) for v in (xy, xy, psi)]
-
-
 def cascade_bound(case: Any, defn: Any, derive_n: bool, axes: list[Any], c: float,
                   M: np.ndarray, horizon: Horizon) -> dict[str, Any]:  # fmt: skip
     """A per-axis ultimate bound on ``|z1_i|`` from the certified level ``c`` of (32).
@@ -232,8 +213,6 @@ def cascade_bound(case: Any, defn: Any, derive_n: bool, axes: list[Any], c: floa
     ``rho'`` is ``rho_i`` widened by ``1e-6``, covering the ``eps``. Where ``rho'`` reaches the
     constraint the bound is the constraint (``inf`` here).
     """
-    from .bounds import z1_bound
-
     Z = rotated_z2_bound(c, M)
     out: dict[str, Any] = {"Z": Z, "rate_floor": [], "rho": [], "A": [], "bound": []}
     for i in range(3):
@@ -270,7 +249,7 @@ def axis_scales(case: Any, horizon: Horizon) -> list[float]:
     """
     k_min = []
     for i in range(3):
-        ks = [_k_range(sig, horizon)[0] for sig in (case.upper.components[i],
+        ks = [k_range(sig.expr, horizon)[0] for sig in (case.upper.components[i],
                                                     case.lower.components[i])
               if not sig.is_infinite]  # fmt: skip
         k_min.append(min(ks) if ks else math.inf)
@@ -295,7 +274,7 @@ def levels_for(defn: Any, s: float, case: Any, horizon: Horizon) -> list[float]:
             if sig.is_infinite:
                 vals.append(defn.V_inf_coeff * rho * rho if defn.V_inf_coeff else math.inf)
                 continue
-            k_lo, _ = _k_range(sig, horizon)
+            k_lo, _ = k_range(sig.expr, horizon)
             vals.append(float(defn.mp_V(mpf(side * rho / k_lo), mpf(k_lo))) if rho < k_lo
                         else math.inf)  # fmt: skip
         out.append(min(vals))
@@ -448,18 +427,6 @@ def _face_matrices(zeta: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
     return Fxy, Fpsi
 
 
-def _solve(prob: Any, solver: str) -> str:
-    import cvxpy as cp
-
-    try:
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-            prob.solve(solver=solver)
-    except (cp.error.SolverError, ValueError, ArithmeticError) as exc:
-        return f"solver error: {exc}"
-    return prob.status
-
-
 def _z2_set(M: Any, H2: Any, w_box: Any, ups: Any, zeta: tuple[float, float], beta: float,
             settings: BoxSettings, z20: Any = None) -> dict[str, Any]:  # fmt: skip
     """``Q`` with ``W_z_dot < 0`` on ``W_z = 1`` and ``|(R z2)_i| <= zeta_i`` on ``W_z <= 1``."""
@@ -479,7 +446,8 @@ def _z2_set(M: Any, H2: Any, w_box: Any, ups: Any, zeta: tuple[float, float], be
             Q - Fpsi >> m * np.eye(3), gamma <= (1 - settings.gamma_margin) * beta]  # fmt: skip
     if z20 is not None:
         cons.append(cp.quad_form(np.asarray(z20, float), Q) / 2 <= 1 - settings.gamma_margin)
-    status = _solve(cp.Problem(cp.Minimize(gamma), cons), settings.solver)
+    prob = cp.Problem(cp.Minimize(gamma), cons)
+    status = _solve_sdp(prob, settings.solver) or prob.status
     if Q.value is None or status not in ("optimal", "optimal_inaccurate"):
         return {"status": "infeasible", "beta": beta, "reason": f"z2 SDP {status}"}
     Qn = (Q.value + Q.value.T) / 2
@@ -550,7 +518,7 @@ def _upsilon_sup(case: Any, choice: Any, a: list[float], horizon: Horizon, setti
                         return [math.inf] * 3
                     top = max(top, mpf(abs(c0)) * mpf(math.sqrt(a[i] / v0)) * (1 + 1e-12))
                     continue
-                k_lo, k_hi = _k_range(sig, horizon)
+                k_lo, k_hi = k_range(sig.expr, horizon)
                 width = (k_hi - k_lo) / settings.k_boxes
                 for j in range(settings.k_boxes):
                     ka = k_lo + j * width

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from .initial import initial_V2
+from .initial import initial_parts, initial_V2
 
 __all__ = ["falsify_outside"]
 
@@ -129,14 +129,18 @@ def falsify_outside(
     if c_star is None:
         out["case_initial_state"] = {"tau_max": tau_max.tolist(),
                                      **_run(case, choice, tau_max, t_final)}  # fmt: skip
-    margins = [r["margin_to_constraint"] for r in outside if "margin_to_constraint" in r]
-    for extra in (below, out.get("case_initial_state")):
-        if extra is not None and "margin_to_constraint" in extra:
-            margins.append(extra["margin_to_constraint"])
-    out["closest_approach"] = min(margins) if margins else None
-    out["saturated_runs"] = sum(bool(r.get("saturated")) for r in outside)
-    out["crossed_runs"] = sum(bool(r.get("crossed")) for r in outside)
+    out.update(_summary(outside, [below, out.get("case_initial_state")]))
     return out
+
+
+def _summary(drawn: list[dict[str, Any]], others: list[Any]) -> dict[str, Any]:
+    """The closest approach over the drawn runs and the ``others`` (``None`` skipped), and how
+    many drawn runs saturated and crossed the constraint."""
+    runs = drawn + [r for r in others if r is not None]
+    margins = [r["margin_to_constraint"] for r in runs if "margin_to_constraint" in r]
+    return {"closest_approach": min(margins) if margins else None,
+            "saturated_runs": sum(bool(r.get("saturated")) for r in drawn),
+            "crossed_runs": sum(bool(r.get("crossed")) for r in drawn)}  # fmt: skip
 
 
 def _outside_box(case: Any, choice: Any, saturation: dict[str, Any], tau_max: np.ndarray,
@@ -147,10 +151,9 @@ def _outside_box(case: Any, choice: Any, saturation: dict[str, Any], tau_max: np
     others inside at a drawn fraction of theirs; ``nu(0) = alpha(0)`` (``z2(0) = 0``). The
     simulator starts its observer from ``x2_hat(0) = 0``, so ``d_tilde(0) = d(0) - kappa1
     nu(0)``; how far outside the box each start lies is its ``outside_by`` (the largest of
-    ``V_i / a_i``, ``W_z`` and ``|d_tilde_i| / delta_i``).
+    ``V_i / a_i`` and ``|d_tilde_i| / delta_i``; ``W_z = 0`` as ``z2(0) = 0``).
     """
     from ..control_law import control_terms
-    from .box_region import W_z_of
 
     reg = saturation["box_region"]["region"]
     a = np.asarray(reg["a"], float)
@@ -159,7 +162,6 @@ def _outside_box(case: Any, choice: Any, saturation: dict[str, Any], tau_max: np
     m = choice.method
     ref = case.reference.jet(0.0)
     lo, up = case.lower.jet(0.0), case.upper.jet(0.0)
-    d0 = case.disturbance_scale * case.disturbance.value(0.0)
     rows = []
     for _ in range(runs):
         axis = int(rng.integers(3))
@@ -174,20 +176,13 @@ def _outside_box(case: Any, choice: Any, saturation: dict[str, Any], tau_max: np
             start = case.replace(eta0=eta0, nu0=nu0)
         except Exception:  # noqa: BLE001 - a drawn state the case refuses is skipped
             continue
-        defn = m.barrier.definition
-        V = [float(defn.mp_V(float(e), float(k))) if math.isfinite(k) else
-             (defn.V_inf_coeff or math.inf) * float(z) ** 2
-             for e, k, z in zip(ct.E, ct.k, ct.z1, strict=True)]  # fmt: skip
-        ratios = [W_z_of(reg["Q"], np.zeros(3))] + list(np.asarray(V) / a)
+        parts = initial_parts(start, choice)
+        ratios = list(np.asarray(parts["V_i"]) / a)
         if delta is not None:
-            dt0 = d0 - case.gains.kappa1 * nu0
-            ratios += list(np.abs(dt0) / np.asarray(delta, float))
+            ratios += list(np.abs(parts["d_tilde"]) / np.asarray(delta, float))
         rows.append({"axis": axis, "eta0": eta0.tolist(), "nu0": nu0.tolist(),
                      "outside_by": float(max(ratios)), **_run(start, choice, tau_max, t_final)})
     own = {"tau_max": tau_max.tolist(), **_run(case, choice, tau_max, t_final)}
-    margins = [r["margin_to_constraint"] for r in rows + [own] if "margin_to_constraint" in r]
     return {"outside": "per-axis box (face radius x (1 + margin) on one axis)",
             "outside_level": rows, "case_initial_state": own, "below_tau_min": None,
-            "closest_approach": min(margins) if margins else None,
-            "saturated_runs": sum(bool(r.get("saturated")) for r in rows),
-            "crossed_runs": sum(bool(r.get("crossed")) for r in rows)}
+            **_summary(rows, [own])}  # fmt: skip
